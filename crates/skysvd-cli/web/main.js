@@ -1,0 +1,438 @@
+// main.js — the skysvd viewer: state, controls, render loop, test API (window.skysvd).
+import { parseModel, interpolate, skyPercentile, sunCentreRadiance, radianceAt, horizonElevation } from './model.js';
+import { Renderer } from './renderer.js';
+
+const $ = (id) => document.getElementById(id);
+const canvas = $('view');
+const statusEl = $('status');
+const params = new URLSearchParams(location.search);
+
+const RANGES = {
+  altitude_m: [0, 20000],
+  sun_elevation_deg: [-12, 90],
+  sun_azimuth_deg: [0, 360],
+  yaw_deg: [-1e9, 1e9],
+  pitch_deg: [-89.9, 89.9],
+  fov_deg: [10, 120],
+  exposure_ev: [-4, 18],
+  split: [0.05, 0.95],
+  cam_x: [-1e12, 1e12],
+  cam_y: [-1e12, 1e12],
+};
+
+const state = {
+  altitude_m: 1000,
+  sun_elevation_deg: 25,
+  sun_azimuth_deg: 180,
+  yaw_deg: 180,
+  pitch_deg: 8,
+  fov_deg: 60,
+  exposure_mode: 'auto', // 'auto' | 'manual'
+  exposure_ev: 13,       // EV100 (manual)
+  mode: 'svd',           // 'svd' | 'raymarch' | 'split'
+  terrain: true,
+  split: 0.5,
+  animate_day: false,
+  animate_climb: false,
+  cam_x: 0,
+  cam_y: 0,
+};
+
+let renderer = null;
+let model = null;
+let interpBuf = null;
+let adaptLog = null;     // smoothed log(L98) for auto exposure
+let lastExposure = { scale: 1, key: null };
+let adapting = false;
+let forcedSize = null;
+let error = null;
+let frameMs = null;      // smoothed frame time
+let frameSource = '';
+let dayPhase = 0;
+let climbPhase = 0;
+let readyResolve;
+const ready = new Promise((res) => (readyResolve = res));
+
+// ---------------------------------------------------------------------------
+// Status and errors
+
+function setStatus(text, isError = false) {
+  statusEl.textContent = text;
+  statusEl.classList.toggle('error', isError);
+}
+
+function showError(title, detail) {
+  error = `${title}: ${detail}`;
+  $('message-title').textContent = title;
+  $('message-text').textContent = detail;
+  $('message').hidden = false;
+  setStatus(error, true);
+  readyResolve({ ok: false, error });
+}
+
+// ---------------------------------------------------------------------------
+// State handling
+
+function clampNum(key, v) {
+  const r = RANGES[key];
+  return r ? Math.min(r[1], Math.max(r[0], v)) : v;
+}
+
+function applyState(p) {
+  for (const [k, v] of Object.entries(p || {})) {
+    if (k === 'exposure') {
+      if (v === 'auto') state.exposure_mode = 'auto';
+      else if (typeof v === 'number' && Number.isFinite(v)) {
+        state.exposure_mode = 'manual';
+        state.exposure_ev = clampNum('exposure_ev', v);
+      } else throw new Error(`exposure must be 'auto' or an EV100 number, got ${JSON.stringify(v)}`);
+    } else if (k === 'exposure_mode') {
+      if (v !== 'auto' && v !== 'manual') throw new Error(`exposure_mode must be 'auto' or 'manual'`);
+      state.exposure_mode = v;
+    } else if (k === 'mode') {
+      if (!['svd', 'raymarch', 'split'].includes(v)) throw new Error(`mode must be svd, raymarch or split`);
+      state.mode = v;
+    } else if (k === 'terrain' || k === 'animate_day' || k === 'animate_climb') {
+      state[k] = !!v;
+    } else if (k in RANGES) {
+      if (typeof v !== 'number' || !Number.isFinite(v)) throw new Error(`${k} must be a finite number`);
+      state[k] = clampNum(k, v);
+    } else {
+      throw new Error(`unknown state key ${JSON.stringify(k)}`);
+    }
+  }
+  if (state.animate_day) dayPhase = Math.min(1.1, Math.max(-0.1, (state.sun_azimuth_deg - 90) / 180));
+  if (state.animate_climb) climbPhase = Math.acos(Math.min(1, Math.max(-1, 1 - state.altitude_m / 10000))) / (2 * Math.PI);
+  syncControls();
+  requestFrame();
+}
+
+function syncControls() {
+  $('altitude').value = state.altitude_m;
+  $('altitude-out').textContent = `${Math.round(state.altitude_m)} m`;
+  $('sun-elevation').value = state.sun_elevation_deg;
+  $('sun-elevation-out').textContent = `${state.sun_elevation_deg.toFixed(1)}°`;
+  $('sun-azimuth').value = state.sun_azimuth_deg;
+  $('sun-azimuth-out').textContent = `${Math.round(state.sun_azimuth_deg)}°`;
+  $('fov').value = state.fov_deg;
+  $('fov-out').textContent = `${Math.round(state.fov_deg)}°`;
+  $('exposure-mode').value = state.exposure_mode;
+  $('exposure-ev').value = state.exposure_ev;
+  $('exposure-ev').disabled = state.exposure_mode !== 'manual';
+  $('exposure-ev-out').textContent = state.exposure_ev.toFixed(1);
+  $('mode').value = state.mode;
+  $('terrain').checked = state.terrain;
+  $('anim-day').checked = state.animate_day;
+  $('anim-climb').checked = state.animate_climb;
+}
+
+function bindControls() {
+  const num = (id, key) => $(id).addEventListener('input', (e) => applyState({ [key]: parseFloat(e.target.value) }));
+  num('altitude', 'altitude_m');
+  num('sun-elevation', 'sun_elevation_deg');
+  num('sun-azimuth', 'sun_azimuth_deg');
+  num('fov', 'fov_deg');
+  num('exposure-ev', 'exposure_ev');
+  $('exposure-mode').addEventListener('change', (e) => applyState({ exposure_mode: e.target.value }));
+  $('mode').addEventListener('change', (e) => applyState({ mode: e.target.value }));
+  $('terrain').addEventListener('change', (e) => applyState({ terrain: e.target.checked }));
+  $('anim-day').addEventListener('change', (e) => applyState({ animate_day: e.target.checked }));
+  $('anim-climb').addEventListener('change', (e) => applyState({ animate_climb: e.target.checked }));
+  const preset = (h, el) => applyState({
+    altitude_m: h, sun_elevation_deg: el, yaw_deg: state.sun_azimuth_deg, pitch_deg: -3, fov_deg: 60,
+    animate_day: false, animate_climb: false,
+  });
+  $('preset-7000').addEventListener('click', () => preset(7000, 20));
+  $('preset-2000').addEventListener('click', () => preset(2000, 5));
+  $('model-file').addEventListener('change', async (e) => {
+    const file = e.target.files && e.target.files[0];
+    if (!file) return;
+    loadBytes(await file.arrayBuffer(), file.name);
+  });
+
+  // drag to look around (grab semantics), wheel to zoom
+  let drag = null;
+  canvas.addEventListener('pointerdown', (e) => {
+    drag = { x: e.clientX, y: e.clientY, id: e.pointerId };
+    canvas.setPointerCapture(e.pointerId);
+  });
+  canvas.addEventListener('pointermove', (e) => {
+    if (!drag || e.pointerId !== drag.id) return;
+    const degPerPx = state.fov_deg / Math.max(1, canvas.clientHeight);
+    const dx = e.clientX - drag.x;
+    const dy = e.clientY - drag.y;
+    drag.x = e.clientX;
+    drag.y = e.clientY;
+    applyState({ yaw_deg: (((state.yaw_deg - dx * degPerPx) % 360) + 360) % 360, pitch_deg: state.pitch_deg + dy * degPerPx });
+  });
+  const end = (e) => {
+    if (drag && e.pointerId === drag.id) drag = null;
+  };
+  canvas.addEventListener('pointerup', end);
+  canvas.addEventListener('pointercancel', end);
+  canvas.addEventListener('wheel', (e) => {
+    e.preventDefault();
+    applyState({ fov_deg: state.fov_deg * Math.exp(e.deltaY * 0.001) });
+  }, { passive: false });
+
+  window.addEventListener('resize', requestFrame);
+  if (typeof ResizeObserver !== 'undefined') new ResizeObserver(requestFrame).observe(canvas);
+}
+
+// ---------------------------------------------------------------------------
+// Frame
+
+function resizeCanvas() {
+  let w, h;
+  if (forcedSize) [w, h] = forcedSize;
+  else {
+    const dpr = window.devicePixelRatio || 1;
+    w = Math.max(1, Math.round(canvas.clientWidth * dpr));
+    h = Math.max(1, Math.round(canvas.clientHeight * dpr));
+  }
+  if (canvas.width !== w || canvas.height !== h) {
+    canvas.width = w;
+    canvas.height = h;
+  }
+}
+
+const AUTO_MIN_KEY = 5e-5;   // floor of the auto-exposure key (luminance weight, ~0.03 cd/m^2)
+const ADAPT_TAU_S = 0.35;    // eye-adaptation time constant
+
+function exposureScale(interp, dt, snap) {
+  if (state.exposure_mode === 'manual') {
+    adapting = false;
+    lastExposure = { scale: 683 / (1.2 * 2 ** state.exposure_ev), key: null };
+    return lastExposure.scale;
+  }
+  const key = Math.max(skyPercentile(model, interp, 0.98), AUTO_MIN_KEY);
+  const target = Math.log(key);
+  if (adaptLog === null || snap) adaptLog = target;
+  else adaptLog += (target - adaptLog) * (1 - Math.exp(-Math.max(dt, 0) / ADAPT_TAU_S));
+  adapting = Math.abs(target - adaptLog) > 0.005;
+  lastExposure = { scale: 1 / Math.exp(adaptLog), key: Math.exp(adaptLog) };
+  return lastExposure.scale;
+}
+
+function frameParams(dt, snap) {
+  interpBuf = interpolate(model, state.altitude_m, state.sun_elevation_deg, interpBuf);
+  const exposure = exposureScale(interpBuf, dt, snap);
+  return {
+    ...state,
+    width: canvas.width,
+    height: canvas.height,
+    interp: interpBuf,
+    sunCentre: sunCentreRadiance(model, interpBuf.sunTransmittance),
+    exposureScale: exposure,
+  };
+}
+
+function drawFrame(dt, snap) {
+  if (!renderer || !model || error) return null;
+  resizeCanvas();
+  const t0 = performance.now();
+  const f = frameParams(dt, snap);
+  renderer.render(f);
+  let ms;
+  if (renderer.timerExt) {
+    ms = renderer.gpuMs;
+    frameSource = 'GPU timer';
+  } else {
+    renderer.gl.finish();
+    ms = performance.now() - t0;
+    frameSource = 'CPU + finish';
+  }
+  if (ms != null) frameMs = frameMs == null ? ms : 0.8 * frameMs + 0.2 * ms;
+  updateReadout();
+  return f;
+}
+
+function updateReadout() {
+  $('ro-altitude').textContent = `${Math.round(state.altitude_m)} m`;
+  $('ro-sun').textContent = `${state.sun_elevation_deg.toFixed(1)}°`;
+  $('ro-terms').textContent = model ? String(model.L) : '–';
+  $('ro-size').textContent = model ? `${model.byteLength.toLocaleString('en-US')} bytes` : '–';
+  $('ro-exposure').textContent = state.exposure_mode === 'manual'
+    ? `EV100 ${state.exposure_ev.toFixed(1)}`
+    : `auto, L98 ${(683 * (lastExposure.key || 0)).toPrecision(3)} cd/m²`;
+  $('ro-frame').textContent = frameMs == null ? '…' : `${frameMs.toFixed(2)} ms (${frameSource})`;
+}
+
+let frameRequested = false;
+let lastT = null;
+function requestFrame() {
+  if (frameRequested) return;
+  frameRequested = true;
+  requestAnimationFrame(tick);
+}
+
+function tick(now) {
+  frameRequested = false;
+  const dt = lastT == null ? 0 : Math.min(0.25, (now - lastT) / 1000);
+  lastT = now;
+  if (state.animate_day) {
+    dayPhase += dt / 40;
+    if (dayPhase > 1.1) dayPhase = -0.1;
+    state.sun_azimuth_deg = ((90 + 180 * dayPhase) % 360 + 360) % 360;
+    state.sun_elevation_deg = Math.max(-12, Math.min(90, 60 * Math.sin(Math.PI * dayPhase)));
+  }
+  if (state.animate_climb) {
+    climbPhase = (climbPhase + dt / 60) % 1;
+    state.altitude_m = 10000 * (1 - Math.cos(2 * Math.PI * climbPhase));
+    const yaw = state.yaw_deg * Math.PI / 180;
+    state.cam_x += Math.sin(yaw) * 250 * dt;
+    state.cam_y += Math.cos(yaw) * 250 * dt;
+  }
+  if (state.animate_day || state.animate_climb) syncControls();
+  drawFrame(dt, false);
+  const timerPending = renderer && renderer.pendingQueries.length > 0;
+  if (state.animate_day || state.animate_climb || adapting || timerPending) requestFrame();
+  else lastT = null;
+}
+
+// ---------------------------------------------------------------------------
+// Model loading
+
+function loadBytes(buffer, name) {
+  let m;
+  try {
+    m = parseModel(buffer);
+  } catch (e) {
+    showError('Could not read the sky model', `${name}: ${e.message}`);
+    return false;
+  }
+  try {
+    renderer.setModel(m);
+  } catch (e) {
+    showError('Could not upload the sky model to the GPU', e.message);
+    return false;
+  }
+  model = m;
+  interpBuf = null;
+  adaptLog = null;
+  error = null;
+  $('message').hidden = true;
+  drawFrame(0, true);
+  if (error) return false;
+  setStatus('ready');
+  readyResolve({ ok: true });
+  requestFrame();
+  return true;
+}
+
+async function start() {
+  bindControls();
+  syncControls();
+  if (params.has('nowebgl2')) {
+    showError('WebGL2 is not available', 'This viewer needs WebGL2 (forced off by the ?nowebgl2 flag). Try a current Chrome, Firefox or Safari with hardware acceleration enabled.');
+    return;
+  }
+  try {
+    renderer = new Renderer(canvas);
+  } catch (e) {
+    showError(e.message.startsWith('WebGL2 is not available') ? 'WebGL2 is not available' : 'Could not initialise WebGL2', e.message);
+    return;
+  }
+  canvas.addEventListener('webglcontextlost', (e) => {
+    e.preventDefault();
+    showError('The WebGL context was lost', 'The GPU reset or ran out of memory. Reload the page to continue.');
+  });
+  const url = params.get('model') || 'model.skysvd';
+  setStatus(`loading ${url}…`);
+  let buffer;
+  try {
+    const resp = await fetch(url, { cache: 'no-store' });
+    if (!resp.ok) throw new Error(`HTTP ${resp.status} ${resp.statusText}`.trim());
+    buffer = await resp.arrayBuffer();
+  } catch (e) {
+    showError('Could not load the sky model', `${url}: ${e.message}`);
+    return;
+  }
+  loadBytes(buffer, url);
+}
+
+// ---------------------------------------------------------------------------
+// Test / automation API
+
+function meanRegion(px, w, h) {
+  let r = 0, g = 0, b = 0;
+  const n = w * h;
+  for (let i = 0; i < n; i++) {
+    r += px[4 * i];
+    g += px[4 * i + 1];
+    b += px[4 * i + 2];
+  }
+  return { r: r / n, g: g / n, b: b / n, n };
+}
+
+window.skysvd = {
+  ready,
+  get state() { return { ...state }; },
+  get error() { return error; },
+  get model() {
+    return model && { terms: model.L, bytes: model.byteLength, header: model.header, altitudes: model.A, sun_elevations: model.S, sky_map: [model.Z, model.E] };
+  },
+  get info() {
+    return renderer && { target_format: renderer.targetFormat.name, timer_query: !!renderer.timerExt, canvas: [canvas.width, canvas.height], exposure: { ...lastExposure }, frame_ms: frameMs };
+  },
+  setState(p) { applyState(p); return { ...state }; },
+  /** Render synchronously (auto exposure snaps to its target). */
+  renderOnce() {
+    const f = drawFrame(0, true);
+    if (!f) return null;
+    renderer.gl.finish();
+    return { width: f.width, height: f.height, exposure_scale: f.exposureScale, row_scale: f.interp.rowScale };
+  },
+  /** Render, then mean 8-bit sRGB over a region given in canvas fractions (y from the top). */
+  readRegion(x0, y0, x1, y1) {
+    if (!drawFrame(0, true)) return null;
+    const W = canvas.width, H = canvas.height;
+    const ax = Math.max(0, Math.min(W - 1, Math.floor(x0 * W)));
+    const ay = Math.max(0, Math.min(H - 1, Math.floor(y0 * H)));
+    const bx = Math.max(ax + 1, Math.min(W, Math.ceil(x1 * W)));
+    const by = Math.max(ay + 1, Math.min(H, Math.ceil(y1 * H)));
+    return meanRegion(renderer.readPixels(ax, ay, bx - ax, by - ay), bx - ax, by - ay);
+  },
+  /** Render and return the whole frame as 8-bit RGBA rows, top to bottom. */
+  readPixels() {
+    if (!drawFrame(0, true)) return null;
+    return { width: canvas.width, height: canvas.height, data: Array.from(renderer.readPixels()) };
+  },
+  /** Fix the drawing-buffer size (null: follow the layout and devicePixelRatio). */
+  setCanvasSize(w, h) {
+    forcedSize = w ? [Math.max(1, w | 0), Math.max(1, h | 0)] : null;
+    requestFrame();
+  },
+  /** CPU model radiance (rgb) at the current state for a relative azimuth / elevation (deg). */
+  radiance(relAzDeg, elDeg) {
+    const it = interpolate(model, state.altitude_m, state.sun_elevation_deg);
+    return radianceAt(model, it, state.altitude_m, (relAzDeg * Math.PI) / 180, (elDeg * Math.PI) / 180);
+  },
+  horizonDeg() { return (horizonElevation(model.bottomRadius, state.altitude_m) * 180) / Math.PI; },
+  /** Frame-time benchmark: mode 'svd' | 'static' | 'raymarch'; each frame synced by a 1-pixel readPixels. */
+  bench(mode = 'svd', frames = 60, warmup = 5) {
+    resizeCanvas();
+    if (mode === 'raymarch') renderer.ensureRaymarch();
+    const base = state.sun_elevation_deg;
+    const times = [];
+    let f = frameParams(0, true);
+    for (let i = 0; i < warmup + frames; i++) {
+      const t0 = performance.now();
+      if (mode === 'svd') {
+        // CPU work of a real frame: s_k / row_scale / sun interpolation at a moving sun
+        state.sun_elevation_deg = base + 0.001 * (i % 10);
+        f = frameParams(0, false);
+      }
+      renderer.render({ ...f, mode, timing: false });
+      renderer.sync();
+      const dt = performance.now() - t0;
+      if (i >= warmup) times.push(dt);
+    }
+    state.sun_elevation_deg = base;
+    times.sort((a, b) => a - b);
+    const mean = times.reduce((a, b) => a + b, 0) / times.length;
+    return { mode, frames, width: canvas.width, height: canvas.height, mean_ms: mean, median_ms: times[times.length >> 1], min_ms: times[0] };
+  },
+};
+
+start().catch((e) => showError('Unexpected error', e && e.stack ? e.stack : String(e)));

@@ -1,0 +1,133 @@
+//! Ray geometry in a spherically symmetric atmosphere (Bruneton & Neyret 2008, sec. 4).
+//!
+//! A ray starts at radius r (m, from the planet centre) with direction cosine μ to the local
+//! zenith; the sun has zenith cosine μ_s and the ray–sun cosine is ν. At distance t along it:
+//!   r_t = √(t² + 2rμt + r²),  μ_t = (rμ + t)/r_t,  μ_s,t = (rμ_s + tν)/r_t,  ν unchanged.
+
+/// Radius at distance t (m) along a ray from (r, μ).
+#[inline]
+pub fn radius_at(r: f64, mu: f64, t: f64) -> f64 {
+    (t * t + 2.0 * r * mu * t + r * r).max(0.0).sqrt()
+}
+
+/// Distance from (r, μ) to the sphere of radius `top` (r ≤ top), m.
+#[inline]
+pub fn distance_to_top(top: f64, r: f64, mu: f64) -> f64 {
+    let disc = r * r * (mu * mu - 1.0) + top * top;
+    (-r * mu + disc.max(0.0).sqrt()).max(0.0)
+}
+
+/// Distance from (r, μ) to the ground sphere, if the ray hits it, m.
+#[inline]
+pub fn distance_to_ground(bottom: f64, r: f64, mu: f64) -> Option<f64> {
+    if mu >= 0.0 {
+        return None;
+    }
+    let disc = r * r * (mu * mu - 1.0) + bottom * bottom;
+    if disc < 0.0 {
+        return None;
+    }
+    Some((-r * mu - disc.sqrt()).max(0.0))
+}
+
+/// Cosine of the zenith angle of the geometric horizon seen from radius r: −√(1 − (R/r)²).
+#[inline]
+pub fn horizon_cos_zenith(bottom: f64, r: f64) -> f64 {
+    -(1.0 - (bottom / r).min(1.0).powi(2)).max(0.0).sqrt()
+}
+
+/// Distances t in (0, t_max) at which a ray from (r, μ) crosses the sphere of radius `level`.
+pub fn sphere_crossings(r: f64, mu: f64, level: f64, t_max: f64, out: &mut Vec<f64>) {
+    let disc = r * r * (mu * mu - 1.0) + level * level;
+    if disc < 0.0 {
+        return;
+    }
+    let s = disc.sqrt();
+    for t in [-r * mu - s, -r * mu + s] {
+        if t > 0.0 && t < t_max {
+            out.push(t);
+        }
+    }
+}
+
+/// Distances in (0, t_max) where a ray enters or leaves the planet's shadow: the cylinder of
+/// radius `bottom` behind the planet along the sun direction (the sun taken as a point).
+pub fn shadow_crossings(bottom: f64, r: f64, mu: f64, mu_s: f64, nu: f64, t_max: f64, out: &mut Vec<f64>) {
+    // |p − (p·s)s|² = R² with p = p0 + t d, p0·d = rμ, p0·s = rμ_s, d·s = ν:
+    // (1 − ν²) t² + 2 (rμ − rμ_s ν) t + r²(1 − μ_s²) − R² = 0, on the night side p·s < 0.
+    let a = 1.0 - nu * nu;
+    let b = r * mu - r * mu_s * nu;
+    let c = r * r * (1.0 - mu_s * mu_s) - bottom * bottom;
+    let mut push = |t: f64| {
+        if t > 0.0 && t < t_max && r * mu_s + t * nu <= 0.0 {
+            out.push(t);
+        }
+    };
+    if a > 1e-12 {
+        let disc = b * b - a * c;
+        if disc >= 0.0 {
+            let s = disc.sqrt();
+            push((-b - s) / a);
+            push((-b + s) / a);
+        }
+    }
+    // Where the ray crosses the terminator plane p·s = 0 inside the cylinder.
+    if nu.abs() > 1e-12 {
+        let t = -r * mu_s / nu;
+        if t > 0.0 && t < t_max && a * t * t + 2.0 * b * t + c < 0.0 {
+            out.push(t);
+        }
+    }
+}
+
+/// Whether the (point) sun is above the horizon of a point at radius r with sun cosine μ_s.
+#[inline]
+pub fn sun_visible(bottom: f64, r: f64, mu_s: f64) -> bool {
+    mu_s >= horizon_cos_zenith(bottom, r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distances_are_consistent() {
+        let (bottom, top) = (6360e3, 6420e3);
+        let r = bottom + 1000.0;
+        for mu in [-1.0, -0.5, -0.01, 0.0, 0.3, 1.0] {
+            let d = distance_to_top(top, r, mu);
+            assert!((radius_at(r, mu, d) - top).abs() < 1e-3);
+            if let Some(g) = distance_to_ground(bottom, r, mu) {
+                assert!((radius_at(r, mu, g) - bottom).abs() < 1e-3);
+            }
+        }
+        assert!(distance_to_ground(bottom, r, horizon_cos_zenith(bottom, r) + 1e-6).is_none());
+        assert!(distance_to_ground(bottom, r, horizon_cos_zenith(bottom, r) - 1e-6).is_some());
+    }
+
+    #[test]
+    fn shadow_crossings_match_visibility() {
+        let (bottom, top) = (6360e3, 6420e3);
+        let r = bottom + 500.0;
+        let (mu, mu_s) = (0.05f64, -0.1f64);
+        let nu = (1.0 - mu * mu).sqrt() * (1.0 - mu_s * mu_s).sqrt() + mu * mu_s; // toward the sun
+        let t_max = distance_to_top(top, r, mu);
+        let mut ts = vec![];
+        shadow_crossings(bottom, r, mu, mu_s, nu, t_max, &mut ts);
+        ts.sort_by(f64::total_cmp);
+        let vis = |t: f64| {
+            let rt = radius_at(r, mu, t);
+            sun_visible(bottom, rt, (r * mu_s + t * nu) / rt)
+        };
+        // Visibility is constant between crossings and flips at each one.
+        let mut edges = vec![0.0];
+        edges.extend(&ts);
+        edges.push(t_max);
+        for w in edges.windows(2) {
+            let probe = [w[0] + 0.01 * (w[1] - w[0]), 0.5 * (w[0] + w[1]), w[1] - 0.01 * (w[1] - w[0])];
+            let v: Vec<bool> = probe.iter().map(|t| vis(*t)).collect();
+            assert!(v[0] == v[1] && v[1] == v[2], "{w:?} {v:?}");
+        }
+        assert!(!ts.is_empty());
+    }
+}

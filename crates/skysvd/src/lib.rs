@@ -1,0 +1,13 @@
+//! skysvd: physically based clear-sky radiance, tabulated and compressed by truncated SVD
+//! for real-time display (after Yanagida, Iwasaki, Dobashi & Nishita).
+
+pub mod atmosphere;
+pub mod error;
+pub mod geometry;
+pub mod phase;
+pub mod quadrature;
+pub mod ray;
+pub mod spectrum;
+pub mod transmittance;
+
+pub use error::{Error, Result};

@@ -1,0 +1,125 @@
+//! Quadrature along a ray: panels split where the integrand is not smooth, Gauss–Legendre
+//! points inside each panel, and the optical column of every constituent up to each point.
+//!
+//! Panels break at the altitude levels of [`Medium::panel_altitudes_m`] (so every panel spans a
+//! bounded fraction of a scale height), at the ray's lowest point, at extra distances given by
+//! the caller (shadow boundaries), and wherever a panel would exceed `MAX_PANEL_M`.
+
+use crate::atmosphere::Medium;
+use crate::geometry::{radius_at, sphere_crossings};
+use crate::quadrature::gauss_legendre;
+
+/// Longest panel, m: keeps the sun's transmittance smooth within a panel on grazing rays.
+const MAX_PANEL_M: f64 = 100e3;
+
+/// Points along a ray with their weights (m) and columns ∫₀ᵗ ρ_i dt (m, per constituent).
+#[derive(Debug, Default, Clone)]
+pub struct RaySamples {
+    pub distance_m: Vec<f64>,
+    pub weight_m: Vec<f64>,
+    /// `columns[k * n_constituents + i]`: column of constituent i from the start to point k.
+    pub columns_m: Vec<f64>,
+    /// Column of each constituent over the whole ray.
+    pub total_columns_m: Vec<f64>,
+    breaks: Vec<f64>,
+    density: Vec<f64>,
+}
+
+/// Cached Gauss–Legendre rules by point count.
+pub struct Rules {
+    rules: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+impl Rules {
+    pub fn new(max_points: usize) -> Self {
+        Rules { rules: (0..=max_points).map(|n| if n == 0 { (vec![], vec![]) } else { gauss_legendre(n) }).collect() }
+    }
+    #[inline]
+    pub fn get(&self, n: usize) -> (&[f64], &[f64]) {
+        let (x, w) = &self.rules[n];
+        (x, w)
+    }
+}
+
+impl RaySamples {
+    /// Fills the samples for the ray from radius r with zenith cosine μ over [0, length].
+    pub fn fill(
+        &mut self,
+        medium: &Medium,
+        rules: &Rules,
+        r: f64,
+        mu: f64,
+        length_m: f64,
+        extra_breaks: &[f64],
+        points_per_panel: usize,
+    ) {
+        let nc = medium.constituents.len();
+        self.distance_m.clear();
+        self.weight_m.clear();
+        self.columns_m.clear();
+        self.total_columns_m.clear();
+        self.total_columns_m.resize(nc, 0.0);
+        self.density.resize(nc, 0.0);
+        if length_m <= 0.0 {
+            return;
+        }
+        let breaks = &mut self.breaks;
+        breaks.clear();
+        breaks.push(0.0);
+        breaks.push(length_m);
+        let lowest = -r * mu;
+        if lowest > 0.0 && lowest < length_m {
+            breaks.push(lowest);
+        }
+        for h in &medium.panel_altitudes_m {
+            sphere_crossings(r, mu, medium.bottom_radius_m + h, length_m, breaks);
+        }
+        breaks.extend(extra_breaks.iter().filter(|t| **t > 0.0 && **t < length_m));
+        breaks.sort_by(f64::total_cmp);
+        breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-3);
+        let (x, w) = rules.get(points_per_panel);
+        let mut column = vec![0.0; nc];
+        for k in 0..breaks.len() - 1 {
+            let (a0, b0) = (breaks[k], breaks[k + 1]);
+            let pieces = ((b0 - a0) / MAX_PANEL_M).ceil().max(1.0) as usize;
+            for p in 0..pieces {
+                let a = a0 + (b0 - a0) * p as f64 / pieces as f64;
+                let b = a0 + (b0 - a0) * (p + 1) as f64 / pieces as f64;
+                let half = 0.5 * (b - a);
+                for (xi, wi) in x.iter().zip(w) {
+                    let t = a + half * (xi + 1.0);
+                    self.distance_m.push(t);
+                    self.weight_m.push(wi * half);
+                    // Column from the panel start to this point, with the same rule on [a, t].
+                    let sub_half = 0.5 * (t - a);
+                    let start = self.columns_m.len();
+                    self.columns_m.extend_from_slice(&column);
+                    for (xj, wj) in x.iter().zip(w) {
+                        let s = a + sub_half * (xj + 1.0);
+                        medium.densities(radius_at(r, mu, s), &mut self.density);
+                        for i in 0..nc {
+                            self.columns_m[start + i] += wj * sub_half * self.density[i];
+                        }
+                    }
+                }
+                // Advance the running column over the whole panel.
+                for (xi, wi) in x.iter().zip(w) {
+                    let s = a + half * (xi + 1.0);
+                    medium.densities(radius_at(r, mu, s), &mut self.density);
+                    for i in 0..nc {
+                        column[i] += wi * half * self.density[i];
+                    }
+                }
+            }
+        }
+        self.total_columns_m.copy_from_slice(&column);
+    }
+
+    pub fn len(&self) -> usize {
+        self.distance_m.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.distance_m.is_empty()
+    }
+}
