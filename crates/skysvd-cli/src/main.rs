@@ -1,1 +1,34 @@
-fn main() {}
+//! `skysvd`: the command-line front end. All logic lives in the `skysvd` library crate.
+
+mod progress;
+mod query;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "skysvd", version, about = "Physically based sky colour, compressed by SVD for real-time display")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Sky radiance for viewpoints and directions read as CSV (the physical reference path).
+    Query(query::QueryArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Query(args) => query::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -11,3 +11,7 @@ pub mod spectrum;
 pub mod transmittance;
 
 pub use error::{Error, Result};
+pub mod multiple;
+pub mod progress;
+pub mod scattering;
+pub mod sky;
