@@ -1,11 +1,13 @@
 // bench.mjs — frame-time benchmark of the viewer in headless Chromium (SwiftShader).
 //
 //   node tests/browser/bench.mjs [--frames N] [--width W] [--height H] [--json OUT]
+//                                [--modes svd,static,raymarch] [--state JSON] [--bench-opts JSON]
 //
 // Measures, in one page and one run, at 1280x720 by default:
-//   (a) svd      — the SVD sky: CPU bilinear interpolation of s_k / row_scale / sun
+//   (a) svd      — the SVD sky (terrain texture off): CPU bilinear interpolation of s_k / row_scale / sun
 //                  transmittance + auto-exposure estimate, pass 1 (sky-map reconstruction)
-//                  and pass 2 (per-pixel lookup, sun disc, terrain, tone map);
+//                  pass 1b (tone-mapped display map), pass 2 (per-pixel lookup) and the
+//                  sun-disc pass; (a+t) is the same with the procedural ground pass on;
 //   (b) static   — the floor: the same camera and one texture lookup per pixel;
 //   (c) raymarch — the per-pixel ray-marched comparison shader (LUTs built beforehand).
 // Each frame is synchronised with a 1-pixel readPixels (which waits for the GPU).
@@ -23,59 +25,74 @@ const frames = parseInt(opt('--frames', '40'), 10);
 const width = parseInt(opt('--width', '1280'), 10);
 const height = parseInt(opt('--height', '720'), 10);
 const jsonOut = opt('--json', null);
+const modes = opt('--modes', 'svd,static,raymarch').split(',');
+const extraState = JSON.parse(opt('--state', '{}'));
+const benchOpts = JSON.parse(opt('--bench-opts', '{}'));
 
 const server = await startServer();
 const browser = await launchBrowser();
 try {
   const { page } = await openViewer(browser, server.url, { width, height });
-  const info = await page.evaluate(([w, h]) => {
+  const info = await page.evaluate(([w, h, extra]) => {
     window.skysvd.setCanvasSize(w, h);
-    window.skysvd.setState({ altitude_m: 2000, sun_elevation_deg: 20, sun_azimuth_deg: 180, yaw_deg: 150, pitch_deg: 5, fov_deg: 60, exposure: 'auto', mode: 'svd' });
+    window.skysvd.setState({ altitude_m: 2000, sun_elevation_deg: 20, sun_azimuth_deg: 180, yaw_deg: 150, pitch_deg: 5, fov_deg: 60, exposure: 'auto', mode: 'svd', terrain: false, ...extra });
     window.skysvd.renderOnce();
     return { model: window.skysvd.model, info: window.skysvd.info, ua: navigator.userAgent };
-  }, [width, height]);
+  }, [width, height, extraState]);
   const renderer = await page.evaluate(() => {
     const gl = document.getElementById('view').getContext('webgl2');
     const ext = gl.getExtension('WEBGL_debug_renderer_info');
     return ext ? gl.getParameter(ext.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
   });
-  const results = {};
-  // interleave the modes over a few rounds so that slow drifts affect all of them alike
-  const rounds = 3;
-  const per = Math.max(1, Math.ceil(frames / rounds));
-  for (let r = 0; r < rounds; r++) {
-    for (const mode of ['svd', 'static', 'raymarch']) {
-      const res = await page.evaluate(([m, n]) => window.skysvd.bench(m, n, 3), [mode, per]);
-      (results[mode] ||= []).push(res);
-    }
-  }
-  const summary = {};
-  for (const [mode, list] of Object.entries(results)) {
-    const medians = list.map((x) => x.median_ms).sort((a, b) => a - b);
-    summary[mode] = {
-      median_ms: medians[medians.length >> 1],
-      mean_ms: list.reduce((a, x) => a + x.mean_ms, 0) / list.length,
-      min_ms: Math.min(...list.map((x) => x.min_ms)),
-      frames: list.reduce((a, x) => a + x.frames, 0),
-    };
-  }
+  const median = (xs) => { const s = [...xs].sort((x, y) => x - y); return s[s.length >> 1]; };
+  const stats = (r) => r && { median_ms: r.median_ms, mean_ms: r.mean_ms, min_ms: r.min_ms, frames: r.frames };
+  const none = { median_ms: NaN, mean_ms: NaN, min_ms: NaN, frames: 0 };
+  // Run 1: (a) and (b) interleaved frame by frame. Run 2: (a) and (c) interleaved (fewer frames).
+  // (a) is the sky method itself (terrain texture off); (a+t) adds the procedural ground pass.
+  const run = (list, n, warm, terrain) => page.evaluate(([l, n, w, o, t]) => {
+    window.skysvd.setState({ terrain: t });
+    return window.skysvd.bench(l, n, w, o);
+  }, [list, n, warm, benchOpts, terrain]);
+  const terrainDefault = extraState.terrain === true;
+  const ab = modes.includes('static') || modes.includes('svd') ? await run(['svd', 'static'], frames, 3, terrainDefault) : null;
+  const abt = (modes.includes('static') || modes.includes('svd')) && !terrainDefault ? await run(['svd', 'static'], frames, 3, true) : null;
+  const ac = modes.includes('raymarch') ? await run(['svd', 'raymarch'], Math.max(5, Math.ceil(frames / 4)), 1, terrainDefault) : null;
+  const summary = {
+    svd: stats(ab && ab.results.svd) || none,
+    svd_terrain: stats(abt && abt.results.svd) || none,
+    static: stats(ab && ab.results.static) || none,
+    raymarch: stats(ac && ac.results.raymarch) || none,
+  };
   const a = summary.svd.median_ms;
   const b = summary.static.median_ms;
+  const pairAB = ab ? median(ab.results.svd.times_ms.map((t, i) => t / ab.results.static.times_ms[i])) : NaN;
+  const aForC = ac ? ac.results.svd.median_ms : NaN;
   const c = summary.raymarch.median_ms;
-  const row = (name, s) => `| ${name.padEnd(34)} | ${s.median_ms.toFixed(2).padStart(9)} | ${s.mean_ms.toFixed(2).padStart(9)} | ${s.min_ms.toFixed(2).padStart(9)} | ${String(s.frames).padStart(6)} |`;
+  const pairCA = ac ? median(ac.results.raymarch.times_ms.map((t, i) => t / ac.results.svd.times_ms[i])) : NaN;
+  const ratiosExtra = {};
+  const row = (name, st) => `| ${name.padEnd(36)} | ${st.median_ms.toFixed(2).padStart(9)} | ${st.mean_ms.toFixed(2).padStart(9)} | ${st.min_ms.toFixed(2).padStart(9)} | ${String(st.frames).padStart(6)} |`;
   console.log(`skysvd viewer benchmark — ${width}x${height}, ${renderer}`);
-  console.log(`model: L=${info.model.terms}, ${info.model.bytes} bytes, sky map ${info.model.sky_map.join('x')}; server: ${server.kind}; target ${info.info.target_format}`);
+  console.log(`model: L=${info.model.terms}, ${info.model.bytes} bytes, sky map ${info.model.sky_map.join('x')}; server: ${server.kind}; float target ${info.info.target_format}`);
   console.log('');
-  console.log('| renderer                           | median ms |   mean ms |    min ms | frames |');
-  console.log('|------------------------------------|-----------|-----------|-----------|--------|');
-  console.log(row('(a) SVD sky (2 passes + CPU interp)', summary.svd));
+  console.log('| renderer                             | median ms |   mean ms |    min ms | frames |');
+  console.log('|--------------------------------------|-----------|-----------|-----------|--------|');
+  console.log(row('(a) SVD sky (CPU interp + 2 passes)', summary.svd));
+  if (abt) console.log(row('(a+t) SVD sky + terrain ground pass', summary.svd_terrain));
   console.log(row('(b) static texture sky (floor)', summary.static));
   console.log(row('(c) ray-marched (Hillaire-style)', summary.raymarch));
   console.log('');
-  console.log(`(a)/(b) = ${(a / b).toFixed(3)}   (target <= 1.25)`);
-  console.log(`(c)/(a) = ${(c / a).toFixed(2)}   (target >= 10)`);
+  console.log(`(a)/(b) = ${(a / b).toFixed(3)} (ratio of medians), ${pairAB.toFixed(3)} (median of per-frame ratios)   target <= 1.25`);
+  if (abt) {
+    const pairT = median(abt.results.svd.times_ms.map((t, i) => t / abt.results.static.times_ms[i]));
+    const bt = abt.results.static.median_ms;
+    console.log(`(a+t)/(b) = ${(summary.svd_terrain.median_ms / bt).toFixed(3)} (ratio of medians, (b) from the same run), ${pairT.toFixed(3)} (median of per-frame ratios)`);
+    ratiosExtra.a_terrain_over_b = summary.svd_terrain.median_ms / bt;
+    ratiosExtra.a_terrain_over_b_paired = pairT;
+  }
+  console.log(`(c)/(a) = ${(c / aForC).toFixed(2)} (ratio of medians, (a) from the same run), ${pairCA.toFixed(2)} (median of per-frame ratios)   target >= 10`);
+  const ratios = { a_over_b: a / b, a_over_b_paired: pairAB, c_over_a: c / aForC, c_over_a_paired: pairCA, ...ratiosExtra };
   if (jsonOut) {
-    writeFileSync(jsonOut, JSON.stringify({ width, height, renderer, model: info.model && { terms: info.model.terms, bytes: info.model.bytes }, summary, ratios: { a_over_b: a / b, c_over_a: c / a } }, null, 2));
+    writeFileSync(jsonOut, JSON.stringify({ width, height, renderer, model: info.model && { terms: info.model.terms, bytes: info.model.bytes }, summary, ratios }, null, 2));
   }
 } finally {
   await browser.close();

@@ -1,5 +1,6 @@
 //! `skysvd`: the command-line front end. All logic lives in the `skysvd` library crate.
 
+mod bake;
 mod progress;
 mod query;
 
@@ -17,12 +18,15 @@ struct Cli {
 enum Command {
     /// Sky radiance for viewpoints and directions read as CSV (the physical reference path).
     Query(query::QueryArgs),
+    /// Tabulate the 4-D sky I(altitude, sun elevation, azimuth, elevation) into a .skytable file.
+    Bake(bake::BakeArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Query(args) => query::run(args),
+        Command::Bake(args) => bake::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

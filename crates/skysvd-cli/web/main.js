@@ -1,6 +1,7 @@
 // main.js — the skysvd viewer: state, controls, render loop, test API (window.skysvd).
 import { parseModel, interpolate, skyPercentile, sunCentreRadiance, radianceAt, horizonElevation } from './model.js';
 import { Renderer } from './renderer.js';
+import * as shaders from './shaders.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('view');
@@ -367,6 +368,7 @@ function meanRegion(px, w, h) {
 
 window.skysvd = {
   ready,
+  shaders,
   get state() { return { ...state }; },
   get error() { return error; },
   get model() {
@@ -398,6 +400,8 @@ window.skysvd = {
     if (!drawFrame(0, true)) return null;
     return { width: canvas.width, height: canvas.height, data: Array.from(renderer.readPixels()) };
   },
+  /** Debug: replace the pass-2 display shader source (null restores the default). */
+  debugDisplayShader(src) { renderer.setDisplaySource(src); requestFrame(); },
   /** Fix the drawing-buffer size (null: follow the layout and devicePixelRatio). */
   setCanvasSize(w, h) {
     forcedSize = w ? [Math.max(1, w | 0), Math.max(1, h | 0)] : null;
@@ -409,29 +413,48 @@ window.skysvd = {
     return radianceAt(model, it, state.altitude_m, (relAzDeg * Math.PI) / 180, (elDeg * Math.PI) / 180);
   },
   horizonDeg() { return (horizonElevation(model.bottomRadius, state.altitude_m) * 180) / Math.PI; },
-  /** Frame-time benchmark: mode 'svd' | 'static' | 'raymarch'; each frame synced by a 1-pixel readPixels. */
-  bench(mode = 'svd', frames = 60, warmup = 5) {
+  /**
+   * Frame-time benchmark. modes: list of 'svd' | 'static' | 'raymarch', interleaved frame by
+   * frame (so load drift on a shared machine hits all alike); each frame is synchronised by
+   * a 1-pixel readPixels. 'svd' includes the per-frame CPU work (s_k / row_scale / sun
+   * interpolation at a moving sun, auto-exposure estimate) and both passes.
+   * opts: {cpu: false} / {pass1: false} to leave parts of (a) out, for a breakdown.
+   */
+  bench(modes = ['svd'], frames = 30, warmup = 3, opts = {}) {
+    if (typeof modes === 'string') modes = [modes];
+    const cpu = opts.cpu !== false;
+    const pass1 = opts.pass1 !== false;
     resizeCanvas();
-    if (mode === 'raymarch') renderer.ensureRaymarch();
+    if (modes.includes('raymarch')) renderer.ensureRaymarch();
     const base = state.sun_elevation_deg;
-    const times = [];
+    const times = Object.fromEntries(modes.map((m) => [m, []]));
     let f = frameParams(0, true);
     for (let i = 0; i < warmup + frames; i++) {
-      const t0 = performance.now();
-      if (mode === 'svd') {
-        // CPU work of a real frame: s_k / row_scale / sun interpolation at a moving sun
-        state.sun_elevation_deg = base + 0.001 * (i % 10);
-        f = frameParams(0, false);
+      for (const mode of modes) {
+        const t0 = performance.now();
+        if (mode === 'svd' && cpu) {
+          state.sun_elevation_deg = base + 0.001 * (i % 10);
+          f = frameParams(0, false);
+        }
+        renderer.render({ ...f, mode, timing: false, skipSkyMap: !pass1 });
+        renderer.sync();
+        const dt = performance.now() - t0;
+        if (i >= warmup) times[mode].push(dt);
       }
-      renderer.render({ ...f, mode, timing: false });
-      renderer.sync();
-      const dt = performance.now() - t0;
-      if (i >= warmup) times.push(dt);
     }
     state.sun_elevation_deg = base;
-    times.sort((a, b) => a - b);
-    const mean = times.reduce((a, b) => a + b, 0) / times.length;
-    return { mode, frames, width: canvas.width, height: canvas.height, mean_ms: mean, median_ms: times[times.length >> 1], min_ms: times[0] };
+    const out = {};
+    for (const [mode, t] of Object.entries(times)) {
+      const sorted = [...t].sort((a, b) => a - b);
+      out[mode] = {
+        frames: t.length,
+        mean_ms: t.reduce((a, b) => a + b, 0) / t.length,
+        median_ms: sorted[sorted.length >> 1],
+        min_ms: sorted[0],
+        times_ms: t,
+      };
+    }
+    return { width: canvas.width, height: canvas.height, results: out };
   },
 };
 

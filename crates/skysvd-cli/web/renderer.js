@@ -40,9 +40,9 @@ function compile(gl, type, src, label) {
 }
 
 class Program {
-  constructor(gl, fsSrc, label) {
+  constructor(gl, fsSrc, label, vsSrc = SH.FULLSCREEN_VS) {
     this.gl = gl;
-    const vs = compile(gl, gl.VERTEX_SHADER, SH.FULLSCREEN_VS, label + ' (vertex)');
+    const vs = compile(gl, gl.VERTEX_SHADER, vsSrc, label + ' (vertex)');
     const fs = compile(gl, gl.FRAGMENT_SHADER, fsSrc, label);
     const p = gl.createProgram();
     gl.attachShader(p, vs);
@@ -177,7 +177,6 @@ export class Renderer {
     const cbf = gl.getExtension('EXT_color_buffer_float');
     const chf = gl.getExtension('EXT_color_buffer_half_float');
     const fl = gl.getExtension('OES_texture_float_linear');
-    this.aniso = gl.getExtension('EXT_texture_filter_anisotropic');
     const candidates = [];
     if (cbf && fl) candidates.push({ internal: gl.RGBA32F, type: gl.FLOAT, name: 'RGBA32F' });
     if (cbf || chf) candidates.push({ internal: gl.RGBA16F, type: gl.HALF_FLOAT, name: 'RGBA16F' });
@@ -188,15 +187,21 @@ export class Renderer {
     if (!this.targetFormat) throw new RendererError('this WebGL2 implementation cannot render to floating-point textures (EXT_color_buffer_float / EXT_color_buffer_half_float missing), which the sky map needs.');
 
     this.displayProg = new Program(gl, SH.DISPLAY_FS, 'display');
+    this.displayMapProg = new Program(gl, SH.DISPLAYMAP_FS, 'display map');
+    this.sunProg = new Program(gl, SH.SUN_FS, 'sun disc', SH.SUN_VS);
+    this.groundProg = new Program(gl, SH.GROUND_FS, 'ground', SH.GROUND_VS);
     this.staticProg = new Program(gl, SH.STATIC_FS, 'static');
     this.dividerProg = new Program(gl, SH.DIVIDER_FS, 'divider');
     this.rayProg = null;
+    // display map: tone-mapped sRGB sky in (relative azimuth, sqrt-concentrated sin elevation)
+    this.displayMapSize = [256, 256];
+    this.displayMap = this._target(256, 256, { internal: gl.RGBA8, type: gl.UNSIGNED_BYTE });
+    this._buildGroundMesh(48, 96);
 
     const tpx = terrainPixels(256);
     this.terrainTex = makeTexture2D(gl, gl.RGBA8, 256, 256, gl.RGBA, gl.UNSIGNED_BYTE, tpx, gl.LINEAR, gl.REPEAT);
     gl.generateMipmap(gl.TEXTURE_2D);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.LINEAR_MIPMAP_LINEAR);
-    if (this.aniso) gl.texParameterf(gl.TEXTURE_2D, this.aniso.TEXTURE_MAX_ANISOTROPY_EXT, Math.min(8, gl.getParameter(this.aniso.MAX_TEXTURE_MAX_ANISOTROPY_EXT)));
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.LINEAR_MIPMAP_NEAREST);
 
     this.pendingQueries = [];
     this.gpuMs = null;
@@ -216,9 +221,9 @@ export class Renderer {
     return ok;
   }
 
-  _target(w, h) {
+  _target(w, h, fmt) {
     const gl = this.gl;
-    const f = this.targetFormat;
+    const f = fmt || this.targetFormat;
     const tex = makeTexture2D(gl, f.internal, w, h, gl.RGBA, f.type, null, gl.LINEAR, gl.CLAMP_TO_EDGE);
     const fb = gl.createFramebuffer();
     gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
@@ -227,6 +232,41 @@ export class Renderer {
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     if (st !== gl.FRAMEBUFFER_COMPLETE) throw new RendererError(`float render target ${w}x${h} is incomplete (0x${st.toString(16)})`);
     return { tex, fb, w, h };
+  }
+
+  _buildGroundMesh(rings, sectors) {
+    const gl = this.gl;
+    const verts = new Float32Array((rings + 1) * (sectors + 1) * 2);
+    let k = 0;
+    for (let i = 0; i <= rings; i++) {
+      for (let j = 0; j <= sectors; j++) {
+        verts[k++] = i / rings;
+        verts[k++] = (2 * Math.PI * j) / sectors;
+      }
+    }
+    const idx = new Uint16Array(rings * sectors * 6);
+    k = 0;
+    for (let i = 0; i < rings; i++) {
+      for (let j = 0; j < sectors; j++) {
+        const a = i * (sectors + 1) + j;
+        const b = a + sectors + 1;
+        idx.set([a, b, a + 1, a + 1, b, b + 1], k);
+        k += 6;
+      }
+    }
+    this.groundVao = gl.createVertexArray();
+    gl.bindVertexArray(this.groundVao);
+    const vb = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, vb);
+    gl.bufferData(gl.ARRAY_BUFFER, verts, gl.STATIC_DRAW);
+    const loc = gl.getAttribLocation(this.groundProg.program, 'a_grid');
+    gl.enableVertexAttribArray(loc);
+    gl.vertexAttribPointer(loc, 2, gl.FLOAT, false, 0, 0);
+    const ib = gl.createBuffer();
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ib);
+    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, idx, gl.STATIC_DRAW);
+    gl.bindVertexArray(null);
+    this.groundCount = idx.length;
   }
 
   /** Upload a parsed model: t_k as a TEXTURE_2D_ARRAY, column_scale as a texture. */
@@ -274,6 +314,11 @@ export class Renderer {
     this.model = null;
   }
 
+  /** Debug / benchmarking: replace the pass-2 display shader (null restores the default). */
+  setDisplaySource(src) {
+    this.displayProg = new Program(this.gl, src || SH.DISPLAY_FS, 'display (override)');
+  }
+
   /** Build the ray-marching programs and LUTs on first use. */
   ensureRaymarch() {
     if (this.rayProg) return;
@@ -307,14 +352,95 @@ export class Renderer {
       .f3('u_fwd', fwd).f3('u_right', right).f3('u_up', up)
       .f2('u_tanHalf', th * (f.width / f.height), th)
       .f3('u_sunDir', sun)
-      .f1('u_sunAzimuth', f.sun_azimuth_deg * DEG)
+      .f2('u_sunH', Math.sin(f.sun_azimuth_deg * DEG), Math.cos(f.sun_azimuth_deg * DEG))
       .f1('u_horizon', delta)
       .f1('u_altitude', f.altitude_m)
       .f1('u_bottomRadius', R)
+      .f1('u_exposure', f.exposureScale);
+    const zh = Math.sin(delta);
+    prog.f3('u_zK', [zh, 1 / (1 - zh), 1 / (1 + zh)]);
+  }
+
+  _skyLookupUniforms(p, f) {
+    const gl = this.gl;
+    const m = this.model;
+    const R = m.bottomRadius;
+    const delta = -Math.acos(R / (R + Math.max(f.altitude_m, 0)));
+    const mid = 0.5 * (m.E - 1);
+    p.tex('u_skyMap', 0, gl.TEXTURE_2D, this.skyMap.tex)
+      .f3('u_azK', [8 / Math.PI, (0.5 * (m.Z - 1)) / m.Z, (1 - (m.Z - 1)) / (2 * m.Z)])
+      .f4('u_elK', [1 / (Math.PI / 2 - delta), 1 / (delta + Math.PI / 2), mid, 1 / m.E])
+      .f2('u_elClamp', Math.ceil(mid), Math.floor(mid))
+      .f1('u_rowScale', f.interp.rowScale);
+  }
+
+  /** Pass 1b: tone-mapped display map from the radiance sky map. */
+  renderDisplayMap(f) {
+    const gl = this.gl;
+    const [w, h] = this.displayMapSize;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, this.displayMap.fb);
+    gl.viewport(0, 0, w, h);
+    gl.disable(gl.SCISSOR_TEST);
+    const p = this.displayMapProg.use();
+    this._camera(p, f);
+    this._skyLookupUniforms(p, f);
+    p.f2('u_dmSize', w, h);
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+  }
+
+  /** Sun disc: small quad around the sun, pixels recomputed exactly. */
+  _sun(f) {
+    const gl = this.gl;
+    const m = this.model;
+    const { fwd, right, up } = cameraBasis(f.yaw_deg, f.pitch_deg);
+    const sun = direction(f.sun_azimuth_deg, f.sun_elevation_deg);
+    const dz = sun[0] * fwd[0] + sun[1] * fwd[1] + sun[2] * fwd[2];
+    if (dz <= 0.05) return;
+    const th = Math.tan((f.fov_deg * DEG) / 2);
+    const tx = th * (f.width / f.height);
+    const x = (sun[0] * right[0] + sun[1] * right[1] + sun[2] * right[2]) / dz / tx;
+    const y = (sun[0] * up[0] + sun[1] * up[1] + sun[2] * up[2]) / dz / th;
+    const r = (1.5 * Math.tan(m.sun.angularRadius)) / (dz * dz);
+    const hx = r / tx + 2 / f.width;
+    const hy = r / th + 2 / f.height;
+    if (Math.abs(x) > 1 + hx || Math.abs(y) > 1 + hy) return;
+    const p = this.sunProg.use();
+    this._camera(p, f);
+    this._skyLookupUniforms(p, f);
+    p.f4('u_sunQuad', [x, y, hx, hy])
+      .f3('u_sunCentre', f.sunCentre)
+      .f1('u_sunRadius', m.sun.angularRadius)
+      .f1('u_limbU', m.sun.limbU);
+    gl.drawArrays(gl.TRIANGLES, 0, 6);
+  }
+
+  /** Ground texture: multiplicative blend of the polar ground mesh. */
+  _ground(f) {
+    const gl = this.gl;
+    const R = this.model ? this.model.bottomRadius : 6360000;
+    const h = Math.max(f.altitude_m, 0.5);
+    const fadeDist = 12000 + 4 * h;
+    const horizonArc = R * Math.acos(R / (R + h));
+    const groundMax = Math.min(horizonArc, 4.7 * fadeDist);
+    const { fwd, right, up } = cameraBasis(f.yaw_deg, f.pitch_deg);
+    const th = Math.tan((f.fov_deg * DEG) / 2);
+    const p = this.groundProg.use();
+    p.f3('u_fwd', fwd).f3('u_right', right).f3('u_up', up)
+      .f2('u_tanHalf', th * (f.width / f.height), th)
+      .f1('u_altitude', f.altitude_m)
+      .f1('u_bottomRadius', R)
+      .f1('u_groundMax', groundMax)
       .f2('u_camPos', f.cam_x || 0, f.cam_y || 0)
-      .f1('u_exposure', f.exposureScale)
-      .f1('u_terrain', f.terrain ? 0.9 : 0)
-      .tex('u_terrainTex', 3, this.gl.TEXTURE_2D, this.terrainTex);
+      .f1('u_terrain', 0.9)
+      .f1('u_terrainFadeK', Math.LOG2E / fadeDist)
+      .tex('u_terrainTex', 3, gl.TEXTURE_2D, this.terrainTex);
+    gl.enable(gl.BLEND);
+    gl.blendFunc(gl.DST_COLOR, gl.ZERO);
+    gl.bindVertexArray(this.groundVao);
+    gl.drawElements(gl.TRIANGLES, this.groundCount, gl.UNSIGNED_SHORT, 0);
+    gl.bindVertexArray(this.vao);
+    gl.disable(gl.BLEND);
   }
 
   /** Pass 1: reconstruct the sky map from the interpolated s_k. */
@@ -336,15 +462,9 @@ export class Renderer {
 
   _display(f) {
     const gl = this.gl;
-    const m = this.model;
     const p = this.displayProg.use();
     this._camera(p, f);
-    p.tex('u_skyMap', 0, gl.TEXTURE_2D, this.skyMap.tex)
-      .f2('u_mapSize', m.Z, m.E)
-      .f1('u_rowScale', f.interp.rowScale)
-      .f3('u_sunCentre', f.sunCentre)
-      .f1('u_sunRadius', m.sun.angularRadius)
-      .f1('u_limbU', m.sun.limbU);
+    p.tex('u_displayMap', 0, gl.TEXTURE_2D, this.displayMap.tex);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
 
@@ -366,7 +486,7 @@ export class Renderer {
     const gl = this.gl;
     const p = this.staticProg.use();
     this._camera(p, f);
-    p.tex('u_skyMap', 0, gl.TEXTURE_2D, this.skyMap.tex).f1('u_rowScale', f.interp.rowScale);
+    p.tex('u_staticTex', 0, gl.TEXTURE_2D, this.displayMap.tex);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
 
@@ -376,13 +496,19 @@ export class Renderer {
    */
   render(f) {
     const gl = this.gl;
+    // LUTs first (before the timer query): building them changes framebuffer/viewport/scissor
+    if (f.mode === 'raymarch' || f.mode === 'split') this.ensureRaymarch();
     gl.bindVertexArray(this.vao);
     let query = null;
     if (this.timerExt && f.timing !== false && this.pendingQueries.length < 4) {
       query = gl.createQuery();
       gl.beginQuery(this.timerExt.TIME_ELAPSED_EXT, query);
     }
-    if (f.mode !== 'raymarch' && f.mode !== 'static' && !f.skipSkyMap) this.renderSkyMap(f.interp);
+    const svd = f.mode === 'svd' || f.mode === 'split';
+    if (svd && !f.skipSkyMap) {
+      this.renderSkyMap(f.interp);
+      this.renderDisplayMap(f);
+    }
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     gl.viewport(0, 0, f.width, f.height);
     if (f.mode === 'split') {
@@ -390,18 +516,25 @@ export class Renderer {
       gl.enable(gl.SCISSOR_TEST);
       gl.scissor(0, 0, xs, f.height);
       this._display(f);
+      this._sun(f);
       gl.scissor(xs, 0, f.width - xs, f.height);
       this._raymarch(f);
+      gl.disable(gl.SCISSOR_TEST);
+      if (f.terrain) this._ground(f);
+      gl.enable(gl.SCISSOR_TEST);
       gl.scissor(Math.max(0, xs - 1), 0, 2, f.height);
       this.dividerProg.use();
       gl.drawArrays(gl.TRIANGLES, 0, 3);
       gl.disable(gl.SCISSOR_TEST);
     } else if (f.mode === 'raymarch') {
       this._raymarch(f);
+      if (f.terrain) this._ground(f);
     } else if (f.mode === 'static') {
       this._static(f);
     } else {
       this._display(f);
+      this._sun(f);
+      if (f.terrain) this._ground(f);
     }
     if (query) {
       gl.endQuery(this.timerExt.TIME_ELAPSED_EXT);

@@ -51,114 +51,194 @@ uniform vec3 u_right;
 uniform vec3 u_up;
 uniform vec2 u_tanHalf;       // tan(fov/2) * aspect, tan(fov/2)
 uniform vec3 u_sunDir;
-uniform float u_sunAzimuth;   // radians
+uniform vec2 u_sunH;          // horizontal unit vector toward the sun (sin az, cos az)
 uniform float u_horizon;      // horizon elevation delta (radians, <= 0)
 uniform float u_altitude;     // metres
 uniform float u_bottomRadius; // metres
-uniform vec2 u_camPos;        // horizontal camera position (metres), for the terrain texture
 uniform float u_exposure;     // multiplies the radiance before the tone curve
-uniform float u_terrain;      // 0 = off, else strength
-uniform sampler2D u_terrainTex;
 
 vec3 cameraRay() {
   vec2 ndc = ((gl_FragCoord.xy - u_viewport.xy) / u_viewport.zw) * 2.0 - 1.0;
   return normalize(u_fwd + ndc.x * u_tanHalf.x * u_right + ndc.y * u_tanHalf.y * u_up);
 }
 
+// sRGB encoding: exact linear segment below 0.0031308, above it a sqrt-based fit of the
+// 1/2.4 power segment (max error 0.4/255) -- three vector sqrts instead of three pows.
 vec3 srgbEncode(vec3 c) {
   c = clamp(c, 0.0, 1.0);
-  vec3 lo = 12.92 * c;
-  vec3 hi = 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055;
-  return mix(lo, hi, step(vec3(0.0031308), c));
+  vec3 s1 = sqrt(c);
+  vec3 s2 = sqrt(s1);
+  vec3 s3 = sqrt(s2);
+  vec3 hi = 0.585122381 * s1 + 0.783140355 * s2 - 0.368262736 * s3;
+  return mix(12.92 * c, hi, step(vec3(0.0031308), c));
 }
 
+// Tone curve y = 1 - exp(-x) per channel, then sRGB.
 vec4 toneMap(vec3 radiance) {
-  vec3 y = 1.0 - exp(-radiance * u_exposure);
+  vec3 y = 1.0 - exp2(-1.4426950409 * u_exposure * radiance);
   return vec4(srgbEncode(y), 1.0);
 }
 
-// Gentle procedural terrain: the model's ground radiance (which already contains the aerial
-// perspective) is multiplied by a tiling field texture projected on the ground at the current
-// altitude; the modulation fades with distance so the horizon is the model's own.
-vec3 terrainFactor(vec3 d) {
-  if (u_terrain <= 0.0) return vec3(1.0);
-  float h = max(u_altitude, 0.5);
-  float r0 = u_bottomRadius + h;
-  float b = r0 * d.z;
-  float disc = b * b - h * (2.0 * u_bottomRadius + h);
-  if (disc < 0.0) return vec3(1.0);
-  float t = -b - sqrt(disc);
-  if (t <= 0.0) return vec3(1.0);
-  vec2 p = u_camPos + t * d.xy;
-  vec3 fine = texture(u_terrainTex, p / 2400.0).rgb * 2.0;
-  vec2 q = mat2(0.8, -0.6, 0.6, 0.8) * p;
-  vec3 coarse = texture(u_terrainTex, q / 21000.0 + 0.37).rgb * 2.0;
-  vec3 m = mix(fine, vec3(1.0), 0.35) * mix(coarse, vec3(1.0), 0.6);
-  float fade = u_terrain * exp(-t / (12000.0 + 4.0 * h));
-  return mix(vec3(1.0), m, fade);
-}
+`;
 
-float relativeAzimuth(vec3 d) {
-  if (dot(d.xy, d.xy) < 1e-12) return 0.0;
-  float a = atan(d.x, d.y) - u_sunAzimuth;
-  return abs(mod(a + PI, 2.0 * PI) - PI);
+// Exact lookup of the model's sky map (radiance, before row_scale) for a relative azimuth
+// theta in [0, pi] and an elevation offset t = el - delta: the model's own axis mappings,
+// bilinear with the texel-centre convention, and the index coordinate kept on the same side
+// of the horizon so that the horizon stays exactly at delta.
+const SKY_LOOKUP = `
+uniform sampler2D u_skyMap;   // Z x E radiance / row_scale, linear filtering
+uniform vec3 u_azK;           // 8/pi, 0.5 (Z-1)/Z, (1 - (Z-1)) / (2 Z): azimuth f -> texture u
+uniform vec4 u_elK;           // 1/(pi/2 - delta), 1/(delta + pi/2), (E-1)/2, 1/E
+uniform vec2 u_elClamp;       // first texel row above / last row below the horizon
+uniform float u_rowScale;
+vec3 skyLookup(float theta, float t) {
+  float u = sqrt(1.0 + u_azK.x * theta) * u_azK.y + u_azK.z;
+  float q = sqrt(abs(t) * (t >= 0.0 ? u_elK.x : u_elK.y));
+  float xe = t >= 0.0 ? max(u_elK.z + u_elK.z * q, u_elClamp.x)
+                      : min(u_elK.z - u_elK.z * q, u_elClamp.y);
+  return texture(u_skyMap, vec2(u, (xe + 0.5) * u_elK.w)).rgb * u_rowScale;
 }
 `;
 
-// Pass 2: per pixel, camera ray -> (relative azimuth, elevation) -> sky-map coordinates ->
-// bilinear sample -> + sun disc -> exposure -> tone map -> sRGB.
+// Display-map parametrisation (shared by pass 1b and pass 2): u = theta / pi (relative
+// azimuth, mirror-symmetric), v from z = sin(elevation) with a square-root concentration
+// at the horizon z_h = sin(delta): v = 0.5 +- 0.5 sqrt(|z - z_h| / (1 -+ z_h)).
+// Near the horizon a texel row spans ~0.004 deg, so the horizon is crisp.
+const DISPLAY_PARAM = `
+uniform vec3 u_zK;            // z_h, 1/(1 - z_h), 1/(1 + z_h)
+`;
+
+// Pass 1b: resample the radiance sky map into the display map (W x H, RGBA8), applying
+// row_scale, exposure, the tone curve and the sRGB encoding per texel.
+export const DISPLAYMAP_FS = `#version 300 es
+precision highp float;
+precision highp sampler2D;
+${COMMON}
+${SKY_LOOKUP}
+${DISPLAY_PARAM}
+uniform vec2 u_dmSize;        // display-map size (W, H)
+out vec4 o_color;
+void main() {
+  vec2 uv = gl_FragCoord.xy / u_dmSize;
+  float theta = PI * uv.x;
+  float a = 2.0 * uv.y - 1.0;                  // -1..1, horizon at 0
+  float w = a * a * (a >= 0.0 ? 1.0 - u_zK.x : 1.0 + u_zK.x);
+  float z = clamp(u_zK.x + (a >= 0.0 ? w : -w), -1.0, 1.0);
+  float t = asin(z) - u_horizon;
+  t = a >= 0.0 ? max(t, 0.0) : min(t, -1e-9);
+  o_color = toneMap(skyLookup(theta, t));
+}
+`;
+
+// Pass 2: per pixel, camera ray -> display-map coordinates -> one bilinear lookup.
 export const DISPLAY_FS = `#version 300 es
 precision highp float;
 precision highp sampler2D;
 ${COMMON}
-uniform sampler2D u_skyMap;   // Z x E, linear filtering
-uniform vec2 u_mapSize;       // (Z, E)
-uniform float u_rowScale;
+${DISPLAY_PARAM}
+uniform sampler2D u_displayMap;
+out vec4 o_color;
+void main() {
+  vec3 d = cameraRay();
+  vec2 hz = vec2(dot(d.xy, vec2(u_sunH.y, -u_sunH.x)), dot(d.xy, u_sunH));
+  float u = atan(abs(hz.x) + 1e-20, hz.y) * (1.0 / PI);
+  float w = d.z - u_zK.x;
+  float v = 0.5 + 0.5 * sign(w) * sqrt(abs(w) * (w >= 0.0 ? u_zK.y : u_zK.z));
+  o_color = texture(u_displayMap, vec2(u, v));
+}
+`;
+
+// Sun disc: a small screen-space quad around the sun; its pixels are recomputed exactly
+// (model sky radiance + limb-darkened disc -> exposure -> tone map -> sRGB).
+export const SUN_VS = `#version 300 es
+uniform vec4 u_sunQuad;       // centre (ndc), half size (ndc)
+const vec2 C[6] = vec2[6](vec2(-1.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0),
+                          vec2(-1.0, -1.0), vec2(1.0, 1.0), vec2(-1.0, 1.0));
+void main() { gl_Position = vec4(u_sunQuad.xy + C[gl_VertexID] * u_sunQuad.zw, 0.0, 1.0); }
+`;
+
+export const SUN_FS = `#version 300 es
+precision highp float;
+precision highp sampler2D;
+${COMMON}
+${SKY_LOOKUP}
 uniform vec3 u_sunCentre;     // sun disc centre radiance
 uniform float u_sunRadius;    // angular radius (radians)
 uniform float u_limbU;
 out vec4 o_color;
-
 void main() {
   vec3 d = cameraRay();
-  float el = asin(clamp(d.z, -1.0, 1.0));
-  float theta = relativeAzimuth(d);
-  float fz = (sqrt(1.0 + 8.0 * theta / PI) - 1.0) * 0.5;
-  bool above = el >= u_horizon;
-  float fe = above ? 0.5 + 0.5 * sqrt((el - u_horizon) / (0.5 * PI - u_horizon))
-                   : 0.5 - 0.5 * sqrt(max(u_horizon - el, 0.0) / (u_horizon + 0.5 * PI));
-  // Index coordinates; keep the bilinear footprint on the same side of the horizon so the
-  // horizon stays exactly at delta.
-  float mid = 0.5 * (u_mapSize.y - 1.0);
-  float xe = fe * (u_mapSize.y - 1.0);
-  xe = above ? max(xe, ceil(mid)) : min(xe, floor(mid));
-  vec2 uv = (vec2(fz * (u_mapSize.x - 1.0), xe) + 0.5) / u_mapSize;
-  vec3 L = texture(u_skyMap, uv).rgb * u_rowScale;
-  if (above) {
-    float rho = length(d - u_sunDir); // chord ~ angle for tiny angles
-    if (rho < u_sunRadius) {
-      float q = rho / u_sunRadius;
-      L += u_sunCentre * (1.0 - u_limbU * (1.0 - sqrt(1.0 - q * q)));
-    }
-  } else {
-    L *= terrainFactor(d);
-  }
+  float rho = length(d - u_sunDir); // chord ~ angle for tiny angles
+  float t = asin(clamp(d.z, -1.0, 1.0)) - u_horizon;
+  if (rho >= u_sunRadius || t < 0.0) discard;
+  vec2 hz = vec2(dot(d.xy, vec2(u_sunH.y, -u_sunH.x)), dot(d.xy, u_sunH));
+  float theta = atan(abs(hz.x) + 1e-20, hz.y);
+  float q = rho / u_sunRadius;
+  vec3 L = skyLookup(theta, t) + u_sunCentre * (1.0 - u_limbU * (1.0 - sqrt(1.0 - q * q)));
   o_color = toneMap(L);
 }
 `;
 
-// Benchmark floor: the same camera, a single texture lookup per pixel, nothing else.
+// Ground: a polar mesh of the visible spherical cap around the nadir, drawn with
+// multiplicative blending over the sky. Every vertex lies on the planet, so nothing is drawn
+// above the model's horizon; the modulation fades out with distance.
+export const GROUND_VS = `#version 300 es
+in vec2 a_grid;               // (ring fraction 0..1, azimuth radians)
+uniform vec3 u_fwd;
+uniform vec3 u_right;
+uniform vec3 u_up;
+uniform vec2 u_tanHalf;
+uniform float u_altitude;
+uniform float u_bottomRadius;
+uniform float u_groundMax;    // arc distance of the outermost ring (m)
+uniform vec2 u_camPos;
+uniform float u_terrain;      // modulation strength
+uniform float u_terrainFadeK; // log2(e) / fade distance (1/m)
+out vec2 v_tex;
+out float v_fade;
+void main() {
+  float h = max(u_altitude, 0.5);
+  float s = h * (pow(1.0 + u_groundMax / h, a_grid.x) - 1.0);
+  float g = s / u_bottomRadius;
+  vec2 dir = vec2(sin(a_grid.y), cos(a_grid.y));
+  // position relative to the camera (x east, y north, z up); 1 - cos g written stably
+  float sg = sin(g);
+  float omc = 2.0 * sin(0.5 * g) * sin(0.5 * g);
+  vec3 p = vec3(u_bottomRadius * sg * dir, -h - u_bottomRadius * omc);
+  v_tex = u_camPos + s * dir;
+  // distance fade (and a slow large-scale undulation of the modulation strength), per vertex
+  float undulate = 1.0 + 0.25 * sin(v_tex.x * 1.9e-4 + 1.3 * sin(v_tex.y * 1.3e-4));
+  v_fade = u_terrain * undulate * exp2(-length(p) * u_terrainFadeK);
+  float w = dot(p, u_fwd);
+  gl_Position = vec4(dot(p, u_right) / u_tanHalf.x, dot(p, u_up) / u_tanHalf.y, w - 2.0, w);
+}
+`;
+
+export const GROUND_FS = `#version 300 es
+precision highp float;
+precision highp sampler2D;
+uniform sampler2D u_terrainTex;
+in vec2 v_tex;
+in float v_fade;
+out vec4 o_color;
+void main() {
+  vec3 m = texture(u_terrainTex, v_tex * (1.0 / 2400.0)).rgb * 2.0 - 1.0;
+  o_color = vec4(1.0 + v_fade * m, 1.0);
+}
+`;
+
+// Benchmark floor: the same camera and a single lookup per pixel into a static RGBA8 sky
+// texture (the last display map, equirectangular coordinates), nothing else.
 export const STATIC_FS = `#version 300 es
 precision highp float;
 precision highp sampler2D;
 ${COMMON}
-uniform sampler2D u_skyMap;
-uniform float u_rowScale;
+uniform sampler2D u_staticTex;
 out vec4 o_color;
 void main() {
   vec3 d = cameraRay();
   vec2 uv = vec2(atan(d.x, d.y) * (0.5 / PI) + 0.5, asin(clamp(d.z, -1.0, 1.0)) / PI + 0.5);
-  o_color = vec4(texture(u_skyMap, uv).rgb * u_rowScale, 1.0);
+  o_color = texture(u_staticTex, uv);
 }
 `;
 
@@ -376,7 +456,6 @@ void main() {
     vec3 P = vec3(0.0, 0.0, r0) + tg * d;
     float mus = dot(normalize(P), u_sunDir);
     L += thr * u_toa * transmittance(RB, mus) * max(mus, 0.0) * ALBEDO / PI;
-    L *= terrainFactor(d);
   } else {
     float rho = length(d - u_sunDir);
     if (rho < u_sunRadius) {

@@ -470,12 +470,12 @@ impl Medium {
         let scatterers = (0..constituents.len()).filter(|&i| constituents[i].scatters()).collect();
         let top_altitude = config.top_radius_m - config.bottom_radius_m;
         let mut panel_altitudes_m: Vec<f64> = Vec::new();
-        // Geometric levels resolve exponential profiles: at least ~3 panels per scale height
-        // near the ground, coarser above.
-        let mut h = 125.0;
+        // Levels doubling from 250 m: every panel spans at most a factor 2 in altitude, which
+        // Gauss–Legendre integrates to high accuracy for exponential profiles.
+        let mut h = 250.0;
         while h < top_altitude {
             panel_altitudes_m.push(h);
-            h *= 2.0_f64.sqrt();
+            h *= 2.0;
         }
         for c in &constituents {
             panel_altitudes_m.extend(c.density.breakpoints_m().iter().filter(|a| **a > 0.0 && **a < top_altitude));

@@ -15,3 +15,7 @@ pub mod multiple;
 pub mod progress;
 pub mod scattering;
 pub mod sky;
+pub mod axes;
+pub mod bake;
+pub mod container;
+pub mod table;

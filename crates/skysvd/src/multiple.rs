@@ -20,6 +20,12 @@ use std::f64::consts::{FRAC_PI_2, PI};
 /// Highest order iterated when the configuration asks for convergence.
 pub const MAX_ORDERS_UNTIL_CONVERGED: u32 = 60;
 
+/// The geometric tail of the remaining orders is added once it is below this many tolerances.
+pub const GEOMETRIC_TAIL_LIMIT: f64 = 30.0;
+
+/// The tail is estimated only from this order on, when the angular shape has settled.
+pub const GEOMETRIC_TAIL_FROM_ORDER: u32 = 5;
+
 /// The result of the iteration: everything a ray integration needs for orders ≥ 2.
 #[derive(Debug, Clone)]
 pub struct MultipleScattering {
@@ -29,7 +35,8 @@ pub struct MultipleScattering {
     pub ground: GroundIrradiance,
     /// N, the highest order included.
     pub orders: u32,
-    /// Relative energy each order added (order 2 first).
+    /// Relative energy each order added (order 2 first); when the iteration ended with a
+    /// geometric tail, its estimated relative energy is the last entry.
     pub order_energy: Vec<f64>,
 }
 
@@ -115,6 +122,7 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
         .collect();
 
     let mut previous: Option<(SourceTable, GroundIrradiance)> = None;
+    let mut previous_energies: Option<Vec<f64>> = None;
     let mut orders = 1;
     for order in 1..max_order {
         progress.phase(&format!("order {}", order + 1), grid.nodes() as u64);
@@ -173,16 +181,12 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
         for si in 0..grid.sun_cosines {
             ground_now.values[si * nl..(si + 1) * nl].copy_from_slice(&ground_rows[si]);
         }
-        // Energy this order adds, relative to the total so far, worst wavelength.
+        // Energy this order adds per (sun cosine, wavelength), and relative to the total so far.
+        let energies = energy_by_sun(&current, &ground_now);
         let mut relative: f64 = 0.0;
-        for l in 0..nl {
-            let added: f64 = current.values.iter().skip(l).step_by(nl).sum::<f64>()
-                + ground_now.values.iter().skip(l).step_by(nl).sum::<f64>();
-            let total: f64 = sum.values.iter().skip(l).step_by(nl).sum::<f64>()
-                + ground_sum.values.iter().skip(l).step_by(nl).sum::<f64>()
-                + added;
-            if total > 0.0 {
-                relative = relative.max(added / total);
+        for (e, t) in energies.iter().zip(&energy_by_sun(&sum, &ground_sum)) {
+            if e + t > 0.0 {
+                relative = relative.max(e / (e + t));
             }
         }
         for (s, c) in sum.values.iter_mut().zip(&current.values) {
@@ -193,10 +197,59 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
         }
         orders = order + 1;
         order_energy.push(relative);
-        previous = Some((current, ground_now));
-        if s.max_scattering_order == 0 && relative < s.order_tolerance {
-            break;
+        if s.max_scattering_order == 0 {
+            if relative < s.order_tolerance {
+                break;
+            }
+            // High orders tend to a fixed angular shape, each a factor q smaller than the one
+            // before (q per sun cosine and wavelength). Once the remaining orders' geometric
+            // estimate q/(1 − q)·(this order) is below GEOMETRIC_TAIL_LIMIT, add it and stop:
+            // its error is that of the shape assumption, a few % of it (tested against full
+            // iteration in tests/physics.rs).
+            if let Some(previous_energies) = previous_energies.as_ref().filter(|_| orders >= GEOMETRIC_TAIL_FROM_ORDER) {
+                let ratio: Vec<f64> = energies.iter().zip(previous_energies).map(|(e, p)| if *p > 0.0 { e / p } else { 0.0 }).collect();
+                let tail: f64 = ratio.iter().map(|q| q / (1.0 - q)).fold(0.0, f64::max) * relative;
+                if ratio.iter().all(|q| *q < 0.9) && tail < GEOMETRIC_TAIL_LIMIT * s.order_tolerance {
+                    add_geometric_tail(&mut sum, &mut ground_sum, &current, &ground_now, &ratio);
+                    order_energy.push(tail);
+                    break;
+                }
+            }
         }
+        previous_energies = Some(energies);
+        previous = Some((current, ground_now));
     }
     MultipleScattering { sources: sum, ground: ground_sum, orders, order_energy }
+}
+
+/// Energy (sum of K and E entries) per (sun cosine, wavelength): `[s·n_λ + λ]`.
+fn energy_by_sun(k: &SourceTable, e: &GroundIrradiance) -> Vec<f64> {
+    let g = k.grid;
+    let nl = k.wavelengths;
+    let mut out = e.values.clone();
+    for (node, chunk) in k.values.chunks_exact(k.node_len()).enumerate() {
+        let s = node % g.sun_cosines;
+        for (i, v) in chunk.iter().enumerate() {
+            out[s * nl + i % nl] += v;
+        }
+    }
+    out
+}
+
+/// Adds Σ_{m≥1} q^m × (last order) = q/(1 − q) × (last order), q per (sun cosine, wavelength).
+fn add_geometric_tail(sum: &mut SourceTable, ground_sum: &mut GroundIrradiance, last: &SourceTable, ground_last: &GroundIrradiance, ratio: &[f64]) {
+    let g = last.grid;
+    let nl = last.wavelengths;
+    let node_len = last.node_len();
+    for (node, (dst, src)) in sum.values.chunks_exact_mut(node_len).zip(last.values.chunks_exact(node_len)).enumerate() {
+        let s = node % g.sun_cosines;
+        for (i, (d, v)) in dst.iter_mut().zip(src).enumerate() {
+            let q = ratio[s * nl + i % nl];
+            *d += v * q / (1.0 - q);
+        }
+    }
+    for (i, (d, v)) in ground_sum.values.iter_mut().zip(&ground_last.values).enumerate() {
+        let q = ratio[i];
+        *d += v * q / (1.0 - q);
+    }
 }

@@ -34,6 +34,7 @@ pub fn transmittance_from_columns(medium: &Medium, columns_m: &[f64], out: &mut 
 /// (`GetTransmittanceTextureUvFromRMu`): x_r = ρ/H, x_μ = (d − d_min)/(d_max − d_min), where
 /// ρ = √(r² − R²), H = √(R_top² − R²), d the distance to the top, d_min = R_top − r, d_max = ρ + H.
 /// Only rays above the horizon are tabulated (others are in the planet's shadow).
+#[derive(Clone)]
 pub struct TransmittanceTable {
     radii: usize,
     cosines: usize,
@@ -75,9 +76,9 @@ impl TransmittanceTable {
         (r, mu)
     }
 
-    /// Columns from (r, μ) to the top (bilinear in the mapped coordinates).
+    /// Fractional (radius, cosine) indices of (r, μ) in the table.
     #[inline]
-    pub fn columns_to_top(&self, r: f64, mu: f64, out: &mut [f64]) {
+    fn coords(&self, r: f64, mu: f64) -> (f64, f64) {
         let (bottom, top) = (self.bottom, self.top);
         let h = (top * top - bottom * bottom).sqrt();
         let r = r.clamp(bottom, top);
@@ -87,17 +88,54 @@ impl TransmittanceTable {
         let d_max = rho + h;
         let xmu = if d_max > d_min { ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0) } else { 0.0 };
         let xr = (rho / h).clamp(0.0, 1.0);
-        let fr = xr * (self.radii - 1) as f64;
-        let fm = xmu * (self.cosines - 1) as f64;
-        let (i0, j0) = ((fr as usize).min(self.radii - 2), (fm as usize).min(self.cosines - 2));
-        let (wr, wm) = (fr - i0 as f64, fm - j0 as f64);
+        (xr * (self.radii - 1) as f64, xmu * (self.cosines - 1) as f64)
+    }
+
+    /// Columns from (r, μ) to the top (bilinear in the mapped coordinates).
+    #[inline]
+    pub fn columns_to_top(&self, r: f64, mu: f64, out: &mut [f64]) {
+        let (fr, fm) = self.coords(r, mu);
         let nc = self.constituents;
-        let at = |i: usize, j: usize| (i * self.cosines + j) * nc;
-        let (a, b, c, e) = (at(i0, j0), at(i0, j0 + 1), at(i0 + 1, j0), at(i0 + 1, j0 + 1));
-        for k in 0..nc {
-            let v = &self.columns_m;
-            out[k] = (1.0 - wr) * ((1.0 - wm) * v[a + k] + wm * v[b + k]) + wr * ((1.0 - wm) * v[c + k] + wm * v[e + k]);
+        bilinear(&self.columns_m, self.radii, self.cosines, nc, fr, fm, out);
+    }
+
+    /// The same table holding transmittance per wavelength instead of columns: no exponential
+    /// per lookup, for the bake's inner loop.
+    pub fn spectral(&self, medium: &Medium) -> SpectralTransmittance {
+        let nc = self.constituents;
+        let nl = medium.wavelength_count();
+        let mut values = vec![0.0; self.radii * self.cosines * nl];
+        for (entry, out) in self.columns_m.chunks_exact(nc).zip(values.chunks_exact_mut(nl)) {
+            transmittance_from_columns(medium, entry, out);
         }
+        SpectralTransmittance { table: TransmittanceTable { constituents: nl, columns_m: values, ..*self } }
+    }
+}
+
+/// Transmittance to the top per wavelength over the [`TransmittanceTable`]'s axes.
+pub struct SpectralTransmittance {
+    table: TransmittanceTable,
+}
+
+impl SpectralTransmittance {
+    /// Transmittance to the top of the atmosphere from (r, μ), per wavelength.
+    #[inline]
+    pub fn to_top(&self, r: f64, mu: f64, out: &mut [f64]) {
+        let t = &self.table;
+        let (fr, fm) = t.coords(r, mu);
+        bilinear(&t.columns_m, t.radii, t.cosines, t.constituents, fr, fm, out);
+    }
+}
+
+#[inline]
+fn bilinear(values: &[f64], rows: usize, cols: usize, width: usize, fr: f64, fm: f64, out: &mut [f64]) {
+    let (i0, j0) = ((fr as usize).min(rows - 2), (fm as usize).min(cols - 2));
+    let (wr, wm) = (fr - i0 as f64, fm - j0 as f64);
+    let at = |i: usize, j: usize| (i * cols + j) * width;
+    let (a, b, c, e) = (at(i0, j0), at(i0, j0 + 1), at(i0 + 1, j0), at(i0 + 1, j0 + 1));
+    let (wa, wb, wc, we) = ((1.0 - wr) * (1.0 - wm), (1.0 - wr) * wm, wr * (1.0 - wm), wr * wm);
+    for k in 0..width {
+        out[k] = wa * values[a + k] + wb * values[b + k] + wc * values[c + k] + we * values[e + k];
     }
 }
 

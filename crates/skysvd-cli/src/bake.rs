@@ -1,0 +1,118 @@
+//! `skysvd bake`: tabulate the 4-D sky for an atmosphere into a `.skytable` file.
+
+use crate::progress::Bars;
+use anyhow::{bail, Context, Result};
+use skysvd::atmosphere::AtmosphereConfig;
+use skysvd::bake::{bake, BakeSettings};
+use skysvd::sky::SkyEngine;
+use skysvd::table::{ChannelSet, SkyTable};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args, Clone)]
+pub struct BakeArgs {
+    /// A preset (earth, paper, rayleigh) or an atmosphere TOML file.
+    #[arg(long, default_value = "earth")]
+    pub atmosphere: String,
+    /// Highest scattering order (default: the atmosphere's setting; 0 = until converged).
+    #[arg(long)]
+    pub orders: Option<u32>,
+    /// Number of viewpoint altitudes.
+    #[arg(long, default_value_t = 32)]
+    pub altitudes: usize,
+    /// Highest viewpoint altitude, m.
+    #[arg(long, default_value_t = 20000.0)]
+    pub altitude_max: f64,
+    /// Number of sun elevations.
+    #[arg(long, default_value_t = 128)]
+    pub sun_elevations: usize,
+    /// Lowest sun elevation, degrees.
+    #[arg(long, default_value_t = -12.0, allow_negative_numbers = true)]
+    pub sun_min: f64,
+    /// Highest sun elevation, degrees.
+    #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
+    pub sun_max: f64,
+    /// Sky-map size AZIMUTHSxELEVATIONS.
+    #[arg(long, default_value = "64x64")]
+    pub sky_map: String,
+    /// Channels: rgb (linear sRGB), xyz or luminance.
+    #[arg(long, default_value = "rgb")]
+    pub channels: String,
+    /// Output file.
+    #[arg(short, long, default_value = "sky.skytable")]
+    pub output: PathBuf,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn parse_sky_map(s: &str) -> Result<(usize, usize)> {
+    let (a, b) = s.split_once(['x', 'X']).with_context(|| format!("--sky-map '{s}': expected AZIMUTHSxELEVATIONS, e.g. 64x64"))?;
+    let parse = |v: &str| v.trim().parse::<usize>().with_context(|| format!("--sky-map '{s}': '{v}' is not a count"));
+    Ok((parse(a)?, parse(b)?))
+}
+
+/// Builds the engine and bakes; returns the table and prints nothing.
+pub fn bake_table(args: &BakeArgs, bars: &Bars) -> Result<(SkyTable, std::time::Duration, std::time::Duration)> {
+    let mut config = AtmosphereConfig::load(&args.atmosphere)?;
+    if let Some(orders) = args.orders {
+        config.sampling.max_scattering_order = orders;
+    }
+    let (azimuths, elevations) = parse_sky_map(&args.sky_map)?;
+    for (name, v) in [("--altitude-max", args.altitude_max), ("--sun-min", args.sun_min), ("--sun-max", args.sun_max)] {
+        if !v.is_finite() {
+            bail!("{name}: {v} is not a number");
+        }
+    }
+    if args.sun_min < -90.0 || args.sun_max > 90.0 {
+        bail!("--sun-min/--sun-max: sun elevations must lie in -90..=90 degrees");
+    }
+    let mut settings = BakeSettings::paper(config.bottom_radius_m);
+    settings.axes.altitude_count = args.altitudes;
+    settings.axes.altitude_max_m = args.altitude_max;
+    settings.axes.sun_elevation_count = args.sun_elevations;
+    settings.axes.sun_elevation_min_rad = args.sun_min.to_radians();
+    settings.axes.sun_elevation_max_rad = args.sun_max.to_radians();
+    settings.axes.azimuth_count = azimuths;
+    settings.axes.elevation_count = elevations;
+    settings.channels = ChannelSet::parse(&args.channels)?;
+    settings.axes.validate()?;
+    let start = Instant::now();
+    let engine = SkyEngine::new(config, bars)?;
+    let solve = start.elapsed();
+    let table = bake(&engine, &settings, bars)?;
+    bars.finish();
+    Ok((table, solve, start.elapsed() - solve))
+}
+
+pub fn run(args: BakeArgs) -> Result<()> {
+    let bars = Bars::new(args.quiet);
+    let start = Instant::now();
+    let (table, solve, tabulate) = bake_table(&args, &bars)?;
+    table.save(&args.output)?;
+    let (min, max) = table.radiance.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+    let size = std::fs::metadata(&args.output).map(|m| m.len()).unwrap_or(0);
+    let a = &table.axes;
+    eprintln!(
+        "baked {} ({}): {} altitudes x {} sun elevations x {}x{} directions x {} channels = {} entries, {:.1} MB",
+        args.output.display(),
+        table.atmosphere_name,
+        a.altitude_count,
+        a.sun_elevation_count,
+        a.azimuth_count,
+        a.elevation_count,
+        table.channel_count(),
+        table.radiance.len(),
+        size as f64 / 1e6
+    );
+    eprintln!(
+        "time {:.1} s (solve {:.1} s, tabulate {:.1} s, write {:.1} s); radiance {min:.3e} .. {max:.3e} {}",
+        start.elapsed().as_secs_f64(),
+        solve.as_secs_f64(),
+        tabulate.as_secs_f64(),
+        (start.elapsed() - solve - tabulate).as_secs_f64(),
+        table.channels.unit()
+    );
+    eprintln!("phases: {}", bars.summary());
+    Ok(())
+}

@@ -1,0 +1,197 @@
+//! The axes of the 4-D sky table I(h, φ_sun, θ, φ) and of everything derived from it.
+//!
+//! Every axis maps an index coordinate x ∈ [0, n − 1] (f = x/(n − 1) ∈ [0, 1]) to a physical
+//! value; samples sit at integer x. The mappings (also written into file headers, see
+//! `docs/formats.md`) put samples where the sky changes fast:
+//! - altitude "quadratic": h = h_min + (h_max − h_min) f², dense near the ground;
+//! - sun elevation "sine": sin φ_sun uniform, dense near the horizon (sunset), sparse at noon;
+//! - sky-map azimuth "quadratic": relative azimuth θ = π (f + f²)/2 over [0, π] (the sky is
+//!   mirror-symmetric about the sun's vertical plane), twice as dense toward the sun;
+//! - sky-map elevation "horizon-sqrt": the geometric horizon δ(h) = −acos(R/(R + h)) sits at
+//!   f = 1/2 for every altitude; above it φ = δ + (π/2 − δ)(2f − 1)², below it
+//!   φ = δ − (δ + π/2)(1 − 2f)², concentrating samples at the horizon (after Hillaire 2020).
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Axes of a sky table or model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TableAxes {
+    pub altitude_count: usize,
+    pub altitude_min_m: f64,
+    pub altitude_max_m: f64,
+    pub sun_elevation_count: usize,
+    pub sun_elevation_min_rad: f64,
+    pub sun_elevation_max_rad: f64,
+    /// Sky-map columns (relative azimuth).
+    pub azimuth_count: usize,
+    /// Sky-map rows (elevation).
+    pub elevation_count: usize,
+    /// Planet radius, m: fixes the horizon of the elevation mapping.
+    pub bottom_radius_m: f64,
+}
+
+/// Splits a fractional coordinate into a cell index and the weight of the next sample.
+#[inline]
+pub fn cell(coord: f64, count: usize) -> (usize, f64) {
+    if count < 2 {
+        return (0, 0.0);
+    }
+    let c = coord.clamp(0.0, (count - 1) as f64);
+    let i = (c as usize).min(count - 2);
+    (i, c - i as f64)
+}
+
+impl TableAxes {
+    /// Checks counts and ranges (used on user input and on file headers).
+    pub fn validate(&self) -> Result<()> {
+        let bad = |what: &str, why: String| Err(Error::invalid(what, why));
+        for (name, n) in [
+            ("altitude count", self.altitude_count),
+            ("sun elevation count", self.sun_elevation_count),
+            ("sky-map azimuth count", self.azimuth_count),
+            ("sky-map elevation count", self.elevation_count),
+        ] {
+            if !(2..=4096).contains(&n) {
+                return bad(name, format!("{n} is outside 2..=4096"));
+            }
+        }
+        if self.elevation_count % 2 != 0 {
+            return bad("sky-map elevation count", format!("{} must be even (the horizon lies between the two middle rows)", self.elevation_count));
+        }
+        if !(self.altitude_min_m.is_finite() && self.altitude_max_m.is_finite() && self.altitude_min_m >= 0.0 && self.altitude_max_m > self.altitude_min_m) {
+            return bad("altitude range", format!("{}..{} m must satisfy 0 <= min < max", self.altitude_min_m, self.altitude_max_m));
+        }
+        let (lo, hi) = (self.sun_elevation_min_rad, self.sun_elevation_max_rad);
+        if !(lo.is_finite() && hi.is_finite() && lo >= -FRAC_PI_2 && hi <= FRAC_PI_2 + 1e-12 && hi > lo) {
+            return bad("sun elevation range", format!("{}°..{}° must satisfy -90 <= min < max <= 90", lo.to_degrees(), hi.to_degrees()));
+        }
+        if !(self.bottom_radius_m.is_finite() && self.bottom_radius_m > 0.0) {
+            return bad("planet radius", format!("{} m", self.bottom_radius_m));
+        }
+        Ok(())
+    }
+
+    pub fn rows(&self) -> usize {
+        self.altitude_count * self.sun_elevation_count
+    }
+    pub fn directions(&self) -> usize {
+        self.azimuth_count * self.elevation_count
+    }
+
+    fn fraction(i: usize, n: usize) -> f64 {
+        i as f64 / (n - 1) as f64
+    }
+
+    pub fn altitude_m(&self, i: usize) -> f64 {
+        let f = Self::fraction(i, self.altitude_count);
+        self.altitude_min_m + (self.altitude_max_m - self.altitude_min_m) * f * f
+    }
+    /// Fractional altitude index (clamped to the axis).
+    pub fn altitude_coord(&self, altitude_m: f64) -> f64 {
+        let f = ((altitude_m - self.altitude_min_m) / (self.altitude_max_m - self.altitude_min_m)).clamp(0.0, 1.0);
+        f.sqrt() * (self.altitude_count - 1) as f64
+    }
+
+    pub fn sun_elevation_rad(&self, i: usize) -> f64 {
+        let f = Self::fraction(i, self.sun_elevation_count);
+        let (a, b) = (self.sun_elevation_min_rad.sin(), self.sun_elevation_max_rad.sin());
+        (a + (b - a) * f).clamp(-1.0, 1.0).asin()
+    }
+    pub fn sun_elevation_coord(&self, sun_elevation_rad: f64) -> f64 {
+        let (a, b) = (self.sun_elevation_min_rad.sin(), self.sun_elevation_max_rad.sin());
+        ((sun_elevation_rad.sin() - a) / (b - a)).clamp(0.0, 1.0) * (self.sun_elevation_count - 1) as f64
+    }
+
+    /// Relative azimuth of sky-map column i, rad in [0, π].
+    pub fn azimuth_rad(&self, i: usize) -> f64 {
+        let f = Self::fraction(i, self.azimuth_count);
+        PI * (f + f * f) * 0.5
+    }
+    /// Fractional column of a relative azimuth (any angle: folded into [0, π] by symmetry).
+    pub fn azimuth_coord(&self, azimuth_rad: f64) -> f64 {
+        let a = azimuth_rad.rem_euclid(2.0 * PI);
+        let theta = if a > PI { 2.0 * PI - a } else { a };
+        let f = (-1.0 + (1.0 + 8.0 * theta / PI).sqrt()) * 0.5;
+        f.clamp(0.0, 1.0) * (self.azimuth_count - 1) as f64
+    }
+
+    /// Elevation of the geometric horizon seen from an altitude, rad (≤ 0).
+    pub fn horizon_elevation_rad(&self, altitude_m: f64) -> f64 {
+        -(self.bottom_radius_m / (self.bottom_radius_m + altitude_m.max(0.0))).min(1.0).acos()
+    }
+
+    /// Elevation of sky-map row j seen from an altitude, rad.
+    pub fn elevation_rad(&self, j: usize, altitude_m: f64) -> f64 {
+        let f = Self::fraction(j, self.elevation_count);
+        let delta = self.horizon_elevation_rad(altitude_m);
+        if f >= 0.5 {
+            delta + (FRAC_PI_2 - delta) * (2.0 * f - 1.0).powi(2)
+        } else {
+            delta - (delta + FRAC_PI_2) * (1.0 - 2.0 * f).powi(2)
+        }
+    }
+    /// Fractional row of an elevation seen from an altitude.
+    pub fn elevation_coord(&self, elevation_rad: f64, altitude_m: f64) -> f64 {
+        let delta = self.horizon_elevation_rad(altitude_m);
+        let e = elevation_rad.clamp(-FRAC_PI_2, FRAC_PI_2);
+        let f = if e >= delta {
+            0.5 + 0.5 * ((e - delta) / (FRAC_PI_2 - delta)).sqrt()
+        } else {
+            0.5 - 0.5 * ((delta - e) / (delta + FRAC_PI_2)).sqrt()
+        };
+        f.clamp(0.0, 1.0) * (self.elevation_count - 1) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn axes() -> TableAxes {
+        TableAxes {
+            altitude_count: 32,
+            altitude_min_m: 0.0,
+            altitude_max_m: 20e3,
+            sun_elevation_count: 128,
+            sun_elevation_min_rad: (-12.0f64).to_radians(),
+            sun_elevation_max_rad: FRAC_PI_2,
+            azimuth_count: 64,
+            elevation_count: 64,
+            bottom_radius_m: 6360e3,
+        }
+    }
+
+    #[test]
+    fn mappings_invert() {
+        let a = axes();
+        a.validate().unwrap();
+        for i in 0..a.altitude_count {
+            assert!((a.altitude_coord(a.altitude_m(i)) - i as f64).abs() < 1e-9);
+        }
+        for i in 0..a.sun_elevation_count {
+            assert!((a.sun_elevation_coord(a.sun_elevation_rad(i)) - i as f64).abs() < 1e-6);
+        }
+        for i in 0..a.azimuth_count {
+            assert!((a.azimuth_coord(a.azimuth_rad(i)) - i as f64).abs() < 1e-9);
+            assert!((a.azimuth_coord(-a.azimuth_rad(i)) - i as f64).abs() < 1e-9);
+        }
+        for h in [0.0, 7000.0, 20e3] {
+            for j in 0..a.elevation_count {
+                assert!((a.elevation_coord(a.elevation_rad(j, h), h) - j as f64).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn horizon_sits_between_the_middle_rows() {
+        let a = axes();
+        let h = 12e3;
+        let delta = a.horizon_elevation_rad(h);
+        assert!((delta.to_degrees() + 3.52).abs() < 0.05, "{}", delta.to_degrees());
+        assert!(a.elevation_rad(31, h) < delta && a.elevation_rad(32, h) > delta);
+        assert!((a.elevation_rad(63, h) - FRAC_PI_2).abs() < 1e-12);
+        assert!((a.elevation_rad(0, h) + FRAC_PI_2).abs() < 1e-12);
+    }
+}

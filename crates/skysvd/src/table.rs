@@ -1,0 +1,234 @@
+//! The 4-D sky table I(h, φ_sun, θ, φ) and its `.skytable` file (docs/formats.md).
+
+use crate::axes::TableAxes;
+use crate::container::{self, Block, Container};
+use crate::error::{Error, Result};
+use serde_json::{json, Map, Value};
+use std::path::Path;
+
+pub const TABLE_MAGIC: &[u8; 8] = b"SKYTABLE";
+pub const TABLE_VERSION: u32 = 1;
+
+/// What a table's channels hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChannelSet {
+    /// Linear sRGB radiance, W·m⁻²·sr⁻¹ (CIE 1931-weighted).
+    Rgb,
+    /// CIE 1931 XYZ, W·m⁻²·sr⁻¹.
+    Xyz,
+    /// Luminance, cd/m².
+    Luminance,
+}
+
+impl ChannelSet {
+    pub fn names(&self) -> Vec<String> {
+        match self {
+            ChannelSet::Rgb => vec!["r".into(), "g".into(), "b".into()],
+            ChannelSet::Xyz => vec!["x".into(), "y".into(), "z".into()],
+            ChannelSet::Luminance => vec!["luminance".into()],
+        }
+    }
+    pub fn unit(&self) -> &'static str {
+        match self {
+            ChannelSet::Luminance => "cd m^-2",
+            _ => "W m^-2 sr^-1",
+        }
+    }
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "rgb" => Ok(ChannelSet::Rgb),
+            "xyz" => Ok(ChannelSet::Xyz),
+            "luminance" => Ok(ChannelSet::Luminance),
+            _ => Err(Error::invalid("channels", format!("'{s}' (expected rgb, xyz or luminance)"))),
+        }
+    }
+    fn from_names(names: &[String]) -> Option<Self> {
+        [ChannelSet::Rgb, ChannelSet::Xyz, ChannelSet::Luminance].into_iter().find(|c| c.names() == names)
+    }
+    pub fn count(&self) -> usize {
+        self.names().len()
+    }
+}
+
+/// A baked table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkyTable {
+    pub axes: TableAxes,
+    pub channels: ChannelSet,
+    pub atmosphere_name: String,
+    pub atmosphere_hash: u64,
+    /// Canonical TOML of the atmosphere (so a table says exactly what it was baked from).
+    pub atmosphere_toml: String,
+    pub top_radius_m: f64,
+    /// `[altitude][sun][elevation row][azimuth column][channel]`.
+    pub radiance: Vec<f32>,
+    /// Transmittance from the viewpoint to the sun, weighted by the solar spectrum per channel:
+    /// `[altitude][sun][channel]`.
+    pub sun_transmittance: Vec<f32>,
+    /// Solar irradiance at the top of the atmosphere per channel (W·m⁻² or lux).
+    pub toa_irradiance: Vec<f64>,
+}
+
+impl SkyTable {
+    pub fn channel_count(&self) -> usize {
+        self.channels.count()
+    }
+
+    /// Index of an entry.
+    #[inline]
+    pub fn index(&self, altitude: usize, sun: usize, row: usize, column: usize) -> usize {
+        let a = &self.axes;
+        (((altitude * a.sun_elevation_count + sun) * a.elevation_count + row) * a.azimuth_count + column) * self.channel_count()
+    }
+
+    /// Values of one sky map (one (altitude, sun) row of the SVD matrix).
+    pub fn sky_map(&self, altitude: usize, sun: usize) -> &[f32] {
+        let len = self.axes.directions() * self.channel_count();
+        let start = self.index(altitude, sun, 0, 0);
+        &self.radiance[start..start + len]
+    }
+
+    fn header(&self) -> Map<String, Value> {
+        let a = &self.axes;
+        let mut h = Map::new();
+        h.insert("format".into(), json!("skysvd-table"));
+        h.insert("version".into(), json!(TABLE_VERSION));
+        h.insert(
+            "atmosphere".into(),
+            json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash), "toml": self.atmosphere_toml}),
+        );
+        h.insert("channels".into(), json!(self.channels.names()));
+        h.insert("radiance_unit".into(), json!(self.channels.unit()));
+        h.insert("planet".into(), json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}));
+        h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
+        h.insert(
+            "sun_elevation".into(),
+            json!({"count": a.sun_elevation_count, "min_deg": a.sun_elevation_min_rad.to_degrees(), "max_deg": a.sun_elevation_max_rad.to_degrees(), "mapping": "sine"}),
+        );
+        h.insert(
+            "sky_map".into(),
+            json!({"azimuth_count": a.azimuth_count, "elevation_count": a.elevation_count, "azimuth_mapping": "quadratic", "elevation_mapping": "horizon-sqrt"}),
+        );
+        h.insert("toa_irradiance".into(), json!(self.toa_irradiance));
+        h
+    }
+
+    /// Serialises to the `.skytable` container.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let a = &self.axes;
+        let nc = self.channel_count();
+        container::encode(
+            TABLE_MAGIC,
+            TABLE_VERSION,
+            self.header(),
+            &[
+                Block {
+                    name: "radiance",
+                    dtype: "f32",
+                    shape: vec![a.altitude_count, a.sun_elevation_count, a.elevation_count, a.azimuth_count, nc],
+                    bytes: container::f32_bytes(&self.radiance),
+                },
+                Block {
+                    name: "sun_transmittance",
+                    dtype: "f32",
+                    shape: vec![a.altitude_count, a.sun_elevation_count, nc],
+                    bytes: container::f32_bytes(&self.sun_transmittance),
+                },
+            ],
+        )
+    }
+
+    /// Writes atomically (temp file, then rename).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        container::write_atomic(path, &self.to_bytes())
+    }
+
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::from_container(&Container::read(path, TABLE_MAGIC, TABLE_VERSION)?)
+    }
+
+    pub fn from_bytes(name: &str, bytes: Vec<u8>) -> Result<Self> {
+        Self::from_container(&Container::decode(name, bytes, TABLE_MAGIC, TABLE_VERSION)?)
+    }
+
+    fn from_container(c: &Container) -> Result<Self> {
+        let (axes, top_radius_m) = read_axes(c)?;
+        let names: Vec<String> = c
+            .field("channels")?
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+            .unwrap_or_default();
+        let channels = ChannelSet::from_names(&names).ok_or_else(|| c.error(format!("unknown channel set {names:?}")))?;
+        let nc = channels.count();
+        let atmosphere = c.field("atmosphere")?;
+        let text = |v: &Value, k: &str| v.get(k).and_then(Value::as_str).map(String::from).ok_or_else(|| c.error(format!("header lacks atmosphere.{k}")));
+        let hash_text = text(atmosphere, "hash")?;
+        let atmosphere_hash = u64::from_str_radix(&hash_text, 16).map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
+        let toa_irradiance: Vec<f64> = c
+            .field("toa_irradiance")?
+            .as_array()
+            .map(|a| a.iter().filter_map(Value::as_f64).collect())
+            .unwrap_or_default();
+        if toa_irradiance.len() != nc {
+            return Err(c.error(format!("toa_irradiance has {} values for {nc} channels", toa_irradiance.len())));
+        }
+        Ok(SkyTable {
+            radiance: c.f32_block("radiance", &[axes.altitude_count, axes.sun_elevation_count, axes.elevation_count, axes.azimuth_count, nc])?,
+            sun_transmittance: c.f32_block("sun_transmittance", &[axes.altitude_count, axes.sun_elevation_count, nc])?,
+            axes,
+            channels,
+            atmosphere_name: text(atmosphere, "name")?,
+            atmosphere_hash,
+            atmosphere_toml: text(atmosphere, "toml")?,
+            top_radius_m,
+            toa_irradiance,
+        })
+    }
+}
+
+/// Reads and checks the axes in a table or model header.
+pub fn read_axes(c: &Container) -> Result<(TableAxes, f64)> {
+    let num = |section: &str, key: &str| -> Result<f64> {
+        c.field(section)?
+            .get(key)
+            .and_then(Value::as_f64)
+            .ok_or_else(|| c.error(format!("header lacks a number {section}.{key}")))
+    };
+    let count = |section: &str, key: &str| -> Result<usize> {
+        let v = num(section, key)?;
+        if v.fract() != 0.0 || v < 0.0 {
+            return Err(c.error(format!("{section}.{key} = {v} is not a count")));
+        }
+        Ok(v as usize)
+    };
+    for (section, expected) in [("altitude", "quadratic"), ("sun_elevation", "sine")] {
+        let m = c.field(section)?.get("mapping").and_then(Value::as_str).unwrap_or("");
+        if m != expected {
+            return Err(c.error(format!("{section}.mapping '{m}' is not supported (expected '{expected}')")));
+        }
+    }
+    let sky = c.field("sky_map")?;
+    for (key, expected) in [("azimuth_mapping", "quadratic"), ("elevation_mapping", "horizon-sqrt")] {
+        let m = sky.get(key).and_then(Value::as_str).unwrap_or("");
+        if m != expected {
+            return Err(c.error(format!("sky_map.{key} '{m}' is not supported (expected '{expected}')")));
+        }
+    }
+    let axes = TableAxes {
+        altitude_count: count("altitude", "count")?,
+        altitude_min_m: num("altitude", "min_m")?,
+        altitude_max_m: num("altitude", "max_m")?,
+        sun_elevation_count: count("sun_elevation", "count")?,
+        sun_elevation_min_rad: num("sun_elevation", "min_deg")?.to_radians(),
+        sun_elevation_max_rad: num("sun_elevation", "max_deg")?.to_radians(),
+        azimuth_count: count("sky_map", "azimuth_count")?,
+        elevation_count: count("sky_map", "elevation_count")?,
+        bottom_radius_m: num("planet", "bottom_radius_m")?,
+    };
+    axes.validate().map_err(|e| c.error(format!("inconsistent header: {e}")))?;
+    let top = num("planet", "top_radius_m")?;
+    if !(top > axes.bottom_radius_m) || axes.altitude_max_m > top - axes.bottom_radius_m + 1e-6 {
+        return Err(c.error("inconsistent header: altitudes exceed the atmosphere"));
+    }
+    Ok((axes, top))
+}
