@@ -1,8 +1,12 @@
 //! `skysvd`: the command-line front end. All logic lives in the `skysvd` library crate.
 
 mod bake;
+mod compress;
 mod progress;
 mod query;
+mod render;
+mod view;
+mod viewcmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -20,6 +24,16 @@ enum Command {
     Query(query::QueryArgs),
     /// Tabulate the 4-D sky I(altitude, sun elevation, azimuth, elevation) into a .skytable file.
     Bake(bake::BakeArgs),
+    /// Compress a .skytable by truncated SVD into a .skysvd model.
+    Compress(compress::CompressArgs),
+    /// Error report of a model against its table and the physical reference.
+    Eval(compress::EvalArgs),
+    /// Serve the real-time WebGL2 viewer (default: the built-in earth model, built and cached on first run).
+    View(viewcmd::ViewArgs),
+    /// Render a view of a model, table or the reference path to PNG or EXR.
+    Render(render::RenderArgs),
+    /// Display-speed benchmark: sky-map reconstruction, CPU frame, reference path.
+    Bench(render::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +41,11 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Query(args) => query::run(args),
         Command::Bake(args) => bake::run(args),
+        Command::Compress(args) => compress::run(args),
+        Command::Eval(args) => compress::run_eval(args),
+        Command::View(args) => viewcmd::run(args),
+        Command::Render(args) => render::run(args),
+        Command::Bench(args) => render::run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -300,6 +300,9 @@ export function parseModel(input) {
 
   const L = header.terms;
   need(isCount(L), 'terms must be a positive integer');
+  // How the term sum becomes radiance (docs/formats.md): linear, log (exp) or gamma (^2.4).
+  const transform = header.transform === undefined ? 'linear' : header.transform;
+  need(['linear', 'log', 'gamma'].includes(transform), `transform ${JSON.stringify(header.transform)} is not linear, log or gamma`);
   need(L <= 1024, 'terms must not exceed 1024');
 
   const A = alt.count;
@@ -368,6 +371,7 @@ export function parseModel(input) {
     s: sBlk.data,
     t: tBlk.data,
     tHalf: tBlk.raw, // Uint16Array of half bit patterns when dtype is f16, else null
+    transform,
     columnScale,
     sunTransmittance: sunT,
   };
@@ -408,6 +412,13 @@ export function interpolate(model, h, sunElDeg, out) {
 }
 
 /** Reconstruct one sky-map texel (row e, column z) from interpolated coefficients. */
+/** The model's transform of a term sum into (scaled) radiance; see docs/formats.md. */
+const TRANSFORMS = {
+  linear: (x) => x,
+  log: (x) => Math.exp(x),
+  gamma: (x) => Math.pow(Math.max(x, 0), 2.4),
+};
+
 export function skyMapTexel(model, interp, e, z, out = [0, 0, 0]) {
   const { L, E, Z } = model;
   const t = model.t;
@@ -422,9 +433,10 @@ export function skyMapTexel(model, interp, e, z, out = [0, 0, 0]) {
   }
   const cs = model.columnScale;
   const rs = interp.rowScale;
-  out[0] = rs * cs[base] * r;
-  out[1] = rs * cs[base + 1] * g;
-  out[2] = rs * cs[base + 2] * b;
+  const f = TRANSFORMS[model.transform];
+  out[0] = rs * cs[base] * f(r);
+  out[1] = rs * cs[base + 1] * f(g);
+  out[2] = rs * cs[base + 2] * f(b);
   return out;
 }
 

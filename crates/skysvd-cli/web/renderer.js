@@ -298,7 +298,7 @@ export class Renderer {
     this.tTex = tex;
     this.colTex = makeTexture2D(gl, gl.RGB32F, Z, E, gl.RGB, gl.FLOAT, model.columnScale, gl.NEAREST, gl.CLAMP_TO_EDGE);
     this.skyMap = this._target(Z, E);
-    this.skyMapProg = new Program(gl, SH.skyMapFS(L), 'sky map');
+    this.skyMapProg = new Program(gl, SH.skyMapFS(L, model.transform), 'sky map');
     this.sUniform = new Float32Array(depth);
     this.model = model;
     const err = gl.getError();

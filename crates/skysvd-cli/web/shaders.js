@@ -9,12 +9,14 @@ const vec2 P[3] = vec2[3](vec2(-1.0, -1.0), vec2(3.0, -1.0), vec2(-1.0, 3.0));
 void main() { gl_Position = vec4(P[gl_VertexID], 0.0, 1.0); }
 `;
 
-// Pass 1: reconstruct the sky map  column_scale[e][z] * sum_k s_k t_k[e][z]  into a float
+// Pass 1: reconstruct the sky map  column_scale[e][z] * f(sum_k s_k t_k[e][z])  into a float
+// (f the model's transform: identity, exp or ^2.4)
 // target of azimuth_count x elevation_count texels (row_scale is applied in pass 2, together
 // with the exposure: mathematically identical, and it keeps the stored values O(1), which
 // matters when the target falls back to half floats).
-export function skyMapFS(terms) {
+export function skyMapFS(terms, transform = 'linear') {
   const nv = Math.ceil(terms / 4);
+  const apply = { linear: 'acc', log: 'exp(acc)', gamma: 'pow(max(acc, vec3(0.0)), vec3(2.4))' }[transform];
   return `#version 300 es
 precision highp float;
 precision highp int;
@@ -35,7 +37,7 @@ void main() {
     acc += w.z * texelFetch(u_t, ivec3(p, 4 * j + 2), 0).rgb;
     acc += w.w * texelFetch(u_t, ivec3(p, 4 * j + 3), 0).rgb;
   }
-  o_color = vec4(max(acc * texelFetch(u_columnScale, p, 0).rgb, vec3(0.0)), 1.0);
+  o_color = vec4(max((${apply}) * texelFetch(u_columnScale, p, 0).rgb, vec3(0.0)), 1.0);
 }
 `;
 }

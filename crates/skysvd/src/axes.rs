@@ -43,7 +43,32 @@ pub fn cell(coord: f64, count: usize) -> (usize, f64) {
     (i, c - i as f64)
 }
 
+/// An altitude clamped to the axis (NaN → the minimum).
+pub fn clamp_altitude(axes: &TableAxes, altitude_m: f64) -> f64 {
+    if altitude_m.is_nan() {
+        axes.altitude_min_m
+    } else {
+        altitude_m.clamp(axes.altitude_min_m, axes.altitude_max_m)
+    }
+}
+
 impl TableAxes {
+    /// Bilinear weights over (altitude, sun) rows, clamped to the axes (NaN → the minimum):
+    /// (row index, weight) × 4.
+    pub fn row_weights(&self, altitude_m: f64, sun_elevation_rad: f64) -> [(usize, f64); 4] {
+        let e = if sun_elevation_rad.is_nan() { self.sun_elevation_min_rad } else { sun_elevation_rad };
+        let e = e.clamp(self.sun_elevation_min_rad, self.sun_elevation_max_rad);
+        let (ia, fa) = cell(self.altitude_coord(clamp_altitude(self, altitude_m)), self.altitude_count);
+        let (is, fs) = cell(self.sun_elevation_coord(e), self.sun_elevation_count);
+        let n = self.sun_elevation_count;
+        [
+            (ia * n + is, (1.0 - fa) * (1.0 - fs)),
+            (ia * n + is + 1, (1.0 - fa) * fs),
+            ((ia + 1) * n + is, fa * (1.0 - fs)),
+            ((ia + 1) * n + is + 1, fa * fs),
+        ]
+    }
+
     /// Checks counts and ranges (used on user input and on file headers).
     pub fn validate(&self) -> Result<()> {
         let bad = |what: &str, why: String| Err(Error::invalid(what, why));

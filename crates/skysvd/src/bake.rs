@@ -7,14 +7,15 @@
 //!   elevations and azimuths;
 //! - sun transmittance comes from a per-wavelength table (no exponential per sample);
 //! - orders ≥ 2 are smooth in sun elevation and direction: they are integrated (from the
-//!   solver's source table) on every second sun elevation, row and column, and interpolated.
+//!   solver's source table) on every second sun elevation and column, and interpolated.
 //!   Single scattering and the ground's reflection of the direct sun are evaluated at every
 //!   entry, since they carry the sharp features (aureole, horizon, sunset colours).
 //! The result matches `skysvd query` to ≲ 1 % (tested in `tests/bake.rs`).
 
 use crate::axes::TableAxes;
 use crate::error::Result;
-use crate::geometry::{distance_to_ground, distance_to_top, radius_at, sun_visible};
+use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
+use crate::geometry::{distance_to_ground, distance_to_top, radius_at, sun_visible_fraction};
 use crate::progress::Progress;
 use crate::ray::{RaySamples, Rules};
 use crate::sky::SkyEngine;
@@ -28,9 +29,12 @@ use std::f64::consts::PI;
 pub struct BakeSettings {
     pub axes: TableAxes,
     pub channels: ChannelSet,
-    /// Gauss–Legendre points per ray panel.
+    /// Gauss–Legendre points per ray panel for single scattering.
     pub points_per_panel: usize,
-    /// Orders ≥ 2 are integrated on every `multiple_step`-th sun elevation, row and column.
+    /// Gauss–Legendre points per ray panel for orders ≥ 2.
+    pub multiple_points_per_panel: usize,
+    /// Orders ≥ 2 are integrated on every `multiple_step`-th sun elevation and sky-map column
+    /// (every row: near the horizon they change too fast in elevation to interpolate).
     pub multiple_step: usize,
 }
 
@@ -51,7 +55,8 @@ impl BakeSettings {
                 bottom_radius_m,
             },
             channels: ChannelSet::Rgb,
-            points_per_panel: 4,
+            points_per_panel: 3,
+            multiple_points_per_panel: 2,
             multiple_step: 2,
         }
     }
@@ -110,14 +115,14 @@ struct Baker<'a> {
 }
 
 impl Baker<'_> {
-    fn view_ray(&self, r: f64, mu: f64, samples: &mut RaySamples) -> ViewRay {
+    fn view_ray(&self, r: f64, mu: f64, points_per_panel: usize, samples: &mut RaySamples) -> ViewRay {
         let m = &self.engine.medium;
         let nl = m.wavelength_count();
         let nc = m.constituents.len();
         let ns = m.scatterers.len();
         let ground = distance_to_ground(m.bottom_radius_m, r, mu);
         let length = ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
-        samples.fill(m, &self.rules, r, mu, length, &[], self.settings.points_per_panel);
+        samples.fill(m, &self.rules, r, mu, length, &[], points_per_panel);
         let n = samples.len();
         let mut ray = ViewRay { radius: vec![0.0; n], distance: vec![0.0; n], mu: vec![0.0; n], weights: vec![0.0; n * ns * nl], ground: None };
         let mut density = vec![0.0; nc];
@@ -159,7 +164,8 @@ impl Baker<'_> {
         for k in 0..ray.radius.len() {
             let rt = ray.radius[k];
             let mu_s_t = ((r * mu_s + ray.distance[k] * nu) / rt).clamp(-1.0, 1.0);
-            if !sun_visible(m.bottom_radius_m, rt, mu_s_t) {
+            let visible = sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD);
+            if visible == 0.0 {
                 continue;
             }
             self.sun_table.to_top(rt, mu_s_t, sun_t);
@@ -169,7 +175,7 @@ impl Baker<'_> {
                 for (si, p) in phase.iter().enumerate() {
                     s += p * w[si * nl + l];
                 }
-                out[l] += sun_t[l] * s;
+                out[l] += visible * sun_t[l] * s;
             }
         }
         for l in 0..nl {
@@ -240,9 +246,9 @@ impl Baker<'_> {
         let half = a.elevation_count / 2;
         let sub_sun = subsample(0, a.sun_elevation_count, step);
         let sub_col = subsample(0, a.azimuth_count, step);
-        let mut sub_row = subsample(0, half, step);
+        let mut sub_row = subsample(0, half, 1);
         let ground_rows = sub_row.len();
-        sub_row.extend(subsample(half, a.elevation_count, step));
+        sub_row.extend(subsample(half, a.elevation_count, 1));
         let mut samples = RaySamples::default();
         let (mut spectrum, mut sun_t, mut k_buf) = (vec![0.0; nl], vec![0.0; nl], vec![0.0; m.scatterers.len() * nl]);
         let mut pixel = vec![0.0f32; nch];
@@ -251,7 +257,9 @@ impl Baker<'_> {
         let mut multiple = vec![0.0f32; sub_sun.len() * sub_row.len() * sub_col.len() * nch];
         for row in 0..a.elevation_count {
             let (se, ce) = a.elevation_rad(row, h).sin_cos();
-            let ray = self.view_ray(r, se, &mut samples);
+            let ray = self.view_ray(r, se, self.settings.points_per_panel, &mut samples);
+            // Orders ≥ 2 vary slowly along the ray: fewer points suffice.
+            let ms_ray = self.view_ray(r, se, self.settings.multiple_points_per_panel, &mut samples);
             let sub_row_pos = sub_row.iter().position(|&x| x == row);
             for (s, &(ss, cs)) in sun.iter().enumerate() {
                 let sub_sun_pos = sub_sun.iter().position(|&x| x == s);
@@ -263,7 +271,7 @@ impl Baker<'_> {
                     slab[at..at + nch].copy_from_slice(&pixel);
                     if let (Some(rp), Some(sp)) = (sub_row_pos, sub_sun_pos) {
                         if let Some(cp) = sub_col.iter().position(|&x| x == i) {
-                            self.multiple(&ray, r, ss, nu, &mut k_buf, &mut spectrum);
+                            self.multiple(&ms_ray, r, ss, nu, &mut k_buf, &mut spectrum);
                             self.project(&spectrum, &mut pixel);
                             let at = ((sp * sub_row.len() + rp) * sub_col.len() + cp) * nch;
                             multiple[at..at + nch].copy_from_slice(&pixel);
@@ -288,7 +296,11 @@ impl Baker<'_> {
                         let v = |s, r, c| multiple[at(s, r, c) + ch] as f64;
                         let lerp_c = |s, r| (1.0 - wc) * v(s, r, c0) + wc * v(s, r, c1);
                         let lerp_r = |s| (1.0 - wr) * lerp_c(s, r0) + wr * lerp_c(s, r1);
-                        slab[dst + ch] += ((1.0 - ws) * lerp_r(s0) + ws * lerp_r(s1)) as f32;
+                        // Across sun elevations twilight light falls off exponentially:
+                        // interpolate geometrically where both neighbours are positive.
+                        let (v0, v1) = (lerp_r(s0), lerp_r(s1));
+                        let v = if v0 > 0.0 && v1 > 0.0 { v0.powf(1.0 - ws) * v1.powf(ws) } else { (1.0 - ws) * v0 + ws * v1 };
+                        slab[dst + ch] += v as f32;
                     }
                 }
             }
@@ -311,7 +323,7 @@ pub fn bake(engine: &SkyEngine, settings: &BakeSettings, progress: &dyn Progress
     let baker = Baker {
         engine,
         sun_table: engine.transmittance.spectral(&engine.medium),
-        rules: Rules::new(settings.points_per_panel),
+        rules: Rules::new(settings.points_per_panel.max(settings.multiple_points_per_panel)),
         weights,
         settings,
     };

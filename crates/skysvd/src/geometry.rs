@@ -80,6 +80,17 @@ pub fn shadow_crossings(bottom: f64, r: f64, mu: f64, mu_s: f64, nu: f64, t_max:
     }
 }
 
+/// Fraction of the sun's disc above the horizon of a point at radius r (Bruneton 2017's
+/// smoothstep approximation over the disc's angular radius ρ):
+/// smoothstep(−ρ sin θ_h, ρ sin θ_h, μ_s − cos θ_h), with sin θ_h = R/r, cos θ_h = −√(1 − (R/r)²).
+#[inline]
+pub fn sun_visible_fraction(bottom: f64, r: f64, mu_s: f64, angular_radius_rad: f64) -> f64 {
+    let sin_h = (bottom / r).min(1.0);
+    let width = angular_radius_rad * sin_h;
+    let x = ((mu_s - horizon_cos_zenith(bottom, r) + width) / (2.0 * width)).clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
 /// Whether the (point) sun is above the horizon of a point at radius r with sun cosine μ_s.
 #[inline]
 pub fn sun_visible(bottom: f64, r: f64, mu_s: f64) -> bool {

@@ -8,13 +8,15 @@
 //!             + [ground] T(x, x_d) (α/π) (E_sun μ_s,g T_sun(x_d) + E_diffuse(μ_s,g))  (Lambert)
 //!
 //! with β_i = ρ_i(r) β_i^s(λ) the scattering coefficient (m⁻¹), p_i the phase function (sr⁻¹),
-//! V the sun's visibility (planet shadow), E_sun in W·m⁻²·nm⁻¹ and
+//! V the visible fraction of the sun's disc (planet shadow, see
+//! `geometry::sun_visible_fraction`), E_sun in W·m⁻²·nm⁻¹ and
 //! K_i(y, ω) = ∫_{4π} p_i(ω·ω') L(y, ω') dω' the phase-weighted sky radiance at y
 //! (so that Σ_i β_i K_i is the scattering density J of Bruneton & Neyret 2008, eq. 7), all
 //! radiances in W·m⁻²·sr⁻¹·nm⁻¹.
 
 use crate::atmosphere::Medium;
-use crate::geometry::{distance_to_ground, distance_to_top, radius_at, shadow_crossings, sun_visible};
+use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
+use crate::geometry::{distance_to_ground, distance_to_top, radius_at, shadow_crossings, sun_visible_fraction};
 use crate::ray::{RaySamples, Rules};
 use crate::transmittance::TransmittanceTable;
 use std::f64::consts::PI;
@@ -206,7 +208,7 @@ impl<'a> Integrator<'a> {
         let r = r.clamp(m.bottom_radius_m, m.top_radius_m);
         let ground = distance_to_ground(m.bottom_radius_m, r, mu);
         let length = ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
-        if length <= 0.0 {
+        if length <= 0.0 && ground.is_none() {
             return;
         }
         scratch.breaks.clear();
@@ -232,7 +234,8 @@ impl<'a> Integrator<'a> {
             for (l, tau) in scratch.optical_depth.iter_mut().enumerate() {
                 *tau = m.constituents.iter().zip(view_columns).map(|(c, col)| c.extinction_per_m[l] * col).sum();
             }
-            if terms.single && sun_visible(m.bottom_radius_m, rt, mu_s_t) {
+            let visible = if terms.single { sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD) } else { 0.0 };
+            if visible > 0.0 {
                 self.transmittance.columns_to_top(rt, mu_s_t, &mut scratch.columns);
                 for l in 0..nl {
                     let mut tau = scratch.optical_depth[l];
@@ -241,7 +244,7 @@ impl<'a> Integrator<'a> {
                         tau += c.extinction_per_m[l] * scratch.columns[i];
                         scattering += scratch.density[i] * c.scattering_per_m[l] * phase[i];
                     }
-                    out[l] += w * m.solar_irradiance[l] * (-tau).exp() * scattering;
+                    out[l] += w * visible * m.solar_irradiance[l] * (-tau).exp() * scattering;
                 }
             }
             if let Some(sources) = terms.sources {

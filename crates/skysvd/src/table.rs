@@ -88,6 +88,24 @@ impl SkyTable {
         &self.radiance[start..start + len]
     }
 
+    /// The table's sky map at any (altitude, sun), linearly interpolated between its four
+    /// neighbouring rows (the uncompressed counterpart of `SkyModel::sky_map`). RGB tables only.
+    pub fn sky_map_at(&self, altitude_m: f64, sun_elevation_rad: f64) -> crate::model::SkyMap {
+        let len = self.axes.directions() * self.channel_count();
+        let mut values = vec![0.0f32; len];
+        for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
+            for (v, x) in values.iter_mut().zip(&self.radiance[row * len..(row + 1) * len]) {
+                *v += w as f32 * x;
+            }
+        }
+        crate::model::SkyMap {
+            axes: self.axes,
+            altitude_m: crate::axes::clamp_altitude(&self.axes, altitude_m),
+            sun_elevation_rad,
+            values,
+        }
+    }
+
     fn header(&self) -> Map<String, Value> {
         let a = &self.axes;
         let mut h = Map::new();
@@ -103,7 +121,7 @@ impl SkyTable {
         h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
         h.insert(
             "sun_elevation".into(),
-            json!({"count": a.sun_elevation_count, "min_deg": a.sun_elevation_min_rad.to_degrees(), "max_deg": a.sun_elevation_max_rad.to_degrees(), "mapping": "sine"}),
+            json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "sine"}),
         );
         h.insert(
             "sky_map".into(),
@@ -184,6 +202,11 @@ impl SkyTable {
             toa_irradiance,
         })
     }
+}
+
+/// Degrees for a file header, rounded to 1e-9° so that whole-degree inputs read back exactly.
+pub fn header_degrees(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e9).round() / 1e9
 }
 
 /// Reads and checks the axes in a table or model header.

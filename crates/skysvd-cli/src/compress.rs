@@ -1,0 +1,197 @@
+//! `skysvd compress` and `skysvd eval`: SVD compression of a table and its error report.
+
+use crate::progress::Bars;
+use anyhow::{bail, Context, Result};
+use skysvd::atmosphere::AtmosphereConfig;
+use skysvd::compress::{compress, CompressReport, CompressSettings};
+use skysvd::eval::{self, offgrid_errors, OffGridErrors, TermErrors};
+use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::sky::SkyEngine;
+use skysvd::table::SkyTable;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct CompressArgs {
+    /// The .skytable to compress.
+    table: PathBuf,
+    /// Output model.
+    #[arg(short, long, default_value = "sky.skysvd")]
+    output: PathBuf,
+    /// Target fixed-exposure error in 8-bit display values: a number of codes (1) or a fraction (1/255).
+    #[arg(long, default_value = "1/255")]
+    max_error: String,
+    /// Keep exactly this many terms instead of choosing the smallest meeting --max-error.
+    #[arg(long)]
+    terms: Option<usize>,
+    /// Storage precision of the factors.
+    #[arg(long, default_value = "f16")]
+    precision: String,
+    /// What the SVD factors: gamma (radiance^(1/2.4), default), log, or linear (the paper's).
+    #[arg(long, default_value = "gamma")]
+    transform: String,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// "1/255" → 1 code, "0.5" → 0.5 codes (values ≤ 1/64 are read as fractions of full scale).
+pub fn parse_max_error(s: &str) -> Result<f64> {
+    let value = match s.split_once('/') {
+        Some((a, b)) => {
+            let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+            a / b * 255.0
+        }
+        None => s.trim().parse::<f64>().with_context(|| format!("--max-error '{s}' is not a number"))?,
+    };
+    if !(value.is_finite() && value > 0.0) {
+        bail!("--max-error '{s}' must be positive");
+    }
+    Ok(value)
+}
+
+pub fn compress_table(table: &SkyTable, settings: &CompressSettings, bars: &Bars) -> Result<(SkyModel, CompressReport)> {
+    Ok(compress(table, settings, bars)?)
+}
+
+pub fn run(args: CompressArgs) -> Result<()> {
+    let start = Instant::now();
+    let table = SkyTable::load(&args.table)?;
+    let settings = CompressSettings {
+        max_code_error: parse_max_error(&args.max_error)?,
+        terms: args.terms,
+        precision: Precision::parse(&args.precision)?,
+        transform: Transform::parse(&args.transform)?,
+        ..CompressSettings::default()
+    };
+    if args.terms == Some(0) {
+        bail!("--terms must be at least 1");
+    }
+    let bars = Bars::new(args.quiet);
+    let (model, report) = compress_table(&table, &settings, &bars)?;
+    model.save(&args.output)?;
+    let chosen = &report.curve[model.terms - 1];
+    eprintln!(
+        "compressed {} -> {}: L = {} terms, {} bytes ({:.1} KB), {:.1} s",
+        args.table.display(),
+        args.output.display(),
+        model.terms,
+        chosen.model_bytes,
+        chosen.model_bytes as f64 / 1024.0,
+        start.elapsed().as_secs_f64()
+    );
+    print_errors(chosen);
+    if !report.met_target {
+        eprintln!("warning: {} terms do not meet --max-error {}", model.terms, args.max_error);
+    }
+    Ok(())
+}
+
+fn print_errors(e: &TermErrors) {
+    eprintln!(
+        "errors: fixed exposure max {:.3} codes; adaptive max {:.3}, p99.9 {:.3} codes; relative RMS {:.2e}",
+        e.fixed_max_code_error, e.adaptive_max_code_error, e.adaptive_p999_code_error, e.relative_rms_error
+    );
+}
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// The .skytable the model was compressed from.
+    table: PathBuf,
+    /// The .skysvd model.
+    model: PathBuf,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Random off-grid skies compared with the physical reference (0 skips the reference solve).
+    #[arg(long, default_value_t = 48)]
+    offgrid_skies: usize,
+    /// Random directions per off-grid sky.
+    #[arg(long, default_value_t = 128)]
+    offgrid_directions: usize,
+    /// Write the per-direction term map and singular-value plot PNGs with this path prefix.
+    #[arg(long)]
+    plots: Option<PathBuf>,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+pub fn run_eval(args: EvalArgs) -> Result<()> {
+    let table = SkyTable::load(&args.table)?;
+    let model = SkyModel::load(&args.model)?;
+    if model.axes != table.axes || model.atmosphere_hash != table.atmosphere_hash {
+        bail!("{} was not compressed from {}: axes or atmosphere differ", args.model.display(), args.table.display());
+    }
+    let bars = Bars::new(args.quiet);
+    let exposures = eval::exposures(&table);
+    let (curve, term_map) = eval::errors_by_terms(&table, &model, &exposures, 1.0);
+    let errors = curve[model.terms - 1].clone();
+    let model_bytes = std::fs::metadata(&args.model)?.len() as usize;
+    let offgrid: Option<OffGridErrors> = if args.offgrid_skies > 0 {
+        let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+        let engine = SkyEngine::new(config, &bars)?;
+        bars.finish();
+        Some(offgrid_errors(&model, &engine, args.offgrid_skies, args.offgrid_directions)?)
+    } else {
+        None
+    };
+    if let Some(prefix) = &args.plots {
+        write_plots(prefix, &model, &curve, &term_map)?;
+    }
+    let report = serde_json::json!({
+        "terms": model.terms,
+        "model_bytes": model_bytes,
+        "precision": model.precision.name(),
+        "fixed_max_code_error": errors.fixed_max_code_error,
+        "adaptive_max_code_error": errors.adaptive_max_code_error,
+        "adaptive_p999_code_error": errors.adaptive_p999_code_error,
+        "relative_rms_error": errors.relative_rms_error,
+        "offgrid_adaptive_max_code_error": offgrid.as_ref().map(|o| o.offgrid_adaptive_max_code_error),
+        "offgrid_adaptive_p999_code_error": offgrid.as_ref().map(|o| o.offgrid_adaptive_p999_code_error),
+        "offgrid_relative_rms_error": offgrid.as_ref().map(|o| o.offgrid_relative_rms_error),
+        "offgrid_samples": offgrid.as_ref().map(|o| o.skies * o.directions_per_sky),
+        "curve": curve,
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!("terms {} ({} bytes, {})", model.terms, model_bytes, model.precision.name());
+        print_errors(&errors);
+        if let Some(o) = &offgrid {
+            println!(
+                "off-grid vs reference ({} skies x {} directions): adaptive max {:.3} codes, p99.9 {:.3}, relative RMS {:.2e}",
+                o.skies, o.directions_per_sky, o.offgrid_adaptive_max_code_error, o.offgrid_adaptive_p999_code_error, o.offgrid_relative_rms_error
+            );
+        }
+        println!("terms  bytes    fixed_max  adaptive_max  adaptive_p999  relative_rms");
+        for e in &curve {
+            println!(
+                "{:>5}  {:>7}  {:>9.3}  {:>12.3}  {:>13.3}  {:>12.2e}",
+                e.terms, e.model_bytes, e.fixed_max_code_error, e.adaptive_max_code_error, e.adaptive_p999_code_error, e.relative_rms_error
+            );
+        }
+    }
+    Ok(())
+}
+
+fn write_plots(prefix: &Path, model: &SkyModel, curve: &[TermErrors], term_map: &[Option<usize>]) -> Result<()> {
+    let with = |suffix: &str| {
+        let mut p = prefix.as_os_str().to_owned();
+        p.push(suffix);
+        PathBuf::from(p)
+    };
+    skysvd::plot::term_map_png(&with("-term-map.png"), &model.axes, term_map, model.terms)?;
+    skysvd::plot::curve_png(&with("-error-curve.png"), curve)?;
+    // σ_k of the normalised matrix = ‖s_k‖ · ‖t_k‖ (the factors are orthogonal).
+    let cols = model.axes.directions() * 3;
+    let sigma: Vec<f64> = (0..model.terms)
+        .map(|k| {
+            let s: f64 = model.s.iter().skip(k).step_by(model.terms).map(|v| (*v as f64).powi(2)).sum();
+            let t: f64 = model.t[k * cols..(k + 1) * cols].iter().map(|v| (*v as f64).powi(2)).sum();
+            (s * t).sqrt()
+        })
+        .collect();
+    skysvd::plot::singular_values_png(&with("-singular-values.png"), &sigma)?;
+    Ok(())
+}

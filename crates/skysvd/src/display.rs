@@ -1,0 +1,136 @@
+//! Display encoding used by the error metrics and renderers: exposure, 8-bit sRGB codes,
+//! percentile exposure and tone mapping (docs/error.md, docs/rendering.md).
+
+use crate::axes::TableAxes;
+use crate::spectrum::{LUMINOUS_EFFICACY_LM_PER_W, SRGB_LUMINANCE_WEIGHTS};
+
+/// sRGB transfer function (IEC 61966-2-1) of a linear value in [0, 1].
+#[inline]
+pub fn srgb_encode(linear: f64) -> f64 {
+    let x = linear.clamp(0.0, 1.0);
+    if x <= 0.0031308 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// A fast table of 255 · srgb_encode(x) on [0, 1], linearly interpolated (error < 0.002 code).
+pub struct SrgbCodes {
+    table: Vec<f32>,
+}
+
+impl SrgbCodes {
+    const SIZE: usize = 1 << 16;
+
+    pub fn new() -> Self {
+        // Square-root spacing resolves the steep start of the curve.
+        let table = (0..=Self::SIZE)
+            .map(|i| {
+                let u = i as f64 / Self::SIZE as f64;
+                (255.0 * srgb_encode(u * u)) as f32
+            })
+            .collect();
+        SrgbCodes { table }
+    }
+
+    /// 255 · sRGB(clamp(x, 0, 1)) (continuous, not rounded).
+    #[inline]
+    pub fn code(&self, x: f32) -> f32 {
+        let u = x.clamp(0.0, 1.0).sqrt() * Self::SIZE as f32;
+        let i = (u as usize).min(Self::SIZE - 1);
+        let f = u - i as f32;
+        self.table[i] * (1.0 - f) + self.table[i + 1] * f
+    }
+}
+
+impl Default for SrgbCodes {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Luminance-proportional value of a pixel: Y of linear sRGB, or the single channel.
+#[inline]
+pub fn luminance_weight(pixel: &[f32]) -> f64 {
+    if pixel.len() == 3 {
+        SRGB_LUMINANCE_WEIGHTS.iter().zip(pixel).map(|(w, v)| w * *v as f64).sum()
+    } else if pixel.len() == 1 {
+        pixel[0] as f64
+    } else {
+        pixel.iter().map(|v| *v as f64).sum::<f64>() / pixel.len() as f64
+    }
+}
+
+/// Solid angle (sr, up to a constant factor) each sky-map texel stands for, at an altitude.
+pub fn texel_solid_angles(axes: &TableAxes, altitude_m: f64) -> Vec<f64> {
+    let (e, z) = (axes.elevation_count, axes.azimuth_count);
+    let mut w = vec![0.0; e * z];
+    let edge = |n: usize, i: usize, f: &dyn Fn(usize) -> f64| {
+        let lo = if i == 0 { f(0) } else { 0.5 * (f(i - 1) + f(i)) };
+        let hi = if i + 1 == n { f(n - 1) } else { 0.5 * (f(i) + f(i + 1)) };
+        (lo, hi)
+    };
+    for j in 0..e {
+        let (e0, e1) = edge(e, j, &|k| axes.elevation_rad(k, altitude_m));
+        let band = (e1.sin() - e0.sin()).abs();
+        for i in 0..z {
+            let (a0, a1) = edge(z, i, &|k| axes.azimuth_rad(k));
+            w[j * z + i] = band * (a1 - a0).abs();
+        }
+    }
+    w
+}
+
+/// The solid-angle-weighted `fraction` percentile of luminance over the sky above the horizon
+/// of a sky map `[row][column][channel]`: the value the adaptive exposure maps to white.
+pub fn sky_percentile(axes: &TableAxes, altitude_m: f64, map: &[f32], channels: usize, fraction: f64) -> f64 {
+    let weights = texel_solid_angles(axes, altitude_m);
+    let (e, z) = (axes.elevation_count, axes.azimuth_count);
+    let mut values: Vec<(f64, f64)> = (e / 2..e)
+        .flat_map(|j| (0..z).map(move |i| j * z + i))
+        .map(|k| (luminance_weight(&map[k * channels..(k + 1) * channels]), weights[k]))
+        .collect();
+    values.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = values.iter().map(|v| v.1).sum();
+    let mut acc = 0.0;
+    for (v, w) in &values {
+        acc += w;
+        if acc >= fraction * total {
+            return v.max(1e-30);
+        }
+    }
+    values.last().map_or(1.0, |v| v.0.max(1e-30))
+}
+
+/// Percentile used for exposure (the sky's 98th-percentile luminance maps to display white).
+pub const EXPOSURE_PERCENTILE: f64 = 0.98;
+
+/// Photographic exposure: the linear multiplier for an EV100 value, with the saturation-based
+/// convention L_max = 1.2 · 2^EV100 cd/m² (ISO 2720 / Lagarde & de Rousiers 2014), applied to
+/// radiance in W·m⁻²·sr⁻¹ (× 683 lm/W to luminance).
+pub fn exposure_from_ev100(ev100: f64) -> f64 {
+    LUMINOUS_EFFICACY_LM_PER_W / (1.2 * 2f64.powf(ev100))
+}
+
+/// Tone curve of the renderers: y = 1 − exp(−x) per channel (Bruneton 2017's demo).
+#[inline]
+pub fn tone_map(x: f64) -> f64 {
+    1.0 - (-x.max(0.0)).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn code_table_matches_the_transfer_function() {
+        let t = SrgbCodes::new();
+        for i in 0..=2000 {
+            let x = (i as f64 / 2000.0).powi(3);
+            assert!((t.code(x as f32) as f64 - 255.0 * srgb_encode(x)).abs() < 0.01, "{x}");
+        }
+        assert_eq!(t.code(-1.0), 0.0);
+        assert!((t.code(2.0) - 255.0).abs() < 1e-3);
+    }
+}

@@ -1,0 +1,242 @@
+//! Error metrics of a model against its table and against the physical reference
+//! (docs/error.md):
+//! - fixed exposure (the paper's): one exposure for the whole table, 1/L98 of the sea-level,
+//!   highest-sun sky, then 8-bit sRGB codes; max |before − after| in codes (continuous, not
+//!   rounded);
+//! - adaptive exposure: every (altitude, sun) sky exposed by its own 1/L98; max and 99.9th
+//!   percentile of the code error;
+//! - relative RMS error in linear radiance: per sky ‖before − after‖ / ‖before‖, RMS over skies;
+//! - off-grid: random (altitude, sun) between grid samples and random directions, the model
+//!   against the reference path (`skysvd query`), adaptive codes and relative RMS.
+//! L98 is the solid-angle-weighted 98th percentile of luminance above the horizon.
+
+use crate::display::{sky_percentile, SrgbCodes, EXPOSURE_PERCENTILE};
+use crate::model::SkyModel;
+use crate::scattering::Scratch;
+use crate::sky::{SkyEngine, View};
+use crate::table::SkyTable;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// The exposures of a table's rows.
+pub struct Exposures {
+    pub fixed: f64,
+    pub adaptive: Vec<f64>,
+}
+
+pub fn exposures(table: &SkyTable) -> Exposures {
+    let a = &table.axes;
+    let nc = table.channel_count();
+    let adaptive: Vec<f64> = (0..a.rows())
+        .into_par_iter()
+        .map(|row| {
+            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+            1.0 / sky_percentile(a, a.altitude_m(ai), table.sky_map(ai, si), nc, EXPOSURE_PERCENTILE)
+        })
+        .collect();
+    Exposures { fixed: adaptive[a.sun_elevation_count - 1], adaptive }
+}
+
+/// Errors of the model truncated to `terms` terms.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TermErrors {
+    pub terms: usize,
+    pub model_bytes: usize,
+    pub fixed_max_code_error: f64,
+    pub adaptive_max_code_error: f64,
+    pub adaptive_p999_code_error: f64,
+    pub relative_rms_error: f64,
+}
+
+/// Histogram resolution of code errors: 1/100 code up to 25 codes.
+const BINS: usize = 2500;
+const BIN_WIDTH: f64 = 0.01;
+
+struct Accum {
+    fixed: Vec<f64>,
+    adaptive: Vec<f64>,
+    histogram: Vec<u64>,
+    relative_sq: Vec<f64>,
+    direction_fixed: Vec<f32>,
+}
+
+impl Accum {
+    fn new(terms: usize, directions: usize) -> Self {
+        Accum {
+            fixed: vec![0.0; terms],
+            adaptive: vec![0.0; terms],
+            histogram: vec![0; terms * BINS],
+            relative_sq: vec![0.0; terms],
+            direction_fixed: vec![0.0; terms * directions],
+        }
+    }
+    fn merge(mut self, o: Accum) -> Accum {
+        for (a, b) in self.fixed.iter_mut().zip(&o.fixed) {
+            *a = a.max(*b);
+        }
+        for (a, b) in self.adaptive.iter_mut().zip(&o.adaptive) {
+            *a = a.max(*b);
+        }
+        for (a, b) in self.histogram.iter_mut().zip(&o.histogram) {
+            *a += b;
+        }
+        for (a, b) in self.relative_sq.iter_mut().zip(&o.relative_sq) {
+            *a += b;
+        }
+        for (a, b) in self.direction_fixed.iter_mut().zip(&o.direction_fixed) {
+            *a = a.max(*b);
+        }
+        self
+    }
+}
+
+/// Table-vs-model errors for every prefix 1..=model.terms of the model's terms, and per
+/// sky-map direction the smallest term count whose fixed-exposure error stays below
+/// `threshold_codes` over all rows (`None` if even all terms do not).
+pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures, threshold_codes: f64) -> (Vec<TermErrors>, Vec<Option<usize>>) {
+    let a = &table.axes;
+    let l = model.terms;
+    let cols = a.directions() * 3;
+    let dirs = a.directions();
+    let codes = SrgbCodes::new();
+    let acc = (0..a.rows())
+        .into_par_iter()
+        .fold(
+            || Accum::new(l, dirs),
+            |mut acc, row| {
+                let original = &table.radiance[row * cols..(row + 1) * cols];
+                let scale = model.row_scale[row];
+                let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
+                let norm: f64 = original.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().max(1e-300);
+                let mut sum = vec![0.0f32; cols];
+                let s = &model.s[row * l..(row + 1) * l];
+                for k in 0..l {
+                    let t = &model.t[k * cols..(k + 1) * cols];
+                    let (mut fixed, mut adaptive, mut sq) = (0.0f32, 0.0f32, 0.0f64);
+                    for c in 0..cols {
+                        sum[c] += s[k] * t[c];
+                        let v = model.transform.apply(sum[c], scale * model.column_scale[c]);
+                        let o = original[c];
+                        let fe = (codes.code(kf * o) - codes.code(kf * v)).abs();
+                        let ae = (codes.code(ka * o) - codes.code(ka * v)).abs();
+                        fixed = fixed.max(fe);
+                        adaptive = adaptive.max(ae);
+                        let d = &mut acc.direction_fixed[k * dirs + c / 3];
+                        *d = d.max(fe);
+                        acc.histogram[k * BINS + ((ae as f64 / BIN_WIDTH) as usize).min(BINS - 1)] += 1;
+                        sq += ((o - v) as f64).powi(2);
+                    }
+                    acc.fixed[k] = acc.fixed[k].max(fixed as f64);
+                    acc.adaptive[k] = acc.adaptive[k].max(adaptive as f64);
+                    acc.relative_sq[k] += sq / norm;
+                }
+                acc
+            },
+        )
+        .reduce(|| Accum::new(l, dirs), Accum::merge);
+    let total = (a.rows() * cols) as u64;
+    let curve = (0..l)
+        .map(|k| {
+            let hist = &acc.histogram[k * BINS..(k + 1) * BINS];
+            let mut seen = 0u64;
+            let target = (total as f64 * 0.999).ceil() as u64;
+            let p999 = hist
+                .iter()
+                .position(|n| {
+                    seen += n;
+                    seen >= target
+                })
+                .map_or(BINS as f64 * BIN_WIDTH, |b| (b + 1) as f64 * BIN_WIDTH);
+            TermErrors {
+                terms: k + 1,
+                model_bytes: truncated(model, k + 1).to_bytes().len(),
+                fixed_max_code_error: acc.fixed[k],
+                adaptive_max_code_error: acc.adaptive[k],
+                adaptive_p999_code_error: p999,
+                relative_rms_error: (acc.relative_sq[k] / a.rows() as f64).sqrt(),
+            }
+        })
+        .collect();
+    let term_map = (0..dirs)
+        .map(|d| (0..l).find(|k| acc.direction_fixed[k * dirs + d] < threshold_codes as f32).map(|k| k + 1))
+        .collect();
+    (curve, term_map)
+}
+
+/// The model keeping only its first `terms` terms.
+pub fn truncated(model: &SkyModel, terms: usize) -> SkyModel {
+    let l = model.terms;
+    let terms = terms.clamp(1, l);
+    let cols = model.axes.directions() * 3;
+    SkyModel {
+        terms,
+        s: model.s.chunks_exact(l).flat_map(|row| row[..terms].iter().copied()).collect(),
+        t: model.t[..terms * cols].to_vec(),
+        ..model.clone()
+    }
+}
+
+/// Off-grid errors against the physical reference.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OffGridErrors {
+    pub skies: usize,
+    pub directions_per_sky: usize,
+    pub offgrid_adaptive_max_code_error: f64,
+    pub offgrid_adaptive_p999_code_error: f64,
+    pub offgrid_relative_rms_error: f64,
+}
+
+/// Samples `skies` random (altitude, sun) points strictly between grid samples and
+/// `directions` random directions each (deterministic seed), comparing model and reference.
+pub fn offgrid_errors(model: &SkyModel, engine: &SkyEngine, skies: usize, directions: usize) -> crate::Result<OffGridErrors> {
+    let a = model.axes;
+    let mut state = 0x0FF6_81D5u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut cases = vec![];
+    for _ in 0..skies {
+        // Uniform in index coordinates, so every cell is sampled alike.
+        let fa = uniform() * (a.altitude_count - 1) as f64;
+        let fs = uniform() * (a.sun_elevation_count - 1) as f64;
+        let h = a.altitude_min_m + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
+        let (lo, hi) = (a.sun_elevation_min_rad.sin(), a.sun_elevation_max_rad.sin());
+        let sun = (lo + (hi - lo) * fs / (a.sun_elevation_count - 1) as f64).asin();
+        let dirs: Vec<(f64, f64)> = (0..directions).map(|_| (std::f64::consts::PI * uniform(), (2.0 * uniform() - 1.0).asin())).collect();
+        cases.push((h, sun, dirs));
+    }
+    let codes = SrgbCodes::new();
+    let results: Vec<(Vec<f32>, f64)> = cases
+        .par_iter()
+        .map_init(Scratch::default, |scratch, (h, sun, dirs)| -> crate::Result<(Vec<f32>, f64)> {
+            let map = model.sky_map(*h, *sun);
+            let k = 1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE);
+            let (mut errors, mut num, mut den) = (vec![], 0.0, 0.0);
+            for &(az, el) in dirs {
+                let spectrum = engine.spectral_radiance(&View { altitude_m: *h, sun_elevation_rad: *sun, view_azimuth_rad: az, view_elevation_rad: el }, scratch)?;
+                let reference = engine.colour(&spectrum).linear_srgb;
+                let got = map.radiance(az, el);
+                for c in 0..3 {
+                    let (r, g) = (reference[c] as f32, got[c]);
+                    errors.push((codes.code(k as f32 * r) - codes.code(k as f32 * g)).abs());
+                    num += ((r - g) as f64).powi(2);
+                    den += (r as f64).powi(2);
+                }
+            }
+            Ok((errors, num / den.max(1e-300)))
+        })
+        .collect::<crate::Result<_>>()?;
+    let mut all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
+    all.sort_by(f32::total_cmp);
+    let p999 = all.get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1))).copied().unwrap_or(0.0);
+    Ok(OffGridErrors {
+        skies,
+        directions_per_sky: directions,
+        offgrid_adaptive_max_code_error: all.last().copied().unwrap_or(0.0) as f64,
+        offgrid_adaptive_p999_code_error: p999 as f64,
+        offgrid_relative_rms_error: (results.iter().map(|r| r.1).sum::<f64>() / results.len().max(1) as f64).sqrt(),
+    })
+}

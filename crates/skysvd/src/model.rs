@@ -1,0 +1,347 @@
+//! The compressed sky model (`.skysvd`) and its runtime: the paper's display step.
+//!
+//! ```no_run
+//! use skysvd::model::SkyModel;
+//! let model = SkyModel::load(std::path::Path::new("earth.skysvd"))?;
+//! // Per frame: reconstruct the sky map at the current viewpoint and sun (≈ 0.1 ms) …
+//! let map = model.sky_map(7000.0, 20f64.to_radians());
+//! // … and look up any direction (azimuth relative to the sun, elevation), linear sRGB.
+//! let rgb = map.radiance(0.3, 0.1);
+//! let sun = model.sun_radiance(7000.0, 20f64.to_radians());
+//! # Ok::<(), skysvd::Error>(())
+//! ```
+//!
+//! Queries outside the axes clamp to the nearest end (altitude to [min, max], sun elevation
+//! to [min, max]); NaN inputs are treated as the axis minimum. Nothing panics or returns NaN.
+
+use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
+use crate::axes::{cell, TableAxes};
+use crate::axes::clamp_altitude;
+use crate::container::{self, Block, Container};
+use crate::error::{Error, Result};
+use crate::sky::SUN_LIMB_DARKENING_U;
+use crate::table::{header_degrees, read_axes};
+use serde_json::{json, Map, Value};
+use std::path::Path;
+
+pub const MODEL_MAGIC: &[u8; 8] = b"SKYSVDMD";
+pub const MODEL_VERSION: u32 = 1;
+
+/// Storage precision of the factors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Precision {
+    F16,
+    F32,
+}
+
+impl Precision {
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "f16" => Ok(Precision::F16),
+            "f32" => Ok(Precision::F32),
+            _ => Err(Error::invalid("precision", format!("'{s}' (expected f16 or f32)"))),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            Precision::F16 => "f16",
+            Precision::F32 => "f32",
+        }
+    }
+    /// Rounds a value to what the file will hold.
+    #[inline]
+    pub fn round(&self, v: f32) -> f32 {
+        match self {
+            Precision::F16 => half::f16::from_f32(v).to_f32(),
+            Precision::F32 => v,
+        }
+    }
+    fn bytes(&self, v: &[f32]) -> Vec<u8> {
+        match self {
+            Precision::F16 => container::f16_bytes(v),
+            Precision::F32 => container::f32_bytes(v),
+        }
+    }
+}
+
+/// How the factors combine into radiance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transform {
+    /// radiance = row_scale · column_scale · Σ_k s_k t_k (the paper's eq. 4, with scales).
+    Linear,
+    /// radiance = row_scale · column_scale · exp(Σ_k s_k t_k): the SVD of log radiance, where
+    /// the sky's multiplicative structure (attenuation along airmass) is of low rank.
+    Log,
+    /// radiance = row_scale · column_scale · max(Σ_k s_k t_k, 0)^2.4: the SVD of radiance
+    /// raised to 1/2.4, where (as for sRGB codes) equal errors are equally visible.
+    Gamma,
+}
+
+/// Exponent of the gamma transform (that of the sRGB curve).
+pub const GAMMA: f32 = 2.4;
+
+impl Transform {
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "linear" => Ok(Transform::Linear),
+            "log" => Ok(Transform::Log),
+            "gamma" => Ok(Transform::Gamma),
+            _ => Err(Error::invalid("transform", format!("'{s}' (expected gamma, log or linear)"))),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            Transform::Linear => "linear",
+            Transform::Log => "log",
+            Transform::Gamma => "gamma",
+        }
+    }
+    /// Radiance from the term sum and the two scales.
+    #[inline]
+    pub fn apply(&self, sum: f32, scale: f32) -> f32 {
+        match self {
+            Transform::Linear => sum * scale,
+            Transform::Log => sum.exp() * scale,
+            Transform::Gamma => sum.max(0.0).powf(GAMMA) * scale,
+        }
+    }
+}
+
+/// A loaded model. Channels are linear sRGB (W·m⁻²·sr⁻¹).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkyModel {
+    pub axes: TableAxes,
+    pub top_radius_m: f64,
+    pub terms: usize,
+    pub precision: Precision,
+    pub transform: Transform,
+    pub atmosphere_name: String,
+    pub atmosphere_hash: u64,
+    /// Per (altitude, sun) row: `[altitude][sun]`.
+    pub row_scale: Vec<f32>,
+    /// `[altitude][sun][term]`.
+    pub s: Vec<f32>,
+    /// `[term][elevation row][azimuth column][channel]`.
+    pub t: Vec<f32>,
+    /// `[elevation row][azimuth column][channel]`.
+    pub column_scale: Vec<f32>,
+    /// `[altitude][sun][channel]`.
+    pub sun_transmittance: Vec<f32>,
+    pub toa_irradiance_rgb: [f64; 3],
+}
+
+/// One reconstructed sky map: linear sRGB `[row][column][channel]` for a viewpoint and sun.
+#[derive(Debug, Clone)]
+pub struct SkyMap {
+    pub axes: TableAxes,
+    pub altitude_m: f64,
+    pub sun_elevation_rad: f64,
+    pub values: Vec<f32>,
+}
+
+impl SkyModel {
+    pub fn channels(&self) -> usize {
+        3
+    }
+    fn columns(&self) -> usize {
+        self.axes.directions() * 3
+    }
+
+    /// Reconstructs the sky map: s_k and log(row scale) interpolated bilinearly in the axes'
+    /// index coordinates, then row_scale · column_scale · Σ_k s_k t_k (or its exponential for
+    /// the log transform).
+    pub fn sky_map(&self, altitude_m: f64, sun_elevation_rad: f64) -> SkyMap {
+        let mut map = SkyMap { axes: self.axes, altitude_m: 0.0, sun_elevation_rad: 0.0, values: vec![0.0; self.columns()] };
+        self.sky_map_into(altitude_m, sun_elevation_rad, &mut map);
+        map
+    }
+
+    /// As [`Self::sky_map`], reusing `map`'s storage (no allocation per frame).
+    pub fn sky_map_into(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
+        let weights = self.axes.row_weights(altitude_m, sun_elevation_rad);
+        let l = self.terms;
+        let mut coefficients = vec![0.0f32; l];
+        let mut log_scale = 0.0;
+        for (row, w) in weights {
+            log_scale += w * (self.row_scale[row] as f64).max(1e-30).ln();
+            for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
+                *c += (w as f32) * s;
+            }
+        }
+        let scale = log_scale.exp() as f32;
+        let cols = self.columns();
+        map.values.resize(cols, 0.0);
+        map.values.iter_mut().for_each(|v| *v = 0.0);
+        for (k, c) in coefficients.iter().enumerate() {
+            for (v, t) in map.values.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
+                *v += c * t;
+            }
+        }
+        let transform = self.transform;
+        for (v, cs) in map.values.iter_mut().zip(&self.column_scale) {
+            *v = transform.apply(*v, scale * cs);
+        }
+        map.axes = self.axes;
+        map.altitude_m = clamp_altitude(&self.axes, altitude_m);
+        map.sun_elevation_rad = sun_elevation_rad;
+    }
+
+    /// Linear sRGB radiance for one direction (reconstructs a map: use [`Self::sky_map`] for many).
+    pub fn radiance(&self, altitude_m: f64, sun_elevation_rad: f64, azimuth_rad: f64, elevation_rad: f64) -> [f32; 3] {
+        self.sky_map(altitude_m, sun_elevation_rad).radiance(azimuth_rad, elevation_rad)
+    }
+
+    /// Transmittance to the sun per channel (bilinear over the axes).
+    pub fn sun_transmittance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
+        let mut out = [0.0f32; 3];
+        for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
+            for c in 0..3 {
+                out[c] += w as f32 * self.sun_transmittance[row * 3 + c];
+            }
+        }
+        out
+    }
+
+    /// Linear sRGB radiance at the centre of the sun's disc (W·m⁻²·sr⁻¹): transmitted
+    /// irradiance / (π ρ² (1 − u/3)); multiply by 1 − u(1 − cos α') toward the limb.
+    pub fn sun_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
+        let t = self.sun_transmittance(altitude_m, sun_elevation_rad);
+        let solid = std::f64::consts::PI * SUN_ANGULAR_RADIUS_RAD.powi(2) * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
+        [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c] / solid) as f32)
+    }
+
+    fn header(&self) -> Map<String, Value> {
+        let a = &self.axes;
+        let mut h = Map::new();
+        h.insert("format".into(), json!("skysvd-model"));
+        h.insert("version".into(), json!(MODEL_VERSION));
+        h.insert("atmosphere".into(), json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash)}));
+        h.insert("channels".into(), json!(["r", "g", "b"]));
+        h.insert(
+            "radiance_unit".into(),
+            json!("W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))"),
+        );
+        h.insert("planet".into(), json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}));
+        h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
+        h.insert(
+            "sun_elevation".into(),
+            json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "sine"}),
+        );
+        h.insert(
+            "sky_map".into(),
+            json!({"azimuth_count": a.azimuth_count, "elevation_count": a.elevation_count, "azimuth_mapping": "quadratic", "elevation_mapping": "horizon-sqrt"}),
+        );
+        h.insert(
+            "sun".into(),
+            json!({"angular_radius_rad": SUN_ANGULAR_RADIUS_RAD, "limb_darkening_u": SUN_LIMB_DARKENING_U, "toa_irradiance_rgb": self.toa_irradiance_rgb}),
+        );
+        h.insert("terms".into(), json!(self.terms));
+        h.insert("precision".into(), json!(self.precision.name()));
+        h.insert("transform".into(), json!(self.transform.name()));
+        h
+    }
+
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let a = &self.axes;
+        let p = self.precision;
+        let (na, ns, ne, nz, l) = (a.altitude_count, a.sun_elevation_count, a.elevation_count, a.azimuth_count, self.terms);
+        container::encode(
+            MODEL_MAGIC,
+            MODEL_VERSION,
+            self.header(),
+            &[
+                Block { name: "row_scale", dtype: "f32", shape: vec![na, ns], bytes: container::f32_bytes(&self.row_scale) },
+                Block { name: "s", dtype: p.name(), shape: vec![na, ns, l], bytes: p.bytes(&self.s) },
+                Block { name: "t", dtype: p.name(), shape: vec![l, ne, nz, 3], bytes: p.bytes(&self.t) },
+                Block { name: "column_scale", dtype: p.name(), shape: vec![ne, nz, 3], bytes: p.bytes(&self.column_scale) },
+                Block { name: "sun_transmittance", dtype: p.name(), shape: vec![na, ns, 3], bytes: p.bytes(&self.sun_transmittance) },
+            ],
+        )
+    }
+
+    /// Writes atomically (temp file, then rename).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        container::write_atomic(path, &self.to_bytes())
+    }
+
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::from_container(&Container::read(path, MODEL_MAGIC, MODEL_VERSION)?)
+    }
+
+    pub fn from_bytes(name: &str, bytes: Vec<u8>) -> Result<Self> {
+        Self::from_container(&Container::decode(name, bytes, MODEL_MAGIC, MODEL_VERSION)?)
+    }
+
+    fn from_container(c: &Container) -> Result<Self> {
+        let (axes, top_radius_m) = read_axes(c)?;
+        let channels = c.field("channels")?;
+        if channels != &json!(["r", "g", "b"]) {
+            return Err(c.error(format!("channels {channels} are not [\"r\",\"g\",\"b\"]")));
+        }
+        let terms = c.field("terms")?.as_u64().filter(|t| (1..=4096).contains(t)).ok_or_else(|| c.error("terms must be a count in 1..=4096"))? as usize;
+        let precision = Precision::parse(c.field("precision")?.as_str().unwrap_or("")).map_err(|e| c.error(e.to_string()))?;
+        let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or("")).map_err(|e| c.error(e.to_string()))?;
+        let block = |name: &str, shape: &[usize]| match precision {
+            Precision::F16 => c.f16_block(name, shape),
+            Precision::F32 => c.f32_block(name, shape),
+        };
+        let (na, ns, ne, nz) = (axes.altitude_count, axes.sun_elevation_count, axes.elevation_count, axes.azimuth_count);
+        let atmosphere = c.field("atmosphere")?;
+        let hash_text = atmosphere.get("hash").and_then(Value::as_str).unwrap_or("");
+        let atmosphere_hash = u64::from_str_radix(hash_text, 16).map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
+        let toa: Vec<f64> = c
+            .field("sun")?
+            .get("toa_irradiance_rgb")
+            .and_then(Value::as_array)
+            .map(|a| a.iter().filter_map(Value::as_f64).collect())
+            .unwrap_or_default();
+        if toa.len() != 3 {
+            return Err(c.error("sun.toa_irradiance_rgb must hold 3 numbers"));
+        }
+        let row_scale = c.f32_block("row_scale", &[na, ns])?;
+        if row_scale.iter().any(|v| *v < 0.0) {
+            return Err(c.error("row_scale holds negative values"));
+        }
+        Ok(SkyModel {
+            s: block("s", &[na, ns, terms])?,
+            t: block("t", &[terms, ne, nz, 3])?,
+            column_scale: block("column_scale", &[ne, nz, 3])?,
+            sun_transmittance: block("sun_transmittance", &[na, ns, 3])?,
+            row_scale,
+            axes,
+            top_radius_m,
+            terms,
+            precision,
+            transform,
+            atmosphere_name: atmosphere.get("name").and_then(Value::as_str).unwrap_or("").to_string(),
+            atmosphere_hash,
+            toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
+        })
+    }
+}
+
+impl SkyMap {
+    /// Linear sRGB radiance for a direction: azimuth relative to the sun (any angle, folded by
+    /// the mirror symmetry) and elevation (rad), bilinear between texels.
+    #[inline]
+    pub fn radiance(&self, azimuth_rad: f64, elevation_rad: f64) -> [f32; 3] {
+        let a = &self.axes;
+        let az = if azimuth_rad.is_finite() { azimuth_rad } else { 0.0 };
+        let el = if elevation_rad.is_finite() { elevation_rad } else { 0.0 };
+        self.lookup(a.azimuth_coord(az), a.elevation_coord(el, self.altitude_m))
+    }
+
+    /// Bilinear lookup at fractional (column, row) coordinates.
+    #[inline]
+    pub fn lookup(&self, column: f64, row: f64) -> [f32; 3] {
+        let a = &self.axes;
+        let (i, fi) = cell(column, a.azimuth_count);
+        let (j, fj) = cell(row, a.elevation_count);
+        let (fi, fj) = (fi as f32, fj as f32);
+        let z = a.azimuth_count;
+        let at = |j: usize, i: usize| (j * z + i) * 3;
+        let (p00, p01, p10, p11) = (at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1));
+        let v = &self.values;
+        [0, 1, 2].map(|c| (1.0 - fj) * ((1.0 - fi) * v[p00 + c] + fi * v[p01 + c]) + fj * ((1.0 - fi) * v[p10 + c] + fi * v[p11 + c]))
+    }
+}

@@ -1,0 +1,305 @@
+//! CPU rendering of a sky map through a camera: the paper's display step on the CPU.
+//!
+//! World frame: z up; a direction of azimuth α (rad, from +x toward +y) and elevation e is
+//! (cos e cos α, cos e sin α, sin e). The sun sits at `sun_azimuth_rad`; the sky map is indexed
+//! by the azimuth relative to it. Camera yaw is the azimuth of the view centre, pitch its
+//! elevation. Projections: perspective (horizontal field of view), fisheye (equidistant, the
+//! field of view across the image's shorter side) and equirectangular (the whole sphere).
+//! Display: x = exposure · radiance, y = 1 − exp(−x) per channel, then sRGB (docs/rendering.md).
+
+use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
+use crate::display::{exposure_from_ev100, sky_percentile, srgb_encode, tone_map, EXPOSURE_PERCENTILE};
+use crate::error::{Error, Result};
+use crate::model::SkyMap;
+use crate::scattering::Scratch;
+use crate::sky::{SkyEngine, View, SUN_LIMB_DARKENING_U};
+use rayon::prelude::*;
+use std::f32::consts::{FRAC_PI_2, PI};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Projection {
+    Perspective,
+    Fisheye,
+    Equirect,
+}
+
+impl Projection {
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "perspective" => Ok(Projection::Perspective),
+            "fisheye" => Ok(Projection::Fisheye),
+            "equirect" => Ok(Projection::Equirect),
+            _ => Err(Error::invalid("projection", format!("'{s}' (expected perspective, fisheye or equirect)"))),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    pub yaw_rad: f64,
+    pub pitch_rad: f64,
+    pub fov_rad: f64,
+    pub projection: Projection,
+    pub width: usize,
+    pub height: usize,
+}
+
+impl Camera {
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
+            return Err(Error::invalid("image size", format!("{}x{} (each side must be 1..=16384)", self.width, self.height)));
+        }
+        if !(self.fov_rad.is_finite() && self.fov_rad > 0.0 && self.fov_rad < std::f64::consts::PI * 2.0) {
+            return Err(Error::invalid("field of view", format!("{}° must lie in (0, 360)", self.fov_rad.to_degrees())));
+        }
+        if self.projection == Projection::Perspective && self.fov_rad >= std::f64::consts::PI * 0.999 {
+            return Err(Error::invalid("field of view", "a perspective view needs less than 180°"));
+        }
+        if !(self.yaw_rad.is_finite() && self.pitch_rad.is_finite() && self.pitch_rad.abs() <= std::f64::consts::FRAC_PI_2) {
+            return Err(Error::invalid("camera", "yaw must be finite and pitch within -90..=90°"));
+        }
+        Ok(())
+    }
+
+    /// World direction through the centre of pixel (x, y); `None` outside a fisheye circle.
+    #[inline]
+    fn direction(&self, basis: &Basis, x: usize, y: usize) -> Option<[f32; 3]> {
+        let (w, h) = (self.width as f32, self.height as f32);
+        let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
+        match self.projection {
+            Projection::Perspective => {
+                let u = (2.0 * px / w - 1.0) * basis.tan_half;
+                let v = (1.0 - 2.0 * py / h) * basis.tan_half * h / w;
+                Some(normalise(add3(basis.forward, add3(scale3(basis.right, u), scale3(basis.up, v)))))
+            }
+            Projection::Fisheye => {
+                let m = w.min(h);
+                let (u, v) = ((2.0 * px - w) / m, (h - 2.0 * py) / m);
+                let r = (u * u + v * v).sqrt();
+                let angle = r * basis.half_fov;
+                if angle > PI || r > 1.0 + 1e-6 {
+                    return None;
+                }
+                let (s, c) = angle.sin_cos();
+                let (du, dv) = if r > 0.0 { (u / r, v / r) } else { (0.0, 0.0) };
+                Some(add3(scale3(basis.forward, c), add3(scale3(basis.right, s * du), scale3(basis.up, s * dv))))
+            }
+            Projection::Equirect => {
+                let azimuth = self.yaw_rad as f32 + (px / w - 0.5) * 2.0 * PI;
+                let elevation = FRAC_PI_2 - py / h * PI;
+                let (se, ce) = elevation.sin_cos();
+                Some([ce * azimuth.cos(), ce * azimuth.sin(), se])
+            }
+        }
+    }
+}
+
+struct Basis {
+    forward: [f32; 3],
+    right: [f32; 3],
+    up: [f32; 3],
+    tan_half: f32,
+    half_fov: f32,
+}
+
+fn add3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn scale3(a: [f32; 3], s: f32) -> [f32; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+fn normalise(a: [f32; 3]) -> [f32; 3] {
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    scale3(a, 1.0 / n)
+}
+
+fn basis(camera: &Camera) -> Basis {
+    let (sy, cy) = (camera.yaw_rad as f32).sin_cos();
+    let (sp, cp) = (camera.pitch_rad as f32).sin_cos();
+    let forward = [cp * cy, cp * sy, sp];
+    let right = [sy, -cy, 0.0];
+    let up = [-sp * cy, -sp * sy, cp];
+    Basis { forward, right, up, tan_half: (camera.fov_rad as f32 * 0.5).tan(), half_fov: camera.fov_rad as f32 * 0.5 }
+}
+
+/// Exposure choice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exposure {
+    /// 1 / (98th-percentile sky luminance): eye adaptation.
+    Auto,
+    /// Photographic EV100 (saturation at 1.2 · 2^EV cd/m²).
+    Ev100(f64),
+}
+
+impl Exposure {
+    /// The linear multiplier for radiance in W·m⁻²·sr⁻¹.
+    pub fn scale(&self, map: &SkyMap) -> f64 {
+        match self {
+            Exposure::Auto => 1.0 / sky_percentile(&map.axes, map.altitude_m, &map.values, 3, EXPOSURE_PERCENTILE),
+            Exposure::Ev100(ev) => exposure_from_ev100(*ev),
+        }
+    }
+}
+
+/// Viewpoint and sun of a render.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scene {
+    pub sun_elevation_rad: f64,
+    pub sun_azimuth_rad: f64,
+    /// Sun-disc centre radiance (linear sRGB); zeros to omit the disc.
+    pub sun_radiance: [f32; 3],
+}
+
+/// Fast |atan2(y, x)| (max error ~1e-5 rad): a minimax polynomial on [0, 1] plus octant folding.
+#[inline]
+fn abs_atan2(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (mn, mx) = (ax.min(ay), ax.max(ay));
+    if mx == 0.0 {
+        return 0.0;
+    }
+    let a = mn / mx;
+    let s = a * a;
+    let mut r = ((-0.046_496_474 * s + 0.159_314_22) * s - 0.327_622_77) * s * a + a;
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    r
+}
+
+/// Linear radiance per pixel (row-major, RGB), sky from `map` plus the sun disc.
+pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
+    camera.validate()?;
+    let b = basis(camera);
+    let axes = map.axes;
+    let delta = axes.horizon_elevation_rad(map.altitude_m) as f32;
+    let (za, ze) = ((axes.azimuth_count - 1) as f32, (axes.elevation_count - 1) as f32);
+    let (sun_s, sun_c) = (scene.sun_elevation_rad as f32).sin_cos();
+    let sun_az = scene.sun_azimuth_rad as f32;
+    let sun_dir = [sun_c * sun_az.cos(), sun_c * sun_az.sin(), sun_s];
+    let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
+    let (cos_sun_az, sin_sun_az) = (sun_az.cos(), sun_az.sin());
+    let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
+    pixels.par_chunks_mut(camera.width).enumerate().for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate() {
+            let Some(d) = camera.direction(&b, x, y) else { continue };
+            // Relative azimuth: rotate the horizontal part by −sun azimuth.
+            let rx = d[0] * cos_sun_az + d[1] * sin_sun_az;
+            let ry = d[1] * cos_sun_az - d[0] * sin_sun_az;
+            let theta = abs_atan2(ry, rx);
+            let elevation = d[2].clamp(-1.0, 1.0).asin();
+            let column = (-1.0 + (1.0 + 8.0 / PI * theta).sqrt()) * 0.5 * za;
+            let f = if elevation >= delta {
+                0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
+            } else {
+                0.5 - 0.5 * ((delta - elevation) / (delta + FRAC_PI_2)).sqrt()
+            };
+            let mut rgb = map.lookup(column as f64, (f * ze) as f64);
+            let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
+            if cos_sun > cos_radius && elevation > delta {
+                let rho = cos_sun.min(1.0).acos() / SUN_ANGULAR_RADIUS_RAD as f32;
+                let limb = 1.0 - SUN_LIMB_DARKENING_U as f32 * (1.0 - (1.0 - rho * rho).max(0.0).sqrt());
+                for c in 0..3 {
+                    rgb[c] += scene.sun_radiance[c] * limb;
+                }
+            }
+            *out = rgb;
+        }
+    });
+    Ok(pixels)
+}
+
+/// The same frame from the physical reference path, per pixel (slow; for comparisons).
+pub fn render_reference(engine: &SkyEngine, altitude_m: f64, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
+    camera.validate()?;
+    let b = basis(camera);
+    let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
+    pixels.par_chunks_mut(camera.width).enumerate().try_for_each_init(Scratch::default, |scratch, (y, row)| -> Result<()> {
+        for (x, out) in row.iter_mut().enumerate() {
+            let Some(d) = camera.direction(&b, x, y) else { continue };
+            let azimuth = (d[1] as f64).atan2(d[0] as f64) - scene.sun_azimuth_rad;
+            let elevation = (d[2] as f64).clamp(-1.0, 1.0).asin();
+            let view = View { altitude_m, sun_elevation_rad: scene.sun_elevation_rad, view_azimuth_rad: azimuth, view_elevation_rad: elevation };
+            let c = engine.colour(&engine.spectral_radiance(&view, scratch)?).linear_srgb;
+            *out = [c[0] as f32, c[1] as f32, c[2] as f32];
+        }
+        Ok(())
+    })?;
+    Ok(pixels)
+}
+
+/// A table mapping exposed linear values to 8-bit display codes through the tone curve and
+/// sRGB encoding (square-root spacing, interpolated; replaces exp and pow per pixel).
+pub struct DisplayCurve {
+    table: Vec<f32>,
+    max_x: f32,
+}
+
+impl DisplayCurve {
+    pub fn new() -> Self {
+        let n = 4096;
+        let max_x = 16.0f32; // 1 − e^{−16} rounds to full white
+        let table = (0..=n)
+            .map(|i| {
+                let u = i as f64 / n as f64;
+                (255.0 * srgb_encode(tone_map(u * u * max_x as f64))) as f32
+            })
+            .collect();
+        DisplayCurve { table, max_x }
+    }
+    #[inline]
+    pub fn code(&self, x: f32) -> u8 {
+        let n = (self.table.len() - 1) as f32;
+        let u = (x.max(0.0) / self.max_x).min(1.0).sqrt() * n;
+        let i = (u as usize).min(self.table.len() - 2);
+        let f = u - i as f32;
+        (self.table[i] * (1.0 - f) + self.table[i + 1] * f + 0.5) as u8
+    }
+}
+
+impl Default for DisplayCurve {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Exposes, tone-maps and encodes linear pixels to 8-bit sRGB.
+pub fn to_srgb8(pixels: &[[f32; 3]], exposure_scale: f64, curve: &DisplayCurve) -> Vec<u8> {
+    let k = exposure_scale as f32;
+    let mut out = vec![0u8; pixels.len() * 3];
+    out.par_chunks_mut(3 * 1024).zip(pixels.par_chunks(1024)).for_each(|(o, p)| {
+        for (dst, px) in o.chunks_exact_mut(3).zip(p) {
+            for c in 0..3 {
+                dst[c] = curve.code(k * px[c]);
+            }
+        }
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan2_is_accurate() {
+        for i in 0..1000 {
+            let a = i as f32 / 1000.0 * 2.0 * PI;
+            let (y, x) = (a.sin() * 3.0, a.cos() * 3.0);
+            let want = y.atan2(x).abs();
+            assert!((abs_atan2(y, x) - want).abs() < 2e-5, "{a}");
+        }
+    }
+
+    #[test]
+    fn display_curve_matches_the_formula() {
+        let c = DisplayCurve::new();
+        for x in [0.0, 0.001, 0.05, 0.3, 1.0, 4.0, 30.0] {
+            let want = 255.0 * srgb_encode(tone_map(x));
+            assert!((c.code(x as f32) as f64 - want).abs() <= 0.6, "{x}");
+        }
+    }
+}

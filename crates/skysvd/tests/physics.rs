@@ -1,0 +1,567 @@
+//! Physics checks of the reference path (`SkyEngine::spectral_radiance`): closed forms in the
+//! optically thin limit, symmetry, linearity, conservation of energy, convergence under
+//! refinement, the order-2 truncation deficit and agreement with DISORT.
+//!
+//! Configurations are coarse and use 1–3 wavelengths so the file runs in well under a minute.
+//! Figures are printed with `eprintln!` (see them with `cargo test --test physics -- --nocapture`);
+//! `docs/physics.md` records the measured values.
+
+use skysvd::atmosphere::{AtmosphereConfig, Medium, SolarIrradiance, SpectralValue};
+use skysvd::progress::Silent;
+use skysvd::quadrature::gauss_legendre_on;
+use skysvd::scattering::{Integrator, Scratch};
+use skysvd::sky::{SkyEngine, View};
+use skysvd::transmittance::columns_to_top_exact;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+const RAYLEIGH_TOML: &str = r#"
+name = "test-rayleigh"
+bottom_radius_m = 6360000.0
+top_radius_m = 6420000.0
+ground_albedo = 0.0
+solar_irradiance = 1.0
+
+[sampling]
+wavelengths_nm = [440.0, 680.0]
+
+[[constituents]]
+name = "molecules"
+density = { type = "exponential", scale_height_m = 8000.0 }
+scattering_per_m = { coefficient = 1.24062e-6, exponent = 4.0 }
+absorption_per_m = 0.0
+phase = { type = "rayleigh" }
+"#;
+
+const HG_TOML: &str = r#"
+name = "test-hg"
+bottom_radius_m = 6360000.0
+top_radius_m = 6420000.0
+ground_albedo = 0.0
+solar_irradiance = 1.0
+
+[sampling]
+wavelengths_nm = [550.0]
+
+[[constituents]]
+name = "aerosol"
+density = { type = "exponential", scale_height_m = 1200.0 }
+scattering_per_m = 4.0e-5
+absorption_per_m = 4.0e-6
+phase = { type = "henyey-greenstein", g = 0.7 }
+"#;
+
+fn config(text: &str) -> AtmosphereConfig {
+    AtmosphereConfig::from_toml(text, "physics test").unwrap()
+}
+
+fn scale(v: &SpectralValue, f: f64) -> SpectralValue {
+    match v {
+        SpectralValue::Constant(c) => SpectralValue::Constant(c * f),
+        SpectralValue::PowerLaw {
+            coefficient,
+            exponent,
+        } => SpectralValue::PowerLaw {
+            coefficient: coefficient * f,
+            exponent: *exponent,
+        },
+        SpectralValue::Table {
+            wavelengths_nm,
+            values,
+        } => SpectralValue::Table {
+            wavelengths_nm: wavelengths_nm.clone(),
+            values: values.iter().map(|x| x * f).collect(),
+        },
+        SpectralValue::Dataset { dataset, scale } => SpectralValue::Dataset {
+            dataset: dataset.clone(),
+            scale: scale * f,
+        },
+    }
+}
+
+/// Multiplies every scattering and absorption coefficient by `f`.
+fn scale_coefficients(mut c: AtmosphereConfig, f: f64) -> AtmosphereConfig {
+    for k in &mut c.constituents {
+        k.scattering_per_m = scale(&k.scattering_per_m, f);
+        k.absorption_per_m = scale(&k.absorption_per_m, f);
+    }
+    c
+}
+
+/// Cheap solver tables (the symmetry and linearity tests need only a consistent solution).
+fn coarse(mut c: AtmosphereConfig) -> AtmosphereConfig {
+    let s = &mut c.sampling;
+    s.solver_points_per_panel = 2;
+    s.sphere_sky_elevations = 6;
+    s.sphere_ground_elevations = 3;
+    s.sphere_azimuths = 6;
+    s.source_radii = 6;
+    s.source_sun_cosines = 8;
+    s.source_view_cosines = 10;
+    s.source_azimuths = 6;
+    c
+}
+
+fn engine(c: AtmosphereConfig) -> SkyEngine {
+    SkyEngine::new(c, &Silent).unwrap()
+}
+
+fn view(altitude_m: f64, sun_deg: f64, az_deg: f64, el_deg: f64) -> View {
+    View {
+        altitude_m,
+        sun_elevation_rad: sun_deg.to_radians(),
+        view_azimuth_rad: az_deg.to_radians(),
+        view_elevation_rad: el_deg.to_radians(),
+    }
+}
+
+fn radiance(e: &SkyEngine, v: &View) -> Vec<f64> {
+    e.spectral_radiance(v, &mut Scratch::default()).unwrap()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1e-300)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Optically thin, single scattering, black ground: L = E Σ_i β_i p_i(ν) C_i(view ray), with
+/// the column C_i computed exactly (and checked against H(1 − e^{−Z/H})/μ, its plane-parallel
+/// value). ν is the cosine between the view and the sun: azimuth 0 looks toward the sun.
+#[test]
+fn thin_single_scattering_matches_closed_form() {
+    for text in [RAYLEIGH_TOML, HG_TOML] {
+        let mut c = scale_coefficients(config(text), 1e-4);
+        c.sampling.max_scattering_order = 1;
+        let e = engine(c);
+        let m: &Medium = &e.medium;
+        assert_eq!(e.multiple.orders, 1);
+        let sun = 60.0f64;
+        let mut worst: f64 = 0.0;
+        let mut worst_pp: f64 = 0.0;
+        for altitude in [0.0, 3000.0] {
+            for el in [30.0, 45.0, 60.0, 75.0, 90.0f64] {
+                for az in [0.0, 45.0, 90.0, 135.0, 180.0f64] {
+                    let v = view(altitude, sun, az, el);
+                    let got = radiance(&e, &v);
+                    let r = m.bottom_radius_m + altitude;
+                    let mu = el.to_radians().sin();
+                    let mut cols = vec![0.0; m.constituents.len()];
+                    columns_to_top_exact(m, r, mu, 24, &mut cols);
+                    let nu = el.to_radians().cos() * sun.to_radians().cos() * az.to_radians().cos()
+                        + el.to_radians().sin() * sun.to_radians().sin();
+                    for (l, g) in got.iter().enumerate() {
+                        let expect: f64 = m
+                            .constituents
+                            .iter()
+                            .zip(&cols)
+                            .map(|(k, col)| {
+                                m.solar_irradiance[l]
+                                    * k.scattering_per_m[l]
+                                    * k.phase.eval(nu)
+                                    * col
+                            })
+                            .sum();
+                        worst = worst.max(rel(*g, expect));
+                        // Plane-parallel column: H e^{−h0/H}(1 − e^{−(Z−h0)/H})/μ (within ~1 %
+                        // of the spherical one at 30° elevation).
+                        let h_top = m.top_radius_m - m.bottom_radius_m;
+                        let pp: f64 = m
+                            .config
+                            .constituents
+                            .iter()
+                            .zip(&m.constituents)
+                            .map(|(kc, k)| {
+                                let skysvd::atmosphere::DensityProfile::Exponential {
+                                    scale_height_m: h,
+                                } = kc.density
+                                else {
+                                    unreachable!()
+                                };
+                                let col = h
+                                    * (-altitude / h).exp()
+                                    * (1.0 - (-(h_top - altitude) / h).exp())
+                                    / mu;
+                                m.solar_irradiance[l]
+                                    * k.scattering_per_m[l]
+                                    * k.phase.eval(nu)
+                                    * col
+                            })
+                            .sum();
+                        worst_pp = worst_pp.max(rel(*g, pp));
+                        if el == 90.0 {
+                            assert!(rel(*g, pp) < 1e-3, "zenith: {g} vs plane-parallel {pp}");
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "thin single scattering ({}): worst relative error {worst:.2e} (exact column), {worst_pp:.2e} (plane-parallel column)",
+            e.medium.config.name
+        );
+        assert!(worst < 5e-3, "worst relative error {worst}");
+        assert!(worst_pp < 2e-2, "plane-parallel column off by {worst_pp}");
+    }
+    // Phase convention: with a forward-scattering HG aerosol, looking toward the sun's azimuth
+    // (0) is far brighter than looking away (180) at the same elevation.
+    let mut c = scale_coefficients(config(HG_TOML), 1e-4);
+    c.sampling.max_scattering_order = 1;
+    let e = engine(c);
+    let toward = radiance(&e, &view(0.0, 60.0, 0.0, 60.0))[0];
+    let away = radiance(&e, &view(0.0, 60.0, 180.0, 60.0))[0];
+    assert!(toward > 20.0 * away, "toward {toward} away {away}");
+}
+
+/// ±azimuth give the same radiance, and the radiance is continuous through azimuth 0 and π.
+#[test]
+fn azimuth_mirror_symmetry_and_continuity() {
+    let mut c = coarse(config(RAYLEIGH_TOML));
+    c.ground_albedo = SpectralValue::Constant(0.3);
+    c.sampling.max_scattering_order = 3;
+    let mut aer = config(HG_TOML).constituents.remove(0);
+    aer.name = "aerosol".into();
+    c.constituents.push(aer);
+    c.sampling.wavelengths_nm = vec![550.0];
+    let e = engine(c);
+    let mut worst_mirror: f64 = 0.0;
+    let mut worst_cont: f64 = 0.0;
+    for (alt, sun) in [(0.0, 20.0), (0.0, -4.0), (5000.0, 45.0), (30000.0, 2.0)] {
+        for el in [-60.0, -5.0, 0.0, 3.0, 20.0, 70.0] {
+            for az in [10.0, 60.0, 100.0, 170.0] {
+                let a = radiance(&e, &view(alt, sun, az, el))[0];
+                let b = radiance(&e, &view(alt, sun, -az, el))[0];
+                let c2 = radiance(&e, &view(alt, sun, 360.0 - az, el))[0];
+                worst_mirror = worst_mirror.max(rel(a, b)).max(rel(c2, b));
+            }
+            for az0 in [0.0f64, 180.0] {
+                let a = radiance(&e, &view(alt, sun, az0, el))[0];
+                let d = 1e-6f64.to_degrees();
+                let b = radiance(&e, &view(alt, sun, az0 + d, el))[0];
+                let c2 = radiance(&e, &view(alt, sun, az0 - d, el))[0];
+                worst_cont = worst_cont.max(rel(a, b)).max(rel(a, c2));
+            }
+        }
+    }
+    eprintln!("azimuth: mirror asymmetry {worst_mirror:.1e}, jump over 1e-6 rad {worst_cont:.1e}");
+    assert!(worst_mirror < 1e-10, "{worst_mirror}");
+    assert!(worst_cont < 1e-5, "{worst_cont}");
+}
+
+/// Radiance goes to zero with the density, linearly in the thin limit (all orders, black ground).
+#[test]
+fn radiance_is_linear_in_density_when_thin() {
+    let base = coarse(config(RAYLEIGH_TOML));
+    let views = [
+        view(0.0, 30.0, 0.0, 10.0),
+        view(0.0, 30.0, 120.0, 60.0),
+        view(2000.0, 5.0, 180.0, -20.0),
+    ];
+    let eval = |f: f64| -> Vec<f64> {
+        let e = engine(scale_coefficients(base.clone(), f));
+        views.iter().flat_map(|v| radiance(&e, v)).collect()
+    };
+    let (a, b, z) = (eval(1e-5), eval(2e-5), eval(1e-12));
+    let full = eval(1.0);
+    let mut worst: f64 = 0.0;
+    for i in 0..a.len() {
+        worst = worst.max(rel(b[i], 2.0 * a[i]));
+        assert!(
+            a[i] > 0.0 && a[i] < 1e-3 * full[i],
+            "{} vs {}",
+            a[i],
+            full[i]
+        );
+        assert!(z[i] < 1e-10 * full[i], "{} vs {}", z[i], full[i]);
+    }
+    eprintln!("thin limit: L(2e-5)/(2 L(1e-5)) − 1 at most {worst:.1e}");
+    assert!(worst < 1e-4, "{worst}");
+}
+
+/// Upward flux leaving the top, F = 2π ∫_{e<0} L(e) |sin e| cos e de, for a sun at the zenith.
+fn outgoing_flux(e: &SkyEngine) -> Vec<f64> {
+    let top = e.top_altitude_m();
+    let horizon = -(e.medium.bottom_radius_m / e.medium.top_radius_m).acos();
+    let nl = e.medium.wavelength_count();
+    let mut flux = vec![0.0; nl];
+    let mut scratch = Scratch::default();
+    for (a, b, n) in [(-FRAC_PI_2, horizon, 32), (horizon, 0.0, 32)] {
+        let (x, w) = gauss_legendre_on(n, a, b);
+        for (el, wt) in x.iter().zip(&w) {
+            let v = View {
+                altitude_m: top,
+                sun_elevation_rad: FRAC_PI_2,
+                view_azimuth_rad: 0.0,
+                view_elevation_rad: *el,
+            };
+            let l = e.spectral_radiance(&v, &mut scratch).unwrap();
+            for (f, l) in flux.iter_mut().zip(&l) {
+                *f += 2.0 * PI * wt * el.sin().abs() * el.cos() * l;
+            }
+        }
+    }
+    flux
+}
+
+/// Conservation of energy: no absorption, white ground, sun at the zenith, all orders. Locally
+/// at the sub-solar point the flux leaving the top is μ_s E_sun diluted by the larger area of
+/// the top sphere: a horizontally uniform Lambertian emitter at radius R gives (R/R_top)² at
+/// R_top (−1.86 % for the Earth, −0.019 % for a 100× planet). The remaining error is the
+/// solver's; the radius axis of the source table dominates it (see docs/physics.md).
+#[test]
+fn energy_is_conserved() {
+    let mut c = config(RAYLEIGH_TOML);
+    c.ground_albedo = SpectralValue::Constant(1.0);
+    c.solar_irradiance = SolarIrradiance::Constant(1.0);
+    c.sampling.max_scattering_order = 0;
+    c.sampling.order_tolerance = 1e-4;
+    c.sampling.source_radii = 28;
+    let mut big = c.clone();
+    big.bottom_radius_m *= 100.0;
+    big.top_radius_m = big.bottom_radius_m + 60e3;
+    // Cheaper tables for the large planet (it needs ~27 orders at 1e-4): only the sun at the
+    // zenith is checked, so the sun and azimuth axes can be coarse.
+    big.sampling.order_tolerance = 5e-4;
+    big.sampling.source_sun_cosines = 12;
+    big.sampling.source_azimuths = 6;
+    big.sampling.sphere_azimuths = 8;
+    for (label, cfg, tol) in [("Earth radius", c, 2e-3), ("100x radius", big, 3e-3)] {
+        let e = engine(cfg);
+        let dilution = (e.medium.bottom_radius_m / e.medium.top_radius_m).powi(2);
+        let f = outgoing_flux(&e);
+        eprintln!(
+            "energy ({label}): {} orders; at {:?} nm F_out/(mu_s E) - 1 = {:?}, F_out/(mu_s E (R/R_top)^2) - 1 = {:?}",
+            e.multiple.orders,
+            e.medium.wavelengths_nm,
+            f.iter().map(|x| format!("{:+.2e}", x - 1.0)).collect::<Vec<_>>(),
+            f.iter().map(|x| format!("{:+.2e}", x / dilution - 1.0)).collect::<Vec<_>>(),
+        );
+        assert!(e.multiple.orders > 5);
+        for x in &f {
+            assert!((x / dilution - 1.0).abs() < tol, "{label}: F_out = {x}");
+            assert!(
+                (x - 1.0).abs() < 1.0 - dilution + tol,
+                "{label}: F_out = {x}"
+            );
+        }
+    }
+}
+
+/// Doubling the sample counts: successive differences shrink and the finest is small.
+#[test]
+fn converges_as_samples_double() {
+    let views = [
+        view(0.0, 30.0, 0.0, 90.0),
+        view(0.0, 30.0, 180.0, 20.0),
+        view(0.0, 5.0, 90.0, 5.0),
+        view(0.0, 30.0, 45.0, -30.0),
+        view(8000.0, 10.0, 150.0, 40.0),
+    ];
+    let mut c = config(RAYLEIGH_TOML);
+    c.ground_albedo = SpectralValue::Constant(0.3);
+    c.sampling.wavelengths_nm = vec![440.0];
+    c.sampling.max_scattering_order = 2;
+    // Ray points per panel along the view ray (tables fixed).
+    let e = engine(coarse(c.clone()));
+    let ray: Vec<Vec<f64>> = [3usize, 6, 12]
+        .iter()
+        .map(|&n| {
+            let integ = Integrator::new(&e.medium, &e.transmittance, n);
+            views
+                .iter()
+                .map(|v| {
+                    let rv = v.radial(e.medium.bottom_radius_m);
+                    let mut out = vec![0.0];
+                    integ.radiance(
+                        rv.radius_m,
+                        rv.mu,
+                        rv.mu_s,
+                        rv.nu,
+                        e.terms(),
+                        &mut Scratch::default(),
+                        &mut out,
+                    );
+                    out[0]
+                })
+                .collect()
+        })
+        .collect();
+    // Solver resolutions (sphere_* and source_*), all doubled together: ½×, 1×, 2× the defaults.
+    let d = skysvd::atmosphere::Sampling::default();
+    let tables: Vec<Vec<f64>> = [1usize, 2, 4]
+        .iter()
+        .map(|&k| {
+            let mut t = c.clone();
+            let s = &mut t.sampling;
+            s.sphere_sky_elevations = d.sphere_sky_elevations * k / 2;
+            s.sphere_ground_elevations = d.sphere_ground_elevations * k / 2;
+            s.sphere_azimuths = d.sphere_azimuths * k / 2;
+            s.source_radii = d.source_radii * k / 2;
+            s.source_sun_cosines = d.source_sun_cosines * k / 2;
+            s.source_view_cosines = d.source_view_cosines * k / 2;
+            s.source_azimuths = d.source_azimuths * k / 2;
+            let e = engine(t);
+            views.iter().map(|v| radiance(&e, v)[0]).collect()
+        })
+        .collect();
+    for (label, levels, finest_tol) in [
+        ("ray points 3/6/12", ray, 1e-3),
+        ("solver tables 0.5x/1x/2x default", tables, 5e-3),
+    ] {
+        let d = |i: usize| -> f64 {
+            (0..views.len())
+                .map(|k| rel(levels[i][k], levels[i + 1][k]))
+                .fold(0.0, f64::max)
+        };
+        let (d1, d2) = (d(0), d(1));
+        eprintln!("convergence ({label}): max |L_2n - L_n|/L_2n = {d1:.2e}, then {d2:.2e}");
+        assert!(d2 < d1 || d2 < 1e-6, "{label}: {d1} then {d2}");
+        assert!(d2 < finest_tol, "{label}: finest difference {d2}");
+    }
+}
+
+/// Truncating at order 2 (the `paper` preset) loses light at 440 nm in the zenith.
+#[test]
+fn paper_orders_fall_short_of_full_solution() {
+    let mut paper = AtmosphereConfig::preset("paper").unwrap();
+    paper.sampling.wavelengths_nm = vec![440.0];
+    assert_eq!(paper.sampling.max_scattering_order, 2);
+    let mut full = paper.clone();
+    full.sampling.max_scattering_order = 0;
+    let (p, f) = (engine(paper), engine(full));
+    assert_eq!(p.multiple.orders, 2);
+    assert!(f.multiple.orders > 2);
+    // docs/physics.md: zenith deficit of `paper` at 440 nm, sea level (CLI, default sampling).
+    for (sun, lo, hi) in [(10.0, 0.08, 0.16), (30.0, 0.06, 0.14), (90.0, 0.02, 0.07)] {
+        let v = view(0.0, sun, 0.0, 90.0);
+        let (a, b) = (radiance(&p, &v)[0], radiance(&f, &v)[0]);
+        let deficit = 1.0 - a / b;
+        eprintln!(
+            "paper deficit at sun {sun}°: {:.1} % ({a:.4e} vs {b:.4e}, {} orders)",
+            100.0 * deficit,
+            f.multiple.orders
+        );
+        assert!(deficit > lo && deficit < hi, "sun {sun}: deficit {deficit}");
+    }
+}
+
+/// Agreement with plane-parallel DISORT (validation/disort/generate.py).
+#[test]
+fn matches_disort_reference() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let csv = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/disort_reference.csv"
+    );
+    let Ok(text) = std::fs::read_to_string(csv) else {
+        eprintln!(
+            "SKIPPED matches_disort_reference: {csv} is absent (run validation/disort/generate.py)"
+        );
+        return;
+    };
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+    let header = lines.next().unwrap();
+    assert_eq!(
+        header.trim(),
+        "case,wavelength_nm,altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,radiance_per_unit_irradiance"
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(|s| s.trim().to_string()).collect())
+        .collect();
+    let mut failures = vec![];
+    for case in ["rayleigh", "rayleigh_hg"] {
+        let mut c =
+            AtmosphereConfig::load(&format!("{root}/validation/disort/{case}.toml")).unwrap();
+        c.sampling.wavelengths_nm = vec![440.0, 550.0, 680.0];
+        let e = engine(c);
+        // Rows at view elevation >= 30°, where the plane-parallel reference applies (the
+        // spherical view column is within 0.4 % of the plane-parallel one), and rows below
+        // (at 10° the spherical column is 3.6 % shorter, so the sky is dimmer than DISORT's).
+        let mut all = vec![];
+        let mut by_elevation: std::collections::BTreeMap<i64, Vec<f64>> = Default::default();
+        let mut worst_high = (0.0, String::new());
+        let mut worst_low = (0.0, String::new());
+        let mut scratch = Scratch::default();
+        for row in rows.iter().filter(|r| r[0] == case) {
+            let x: Vec<f64> = row[1..].iter().map(|s| s.parse().unwrap()).collect();
+            let l = e
+                .medium
+                .wavelengths_nm
+                .iter()
+                .position(|w| *w == x[0])
+                .expect("wavelength");
+            let v = view(x[1], x[2], x[3], x[4]);
+            let got =
+                e.spectral_radiance(&v, &mut scratch).unwrap()[l] / e.medium.solar_irradiance[l];
+            let err = rel(got, x[5]);
+            let worst = if x[4] >= 30.0 {
+                &mut worst_high
+            } else {
+                &mut worst_low
+            };
+            if err > worst.0 {
+                *worst = (
+                    err,
+                    format!(
+                        "{} nm, alt {} m, sun {}°, az {}°, el {}°: {got:.5e} vs {:.5e}",
+                        x[0], x[1], x[2], x[3], x[4], x[5]
+                    ),
+                );
+            }
+            all.push(err);
+            by_elevation.entry(x[4] as i64).or_default().push(err);
+        }
+        assert!(!all.is_empty(), "no rows for case {case}");
+        let n = all.len();
+        let mean = all.iter().sum::<f64>() / n as f64;
+        let med = median(all);
+        eprintln!(
+            "DISORT {case}: {n} rows, median {:.2} %, mean {:.2} %",
+            100.0 * med,
+            100.0 * mean
+        );
+        eprintln!(
+            "  worst at elevation >= 30°: {:.2} % ({})",
+            100.0 * worst_high.0,
+            worst_high.1
+        );
+        eprintln!(
+            "  worst at elevation < 30°: {:.2} % ({})",
+            100.0 * worst_low.0,
+            worst_low.1
+        );
+        for (el, errs) in by_elevation {
+            let m = errs.iter().cloned().fold(0.0, f64::max);
+            eprintln!(
+                "  view elevation {el:>4}°: median {:.2} %, worst {:.2} %",
+                100.0 * median(errs),
+                100.0 * m
+            );
+        }
+        if med > 0.02 {
+            failures.push(format!("{case}: median relative error {med}"));
+        }
+        if worst_high.0 > 0.05 {
+            failures.push(format!(
+                "{case}: worst relative error {} at {}",
+                worst_high.0, worst_high.1
+            ));
+        }
+        if worst_low.0 > 0.08 {
+            failures.push(format!(
+                "{case}: worst relative error {} at {}",
+                worst_low.0, worst_low.1
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

@@ -1,0 +1,179 @@
+//! The bake → table file → SVD model → runtime pipeline on a small grid: the bake against the
+//! reference path, file formats against damage, and the model's reconstruction guarantees.
+
+use skysvd::atmosphere::AtmosphereConfig;
+use skysvd::bake::{bake, BakeSettings};
+use skysvd::compress::{compress, CompressSettings};
+use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::progress::Silent;
+use skysvd::scattering::Scratch;
+use skysvd::sky::{SkyEngine, View};
+use skysvd::table::SkyTable;
+use std::sync::OnceLock;
+
+/// Earth with 6 wavelengths and a coarser solver: the same code paths, a fraction of the time.
+fn engine() -> &'static SkyEngine {
+    static ENGINE: OnceLock<SkyEngine> = OnceLock::new();
+    ENGINE.get_or_init(|| {
+        let mut c = AtmosphereConfig::preset("earth").unwrap();
+        c.sampling.wavelengths_nm = vec![400.0, 450.0, 500.0, 550.0, 600.0, 680.0];
+        c.sampling.source_sun_cosines = 16;
+        c.sampling.source_view_cosines = 16;
+        SkyEngine::new(c, &Silent).unwrap()
+    })
+}
+
+fn small_settings() -> BakeSettings {
+    let mut s = BakeSettings::paper(6360e3);
+    s.axes.altitude_count = 4;
+    s.axes.sun_elevation_count = 10;
+    s.axes.azimuth_count = std::env::var("MAP").map(|v| v.parse().unwrap()).unwrap_or(16);
+    s.axes.elevation_count = s.axes.azimuth_count;
+    s.axes.sun_elevation_count = std::env::var("SUNS").map(|v| v.parse().unwrap()).unwrap_or(10);
+    s.multiple_step = std::env::var("STEP").map(|v| v.parse().unwrap()).unwrap_or(2);
+    s
+}
+
+fn table() -> &'static SkyTable {
+    static TABLE: OnceLock<SkyTable> = OnceLock::new();
+    TABLE.get_or_init(|| bake(engine(), &small_settings(), &Silent).unwrap())
+}
+
+#[test]
+fn bake_matches_the_reference_path() {
+    // Every entry of a sampled subset against `skysvd query`'s path: within 1 % relative or
+    // 1e-4 of the table's maximum, whichever is larger (issue #3).
+    let (e, t) = (engine(), table());
+    let a = t.axes;
+    let max = t.radiance.iter().fold(0.0f32, |m, v| m.max(v.abs())) as f64;
+    let mut scratch = Scratch::default();
+    let (mut worst, mut worst_at) = (0.0f64, String::new());
+    let mut n = 0;
+    for ai in 0..a.altitude_count {
+        for si in (0..a.sun_elevation_count).step_by(2) {
+            for row in (0..a.elevation_count).step_by(3) {
+                for col in (0..a.azimuth_count).step_by(5) {
+                    let h = a.altitude_m(ai);
+                    let view = View { altitude_m: h, sun_elevation_rad: a.sun_elevation_rad(si), view_azimuth_rad: a.azimuth_rad(col), view_elevation_rad: a.elevation_rad(row, h) };
+                    let reference = e.colour(&e.spectral_radiance(&view, &mut scratch).unwrap()).linear_srgb;
+                    let at = t.index(ai, si, row, col);
+                    for c in 0..3 {
+                        let got = t.radiance[at + c] as f64;
+                        let allowed = (0.01 * reference[c].abs()).max(1e-4 * max);
+                        let ratio = (got - reference[c]).abs() / allowed;
+                        if ratio > worst {
+                            worst = ratio;
+                            worst_at = format!("alt {h} sun {:.2}° row {row} col {col} ch {c}: {got} vs {}", a.sun_elevation_rad(si).to_degrees(), reference[c]);
+                        }
+                        n += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("bake vs reference: {n} values, worst at {:.2} of the tolerance ({worst_at})", worst);
+    assert!(worst <= 1.0, "worst {worst_at}");
+}
+
+#[test]
+fn table_file_round_trips_and_rejects_damage() {
+    let t = table();
+    let bytes = t.to_bytes();
+    assert_eq!(bytes, t.to_bytes(), "deterministic");
+    assert_eq!(&SkyTable::from_bytes("t", bytes.clone()).unwrap(), t);
+    let dir = std::env::temp_dir().join(format!("skysvd-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("small.skytable");
+    t.save(&path).unwrap();
+    assert_eq!(&SkyTable::load(&path).unwrap(), t);
+    let check = |b: Vec<u8>, needle: &str| {
+        let e = SkyTable::from_bytes("t", b).unwrap_err().to_string();
+        assert!(e.contains(needle), "'{e}' should mention {needle}");
+    };
+    check(bytes[..bytes.len() / 2].to_vec(), "truncated");
+    let mut corrupt = bytes.clone();
+    let n = corrupt.len();
+    corrupt[n / 2] ^= 1;
+    check(corrupt, "checksum");
+    let mut model_magic = bytes.clone();
+    model_magic[..8].copy_from_slice(b"SKYSVDMD");
+    check(model_magic, "magic");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn deterministic_bake() {
+    let again = bake(engine(), &small_settings(), &Silent).unwrap();
+    assert_eq!(again.to_bytes(), table().to_bytes());
+}
+
+fn model(terms: Option<usize>, precision: Precision, transform: Transform) -> SkyModel {
+    let settings = CompressSettings { terms, precision, transform, max_terms: 40, ..CompressSettings::default() };
+    compress(table(), &settings, &Silent).unwrap().0
+}
+
+#[test]
+fn full_rank_linear_model_reproduces_the_table() {
+    let t = table();
+    let rank = t.axes.rows();
+    let m = model(Some(rank), Precision::F32, Transform::Linear);
+    assert_eq!(m.terms, rank);
+    let a = t.axes;
+    let max = t.radiance.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    for ai in 0..a.altitude_count {
+        for si in 0..a.sun_elevation_count {
+            let map = m.sky_map(a.altitude_m(ai), a.sun_elevation_rad(si));
+            for (x, y) in map.values.iter().zip(t.sky_map(ai, si)) {
+                assert!((x - y).abs() <= 1e-4 * max.max(1.0) + 1e-4 * y.abs(), "{x} vs {y}");
+            }
+        }
+    }
+}
+
+#[test]
+fn error_decreases_with_terms_and_models_round_trip() {
+    let (full, report) = compress(table(), &CompressSettings { terms: Some(20), ..CompressSettings::default() }, &Silent).unwrap();
+    let c = &report.curve;
+    for e in c.iter().take(20) {
+        eprintln!("{} terms: adaptive max {:.3} rms {:.3e}", e.terms, e.adaptive_max_code_error, e.relative_rms_error);
+    }
+    assert!(c.len() >= 20);
+    assert!(c[19].adaptive_max_code_error < c[0].adaptive_max_code_error);
+    assert!(c[19].relative_rms_error < 0.5 * c[0].relative_rms_error, "{:?}", c);
+    for w in c.windows(2) {
+        assert!(w[1].relative_rms_error <= w[0].relative_rms_error * 1.05, "{w:?}");
+    }
+    let bytes = full.to_bytes();
+    assert_eq!(SkyModel::from_bytes("m", bytes.clone()).unwrap(), full);
+    let err = |b: Vec<u8>| SkyModel::from_bytes("m", b).unwrap_err().to_string();
+    assert!(err(bytes[..bytes.len() - 100].to_vec()).contains("truncated"));
+    let mut bad = bytes.clone();
+    bad[bytes.len() - 50] ^= 4;
+    assert!(err(bad).contains("checksum"));
+    let mut bad = bytes.clone();
+    bad[8] = 2;
+    assert!(err(bad).contains("version"));
+    assert!(err(table().to_bytes()).contains("magic"));
+}
+
+#[test]
+fn runtime_clamps_and_never_returns_nan() {
+    let m = model(Some(8), Precision::F16, Transform::Log);
+    let a = m.axes;
+    // Clamping at the axes' ends: outside equals the end.
+    let inside = m.sky_map(a.altitude_max_m, a.sun_elevation_max_rad);
+    let outside = m.sky_map(a.altitude_max_m * 3.0, 2.0);
+    assert_eq!(inside.values, outside.values);
+    let low = m.sky_map(-100.0, -1.0);
+    assert_eq!(low.values, m.sky_map(a.altitude_min_m, a.sun_elevation_min_rad).values);
+    for (h, s) in [(0.0, -0.2), (0.0, 1.57), (20e3, -0.2), (20e3, 1.57), (f64::NAN, f64::NAN), (f64::INFINITY, f64::NEG_INFINITY)] {
+        let map = m.sky_map(h, s);
+        for az in [-7.0, 0.0, 1.0, 3.14159, 10.0, f64::NAN] {
+            for el in [-1.6, -1.5707963, -0.05, 0.0, 0.3, 1.5707963, 2.0, f64::NAN] {
+                let rgb = map.radiance(az, el);
+                assert!(rgb.iter().all(|v| v.is_finite()), "{h} {s} {az} {el}: {rgb:?}");
+            }
+        }
+        assert!(m.sun_radiance(h, s).iter().all(|v| v.is_finite()));
+    }
+}

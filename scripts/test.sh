@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The whole test suite: Rust unit and integration tests (release profile: the physics is
+# heavy), then the browser tests of the viewer against a small real model in Debian's
+# headless Chromium. Installs what it needs (chromium via apt, playwright-core via npm ci).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! command -v chromium >/dev/null 2>&1 && [ ! -x /usr/bin/chromium ]; then
+  echo "== installing Debian's chromium"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq chromium >/dev/null
+fi
+if [ ! -d node_modules/playwright-core ]; then
+  echo "== npm ci"
+  npm ci --no-audit --no-fund
+fi
+
+echo "== cargo test"
+cargo test --release --workspace
+
+echo "== small model for the browser tests"
+cargo build --release -q
+out=target/test-model
+mkdir -p "$out"
+if [ ! -f "$out/small.skysvd" ]; then
+  ./target/release/skysvd bake -q --altitudes 8 --sun-elevations 24 --sky-map 32x32 -o "$out/small.skytable"
+  ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd"
+fi
+
+echo "== browser tests"
+SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL="$out/small.skysvd" node --test tests/browser/
