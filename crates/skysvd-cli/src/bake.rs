@@ -56,6 +56,9 @@ pub fn parse_sky_map(s: &str) -> Result<(usize, usize)> {
 pub fn bake_table(args: &BakeArgs, bars: &Bars) -> Result<(SkyTable, std::time::Duration, std::time::Duration)> {
     let mut config = AtmosphereConfig::load(&args.atmosphere)?;
     if let Some(orders) = args.orders {
+        if orders > 200 {
+            bail!("--orders {orders}: at most 200 orders (0 = until converged)");
+        }
         config.sampling.max_scattering_order = orders;
     }
     let (azimuths, elevations) = parse_sky_map(&args.sky_map)?;
@@ -64,8 +67,8 @@ pub fn bake_table(args: &BakeArgs, bars: &Bars) -> Result<(SkyTable, std::time::
             bail!("{name}: {v} is not a number");
         }
     }
-    if args.sun_min < -90.0 || args.sun_max > 90.0 {
-        bail!("--sun-min/--sun-max: sun elevations must lie in -90..=90 degrees");
+    if args.sun_min < -20.0 || args.sun_max > 90.0 {
+        bail!("--sun-min/--sun-max: sun elevations must lie in -20..=90 degrees (the model's range)");
     }
     let mut settings = BakeSettings::paper(config.bottom_radius_m);
     settings.axes.altitude_count = args.altitudes;

@@ -35,7 +35,7 @@ pub struct CompressArgs {
     quiet: bool,
 }
 
-/// "1/255" → 1 code, "0.5" → 0.5 codes (values ≤ 1/64 are read as fractions of full scale).
+/// "1/255" → 1 code (a fraction of full scale), "0.5" → 0.5 codes (a plain number is in codes).
 pub fn parse_max_error(s: &str) -> Result<f64> {
     let value = match s.split_once('/') {
         Some((a, b)) => {
@@ -81,6 +81,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     print_errors(chosen);
+    eprintln!("phases: {}", bars.summary());
     if !report.met_target {
         eprintln!("warning: {} terms do not meet --max-error {}", model.terms, args.max_error);
     }

@@ -29,7 +29,7 @@ pub struct QueryArgs {
 const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg";
 
 /// Parses the CSV; errors give the line number.
-fn parse_rows(text: &str) -> Result<Vec<([String; 4], View)>> {
+fn parse_rows(text: &str) -> Result<Vec<(usize, [String; 4], View)>> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     match lines.next() {
         Some((_, h)) if h.trim().replace(' ', "") == HEADER => {}
@@ -56,7 +56,7 @@ fn parse_rows(text: &str) -> Result<Vec<([String; 4], View)>> {
             view_azimuth_rad: v[2].to_radians(),
             view_elevation_rad: v[3].to_radians(),
         };
-        rows.push(([0, 1, 2, 3].map(|k| fields[k].to_string()), view));
+        rows.push((i + 1, [0, 1, 2, 3].map(|k| fields[k].to_string()), view));
     }
     Ok(rows)
 }
@@ -69,12 +69,15 @@ pub fn run(args: QueryArgs) -> Result<()> {
     let rows = parse_rows(&text)?;
     let mut config = AtmosphereConfig::load(&args.atmosphere)?;
     if let Some(orders) = args.orders {
+        if orders > 200 {
+            bail!("--orders {orders}: at most 200 orders (0 = until converged)");
+        }
         config.sampling.max_scattering_order = orders;
     }
     let top = config.top_radius_m - config.bottom_radius_m;
     // Validate every row before the (slower) solve, so a bad row fails fast.
-    for (i, (_, view)) in rows.iter().enumerate() {
-        view.validate(top).with_context(|| format!("row {} (line {})", i + 1, i + 2))?;
+    for (line, _, view) in &rows {
+        view.validate(top).with_context(|| format!("line {line}"))?;
     }
     let mut wavelength_index = vec![];
     if let Some(wl) = &args.wavelengths {
@@ -95,7 +98,7 @@ pub fn run(args: QueryArgs) -> Result<()> {
     bars.finish();
     let results: Vec<Vec<f64>> = rows
         .par_iter()
-        .map_init(Scratch::default, |scratch, (_, view)| engine.spectral_radiance(view, scratch))
+        .map_init(Scratch::default, |scratch, (_, _, view)| engine.spectral_radiance(view, scratch))
         .collect::<skysvd::Result<_>>()?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
@@ -106,7 +109,7 @@ pub fn run(args: QueryArgs) -> Result<()> {
         }
         None => writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?,
     }
-    for ((fields, _), spectrum) in rows.iter().zip(&results) {
+    for ((_, fields, _), spectrum) in rows.iter().zip(&results) {
         write!(out, "{}", fields.join(","))?;
         if args.wavelengths.is_some() {
             for &i in &wavelength_index {

@@ -47,7 +47,7 @@ pub struct RenderArgs {
     width: usize,
     #[arg(long, default_value_t = 720)]
     height: usize,
-    /// auto (98th-percentile sky luminance to white) or an EV100 number.
+    /// auto (x = radiance / 98th-percentile sky luminance, before the tone curve) or an EV100 number.
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     exposure: String,
     /// Omit the sun disc.

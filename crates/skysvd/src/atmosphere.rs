@@ -426,6 +426,9 @@ pub struct Medium {
     pub colour: ColourConverter,
 }
 
+/// Half-width of the triangular band over which the solar spectrum is averaged per sample, nm.
+pub const SOLAR_BAND_HALF_WIDTH_NM: f64 = 10.0;
+
 /// Angular radius of the sun seen from Earth, rad (Bruneton 2017 demo: 0.004675).
 pub const SUN_ANGULAR_RADIUS_RAD: f64 = 0.004675;
 
@@ -433,15 +436,13 @@ impl Medium {
     pub fn new(config: AtmosphereConfig) -> Result<Self> {
         config.validate(&config.name)?;
         let wl = config.sampling.wavelengths_nm.clone();
-        let half_widths = spectrum::sample_half_widths_nm(&wl);
         let solar_irradiance = match &config.solar_irradiance {
             SolarIrradiance::Constant(c) => vec![*c; wl.len()],
             SolarIrradiance::Named(_) => {
                 let table = spectrum::astm_g173_extraterrestrial();
-                wl.iter()
-                    .zip(&half_widths)
-                    .map(|(w, h)| table.hat_average(*w, *h).unwrap_or(f64::NAN))
-                    .collect()
+                // A fixed 10 nm triangular band per sample: the value at a wavelength does not
+                // depend on which other wavelengths are sampled.
+                wl.iter().map(|w| table.hat_average(*w, SOLAR_BAND_HALF_WIDTH_NM).unwrap_or(f64::NAN)).collect()
             }
             SolarIrradiance::Table { wavelengths_nm, values } => {
                 let t = Tabulated { wavelengths_nm: wavelengths_nm.clone(), values: values.clone() };

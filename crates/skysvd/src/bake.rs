@@ -10,7 +10,7 @@
 //!   solver's source table) on every second sun elevation and column, and interpolated.
 //!   Single scattering and the ground's reflection of the direct sun are evaluated at every
 //!   entry, since they carry the sharp features (aureole, horizon, sunset colours).
-//! The result matches `skysvd query` to ≲ 1 % (tested in `tests/bake.rs`).
+//! The result matches `skysvd query` to ≲ 1 % (tested in `tests/pipeline.rs`).
 
 use crate::axes::TableAxes;
 use crate::error::Result;

@@ -103,7 +103,8 @@ pub fn sky_percentile(axes: &TableAxes, altitude_m: f64, map: &[f32], channels: 
     values.last().map_or(1.0, |v| v.0.max(1e-30))
 }
 
-/// Percentile used for exposure (the sky's 98th-percentile luminance maps to display white).
+/// Percentile used for exposure: the error metrics map the sky's 98th-percentile luminance to
+/// display white (x = 1); through the renderers' tone curve it lands at 1 − e⁻¹ (code 208).
 pub const EXPOSURE_PERCENTILE: f64 = 0.98;
 
 /// Photographic exposure: the linear multiplier for an EV100 value, with the saturation-based

@@ -48,14 +48,14 @@ pub struct TermErrors {
     pub relative_rms_error: f64,
 }
 
-/// Histogram resolution of code errors: 1/100 code up to 25 codes.
-const BINS: usize = 2500;
-const BIN_WIDTH: f64 = 0.01;
+/// Histogram resolution of code errors: 1/50 code over the full 0–255 range.
+const BINS: usize = 12750;
+const BIN_WIDTH: f64 = 0.02;
 
 struct Accum {
     fixed: Vec<f64>,
     adaptive: Vec<f64>,
-    histogram: Vec<u64>,
+    histogram: Vec<u32>,
     relative_sq: Vec<f64>,
     direction_fixed: Vec<f32>,
 }
@@ -78,7 +78,7 @@ impl Accum {
             *a = a.max(*b);
         }
         for (a, b) in self.histogram.iter_mut().zip(&o.histogram) {
-            *a += b;
+            *a += *b;
         }
         for (a, b) in self.relative_sq.iter_mut().zip(&o.relative_sq) {
             *a += b;
@@ -101,6 +101,8 @@ pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures
     let codes = SrgbCodes::new();
     let acc = (0..a.rows())
         .into_par_iter()
+        // Few, long jobs: each accumulator holds a histogram per term count.
+        .with_min_len(a.rows().div_ceil(4 * rayon::current_num_threads()).max(1))
         .fold(
             || Accum::new(l, dirs),
             |mut acc, row| {
@@ -143,7 +145,7 @@ pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures
             let p999 = hist
                 .iter()
                 .position(|n| {
-                    seen += n;
+                    seen += *n as u64;
                     seen >= target
                 })
                 .map_or(BINS as f64 * BIN_WIDTH, |b| (b + 1) as f64 * BIN_WIDTH);
@@ -186,7 +188,8 @@ pub struct OffGridErrors {
     pub offgrid_relative_rms_error: f64,
 }
 
-/// Samples `skies` random (altitude, sun) points strictly between grid samples and
+/// Samples `skies` random (altitude, sun) points uniformly in index coordinates (so almost
+/// surely between grid samples) and
 /// `directions` random directions each (deterministic seed), comparing model and reference.
 pub fn offgrid_errors(model: &SkyModel, engine: &SkyEngine, skies: usize, directions: usize) -> crate::Result<OffGridErrors> {
     let a = model.axes;

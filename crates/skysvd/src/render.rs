@@ -85,7 +85,8 @@ impl Camera {
                 Some(add3(scale3(basis.forward, c), add3(scale3(basis.right, s * du), scale3(basis.up, s * dv))))
             }
             Projection::Equirect => {
-                let azimuth = self.yaw_rad as f32 + (px / w - 0.5) * 2.0 * PI;
+                // Azimuth decreases to the right, as in the other projections (right = yaw − 90°).
+                let azimuth = self.yaw_rad as f32 - (px / w - 0.5) * 2.0 * PI;
                 let elevation = FRAC_PI_2 - py / h * PI;
                 let (se, ce) = elevation.sin_cos();
                 Some([ce * azimuth.cos(), ce * azimuth.sin(), se])
@@ -170,6 +171,26 @@ fn abs_atan2(y: f32, x: f32) -> f32 {
     r
 }
 
+/// The sun's direction in the world frame.
+fn sun_direction(scene: &Scene) -> [f32; 3] {
+    let (sun_s, sun_c) = (scene.sun_elevation_rad as f32).sin_cos();
+    let sun_az = scene.sun_azimuth_rad as f32;
+    [sun_c * sun_az.cos(), sun_c * sun_az.sin(), sun_s]
+}
+
+/// Adds the limb-darkened solar disc, 1 − u(1 − cos α'), where direction `d` falls inside it.
+#[inline]
+fn add_sun_disc(rgb: &mut [f32; 3], d: [f32; 3], sun_dir: [f32; 3], cos_radius: f32, scene: &Scene) {
+    let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
+    if cos_sun > cos_radius {
+        let rho = cos_sun.min(1.0).acos() / SUN_ANGULAR_RADIUS_RAD as f32;
+        let limb = 1.0 - SUN_LIMB_DARKENING_U as f32 * (1.0 - (1.0 - rho * rho).max(0.0).sqrt());
+        for c in 0..3 {
+            rgb[c] += scene.sun_radiance[c] * limb;
+        }
+    }
+}
+
 /// Linear radiance per pixel (row-major, RGB), sky from `map` plus the sun disc.
 pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
     camera.validate()?;
@@ -177,11 +198,9 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
     let axes = map.axes;
     let delta = axes.horizon_elevation_rad(map.altitude_m) as f32;
     let (za, ze) = ((axes.azimuth_count - 1) as f32, (axes.elevation_count - 1) as f32);
-    let (sun_s, sun_c) = (scene.sun_elevation_rad as f32).sin_cos();
-    let sun_az = scene.sun_azimuth_rad as f32;
-    let sun_dir = [sun_c * sun_az.cos(), sun_c * sun_az.sin(), sun_s];
+    let sun_dir = sun_direction(scene);
     let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
-    let (cos_sun_az, sin_sun_az) = (sun_az.cos(), sun_az.sin());
+    let (sin_sun_az, cos_sun_az) = (scene.sun_azimuth_rad as f32).sin_cos();
     let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
     pixels.par_chunks_mut(camera.width).enumerate().for_each(|(y, row)| {
         for (x, out) in row.iter_mut().enumerate() {
@@ -198,13 +217,8 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
                 0.5 - 0.5 * ((delta - elevation) / (delta + FRAC_PI_2)).sqrt()
             };
             let mut rgb = map.lookup(column as f64, (f * ze) as f64);
-            let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
-            if cos_sun > cos_radius && elevation > delta {
-                let rho = cos_sun.min(1.0).acos() / SUN_ANGULAR_RADIUS_RAD as f32;
-                let limb = 1.0 - SUN_LIMB_DARKENING_U as f32 * (1.0 - (1.0 - rho * rho).max(0.0).sqrt());
-                for c in 0..3 {
-                    rgb[c] += scene.sun_radiance[c] * limb;
-                }
+            if elevation > delta {
+                add_sun_disc(&mut rgb, d, sun_dir, cos_radius, scene);
             }
             *out = rgb;
         }
@@ -216,6 +230,9 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
 pub fn render_reference(engine: &SkyEngine, altitude_m: f64, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
     camera.validate()?;
     let b = basis(camera);
+    let sun_dir = sun_direction(scene);
+    let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
+    let horizon = engine.medium.bottom_radius_m / (engine.medium.bottom_radius_m + altitude_m);
     let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
     pixels.par_chunks_mut(camera.width).enumerate().try_for_each_init(Scratch::default, |scratch, (y, row)| -> Result<()> {
         for (x, out) in row.iter_mut().enumerate() {
@@ -225,6 +242,9 @@ pub fn render_reference(engine: &SkyEngine, altitude_m: f64, scene: &Scene, came
             let view = View { altitude_m, sun_elevation_rad: scene.sun_elevation_rad, view_azimuth_rad: azimuth, view_elevation_rad: elevation };
             let c = engine.colour(&engine.spectral_radiance(&view, scratch)?).linear_srgb;
             *out = [c[0] as f32, c[1] as f32, c[2] as f32];
+            if elevation > -(horizon.min(1.0).acos()) {
+                add_sun_disc(out, d, sun_dir, cos_radius, scene);
+            }
         }
         Ok(())
     })?;

@@ -192,23 +192,6 @@ fn hat_weights(wavelengths_nm: &[f64], lambda: f64) -> Vec<(usize, f64)> {
     vec![(i - 1, 1.0 - f), (i, f)]
 }
 
-/// Half-width of the spectral band a sample stands for: half the distance to its neighbours.
-pub fn sample_half_widths_nm(wavelengths_nm: &[f64]) -> Vec<f64> {
-    let n = wavelengths_nm.len();
-    (0..n)
-        .map(|i| {
-            let left = if i > 0 { wavelengths_nm[i] - wavelengths_nm[i - 1] } else { f64::INFINITY };
-            let right = if i + 1 < n { wavelengths_nm[i + 1] - wavelengths_nm[i] } else { f64::INFINITY };
-            let d = left.min(right);
-            if d.is_finite() {
-                d
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
-
 /// Checks a bundled-dataset name and returns its table.
 pub fn dataset(name: &str) -> Result<Tabulated> {
     match name {
