@@ -47,13 +47,22 @@ pub struct BakeArgs {
 }
 
 pub fn parse_sky_map(s: &str) -> Result<(usize, usize)> {
-    let (a, b) = s.split_once(['x', 'X']).with_context(|| format!("--sky-map '{s}': expected AZIMUTHSxELEVATIONS, e.g. 64x64"))?;
-    let parse = |v: &str| v.trim().parse::<usize>().with_context(|| format!("--sky-map '{s}': '{v}' is not a count"));
+    let (a, b) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--sky-map '{s}': expected AZIMUTHSxELEVATIONS, e.g. 64x64"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<usize>()
+            .with_context(|| format!("--sky-map '{s}': '{v}' is not a count"))
+    };
     Ok((parse(a)?, parse(b)?))
 }
 
 /// Builds the engine and bakes; returns the table and prints nothing.
-pub fn bake_table(args: &BakeArgs, bars: &Bars) -> Result<(SkyTable, std::time::Duration, std::time::Duration)> {
+pub fn bake_table(
+    args: &BakeArgs,
+    bars: &Bars,
+) -> Result<(SkyTable, std::time::Duration, std::time::Duration)> {
     let mut config = AtmosphereConfig::load(&args.atmosphere)?;
     if let Some(orders) = args.orders {
         if orders > 200 {
@@ -62,13 +71,19 @@ pub fn bake_table(args: &BakeArgs, bars: &Bars) -> Result<(SkyTable, std::time::
         config.sampling.max_scattering_order = orders;
     }
     let (azimuths, elevations) = parse_sky_map(&args.sky_map)?;
-    for (name, v) in [("--altitude-max", args.altitude_max), ("--sun-min", args.sun_min), ("--sun-max", args.sun_max)] {
+    for (name, v) in [
+        ("--altitude-max", args.altitude_max),
+        ("--sun-min", args.sun_min),
+        ("--sun-max", args.sun_max),
+    ] {
         if !v.is_finite() {
             bail!("{name}: {v} is not a number");
         }
     }
     if args.sun_min < -20.0 || args.sun_max > 90.0 {
-        bail!("--sun-min/--sun-max: sun elevations must lie in -20..=90 degrees (the model's range)");
+        bail!(
+            "--sun-min/--sun-max: sun elevations must lie in -20..=90 degrees (the model's range)"
+        );
     }
     let mut settings = BakeSettings::paper(config.bottom_radius_m);
     settings.axes.altitude_count = args.altitudes;
@@ -93,8 +108,15 @@ pub fn run(args: BakeArgs) -> Result<()> {
     let start = Instant::now();
     let (table, solve, tabulate) = bake_table(&args, &bars)?;
     table.save(&args.output)?;
-    let (min, max) = table.radiance.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
-    let size = std::fs::metadata(&args.output).map(|m| m.len()).unwrap_or(0);
+    let (min, max) = table
+        .radiance
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        });
+    let size = std::fs::metadata(&args.output)
+        .map(|m| m.len())
+        .unwrap_or(0);
     let a = &table.axes;
     eprintln!(
         "baked {} ({}): {} altitudes x {} sun elevations x {}x{} directions x {} channels = {} entries, {:.1} MB",

@@ -42,7 +42,10 @@ pub fn parse_max_error(s: &str) -> Result<f64> {
             let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
             a / b * 255.0
         }
-        None => s.trim().parse::<f64>().with_context(|| format!("--max-error '{s}' is not a number"))?,
+        None => s
+            .trim()
+            .parse::<f64>()
+            .with_context(|| format!("--max-error '{s}' is not a number"))?,
     };
     if !(value.is_finite() && value > 0.0) {
         bail!("--max-error '{s}' must be positive");
@@ -50,7 +53,11 @@ pub fn parse_max_error(s: &str) -> Result<f64> {
     Ok(value)
 }
 
-pub fn compress_table(table: &SkyTable, settings: &CompressSettings, bars: &Bars) -> Result<(SkyModel, CompressReport)> {
+pub fn compress_table(
+    table: &SkyTable,
+    settings: &CompressSettings,
+    bars: &Bars,
+) -> Result<(SkyModel, CompressReport)> {
     Ok(compress(table, settings, bars)?)
 }
 
@@ -83,7 +90,10 @@ pub fn run(args: CompressArgs) -> Result<()> {
     print_errors(chosen);
     eprintln!("phases: {}", bars.summary());
     if !report.met_target {
-        eprintln!("warning: {} terms do not meet --max-error {}", model.terms, args.max_error);
+        eprintln!(
+            "warning: {} terms do not meet --max-error {}",
+            model.terms, args.max_error
+        );
     }
     Ok(())
 }
@@ -122,7 +132,11 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     let table = SkyTable::load(&args.table)?;
     let model = SkyModel::load(&args.model)?;
     if model.axes != table.axes || model.atmosphere_hash != table.atmosphere_hash {
-        bail!("{} was not compressed from {}: axes or atmosphere differ", args.model.display(), args.table.display());
+        bail!(
+            "{} was not compressed from {}: axes or atmosphere differ",
+            args.model.display(),
+            args.table.display()
+        );
     }
     let bars = Bars::new(args.quiet);
     let exposures = eval::exposures(&table);
@@ -133,7 +147,12 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
         let engine = SkyEngine::new(config, &bars)?;
         bars.finish();
-        Some(offgrid_errors(&model, &engine, args.offgrid_skies, args.offgrid_directions)?)
+        Some(offgrid_errors(
+            &model,
+            &engine,
+            args.offgrid_skies,
+            args.offgrid_directions,
+        )?)
     } else {
         None
     };
@@ -157,7 +176,12 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     if args.json {
         println!("{report}");
     } else {
-        println!("terms {} ({} bytes, {})", model.terms, model_bytes, model.precision.name());
+        println!(
+            "terms {} ({} bytes, {})",
+            model.terms,
+            model_bytes,
+            model.precision.name()
+        );
         print_errors(&errors);
         if let Some(o) = &offgrid {
             println!(
@@ -169,14 +193,24 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         for e in &curve {
             println!(
                 "{:>5}  {:>7}  {:>9.3}  {:>12.3}  {:>13.3}  {:>12.2e}",
-                e.terms, e.model_bytes, e.fixed_max_code_error, e.adaptive_max_code_error, e.adaptive_p999_code_error, e.relative_rms_error
+                e.terms,
+                e.model_bytes,
+                e.fixed_max_code_error,
+                e.adaptive_max_code_error,
+                e.adaptive_p999_code_error,
+                e.relative_rms_error
             );
         }
     }
     Ok(())
 }
 
-fn write_plots(prefix: &Path, model: &SkyModel, curve: &[TermErrors], term_map: &[Option<usize>]) -> Result<()> {
+fn write_plots(
+    prefix: &Path,
+    model: &SkyModel,
+    curve: &[TermErrors],
+    term_map: &[Option<usize>],
+) -> Result<()> {
     let with = |suffix: &str| {
         let mut p = prefix.as_os_str().to_owned();
         p.push(suffix);
@@ -188,8 +222,17 @@ fn write_plots(prefix: &Path, model: &SkyModel, curve: &[TermErrors], term_map: 
     let cols = model.axes.directions() * 3;
     let sigma: Vec<f64> = (0..model.terms)
         .map(|k| {
-            let s: f64 = model.s.iter().skip(k).step_by(model.terms).map(|v| (*v as f64).powi(2)).sum();
-            let t: f64 = model.t[k * cols..(k + 1) * cols].iter().map(|v| (*v as f64).powi(2)).sum();
+            let s: f64 = model
+                .s
+                .iter()
+                .skip(k)
+                .step_by(model.terms)
+                .map(|v| (*v as f64).powi(2))
+                .sum();
+            let t: f64 = model.t[k * cols..(k + 1) * cols]
+                .iter()
+                .map(|v| (*v as f64).powi(2))
+                .sum();
             (s * t).sqrt()
         })
         .collect();

@@ -12,7 +12,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "skysvd", version, about = "Physically based sky colour, compressed by SVD for real-time display")]
+#[command(
+    name = "skysvd",
+    version,
+    about = "Physically based sky colour, compressed by SVD for real-time display"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -14,7 +14,11 @@ pub struct Bars {
 
 impl Bars {
     pub fn new(quiet: bool) -> Self {
-        Bars { current: Mutex::new(None), timings: Mutex::new(vec![]), quiet }
+        Bars {
+            current: Mutex::new(None),
+            timings: Mutex::new(vec![]),
+            quiet,
+        }
     }
     pub fn finish(&self) {
         if let Some((bar, name, start)) = self.current.lock().unwrap().take() {
@@ -41,12 +45,18 @@ impl skysvd::progress::Progress for Bars {
         let mut current = self.current.lock().unwrap();
         let bar = ProgressBar::with_draw_target(
             Some(total),
-            if self.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() },
+            if self.quiet {
+                ProgressDrawTarget::hidden()
+            } else {
+                ProgressDrawTarget::stderr()
+            },
         );
         bar.set_style(
-            ProgressStyle::with_template("{prefix:>16} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}")
-                .unwrap()
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{prefix:>16} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}",
+            )
+            .unwrap()
+            .progress_chars("=> "),
         );
         bar.set_prefix(name.to_string());
         *current = Some((bar, name.to_string(), Instant::now()));

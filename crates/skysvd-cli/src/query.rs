@@ -30,17 +30,28 @@ const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevati
 
 /// Parses the CSV; errors give the line number.
 fn parse_rows(text: &str) -> Result<Vec<(usize, [String; 4], View)>> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     match lines.next() {
         Some((_, h)) if h.trim().replace(' ', "") == HEADER => {}
-        Some((i, h)) => bail!("line {}: expected the header '{HEADER}', found '{}'", i + 1, h.trim()),
+        Some((i, h)) => bail!(
+            "line {}: expected the header '{HEADER}', found '{}'",
+            i + 1,
+            h.trim()
+        ),
         None => bail!("the input is empty: expected the header '{HEADER}'"),
     }
     let mut rows = vec![];
     for (i, line) in lines {
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         if fields.len() != 4 {
-            bail!("line {}: expected 4 comma-separated values, found {}", i + 1, fields.len());
+            bail!(
+                "line {}: expected 4 comma-separated values, found {}",
+                i + 1,
+                fields.len()
+            );
         }
         let mut v = [0.0; 4];
         for (k, f) in fields.iter().enumerate() {
@@ -48,7 +59,13 @@ fn parse_rows(text: &str) -> Result<Vec<(usize, [String; 4], View)>> {
                 .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .with_context(|| format!("line {}: column {} ('{f}') is not a finite number", i + 1, HEADER.split(',').nth(k).unwrap()))?;
+                .with_context(|| {
+                    format!(
+                        "line {}: column {} ('{f}') is not a finite number",
+                        i + 1,
+                        HEADER.split(',').nth(k).unwrap()
+                    )
+                })?;
         }
         let view = View {
             altitude_m: v[0],
@@ -63,7 +80,9 @@ fn parse_rows(text: &str) -> Result<Vec<(usize, [String; 4], View)>> {
 
 pub fn run(args: QueryArgs) -> Result<()> {
     let text = match args.input.as_deref() {
-        None | Some("-") => std::io::read_to_string(std::io::stdin().lock()).context("reading stdin")?,
+        None | Some("-") => {
+            std::io::read_to_string(std::io::stdin().lock()).context("reading stdin")?
+        }
         Some(path) => std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?,
     };
     let rows = parse_rows(&text)?;
@@ -91,20 +110,35 @@ pub fn run(args: QueryArgs) -> Result<()> {
         config.sampling.wavelengths_nm.sort_by(f64::total_cmp);
         config.sampling.wavelengths_nm.dedup();
         config.validate(&args.atmosphere).context("--wavelengths")?;
-        wavelength_index = wl.iter().map(|w| config.sampling.wavelengths_nm.iter().position(|x| x == w).unwrap()).collect();
+        wavelength_index = wl
+            .iter()
+            .map(|w| {
+                config
+                    .sampling
+                    .wavelengths_nm
+                    .iter()
+                    .position(|x| x == w)
+                    .unwrap()
+            })
+            .collect();
     }
     let bars = Bars::new(args.quiet);
     let engine = SkyEngine::new(config, &bars)?;
     bars.finish();
     let results: Vec<Vec<f64>> = rows
         .par_iter()
-        .map_init(Scratch::default, |scratch, (_, _, view)| engine.spectral_radiance(view, scratch))
+        .map_init(Scratch::default, |scratch, (_, _, view)| {
+            engine.spectral_radiance(view, scratch)
+        })
         .collect::<skysvd::Result<_>>()?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     match &args.wavelengths {
         Some(wl) => {
-            let cols: Vec<String> = wl.iter().map(|w| format!("radiance_{}", format_nm(*w))).collect();
+            let cols: Vec<String> = wl
+                .iter()
+                .map(|w| format!("radiance_{}", format_nm(*w)))
+                .collect();
             writeln!(out, "{HEADER},{}", cols.join(","))?;
         }
         None => writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?,
@@ -117,7 +151,11 @@ pub fn run(args: QueryArgs) -> Result<()> {
             }
         } else {
             let c = engine.colour(spectrum);
-            write!(out, ",{:.6e},{:.6e},{:.6e},{:.6e}", c.linear_srgb[0], c.linear_srgb[1], c.linear_srgb[2], c.luminance_cd_m2)?;
+            write!(
+                out,
+                ",{:.6e},{:.6e},{:.6e},{:.6e}",
+                c.linear_srgb[0], c.linear_srgb[1], c.linear_srgb[2], c.luminance_cd_m2
+            )?;
         }
         writeln!(out)?;
     }

@@ -6,7 +6,9 @@ use anyhow::{bail, Context, Result};
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::display::{exposure_from_ev100, EXPOSURE_PERCENTILE};
 use skysvd::model::{SkyMap, SkyModel};
-use skysvd::render::{render_linear, render_reference, to_srgb8, Camera, DisplayCurve, Exposure, Projection, Scene};
+use skysvd::render::{
+    render_linear, render_reference, to_srgb8, Camera, DisplayCurve, Exposure, Projection, Scene,
+};
 use skysvd::sky::SkyEngine;
 use skysvd::table::SkyTable;
 use std::path::{Path, PathBuf};
@@ -62,7 +64,11 @@ pub fn parse_exposure(s: &str) -> Result<Exposure> {
     if s == "auto" {
         return Ok(Exposure::Auto);
     }
-    let ev: f64 = s.parse().ok().filter(|v: &f64| v.is_finite()).with_context(|| format!("--exposure '{s}': expected auto or an EV100 number"))?;
+    let ev: f64 = s
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .with_context(|| format!("--exposure '{s}': expected auto or an EV100 number"))?;
     Ok(Exposure::Ev100(ev))
 }
 
@@ -77,13 +83,23 @@ fn is_model(path: &str) -> bool {
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {
-    for (name, v) in [("--altitude", args.altitude), ("--sun-elevation", args.sun_elevation), ("--sun-azimuth", args.sun_azimuth), ("--yaw", args.yaw), ("--pitch", args.pitch), ("--fov", args.fov)] {
+    for (name, v) in [
+        ("--altitude", args.altitude),
+        ("--sun-elevation", args.sun_elevation),
+        ("--sun-azimuth", args.sun_azimuth),
+        ("--yaw", args.yaw),
+        ("--pitch", args.pitch),
+        ("--fov", args.fov),
+    ] {
         if !v.is_finite() {
             bail!("{name}: {v} is not a number");
         }
     }
     if !(-90.0..=90.0).contains(&args.sun_elevation) {
-        bail!("--sun-elevation {} is outside -90..=90 degrees", args.sun_elevation);
+        bail!(
+            "--sun-elevation {} is outside -90..=90 degrees",
+            args.sun_elevation
+        );
     }
     let camera = Camera {
         yaw_rad: args.yaw.to_radians(),
@@ -95,19 +111,33 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     camera.validate()?;
     let exposure = parse_exposure(&args.exposure)?;
-    let ext = args.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = args
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     if ext != "png" && ext != "exr" {
-        bail!("{}: the output must end in .png or .exr", args.output.display());
+        bail!(
+            "{}: the output must end in .png or .exr",
+            args.output.display()
+        );
     }
     let sun_el = args.sun_elevation.to_radians();
-    let mut scene = Scene { sun_elevation_rad: sun_el, sun_azimuth_rad: args.sun_azimuth.to_radians(), sun_radiance: [0.0; 3] };
+    let mut scene = Scene {
+        sun_elevation_rad: sun_el,
+        sun_azimuth_rad: args.sun_azimuth.to_radians(),
+        sun_radiance: [0.0; 3],
+    };
     let start = Instant::now();
     let (pixels, map_for_exposure): (Vec<[f32; 3]>, Option<SkyMap>) = if args.reference {
         let bars = Bars::new(args.quiet);
         let engine = SkyEngine::new(AtmosphereConfig::load(&args.source)?, &bars)?;
         bars.finish();
         if !args.no_sun {
-            let c = engine.colour(&engine.sun_centre_radiance(args.altitude, sun_el)).linear_srgb;
+            let c = engine
+                .colour(&engine.sun_centre_radiance(args.altitude, sun_el))
+                .linear_srgb;
             scene.sun_radiance = [c[0] as f32, c[1] as f32, c[2] as f32];
         }
         let pixels = render_reference(&engine, args.altitude, &scene, &camera)?;
@@ -127,10 +157,20 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let map = table.sky_map_at(args.altitude, sun_el);
         if !args.no_sun {
             let t: Vec<f32> = (0..3)
-                .map(|c| table.axes.row_weights(args.altitude, sun_el).iter().map(|(r, w)| *w as f32 * table.sun_transmittance[r * 3 + c]).sum())
+                .map(|c| {
+                    table
+                        .axes
+                        .row_weights(args.altitude, sun_el)
+                        .iter()
+                        .map(|(r, w)| *w as f32 * table.sun_transmittance[r * 3 + c])
+                        .sum()
+                })
                 .collect();
-            let solid = std::f64::consts::PI * skysvd::atmosphere::SUN_ANGULAR_RADIUS_RAD.powi(2) * (1.0 - skysvd::sky::SUN_LIMB_DARKENING_U / 3.0);
-            scene.sun_radiance = [0, 1, 2].map(|c| (t[c] as f64 * table.toa_irradiance[c] / solid) as f32);
+            let solid = std::f64::consts::PI
+                * skysvd::atmosphere::SUN_ANGULAR_RADIUS_RAD.powi(2)
+                * (1.0 - skysvd::sky::SUN_LIMB_DARKENING_U / 3.0);
+            scene.sun_radiance =
+                [0, 1, 2].map(|c| (t[c] as f64 * table.toa_irradiance[c] / solid) as f32);
         }
         (render_linear(&map, &scene, &camera)?, Some(map))
     };
@@ -143,25 +183,47 @@ pub fn run(args: RenderArgs) -> Result<()> {
             (Exposure::Auto, None) => 1.0 / pixel_percentile(&pixels),
             (Exposure::Ev100(ev), _) => exposure_from_ev100(ev),
         };
-        write_png(&args.output, &to_srgb8(&pixels, scale, &DisplayCurve::new()), camera.width, camera.height)?;
+        write_png(
+            &args.output,
+            &to_srgb8(&pixels, scale, &DisplayCurve::new()),
+            camera.width,
+            camera.height,
+        )?;
     }
     if !args.quiet {
-        eprintln!("rendered {} ({}x{}) in {:.1} ms", args.output.display(), camera.width, camera.height, elapsed.as_secs_f64() * 1e3);
+        eprintln!(
+            "rendered {} ({}x{}) in {:.1} ms",
+            args.output.display(),
+            camera.width,
+            camera.height,
+            elapsed.as_secs_f64() * 1e3
+        );
     }
     Ok(())
 }
 
 /// 98th-percentile luminance of the pixels above zero (auto exposure without a sky map).
 fn pixel_percentile(pixels: &[[f32; 3]]) -> f64 {
-    let mut l: Vec<f64> = pixels.iter().map(|p| skysvd::display::luminance_weight(p)).filter(|v| *v > 0.0).collect();
+    let mut l: Vec<f64> = pixels
+        .iter()
+        .map(|p| skysvd::display::luminance_weight(p))
+        .filter(|v| *v > 0.0)
+        .collect();
     l.sort_by(f64::total_cmp);
-    l.get((l.len() as f64 * EXPOSURE_PERCENTILE) as usize).copied().unwrap_or(1.0).max(1e-30)
+    l.get((l.len() as f64 * EXPOSURE_PERCENTILE) as usize)
+        .copied()
+        .unwrap_or(1.0)
+        .max(1e-30)
 }
 
 pub fn write_png(path: &Path, rgb: &[u8], width: usize, height: usize) -> Result<()> {
-    let img = image::RgbImage::from_raw(width as u32, height as u32, rgb.to_vec()).context("image buffer size")?;
+    let img = image::RgbImage::from_raw(width as u32, height as u32, rgb.to_vec())
+        .context("image buffer size")?;
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)?;
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
     skysvd::container::write_atomic(path, &bytes)?;
     Ok(())
 }
@@ -201,7 +263,10 @@ fn peak_memory_mb() -> Option<f64> {
 pub fn run_bench(args: BenchArgs) -> Result<()> {
     let model = match &args.model {
         Some(p) => SkyModel::load(p)?,
-        None => SkyModel::from_bytes("built-in earth model", crate::viewcmd::builtin_model(false)?)?,
+        None => SkyModel::from_bytes(
+            "built-in earth model",
+            crate::viewcmd::builtin_model(false)?,
+        )?,
     };
     let (h, sun) = (7000.0, 20f64.to_radians());
     let mut map = model.sky_map(h, sun);
@@ -212,8 +277,19 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
             t.elapsed().as_secs_f64() * 1e6
         })
         .collect();
-    let camera = Camera { yaw_rad: 0.0, pitch_rad: 0.05, fov_rad: 70f64.to_radians(), projection: Projection::Perspective, width: 1920, height: 1080 };
-    let scene = Scene { sun_elevation_rad: sun, sun_azimuth_rad: 0.0, sun_radiance: model.sun_radiance(h, sun) };
+    let camera = Camera {
+        yaw_rad: 0.0,
+        pitch_rad: 0.05,
+        fov_rad: 70f64.to_radians(),
+        projection: Projection::Perspective,
+        width: 1920,
+        height: 1080,
+    };
+    let scene = Scene {
+        sun_elevation_rad: sun,
+        sun_azimuth_rad: 0.0,
+        sun_radiance: model.sun_radiance(h, sun),
+    };
     let curve = DisplayCurve::new();
     let scale = Exposure::Auto.scale(&map);
     let mut frame_ms = vec![];
@@ -227,18 +303,43 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         frame_ms.push(t.elapsed().as_secs_f64() * 1e3);
         std::hint::black_box(rgb);
     }
-    let atmosphere = args.atmosphere.clone().unwrap_or_else(|| model.atmosphere_name.clone());
-    let engine = SkyEngine::new(AtmosphereConfig::load(&atmosphere).with_context(|| format!("reference atmosphere '{atmosphere}' (use --atmosphere)"))?, &skysvd::progress::Silent)?;
+    let atmosphere = args
+        .atmosphere
+        .clone()
+        .unwrap_or_else(|| model.atmosphere_name.clone());
+    let engine = SkyEngine::new(
+        AtmosphereConfig::load(&atmosphere)
+            .with_context(|| format!("reference atmosphere '{atmosphere}' (use --atmosphere)"))?,
+        &skysvd::progress::Silent,
+    )?;
     // The reference path on a 1/400 subsample (96 × 54 pixels of the same view), extrapolated.
-    let sub = Camera { width: 96, height: 54, ..camera };
+    let sub = Camera {
+        width: 96,
+        height: 54,
+        ..camera
+    };
     let t = Instant::now();
     std::hint::black_box(render_reference(&engine, h, &scene, &sub)?);
     let reference_ms = t.elapsed().as_secs_f64() * 1e3 * (1920.0 * 1080.0) / (96.0 * 54.0);
     let frame = median(frame_ms);
-    println!("skysvd bench ({} terms, {}, {} threads)", model.terms, model.precision.name(), rayon::current_num_threads());
-    println!("sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300)", model.axes.azimuth_count, model.axes.elevation_count, model.terms, median(reconstruct));
+    println!(
+        "skysvd bench ({} terms, {}, {} threads)",
+        model.terms,
+        model.precision.name(),
+        rayon::current_num_threads()
+    );
+    println!(
+        "sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300)",
+        model.axes.azimuth_count,
+        model.axes.elevation_count,
+        model.terms,
+        median(reconstruct)
+    );
     println!("1920x1080 frame from the model: {:.2} ms (sky map + per-pixel lookup + sun: {:.2} ms; median of 15)", frame, median(sky_ms));
-    println!("1920x1080 frame by the reference path: {:.0} ms (extrapolated from a 96x54 subsample)", reference_ms);
+    println!(
+        "1920x1080 frame by the reference path: {:.0} ms (extrapolated from a 96x54 subsample)",
+        reference_ms
+    );
     println!("reference / model: {:.0}x", reference_ms / frame);
     if let Some(mb) = peak_memory_mb() {
         println!("peak memory: {mb:.0} MB");

@@ -16,19 +16,44 @@ struct Asset {
 }
 
 const ASSETS: &[Asset] = &[
-    Asset { path: "index.html", mime: "text/html; charset=utf-8", body: include_str!("../web/index.html") },
-    Asset { path: "style.css", mime: "text/css; charset=utf-8", body: include_str!("../web/style.css") },
-    Asset { path: "main.js", mime: "text/javascript; charset=utf-8", body: include_str!("../web/main.js") },
-    Asset { path: "model.js", mime: "text/javascript; charset=utf-8", body: include_str!("../web/model.js") },
-    Asset { path: "renderer.js", mime: "text/javascript; charset=utf-8", body: include_str!("../web/renderer.js") },
-    Asset { path: "shaders.js", mime: "text/javascript; charset=utf-8", body: include_str!("../web/shaders.js") },
+    Asset {
+        path: "index.html",
+        mime: "text/html; charset=utf-8",
+        body: include_str!("../web/index.html"),
+    },
+    Asset {
+        path: "style.css",
+        mime: "text/css; charset=utf-8",
+        body: include_str!("../web/style.css"),
+    },
+    Asset {
+        path: "main.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../web/main.js"),
+    },
+    Asset {
+        path: "model.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../web/model.js"),
+    },
+    Asset {
+        path: "renderer.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../web/renderer.js"),
+    },
+    Asset {
+        path: "shaders.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../web/shaders.js"),
+    },
 ];
 
 /// URL path of the model.
 const MODEL_PATH: &str = "model.skysvd";
 
 fn header(name: &str, value: &str) -> tiny_http::Header {
-    tiny_http::Header::from_bytes(name.as_bytes(), value.as_bytes()).expect("static header is valid")
+    tiny_http::Header::from_bytes(name.as_bytes(), value.as_bytes())
+        .expect("static header is valid")
 }
 
 /// Response status, content type and body for a request path (query string already removed).
@@ -36,11 +61,19 @@ fn route(path: &str, model: &Arc<Vec<u8>>) -> (u16, &'static str, Body) {
     let p = path.trim_start_matches('/');
     let p = if p.is_empty() { "index.html" } else { p };
     if p == MODEL_PATH {
-        return (200, "application/octet-stream", Body::Model(Arc::clone(model)));
+        return (
+            200,
+            "application/octet-stream",
+            Body::Model(Arc::clone(model)),
+        );
     }
     match ASSETS.iter().find(|a| a.path == p) {
         Some(a) => (200, a.mime, Body::Static(a.body.as_bytes())),
-        None => (404, "text/plain; charset=utf-8", Body::Static(b"404 not found\n")),
+        None => (
+            404,
+            "text/plain; charset=utf-8",
+            Body::Static(b"404 not found\n"),
+        ),
     }
 }
 
@@ -64,9 +97,17 @@ fn handle(request: tiny_http::Request, model: &Arc<Vec<u8>>) {
     let path = url.split(['?', '#']).next().unwrap_or("/");
     let (status, mime, body) = match method {
         tiny_http::Method::Get | tiny_http::Method::Head => route(path, model),
-        _ => (405, "text/plain; charset=utf-8", Body::Static(b"405 method not allowed\n")),
+        _ => (
+            405,
+            "text/plain; charset=utf-8",
+            Body::Static(b"405 method not allowed\n"),
+        ),
     };
-    let data = if method == tiny_http::Method::Head { &[][..] } else { body.bytes() };
+    let data = if method == tiny_http::Method::Head {
+        &[][..]
+    } else {
+        body.bytes()
+    };
     let mut response = tiny_http::Response::from_data(data.to_vec())
         .with_status_code(status)
         // Always send Content-Length (tiny_http switches to chunked above 32 KiB otherwise).
@@ -84,7 +125,12 @@ fn handle(request: tiny_http::Request, model: &Arc<Vec<u8>>) {
 /// Serve the viewer for `model_bytes` on `host:port` (port 0 = any free port).
 ///
 /// Calls `on_ready(url)` once listening (e.g. `http://127.0.0.1:PORT/`), then serves forever.
-pub fn serve(model_bytes: Vec<u8>, host: &str, port: u16, on_ready: impl FnOnce(&str)) -> Result<()> {
+pub fn serve(
+    model_bytes: Vec<u8>,
+    host: &str,
+    port: u16,
+    on_ready: impl FnOnce(&str),
+) -> Result<()> {
     let server = tiny_http::Server::http((host, port))
         .map_err(|e| anyhow!("{e}"))
         .with_context(|| format!("cannot listen on {host}:{port}"))?;
@@ -123,9 +169,13 @@ mod tests {
     fn start(model: Vec<u8>) -> String {
         let (tx, rx) = mpsc::channel();
         std::thread::spawn(move || {
-            serve(model, "127.0.0.1", 0, move |url| tx.send(url.to_string()).unwrap()).unwrap();
+            serve(model, "127.0.0.1", 0, move |url| {
+                tx.send(url.to_string()).unwrap()
+            })
+            .unwrap();
         });
-        rx.recv_timeout(Duration::from_secs(10)).expect("server did not become ready")
+        rx.recv_timeout(Duration::from_secs(10))
+            .expect("server did not become ready")
     }
 
     struct Reply {
@@ -136,7 +186,10 @@ mod tests {
 
     impl Reply {
         fn header(&self, name: &str) -> Option<&str> {
-            self.headers.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, v)| v.as_str())
+            self.headers
+                .iter()
+                .find(|(k, _)| k.eq_ignore_ascii_case(name))
+                .map(|(_, v)| v.as_str())
         }
     }
 
@@ -144,18 +197,36 @@ mod tests {
         let hostport = url.trim_start_matches("http://").trim_end_matches('/');
         let mut s = TcpStream::connect(hostport).unwrap();
         s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-        write!(s, "{method} {path} HTTP/1.1\r\nHost: {hostport}\r\nConnection: close\r\n\r\n").unwrap();
+        write!(
+            s,
+            "{method} {path} HTTP/1.1\r\nHost: {hostport}\r\nConnection: close\r\n\r\n"
+        )
+        .unwrap();
         let mut raw = Vec::new();
         s.read_to_end(&mut raw).unwrap();
-        let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("no header terminator");
+        let split = raw
+            .windows(4)
+            .position(|w| w == b"\r\n\r\n")
+            .expect("no header terminator");
         let head = String::from_utf8(raw[..split].to_vec()).unwrap();
         let mut lines = head.split("\r\n");
-        let status: u16 = lines.next().unwrap().split(' ').nth(1).unwrap().parse().unwrap();
+        let status: u16 = lines
+            .next()
+            .unwrap()
+            .split(' ')
+            .nth(1)
+            .unwrap()
+            .parse()
+            .unwrap();
         let headers = lines
             .filter_map(|l| l.split_once(':'))
             .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
             .collect();
-        Reply { status, headers, body: raw[split + 4..].to_vec() }
+        Reply {
+            status,
+            headers,
+            body: raw[split + 4..].to_vec(),
+        }
     }
 
     fn get(url: &str, path: &str) -> Reply {
@@ -180,7 +251,11 @@ mod tests {
         assert_eq!(r.status, 200);
         assert_eq!(r.header("Content-Type"), Some("application/octet-stream"));
         assert_eq!(r.header("Content-Length"), Some("70001"));
-        assert!(r.body == model, "model body differs ({} bytes received)", r.body.len());
+        assert!(
+            r.body == model,
+            "model body differs ({} bytes received)",
+            r.body.len()
+        );
 
         let r = get(&url, "/model.skysvd?nocache=1");
         assert_eq!(r.status, 200);
@@ -200,7 +275,10 @@ mod tests {
         ] {
             let r = get(&url, path);
             assert_eq!(r.status, 200, "{path}");
-            assert!(r.header("Content-Type").unwrap().starts_with(mime), "{path}");
+            assert!(
+                r.header("Content-Type").unwrap().starts_with(mime),
+                "{path}"
+            );
             assert!(!r.body.is_empty(), "{path}");
         }
         assert_eq!(get(&url, "/nope.js").status, 404);
@@ -230,7 +308,10 @@ mod tests {
         }
         assert!(refs.iter().any(|(_, r)| r == "main.js"));
         for (from, r) in refs {
-            assert!(embedded.contains(&r.as_str()), "{from} references {r}, which is not embedded");
+            assert!(
+                embedded.contains(&r.as_str()),
+                "{from} references {r}, which is not embedded"
+            );
         }
     }
 

@@ -45,7 +45,10 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
             }
         }
     }
-    eprintln!("building the built-in earth model (first run only) into {}", path.display());
+    eprintln!(
+        "building the built-in earth model (first run only) into {}",
+        path.display()
+    );
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let args = BakeArgs {
         atmosphere: "earth".into(),
@@ -65,18 +68,26 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     let (model, _) = compress(&table, &CompressSettings::default(), &bars)?;
     bars.finish();
     model.save(&path)?;
-    eprintln!("cached {} ({} terms, {} bytes)", path.display(), model.terms, model.to_bytes().len());
+    eprintln!(
+        "cached {} ({} terms, {} bytes)",
+        path.display(),
+        model.terms,
+        model.to_bytes().len()
+    );
     Ok(model.to_bytes())
 }
 
 pub fn run(args: ViewArgs) -> Result<()> {
     let bytes = match &args.model {
         Some(path) => {
-            let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+            let bytes =
+                std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
             SkyModel::from_bytes(&path.display().to_string(), bytes.clone())?;
             bytes
         }
         None => builtin_model(args.rebuild)?,
     };
-    crate::view::serve(bytes, &args.host, args.port, |url| println!("skysvd viewer: {url}"))
+    crate::view::serve(bytes, &args.host, args.port, |url| {
+        println!("skysvd viewer: {url}")
+    })
 }

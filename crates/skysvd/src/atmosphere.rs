@@ -14,11 +14,20 @@ use std::path::Path;
 pub enum SpectralValue {
     Constant(f64),
     /// `coefficient · (λ / 1 µm)^(−exponent)`.
-    PowerLaw { coefficient: f64, exponent: f64 },
+    PowerLaw {
+        coefficient: f64,
+        exponent: f64,
+    },
     /// Linear interpolation in a table; every sampled wavelength must lie inside it.
-    Table { wavelengths_nm: Vec<f64>, values: Vec<f64> },
+    Table {
+        wavelengths_nm: Vec<f64>,
+        values: Vec<f64>,
+    },
     /// `scale · dataset(λ)` for a dataset bundled with skysvd (see `spectrum::dataset`).
-    Dataset { dataset: String, scale: f64 },
+    Dataset {
+        dataset: String,
+        scale: f64,
+    },
 }
 
 /// Solar spectral irradiance at the top of the atmosphere.
@@ -29,7 +38,10 @@ pub enum SolarIrradiance {
     Constant(f64),
     /// A bundled spectrum by name: `"astm-g173"`.
     Named(String),
-    Table { wavelengths_nm: Vec<f64>, values: Vec<f64> },
+    Table {
+        wavelengths_nm: Vec<f64>,
+        values: Vec<f64>,
+    },
 }
 
 /// Vertical density profile of a constituent, relative to the value its coefficients are given at.
@@ -39,7 +51,10 @@ pub enum DensityProfile {
     /// exp(−h / H): coefficients are the sea-level values.
     Exponential { scale_height_m: f64 },
     /// Linear between the points, constant beyond the first and last.
-    PiecewiseLinear { altitudes_m: Vec<f64>, values: Vec<f64> },
+    PiecewiseLinear {
+        altitudes_m: Vec<f64>,
+        values: Vec<f64>,
+    },
 }
 
 impl DensityProfile {
@@ -48,7 +63,10 @@ impl DensityProfile {
     pub fn at(&self, altitude_m: f64) -> f64 {
         match self {
             DensityProfile::Exponential { scale_height_m } => (-altitude_m / scale_height_m).exp(),
-            DensityProfile::PiecewiseLinear { altitudes_m, values } => {
+            DensityProfile::PiecewiseLinear {
+                altitudes_m,
+                values,
+            } => {
                 let n = altitudes_m.len();
                 if altitude_m <= altitudes_m[0] {
                     return values[0];
@@ -56,7 +74,9 @@ impl DensityProfile {
                 if altitude_m >= altitudes_m[n - 1] {
                     return values[n - 1];
                 }
-                let i = altitudes_m.partition_point(|&a| a <= altitude_m).clamp(1, n - 1);
+                let i = altitudes_m
+                    .partition_point(|&a| a <= altitude_m)
+                    .clamp(1, n - 1);
                 let f = (altitude_m - altitudes_m[i - 1]) / (altitudes_m[i] - altitudes_m[i - 1]);
                 values[i - 1] * (1.0 - f) + values[i] * f
             }
@@ -190,7 +210,11 @@ impl AtmosphereConfig {
     /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Self> {
         let text = preset_text(name).ok_or_else(|| {
-            Error::config(name, "preset", format!("unknown preset (known: {})", PRESETS.join(", ")))
+            Error::config(
+                name,
+                "preset",
+                format!("unknown preset (known: {})", PRESETS.join(", ")),
+            )
         })?;
         Self::from_toml(text, &format!("preset '{name}'"))
     }
@@ -205,7 +229,10 @@ impl AtmosphereConfig {
             return Err(Error::config(
                 preset_or_path,
                 "atmosphere",
-                format!("neither a preset ({}) nor an existing file", PRESETS.join(", ")),
+                format!(
+                    "neither a preset ({}) nor an existing file",
+                    PRESETS.join(", ")
+                ),
             ));
         }
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -219,37 +246,66 @@ impl AtmosphereConfig {
             return err("name", "must not be empty".into());
         }
         if !(self.bottom_radius_m.is_finite() && self.bottom_radius_m > 0.0) {
-            return err("bottom_radius_m", format!("must be a positive number of metres (got {})", self.bottom_radius_m));
+            return err(
+                "bottom_radius_m",
+                format!(
+                    "must be a positive number of metres (got {})",
+                    self.bottom_radius_m
+                ),
+            );
         }
         if !(self.top_radius_m.is_finite() && self.top_radius_m > self.bottom_radius_m) {
             return err(
                 "top_radius_m",
-                format!("must exceed bottom_radius_m = {} (got {})", self.bottom_radius_m, self.top_radius_m),
+                format!(
+                    "must exceed bottom_radius_m = {} (got {})",
+                    self.bottom_radius_m, self.top_radius_m
+                ),
             );
         }
         let s = &self.sampling;
         if s.wavelengths_nm.is_empty() {
-            return err("sampling.wavelengths_nm", "the wavelength list is empty".into());
+            return err(
+                "sampling.wavelengths_nm",
+                "the wavelength list is empty".into(),
+            );
         }
         for (i, w) in s.wavelengths_nm.iter().enumerate() {
             if !(w.is_finite() && (360.0..=830.0).contains(w)) {
-                return err(&format!("sampling.wavelengths_nm[{i}]"), format!("must lie in 360-830 nm (got {w})"));
+                return err(
+                    &format!("sampling.wavelengths_nm[{i}]"),
+                    format!("must lie in 360-830 nm (got {w})"),
+                );
             }
             if i > 0 && *w <= s.wavelengths_nm[i - 1] {
-                return err(&format!("sampling.wavelengths_nm[{i}]"), "wavelengths must increase".into());
+                return err(
+                    &format!("sampling.wavelengths_nm[{i}]"),
+                    "wavelengths must increase".into(),
+                );
             }
         }
         if s.max_scattering_order > 200 {
-            return err("sampling.max_scattering_order", "must be at most 200".into());
+            return err(
+                "sampling.max_scattering_order",
+                "must be at most 200".into(),
+            );
         }
         if !(s.order_tolerance.is_finite() && s.order_tolerance > 0.0 && s.order_tolerance < 1.0) {
-            return err("sampling.order_tolerance", format!("must lie in (0, 1) (got {})", s.order_tolerance));
+            return err(
+                "sampling.order_tolerance",
+                format!("must lie in (0, 1) (got {})", s.order_tolerance),
+            );
         }
         let counts = [
             ("ray_points_per_panel", s.ray_points_per_panel, 1, 64),
             ("solver_points_per_panel", s.solver_points_per_panel, 1, 64),
             ("sphere_sky_elevations", s.sphere_sky_elevations, 2, 256),
-            ("sphere_ground_elevations", s.sphere_ground_elevations, 1, 256),
+            (
+                "sphere_ground_elevations",
+                s.sphere_ground_elevations,
+                1,
+                256,
+            ),
             ("sphere_azimuths", s.sphere_azimuths, 2, 512),
             ("source_radii", s.source_radii, 2, 256),
             ("source_sun_cosines", s.source_sun_cosines, 2, 256),
@@ -258,19 +314,40 @@ impl AtmosphereConfig {
         ];
         for (key, v, lo, hi) in counts {
             if v < lo || v > hi {
-                return err(&format!("sampling.{key}"), format!("must lie in {lo}..={hi} (got {v})"));
+                return err(
+                    &format!("sampling.{key}"),
+                    format!("must lie in {lo}..={hi} (got {v})"),
+                );
             }
         }
-        check_spectral(src, "ground_albedo", &self.ground_albedo, &s.wavelengths_nm, Some(1.0))?;
+        check_spectral(
+            src,
+            "ground_albedo",
+            &self.ground_albedo,
+            &s.wavelengths_nm,
+            Some(1.0),
+        )?;
         match &self.solar_irradiance {
             SolarIrradiance::Constant(v) if !(v.is_finite() && *v > 0.0) => {
                 return err("solar_irradiance", format!("must be positive (got {v})"));
             }
             SolarIrradiance::Named(n) if n != "astm-g173" => {
-                return err("solar_irradiance", format!("unknown spectrum '{n}' (known: astm-g173)"));
+                return err(
+                    "solar_irradiance",
+                    format!("unknown spectrum '{n}' (known: astm-g173)"),
+                );
             }
-            SolarIrradiance::Table { wavelengths_nm, values } => {
-                check_table(src, "solar_irradiance", wavelengths_nm, values, &s.wavelengths_nm)?;
+            SolarIrradiance::Table {
+                wavelengths_nm,
+                values,
+            } => {
+                check_table(
+                    src,
+                    "solar_irradiance",
+                    wavelengths_nm,
+                    values,
+                    &s.wavelengths_nm,
+                )?;
                 if values.iter().any(|v| *v < 0.0) {
                     return err("solar_irradiance", "values must not be negative".into());
                 }
@@ -285,25 +362,58 @@ impl AtmosphereConfig {
             match &c.density {
                 DensityProfile::Exponential { scale_height_m } => {
                     if !(scale_height_m.is_finite() && *scale_height_m > 0.0) {
-                        return err(&key("density.scale_height_m"), format!("must be positive (got {scale_height_m})"));
+                        return err(
+                            &key("density.scale_height_m"),
+                            format!("must be positive (got {scale_height_m})"),
+                        );
                     }
                 }
-                DensityProfile::PiecewiseLinear { altitudes_m, values } => {
+                DensityProfile::PiecewiseLinear {
+                    altitudes_m,
+                    values,
+                } => {
                     if altitudes_m.is_empty() || altitudes_m.len() != values.len() {
-                        return err(&key("density"), "altitudes_m and values must be non-empty and of equal length".into());
+                        return err(
+                            &key("density"),
+                            "altitudes_m and values must be non-empty and of equal length".into(),
+                        );
                     }
-                    if altitudes_m.windows(2).any(|w| !(w[1] > w[0])) || altitudes_m.iter().any(|a| !a.is_finite()) {
-                        return err(&key("density.altitudes_m"), "must be finite and increasing".into());
+                    if altitudes_m
+                        .windows(2)
+                        .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+                        || altitudes_m.iter().any(|a| !a.is_finite())
+                    {
+                        return err(
+                            &key("density.altitudes_m"),
+                            "must be finite and increasing".into(),
+                        );
                     }
                     if values.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-                        return err(&key("density.values"), "must be finite and not negative".into());
+                        return err(
+                            &key("density.values"),
+                            "must be finite and not negative".into(),
+                        );
                     }
                 }
             }
-            check_spectral(src, &key("scattering_per_m"), &c.scattering_per_m, &s.wavelengths_nm, None)?;
-            check_spectral(src, &key("absorption_per_m"), &c.absorption_per_m, &s.wavelengths_nm, None)?;
+            check_spectral(
+                src,
+                &key("scattering_per_m"),
+                &c.scattering_per_m,
+                &s.wavelengths_nm,
+                None,
+            )?;
+            check_spectral(
+                src,
+                &key("absorption_per_m"),
+                &c.absorption_per_m,
+                &s.wavelengths_nm,
+                None,
+            )?;
             match c.phase {
-                PhaseSpec::HenyeyGreenstein { g } | PhaseSpec::CornetteShanks { g } if !(g.is_finite() && g.abs() < 1.0) => {
+                PhaseSpec::HenyeyGreenstein { g } | PhaseSpec::CornetteShanks { g }
+                    if !(g.is_finite() && g.abs() < 1.0) =>
+                {
                     return err(&key("phase.g"), format!("|g| must be < 1 (got {g})"));
                 }
                 _ => {}
@@ -316,7 +426,9 @@ impl AtmosphereConfig {
     /// table or model was baked from.
     pub fn hash(&self) -> u64 {
         let text = toml::to_string(self).unwrap_or_default();
-        text.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+        text.bytes().fold(0xcbf29ce484222325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x100000001b3)
+        })
     }
 
     /// Canonical TOML text (stored in table files so a table says what it was baked from).
@@ -327,26 +439,50 @@ impl AtmosphereConfig {
 
 fn check_table(src: &str, key: &str, wl: &[f64], values: &[f64], sampled: &[f64]) -> Result<()> {
     if wl.is_empty() || wl.len() != values.len() {
-        return Err(Error::config(src, key, "wavelengths_nm and values must be non-empty and of equal length"));
+        return Err(Error::config(
+            src,
+            key,
+            "wavelengths_nm and values must be non-empty and of equal length",
+        ));
     }
-    if wl.windows(2).any(|w| !(w[1] > w[0])) {
+    if wl
+        .windows(2)
+        .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+    {
         return Err(Error::config(src, key, "wavelengths_nm must increase"));
     }
     if values.iter().any(|v| !v.is_finite()) {
         return Err(Error::config(src, key, "values must be finite"));
     }
-    if let Some(w) = sampled.iter().find(|w| **w < wl[0] || **w > wl[wl.len() - 1]) {
+    if let Some(w) = sampled
+        .iter()
+        .find(|w| **w < wl[0] || **w > wl[wl.len() - 1])
+    {
         return Err(Error::config(
             src,
             key,
-            format!("table covers {}-{} nm but {w} nm is sampled", wl[0], wl[wl.len() - 1]),
+            format!(
+                "table covers {}-{} nm but {w} nm is sampled",
+                wl[0],
+                wl[wl.len() - 1]
+            ),
         ));
     }
     Ok(())
 }
 
-fn check_spectral(src: &str, key: &str, v: &SpectralValue, sampled: &[f64], max: Option<f64>) -> Result<()> {
-    if let SpectralValue::Table { wavelengths_nm, values } = v {
+fn check_spectral(
+    src: &str,
+    key: &str,
+    v: &SpectralValue,
+    sampled: &[f64],
+    max: Option<f64>,
+) -> Result<()> {
+    if let SpectralValue::Table {
+        wavelengths_nm,
+        values,
+    } = v
+    {
         check_table(src, key, wavelengths_nm, values, sampled)?;
     }
     if let SpectralValue::Dataset { dataset, scale } = v {
@@ -355,19 +491,35 @@ fn check_spectral(src: &str, key: &str, v: &SpectralValue, sampled: &[f64], max:
             return Err(Error::config(src, key, "scale must be finite"));
         }
     }
-    if let SpectralValue::PowerLaw { coefficient, exponent } = v {
+    if let SpectralValue::PowerLaw {
+        coefficient,
+        exponent,
+    } = v
+    {
         if !coefficient.is_finite() || !exponent.is_finite() {
-            return Err(Error::config(src, key, "coefficient and exponent must be finite"));
+            return Err(Error::config(
+                src,
+                key,
+                "coefficient and exponent must be finite",
+            ));
         }
     }
     for w in sampled {
         let x = sample(v, *w);
         if !x.is_finite() || x < 0.0 {
-            return Err(Error::config(src, key, format!("must not be negative (got {x} at {w} nm)")));
+            return Err(Error::config(
+                src,
+                key,
+                format!("must not be negative (got {x} at {w} nm)"),
+            ));
         }
         if let Some(m) = max {
             if x > m {
-                return Err(Error::config(src, key, format!("must not exceed {m} (got {x} at {w} nm)")));
+                return Err(Error::config(
+                    src,
+                    key,
+                    format!("must not exceed {m} (got {x} at {w} nm)"),
+                ));
             }
         }
     }
@@ -378,10 +530,19 @@ fn check_spectral(src: &str, key: &str, v: &SpectralValue, sampled: &[f64], max:
 fn sample(v: &SpectralValue, wavelength_nm: f64) -> f64 {
     match v {
         SpectralValue::Constant(c) => *c,
-        SpectralValue::PowerLaw { coefficient, exponent } => coefficient * (wavelength_nm / 1000.0).powf(-exponent),
-        SpectralValue::Table { wavelengths_nm, values } => Tabulated { wavelengths_nm: wavelengths_nm.clone(), values: values.clone() }
-            .at(wavelength_nm)
-            .unwrap_or(f64::NAN),
+        SpectralValue::PowerLaw {
+            coefficient,
+            exponent,
+        } => coefficient * (wavelength_nm / 1000.0).powf(-exponent),
+        SpectralValue::Table {
+            wavelengths_nm,
+            values,
+        } => Tabulated {
+            wavelengths_nm: wavelengths_nm.clone(),
+            values: values.clone(),
+        }
+        .at(wavelength_nm)
+        .unwrap_or(f64::NAN),
         SpectralValue::Dataset { dataset, scale } => spectrum::dataset(dataset)
             .ok()
             .and_then(|t| t.at(wavelength_nm))
@@ -442,10 +603,22 @@ impl Medium {
                 let table = spectrum::astm_g173_extraterrestrial();
                 // A fixed 10 nm triangular band per sample: the value at a wavelength does not
                 // depend on which other wavelengths are sampled.
-                wl.iter().map(|w| table.hat_average(*w, SOLAR_BAND_HALF_WIDTH_NM).unwrap_or(f64::NAN)).collect()
+                wl.iter()
+                    .map(|w| {
+                        table
+                            .hat_average(*w, SOLAR_BAND_HALF_WIDTH_NM)
+                            .unwrap_or(f64::NAN)
+                    })
+                    .collect()
             }
-            SolarIrradiance::Table { wavelengths_nm, values } => {
-                let t = Tabulated { wavelengths_nm: wavelengths_nm.clone(), values: values.clone() };
+            SolarIrradiance::Table {
+                wavelengths_nm,
+                values,
+            } => {
+                let t = Tabulated {
+                    wavelengths_nm: wavelengths_nm.clone(),
+                    values: values.clone(),
+                };
                 wl.iter().map(|w| t.at(*w).unwrap_or(f64::NAN)).collect()
             }
         };
@@ -453,7 +626,8 @@ impl Medium {
             .constituents
             .iter()
             .map(|c| {
-                let scattering: Vec<f64> = wl.iter().map(|w| sample(&c.scattering_per_m, *w)).collect();
+                let scattering: Vec<f64> =
+                    wl.iter().map(|w| sample(&c.scattering_per_m, *w)).collect();
                 let extinction = wl
                     .iter()
                     .zip(&scattering)
@@ -468,7 +642,9 @@ impl Medium {
                 }
             })
             .collect();
-        let scatterers = (0..constituents.len()).filter(|&i| constituents[i].scatters()).collect();
+        let scatterers = (0..constituents.len())
+            .filter(|&i| constituents[i].scatters())
+            .collect();
         let top_altitude = config.top_radius_m - config.bottom_radius_m;
         let mut panel_altitudes_m: Vec<f64> = Vec::new();
         // Levels doubling from 250 m: every panel spans at most a factor 2 in altitude, which
@@ -479,14 +655,22 @@ impl Medium {
             h *= 2.0;
         }
         for c in &constituents {
-            panel_altitudes_m.extend(c.density.breakpoints_m().iter().filter(|a| **a > 0.0 && **a < top_altitude));
+            panel_altitudes_m.extend(
+                c.density
+                    .breakpoints_m()
+                    .iter()
+                    .filter(|a| **a > 0.0 && **a < top_altitude),
+            );
         }
         panel_altitudes_m.sort_by(f64::total_cmp);
         panel_altitudes_m.dedup_by(|a, b| (*a - *b).abs() < 1.0);
         Ok(Medium {
             bottom_radius_m: config.bottom_radius_m,
             top_radius_m: config.top_radius_m,
-            ground_albedo: wl.iter().map(|w| sample(&config.ground_albedo, *w)).collect(),
+            ground_albedo: wl
+                .iter()
+                .map(|w| sample(&config.ground_albedo, *w))
+                .collect(),
             colour: ColourConverter::new(&wl),
             wavelengths_nm: wl,
             constituents,
@@ -534,18 +718,32 @@ mod tests {
     }
 
     fn expect_error(text: &str, key_fragment: &str) {
-        let e = AtmosphereConfig::from_toml(text, "test.toml").unwrap_err().to_string();
+        let e = AtmosphereConfig::from_toml(text, "test.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("test.toml") && e.contains(key_fragment), "{e}");
     }
 
     #[test]
     fn invalid_files_name_the_key() {
         let base = include_str!("../presets/rayleigh.toml");
-        expect_error(&base.replace("top_radius_m = 6420000.0", "top_radius_m = 6000000.0"), "top_radius_m");
-        expect_error(&base.replace("absorption_per_m = 0.0", "absorption_per_m = -1.0"), "absorption_per_m");
-        expect_error(&base.replace("name = \"rayleigh\"", "name = \"r\"\ncolour = 3"), "unknown field");
         expect_error(
-            &base.replace("phase = { type = \"rayleigh\" }", "phase = { type = \"henyey-greenstein\", g = 1.0 }"),
+            &base.replace("top_radius_m = 6420000.0", "top_radius_m = 6000000.0"),
+            "top_radius_m",
+        );
+        expect_error(
+            &base.replace("absorption_per_m = 0.0", "absorption_per_m = -1.0"),
+            "absorption_per_m",
+        );
+        expect_error(
+            &base.replace("name = \"rayleigh\"", "name = \"r\"\ncolour = 3"),
+            "unknown field",
+        );
+        expect_error(
+            &base.replace(
+                "phase = { type = \"rayleigh\" }",
+                "phase = { type = \"henyey-greenstein\", g = 1.0 }",
+            ),
             "phase.g",
         );
         let empty = base.split("wavelengths_nm").next().unwrap().to_string()

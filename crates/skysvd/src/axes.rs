@@ -56,9 +56,16 @@ impl TableAxes {
     /// Bilinear weights over (altitude, sun) rows, clamped to the axes (NaN → the minimum):
     /// (row index, weight) × 4.
     pub fn row_weights(&self, altitude_m: f64, sun_elevation_rad: f64) -> [(usize, f64); 4] {
-        let e = if sun_elevation_rad.is_nan() { self.sun_elevation_min_rad } else { sun_elevation_rad };
+        let e = if sun_elevation_rad.is_nan() {
+            self.sun_elevation_min_rad
+        } else {
+            sun_elevation_rad
+        };
         let e = e.clamp(self.sun_elevation_min_rad, self.sun_elevation_max_rad);
-        let (ia, fa) = cell(self.altitude_coord(clamp_altitude(self, altitude_m)), self.altitude_count);
+        let (ia, fa) = cell(
+            self.altitude_coord(clamp_altitude(self, altitude_m)),
+            self.altitude_count,
+        );
         let (is, fs) = cell(self.sun_elevation_coord(e), self.sun_elevation_count);
         let n = self.sun_elevation_count;
         [
@@ -83,14 +90,42 @@ impl TableAxes {
             }
         }
         if self.elevation_count % 2 != 0 {
-            return bad("sky-map elevation count", format!("{} must be even (the horizon lies between the two middle rows)", self.elevation_count));
+            return bad(
+                "sky-map elevation count",
+                format!(
+                    "{} must be even (the horizon lies between the two middle rows)",
+                    self.elevation_count
+                ),
+            );
         }
-        if !(self.altitude_min_m.is_finite() && self.altitude_max_m.is_finite() && self.altitude_min_m >= 0.0 && self.altitude_max_m > self.altitude_min_m) {
-            return bad("altitude range", format!("{}..{} m must satisfy 0 <= min < max", self.altitude_min_m, self.altitude_max_m));
+        if !(self.altitude_min_m.is_finite()
+            && self.altitude_max_m.is_finite()
+            && self.altitude_min_m >= 0.0
+            && self.altitude_max_m > self.altitude_min_m)
+        {
+            return bad(
+                "altitude range",
+                format!(
+                    "{}..{} m must satisfy 0 <= min < max",
+                    self.altitude_min_m, self.altitude_max_m
+                ),
+            );
         }
         let (lo, hi) = (self.sun_elevation_min_rad, self.sun_elevation_max_rad);
-        if !(lo.is_finite() && hi.is_finite() && lo >= -FRAC_PI_2 && hi <= FRAC_PI_2 + 1e-12 && hi > lo) {
-            return bad("sun elevation range", format!("{}°..{}° must satisfy -90 <= min < max <= 90", lo.to_degrees(), hi.to_degrees()));
+        if !(lo.is_finite()
+            && hi.is_finite()
+            && lo >= -FRAC_PI_2
+            && hi <= FRAC_PI_2 + 1e-12
+            && hi > lo)
+        {
+            return bad(
+                "sun elevation range",
+                format!(
+                    "{}°..{}° must satisfy -90 <= min < max <= 90",
+                    lo.to_degrees(),
+                    hi.to_degrees()
+                ),
+            );
         }
         if !(self.bottom_radius_m.is_finite() && self.bottom_radius_m > 0.0) {
             return bad("planet radius", format!("{} m", self.bottom_radius_m));
@@ -115,18 +150,26 @@ impl TableAxes {
     }
     /// Fractional altitude index (clamped to the axis).
     pub fn altitude_coord(&self, altitude_m: f64) -> f64 {
-        let f = ((altitude_m - self.altitude_min_m) / (self.altitude_max_m - self.altitude_min_m)).clamp(0.0, 1.0);
+        let f = ((altitude_m - self.altitude_min_m) / (self.altitude_max_m - self.altitude_min_m))
+            .clamp(0.0, 1.0);
         f.sqrt() * (self.altitude_count - 1) as f64
     }
 
     pub fn sun_elevation_rad(&self, i: usize) -> f64 {
         let f = Self::fraction(i, self.sun_elevation_count);
-        let (a, b) = (self.sun_elevation_min_rad.sin(), self.sun_elevation_max_rad.sin());
+        let (a, b) = (
+            self.sun_elevation_min_rad.sin(),
+            self.sun_elevation_max_rad.sin(),
+        );
         (a + (b - a) * f).clamp(-1.0, 1.0).asin()
     }
     pub fn sun_elevation_coord(&self, sun_elevation_rad: f64) -> f64 {
-        let (a, b) = (self.sun_elevation_min_rad.sin(), self.sun_elevation_max_rad.sin());
-        ((sun_elevation_rad.sin() - a) / (b - a)).clamp(0.0, 1.0) * (self.sun_elevation_count - 1) as f64
+        let (a, b) = (
+            self.sun_elevation_min_rad.sin(),
+            self.sun_elevation_max_rad.sin(),
+        );
+        ((sun_elevation_rad.sin() - a) / (b - a)).clamp(0.0, 1.0)
+            * (self.sun_elevation_count - 1) as f64
     }
 
     /// Relative azimuth of sky-map column i, rad in [0, π].
@@ -144,7 +187,9 @@ impl TableAxes {
 
     /// Elevation of the geometric horizon seen from an altitude, rad (≤ 0).
     pub fn horizon_elevation_rad(&self, altitude_m: f64) -> f64 {
-        -(self.bottom_radius_m / (self.bottom_radius_m + altitude_m.max(0.0))).min(1.0).acos()
+        -(self.bottom_radius_m / (self.bottom_radius_m + altitude_m.max(0.0)))
+            .min(1.0)
+            .acos()
     }
 
     /// Elevation of sky-map row j seen from an altitude, rad.
@@ -214,7 +259,11 @@ mod tests {
         let a = axes();
         let h = 12e3;
         let delta = a.horizon_elevation_rad(h);
-        assert!((delta.to_degrees() + 3.52).abs() < 0.05, "{}", delta.to_degrees());
+        assert!(
+            (delta.to_degrees() + 3.52).abs() < 0.05,
+            "{}",
+            delta.to_degrees()
+        );
         assert!(a.elevation_rad(31, h) < delta && a.elevation_rad(32, h) > delta);
         assert!((a.elevation_rad(63, h) - FRAC_PI_2).abs() < 1e-12);
         assert!((a.elevation_rad(0, h) + FRAC_PI_2).abs() < 1e-12);

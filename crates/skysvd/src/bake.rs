@@ -10,11 +10,12 @@
 //!   solver's source table) on every second sun elevation and column, and interpolated.
 //!   Single scattering and the ground's reflection of the direct sun are evaluated at every
 //!   entry, since they carry the sharp features (aureole, horizon, sunset colours).
+//!
 //! The result matches `skysvd query` to ≲ 1 % (tested in `tests/pipeline.rs`).
 
+use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
 use crate::axes::TableAxes;
 use crate::error::Result;
-use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
 use crate::geometry::{distance_to_ground, distance_to_top, radius_at, sun_visible_fraction};
 use crate::progress::Progress;
 use crate::ray::{RaySamples, Rules};
@@ -68,7 +69,10 @@ pub fn channel_weights(engine: &SkyEngine, channels: ChannelSet) -> Vec<Vec<f64>
     match channels {
         ChannelSet::Rgb => colour.srgb_weights().to_vec(),
         ChannelSet::Xyz => colour.xyz_weights.to_vec(),
-        ChannelSet::Luminance => vec![colour.xyz_weights[1].iter().map(|w| w * crate::spectrum::LUMINOUS_EFFICACY_LM_PER_W).collect()],
+        ChannelSet::Luminance => vec![colour.xyz_weights[1]
+            .iter()
+            .map(|w| w * crate::spectrum::LUMINOUS_EFFICACY_LM_PER_W)
+            .collect()],
     }
 }
 
@@ -82,10 +86,17 @@ fn subsample(start: usize, end: usize, step: usize) -> Vec<usize> {
 }
 
 /// For each full index in `start..end`: (position of the sub-sample below, weight of the next).
-fn interpolation_map(sub: &[usize], offset: usize, start: usize, end: usize) -> Vec<(usize, usize, f64)> {
+fn interpolation_map(
+    sub: &[usize],
+    offset: usize,
+    start: usize,
+    end: usize,
+) -> Vec<(usize, usize, f64)> {
     (start..end)
         .map(|i| {
-            let k = sub.partition_point(|&s| s <= i).clamp(1, sub.len().max(2) - 1);
+            let k = sub
+                .partition_point(|&s| s <= i)
+                .clamp(1, sub.len().max(2) - 1);
             if sub.len() == 1 {
                 return (offset, offset, 0.0);
             }
@@ -115,7 +126,13 @@ struct Baker<'a> {
 }
 
 impl Baker<'_> {
-    fn view_ray(&self, r: f64, mu: f64, points_per_panel: usize, samples: &mut RaySamples) -> ViewRay {
+    fn view_ray(
+        &self,
+        r: f64,
+        mu: f64,
+        points_per_panel: usize,
+        samples: &mut RaySamples,
+    ) -> ViewRay {
         let m = &self.engine.medium;
         let nl = m.wavelength_count();
         let nc = m.constituents.len();
@@ -124,7 +141,13 @@ impl Baker<'_> {
         let length = ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
         samples.fill(m, &self.rules, r, mu, length, &[], points_per_panel);
         let n = samples.len();
-        let mut ray = ViewRay { radius: vec![0.0; n], distance: vec![0.0; n], mu: vec![0.0; n], weights: vec![0.0; n * ns * nl], ground: None };
+        let mut ray = ViewRay {
+            radius: vec![0.0; n],
+            distance: vec![0.0; n],
+            mu: vec![0.0; n],
+            weights: vec![0.0; n * ns * nl],
+            ground: None,
+        };
         let mut density = vec![0.0; nc];
         for k in 0..n {
             let t = samples.distance_m[k];
@@ -135,17 +158,28 @@ impl Baker<'_> {
             m.densities(rt, &mut density);
             let cols = &samples.columns_m[k * nc..(k + 1) * nc];
             for l in 0..nl {
-                let tau: f64 = m.constituents.iter().zip(cols).map(|(c, col)| c.extinction_per_m[l] * col).sum();
+                let tau: f64 = m
+                    .constituents
+                    .iter()
+                    .zip(cols)
+                    .map(|(c, col)| c.extinction_per_m[l] * col)
+                    .sum();
                 let tw = samples.weight_m[k] * (-tau).exp();
                 for (s, &ci) in m.scatterers.iter().enumerate() {
-                    ray.weights[(k * ns + s) * nl + l] = tw * density[ci] * m.constituents[ci].scattering_per_m[l];
+                    ray.weights[(k * ns + s) * nl + l] =
+                        tw * density[ci] * m.constituents[ci].scattering_per_m[l];
                 }
             }
         }
         if let Some(d) = ground {
             let t: Vec<f64> = (0..nl)
                 .map(|l| {
-                    let tau: f64 = m.constituents.iter().zip(&samples.total_columns_m).map(|(c, col)| c.extinction_per_m[l] * col).sum();
+                    let tau: f64 = m
+                        .constituents
+                        .iter()
+                        .zip(&samples.total_columns_m)
+                        .map(|(c, col)| c.extinction_per_m[l] * col)
+                        .sum();
                     (-tau).exp() * m.ground_albedo[l] / PI
                 })
                 .collect();
@@ -155,16 +189,29 @@ impl Baker<'_> {
     }
 
     /// Single scattering + ground-reflected direct sun, spectral, for one sun and azimuth.
-    fn single(&self, ray: &ViewRay, r: f64, mu_s: f64, nu: f64, sun_t: &mut [f64], out: &mut [f64]) {
+    fn single(
+        &self,
+        ray: &ViewRay,
+        r: f64,
+        mu_s: f64,
+        nu: f64,
+        sun_t: &mut [f64],
+        out: &mut [f64],
+    ) {
         let m = &self.engine.medium;
         let nl = m.wavelength_count();
         let ns = m.scatterers.len();
         out.iter_mut().for_each(|o| *o = 0.0);
-        let phase: Vec<f64> = m.scatterers.iter().map(|&ci| m.constituents[ci].phase.eval(nu)).collect();
+        let phase: Vec<f64> = m
+            .scatterers
+            .iter()
+            .map(|&ci| m.constituents[ci].phase.eval(nu))
+            .collect();
         for k in 0..ray.radius.len() {
             let rt = ray.radius[k];
             let mu_s_t = ((r * mu_s + ray.distance[k] * nu) / rt).clamp(-1.0, 1.0);
-            let visible = sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD);
+            let visible =
+                sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD);
             if visible == 0.0 {
                 continue;
             }
@@ -193,7 +240,15 @@ impl Baker<'_> {
     }
 
     /// Orders ≥ 2 (air and ground), spectral, for one sun and azimuth.
-    fn multiple(&self, ray: &ViewRay, r: f64, mu_s: f64, nu: f64, k_buf: &mut [f64], out: &mut [f64]) {
+    fn multiple(
+        &self,
+        ray: &ViewRay,
+        r: f64,
+        mu_s: f64,
+        nu: f64,
+        k_buf: &mut [f64],
+        out: &mut [f64],
+    ) {
         let e = self.engine;
         let m = &e.medium;
         let nl = m.wavelength_count();
@@ -208,9 +263,17 @@ impl Baker<'_> {
             let mu_s_t = ((r * mu_s + ray.distance[k] * nu) / rt).clamp(-1.0, 1.0);
             let sin_t = (1.0 - mu_t * mu_t).max(0.0).sqrt();
             let sin_s = (1.0 - mu_s_t * mu_s_t).max(0.0).sqrt();
-            let cos_phi = if sin_t * sin_s > 1e-9 { (nu - mu_t * mu_s_t) / (sin_t * sin_s) } else { 1.0 };
+            let cos_phi = if sin_t * sin_s > 1e-9 {
+                (nu - mu_t * mu_s_t) / (sin_t * sin_s)
+            } else {
+                1.0
+            };
             k_buf.iter_mut().for_each(|x| *x = 0.0);
-            if !e.multiple.sources.accumulate(rt, mu_s_t, mu_t, cos_phi, 1.0, k_buf) {
+            if !e
+                .multiple
+                .sources
+                .accumulate(rt, mu_s_t, mu_t, cos_phi, 1.0, k_buf)
+            {
                 continue;
             }
             let w = &ray.weights[k * ns * nl..(k + 1) * ns * nl];
@@ -250,16 +313,25 @@ impl Baker<'_> {
         let ground_rows = sub_row.len();
         sub_row.extend(subsample(half, a.elevation_count, 1));
         let mut samples = RaySamples::default();
-        let (mut spectrum, mut sun_t, mut k_buf) = (vec![0.0; nl], vec![0.0; nl], vec![0.0; m.scatterers.len() * nl]);
+        let (mut spectrum, mut sun_t, mut k_buf) = (
+            vec![0.0; nl],
+            vec![0.0; nl],
+            vec![0.0; m.scatterers.len() * nl],
+        );
         let mut pixel = vec![0.0f32; nch];
-        let sun: Vec<(f64, f64)> = (0..a.sun_elevation_count).map(|s| a.sun_elevation_rad(s).sin_cos()).collect();
-        let cos_az: Vec<f64> = (0..a.azimuth_count).map(|i| a.azimuth_rad(i).cos()).collect();
+        let sun: Vec<(f64, f64)> = (0..a.sun_elevation_count)
+            .map(|s| a.sun_elevation_rad(s).sin_cos())
+            .collect();
+        let cos_az: Vec<f64> = (0..a.azimuth_count)
+            .map(|i| a.azimuth_rad(i).cos())
+            .collect();
         let mut multiple = vec![0.0f32; sub_sun.len() * sub_row.len() * sub_col.len() * nch];
         for row in 0..a.elevation_count {
             let (se, ce) = a.elevation_rad(row, h).sin_cos();
             let ray = self.view_ray(r, se, self.settings.points_per_panel, &mut samples);
             // Orders ≥ 2 vary slowly along the ray: fewer points suffice.
-            let ms_ray = self.view_ray(r, se, self.settings.multiple_points_per_panel, &mut samples);
+            let ms_ray =
+                self.view_ray(r, se, self.settings.multiple_points_per_panel, &mut samples);
             let sub_row_pos = sub_row.iter().position(|&x| x == row);
             for (s, &(ss, cs)) in sun.iter().enumerate() {
                 let sub_sun_pos = sub_sun.iter().position(|&x| x == s);
@@ -285,7 +357,12 @@ impl Baker<'_> {
         let sun_map = interpolation_map(&sub_sun, 0, 0, a.sun_elevation_count);
         let col_map = interpolation_map(&sub_col, 0, 0, a.azimuth_count);
         let mut row_map = interpolation_map(&sub_row[..ground_rows], 0, 0, half);
-        row_map.extend(interpolation_map(&sub_row[ground_rows..], ground_rows, half, a.elevation_count));
+        row_map.extend(interpolation_map(
+            &sub_row[ground_rows..],
+            ground_rows,
+            half,
+            a.elevation_count,
+        ));
         let (nr, nq) = (sub_row.len(), sub_col.len());
         let at = |s: usize, r: usize, c: usize| ((s * nr + r) * nq + c) * nch;
         for (s, &(s0, s1, ws)) in sun_map.iter().enumerate() {
@@ -299,7 +376,11 @@ impl Baker<'_> {
                         // Across sun elevations twilight light falls off exponentially:
                         // interpolate geometrically where both neighbours are positive.
                         let (v0, v1) = (lerp_r(s0), lerp_r(s1));
-                        let v = if v0 > 0.0 && v1 > 0.0 { v0.powf(1.0 - ws) * v1.powf(ws) } else { (1.0 - ws) * v0 + ws * v1 };
+                        let v = if v0 > 0.0 && v1 > 0.0 {
+                            v0.powf(1.0 - ws) * v1.powf(ws)
+                        } else {
+                            (1.0 - ws) * v0 + ws * v1
+                        };
                         slab[dst + ch] += v as f32;
                     }
                 }
@@ -309,13 +390,23 @@ impl Baker<'_> {
 }
 
 /// Bakes the table. Progress phases: "bake" (one item per altitude and sky-map row).
-pub fn bake(engine: &SkyEngine, settings: &BakeSettings, progress: &dyn Progress) -> Result<SkyTable> {
+pub fn bake(
+    engine: &SkyEngine,
+    settings: &BakeSettings,
+    progress: &dyn Progress,
+) -> Result<SkyTable> {
     let mut settings = *settings;
     settings.axes.bottom_radius_m = engine.medium.bottom_radius_m;
     settings.axes.validate()?;
     let top = engine.top_altitude_m();
     if settings.axes.altitude_max_m > top {
-        return Err(crate::Error::invalid("altitude range", format!("{} m exceeds the atmosphere's top ({top} m)", settings.axes.altitude_max_m)));
+        return Err(crate::Error::invalid(
+            "altitude range",
+            format!(
+                "{} m exceeds the atmosphere's top ({top} m)",
+                settings.axes.altitude_max_m
+            ),
+        ));
     }
     let a = settings.axes;
     let weights = channel_weights(engine, settings.channels);
@@ -323,23 +414,39 @@ pub fn bake(engine: &SkyEngine, settings: &BakeSettings, progress: &dyn Progress
     let baker = Baker {
         engine,
         sun_table: engine.transmittance.spectral(&engine.medium),
-        rules: Rules::new(settings.points_per_panel.max(settings.multiple_points_per_panel)),
+        rules: Rules::new(
+            settings
+                .points_per_panel
+                .max(settings.multiple_points_per_panel),
+        ),
         weights,
         settings,
     };
     progress.phase("sky table", (a.altitude_count * a.elevation_count) as u64);
     let slab_len = a.sun_elevation_count * a.directions() * nch;
     let mut radiance = vec![0.0f32; a.altitude_count * slab_len];
-    radiance.par_chunks_mut(slab_len).enumerate().for_each(|(i, slab)| baker.slab(i, slab, progress));
+    radiance
+        .par_chunks_mut(slab_len)
+        .enumerate()
+        .for_each(|(i, slab)| baker.slab(i, slab, progress));
     // Sun transmittance per channel, weighted by the solar spectrum.
     let solar = &engine.medium.solar_irradiance;
-    let toa_irradiance: Vec<f64> = baker.weights.iter().map(|w| w.iter().zip(solar).map(|(a, b)| a * b).sum()).collect();
+    let toa_irradiance: Vec<f64> = baker
+        .weights
+        .iter()
+        .map(|w| w.iter().zip(solar).map(|(a, b)| a * b).sum())
+        .collect();
     let mut sun_transmittance = Vec::with_capacity(a.rows() * nch);
     for ai in 0..a.altitude_count {
         for s in 0..a.sun_elevation_count {
             let t = engine.sun_transmittance(a.altitude_m(ai), a.sun_elevation_rad(s));
             for (w, toa) in baker.weights.iter().zip(&toa_irradiance) {
-                let v: f64 = w.iter().zip(solar).zip(&t).map(|((w, e), t)| w * e * t).sum();
+                let v: f64 = w
+                    .iter()
+                    .zip(solar)
+                    .zip(&t)
+                    .map(|((w, e), t)| w * e * t)
+                    .sum();
                 sun_transmittance.push(if *toa != 0.0 { (v / toa) as f32 } else { 0.0 });
             }
         }

@@ -54,8 +54,16 @@ pub fn normalise(table: &SkyTable, transform: Transform) -> Normalised {
             for c in column_scale.iter_mut() {
                 *c = (*c / rows as f64).sqrt().max(tiny);
             }
-            let matrix = Mat::from_fn(rows, cols, |r, c| data[r * cols + c] as f64 / (row_scale[r] * column_scale[c]));
-            Normalised { rows, cols, matrix, row_scale, column_scale }
+            let matrix = Mat::from_fn(rows, cols, |r, c| {
+                data[r * cols + c] as f64 / (row_scale[r] * column_scale[c])
+            });
+            Normalised {
+                rows,
+                cols,
+                matrix,
+                row_scale,
+                column_scale,
+            }
         }
         Transform::Gamma => {
             // Rows in units of their sky's 98th-percentile luminance (what adaptive exposure maps
@@ -63,12 +71,22 @@ pub fn normalise(table: &SkyTable, transform: Transform) -> Normalised {
             let exposures = crate::eval::exposures(table);
             let row_scale: Vec<f64> = exposures.adaptive.iter().map(|k| 1.0 / k).collect();
             let g = 1.0 / crate::model::GAMMA as f64;
-            let matrix = Mat::from_fn(rows, cols, |r, c| (data[r * cols + c] as f64 / row_scale[r]).max(0.0).powf(g));
-            Normalised { rows, cols, matrix, row_scale, column_scale: vec![1.0; cols] }
+            let matrix = Mat::from_fn(rows, cols, |r, c| {
+                (data[r * cols + c] as f64 / row_scale[r]).max(0.0).powf(g)
+            });
+            Normalised {
+                rows,
+                cols,
+                matrix,
+                row_scale,
+                column_scale: vec![1.0; cols],
+            }
         }
         Transform::Log => {
             let log = |r: usize, c: usize| (data[r * cols + c] as f64).max(LOG_FLOOR * rms[r]).ln();
-            let row_mean: Vec<f64> = (0..rows).map(|r| (0..cols).map(|c| log(r, c)).sum::<f64>() / cols as f64).collect();
+            let row_mean: Vec<f64> = (0..rows)
+                .map(|r| (0..cols).map(|c| log(r, c)).sum::<f64>() / cols as f64)
+                .collect();
             let mut col_mean = vec![0.0; cols];
             for r in 0..rows {
                 for (c, m) in col_mean.iter_mut().enumerate() {
@@ -76,7 +94,13 @@ pub fn normalise(table: &SkyTable, transform: Transform) -> Normalised {
                 }
             }
             let matrix = Mat::from_fn(rows, cols, |r, c| log(r, c) - row_mean[r] - col_mean[c]);
-            Normalised { rows, cols, matrix, row_scale: row_mean.iter().map(|m| m.exp()).collect(), column_scale: col_mean.iter().map(|m| m.exp()).collect() }
+            Normalised {
+                rows,
+                cols,
+                matrix,
+                row_scale: row_mean.iter().map(|m| m.exp()).collect(),
+                column_scale: col_mean.iter().map(|m| m.exp()).collect(),
+            }
         }
     }
 }
@@ -122,19 +146,27 @@ pub fn randomized_svd(a: &Mat<f64>, k: usize, oversample: usize, power: usize) -
         q = orthonormal_columns(&(a * &z));
     }
     let b = q.transpose() * a; // width × n
-    let svd = b.thin_svd().map_err(|e| Error::Other(format!("SVD failed to converge: {e:?}")))?;
+    let svd = b
+        .thin_svd()
+        .map_err(|e| Error::Other(format!("SVD failed to converge: {e:?}")))?;
     let k = k.min(width);
     let u = &q * svd.U();
     let sigma: Vec<f64> = (0..k).map(|i| svd.S().column_vector()[i]).collect();
     let s = Mat::from_fn(m, k, |r, c| u[(r, c)] * sigma[c]);
     let v = svd.V();
     let t = Mat::from_fn(k, n, |r, c| v[(c, r)]);
-    Ok(Factors { s, t, singular_values: sigma })
+    Ok(Factors {
+        s,
+        t,
+        singular_values: sigma,
+    })
 }
 
 /// Dense thin SVD (faer), the reference for the randomized path.
 pub fn exact_svd(a: &Mat<f64>, k: usize) -> Result<Factors> {
-    let svd = a.thin_svd().map_err(|e| Error::Other(format!("SVD failed to converge: {e:?}")))?;
+    let svd = a
+        .thin_svd()
+        .map_err(|e| Error::Other(format!("SVD failed to converge: {e:?}")))?;
     let k = k.min(a.nrows().min(a.ncols()));
     let sigma: Vec<f64> = (0..k).map(|i| svd.S().column_vector()[i]).collect();
     let (u, v) = (svd.U(), svd.V());
@@ -156,7 +188,11 @@ mod tests {
         let mut rng = Gaussian(7);
         let u = orthonormal_columns(&Mat::from_fn(m, 40, |_, _| rng.next()));
         let v = orthonormal_columns(&Mat::from_fn(n, 40, |_, _| rng.next()));
-        let a = Mat::from_fn(m, n, |r, c| (0..40).map(|i| u[(r, i)] * 0.5f64.powi(i as i32) * v[(c, i)]).sum());
+        let a = Mat::from_fn(m, n, |r, c| {
+            (0..40)
+                .map(|i| u[(r, i)] * 0.5f64.powi(i as i32) * v[(c, i)])
+                .sum()
+        });
         let fast = randomized_svd(&a, 10, 10, 2).unwrap();
         let slow = exact_svd(&a, 10).unwrap();
         for i in 0..10 {
@@ -186,7 +222,13 @@ pub struct CompressSettings {
 
 impl Default for CompressSettings {
     fn default() -> Self {
-        CompressSettings { max_code_error: 1.0, terms: None, precision: crate::model::Precision::F16, transform: Transform::Gamma, max_terms: 32 }
+        CompressSettings {
+            max_code_error: 1.0,
+            terms: None,
+            precision: crate::model::Precision::F16,
+            transform: Transform::Gamma,
+            max_terms: 32,
+        }
     }
 }
 
@@ -203,17 +245,31 @@ pub struct CompressReport {
 }
 
 /// Compresses an RGB table into a model: SVD, then the smallest L meeting the target.
-pub fn compress(table: &SkyTable, settings: &CompressSettings, progress: &dyn crate::progress::Progress) -> Result<(crate::model::SkyModel, CompressReport)> {
+pub fn compress(
+    table: &SkyTable,
+    settings: &CompressSettings,
+    progress: &dyn crate::progress::Progress,
+) -> Result<(crate::model::SkyModel, CompressReport)> {
     use crate::model::SkyModel;
     if table.channels != crate::table::ChannelSet::Rgb {
-        return Err(Error::invalid("table", "compress needs an rgb table (bake with --channels rgb)"));
+        return Err(Error::invalid(
+            "table",
+            "compress needs an rgb table (bake with --channels rgb)",
+        ));
     }
     if !(settings.max_code_error.is_finite() && settings.max_code_error > 0.0) {
-        return Err(Error::invalid("max error", format!("{} codes must be positive", settings.max_code_error)));
+        return Err(Error::invalid(
+            "max error",
+            format!("{} codes must be positive", settings.max_code_error),
+        ));
     }
     let normalised = normalise(table, settings.transform);
     let rank = normalised.rows.min(normalised.cols);
-    let max_terms = settings.terms.unwrap_or(settings.max_terms).max(1).min(rank);
+    let max_terms = settings
+        .terms
+        .unwrap_or(settings.max_terms)
+        .max(1)
+        .min(rank);
     progress.phase("svd", 1);
     let factors = randomized_svd(&normalised.matrix, max_terms, 16, 3)?;
     progress.advance(1);
@@ -245,19 +301,43 @@ pub fn compress(table: &SkyTable, settings: &CompressSettings, progress: &dyn cr
         row_scale: normalised.row_scale.iter().map(|v| *v as f32).collect(),
         s,
         t,
-        column_scale: normalised.column_scale.iter().map(|v| p.round(*v as f32)).collect(),
-        sun_transmittance: table.sun_transmittance.iter().map(|v| p.round(*v)).collect(),
-        toa_irradiance_rgb: [table.toa_irradiance[0], table.toa_irradiance[1], table.toa_irradiance[2]],
+        column_scale: normalised
+            .column_scale
+            .iter()
+            .map(|v| p.round(*v as f32))
+            .collect(),
+        sun_transmittance: table
+            .sun_transmittance
+            .iter()
+            .map(|v| p.round(*v))
+            .collect(),
+        toa_irradiance_rgb: [
+            table.toa_irradiance[0],
+            table.toa_irradiance[1],
+            table.toa_irradiance[2],
+        ],
     };
     progress.phase("errors by terms", 1);
     let exposures = crate::eval::exposures(table);
-    let (curve, term_map) = crate::eval::errors_by_terms(table, &full, &exposures, settings.max_code_error);
+    let (curve, term_map) =
+        crate::eval::errors_by_terms(table, &full, &exposures, settings.max_code_error);
     progress.advance(1);
     let chosen = match settings.terms {
         Some(l) => l.min(k),
-        None => curve.iter().find(|e| e.fixed_max_code_error < settings.max_code_error).map_or(k, |e| e.terms),
+        None => curve
+            .iter()
+            .find(|e| e.fixed_max_code_error < settings.max_code_error)
+            .map_or(k, |e| e.terms),
     };
     let met_target = curve[chosen - 1].fixed_max_code_error < settings.max_code_error;
     let model = crate::eval::truncated(&full, chosen);
-    Ok((model, CompressReport { curve, term_map, singular_values: factors.singular_values, met_target }))
+    Ok((
+        model,
+        CompressReport {
+            curve,
+            term_map,
+            singular_values: factors.singular_values,
+            met_target,
+        },
+    ))
 }

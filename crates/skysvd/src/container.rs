@@ -31,7 +31,12 @@ fn align16(n: usize) -> usize {
 
 /// Serialises a container to bytes. `header` must be a JSON object; a `blocks` entry with each
 /// block's dtype, shape, offset and byte count is added to it.
-pub fn encode(magic: &[u8; 8], version: u32, mut header: Map<String, Value>, blocks: &[Block]) -> Vec<u8> {
+pub fn encode(
+    magic: &[u8; 8],
+    version: u32,
+    mut header: Map<String, Value>,
+    blocks: &[Block],
+) -> Vec<u8> {
     // The block offsets depend on the header's length, which depends on the offsets' digits:
     // iterate until the layout is stable (two passes in practice).
     let mut header_len = 0usize;
@@ -57,7 +62,9 @@ pub fn encode(magic: &[u8; 8], version: u32, mut header: Map<String, Value>, blo
     while text.len() < header_len {
         text.push(' ');
     }
-    let mut out = Vec::with_capacity(header_len + 16 + blocks.iter().map(|b| b.bytes.len() + 16).sum::<usize>());
+    let mut out = Vec::with_capacity(
+        header_len + 16 + blocks.iter().map(|b| b.bytes.len() + 16).sum::<usize>(),
+    );
     out.extend_from_slice(magic);
     out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&(header_len as u32).to_le_bytes());
@@ -73,8 +80,14 @@ pub fn encode(magic: &[u8; 8], version: u32, mut header: Map<String, Value>, blo
 
 /// Writes bytes to `path` atomically (temporary file in the same directory, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "out".into());
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -99,10 +112,18 @@ pub struct Container {
 
 impl Container {
     /// Checks magic, version, length and checksum. `name` labels errors (usually the path).
-    pub fn decode(name: &str, bytes: Vec<u8>, magic: &[u8; 8], supported_version: u32) -> Result<Self> {
+    pub fn decode(
+        name: &str,
+        bytes: Vec<u8>,
+        magic: &[u8; 8],
+        supported_version: u32,
+    ) -> Result<Self> {
         let fail = |why: String| Err(Error::format(name, why));
         if bytes.len() < 20 {
-            return fail(format!("truncated: {} bytes is too short for a header", bytes.len()));
+            return fail(format!(
+                "truncated: {} bytes is too short for a header",
+                bytes.len()
+            ));
         }
         if &bytes[..8] != magic {
             return fail(format!(
@@ -113,27 +134,51 @@ impl Container {
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
         if version != supported_version {
-            return fail(format!("unknown version {version} (this build reads version {supported_version})"));
+            return fail(format!(
+                "unknown version {version} (this build reads version {supported_version})"
+            ));
         }
         let header_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
         if 16 + header_len + 4 > bytes.len() {
-            return fail(format!("truncated: header of {header_len} bytes does not fit in {} bytes", bytes.len()));
+            return fail(format!(
+                "truncated: header of {header_len} bytes does not fit in {} bytes",
+                bytes.len()
+            ));
         }
-        let header: Value = match std::str::from_utf8(&bytes[16..16 + header_len]).ok().and_then(|t| serde_json::from_str(t).ok()) {
+        let header: Value = match std::str::from_utf8(&bytes[16..16 + header_len])
+            .ok()
+            .and_then(|t| serde_json::from_str(t).ok())
+        {
             Some(v @ Value::Object(_)) => v,
             _ => return fail("the header is not a JSON object".into()),
         };
-        let container = Container { version, header, bytes, name: name.to_string() };
+        let container = Container {
+            version,
+            header,
+            bytes,
+            name: name.to_string(),
+        };
         // Size before checksum: a truncated file is reported as truncated, not as corrupt.
-        let blocks = container.header.get("blocks").and_then(Value::as_object).cloned().unwrap_or_default();
+        let blocks = container
+            .header
+            .get("blocks")
+            .and_then(Value::as_object)
+            .cloned()
+            .unwrap_or_default();
         let end = blocks
             .values()
-            .filter_map(|b| Some(b.get("offset")?.as_u64()? as usize + b.get("bytes")?.as_u64()? as usize))
+            .filter_map(|b| {
+                Some(b.get("offset")?.as_u64()? as usize + b.get("bytes")?.as_u64()? as usize)
+            })
             .max()
             .unwrap_or(16 + header_len);
         let body = container.bytes.len() - 4;
         if end > body {
-            return fail(format!("truncated: the header's blocks need {} bytes, the file has {}", end + 4, container.bytes.len()));
+            return fail(format!(
+                "truncated: the header's blocks need {} bytes, the file has {}",
+                end + 4,
+                container.bytes.len()
+            ));
         }
         let stored = u32::from_le_bytes(container.bytes[body..].try_into().unwrap());
         let actual = crc32fast::hash(&container.bytes[..body]);
@@ -154,7 +199,9 @@ impl Container {
 
     /// A header field, or an error naming it.
     pub fn field(&self, key: &str) -> Result<&Value> {
-        self.header.get(key).ok_or_else(|| self.error(format!("header lacks '{key}'")))
+        self.header
+            .get(key)
+            .ok_or_else(|| self.error(format!("header lacks '{key}'")))
     }
 
     /// The bytes of a block after checking its dtype and shape.
@@ -166,15 +213,23 @@ impl Container {
             .ok_or_else(|| self.error(format!("missing block '{name}'")))?;
         let got_dtype = b.get("dtype").and_then(Value::as_str).unwrap_or("");
         if got_dtype != dtype {
-            return Err(self.error(format!("block '{name}' has dtype '{got_dtype}', expected '{dtype}'")));
+            return Err(self.error(format!(
+                "block '{name}' has dtype '{got_dtype}', expected '{dtype}'"
+            )));
         }
         let got_shape: Vec<usize> = b
             .get("shape")
             .and_then(Value::as_array)
-            .map(|a| a.iter().filter_map(|x| x.as_u64().map(|v| v as usize)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|x| x.as_u64().map(|v| v as usize))
+                    .collect()
+            })
             .unwrap_or_default();
         if got_shape != shape {
-            return Err(self.error(format!("block '{name}' has shape {got_shape:?}, the header's axes need {shape:?}")));
+            return Err(self.error(format!(
+                "block '{name}' has shape {got_shape:?}, the header's axes need {shape:?}"
+            )));
         }
         let elem = match dtype {
             "f16" => 2,
@@ -184,7 +239,10 @@ impl Container {
         let offset = b.get("offset").and_then(Value::as_u64).unwrap_or(u64::MAX) as usize;
         let len = b.get("bytes").and_then(Value::as_u64).unwrap_or(0) as usize;
         if len != count * elem {
-            return Err(self.error(format!("block '{name}' holds {len} bytes, its shape needs {}", count * elem)));
+            return Err(self.error(format!(
+                "block '{name}' holds {len} bytes, its shape needs {}",
+                count * elem
+            )));
         }
         self.bytes
             .get(offset..offset.saturating_add(len))
@@ -193,7 +251,10 @@ impl Container {
 
     pub fn f32_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
         let bytes = self.block(name, "f32", shape)?;
-        let v: Vec<f32> = bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        let v: Vec<f32> = bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
         if v.iter().any(|x| !x.is_finite()) {
             return Err(self.error(format!("block '{name}' holds non-finite values")));
         }
@@ -202,7 +263,10 @@ impl Container {
 
     pub fn f16_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
         let bytes = self.block(name, "f16", shape)?;
-        let v: Vec<f32> = bytes.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect();
+        let v: Vec<f32> = bytes
+            .chunks_exact(2)
+            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+            .collect();
         if v.iter().any(|x| !x.is_finite()) {
             return Err(self.error(format!("block '{name}' holds non-finite values")));
         }
@@ -215,7 +279,10 @@ pub fn f32_bytes(values: &[f32]) -> Vec<u8> {
 }
 
 pub fn f16_bytes(values: &[f32]) -> Vec<u8> {
-    values.iter().flat_map(|v| half::f16::from_f32(*v).to_le_bytes()).collect()
+    values
+        .iter()
+        .flat_map(|v| half::f16::from_f32(*v).to_le_bytes())
+        .collect()
 }
 
 #[cfg(test)]
@@ -225,24 +292,44 @@ mod tests {
     fn sample() -> Vec<u8> {
         let mut h = Map::new();
         h.insert("hello".into(), json!("world"));
-        encode(b"TESTFILE", 3, h, &[Block { name: "x", dtype: "f32", shape: vec![2, 3], bytes: f32_bytes(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]) }])
+        encode(
+            b"TESTFILE",
+            3,
+            h,
+            &[Block {
+                name: "x",
+                dtype: "f32",
+                shape: vec![2, 3],
+                bytes: f32_bytes(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+            }],
+        )
     }
 
     #[test]
     fn round_trip_and_alignment() {
         let bytes = sample();
         let c = Container::decode("t", bytes, b"TESTFILE", 3).unwrap();
-        assert_eq!(c.f32_block("x", &[2, 3]).unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(
+            c.f32_block("x", &[2, 3]).unwrap(),
+            vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        );
         let offset = c.header["blocks"]["x"]["offset"].as_u64().unwrap();
         assert_eq!(offset % 16, 0);
-        assert!(c.f32_block("x", &[3, 2]).unwrap_err().to_string().contains("shape"));
+        assert!(c
+            .f32_block("x", &[3, 2])
+            .unwrap_err()
+            .to_string()
+            .contains("shape"));
     }
 
     #[test]
     fn rejects_damage_with_a_reason() {
         let good = sample();
         let check = |bytes: Vec<u8>, needle: &str| {
-            let e = Container::decode("t", bytes, b"TESTFILE", 3).err().expect("must fail").to_string();
+            let e = Container::decode("t", bytes, b"TESTFILE", 3)
+                .err()
+                .expect("must fail")
+                .to_string();
             assert!(e.contains(needle), "{e} should mention {needle}");
         };
         let mut b = good.clone();

@@ -54,7 +54,11 @@ impl Default for SrgbCodes {
 #[inline]
 pub fn luminance_weight(pixel: &[f32]) -> f64 {
     if pixel.len() == 3 {
-        SRGB_LUMINANCE_WEIGHTS.iter().zip(pixel).map(|(w, v)| w * *v as f64).sum()
+        SRGB_LUMINANCE_WEIGHTS
+            .iter()
+            .zip(pixel)
+            .map(|(w, v)| w * *v as f64)
+            .sum()
     } else if pixel.len() == 1 {
         pixel[0] as f64
     } else {
@@ -67,8 +71,16 @@ pub fn texel_solid_angles(axes: &TableAxes, altitude_m: f64) -> Vec<f64> {
     let (e, z) = (axes.elevation_count, axes.azimuth_count);
     let mut w = vec![0.0; e * z];
     let edge = |n: usize, i: usize, f: &dyn Fn(usize) -> f64| {
-        let lo = if i == 0 { f(0) } else { 0.5 * (f(i - 1) + f(i)) };
-        let hi = if i + 1 == n { f(n - 1) } else { 0.5 * (f(i) + f(i + 1)) };
+        let lo = if i == 0 {
+            f(0)
+        } else {
+            0.5 * (f(i - 1) + f(i))
+        };
+        let hi = if i + 1 == n {
+            f(n - 1)
+        } else {
+            0.5 * (f(i) + f(i + 1))
+        };
         (lo, hi)
     };
     for j in 0..e {
@@ -84,12 +96,23 @@ pub fn texel_solid_angles(axes: &TableAxes, altitude_m: f64) -> Vec<f64> {
 
 /// The solid-angle-weighted `fraction` percentile of luminance over the sky above the horizon
 /// of a sky map `[row][column][channel]`: the value the adaptive exposure maps to white.
-pub fn sky_percentile(axes: &TableAxes, altitude_m: f64, map: &[f32], channels: usize, fraction: f64) -> f64 {
+pub fn sky_percentile(
+    axes: &TableAxes,
+    altitude_m: f64,
+    map: &[f32],
+    channels: usize,
+    fraction: f64,
+) -> f64 {
     let weights = texel_solid_angles(axes, altitude_m);
     let (e, z) = (axes.elevation_count, axes.azimuth_count);
     let mut values: Vec<(f64, f64)> = (e / 2..e)
         .flat_map(|j| (0..z).map(move |i| j * z + i))
-        .map(|k| (luminance_weight(&map[k * channels..(k + 1) * channels]), weights[k]))
+        .map(|k| {
+            (
+                luminance_weight(&map[k * channels..(k + 1) * channels]),
+                weights[k],
+            )
+        })
         .collect();
     values.sort_by(|a, b| a.0.total_cmp(&b.0));
     let total: f64 = values.iter().map(|v| v.1).sum();
@@ -129,7 +152,10 @@ mod tests {
         let t = SrgbCodes::new();
         for i in 0..=2000 {
             let x = (i as f64 / 2000.0).powi(3);
-            assert!((t.code(x as f32) as f64 - 255.0 * srgb_encode(x)).abs() < 0.01, "{x}");
+            assert!(
+                (t.code(x as f32) as f64 - 255.0 * srgb_encode(x)).abs() < 0.01,
+                "{x}"
+            );
         }
         assert_eq!(t.code(-1.0), 0.0);
         assert!((t.code(2.0) - 255.0).abs() < 1e-3);

@@ -8,6 +8,7 @@
 //! - relative RMS error in linear radiance: per sky ‖before − after‖ / ‖before‖, RMS over skies;
 //! - off-grid: random (altitude, sun) between grid samples and random directions, the model
 //!   against the reference path (`skysvd query`), adaptive codes and relative RMS.
+//!
 //! L98 is the solid-angle-weighted 98th percentile of luminance above the horizon.
 
 use crate::display::{sky_percentile, SrgbCodes, EXPOSURE_PERCENTILE};
@@ -31,10 +32,19 @@ pub fn exposures(table: &SkyTable) -> Exposures {
         .into_par_iter()
         .map(|row| {
             let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
-            1.0 / sky_percentile(a, a.altitude_m(ai), table.sky_map(ai, si), nc, EXPOSURE_PERCENTILE)
+            1.0 / sky_percentile(
+                a,
+                a.altitude_m(ai),
+                table.sky_map(ai, si),
+                nc,
+                EXPOSURE_PERCENTILE,
+            )
         })
         .collect();
-    Exposures { fixed: adaptive[a.sun_elevation_count - 1], adaptive }
+    Exposures {
+        fixed: adaptive[a.sun_elevation_count - 1],
+        adaptive,
+    }
 }
 
 /// Errors of the model truncated to `terms` terms.
@@ -93,7 +103,12 @@ impl Accum {
 /// Table-vs-model errors for every prefix 1..=model.terms of the model's terms, and per
 /// sky-map direction the smallest term count whose fixed-exposure error stays below
 /// `threshold_codes` over all rows (`None` if even all terms do not).
-pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures, threshold_codes: f64) -> (Vec<TermErrors>, Vec<Option<usize>>) {
+pub fn errors_by_terms(
+    table: &SkyTable,
+    model: &SkyModel,
+    exposures: &Exposures,
+    threshold_codes: f64,
+) -> (Vec<TermErrors>, Vec<Option<usize>>) {
     let a = &table.axes;
     let l = model.terms;
     let cols = a.directions() * 3;
@@ -109,7 +124,11 @@ pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures
                 let original = &table.radiance[row * cols..(row + 1) * cols];
                 let scale = model.row_scale[row];
                 let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
-                let norm: f64 = original.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().max(1e-300);
+                let norm: f64 = original
+                    .iter()
+                    .map(|v| (*v as f64).powi(2))
+                    .sum::<f64>()
+                    .max(1e-300);
                 let mut sum = vec![0.0f32; cols];
                 let s = &model.s[row * l..(row + 1) * l];
                 for k in 0..l {
@@ -125,7 +144,8 @@ pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures
                         adaptive = adaptive.max(ae);
                         let d = &mut acc.direction_fixed[k * dirs + c / 3];
                         *d = d.max(fe);
-                        acc.histogram[k * BINS + ((ae as f64 / BIN_WIDTH) as usize).min(BINS - 1)] += 1;
+                        acc.histogram
+                            [k * BINS + ((ae as f64 / BIN_WIDTH) as usize).min(BINS - 1)] += 1;
                         sq += ((o - v) as f64).powi(2);
                     }
                     acc.fixed[k] = acc.fixed[k].max(fixed as f64);
@@ -160,7 +180,11 @@ pub fn errors_by_terms(table: &SkyTable, model: &SkyModel, exposures: &Exposures
         })
         .collect();
     let term_map = (0..dirs)
-        .map(|d| (0..l).find(|k| acc.direction_fixed[k * dirs + d] < threshold_codes as f32).map(|k| k + 1))
+        .map(|d| {
+            (0..l)
+                .find(|k| acc.direction_fixed[k * dirs + d] < threshold_codes as f32)
+                .map(|k| k + 1)
+        })
         .collect();
     (curve, term_map)
 }
@@ -172,7 +196,11 @@ pub fn truncated(model: &SkyModel, terms: usize) -> SkyModel {
     let cols = model.axes.directions() * 3;
     SkyModel {
         terms,
-        s: model.s.chunks_exact(l).flat_map(|row| row[..terms].iter().copied()).collect(),
+        s: model
+            .s
+            .chunks_exact(l)
+            .flat_map(|row| row[..terms].iter().copied())
+            .collect(),
         t: model.t[..terms * cols].to_vec(),
         ..model.clone()
     }
@@ -191,7 +219,12 @@ pub struct OffGridErrors {
 /// Samples `skies` random (altitude, sun) points uniformly in index coordinates (so almost
 /// surely between grid samples) and
 /// `directions` random directions each (deterministic seed), comparing model and reference.
-pub fn offgrid_errors(model: &SkyModel, engine: &SkyEngine, skies: usize, directions: usize) -> crate::Result<OffGridErrors> {
+pub fn offgrid_errors(
+    model: &SkyModel,
+    engine: &SkyEngine,
+    skies: usize,
+    directions: usize,
+) -> crate::Result<OffGridErrors> {
     let a = model.axes;
     let mut state = 0x0FF6_81D5u64;
     let mut uniform = move || {
@@ -205,41 +238,65 @@ pub fn offgrid_errors(model: &SkyModel, engine: &SkyEngine, skies: usize, direct
         // Uniform in index coordinates, so every cell is sampled alike.
         let fa = uniform() * (a.altitude_count - 1) as f64;
         let fs = uniform() * (a.sun_elevation_count - 1) as f64;
-        let h = a.altitude_min_m + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
+        let h = a.altitude_min_m
+            + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
         let (lo, hi) = (a.sun_elevation_min_rad.sin(), a.sun_elevation_max_rad.sin());
         let sun = (lo + (hi - lo) * fs / (a.sun_elevation_count - 1) as f64).asin();
-        let dirs: Vec<(f64, f64)> = (0..directions).map(|_| (std::f64::consts::PI * uniform(), (2.0 * uniform() - 1.0).asin())).collect();
+        let dirs: Vec<(f64, f64)> = (0..directions)
+            .map(|_| {
+                (
+                    std::f64::consts::PI * uniform(),
+                    (2.0 * uniform() - 1.0).asin(),
+                )
+            })
+            .collect();
         cases.push((h, sun, dirs));
     }
     let codes = SrgbCodes::new();
     let results: Vec<(Vec<f32>, f64)> = cases
         .par_iter()
-        .map_init(Scratch::default, |scratch, (h, sun, dirs)| -> crate::Result<(Vec<f32>, f64)> {
-            let map = model.sky_map(*h, *sun);
-            let k = 1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE);
-            let (mut errors, mut num, mut den) = (vec![], 0.0, 0.0);
-            for &(az, el) in dirs {
-                let spectrum = engine.spectral_radiance(&View { altitude_m: *h, sun_elevation_rad: *sun, view_azimuth_rad: az, view_elevation_rad: el }, scratch)?;
-                let reference = engine.colour(&spectrum).linear_srgb;
-                let got = map.radiance(az, el);
-                for c in 0..3 {
-                    let (r, g) = (reference[c] as f32, got[c]);
-                    errors.push((codes.code(k as f32 * r) - codes.code(k as f32 * g)).abs());
-                    num += ((r - g) as f64).powi(2);
-                    den += (r as f64).powi(2);
+        .map_init(
+            Scratch::default,
+            |scratch, (h, sun, dirs)| -> crate::Result<(Vec<f32>, f64)> {
+                let map = model.sky_map(*h, *sun);
+                let k = 1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE);
+                let (mut errors, mut num, mut den) = (vec![], 0.0, 0.0);
+                for &(az, el) in dirs {
+                    let spectrum = engine.spectral_radiance(
+                        &View {
+                            altitude_m: *h,
+                            sun_elevation_rad: *sun,
+                            view_azimuth_rad: az,
+                            view_elevation_rad: el,
+                        },
+                        scratch,
+                    )?;
+                    let reference = engine.colour(&spectrum).linear_srgb;
+                    let got = map.radiance(az, el);
+                    for c in 0..3 {
+                        let (r, g) = (reference[c] as f32, got[c]);
+                        errors.push((codes.code(k as f32 * r) - codes.code(k as f32 * g)).abs());
+                        num += ((r - g) as f64).powi(2);
+                        den += (r as f64).powi(2);
+                    }
                 }
-            }
-            Ok((errors, num / den.max(1e-300)))
-        })
+                Ok((errors, num / den.max(1e-300)))
+            },
+        )
         .collect::<crate::Result<_>>()?;
     let mut all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
     all.sort_by(f32::total_cmp);
-    let p999 = all.get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1))).copied().unwrap_or(0.0);
+    let p999 = all
+        .get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(0.0);
     Ok(OffGridErrors {
         skies,
         directions_per_sky: directions,
         offgrid_adaptive_max_code_error: all.last().copied().unwrap_or(0.0) as f64,
         offgrid_adaptive_p999_code_error: p999 as f64,
-        offgrid_relative_rms_error: (results.iter().map(|r| r.1).sum::<f64>() / results.len().max(1) as f64).sqrt(),
+        offgrid_relative_rms_error: (results.iter().map(|r| r.1).sum::<f64>()
+            / results.len().max(1) as f64)
+            .sqrt(),
     })
 }

@@ -52,7 +52,15 @@ pub fn sphere_crossings(r: f64, mu: f64, level: f64, t_max: f64, out: &mut Vec<f
 
 /// Distances in (0, t_max) where a ray enters or leaves the planet's shadow: the cylinder of
 /// radius `bottom` behind the planet along the sun direction (the sun taken as a point).
-pub fn shadow_crossings(bottom: f64, r: f64, mu: f64, mu_s: f64, nu: f64, t_max: f64, out: &mut Vec<f64>) {
+pub fn shadow_crossings(
+    bottom: f64,
+    r: f64,
+    mu: f64,
+    mu_s: f64,
+    nu: f64,
+    t_max: f64,
+    out: &mut Vec<f64>,
+) {
     // |p − (p·s)s|² = R² with p = p0 + t d, p0·d = rμ, p0·s = rμ_s, d·s = ν:
     // (1 − ν²) t² + 2 (rμ − rμ_s ν) t + r²(1 − μ_s²) − R² = 0, on the night side p·s < 0.
     let a = 1.0 - nu * nu;
@@ -135,7 +143,11 @@ mod tests {
         edges.extend(&ts);
         edges.push(t_max);
         for w in edges.windows(2) {
-            let probe = [w[0] + 0.01 * (w[1] - w[0]), 0.5 * (w[0] + w[1]), w[1] - 0.01 * (w[1] - w[0])];
+            let probe = [
+                w[0] + 0.01 * (w[1] - w[0]),
+                0.5 * (w[0] + w[1]),
+                w[1] - 0.01 * (w[1] - w[0]),
+            ];
             let v: Vec<bool> = probe.iter().map(|t| vis(*t)).collect();
             assert!(v[0] == v[1] && v[1] == v[2], "{w:?} {v:?}");
         }

@@ -1,6 +1,10 @@
 //! skysvd: physically based clear-sky radiance, tabulated and compressed by truncated SVD
 //! for real-time display (after Yanagida, Iwasaki, Dobashi & Nishita).
 
+// Numeric kernels index several per-wavelength arrays in lockstep, and the ray integrators take
+// the ray's full geometry: index loops and long argument lists read better there.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+
 pub mod atmosphere;
 pub mod error;
 pub mod geometry;
@@ -11,17 +15,17 @@ pub mod spectrum;
 pub mod transmittance;
 
 pub use error::{Error, Result};
-pub mod multiple;
-pub mod progress;
-pub mod scattering;
-pub mod sky;
 pub mod axes;
 pub mod bake;
-pub mod container;
-pub mod table;
 pub mod compress;
+pub mod container;
 pub mod display;
 pub mod eval;
 pub mod model;
+pub mod multiple;
 pub mod plot;
+pub mod progress;
 pub mod render;
+pub mod scattering;
+pub mod sky;
+pub mod table;

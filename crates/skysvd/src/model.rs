@@ -16,8 +16,8 @@
 //! azimuth or elevation as 0 (toward the sun, on the horizontal). Nothing panics or returns NaN.
 
 use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
-use crate::axes::{cell, TableAxes};
 use crate::axes::clamp_altitude;
+use crate::axes::{cell, TableAxes};
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
 use crate::sky::SUN_LIMB_DARKENING_U;
@@ -40,7 +40,10 @@ impl Precision {
         match s {
             "f16" => Ok(Precision::F16),
             "f32" => Ok(Precision::F32),
-            _ => Err(Error::invalid("precision", format!("'{s}' (expected f16 or f32)"))),
+            _ => Err(Error::invalid(
+                "precision",
+                format!("'{s}' (expected f16 or f32)"),
+            )),
         }
     }
     pub fn name(&self) -> &'static str {
@@ -85,7 +88,7 @@ pub const GAMMA: f32 = 2.4;
 /// solving y⁵ = x², from a bit-level first guess refined by three Newton steps.
 #[inline]
 pub fn pow_2_4(x: f32) -> f32 {
-    if !(x > 0.0) {
+    if x.is_nan() || x <= 0.0 {
         return 0.0;
     }
     let x2 = x * x;
@@ -105,7 +108,10 @@ impl Transform {
             "linear" => Ok(Transform::Linear),
             "log" => Ok(Transform::Log),
             "gamma" => Ok(Transform::Gamma),
-            _ => Err(Error::invalid("transform", format!("'{s}' (expected gamma, log or linear)"))),
+            _ => Err(Error::invalid(
+                "transform",
+                format!("'{s}' (expected gamma, log or linear)"),
+            )),
         }
     }
     pub fn name(&self) -> &'static str {
@@ -170,7 +176,12 @@ impl SkyModel {
     /// index coordinates, then row_scale · column_scale · Σ_k s_k t_k (or its exponential for
     /// the log transform).
     pub fn sky_map(&self, altitude_m: f64, sun_elevation_rad: f64) -> SkyMap {
-        let mut map = SkyMap { axes: self.axes, altitude_m: 0.0, sun_elevation_rad: 0.0, values: vec![0.0; self.columns()] };
+        let mut map = SkyMap {
+            axes: self.axes,
+            altitude_m: 0.0,
+            sun_elevation_rad: 0.0,
+            values: vec![0.0; self.columns()],
+        };
         self.sky_map_into(altitude_m, sun_elevation_rad, &mut map);
         map
     }
@@ -202,12 +213,26 @@ impl SkyModel {
         }
         map.axes = self.axes;
         map.altitude_m = clamp_altitude(&self.axes, altitude_m);
-        map.sun_elevation_rad = if sun_elevation_rad.is_nan() { self.axes.sun_elevation_min_rad } else { sun_elevation_rad.clamp(self.axes.sun_elevation_min_rad, self.axes.sun_elevation_max_rad) };
+        map.sun_elevation_rad = if sun_elevation_rad.is_nan() {
+            self.axes.sun_elevation_min_rad
+        } else {
+            sun_elevation_rad.clamp(
+                self.axes.sun_elevation_min_rad,
+                self.axes.sun_elevation_max_rad,
+            )
+        };
     }
 
     /// Linear sRGB radiance for one direction (reconstructs a map: use [`Self::sky_map`] for many).
-    pub fn radiance(&self, altitude_m: f64, sun_elevation_rad: f64, azimuth_rad: f64, elevation_rad: f64) -> [f32; 3] {
-        self.sky_map(altitude_m, sun_elevation_rad).radiance(azimuth_rad, elevation_rad)
+    pub fn radiance(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+        azimuth_rad: f64,
+        elevation_rad: f64,
+    ) -> [f32; 3] {
+        self.sky_map(altitude_m, sun_elevation_rad)
+            .radiance(azimuth_rad, elevation_rad)
     }
 
     /// Transmittance to the sun per channel (bilinear over the axes).
@@ -225,7 +250,9 @@ impl SkyModel {
     /// irradiance / (π ρ² (1 − u/3)); multiply by 1 − u(1 − cos α') toward the limb.
     pub fn sun_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
         let t = self.sun_transmittance(altitude_m, sun_elevation_rad);
-        let solid = std::f64::consts::PI * SUN_ANGULAR_RADIUS_RAD.powi(2) * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
+        let solid = std::f64::consts::PI
+            * SUN_ANGULAR_RADIUS_RAD.powi(2)
+            * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
         [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c] / solid) as f32)
     }
 
@@ -234,13 +261,19 @@ impl SkyModel {
         let mut h = Map::new();
         h.insert("format".into(), json!("skysvd-model"));
         h.insert("version".into(), json!(MODEL_VERSION));
-        h.insert("atmosphere".into(), json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash)}));
+        h.insert(
+            "atmosphere".into(),
+            json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash)}),
+        );
         h.insert("channels".into(), json!(["r", "g", "b"]));
         h.insert(
             "radiance_unit".into(),
             json!("W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))"),
         );
-        h.insert("planet".into(), json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}));
+        h.insert(
+            "planet".into(),
+            json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}),
+        );
         h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
         h.insert(
             "sun_elevation".into(),
@@ -263,17 +296,48 @@ impl SkyModel {
     pub fn to_bytes(&self) -> Vec<u8> {
         let a = &self.axes;
         let p = self.precision;
-        let (na, ns, ne, nz, l) = (a.altitude_count, a.sun_elevation_count, a.elevation_count, a.azimuth_count, self.terms);
+        let (na, ns, ne, nz, l) = (
+            a.altitude_count,
+            a.sun_elevation_count,
+            a.elevation_count,
+            a.azimuth_count,
+            self.terms,
+        );
         container::encode(
             MODEL_MAGIC,
             MODEL_VERSION,
             self.header(),
             &[
-                Block { name: "row_scale", dtype: "f32", shape: vec![na, ns], bytes: container::f32_bytes(&self.row_scale) },
-                Block { name: "s", dtype: p.name(), shape: vec![na, ns, l], bytes: p.bytes(&self.s) },
-                Block { name: "t", dtype: p.name(), shape: vec![l, ne, nz, 3], bytes: p.bytes(&self.t) },
-                Block { name: "column_scale", dtype: p.name(), shape: vec![ne, nz, 3], bytes: p.bytes(&self.column_scale) },
-                Block { name: "sun_transmittance", dtype: p.name(), shape: vec![na, ns, 3], bytes: p.bytes(&self.sun_transmittance) },
+                Block {
+                    name: "row_scale",
+                    dtype: "f32",
+                    shape: vec![na, ns],
+                    bytes: container::f32_bytes(&self.row_scale),
+                },
+                Block {
+                    name: "s",
+                    dtype: p.name(),
+                    shape: vec![na, ns, l],
+                    bytes: p.bytes(&self.s),
+                },
+                Block {
+                    name: "t",
+                    dtype: p.name(),
+                    shape: vec![l, ne, nz, 3],
+                    bytes: p.bytes(&self.t),
+                },
+                Block {
+                    name: "column_scale",
+                    dtype: p.name(),
+                    shape: vec![ne, nz, 3],
+                    bytes: p.bytes(&self.column_scale),
+                },
+                Block {
+                    name: "sun_transmittance",
+                    dtype: p.name(),
+                    shape: vec![na, ns, 3],
+                    bytes: p.bytes(&self.sun_transmittance),
+                },
             ],
         )
     }
@@ -297,17 +361,29 @@ impl SkyModel {
         if channels != &json!(["r", "g", "b"]) {
             return Err(c.error(format!("channels {channels} are not [\"r\",\"g\",\"b\"]")));
         }
-        let terms = c.field("terms")?.as_u64().filter(|t| (1..=4096).contains(t)).ok_or_else(|| c.error("terms must be a count in 1..=4096"))? as usize;
-        let precision = Precision::parse(c.field("precision")?.as_str().unwrap_or("")).map_err(|e| c.error(e.to_string()))?;
-        let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or("")).map_err(|e| c.error(e.to_string()))?;
+        let terms =
+            c.field("terms")?
+                .as_u64()
+                .filter(|t| (1..=4096).contains(t))
+                .ok_or_else(|| c.error("terms must be a count in 1..=4096"))? as usize;
+        let precision = Precision::parse(c.field("precision")?.as_str().unwrap_or(""))
+            .map_err(|e| c.error(e.to_string()))?;
+        let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or(""))
+            .map_err(|e| c.error(e.to_string()))?;
         let block = |name: &str, shape: &[usize]| match precision {
             Precision::F16 => c.f16_block(name, shape),
             Precision::F32 => c.f32_block(name, shape),
         };
-        let (na, ns, ne, nz) = (axes.altitude_count, axes.sun_elevation_count, axes.elevation_count, axes.azimuth_count);
+        let (na, ns, ne, nz) = (
+            axes.altitude_count,
+            axes.sun_elevation_count,
+            axes.elevation_count,
+            axes.azimuth_count,
+        );
         let atmosphere = c.field("atmosphere")?;
         let hash_text = atmosphere.get("hash").and_then(Value::as_str).unwrap_or("");
-        let atmosphere_hash = u64::from_str_radix(hash_text, 16).map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
+        let atmosphere_hash = u64::from_str_radix(hash_text, 16)
+            .map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
         let toa: Vec<f64> = c
             .field("sun")?
             .get("toa_irradiance_rgb")
@@ -332,9 +408,50 @@ impl SkyModel {
             terms,
             precision,
             transform,
-            atmosphere_name: atmosphere.get("name").and_then(Value::as_str).unwrap_or("").to_string(),
+            atmosphere_name: atmosphere
+                .get("name")
+                .and_then(Value::as_str)
+                .unwrap_or("")
+                .to_string(),
             atmosphere_hash,
             toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
+        })
+    }
+}
+
+impl SkyMap {
+    /// Linear sRGB radiance for a direction: azimuth relative to the sun (any angle, folded by
+    /// the mirror symmetry) and elevation (rad), bilinear between texels.
+    #[inline]
+    pub fn radiance(&self, azimuth_rad: f64, elevation_rad: f64) -> [f32; 3] {
+        let a = &self.axes;
+        let az = if azimuth_rad.is_finite() {
+            azimuth_rad
+        } else {
+            0.0
+        };
+        let el = if elevation_rad.is_finite() {
+            elevation_rad
+        } else {
+            0.0
+        };
+        self.lookup(a.azimuth_coord(az), a.elevation_coord(el, self.altitude_m))
+    }
+
+    /// Bilinear lookup at fractional (column, row) coordinates.
+    #[inline]
+    pub fn lookup(&self, column: f64, row: f64) -> [f32; 3] {
+        let a = &self.axes;
+        let (i, fi) = cell(column, a.azimuth_count);
+        let (j, fj) = cell(row, a.elevation_count);
+        let (fi, fj) = (fi as f32, fj as f32);
+        let z = a.azimuth_count;
+        let at = |j: usize, i: usize| (j * z + i) * 3;
+        let (p00, p01, p10, p11) = (at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1));
+        let v = &self.values;
+        [0, 1, 2].map(|c| {
+            (1.0 - fj) * ((1.0 - fi) * v[p00 + c] + fi * v[p01 + c])
+                + fj * ((1.0 - fi) * v[p10 + c] + fi * v[p11 + c])
         })
     }
 }
@@ -350,31 +467,5 @@ mod tests {
         }
         assert_eq!(super::pow_2_4(-1.0), 0.0);
         assert_eq!(super::pow_2_4(f32::NAN), 0.0);
-    }
-}
-
-impl SkyMap {
-    /// Linear sRGB radiance for a direction: azimuth relative to the sun (any angle, folded by
-    /// the mirror symmetry) and elevation (rad), bilinear between texels.
-    #[inline]
-    pub fn radiance(&self, azimuth_rad: f64, elevation_rad: f64) -> [f32; 3] {
-        let a = &self.axes;
-        let az = if azimuth_rad.is_finite() { azimuth_rad } else { 0.0 };
-        let el = if elevation_rad.is_finite() { elevation_rad } else { 0.0 };
-        self.lookup(a.azimuth_coord(az), a.elevation_coord(el, self.altitude_m))
-    }
-
-    /// Bilinear lookup at fractional (column, row) coordinates.
-    #[inline]
-    pub fn lookup(&self, column: f64, row: f64) -> [f32; 3] {
-        let a = &self.axes;
-        let (i, fi) = cell(column, a.azimuth_count);
-        let (j, fj) = cell(row, a.elevation_count);
-        let (fi, fj) = (fi as f32, fj as f32);
-        let z = a.azimuth_count;
-        let at = |j: usize, i: usize| (j * z + i) * 3;
-        let (p00, p01, p10, p11) = (at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1));
-        let v = &self.values;
-        [0, 1, 2].map(|c| (1.0 - fj) * ((1.0 - fi) * v[p00 + c] + fi * v[p01 + c]) + fj * ((1.0 - fi) * v[p10 + c] + fi * v[p11 + c]))
     }
 }

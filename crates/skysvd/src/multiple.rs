@@ -55,7 +55,11 @@ impl Sphere {
         let (es, ws) = gauss_legendre_on(sky, horizon, FRAC_PI_2);
         let (eg, wg) = gauss_legendre_on(ground, -FRAC_PI_2, horizon);
         let (az, wa) = gauss_legendre_on(azimuths, 0.0, PI);
-        let mut s = Sphere { elevation: vec![], azimuth: vec![], weight: vec![] };
+        let mut s = Sphere {
+            elevation: vec![],
+            azimuth: vec![],
+            weight: vec![],
+        };
         for (e, we) in eg.iter().zip(&wg).chain(es.iter().zip(&ws)) {
             for (a, w) in az.iter().zip(&wa) {
                 s.elevation.push(*e);
@@ -71,7 +75,11 @@ impl Sphere {
 }
 
 /// Solves multiple scattering for a medium. `progress` sees one phase per order.
-pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn Progress) -> MultipleScattering {
+pub fn solve(
+    medium: &Medium,
+    transmittance: &TransmittanceTable,
+    progress: &dyn Progress,
+) -> MultipleScattering {
     let s = &medium.config.sampling;
     let grid = SourceGrid {
         radii: s.source_radii,
@@ -81,18 +89,35 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
         bottom_radius_m: medium.bottom_radius_m,
         top_radius_m: medium.top_radius_m,
     };
-    let max_order = if s.max_scattering_order == 0 { MAX_ORDERS_UNTIL_CONVERGED } else { s.max_scattering_order };
+    let max_order = if s.max_scattering_order == 0 {
+        MAX_ORDERS_UNTIL_CONVERGED
+    } else {
+        s.max_scattering_order
+    };
     let nl = medium.wavelength_count();
     let n_scat = medium.scatterers.len();
     let mut sum = SourceTable::zeros(grid, n_scat, nl);
     let mut ground_sum = GroundIrradiance::zeros(grid, nl);
     let mut order_energy = vec![];
     if max_order < 2 || n_scat == 0 && medium.ground_albedo.iter().all(|a| *a == 0.0) {
-        return MultipleScattering { sources: sum, ground: ground_sum, orders: max_order.min(1), order_energy };
+        return MultipleScattering {
+            sources: sum,
+            ground: ground_sum,
+            orders: max_order.min(1),
+            order_energy,
+        };
     }
     let integrator = Integrator::new(medium, transmittance, s.solver_points_per_panel);
     let spheres: Vec<Sphere> = (0..grid.radii)
-        .map(|i| Sphere::new(medium.bottom_radius_m, grid.radius(i), s.sphere_sky_elevations, s.sphere_ground_elevations, s.sphere_azimuths))
+        .map(|i| {
+            Sphere::new(
+                medium.bottom_radius_m,
+                grid.radius(i),
+                s.sphere_sky_elevations,
+                s.sphere_ground_elevations,
+                s.sphere_azimuths,
+            )
+        })
         .collect();
     // Phase matrices A_i[o][d] = w_d (p_i(o·d) + p_i(o·d̄)) per radius level.
     let phase_matrices: Vec<Vec<f64>> = spheres
@@ -111,8 +136,10 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
                             let (e, az) = (sphere.elevation[d], sphere.azimuth[d]);
                             let cross = sin_o * e.cos();
                             let along = mu * e.sin();
-                            let v = p.eval(cross * (phi - az).cos() + along) + p.eval(cross * (phi + az).cos() + along);
-                            a[(si * grid.directions() + o) * sphere.len() + d] = sphere.weight[d] * v;
+                            let v = p.eval(cross * (phi - az).cos() + along)
+                                + p.eval(cross * (phi + az).cos() + along);
+                            a[(si * grid.directions() + o) * sphere.len() + d] =
+                                sphere.weight[d] * v;
                         }
                     }
                 }
@@ -130,8 +157,18 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
         let mut ground_now = GroundIrradiance::zeros(grid, nl);
         let node_len = current.node_len();
         let terms = match &previous {
-            None => Terms { single: true, ground_direct: true, sources: None, ground_diffuse: None },
-            Some((k, e)) => Terms { single: false, ground_direct: false, sources: Some(k), ground_diffuse: Some(e) },
+            None => Terms {
+                single: true,
+                ground_direct: true,
+                sources: None,
+                ground_diffuse: None,
+            },
+            Some((k, e)) => Terms {
+                single: false,
+                ground_direct: false,
+                sources: Some(k),
+                ground_diffuse: Some(e),
+            },
         };
         let ground_rows: Vec<Vec<f64>> = current
             .values
@@ -148,13 +185,22 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
                 for d in 0..sphere.len() {
                     let (e, az) = (sphere.elevation[d], sphere.azimuth[d]);
                     let nu = e.cos() * az.cos() * sin_s + e.sin() * mu_s;
-                    integrator.radiance(r, e.sin(), mu_s, nu, terms, scratch, &mut radiance[d * nl..(d + 1) * nl]);
+                    integrator.radiance(
+                        r,
+                        e.sin(),
+                        mu_s,
+                        nu,
+                        terms,
+                        scratch,
+                        &mut radiance[d * nl..(d + 1) * nl],
+                    );
                 }
                 let a = &phase_matrices[ri];
                 let nd = sphere.len();
                 for si_ in 0..n_scat {
                     for o in 0..grid.directions() {
-                        let row = &a[(si_ * grid.directions() + o) * nd..(si_ * grid.directions() + o + 1) * nd];
+                        let row = &a[(si_ * grid.directions() + o) * nd
+                            ..(si_ * grid.directions() + o + 1) * nd];
                         let dst = &mut out[(o * n_scat + si_) * nl..(o * n_scat + si_ + 1) * nl];
                         for (d, &w) in row.iter().enumerate() {
                             for (x, l) in dst.iter_mut().zip(&radiance[d * nl..(d + 1) * nl]) {
@@ -206,10 +252,18 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
             // estimate q/(1 − q)·(this order) is below GEOMETRIC_TAIL_LIMIT, add it and stop:
             // its error is that of the shape assumption, a few % of it (tested against full
             // iteration in tests/physics.rs).
-            if let Some(previous_energies) = previous_energies.as_ref().filter(|_| orders >= GEOMETRIC_TAIL_FROM_ORDER) {
-                let ratio: Vec<f64> = energies.iter().zip(previous_energies).map(|(e, p)| if *p > 0.0 { e / p } else { 0.0 }).collect();
+            if let Some(previous_energies) = previous_energies
+                .as_ref()
+                .filter(|_| orders >= GEOMETRIC_TAIL_FROM_ORDER)
+            {
+                let ratio: Vec<f64> = energies
+                    .iter()
+                    .zip(previous_energies)
+                    .map(|(e, p)| if *p > 0.0 { e / p } else { 0.0 })
+                    .collect();
                 let tail: f64 = ratio.iter().map(|q| q / (1.0 - q)).fold(0.0, f64::max) * relative;
-                if ratio.iter().all(|q| *q < 0.9) && tail < GEOMETRIC_TAIL_LIMIT * s.order_tolerance {
+                if ratio.iter().all(|q| *q < 0.9) && tail < GEOMETRIC_TAIL_LIMIT * s.order_tolerance
+                {
                     add_geometric_tail(&mut sum, &mut ground_sum, &current, &ground_now, &ratio);
                     order_energy.push(tail);
                     break;
@@ -219,7 +273,12 @@ pub fn solve(medium: &Medium, transmittance: &TransmittanceTable, progress: &dyn
         previous_energies = Some(energies);
         previous = Some((current, ground_now));
     }
-    MultipleScattering { sources: sum, ground: ground_sum, orders, order_energy }
+    MultipleScattering {
+        sources: sum,
+        ground: ground_sum,
+        orders,
+        order_energy,
+    }
 }
 
 /// Energy (sum of K and E entries) per (sun cosine, wavelength): `[s·n_λ + λ]`.
@@ -237,18 +296,34 @@ fn energy_by_sun(k: &SourceTable, e: &GroundIrradiance) -> Vec<f64> {
 }
 
 /// Adds Σ_{m≥1} q^m × (last order) = q/(1 − q) × (last order), q per (sun cosine, wavelength).
-fn add_geometric_tail(sum: &mut SourceTable, ground_sum: &mut GroundIrradiance, last: &SourceTable, ground_last: &GroundIrradiance, ratio: &[f64]) {
+fn add_geometric_tail(
+    sum: &mut SourceTable,
+    ground_sum: &mut GroundIrradiance,
+    last: &SourceTable,
+    ground_last: &GroundIrradiance,
+    ratio: &[f64],
+) {
     let g = last.grid;
     let nl = last.wavelengths;
     let node_len = last.node_len();
-    for (node, (dst, src)) in sum.values.chunks_exact_mut(node_len).zip(last.values.chunks_exact(node_len)).enumerate() {
+    for (node, (dst, src)) in sum
+        .values
+        .chunks_exact_mut(node_len)
+        .zip(last.values.chunks_exact(node_len))
+        .enumerate()
+    {
         let s = node % g.sun_cosines;
         for (i, (d, v)) in dst.iter_mut().zip(src).enumerate() {
             let q = ratio[s * nl + i % nl];
             *d += v * q / (1.0 - q);
         }
     }
-    for (i, (d, v)) in ground_sum.values.iter_mut().zip(&ground_last.values).enumerate() {
+    for (i, (d, v)) in ground_sum
+        .values
+        .iter_mut()
+        .zip(&ground_last.values)
+        .enumerate()
+    {
         let q = ratio[i];
         *d += v * q / (1.0 - q);
     }

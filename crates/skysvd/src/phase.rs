@@ -55,7 +55,11 @@ mod tests {
             PhaseFunction::HenyeyGreenstein { g: -0.3 },
             PhaseFunction::CornetteShanks { g: 0.8 },
         ] {
-            let total: f64 = x.iter().zip(&w).map(|(x, w)| 2.0 * PI * w * p.eval(*x)).sum();
+            let total: f64 = x
+                .iter()
+                .zip(&w)
+                .map(|(x, w)| 2.0 * PI * w * p.eval(*x))
+                .sum();
             assert!((total - 1.0).abs() < 1e-6, "{p:?}: {total}");
         }
     }

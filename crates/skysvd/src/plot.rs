@@ -26,13 +26,20 @@ const GLYPHS: &[(char, [u8; 5])] = &[
 
 fn text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: i64, colour: Rgb<u8>) {
     for (n, ch) in s.chars().enumerate() {
-        let Some((_, rows)) = GLYPHS.iter().find(|(c, _)| *c == ch) else { continue };
+        let Some((_, rows)) = GLYPHS.iter().find(|(c, _)| *c == ch) else {
+            continue;
+        };
         for (r, bits) in rows.iter().enumerate() {
             for c in 0..3 {
                 if bits & (0b100 >> c) != 0 {
                     for dy in 0..scale {
                         for dx in 0..scale {
-                            put(img, x + (n as i64 * 4 + c) * scale + dx, y + r as i64 * scale + dy, colour);
+                            put(
+                                img,
+                                x + (n as i64 * 4 + c) * scale + dx,
+                                y + r as i64 * scale + dy,
+                                colour,
+                            );
                         }
                     }
                 }
@@ -61,30 +68,57 @@ fn line(img: &mut RgbImage, (x0, y0): (f64, f64), (x1, y1): (f64, f64), c: Rgb<u
 
 /// Viridis-like ramp for t ∈ [0, 1].
 fn ramp(t: f64) -> Rgb<u8> {
-    let stops = [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
+    let stops = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
     let x = t.clamp(0.0, 1.0) * (stops.len() - 1) as f64;
     let i = (x as usize).min(stops.len() - 2);
     let f = x - i as f64;
     let (a, b) = (stops[i], stops[i + 1]);
-    Rgb([(a.0 + (b.0 - a.0) * f) as u8, (a.1 + (b.1 - a.1) * f) as u8, (a.2 + (b.2 - a.2) * f) as u8])
+    Rgb([
+        (a.0 + (b.0 - a.0) * f) as u8,
+        (a.1 + (b.1 - a.1) * f) as u8,
+        (a.2 + (b.2 - a.2) * f) as u8,
+    ])
 }
 
 fn save(img: &RgbImage, path: &Path) -> Result<()> {
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| Error::Other(format!("{}: {e}", path.display())))?;
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| Error::Other(format!("{}: {e}", path.display())))?;
     crate::container::write_atomic(path, &bytes)
 }
 
 /// The sky map (zenith at the top, azimuth 0 = toward the sun at the left), each texel
 /// coloured by the smallest term count meeting the error target there; white where none
 /// does. A ramp with its end values is drawn on the right.
-pub fn term_map_png(path: &Path, axes: &TableAxes, term_map: &[Option<usize>], max_terms: usize) -> Result<()> {
+pub fn term_map_png(
+    path: &Path,
+    axes: &TableAxes,
+    term_map: &[Option<usize>],
+    max_terms: usize,
+) -> Result<()> {
     let cell = 8u32;
-    let (w, h) = (axes.azimuth_count as u32 * cell, axes.elevation_count as u32 * cell);
+    let (w, h) = (
+        axes.azimuth_count as u32 * cell,
+        axes.elevation_count as u32 * cell,
+    );
     let mut img = RgbImage::from_pixel(w + 90, h.max(120), Rgb([255, 255, 255]));
     let lo = term_map.iter().flatten().min().copied().unwrap_or(1);
-    let hi = term_map.iter().flatten().max().copied().unwrap_or(max_terms).max(lo + 1);
+    let hi = term_map
+        .iter()
+        .flatten()
+        .max()
+        .copied()
+        .unwrap_or(max_terms)
+        .max(lo + 1);
     for j in 0..axes.elevation_count {
         for i in 0..axes.azimuth_count {
             let c = match term_map[j * axes.azimuth_count + i] {
@@ -105,8 +139,22 @@ pub fn term_map_png(path: &Path, axes: &TableAxes, term_map: &[Option<usize>], m
             img.put_pixel(w + 10 + x, y, ramp(t));
         }
     }
-    text(&mut img, w as i64 + 32, 2, &hi.to_string(), 3, Rgb([0, 0, 0]));
-    text(&mut img, w as i64 + 32, h as i64 - 16, &lo.to_string(), 3, Rgb([0, 0, 0]));
+    text(
+        &mut img,
+        w as i64 + 32,
+        2,
+        &hi.to_string(),
+        3,
+        Rgb([0, 0, 0]),
+    );
+    text(
+        &mut img,
+        w as i64 + 32,
+        h as i64 - 16,
+        &lo.to_string(),
+        3,
+        Rgb([0, 0, 0]),
+    );
     save(&img, path)
 }
 
@@ -114,9 +162,18 @@ pub fn term_map_png(path: &Path, axes: &TableAxes, term_map: &[Option<usize>], m
 /// adaptive 99.9th percentile (blue); the grey line is 1 code.
 pub fn curve_png(path: &Path, curve: &[TermErrors]) -> Result<()> {
     let series: Vec<(Rgb<u8>, Vec<f64>)> = vec![
-        (Rgb([0, 0, 0]), curve.iter().map(|e| e.fixed_max_code_error).collect()),
-        (Rgb([200, 30, 30]), curve.iter().map(|e| e.adaptive_max_code_error).collect()),
-        (Rgb([30, 60, 200]), curve.iter().map(|e| e.adaptive_p999_code_error).collect()),
+        (
+            Rgb([0, 0, 0]),
+            curve.iter().map(|e| e.fixed_max_code_error).collect(),
+        ),
+        (
+            Rgb([200, 30, 30]),
+            curve.iter().map(|e| e.adaptive_max_code_error).collect(),
+        ),
+        (
+            Rgb([30, 60, 200]),
+            curve.iter().map(|e| e.adaptive_p999_code_error).collect(),
+        ),
     ];
     log_chart(path, &series, Some(1.0))
 }
@@ -131,28 +188,65 @@ fn log_chart(path: &Path, series: &[(Rgb<u8>, Vec<f64>)], reference: Option<f64>
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
     let n = series.iter().map(|s| s.1.len()).max().unwrap_or(1).max(2);
     let values = series.iter().flat_map(|s| s.1.iter()).filter(|v| **v > 0.0);
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v.log10()), b.max(v.log10())));
-    let (lo, hi) = (lo.floor().min(0.0).max(-12.0), hi.ceil().max(lo.floor() + 1.0));
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v.log10()), b.max(v.log10()))
+    });
+    let (lo, hi) = (
+        lo.floor().clamp(-12.0, 0.0),
+        hi.ceil().max(lo.floor() + 1.0),
+    );
     let px = |k: f64| left + (w as f64 - left - 20.0) * (k - 1.0) / (n - 1) as f64;
-    let py = |v: f64| (h as f64 - bottom) - (h as f64 - bottom - 20.0) * (v.max(1e-300).log10().clamp(lo, hi) - lo) / (hi - lo);
+    let py = |v: f64| {
+        (h as f64 - bottom)
+            - (h as f64 - bottom - 20.0) * (v.max(1e-300).log10().clamp(lo, hi) - lo) / (hi - lo)
+    };
     let grey = Rgb([200, 200, 200]);
     for d in (lo as i64)..=(hi as i64) {
         let y = py(10f64.powi(d as i32));
         line(&mut img, (left, y), (w as f64 - 20.0, y), grey);
-        text(&mut img, 4, y as i64 - 7, &format!("{d}"), 3, Rgb([0, 0, 0]));
+        text(
+            &mut img,
+            4,
+            y as i64 - 7,
+            &format!("{d}"),
+            3,
+            Rgb([0, 0, 0]),
+        );
     }
     let step = ((n as f64 / 8.0).ceil() as usize).max(1);
     for k in (1..=n).step_by(step) {
         let x = px(k as f64);
-        line(&mut img, (x, h as f64 - bottom), (x, h as f64 - bottom + 6.0), Rgb([0, 0, 0]));
-        text(&mut img, x as i64 - 4, h as i64 - 30, &k.to_string(), 3, Rgb([0, 0, 0]));
+        line(
+            &mut img,
+            (x, h as f64 - bottom),
+            (x, h as f64 - bottom + 6.0),
+            Rgb([0, 0, 0]),
+        );
+        text(
+            &mut img,
+            x as i64 - 4,
+            h as i64 - 30,
+            &k.to_string(),
+            3,
+            Rgb([0, 0, 0]),
+        );
     }
     if let Some(r) = reference {
-        line(&mut img, (left, py(r)), (w as f64 - 20.0, py(r)), Rgb([120, 120, 120]));
+        line(
+            &mut img,
+            (left, py(r)),
+            (w as f64 - 20.0, py(r)),
+            Rgb([120, 120, 120]),
+        );
     }
     for (c, s) in series {
         for (k, pair) in s.windows(2).enumerate() {
-            line(&mut img, (px(k as f64 + 1.0), py(pair[0])), (px(k as f64 + 2.0), py(pair[1])), *c);
+            line(
+                &mut img,
+                (px(k as f64 + 1.0), py(pair[0])),
+                (px(k as f64 + 2.0), py(pair[1])),
+                *c,
+            );
         }
     }
     save(&img, path)

@@ -14,7 +14,13 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
                 p0 = p1;
                 p1 = p2;
             }
-            let pn = if n == 0 { 1.0 } else if n == 1 { x } else { p1 };
+            let pn = if n == 0 {
+                1.0
+            } else if n == 1 {
+                x
+            } else {
+                p1
+            };
             let pn1 = if n == 1 { 1.0 } else { p0 };
             dp = n as f64 * (x * pn - pn1) / (x * x - 1.0);
             let dx = pn / dp;
@@ -51,8 +57,16 @@ mod tests {
         for n in 1..12 {
             let (x, w) = gauss_legendre(n);
             for degree in 0..(2 * n) {
-                let integral: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(degree as i32)).sum();
-                let exact = if degree % 2 == 1 { 0.0 } else { 2.0 / (degree as f64 + 1.0) };
+                let integral: f64 = x
+                    .iter()
+                    .zip(&w)
+                    .map(|(x, w)| w * x.powi(degree as i32))
+                    .sum();
+                let exact = if degree % 2 == 1 {
+                    0.0
+                } else {
+                    2.0 / (degree as f64 + 1.0)
+                };
                 assert!((integral - exact).abs() < 1e-12, "n={n} degree={degree}");
             }
         }

@@ -32,7 +32,17 @@ pub struct Rules {
 
 impl Rules {
     pub fn new(max_points: usize) -> Self {
-        Rules { rules: (0..=max_points).map(|n| if n == 0 { (vec![], vec![]) } else { gauss_legendre(n) }).collect() }
+        Rules {
+            rules: (0..=max_points)
+                .map(|n| {
+                    if n == 0 {
+                        (vec![], vec![])
+                    } else {
+                        gauss_legendre(n)
+                    }
+                })
+                .collect(),
+        }
     }
     #[inline]
     pub fn get(&self, n: usize) -> (&[f64], &[f64]) {

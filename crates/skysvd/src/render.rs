@@ -8,7 +8,9 @@
 //! Display: x = exposure · radiance, y = 1 − exp(−x) per channel, then sRGB (docs/rendering.md).
 
 use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
-use crate::display::{exposure_from_ev100, sky_percentile, srgb_encode, tone_map, EXPOSURE_PERCENTILE};
+use crate::display::{
+    exposure_from_ev100, sky_percentile, srgb_encode, tone_map, EXPOSURE_PERCENTILE,
+};
 use crate::error::{Error, Result};
 use crate::model::SkyMap;
 use crate::scattering::Scratch;
@@ -29,7 +31,10 @@ impl Projection {
             "perspective" => Ok(Projection::Perspective),
             "fisheye" => Ok(Projection::Fisheye),
             "equirect" => Ok(Projection::Equirect),
-            _ => Err(Error::invalid("projection", format!("'{s}' (expected perspective, fisheye or equirect)"))),
+            _ => Err(Error::invalid(
+                "projection",
+                format!("'{s}' (expected perspective, fisheye or equirect)"),
+            )),
         }
     }
 }
@@ -47,16 +52,39 @@ pub struct Camera {
 impl Camera {
     pub fn validate(&self) -> Result<()> {
         if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
-            return Err(Error::invalid("image size", format!("{}x{} (each side must be 1..=16384)", self.width, self.height)));
+            return Err(Error::invalid(
+                "image size",
+                format!(
+                    "{}x{} (each side must be 1..=16384)",
+                    self.width, self.height
+                ),
+            ));
         }
-        if !(self.fov_rad.is_finite() && self.fov_rad > 0.0 && self.fov_rad < std::f64::consts::PI * 2.0) {
-            return Err(Error::invalid("field of view", format!("{}° must lie in (0, 360)", self.fov_rad.to_degrees())));
+        if !(self.fov_rad.is_finite()
+            && self.fov_rad > 0.0
+            && self.fov_rad < std::f64::consts::PI * 2.0)
+        {
+            return Err(Error::invalid(
+                "field of view",
+                format!("{}° must lie in (0, 360)", self.fov_rad.to_degrees()),
+            ));
         }
-        if self.projection == Projection::Perspective && self.fov_rad >= std::f64::consts::PI * 0.999 {
-            return Err(Error::invalid("field of view", "a perspective view needs less than 180°"));
+        if self.projection == Projection::Perspective
+            && self.fov_rad >= std::f64::consts::PI * 0.999
+        {
+            return Err(Error::invalid(
+                "field of view",
+                "a perspective view needs less than 180°",
+            ));
         }
-        if !(self.yaw_rad.is_finite() && self.pitch_rad.is_finite() && self.pitch_rad.abs() <= std::f64::consts::FRAC_PI_2) {
-            return Err(Error::invalid("camera", "yaw must be finite and pitch within -90..=90°"));
+        if !(self.yaw_rad.is_finite()
+            && self.pitch_rad.is_finite()
+            && self.pitch_rad.abs() <= std::f64::consts::FRAC_PI_2)
+        {
+            return Err(Error::invalid(
+                "camera",
+                "yaw must be finite and pitch within -90..=90°",
+            ));
         }
         Ok(())
     }
@@ -70,7 +98,10 @@ impl Camera {
             Projection::Perspective => {
                 let u = (2.0 * px / w - 1.0) * basis.tan_half;
                 let v = (1.0 - 2.0 * py / h) * basis.tan_half * h / w;
-                Some(normalise(add3(basis.forward, add3(scale3(basis.right, u), scale3(basis.up, v)))))
+                Some(normalise(add3(
+                    basis.forward,
+                    add3(scale3(basis.right, u), scale3(basis.up, v)),
+                )))
             }
             Projection::Fisheye => {
                 let m = w.min(h);
@@ -82,7 +113,10 @@ impl Camera {
                 }
                 let (s, c) = angle.sin_cos();
                 let (du, dv) = if r > 0.0 { (u / r, v / r) } else { (0.0, 0.0) };
-                Some(add3(scale3(basis.forward, c), add3(scale3(basis.right, s * du), scale3(basis.up, s * dv))))
+                Some(add3(
+                    scale3(basis.forward, c),
+                    add3(scale3(basis.right, s * du), scale3(basis.up, s * dv)),
+                ))
             }
             Projection::Equirect => {
                 // Azimuth decreases to the right, as in the other projections (right = yaw − 90°).
@@ -120,7 +154,13 @@ fn basis(camera: &Camera) -> Basis {
     let forward = [cp * cy, cp * sy, sp];
     let right = [sy, -cy, 0.0];
     let up = [-sp * cy, -sp * sy, cp];
-    Basis { forward, right, up, tan_half: (camera.fov_rad as f32 * 0.5).tan(), half_fov: camera.fov_rad as f32 * 0.5 }
+    Basis {
+        forward,
+        right,
+        up,
+        tan_half: (camera.fov_rad as f32 * 0.5).tan(),
+        half_fov: camera.fov_rad as f32 * 0.5,
+    }
 }
 
 /// Exposure choice.
@@ -136,7 +176,15 @@ impl Exposure {
     /// The linear multiplier for radiance in W·m⁻²·sr⁻¹.
     pub fn scale(&self, map: &SkyMap) -> f64 {
         match self {
-            Exposure::Auto => 1.0 / sky_percentile(&map.axes, map.altitude_m, &map.values, 3, EXPOSURE_PERCENTILE),
+            Exposure::Auto => {
+                1.0 / sky_percentile(
+                    &map.axes,
+                    map.altitude_m,
+                    &map.values,
+                    3,
+                    EXPOSURE_PERCENTILE,
+                )
+            }
             Exposure::Ev100(ev) => exposure_from_ev100(*ev),
         }
     }
@@ -180,7 +228,13 @@ fn sun_direction(scene: &Scene) -> [f32; 3] {
 
 /// Adds the limb-darkened solar disc, 1 − u(1 − cos α'), where direction `d` falls inside it.
 #[inline]
-fn add_sun_disc(rgb: &mut [f32; 3], d: [f32; 3], sun_dir: [f32; 3], cos_radius: f32, scene: &Scene) {
+fn add_sun_disc(
+    rgb: &mut [f32; 3],
+    d: [f32; 3],
+    sun_dir: [f32; 3],
+    cos_radius: f32,
+    scene: &Scene,
+) {
     let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
     if cos_sun > cos_radius {
         let rho = cos_sun.min(1.0).acos() / SUN_ANGULAR_RADIUS_RAD as f32;
@@ -197,57 +251,82 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
     let b = basis(camera);
     let axes = map.axes;
     let delta = axes.horizon_elevation_rad(map.altitude_m) as f32;
-    let (za, ze) = ((axes.azimuth_count - 1) as f32, (axes.elevation_count - 1) as f32);
+    let (za, ze) = (
+        (axes.azimuth_count - 1) as f32,
+        (axes.elevation_count - 1) as f32,
+    );
     let sun_dir = sun_direction(scene);
     let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
     let (sin_sun_az, cos_sun_az) = (scene.sun_azimuth_rad as f32).sin_cos();
     let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
-    pixels.par_chunks_mut(camera.width).enumerate().for_each(|(y, row)| {
-        for (x, out) in row.iter_mut().enumerate() {
-            let Some(d) = camera.direction(&b, x, y) else { continue };
-            // Relative azimuth: rotate the horizontal part by −sun azimuth.
-            let rx = d[0] * cos_sun_az + d[1] * sin_sun_az;
-            let ry = d[1] * cos_sun_az - d[0] * sin_sun_az;
-            let theta = abs_atan2(ry, rx);
-            let elevation = d[2].clamp(-1.0, 1.0).asin();
-            let column = (-1.0 + (1.0 + 8.0 / PI * theta).sqrt()) * 0.5 * za;
-            let f = if elevation >= delta {
-                0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
-            } else {
-                0.5 - 0.5 * ((delta - elevation) / (delta + FRAC_PI_2)).sqrt()
-            };
-            let mut rgb = map.lookup(column as f64, (f * ze) as f64);
-            if elevation > delta {
-                add_sun_disc(&mut rgb, d, sun_dir, cos_radius, scene);
+    pixels
+        .par_chunks_mut(camera.width)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, out) in row.iter_mut().enumerate() {
+                let Some(d) = camera.direction(&b, x, y) else {
+                    continue;
+                };
+                // Relative azimuth: rotate the horizontal part by −sun azimuth.
+                let rx = d[0] * cos_sun_az + d[1] * sin_sun_az;
+                let ry = d[1] * cos_sun_az - d[0] * sin_sun_az;
+                let theta = abs_atan2(ry, rx);
+                let elevation = d[2].clamp(-1.0, 1.0).asin();
+                let column = (-1.0 + (1.0 + 8.0 / PI * theta).sqrt()) * 0.5 * za;
+                let f = if elevation >= delta {
+                    0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
+                } else {
+                    0.5 - 0.5 * ((delta - elevation) / (delta + FRAC_PI_2)).sqrt()
+                };
+                let mut rgb = map.lookup(column as f64, (f * ze) as f64);
+                if elevation > delta {
+                    add_sun_disc(&mut rgb, d, sun_dir, cos_radius, scene);
+                }
+                *out = rgb;
             }
-            *out = rgb;
-        }
-    });
+        });
     Ok(pixels)
 }
 
 /// The same frame from the physical reference path, per pixel (slow; for comparisons).
-pub fn render_reference(engine: &SkyEngine, altitude_m: f64, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
+pub fn render_reference(
+    engine: &SkyEngine,
+    altitude_m: f64,
+    scene: &Scene,
+    camera: &Camera,
+) -> Result<Vec<[f32; 3]>> {
     camera.validate()?;
     let b = basis(camera);
     let sun_dir = sun_direction(scene);
     let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
     let horizon = engine.medium.bottom_radius_m / (engine.medium.bottom_radius_m + altitude_m);
     let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
-    pixels.par_chunks_mut(camera.width).enumerate().try_for_each_init(Scratch::default, |scratch, (y, row)| -> Result<()> {
-        for (x, out) in row.iter_mut().enumerate() {
-            let Some(d) = camera.direction(&b, x, y) else { continue };
-            let azimuth = (d[1] as f64).atan2(d[0] as f64) - scene.sun_azimuth_rad;
-            let elevation = (d[2] as f64).clamp(-1.0, 1.0).asin();
-            let view = View { altitude_m, sun_elevation_rad: scene.sun_elevation_rad, view_azimuth_rad: azimuth, view_elevation_rad: elevation };
-            let c = engine.colour(&engine.spectral_radiance(&view, scratch)?).linear_srgb;
-            *out = [c[0] as f32, c[1] as f32, c[2] as f32];
-            if elevation > -(horizon.min(1.0).acos()) {
-                add_sun_disc(out, d, sun_dir, cos_radius, scene);
+    pixels
+        .par_chunks_mut(camera.width)
+        .enumerate()
+        .try_for_each_init(Scratch::default, |scratch, (y, row)| -> Result<()> {
+            for (x, out) in row.iter_mut().enumerate() {
+                let Some(d) = camera.direction(&b, x, y) else {
+                    continue;
+                };
+                let azimuth = (d[1] as f64).atan2(d[0] as f64) - scene.sun_azimuth_rad;
+                let elevation = (d[2] as f64).clamp(-1.0, 1.0).asin();
+                let view = View {
+                    altitude_m,
+                    sun_elevation_rad: scene.sun_elevation_rad,
+                    view_azimuth_rad: azimuth,
+                    view_elevation_rad: elevation,
+                };
+                let c = engine
+                    .colour(&engine.spectral_radiance(&view, scratch)?)
+                    .linear_srgb;
+                *out = [c[0] as f32, c[1] as f32, c[2] as f32];
+                if elevation > -(horizon.min(1.0).acos()) {
+                    add_sun_disc(out, d, sun_dir, cos_radius, scene);
+                }
             }
-        }
-        Ok(())
-    })?;
+            Ok(())
+        })?;
     Ok(pixels)
 }
 
@@ -290,13 +369,15 @@ impl Default for DisplayCurve {
 pub fn to_srgb8(pixels: &[[f32; 3]], exposure_scale: f64, curve: &DisplayCurve) -> Vec<u8> {
     let k = exposure_scale as f32;
     let mut out = vec![0u8; pixels.len() * 3];
-    out.par_chunks_mut(3 * 1024).zip(pixels.par_chunks(1024)).for_each(|(o, p)| {
-        for (dst, px) in o.chunks_exact_mut(3).zip(p) {
-            for c in 0..3 {
-                dst[c] = curve.code(k * px[c]);
+    out.par_chunks_mut(3 * 1024)
+        .zip(pixels.par_chunks(1024))
+        .for_each(|(o, p)| {
+            for (dst, px) in o.chunks_exact_mut(3).zip(p) {
+                for c in 0..3 {
+                    dst[c] = curve.code(k * px[c]);
+                }
             }
-        }
-    });
+        });
     out
 }
 

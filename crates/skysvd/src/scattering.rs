@@ -16,7 +16,9 @@
 
 use crate::atmosphere::Medium;
 use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
-use crate::geometry::{distance_to_ground, distance_to_top, radius_at, shadow_crossings, sun_visible_fraction};
+use crate::geometry::{
+    distance_to_ground, distance_to_top, radius_at, shadow_crossings, sun_visible_fraction,
+};
 use crate::ray::{RaySamples, Rules};
 use crate::transmittance::TransmittanceTable;
 use std::f64::consts::PI;
@@ -45,7 +47,8 @@ impl SourceGrid {
         (rho * rho + self.bottom_radius_m.powi(2)).sqrt()
     }
     pub fn sun_cosine(&self, j: usize) -> f64 {
-        SOURCE_MIN_SUN_COSINE + (1.0 - SOURCE_MIN_SUN_COSINE) * j as f64 / (self.sun_cosines - 1) as f64
+        SOURCE_MIN_SUN_COSINE
+            + (1.0 - SOURCE_MIN_SUN_COSINE) * j as f64 / (self.sun_cosines - 1) as f64
     }
     pub fn view_cosine(&self, k: usize) -> f64 {
         -1.0 + 2.0 * k as f64 / (self.view_cosines - 1) as f64
@@ -93,7 +96,12 @@ fn split(coord: f64, count: usize) -> (usize, f64) {
 impl SourceTable {
     pub fn zeros(grid: SourceGrid, scatterers: usize, wavelengths: usize) -> Self {
         let len = grid.nodes() * grid.directions() * scatterers * wavelengths;
-        SourceTable { grid, scatterers, wavelengths, values: vec![0.0; len] }
+        SourceTable {
+            grid,
+            scatterers,
+            wavelengths,
+            values: vec![0.0; len],
+        }
     }
 
     /// Entries per solver node (r, μ_s).
@@ -104,13 +112,29 @@ impl SourceTable {
     /// Adds w · K(r, μ_s, μ, φ) (quadrilinear) to `out` (length n_scat·n_λ). Returns false where
     /// the sun is too far below the horizon for any source.
     #[inline]
-    pub fn accumulate(&self, r: f64, mu_s: f64, mu: f64, cos_phi: f64, weight: f64, out: &mut [f64]) -> bool {
+    pub fn accumulate(
+        &self,
+        r: f64,
+        mu_s: f64,
+        mu: f64,
+        cos_phi: f64,
+        weight: f64,
+        out: &mut [f64],
+    ) -> bool {
         let g = &self.grid;
-        let Some(sc) = g.sun_coord(mu_s) else { return false };
+        let Some(sc) = g.sun_coord(mu_s) else {
+            return false;
+        };
         let (ir, fr) = split(g.radius_coord(r), g.radii);
         let (is, fs) = split(sc, g.sun_cosines);
-        let (im, fm) = split((mu.clamp(-1.0, 1.0) + 1.0) * 0.5 * (g.view_cosines - 1) as f64, g.view_cosines);
-        let (ia, fa) = split(cos_phi.clamp(-1.0, 1.0).acos() / PI * (g.azimuths - 1) as f64, g.azimuths);
+        let (im, fm) = split(
+            (mu.clamp(-1.0, 1.0) + 1.0) * 0.5 * (g.view_cosines - 1) as f64,
+            g.view_cosines,
+        );
+        let (ia, fa) = split(
+            cos_phi.clamp(-1.0, 1.0).acos() / PI * (g.azimuths - 1) as f64,
+            g.azimuths,
+        );
         let stride = self.scatterers * self.wavelengths;
         for (dr, wr) in [(0, 1.0 - fr), (1, fr)] {
             for (ds, ws) in [(0, 1.0 - fs), (1, fs)] {
@@ -145,17 +169,24 @@ pub struct GroundIrradiance {
 
 impl GroundIrradiance {
     pub fn zeros(grid: SourceGrid, wavelengths: usize) -> Self {
-        GroundIrradiance { grid, wavelengths, values: vec![0.0; grid.sun_cosines * wavelengths] }
+        GroundIrradiance {
+            grid,
+            wavelengths,
+            values: vec![0.0; grid.sun_cosines * wavelengths],
+        }
     }
 
     /// Adds w · E(μ_s) (linear in μ_s) to `out`.
     #[inline]
     pub fn accumulate(&self, mu_s: f64, weight: f64, out: &mut [f64]) {
-        let Some(c) = self.grid.sun_coord(mu_s) else { return };
+        let Some(c) = self.grid.sun_coord(mu_s) else {
+            return;
+        };
         let (i, f) = split(c, self.grid.sun_cosines);
         let n = self.wavelengths;
         for l in 0..n {
-            out[l] += weight * ((1.0 - f) * self.values[i * n + l] + f * self.values[(i + 1) * n + l]);
+            out[l] +=
+                weight * ((1.0 - f) * self.values[i * n + l] + f * self.values[(i + 1) * n + l]);
         }
     }
 }
@@ -193,14 +224,32 @@ pub struct Integrator<'a> {
 }
 
 impl<'a> Integrator<'a> {
-    pub fn new(medium: &'a Medium, transmittance: &'a TransmittanceTable, points_per_panel: usize) -> Self {
-        Integrator { medium, transmittance, rules: Rules::new(points_per_panel.max(1)), points_per_panel: points_per_panel.max(1) }
+    pub fn new(
+        medium: &'a Medium,
+        transmittance: &'a TransmittanceTable,
+        points_per_panel: usize,
+    ) -> Self {
+        Integrator {
+            medium,
+            transmittance,
+            rules: Rules::new(points_per_panel.max(1)),
+            points_per_panel: points_per_panel.max(1),
+        }
     }
 
     /// Spectral radiance (W·m⁻²·sr⁻¹·nm⁻¹) seen from radius r looking along a direction with
     /// zenith cosine μ, for a sun of zenith cosine μ_s, ν the cosine between view and sun.
     /// `out` has one entry per wavelength and is overwritten.
-    pub fn radiance(&self, r: f64, mu: f64, mu_s: f64, nu: f64, terms: Terms, scratch: &mut Scratch, out: &mut [f64]) {
+    pub fn radiance(
+        &self,
+        r: f64,
+        mu: f64,
+        mu_s: f64,
+        nu: f64,
+        terms: Terms,
+        scratch: &mut Scratch,
+        out: &mut [f64],
+    ) {
         let m = self.medium;
         let nl = m.wavelength_count();
         let nc = m.constituents.len();
@@ -213,9 +262,25 @@ impl<'a> Integrator<'a> {
         }
         scratch.breaks.clear();
         if terms.single {
-            shadow_crossings(m.bottom_radius_m, r, mu, mu_s, nu, length, &mut scratch.breaks);
+            shadow_crossings(
+                m.bottom_radius_m,
+                r,
+                mu,
+                mu_s,
+                nu,
+                length,
+                &mut scratch.breaks,
+            );
         }
-        scratch.samples.fill(m, &self.rules, r, mu, length, &scratch.breaks, self.points_per_panel);
+        scratch.samples.fill(
+            m,
+            &self.rules,
+            r,
+            mu,
+            length,
+            &scratch.breaks,
+            self.points_per_panel,
+        );
         scratch.density.resize(nc, 0.0);
         scratch.columns.resize(nc, 0.0);
         scratch.optical_depth.resize(nl, 0.0);
@@ -232,11 +297,21 @@ impl<'a> Integrator<'a> {
             m.densities(rt, &mut scratch.density);
             let view_columns = &samples.columns_m[k * nc..(k + 1) * nc];
             for (l, tau) in scratch.optical_depth.iter_mut().enumerate() {
-                *tau = m.constituents.iter().zip(view_columns).map(|(c, col)| c.extinction_per_m[l] * col).sum();
+                *tau = m
+                    .constituents
+                    .iter()
+                    .zip(view_columns)
+                    .map(|(c, col)| c.extinction_per_m[l] * col)
+                    .sum();
             }
-            let visible = if terms.single { sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD) } else { 0.0 };
+            let visible = if terms.single {
+                sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD)
+            } else {
+                0.0
+            };
             if visible > 0.0 {
-                self.transmittance.columns_to_top(rt, mu_s_t, &mut scratch.columns);
+                self.transmittance
+                    .columns_to_top(rt, mu_s_t, &mut scratch.columns);
                 for l in 0..nl {
                     let mut tau = scratch.optical_depth[l];
                     let mut scattering = 0.0;
@@ -251,12 +326,18 @@ impl<'a> Integrator<'a> {
                 scratch.sources.iter_mut().for_each(|s| *s = 0.0);
                 let sin_t = (1.0 - mu_t * mu_t).max(0.0).sqrt();
                 let sin_s = (1.0 - mu_s_t * mu_s_t).max(0.0).sqrt();
-                let cos_phi = if sin_t * sin_s > 1e-9 { (nu - mu_t * mu_s_t) / (sin_t * sin_s) } else { 1.0 };
+                let cos_phi = if sin_t * sin_s > 1e-9 {
+                    (nu - mu_t * mu_s_t) / (sin_t * sin_s)
+                } else {
+                    1.0
+                };
                 if sources.accumulate(rt, mu_s_t, mu_t, cos_phi, 1.0, &mut scratch.sources) {
                     for l in 0..nl {
                         let mut j = 0.0;
                         for (s, &ci) in m.scatterers.iter().enumerate() {
-                            j += scratch.density[ci] * m.constituents[ci].scattering_per_m[l] * scratch.sources[s * nl + l];
+                            j += scratch.density[ci]
+                                * m.constituents[ci].scattering_per_m[l]
+                                * scratch.sources[s * nl + l];
                         }
                         out[l] += w * (-scratch.optical_depth[l]).exp() * j;
                     }
@@ -269,9 +350,15 @@ impl<'a> Integrator<'a> {
             let irradiance = &mut scratch.sources[..nl];
             irradiance.iter_mut().for_each(|e| *e = 0.0);
             if terms.ground_direct && mu_s_g > 0.0 {
-                self.transmittance.columns_to_top(rg, mu_s_g, &mut scratch.columns);
+                self.transmittance
+                    .columns_to_top(rg, mu_s_g, &mut scratch.columns);
                 for l in 0..nl {
-                    let tau: f64 = m.constituents.iter().zip(&scratch.columns).map(|(c, col)| c.extinction_per_m[l] * col).sum();
+                    let tau: f64 = m
+                        .constituents
+                        .iter()
+                        .zip(&scratch.columns)
+                        .map(|(c, col)| c.extinction_per_m[l] * col)
+                        .sum();
                     irradiance[l] += m.solar_irradiance[l] * mu_s_g * (-tau).exp();
                 }
             }
@@ -279,7 +366,12 @@ impl<'a> Integrator<'a> {
                 diffuse.accumulate(mu_s_g, 1.0, irradiance);
             }
             for l in 0..nl {
-                let tau: f64 = m.constituents.iter().zip(&samples.total_columns_m).map(|(c, col)| c.extinction_per_m[l] * col).sum();
+                let tau: f64 = m
+                    .constituents
+                    .iter()
+                    .zip(&samples.total_columns_m)
+                    .map(|(c, col)| c.extinction_per_m[l] * col)
+                    .sum();
                 out[l] += (-tau).exp() * m.ground_albedo[l] / PI * irradiance[l];
             }
         }

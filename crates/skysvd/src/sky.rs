@@ -12,7 +12,10 @@ use crate::spectrum::{xyz_to_linear_srgb, LUMINOUS_EFFICACY_LM_PER_W};
 use crate::transmittance::{transmittance_from_columns, TransmittanceTable};
 
 /// Sun elevations the model is specified for, rad (−20° to 90°).
-pub const SUN_ELEVATION_RANGE_RAD: (f64, f64) = (-20.0 * std::f64::consts::PI / 180.0, std::f64::consts::FRAC_PI_2);
+pub const SUN_ELEVATION_RANGE_RAD: (f64, f64) = (
+    -20.0 * std::f64::consts::PI / 180.0,
+    std::f64::consts::FRAC_PI_2,
+);
 
 /// Limb-darkening coefficient u of the linear law I(μ)/I(1) = 1 − u(1 − μ) (visible band,
 /// Allen's Astrophysical Quantities gives u ≈ 0.56–0.65 across 450–650 nm).
@@ -42,20 +45,39 @@ impl View {
     /// Checks the view lies in the model's domain; errors name the offending value.
     pub fn validate(&self, top_altitude_m: f64) -> Result<()> {
         let deg = |x: f64| x.to_degrees();
-        if !(self.altitude_m.is_finite() && self.altitude_m >= 0.0 && self.altitude_m <= top_altitude_m) {
-            return Err(Error::invalid("altitude", format!("{} m is outside 0..={top_altitude_m} m", self.altitude_m)));
+        if !(self.altitude_m.is_finite()
+            && self.altitude_m >= 0.0
+            && self.altitude_m <= top_altitude_m)
+        {
+            return Err(Error::invalid(
+                "altitude",
+                format!("{} m is outside 0..={top_altitude_m} m", self.altitude_m),
+            ));
         }
         let (lo, hi) = SUN_ELEVATION_RANGE_RAD;
-        if !(self.sun_elevation_rad.is_finite() && self.sun_elevation_rad >= lo - 1e-12 && self.sun_elevation_rad <= hi + 1e-12) {
+        if !(self.sun_elevation_rad.is_finite()
+            && self.sun_elevation_rad >= lo - 1e-12
+            && self.sun_elevation_rad <= hi + 1e-12)
+        {
             return Err(Error::invalid(
                 "sun elevation",
-                format!("{}° is outside {}°..={}°", deg(self.sun_elevation_rad), deg(lo), deg(hi)),
+                format!(
+                    "{}° is outside {}°..={}°",
+                    deg(self.sun_elevation_rad),
+                    deg(lo),
+                    deg(hi)
+                ),
             ));
         }
         if !self.view_azimuth_rad.is_finite() {
-            return Err(Error::invalid("view azimuth", format!("{} is not a finite angle", self.view_azimuth_rad)));
+            return Err(Error::invalid(
+                "view azimuth",
+                format!("{} is not a finite angle", self.view_azimuth_rad),
+            ));
         }
-        if !(self.view_elevation_rad.is_finite() && self.view_elevation_rad.abs() <= std::f64::consts::FRAC_PI_2 + 1e-12) {
+        if !(self.view_elevation_rad.is_finite()
+            && self.view_elevation_rad.abs() <= std::f64::consts::FRAC_PI_2 + 1e-12)
+        {
             return Err(Error::invalid(
                 "view elevation",
                 format!("{}° is outside -90°..=90°", deg(self.view_elevation_rad)),
@@ -99,10 +121,18 @@ impl SkyEngine {
     pub fn new(config: AtmosphereConfig, progress: &dyn Progress) -> Result<Self> {
         let medium = Medium::new(config)?;
         progress.phase("transmittance", 1);
-        let transmittance = TransmittanceTable::new(&medium, TransmittanceTable::DEFAULT_RADII, TransmittanceTable::DEFAULT_COSINES);
+        let transmittance = TransmittanceTable::new(
+            &medium,
+            TransmittanceTable::DEFAULT_RADII,
+            TransmittanceTable::DEFAULT_COSINES,
+        );
         progress.advance(1);
         let multiple = multiple::solve(&medium, &transmittance, progress);
-        Ok(SkyEngine { medium, transmittance, multiple })
+        Ok(SkyEngine {
+            medium,
+            transmittance,
+            multiple,
+        })
     }
 
     pub fn top_altitude_m(&self) -> f64 {
@@ -122,7 +152,11 @@ impl SkyEngine {
 
     /// An integrator with the reference path's quadrature.
     pub fn integrator(&self) -> Integrator<'_> {
-        Integrator::new(&self.medium, &self.transmittance, self.medium.config.sampling.ray_points_per_panel)
+        Integrator::new(
+            &self.medium,
+            &self.transmittance,
+            self.medium.config.sampling.ray_points_per_panel,
+        )
     }
 
     /// Sky spectral radiance (W·m⁻²·sr⁻¹·nm⁻¹, direct sun excluded), one value per wavelength.
@@ -130,14 +164,26 @@ impl SkyEngine {
         view.validate(self.top_altitude_m())?;
         let v = view.radial(self.medium.bottom_radius_m);
         let mut out = vec![0.0; self.medium.wavelength_count()];
-        self.integrator().radiance(v.radius_m, v.mu, v.mu_s, v.nu, self.terms(), scratch, &mut out);
+        self.integrator().radiance(
+            v.radius_m,
+            v.mu,
+            v.mu_s,
+            v.nu,
+            self.terms(),
+            scratch,
+            &mut out,
+        );
         Ok(out)
     }
 
     /// XYZ, linear sRGB and luminance of a spectrum of this medium's wavelengths.
     pub fn colour(&self, spectrum: &[f64]) -> Colour {
         let xyz = self.medium.colour.xyz(spectrum);
-        Colour { xyz, linear_srgb: xyz_to_linear_srgb(xyz), luminance_cd_m2: LUMINOUS_EFFICACY_LM_PER_W * xyz[1] }
+        Colour {
+            xyz,
+            linear_srgb: xyz_to_linear_srgb(xyz),
+            luminance_cd_m2: LUMINOUS_EFFICACY_LM_PER_W * xyz[1],
+        }
     }
 
     /// Transmittance from the viewpoint to the sun per wavelength (0 when the planet hides it).
@@ -158,7 +204,9 @@ impl SkyEngine {
     /// T_sun · E_sun / (π ρ² (1 − u/3)), so that the limb-darkened disc 1 − u(1 − cos α')
     /// integrates to the transmitted irradiance (ρ the angular radius).
     pub fn sun_centre_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> Vec<f64> {
-        let solid = std::f64::consts::PI * SUN_ANGULAR_RADIUS_RAD.powi(2) * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
+        let solid = std::f64::consts::PI
+            * SUN_ANGULAR_RADIUS_RAD.powi(2)
+            * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
         self.sun_transmittance(altitude_m, sun_elevation_rad)
             .iter()
             .zip(&self.medium.solar_irradiance)

@@ -28,12 +28,18 @@ impl Tabulated {
         if w.is_empty() || !(wavelength_nm >= w[0] && wavelength_nm <= w[w.len() - 1]) {
             return None;
         }
-        let i = w.partition_point(|&x| x <= wavelength_nm).clamp(1, w.len().max(2) - 1);
+        let i = w
+            .partition_point(|&x| x <= wavelength_nm)
+            .clamp(1, w.len().max(2) - 1);
         if w.len() == 1 {
             return Some(self.values[0]);
         }
         let (x0, x1) = (w[i - 1], w[i]);
-        let f = if x1 > x0 { (wavelength_nm - x0) / (x1 - x0) } else { 0.0 };
+        let f = if x1 > x0 {
+            (wavelength_nm - x0) / (x1 - x0)
+        } else {
+            0.0
+        };
         Some(self.values[i - 1] * (1.0 - f) + self.values[i] * f)
     }
 
@@ -136,7 +142,11 @@ impl ColourConverter {
         let step_nm = 0.5;
         let mut lambda: f64 = 360.0;
         while lambda <= 830.0 + 1e-9 {
-            let end_weight = if lambda == 360.0 || (lambda - 830.0).abs() < 1e-9 { 0.5 } else { 1.0 };
+            let end_weight = if lambda == 360.0 || (lambda - 830.0).abs() < 1e-9 {
+                0.5
+            } else {
+                1.0
+            };
             let hats = hat_weights(wavelengths_nm, lambda);
             for (c, table) in cmf.iter().enumerate() {
                 let v = table.at(lambda).unwrap_or(0.0) * step_nm * end_weight;
@@ -153,7 +163,11 @@ impl ColourConverter {
     pub fn xyz(&self, spectrum: &[f64]) -> [f64; 3] {
         let mut out = [0.0; 3];
         for c in 0..3 {
-            out[c] = self.xyz_weights[c].iter().zip(spectrum).map(|(w, l)| w * l).sum();
+            out[c] = self.xyz_weights[c]
+                .iter()
+                .zip(spectrum)
+                .map(|(w, l)| w * l)
+                .sum();
         }
         out
     }
@@ -186,7 +200,9 @@ fn hat_weights(wavelengths_nm: &[f64], lambda: f64) -> Vec<(usize, f64)> {
     if lambda >= wavelengths_nm[n - 1] {
         return vec![(n - 1, 1.0)];
     }
-    let i = wavelengths_nm.partition_point(|&x| x <= lambda).clamp(1, n - 1);
+    let i = wavelengths_nm
+        .partition_point(|&x| x <= lambda)
+        .clamp(1, n - 1);
     let (x0, x1) = (wavelengths_nm[i - 1], wavelengths_nm[i]);
     let f = (lambda - x0) / (x1 - x0);
     vec![(i - 1, 1.0 - f), (i, f)]

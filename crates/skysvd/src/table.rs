@@ -39,11 +39,16 @@ impl ChannelSet {
             "rgb" => Ok(ChannelSet::Rgb),
             "xyz" => Ok(ChannelSet::Xyz),
             "luminance" => Ok(ChannelSet::Luminance),
-            _ => Err(Error::invalid("channels", format!("'{s}' (expected rgb, xyz or luminance)"))),
+            _ => Err(Error::invalid(
+                "channels",
+                format!("'{s}' (expected rgb, xyz or luminance)"),
+            )),
         }
     }
     fn from_names(names: &[String]) -> Option<Self> {
-        [ChannelSet::Rgb, ChannelSet::Xyz, ChannelSet::Luminance].into_iter().find(|c| c.names() == names)
+        [ChannelSet::Rgb, ChannelSet::Xyz, ChannelSet::Luminance]
+            .into_iter()
+            .find(|c| c.names() == names)
     }
     pub fn count(&self) -> usize {
         self.names().len()
@@ -78,7 +83,9 @@ impl SkyTable {
     #[inline]
     pub fn index(&self, altitude: usize, sun: usize, row: usize, column: usize) -> usize {
         let a = &self.axes;
-        (((altitude * a.sun_elevation_count + sun) * a.elevation_count + row) * a.azimuth_count + column) * self.channel_count()
+        (((altitude * a.sun_elevation_count + sun) * a.elevation_count + row) * a.azimuth_count
+            + column)
+            * self.channel_count()
     }
 
     /// Values of one sky map (one (altitude, sun) row of the SVD matrix).
@@ -94,7 +101,10 @@ impl SkyTable {
         let len = self.axes.directions() * self.channel_count();
         let mut values = vec![0.0f32; len];
         for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
-            for (v, x) in values.iter_mut().zip(&self.radiance[row * len..(row + 1) * len]) {
+            for (v, x) in values
+                .iter_mut()
+                .zip(&self.radiance[row * len..(row + 1) * len])
+            {
                 *v += w as f32 * x;
             }
         }
@@ -117,7 +127,10 @@ impl SkyTable {
         );
         h.insert("channels".into(), json!(self.channels.names()));
         h.insert("radiance_unit".into(), json!(self.channels.unit()));
-        h.insert("planet".into(), json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}));
+        h.insert(
+            "planet".into(),
+            json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}),
+        );
         h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
         h.insert(
             "sun_elevation".into(),
@@ -143,7 +156,13 @@ impl SkyTable {
                 Block {
                     name: "radiance",
                     dtype: "f32",
-                    shape: vec![a.altitude_count, a.sun_elevation_count, a.elevation_count, a.azimuth_count, nc],
+                    shape: vec![
+                        a.altitude_count,
+                        a.sun_elevation_count,
+                        a.elevation_count,
+                        a.azimuth_count,
+                        nc,
+                    ],
                     bytes: container::f32_bytes(&self.radiance),
                 },
                 Block {
@@ -174,25 +193,51 @@ impl SkyTable {
         let names: Vec<String> = c
             .field("channels")?
             .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_str().map(String::from))
+                    .collect()
+            })
             .unwrap_or_default();
-        let channels = ChannelSet::from_names(&names).ok_or_else(|| c.error(format!("unknown channel set {names:?}")))?;
+        let channels = ChannelSet::from_names(&names)
+            .ok_or_else(|| c.error(format!("unknown channel set {names:?}")))?;
         let nc = channels.count();
         let atmosphere = c.field("atmosphere")?;
-        let text = |v: &Value, k: &str| v.get(k).and_then(Value::as_str).map(String::from).ok_or_else(|| c.error(format!("header lacks atmosphere.{k}")));
+        let text = |v: &Value, k: &str| {
+            v.get(k)
+                .and_then(Value::as_str)
+                .map(String::from)
+                .ok_or_else(|| c.error(format!("header lacks atmosphere.{k}")))
+        };
         let hash_text = text(atmosphere, "hash")?;
-        let atmosphere_hash = u64::from_str_radix(&hash_text, 16).map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
+        let atmosphere_hash = u64::from_str_radix(&hash_text, 16)
+            .map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
         let toa_irradiance: Vec<f64> = c
             .field("toa_irradiance")?
             .as_array()
             .map(|a| a.iter().filter_map(Value::as_f64).collect())
             .unwrap_or_default();
         if toa_irradiance.len() != nc {
-            return Err(c.error(format!("toa_irradiance has {} values for {nc} channels", toa_irradiance.len())));
+            return Err(c.error(format!(
+                "toa_irradiance has {} values for {nc} channels",
+                toa_irradiance.len()
+            )));
         }
         Ok(SkyTable {
-            radiance: c.f32_block("radiance", &[axes.altitude_count, axes.sun_elevation_count, axes.elevation_count, axes.azimuth_count, nc])?,
-            sun_transmittance: c.f32_block("sun_transmittance", &[axes.altitude_count, axes.sun_elevation_count, nc])?,
+            radiance: c.f32_block(
+                "radiance",
+                &[
+                    axes.altitude_count,
+                    axes.sun_elevation_count,
+                    axes.elevation_count,
+                    axes.azimuth_count,
+                    nc,
+                ],
+            )?,
+            sun_transmittance: c.f32_block(
+                "sun_transmittance",
+                &[axes.altitude_count, axes.sun_elevation_count, nc],
+            )?,
             axes,
             channels,
             atmosphere_name: text(atmosphere, "name")?,
@@ -225,16 +270,27 @@ pub fn read_axes(c: &Container) -> Result<(TableAxes, f64)> {
         Ok(v as usize)
     };
     for (section, expected) in [("altitude", "quadratic"), ("sun_elevation", "sine")] {
-        let m = c.field(section)?.get("mapping").and_then(Value::as_str).unwrap_or("");
+        let m = c
+            .field(section)?
+            .get("mapping")
+            .and_then(Value::as_str)
+            .unwrap_or("");
         if m != expected {
-            return Err(c.error(format!("{section}.mapping '{m}' is not supported (expected '{expected}')")));
+            return Err(c.error(format!(
+                "{section}.mapping '{m}' is not supported (expected '{expected}')"
+            )));
         }
     }
     let sky = c.field("sky_map")?;
-    for (key, expected) in [("azimuth_mapping", "quadratic"), ("elevation_mapping", "horizon-sqrt")] {
+    for (key, expected) in [
+        ("azimuth_mapping", "quadratic"),
+        ("elevation_mapping", "horizon-sqrt"),
+    ] {
         let m = sky.get(key).and_then(Value::as_str).unwrap_or("");
         if m != expected {
-            return Err(c.error(format!("sky_map.{key} '{m}' is not supported (expected '{expected}')")));
+            return Err(c.error(format!(
+                "sky_map.{key} '{m}' is not supported (expected '{expected}')"
+            )));
         }
     }
     let axes = TableAxes {
@@ -248,9 +304,13 @@ pub fn read_axes(c: &Container) -> Result<(TableAxes, f64)> {
         elevation_count: count("sky_map", "elevation_count")?,
         bottom_radius_m: num("planet", "bottom_radius_m")?,
     };
-    axes.validate().map_err(|e| c.error(format!("inconsistent header: {e}")))?;
+    axes.validate()
+        .map_err(|e| c.error(format!("inconsistent header: {e}")))?;
     let top = num("planet", "top_radius_m")?;
-    if !(top > axes.bottom_radius_m) || axes.altitude_max_m > top - axes.bottom_radius_m + 1e-6 {
+    if top.is_nan()
+        || top <= axes.bottom_radius_m
+        || axes.altitude_max_m > top - axes.bottom_radius_m + 1e-6
+    {
         return Err(c.error("inconsistent header: altitudes exceed the atmosphere"));
     }
     Ok((axes, top))

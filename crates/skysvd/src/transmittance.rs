@@ -8,7 +8,13 @@ use crate::ray::{RaySamples, Rules};
 
 /// Columns from (r, μ) to the top of the atmosphere, computed by quadrature (reference path).
 /// The ray must not hit the ground.
-pub fn columns_to_top_exact(medium: &Medium, r: f64, mu: f64, points_per_panel: usize, out: &mut [f64]) {
+pub fn columns_to_top_exact(
+    medium: &Medium,
+    r: f64,
+    mu: f64,
+    points_per_panel: usize,
+    out: &mut [f64],
+) {
     let rules = Rules::new(points_per_panel);
     let mut samples = RaySamples::default();
     let length = distance_to_top(medium.top_radius_m, r, mu);
@@ -54,15 +60,25 @@ impl TransmittanceTable {
         let nc = medium.constituents.len();
         let (bottom, top) = (medium.bottom_radius_m, medium.top_radius_m);
         let mut columns_m = vec![0.0; radii * cosines * nc];
-        columns_m.par_chunks_mut(cosines * nc).enumerate().for_each(|(i, row)| {
-            let xr = i as f64 / (radii - 1) as f64;
-            for j in 0..cosines {
-                let xmu = j as f64 / (cosines - 1) as f64;
-                let (r, mu) = Self::unmap(bottom, top, xr, xmu);
-                columns_to_top_exact(medium, r, mu, 8, &mut row[j * nc..(j + 1) * nc]);
-            }
-        });
-        TransmittanceTable { radii, cosines, constituents: nc, bottom, top, columns_m }
+        columns_m
+            .par_chunks_mut(cosines * nc)
+            .enumerate()
+            .for_each(|(i, row)| {
+                let xr = i as f64 / (radii - 1) as f64;
+                for j in 0..cosines {
+                    let xmu = j as f64 / (cosines - 1) as f64;
+                    let (r, mu) = Self::unmap(bottom, top, xr, xmu);
+                    columns_to_top_exact(medium, r, mu, 8, &mut row[j * nc..(j + 1) * nc]);
+                }
+            });
+        TransmittanceTable {
+            radii,
+            cosines,
+            constituents: nc,
+            bottom,
+            top,
+            columns_m,
+        }
     }
 
     fn unmap(bottom: f64, top: f64, xr: f64, xmu: f64) -> (f64, f64) {
@@ -72,7 +88,11 @@ impl TransmittanceTable {
         let d_min = top - r;
         let d_max = rho + h;
         let d = d_min + xmu * (d_max - d_min);
-        let mu = if d == 0.0 { 1.0 } else { ((h * h - rho * rho - d * d) / (2.0 * r * d)).clamp(-1.0, 1.0) };
+        let mu = if d == 0.0 {
+            1.0
+        } else {
+            ((h * h - rho * rho - d * d) / (2.0 * r * d)).clamp(-1.0, 1.0)
+        };
         (r, mu)
     }
 
@@ -86,9 +106,16 @@ impl TransmittanceTable {
         let d = distance_to_top(top, r, mu);
         let d_min = top - r;
         let d_max = rho + h;
-        let xmu = if d_max > d_min { ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0) } else { 0.0 };
+        let xmu = if d_max > d_min {
+            ((d - d_min) / (d_max - d_min)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let xr = (rho / h).clamp(0.0, 1.0);
-        (xr * (self.radii - 1) as f64, xmu * (self.cosines - 1) as f64)
+        (
+            xr * (self.radii - 1) as f64,
+            xmu * (self.cosines - 1) as f64,
+        )
     }
 
     /// Columns from (r, μ) to the top (bilinear in the mapped coordinates).
@@ -105,10 +132,20 @@ impl TransmittanceTable {
         let nc = self.constituents;
         let nl = medium.wavelength_count();
         let mut values = vec![0.0; self.radii * self.cosines * nl];
-        for (entry, out) in self.columns_m.chunks_exact(nc).zip(values.chunks_exact_mut(nl)) {
+        for (entry, out) in self
+            .columns_m
+            .chunks_exact(nc)
+            .zip(values.chunks_exact_mut(nl))
+        {
             transmittance_from_columns(medium, entry, out);
         }
-        SpectralTransmittance { table: TransmittanceTable { constituents: nl, columns_m: values, ..*self } }
+        SpectralTransmittance {
+            table: TransmittanceTable {
+                constituents: nl,
+                columns_m: values,
+                ..*self
+            },
+        }
     }
 }
 
@@ -123,17 +160,43 @@ impl SpectralTransmittance {
     pub fn to_top(&self, r: f64, mu: f64, out: &mut [f64]) {
         let t = &self.table;
         let (fr, fm) = t.coords(r, mu);
-        bilinear(&t.columns_m, t.radii, t.cosines, t.constituents, fr, fm, out);
+        bilinear(
+            &t.columns_m,
+            t.radii,
+            t.cosines,
+            t.constituents,
+            fr,
+            fm,
+            out,
+        );
     }
 }
 
 #[inline]
-fn bilinear(values: &[f64], rows: usize, cols: usize, width: usize, fr: f64, fm: f64, out: &mut [f64]) {
+fn bilinear(
+    values: &[f64],
+    rows: usize,
+    cols: usize,
+    width: usize,
+    fr: f64,
+    fm: f64,
+    out: &mut [f64],
+) {
     let (i0, j0) = ((fr as usize).min(rows - 2), (fm as usize).min(cols - 2));
     let (wr, wm) = (fr - i0 as f64, fm - j0 as f64);
     let at = |i: usize, j: usize| (i * cols + j) * width;
-    let (a, b, c, e) = (at(i0, j0), at(i0, j0 + 1), at(i0 + 1, j0), at(i0 + 1, j0 + 1));
-    let (wa, wb, wc, we) = ((1.0 - wr) * (1.0 - wm), (1.0 - wr) * wm, wr * (1.0 - wm), wr * wm);
+    let (a, b, c, e) = (
+        at(i0, j0),
+        at(i0, j0 + 1),
+        at(i0 + 1, j0),
+        at(i0 + 1, j0 + 1),
+    );
+    let (wa, wb, wc, we) = (
+        (1.0 - wr) * (1.0 - wm),
+        (1.0 - wr) * wm,
+        wr * (1.0 - wm),
+        wr * wm,
+    );
     for k in 0..width {
         out[k] = wa * values[a + k] + wb * values[b + k] + wc * values[c + k] + we * values[e + k];
     }
@@ -158,7 +221,11 @@ mod tests {
             columns_to_top_exact(&m, m.bottom_radius_m + h0, 1.0, 6, &mut cols);
             for (i, scale) in [(0usize, 8000.0f64), (1, 1200.0)] {
                 let exact = scale * ((-h0 / scale).exp() - (-60e3 / scale).exp());
-                assert!((cols[i] / exact - 1.0).abs() < 1e-7, "h0={h0} i={i}: {} vs {exact}", cols[i]);
+                assert!(
+                    (cols[i] / exact - 1.0).abs() < 1e-7,
+                    "h0={h0} i={i}: {} vs {exact}",
+                    cols[i]
+                );
             }
             // The ozone tent's column is piecewise quadratic: exact for h0 below 10 km.
             if h0 < 10e3 {
@@ -183,7 +250,11 @@ mod tests {
     #[test]
     fn table_matches_reference() {
         let m = earth();
-        let table = TransmittanceTable::new(&m, TransmittanceTable::DEFAULT_RADII, TransmittanceTable::DEFAULT_COSINES);
+        let table = TransmittanceTable::new(
+            &m,
+            TransmittanceTable::DEFAULT_RADII,
+            TransmittanceTable::DEFAULT_COSINES,
+        );
         let n = m.wavelength_count();
         let (mut ce, mut ct) = (vec![0.0; 3], vec![0.0; 3]);
         let (mut te, mut tt) = (vec![0.0; n], vec![0.0; n]);

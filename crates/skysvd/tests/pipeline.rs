@@ -1,5 +1,8 @@
 //! The bake → table file → SVD model → runtime pipeline on a small grid: the bake against the
 //! reference path, file formats against damage, and the model's reconstruction guarantees.
+#![allow(clippy::needless_range_loop)]
+
+use std::f64::consts::{FRAC_PI_2, PI};
 
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::bake::{bake, BakeSettings};
@@ -23,14 +26,16 @@ fn engine() -> &'static SkyEngine {
     })
 }
 
+/// 4 altitudes × 10 sun elevations × a 16 × 16 map; `SKYSVD_TEST_FULL_MAP=1` uses the default
+/// 128 sun elevations and 64 × 64 map instead (slower: ~30 s; measured in docs/benchmarks.md).
 fn small_settings() -> BakeSettings {
     let mut s = BakeSettings::paper(6360e3);
     s.axes.altitude_count = 4;
-    s.axes.sun_elevation_count = 10;
-    s.axes.azimuth_count = std::env::var("MAP").map(|v| v.parse().unwrap()).unwrap_or(16);
-    s.axes.elevation_count = s.axes.azimuth_count;
-    s.axes.sun_elevation_count = std::env::var("SUNS").map(|v| v.parse().unwrap()).unwrap_or(10);
-    s.multiple_step = std::env::var("STEP").map(|v| v.parse().unwrap()).unwrap_or(2);
+    if std::env::var_os("SKYSVD_TEST_FULL_MAP").is_none() {
+        s.axes.sun_elevation_count = 10;
+        s.axes.azimuth_count = 16;
+        s.axes.elevation_count = 16;
+    }
     s
 }
 
@@ -54,8 +59,15 @@ fn bake_matches_the_reference_path() {
             for row in (0..a.elevation_count).step_by(3) {
                 for col in (0..a.azimuth_count).step_by(5) {
                     let h = a.altitude_m(ai);
-                    let view = View { altitude_m: h, sun_elevation_rad: a.sun_elevation_rad(si), view_azimuth_rad: a.azimuth_rad(col), view_elevation_rad: a.elevation_rad(row, h) };
-                    let reference = e.colour(&e.spectral_radiance(&view, &mut scratch).unwrap()).linear_srgb;
+                    let view = View {
+                        altitude_m: h,
+                        sun_elevation_rad: a.sun_elevation_rad(si),
+                        view_azimuth_rad: a.azimuth_rad(col),
+                        view_elevation_rad: a.elevation_rad(row, h),
+                    };
+                    let reference = e
+                        .colour(&e.spectral_radiance(&view, &mut scratch).unwrap())
+                        .linear_srgb;
                     let at = t.index(ai, si, row, col);
                     for c in 0..3 {
                         let got = t.radiance[at + c] as f64;
@@ -63,7 +75,11 @@ fn bake_matches_the_reference_path() {
                         let ratio = (got - reference[c]).abs() / allowed;
                         if ratio > worst {
                             worst = ratio;
-                            worst_at = format!("alt {h} sun {:.2}° row {row} col {col} ch {c}: {got} vs {}", a.sun_elevation_rad(si).to_degrees(), reference[c]);
+                            worst_at = format!(
+                                "alt {h} sun {:.2}° row {row} col {col} ch {c}: {got} vs {}",
+                                a.sun_elevation_rad(si).to_degrees(),
+                                reference[c]
+                            );
                         }
                         n += 1;
                     }
@@ -71,7 +87,10 @@ fn bake_matches_the_reference_path() {
             }
         }
     }
-    eprintln!("bake vs reference: {n} values, worst at {:.2} of the tolerance ({worst_at})", worst);
+    eprintln!(
+        "bake vs reference: {n} values, worst at {:.2} of the tolerance ({worst_at})",
+        worst
+    );
     assert!(worst <= 1.0, "worst {worst_at}");
 }
 
@@ -108,7 +127,13 @@ fn deterministic_bake() {
 }
 
 fn model(terms: Option<usize>, precision: Precision, transform: Transform) -> SkyModel {
-    let settings = CompressSettings { terms, precision, transform, max_terms: 40, ..CompressSettings::default() };
+    let settings = CompressSettings {
+        terms,
+        precision,
+        transform,
+        max_terms: 40,
+        ..CompressSettings::default()
+    };
     compress(table(), &settings, &Silent).unwrap().0
 }
 
@@ -124,7 +149,10 @@ fn full_rank_linear_model_reproduces_the_table() {
         for si in 0..a.sun_elevation_count {
             let map = m.sky_map(a.altitude_m(ai), a.sun_elevation_rad(si));
             for (x, y) in map.values.iter().zip(t.sky_map(ai, si)) {
-                assert!((x - y).abs() <= 1e-4 * max.max(1.0) + 1e-4 * y.abs(), "{x} vs {y}");
+                assert!(
+                    (x - y).abs() <= 1e-4 * max.max(1.0) + 1e-4 * y.abs(),
+                    "{x} vs {y}"
+                );
             }
         }
     }
@@ -132,16 +160,34 @@ fn full_rank_linear_model_reproduces_the_table() {
 
 #[test]
 fn error_decreases_with_terms_and_models_round_trip() {
-    let (full, report) = compress(table(), &CompressSettings { terms: Some(20), ..CompressSettings::default() }, &Silent).unwrap();
+    let (full, report) = compress(
+        table(),
+        &CompressSettings {
+            terms: Some(20),
+            ..CompressSettings::default()
+        },
+        &Silent,
+    )
+    .unwrap();
     let c = &report.curve;
     for e in c.iter().take(20) {
-        eprintln!("{} terms: adaptive max {:.3} rms {:.3e}", e.terms, e.adaptive_max_code_error, e.relative_rms_error);
+        eprintln!(
+            "{} terms: adaptive max {:.3} rms {:.3e}",
+            e.terms, e.adaptive_max_code_error, e.relative_rms_error
+        );
     }
     assert!(c.len() >= 20);
     assert!(c[19].adaptive_max_code_error < c[0].adaptive_max_code_error);
-    assert!(c[19].relative_rms_error < 0.5 * c[0].relative_rms_error, "{:?}", c);
+    assert!(
+        c[19].relative_rms_error < 0.5 * c[0].relative_rms_error,
+        "{:?}",
+        c
+    );
     for w in c.windows(2) {
-        assert!(w[1].relative_rms_error <= w[0].relative_rms_error * 1.05, "{w:?}");
+        assert!(
+            w[1].relative_rms_error <= w[0].relative_rms_error * 1.05,
+            "{w:?}"
+        );
     }
     let bytes = full.to_bytes();
     assert_eq!(SkyModel::from_bytes("m", bytes.clone()).unwrap(), full);
@@ -165,13 +211,26 @@ fn runtime_clamps_and_never_returns_nan() {
     let outside = m.sky_map(a.altitude_max_m * 3.0, 2.0);
     assert_eq!(inside.values, outside.values);
     let low = m.sky_map(-100.0, -1.0);
-    assert_eq!(low.values, m.sky_map(a.altitude_min_m, a.sun_elevation_min_rad).values);
-    for (h, s) in [(0.0, -0.2), (0.0, 1.57), (20e3, -0.2), (20e3, 1.57), (f64::NAN, f64::NAN), (f64::INFINITY, f64::NEG_INFINITY)] {
+    assert_eq!(
+        low.values,
+        m.sky_map(a.altitude_min_m, a.sun_elevation_min_rad).values
+    );
+    for (h, s) in [
+        (0.0, -0.2),
+        (0.0, 1.57),
+        (20e3, -0.2),
+        (20e3, 1.57),
+        (f64::NAN, f64::NAN),
+        (f64::INFINITY, f64::NEG_INFINITY),
+    ] {
         let map = m.sky_map(h, s);
-        for az in [-7.0, 0.0, 1.0, 3.14159, 10.0, f64::NAN] {
-            for el in [-1.6, -1.5707963, -0.05, 0.0, 0.3, 1.5707963, 2.0, f64::NAN] {
+        for az in [-7.0, 0.0, 1.0, PI, 10.0, f64::NAN] {
+            for el in [-1.6, -FRAC_PI_2, -0.05, 0.0, 0.3, FRAC_PI_2, 2.0, f64::NAN] {
                 let rgb = map.radiance(az, el);
-                assert!(rgb.iter().all(|v| v.is_finite()), "{h} {s} {az} {el}: {rgb:?}");
+                assert!(
+                    rgb.iter().all(|v| v.is_finite()),
+                    "{h} {s} {az} {el}: {rgb:?}"
+                );
             }
         }
         assert!(m.sun_radiance(h, s).iter().all(|v| v.is_finite()));
