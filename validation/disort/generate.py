@@ -12,6 +12,8 @@ Run it from anywhere:  python validation/disort/generate.py [--check] [--converg
 
   --check        also run the convention and sanity checks (thin-layer single scattering
                  against the closed form, aureole side, optical depth, zenith trend); cheap.
+  --cross-check  also solve a coarser rayleigh_hg column with PythonicDISORT (an independent
+                 pure-Python DISORT) and compare at the quadrature angles; needs PythonicDISORT.
   --convergence  also re-solve with twice the layers and twice the streams and report the
                  largest relative change over the whole grid (slower, ~10x the base run).
 
@@ -63,10 +65,15 @@ VIEW_ELEVATIONS_DEG = [10.0, 30.0, 60.0, 90.0]
 VIEW_AZIMUTHS_DEG = [0.0, 45.0, 90.0, 135.0, 180.0]
 
 # Numerical settings: streams per case, layers, phase-function moments.
+# 60 rather than 64 streams: with 64, a double-Gauss node lies within 7.6e-5 (relative) of
+# sin(60 deg); cdisort then nudges umu0 by 1e-4 and the beam's particular solution is nearly
+# singular, which corrupts radiances seen near the sun's zenith angle by up to ~100 %.
+# check_streams() refuses any stream count with a node within MIN_NODE_GAP of a sun's umu0.
 CASES = {
-    "rayleigh": {"toml": "rayleigh.toml", "nstr": 32},
-    "rayleigh_hg": {"toml": "rayleigh_hg.toml", "nstr": 64},
+    "rayleigh": {"toml": "rayleigh.toml", "nstr": 60},
+    "rayleigh_hg": {"toml": "rayleigh_hg.toml", "nstr": 60},
 }
+MIN_NODE_GAP = 1e-3
 N_LAYERS = 160  # before the output altitudes are added as extra boundaries
 # Legendre moments passed to DISORT. HG moments are g^l; 0.7^256 ~ 1e-40, so the
 # Nakajima-Tanaka single-scattering correction sees the exact phase function.
@@ -74,6 +81,10 @@ N_MOMENTS = 256
 # The layer grid is uniform in s in [0, 1] with z = top * (exp(a s) - 1) / (exp(a) - 1):
 # ~14 m layers at the ground, ~2 km at 60 km.
 GRID_STRETCH = 5.0
+# Single-scattering albedos are capped at 1 - SSA_GAP, a precaution for the (nearly) conservative
+# molecular layers, where 1 - ssa is 0 or 1e-16..1e-13 (cdisort itself only dithers ssa == 1).
+# It changes the radiances by < 3e-7 (relative).
+SSA_GAP = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -180,20 +191,38 @@ def optical_depth(atm: dict, wavelength_nm: float, name: str | None = None, bott
 # --------------------------------------------------------------------------------------------
 
 
+def check_streams(nstr: int, sun_elev_deg) -> None:
+    """Refuse stream counts whose double-Gauss nodes (Gauss-Legendre on [0, 1], nstr/2 of
+    them, as cdisort uses) come within MIN_NODE_GAP (relative) of a sun's umu0."""
+    x, _ = np.polynomial.legendre.leggauss(nstr // 2)
+    nodes = 0.5 * (x + 1.0)
+    for e in sun_elev_deg:
+        mu0 = math.sin(math.radians(e))
+        gap = float(np.min(np.abs(nodes - mu0)) / mu0)
+        if gap < MIN_NODE_GAP:
+            raise ValueError(
+                f"{nstr} streams: a quadrature node is {gap:.1e} (relative) from umu0 = sin({e:g} deg); "
+                "pick another stream count"
+            )
+
+
 def disort_radiance(
-    tau, ssa, mom, utau, albedo, sun_elev_deg, view_elev_deg, view_az_deg, nstr
+    tau, ssa, mom, utau, albedo, sun_elev_deg, view_elev_deg, view_az_deg, nstr, quiet=True
 ) -> np.ndarray:
     """Diffuse downward radiance for fbeam = 1 seen looking up at each view elevation/azimuth
     (relative to the sun's azimuth), at each user optical depth (from the top) and each sun
     elevation. Returns an array [sun, utau, view_elevation, view_azimuth]."""
     nl, nmom = mom.shape
+    check_streams(nstr, sun_elev_deg)
     # DISORT wants increasing umu: downward-travelling light has umu < 0.
-    order = np.argsort(-np.sin(np.radians(view_elev_deg)))
+    order = np.argsort(-np.sin(np.radians(view_elev_deg)), kind="stable")
     umu = -np.sin(np.radians(np.asarray(view_elev_deg)[order]))
     phi = np.asarray(view_az_deg, dtype=float)  # phi - phi0 = view azimuth, phi0 = 0
 
     # 'lamber' is always on (albedo 0 is a black ground): without it cdisort asks for a BRDF.
-    flags = "usrtau,usrang,lamber,quiet,intensity_correction,old_intensity_correction"
+    flags = "usrtau,usrang,lamber,intensity_correction,old_intensity_correction"
+    if quiet:
+        flags += ",quiet"
     op = DisortOptions().flags(flags).nwave(1).ncol(len(sun_elev_deg)).accur(0.0)
     op.ds().nlyr = nl
     op.ds().nstr = nstr
@@ -207,7 +236,7 @@ def disort_radiance(
     nsun = len(sun_elev_deg)
     prop = torch.zeros((1, nsun, nl, 2 + nmom), dtype=torch.float64)
     prop[..., 0] = torch.from_numpy(tau)
-    prop[..., 1] = torch.from_numpy(ssa)
+    prop[..., 1] = torch.from_numpy(np.minimum(ssa, 1.0 - SSA_GAP))
     prop[..., 2:] = torch.from_numpy(mom)
     f64 = lambda a: torch.tensor(a, dtype=torch.float64)  # noqa: E731
     bc = {
@@ -220,6 +249,8 @@ def disort_radiance(
     }
     solver.forward(prop, **bc)
     rad = solver.gather_rad().numpy()[0]  # [sun, phi, utau, umu]
+    if not np.all(np.isfinite(rad)):
+        raise RuntimeError(f"DISORT returned non-finite radiances ({nl} layers, {nstr} streams)")
     out = np.empty((nsun, len(utau), len(view_elev_deg), len(phi)))
     out[:, :, order, :] = np.transpose(rad, (0, 2, 3, 1))
     return out
@@ -294,7 +325,8 @@ def check_single_scattering() -> float:
     I = F0 w P(cos T)/(4 pi) mu0/(mu0 - |mu|) (exp(-tau/mu0) - exp(-tau/|mu|)),
     cos T = sin(e_view) sin(e_sun) + cos(e_view) cos(e_sun) cos(view azimuth), i.e. the angle
     between the view direction and the direction to the sun. Proves the azimuth and umu sign
-    conventions. Returns the largest relative error."""
+    conventions. Returns the largest relative error, and that under the opposite azimuth
+    convention (view azimuth = 180 deg - DISORT phi), which must be large."""
     atm = load_atmosphere(HERE / CASES["rayleigh_hg"]["toml"])
     wl = 550.0
     tau_total = 1e-5
@@ -311,7 +343,7 @@ def check_single_scattering() -> float:
     rad = disort_radiance(
         np.array([tau_total]), np.array([ssa]), mom[None, :], [tau_total], 0.0, suns, views, azs, 32
     )[:, 0]
-    worst = 0.0
+    worst = worst_flipped = 0.0
     for i, es in enumerate(suns):
         mu0 = math.sin(math.radians(es))
         for j, ev in enumerate(views):
@@ -321,13 +353,17 @@ def check_single_scattering() -> float:
             else:
                 geom = mu0 / (mu0 - mu) * (math.exp(-tau_total / mu0) - math.exp(-tau_total / mu))
             for k, az in enumerate(azs):
-                ct = mu * mu0 + math.cos(math.radians(ev)) * math.cos(math.radians(es)) * math.cos(
-                    math.radians(az)
-                )
-                p = sum(b * phase_value(ph, ct) for b, _, ph in comps) / bs
-                exact = ssa * p / (4 * math.pi) * geom
-                worst = max(worst, abs(rad[i, j, k] / exact - 1.0))
-    return worst
+                for flip in (False, True):
+                    a = math.radians(180.0 - az if flip else az)
+                    ct = mu * mu0 + math.cos(math.radians(ev)) * math.cos(math.radians(es)) * math.cos(a)
+                    p = sum(b * phase_value(ph, ct) for b, _, ph in comps) / bs
+                    exact = ssa * p / (4 * math.pi) * geom
+                    e = abs(rad[i, j, k] / exact - 1.0)
+                    if flip:
+                        worst_flipped = max(worst_flipped, e)
+                    else:
+                        worst = max(worst, e)
+    return worst, worst_flipped
 
 
 def run_checks(all_results: dict) -> bool:
@@ -347,9 +383,12 @@ def run_checks(all_results: dict) -> bool:
             f"{optical_depth(atm_a, wl, 'aerosol'):.5f}"
         )
 
-    err = check_single_scattering()
-    print(f"thin-layer single scattering vs closed form: max relative error {err:.2e}")
-    ok &= err < 1e-3
+    err, err_flipped = check_single_scattering()
+    print(
+        f"thin-layer single scattering vs closed form: max relative error {err:.2e} "
+        f"(opposite azimuth convention: {err_flipped:.2e})"
+    )
+    ok &= err < 1e-3 and err_flipped > 0.5
 
     # Aureole: looking toward the sun (azimuth 0) beats looking away (180) for a low sun.
     rad = all_results["rayleigh_hg"]
@@ -378,6 +417,49 @@ def run_checks(all_results: dict) -> bool:
     return ok
 
 
+def cross_check_pythonicdisort(case: str = "rayleigh_hg", n_layers: int = 60, nstr: int = 16):
+    """The same column (coarser) solved by PythonicDISORT, an independent pure-Python
+    implementation, compared at DISORT's quadrature angles (where PythonicDISORT needs no
+    interpolation), with the NT correction and the case's Lambertian ground. Checks how the
+    inputs are handed to cdisort (layer order, user optical depths, moments, albedo, fbeam)."""
+    try:
+        from PythonicDISORT import pydisort as pythonic
+    except ImportError:
+        print("PythonicDISORT is not installed: cross-check skipped")
+        return None
+    import warnings
+
+    atm = load_atmosphere(HERE / CASES[case]["toml"])
+    top = atm["top_radius_m"] - atm["bottom_radius_m"]
+    z = layer_boundaries(top, n_layers)
+    worst = 0.0
+    for wl in atm["sampling"]["wavelengths_nm"]:
+        tau, ssa, mom = layer_optics(atm, wl, z, N_MOMENTS)
+        cum = np.concatenate([[0.0], np.cumsum(tau)])
+        utau = [cum[int(np.argmin(np.abs(z - a)))] for a in sorted(ALTITUDES_M, reverse=True)]
+        albedo = spectral(atm.get("ground_albedo", 0.0), wl)
+        leg = np.concatenate([np.ones((len(tau), 1)), mom], axis=1)
+        for sun in SUN_ELEVATIONS_DEG:
+            mu0 = math.sin(math.radians(sun))
+            kw = {"BDRF_Fourier_modes": [albedo]} if albedo > 0 else {}  # Lambertian: [albedo]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res = pythonic(
+                    cum[1:], np.minimum(ssa, 1.0 - SSA_GAP), nstr, leg, mu0, 1.0, 0.0,
+                    NLeg=nstr, f_arr=leg[:, nstr], NT_cor=True, **kw,
+                )
+            mu_down = res[0][nstr // 2 :]
+            elev = list(np.degrees(np.arcsin(-mu_down)))
+            ours = disort_radiance(tau, ssa, mom, utau, albedo, [sun], elev, VIEW_AZIMUTHS_DEG, nstr)[0]
+            theirs = np.stack([res[-1](t, np.radians(VIEW_AZIMUTHS_DEG))[nstr // 2 :] for t in utau])
+            worst = max(worst, float(np.max(np.abs(theirs / ours - 1.0))))
+    print(
+        f"cross-check against PythonicDISORT ({case}, {len(z) - 1} layers, {nstr} streams, "
+        f"quadrature angles): max relative difference {worst:.2e}"
+    )
+    return worst
+
+
 def convergence(base: dict, jobs: int) -> None:
     print("convergence: max (mean) |relative change| over the whole grid")
     for label, kw in (
@@ -402,6 +484,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="run convention and sanity checks")
     ap.add_argument("--convergence", action="store_true", help="re-solve with 2x layers and streams")
+    ap.add_argument("--cross-check", action="store_true", help="compare with PythonicDISORT (if installed)")
     ap.add_argument("--out", type=Path, default=OUT_CSV)
     ap.add_argument("--jobs", type=int, default=0, help="parallel processes (default: CPU count)")
     args = ap.parse_args()
@@ -428,6 +511,11 @@ def main() -> int:
     if args.check:
         ok = run_checks({c: base[c][2] for c in CASES})
         print("checks:", "passed" if ok else "FAILED")
+    if args.cross_check:
+        worst = cross_check_pythonicdisort()
+        if worst is not None and worst > 1e-3:
+            print("cross-check FAILED")
+            ok = False
     if args.convergence:
         convergence(base, args.jobs)
     return 0 if ok else 1

@@ -199,7 +199,8 @@ pub struct Scene {
     pub sun_radiance: [f32; 3],
 }
 
-/// Fast |atan2(y, x)| (max error ~1e-5 rad): a minimax polynomial on [0, 1] plus octant folding.
+/// Fast |atan2(y, x)| (max error 2e-6 rad): Hastings' 11th-degree odd polynomial for atan on
+/// [0, 1] (Approximations for Digital Computers, 1955) plus octant folding.
 #[inline]
 fn abs_atan2(y: f32, x: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
@@ -209,7 +210,8 @@ fn abs_atan2(y: f32, x: f32) -> f32 {
     }
     let a = mn / mx;
     let s = a * a;
-    let mut r = ((-0.046_496_474 * s + 0.159_314_22) * s - 0.327_622_77) * s * a + a;
+    let p = ((((-0.011_721_2 * s + 0.052_653_32) * s - 0.116_432_87) * s + 0.193_543_46) * s - 0.332_623_47) * s + 0.999_977_26;
+    let mut r = a * p;
     if ay > ax {
         r = FRAC_PI_2 - r;
     }
@@ -391,7 +393,7 @@ mod tests {
             let a = i as f32 / 1000.0 * 2.0 * PI;
             let (y, x) = (a.sin() * 3.0, a.cos() * 3.0);
             let want = y.atan2(x).abs();
-            assert!((abs_atan2(y, x) - want).abs() < 2e-5, "{a}");
+            assert!((abs_atan2(y, x) - want).abs() < 5e-6, "{a}");
         }
     }
 
