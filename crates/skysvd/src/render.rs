@@ -210,7 +210,10 @@ fn abs_atan2(y: f32, x: f32) -> f32 {
     }
     let a = mn / mx;
     let s = a * a;
-    let p = ((((-0.011_721_2 * s + 0.052_653_32) * s - 0.116_432_87) * s + 0.193_543_46) * s - 0.332_623_47) * s + 0.999_977_26;
+    let p = ((((-0.011_721_2 * s + 0.052_653_32) * s - 0.116_432_87) * s + 0.193_543_46) * s
+        - 0.332_623_47)
+        * s
+        + 0.999_977_26;
     let mut r = a * p;
     if ay > ax {
         r = FRAC_PI_2 - r;
@@ -219,6 +222,31 @@ fn abs_atan2(y: f32, x: f32) -> f32 {
         r = PI - r;
     }
     r
+}
+
+/// Bilinear sky-map lookup at fractional (column, row), in f32 (the per-pixel hot path).
+#[inline]
+fn lookup(map: &SkyMap, column: f32, row: f32) -> [f32; 3] {
+    let (nz, ne) = (map.axes.azimuth_count, map.axes.elevation_count);
+    let c = column.clamp(0.0, (nz - 1) as f32);
+    let r = row.clamp(0.0, (ne - 1) as f32);
+    let (i, j) = ((c as usize).min(nz - 2), (r as usize).min(ne - 2));
+    let (fi, fj) = (c - i as f32, r - j as f32);
+    let v = &map.values;
+    let p = (j * nz + i) * 3;
+    let q = p + nz * 3;
+    let (w00, w01, w10, w11) = (
+        (1.0 - fi) * (1.0 - fj),
+        fi * (1.0 - fj),
+        (1.0 - fi) * fj,
+        fi * fj,
+    );
+    let (a, b, c, d) = (&v[p..p + 6], &v[q..q + 6], w00, w01);
+    [
+        c * a[0] + d * a[3] + w10 * b[0] + w11 * b[3],
+        c * a[1] + d * a[4] + w10 * b[1] + w11 * b[4],
+        c * a[2] + d * a[5] + w10 * b[2] + w11 * b[5],
+    ]
 }
 
 /// The sun's direction in the world frame.
@@ -244,6 +272,28 @@ fn add_sun_disc(
         for c in 0..3 {
             rgb[c] += scene.sun_radiance[c] * limb;
         }
+    }
+}
+
+/// Fast asin (max error 2e-8 rad over [−1, 1]): Abramowitz & Stegun 4.4.46,
+/// asin x = π/2 − √(1 − x) Σ a_k x^k for x ≥ 0, odd symmetry for x < 0.
+#[inline]
+fn fast_asin(x: f32) -> f32 {
+    let a = x.abs().min(1.0);
+    let p = ((((((-0.001_262_491_1 * a + 0.006_670_09) * a - 0.017_088_126) * a + 0.030_891_88)
+        * a
+        - 0.050_174_305)
+        * a
+        + 0.088_978_99)
+        * a
+        - 0.214_598_8)
+        * a
+        + 1.570_796_3;
+    let r = FRAC_PI_2 - (1.0 - a).sqrt() * p;
+    if x < 0.0 {
+        -r
+    } else {
+        r
     }
 }
 
@@ -273,14 +323,14 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
                 let rx = d[0] * cos_sun_az + d[1] * sin_sun_az;
                 let ry = d[1] * cos_sun_az - d[0] * sin_sun_az;
                 let theta = abs_atan2(ry, rx);
-                let elevation = d[2].clamp(-1.0, 1.0).asin();
+                let elevation = fast_asin(d[2]);
                 let column = (-1.0 + (1.0 + 8.0 / PI * theta).sqrt()) * 0.5 * za;
                 let f = if elevation >= delta {
                     0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
                 } else {
                     0.5 - 0.5 * ((delta - elevation) / (delta + FRAC_PI_2)).sqrt()
                 };
-                let mut rgb = map.lookup(column as f64, (f * ze) as f64);
+                let mut rgb = lookup(map, column, f * ze);
                 if elevation > delta {
                     add_sun_disc(&mut rgb, d, sun_dir, cos_radius, scene);
                 }
@@ -394,6 +444,14 @@ mod tests {
             let (y, x) = (a.sin() * 3.0, a.cos() * 3.0);
             let want = y.atan2(x).abs();
             assert!((abs_atan2(y, x) - want).abs() < 5e-6, "{a}");
+        }
+    }
+
+    #[test]
+    fn fast_asin_is_accurate() {
+        for i in 0..=2000 {
+            let x = -1.0 + i as f32 / 1000.0;
+            assert!((fast_asin(x) - x.asin()).abs() < 1e-6, "{x}");
         }
     }
 
