@@ -288,7 +288,7 @@ fn fast_asin(x: f32) -> f32 {
         * a
         - 0.214_598_8)
         * a
-        + 1.570_796_3;
+        + FRAC_PI_2;
     let r = FRAC_PI_2 - (1.0 - a).sqrt() * p;
     if x < 0.0 {
         -r
