@@ -1,0 +1,224 @@
+//! The `skysvd` command on bad input: a clear message naming what is wrong, a non-zero exit,
+//! nothing on stdout, no panic; and a tiny end-to-end bake → compress → render → query run.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+fn skysvd(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skysvd"))
+        .args(args)
+        .env(
+            "SKYSVD_CACHE_DIR",
+            std::env::temp_dir().join("skysvd-cli-test-cache"),
+        )
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(stdin.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn fails_with(args: &[&str], stdin: &str, needle: &str) {
+    let out = skysvd(args, stdin);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} should fail");
+    assert!(
+        out.stdout.is_empty(),
+        "{args:?} printed to stdout: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: '{err}' should mention '{needle}'"
+    );
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
+const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg\n";
+
+#[test]
+fn query_rejects_bad_rows_with_line_numbers() {
+    fails_with(
+        &["query", "-q"],
+        &format!("{HEADER}0,30,0,90\n0,NaN,0,1\n"),
+        "line 3",
+    );
+    fails_with(
+        &["query", "-q"],
+        &format!("{HEADER}0,30,0,91\n"),
+        "view elevation",
+    );
+    fails_with(
+        &["query", "-q"],
+        &format!("{HEADER}-5,30,0,10\n"),
+        "altitude",
+    );
+    fails_with(
+        &["query", "-q"],
+        &format!("{HEADER}0,-45,0,10\n"),
+        "sun elevation",
+    );
+    fails_with(
+        &["query", "-q"],
+        &format!("{HEADER}0,30,0\n"),
+        "4 comma-separated",
+    );
+    fails_with(&["query", "-q"], "x,y\n", "header");
+    fails_with(&["query", "-q"], "", "empty");
+    fails_with(
+        &["query", "-q", "--atmosphere", "venus"],
+        HEADER,
+        "neither a preset",
+    );
+    fails_with(&["query", "-q", "--orders", "500"], HEADER, "--orders");
+}
+
+#[test]
+fn bad_files_and_flags_are_named() {
+    let dir = std::env::temp_dir().join(format!("skysvd-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad_toml = dir.join("bad.toml");
+    std::fs::write(
+        &bad_toml,
+        "name = \"x\"\nbottom_radius_m = 1.0\ntop_radius_m = 0.5\nsolar_irradiance = 1.0\n",
+    )
+    .unwrap();
+    fails_with(
+        &["query", "-q", "--atmosphere", bad_toml.to_str().unwrap()],
+        HEADER,
+        "top_radius_m",
+    );
+    let garbage = dir.join("garbage.skysvd");
+    std::fs::write(&garbage, b"SKYSVDMD\x01\x00\x00\x00garbage garbage garbage").unwrap();
+    fails_with(
+        &[
+            "render",
+            garbage.to_str().unwrap(),
+            "-o",
+            dir.join("x.png").to_str().unwrap(),
+        ],
+        "",
+        "garbage.skysvd",
+    );
+    fails_with(&["view", garbage.to_str().unwrap()], "", "garbage.skysvd");
+    fails_with(&["compress", garbage.to_str().unwrap()], "", "magic");
+    fails_with(
+        &[
+            "bake",
+            "-q",
+            "--sky-map",
+            "64x63",
+            "-o",
+            dir.join("t.skytable").to_str().unwrap(),
+        ],
+        "",
+        "even",
+    );
+    fails_with(
+        &[
+            "bake",
+            "-q",
+            "--sky-map",
+            "big",
+            "-o",
+            dir.join("t.skytable").to_str().unwrap(),
+        ],
+        "",
+        "--sky-map",
+    );
+    assert!(
+        !dir.join("t.skytable").exists(),
+        "a failed bake leaves no file"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn tiny_pipeline_end_to_end() {
+    let dir = std::env::temp_dir().join(format!("skysvd-cli-e2e-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let table = dir.join("t.skytable");
+    let model = dir.join("m.skysvd");
+    let image = dir.join("sky.png");
+    let p = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let ok = |args: &[&str]| {
+        let out = skysvd(args, "");
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
+    };
+    ok(&[
+        "bake",
+        "-q",
+        "--atmosphere",
+        "rayleigh",
+        "--altitudes",
+        "3",
+        "--sun-elevations",
+        "6",
+        "--sky-map",
+        "16x16",
+        "-o",
+        &p(&table),
+    ]);
+    ok(&[
+        "compress",
+        "-q",
+        &p(&table),
+        "-o",
+        &p(&model),
+        "--terms",
+        "6",
+    ]);
+    let eval = ok(&[
+        "eval",
+        "-q",
+        &p(&table),
+        &p(&model),
+        "--json",
+        "--offgrid-skies",
+        "2",
+        "--offgrid-directions",
+        "8",
+    ]);
+    let json = String::from_utf8_lossy(&eval.stdout);
+    for key in [
+        "terms",
+        "model_bytes",
+        "fixed_max_code_error",
+        "adaptive_max_code_error",
+        "adaptive_p999_code_error",
+        "relative_rms_error",
+        "offgrid_adaptive_max_code_error",
+        "offgrid_relative_rms_error",
+    ] {
+        assert!(
+            json.contains(&format!("\"{key}\"")),
+            "eval --json lacks {key}: {json}"
+        );
+    }
+    ok(&[
+        "render",
+        &p(&model),
+        "-q",
+        "-o",
+        &p(&image),
+        "--width",
+        "64",
+        "--height",
+        "32",
+    ]);
+    let png = std::fs::read(&image).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    std::fs::remove_dir_all(&dir).ok();
+}
