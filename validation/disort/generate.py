@@ -15,7 +15,7 @@ Run it from anywhere:  python validation/disort/generate.py [--check] [--converg
   --cross-check  also solve a coarser rayleigh_hg column with PythonicDISORT (an independent
                  pure-Python DISORT) and compare at the quadrature angles; needs PythonicDISORT.
   --convergence  also re-solve with twice the layers and twice the streams and report the
-                 largest relative change over the whole grid (slower, ~10x the base run).
+                 largest relative change over the whole grid (~40 min on 2 cores).
 
 Conventions (see README.md): DISORT's azimuths are those of the *propagation* direction and
 DISORT's phi0 is the azimuth of the beam's propagation. Our view azimuth is that of the

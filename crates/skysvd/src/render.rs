@@ -297,44 +297,149 @@ fn fast_asin(x: f32) -> f32 {
     }
 }
 
+/// Pixels per side of the blocks over which the perspective path interpolates angles.
+const BLOCK: usize = 8;
+
+/// Per-frame constants of the sky-map lookup.
+struct Lookup<'a> {
+    map: &'a SkyMap,
+    delta: f32,
+    columns: f32,
+    rows: f32,
+    cos_sun_az: f32,
+    sin_sun_az: f32,
+    sun_dir: [f32; 3],
+    cos_radius: f32,
+}
+
+impl Lookup<'_> {
+    /// (relative azimuth θ ∈ [0, π], elevation, the across-sun component) of a direction.
+    #[inline]
+    fn angles(&self, d: [f32; 3]) -> (f32, f32, f32) {
+        // Relative azimuth: rotate the horizontal part by −sun azimuth.
+        let rx = d[0] * self.cos_sun_az + d[1] * self.sin_sun_az;
+        let ry = d[1] * self.cos_sun_az - d[0] * self.sin_sun_az;
+        (abs_atan2(ry, rx), fast_asin(d[2]), ry)
+    }
+
+    /// Sky radiance at (θ, elevation) through the model's inverse mappings.
+    #[inline]
+    fn sky(&self, theta: f32, elevation: f32) -> [f32; 3] {
+        let delta = self.delta;
+        let column = (-1.0 + (1.0 + 8.0 / PI * theta.max(0.0)).sqrt()) * 0.5 * self.columns;
+        let f = if elevation >= delta {
+            0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
+        } else {
+            0.5 - 0.5 * ((delta - elevation).min(delta + FRAC_PI_2) / (delta + FRAC_PI_2)).sqrt()
+        };
+        lookup(self.map, column, f * self.rows)
+    }
+
+    /// Sky plus sun disc for one direction, computed exactly.
+    #[inline]
+    fn exact(&self, d: [f32; 3], scene: &Scene) -> [f32; 3] {
+        let (theta, elevation, _) = self.angles(d);
+        let mut rgb = self.sky(theta, elevation);
+        if elevation > self.delta {
+            add_sun_disc(&mut rgb, d, self.sun_dir, self.cos_radius, scene);
+        }
+        rgb
+    }
+}
+
 /// Linear radiance per pixel (row-major, RGB), sky from `map` plus the sun disc.
+///
+/// Perspective views interpolate the two angles (not the map coordinates, whose mappings are
+/// steep at the horizon) bilinearly over 8 × 8 pixel blocks, where both vary smoothly; blocks
+/// that contain the sun's vertical plane (where |θ| has a kink), come near the zenith or nadir
+/// (where azimuth is singular) or near the sun's disc are computed per pixel.
 pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
     camera.validate()?;
     let b = basis(camera);
     let axes = map.axes;
-    let delta = axes.horizon_elevation_rad(map.altitude_m) as f32;
-    let (za, ze) = (
-        (axes.azimuth_count - 1) as f32,
-        (axes.elevation_count - 1) as f32,
-    );
-    let sun_dir = sun_direction(scene);
-    let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
     let (sin_sun_az, cos_sun_az) = (scene.sun_azimuth_rad as f32).sin_cos();
-    let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
-    pixels
-        .par_chunks_mut(camera.width)
-        .enumerate()
-        .for_each(|(y, row)| {
+    let lk = Lookup {
+        map,
+        delta: axes.horizon_elevation_rad(map.altitude_m) as f32,
+        columns: (axes.azimuth_count - 1) as f32,
+        rows: (axes.elevation_count - 1) as f32,
+        cos_sun_az,
+        sin_sun_az,
+        sun_dir: sun_direction(scene),
+        cos_radius: (SUN_ANGULAR_RADIUS_RAD as f32).cos(),
+    };
+    let (w, h) = (camera.width, camera.height);
+    let mut pixels = vec![[0.0f32; 3]; w * h];
+    if camera.projection != Projection::Perspective {
+        pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             for (x, out) in row.iter_mut().enumerate() {
-                let Some(d) = camera.direction(&b, x, y) else {
-                    continue;
-                };
-                // Relative azimuth: rotate the horizontal part by −sun azimuth.
-                let rx = d[0] * cos_sun_az + d[1] * sin_sun_az;
-                let ry = d[1] * cos_sun_az - d[0] * sin_sun_az;
-                let theta = abs_atan2(ry, rx);
-                let elevation = fast_asin(d[2]);
-                let column = (-1.0 + (1.0 + 8.0 / PI * theta).sqrt()) * 0.5 * za;
-                let f = if elevation >= delta {
-                    0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
-                } else {
-                    0.5 - 0.5 * ((delta - elevation) / (delta + FRAC_PI_2)).sqrt()
-                };
-                let mut rgb = lookup(map, column, f * ze);
-                if elevation > delta {
-                    add_sun_disc(&mut rgb, d, sun_dir, cos_radius, scene);
+                if let Some(d) = camera.direction(&b, x, y) {
+                    *out = lk.exact(d, scene);
                 }
-                *out = rgb;
+            }
+        });
+        return Ok(pixels);
+    }
+    // Angular size of a block, for the sun test.
+    let block_angle = (camera.fov_rad as f32) * BLOCK as f32 / w as f32;
+    let near_sun = (SUN_ANGULAR_RADIUS_RAD as f32 + 2.0 * block_angle)
+        .min(PI)
+        .cos();
+    pixels
+        .par_chunks_mut(w * BLOCK)
+        .enumerate()
+        .for_each(|(by, band)| {
+            let y0 = by * BLOCK;
+            let rows = band.len() / w;
+            // Corner directions of this band's blocks (the grid extends one block past the edge).
+            let corners = |y: usize| -> Vec<([f32; 3], (f32, f32, f32))> {
+                (0..=w.div_ceil(BLOCK))
+                    .map(|i| {
+                        let d = camera
+                            .direction(&b, i * BLOCK, y)
+                            .unwrap_or([0.0, 0.0, 1.0]);
+                        (d, lk.angles(d))
+                    })
+                    .collect()
+            };
+            let (top, bottom) = (corners(y0), corners(y0 + BLOCK));
+            for bx in 0..w.div_ceil(BLOCK) {
+                let c = [top[bx], top[bx + 1], bottom[bx], bottom[bx + 1]];
+                let kink = c.iter().any(|k| k.1 .2 > 0.0) && c.iter().any(|k| k.1 .2 <= 0.0);
+                let pole = c.iter().any(|k| k.0[2].abs() > 0.98);
+                let sun = c.iter().any(|k| {
+                    k.0[0] * lk.sun_dir[0] + k.0[1] * lk.sun_dir[1] + k.0[2] * lk.sun_dir[2]
+                        > near_sun
+                });
+                let x0 = bx * BLOCK;
+                let x1 = (x0 + BLOCK).min(w);
+                if kink || pole || sun {
+                    for dy in 0..rows {
+                        for x in x0..x1 {
+                            if let Some(d) = camera.direction(&b, x, y0 + dy) {
+                                band[dy * w + x] = lk.exact(d, scene);
+                            }
+                        }
+                    }
+                    continue;
+                }
+                let inv = 1.0 / BLOCK as f32;
+                for dy in 0..rows {
+                    let fy = dy as f32 * inv;
+                    let (t0, e0) = (
+                        c[0].1 .0 + (c[2].1 .0 - c[0].1 .0) * fy,
+                        c[0].1 .1 + (c[2].1 .1 - c[0].1 .1) * fy,
+                    );
+                    let (t1, e1) = (
+                        c[1].1 .0 + (c[3].1 .0 - c[1].1 .0) * fy,
+                        c[1].1 .1 + (c[3].1 .1 - c[1].1 .1) * fy,
+                    );
+                    let out = &mut band[dy * w + x0..dy * w + x1];
+                    for (k, px) in out.iter_mut().enumerate() {
+                        let fx = k as f32 * inv;
+                        *px = lk.sky(t0 + (t1 - t0) * fx, e0 + (e1 - e0) * fx);
+                    }
+                }
             }
         });
     Ok(pixels)
@@ -383,31 +488,41 @@ pub fn render_reference(
 }
 
 /// A table mapping exposed linear values to 8-bit display codes through the tone curve and
-/// sRGB encoding (square-root spacing, interpolated; replaces exp and pow per pixel).
+/// sRGB encoding, indexed by the float's exponent and top 10 mantissa bits (log spacing of
+/// 1/1024 per entry, < 0.1 code of error; no exp, pow or sqrt per pixel).
 pub struct DisplayCurve {
-    table: Vec<f32>,
-    max_x: f32,
+    table: Vec<u8>,
 }
 
 impl DisplayCurve {
+    /// Values below 2^−16 display as 0 (they encode to < 0.05 code), above 16 as 255.
+    const MIN_BITS: u32 = 0x3780_0000; // 2^-16
+    const MAX_X: f32 = 16.0;
+    const SHIFT: u32 = 13;
+
     pub fn new() -> Self {
-        let n = 4096;
-        let max_x = 16.0f32; // 1 − e^{−16} rounds to full white
-        let table = (0..=n)
+        let n = ((Self::MAX_X.to_bits() - Self::MIN_BITS) >> Self::SHIFT) as usize;
+        let table = (0..n)
             .map(|i| {
-                let u = i as f64 / n as f64;
-                (255.0 * srgb_encode(tone_map(u * u * max_x as f64))) as f32
+                // The bin's centre in log space.
+                let lo = f32::from_bits(Self::MIN_BITS + ((i as u32) << Self::SHIFT)) as f64;
+                let hi = f32::from_bits(Self::MIN_BITS + (((i + 1) as u32) << Self::SHIFT)) as f64;
+                let x = (lo * hi).sqrt();
+                (255.0 * srgb_encode(tone_map(x)) + 0.5) as u8
             })
             .collect();
-        DisplayCurve { table, max_x }
+        DisplayCurve { table }
     }
+
     #[inline]
     pub fn code(&self, x: f32) -> u8 {
-        let n = (self.table.len() - 1) as f32;
-        let u = (x.max(0.0) / self.max_x).min(1.0).sqrt() * n;
-        let i = (u as usize).min(self.table.len() - 2);
-        let f = u - i as f32;
-        (self.table[i] * (1.0 - f) + self.table[i + 1] * f + 0.5) as u8
+        if x.is_nan() || x < f32::from_bits(Self::MIN_BITS) {
+            return 0;
+        }
+        if x >= Self::MAX_X {
+            return 255;
+        }
+        self.table[((x.to_bits() - Self::MIN_BITS) >> Self::SHIFT) as usize]
     }
 }
 
@@ -448,6 +563,75 @@ mod tests {
     }
 
     #[test]
+    fn block_interpolation_matches_the_exact_path() {
+        use crate::axes::TableAxes;
+        // A synthetic sky map with structure in both directions, seen at a real frame's
+        // pixel pitch (the interpolation error is quadratic in the block's angular size).
+        let axes = TableAxes {
+            altitude_count: 2,
+            altitude_min_m: 0.0,
+            altitude_max_m: 20e3,
+            sun_elevation_count: 2,
+            sun_elevation_min_rad: -0.2,
+            sun_elevation_max_rad: 1.5,
+            azimuth_count: 64,
+            elevation_count: 64,
+            bottom_radius_m: 6360e3,
+        };
+        let values = (0..64 * 64 * 3)
+            .map(|i| 1.0 + ((i / 3) % 64) as f32 * 0.05 + ((i / 192) as f32 * 0.1).sin())
+            .collect();
+        let map = SkyMap {
+            axes,
+            altitude_m: 7000.0,
+            sun_elevation_rad: 0.3,
+            values,
+        };
+        let scene = Scene {
+            sun_elevation_rad: 0.3,
+            sun_azimuth_rad: 0.2,
+            sun_radiance: [1e4; 3],
+        };
+        for (yaw, pitch) in [(0.0, 0.0), (2.0, 0.6), (-1.0, -0.4), (0.2, 1.3)] {
+            let camera = Camera {
+                yaw_rad: yaw,
+                pitch_rad: pitch,
+                fov_rad: 1.2,
+                projection: Projection::Perspective,
+                width: 1280,
+                height: 720,
+            };
+            let fast = render_linear(&map, &scene, &camera).unwrap();
+            let b = basis(&camera);
+            let (s, c) = (scene.sun_azimuth_rad as f32).sin_cos();
+            let lk = Lookup {
+                map: &map,
+                delta: axes.horizon_elevation_rad(7000.0) as f32,
+                columns: 63.0,
+                rows: 63.0,
+                cos_sun_az: c,
+                sin_sun_az: s,
+                sun_dir: sun_direction(&scene),
+                cos_radius: (SUN_ANGULAR_RADIUS_RAD as f32).cos(),
+            };
+            let mut worst = 0.0f32;
+            for y in 0..camera.height {
+                for x in 0..camera.width {
+                    let exact = lk.exact(camera.direction(&b, x, y).unwrap(), &scene);
+                    for k in 0..3 {
+                        worst = worst.max(
+                            (fast[y * camera.width + x][k] - exact[k]).abs()
+                                / exact[k].abs().max(1.0),
+                        );
+                    }
+                }
+            }
+            // 0.5 %: well under one 8-bit code; the largest errors sit on the horizon row.
+            assert!(worst < 5e-3, "yaw {yaw} pitch {pitch}: {worst}");
+        }
+    }
+
+    #[test]
     fn fast_asin_is_accurate() {
         for i in 0..=2000 {
             let x = -1.0 + i as f32 / 1000.0;
@@ -458,9 +642,13 @@ mod tests {
     #[test]
     fn display_curve_matches_the_formula() {
         let c = DisplayCurve::new();
-        for x in [0.0, 0.001, 0.05, 0.3, 1.0, 4.0, 30.0] {
+        for i in 0..4000 {
+            let x = 1e-6 * 1.005f64.powi(i);
             let want = 255.0 * srgb_encode(tone_map(x));
             assert!((c.code(x as f32) as f64 - want).abs() <= 0.6, "{x}");
         }
+        assert_eq!(c.code(-1.0), 0);
+        assert_eq!(c.code(f32::NAN), 0);
+        assert_eq!(c.code(100.0), 255);
     }
 }
