@@ -23,6 +23,9 @@ pub struct ViewArgs {
     rebuild: bool,
 }
 
+/// Terms of the built-in model.
+pub const BUILTIN_TERMS: usize = 22;
+
 /// Where the built-in model is cached: `$XDG_CACHE_HOME/skysvd` (or the platform's cache
 /// directory; `SKYSVD_CACHE_DIR` overrides it).
 pub fn cache_dir() -> PathBuf {
@@ -65,7 +68,9 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     };
     let bars = Bars::new(false);
     let (table, _, _) = bake_table(&args, &bars)?;
-    let (model, _) = compress(&table, &CompressSettings::default(), &bars)?;
+    // 22 terms: the most that fit the paper's 800 KB budget at f16 (787 604 bytes).
+    let settings = CompressSettings { terms: Some(BUILTIN_TERMS), ..CompressSettings::default() };
+    let (model, _) = compress(&table, &settings, &bars)?;
     bars.finish();
     model.save(&path)?;
     eprintln!(
