@@ -20,6 +20,9 @@ pub struct BakeArgs {
     /// Number of viewpoint altitudes.
     #[arg(long, default_value_t = 32)]
     pub altitudes: usize,
+    /// Lowest viewpoint altitude, m (an eye height above the ground).
+    #[arg(long, default_value_t = 0.0)]
+    pub altitude_min: f64,
     /// Highest viewpoint altitude, m.
     #[arg(long, default_value_t = 20000.0)]
     pub altitude_max: f64,
@@ -87,6 +90,7 @@ pub fn bake_table(
     }
     let mut settings = BakeSettings::paper(config.bottom_radius_m);
     settings.axes.altitude_count = args.altitudes;
+    settings.axes.altitude_min_m = args.altitude_min;
     settings.axes.altitude_max_m = args.altitude_max;
     settings.axes.sun_elevation_count = args.sun_elevations;
     settings.axes.sun_elevation_min_rad = args.sun_min.to_radians();

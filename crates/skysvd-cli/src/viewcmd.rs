@@ -57,6 +57,7 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
         atmosphere: "earth".into(),
         orders: None,
         altitudes: 32,
+        altitude_min: 0.0,
         altitude_max: 20000.0,
         sun_elevations: 128,
         sun_min: -12.0,
@@ -69,7 +70,10 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     let bars = Bars::new(false);
     let (table, _, _) = bake_table(&args, &bars)?;
     // 22 terms: the most that fit the paper's 800 KB budget at f16 (787 604 bytes).
-    let settings = CompressSettings { terms: Some(BUILTIN_TERMS), ..CompressSettings::default() };
+    let settings = CompressSettings {
+        terms: Some(BUILTIN_TERMS),
+        ..CompressSettings::default()
+    };
     let (model, _) = compress(&table, &settings, &bars)?;
     bars.finish();
     model.save(&path)?;
