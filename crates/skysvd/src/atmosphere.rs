@@ -685,6 +685,17 @@ impl Medium {
         self.wavelengths_nm.len()
     }
 
+    /// Optical depth at wavelength index `l` of a path with the given columns (m):
+    /// τ = Σ_i σ_i(λ) C_i.
+    #[inline]
+    pub fn optical_depth(&self, columns_m: &[f64], l: usize) -> f64 {
+        self.constituents
+            .iter()
+            .zip(columns_m)
+            .map(|(c, col)| c.extinction_per_m[l] * col)
+            .sum()
+    }
+
     /// Relative densities of all constituents at a radius (m from the planet centre).
     #[inline]
     pub fn densities(&self, radius_m: f64, out: &mut [f64]) {

@@ -158,12 +158,7 @@ impl Baker<'_> {
             m.densities(rt, &mut density);
             let cols = &samples.columns_m[k * nc..(k + 1) * nc];
             for l in 0..nl {
-                let tau: f64 = m
-                    .constituents
-                    .iter()
-                    .zip(cols)
-                    .map(|(c, col)| c.extinction_per_m[l] * col)
-                    .sum();
+                let tau: f64 = m.optical_depth(cols, l);
                 let tw = samples.weight_m[k] * (-tau).exp();
                 for (s, &ci) in m.scatterers.iter().enumerate() {
                     ray.weights[(k * ns + s) * nl + l] =
@@ -174,12 +169,7 @@ impl Baker<'_> {
         if let Some(d) = ground {
             let t: Vec<f64> = (0..nl)
                 .map(|l| {
-                    let tau: f64 = m
-                        .constituents
-                        .iter()
-                        .zip(&samples.total_columns_m)
-                        .map(|(c, col)| c.extinction_per_m[l] * col)
-                        .sum();
+                    let tau: f64 = m.optical_depth(&samples.total_columns_m, l);
                     (-tau).exp() * m.ground_albedo[l] / PI
                 })
                 .collect();

@@ -21,7 +21,7 @@ use crate::axes::{cell, TableAxes};
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
 use crate::sky::SUN_LIMB_DARKENING_U;
-use crate::table::{header_degrees, read_axes};
+use crate::table::{read_axes, write_axes};
 use serde_json::{json, Map, Value};
 use std::path::Path;
 
@@ -270,19 +270,7 @@ impl SkyModel {
             "radiance_unit".into(),
             json!("W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))"),
         );
-        h.insert(
-            "planet".into(),
-            json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}),
-        );
-        h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
-        h.insert(
-            "sun_elevation".into(),
-            json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "sine"}),
-        );
-        h.insert(
-            "sky_map".into(),
-            json!({"azimuth_count": a.azimuth_count, "elevation_count": a.elevation_count, "azimuth_mapping": "quadratic", "elevation_mapping": "horizon-sqrt"}),
-        );
+        write_axes(&mut h, a, self.top_radius_m);
         h.insert(
             "sun".into(),
             json!({"angular_radius_rad": SUN_ANGULAR_RADIUS_RAD, "limb_darkening_u": SUN_LIMB_DARKENING_U, "toa_irradiance_rgb": self.toa_irradiance_rgb}),

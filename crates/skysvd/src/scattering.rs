@@ -297,12 +297,7 @@ impl<'a> Integrator<'a> {
             m.densities(rt, &mut scratch.density);
             let view_columns = &samples.columns_m[k * nc..(k + 1) * nc];
             for (l, tau) in scratch.optical_depth.iter_mut().enumerate() {
-                *tau = m
-                    .constituents
-                    .iter()
-                    .zip(view_columns)
-                    .map(|(c, col)| c.extinction_per_m[l] * col)
-                    .sum();
+                *tau = m.optical_depth(view_columns, l);
             }
             let visible = if terms.single {
                 sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD)
@@ -353,12 +348,7 @@ impl<'a> Integrator<'a> {
                 self.transmittance
                     .columns_to_top(rg, mu_s_g, &mut scratch.columns);
                 for l in 0..nl {
-                    let tau: f64 = m
-                        .constituents
-                        .iter()
-                        .zip(&scratch.columns)
-                        .map(|(c, col)| c.extinction_per_m[l] * col)
-                        .sum();
+                    let tau: f64 = m.optical_depth(&scratch.columns, l);
                     irradiance[l] += m.solar_irradiance[l] * mu_s_g * (-tau).exp();
                 }
             }
@@ -366,12 +356,7 @@ impl<'a> Integrator<'a> {
                 diffuse.accumulate(mu_s_g, 1.0, irradiance);
             }
             for l in 0..nl {
-                let tau: f64 = m
-                    .constituents
-                    .iter()
-                    .zip(&samples.total_columns_m)
-                    .map(|(c, col)| c.extinction_per_m[l] * col)
-                    .sum();
+                let tau: f64 = m.optical_depth(&samples.total_columns_m, l);
                 out[l] += (-tau).exp() * m.ground_albedo[l] / PI * irradiance[l];
             }
         }

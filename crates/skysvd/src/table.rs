@@ -127,19 +127,7 @@ impl SkyTable {
         );
         h.insert("channels".into(), json!(self.channels.names()));
         h.insert("radiance_unit".into(), json!(self.channels.unit()));
-        h.insert(
-            "planet".into(),
-            json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": self.top_radius_m}),
-        );
-        h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
-        h.insert(
-            "sun_elevation".into(),
-            json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "sine"}),
-        );
-        h.insert(
-            "sky_map".into(),
-            json!({"azimuth_count": a.azimuth_count, "elevation_count": a.elevation_count, "azimuth_mapping": "quadratic", "elevation_mapping": "horizon-sqrt"}),
-        );
+        write_axes(&mut h, a, self.top_radius_m);
         h.insert("toa_irradiance".into(), json!(self.toa_irradiance));
         h
     }
@@ -247,6 +235,23 @@ impl SkyTable {
             toa_irradiance,
         })
     }
+}
+
+/// Writes the planet and axes sections shared by table and model headers (read by `read_axes`).
+pub fn write_axes(h: &mut Map<String, Value>, a: &TableAxes, top_radius_m: f64) {
+    h.insert(
+        "planet".into(),
+        json!({"bottom_radius_m": a.bottom_radius_m, "top_radius_m": top_radius_m}),
+    );
+    h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
+    h.insert(
+        "sun_elevation".into(),
+        json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "sine"}),
+    );
+    h.insert(
+        "sky_map".into(),
+        json!({"azimuth_count": a.azimuth_count, "elevation_count": a.elevation_count, "azimuth_mapping": "quadratic", "elevation_mapping": "horizon-sqrt"}),
+    );
 }
 
 /// Degrees for a file header, rounded to 1e-9° so that whole-degree inputs read back exactly.

@@ -26,12 +26,7 @@ pub fn columns_to_top_exact(
 #[inline]
 pub fn transmittance_from_columns(medium: &Medium, columns_m: &[f64], out: &mut [f64]) {
     for (l, o) in out.iter_mut().enumerate() {
-        let tau: f64 = medium
-            .constituents
-            .iter()
-            .zip(columns_m)
-            .map(|(c, col)| c.extinction_per_m[l] * col)
-            .sum();
+        let tau: f64 = medium.optical_depth(columns_m, l);
         *o = (-tau).exp();
     }
 }
