@@ -307,11 +307,17 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         .atmosphere
         .clone()
         .unwrap_or_else(|| model.atmosphere_name.clone());
-    let engine = SkyEngine::new(
-        AtmosphereConfig::load(&atmosphere)
-            .with_context(|| format!("reference atmosphere '{atmosphere}' (use --atmosphere)"))?,
-        &skysvd::progress::Silent,
-    )?;
+    let config = AtmosphereConfig::load(&atmosphere)
+        .with_context(|| format!("reference atmosphere '{atmosphere}' (use --atmosphere)"))?;
+    if config.hash() != model.atmosphere_hash {
+        eprintln!(
+            "warning: the model's '{}' atmosphere (hash {:016x}) differs from the reference '{atmosphere}' ({:016x}); the timing still holds, the pictures would differ",
+            model.atmosphere_name,
+            model.atmosphere_hash,
+            config.hash()
+        );
+    }
+    let engine = SkyEngine::new(config, &skysvd::progress::Silent)?;
     // The reference path on a 1/400 subsample (96 × 54 pixels of the same view), extrapolated.
     let sub = Camera {
         width: 96,

@@ -62,7 +62,7 @@ impl View {
             return Err(Error::invalid(
                 "sun elevation",
                 format!(
-                    "{}° is outside {}°..={}°",
+                    "{:.3}° is outside {:.0}°..={:.0}°",
                     deg(self.sun_elevation_rad),
                     deg(lo),
                     deg(hi)
@@ -80,7 +80,7 @@ impl View {
         {
             return Err(Error::invalid(
                 "view elevation",
-                format!("{}° is outside -90°..=90°", deg(self.view_elevation_rad)),
+                format!("{:.3}° is outside -90°..=90°", deg(self.view_elevation_rad)),
             ));
         }
         Ok(())
