@@ -3,7 +3,7 @@
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
 use skysvd::atmosphere::AtmosphereConfig;
-use skysvd::compress::{compress, CompressReport, CompressSettings};
+use skysvd::compress::{compress, CompressSettings};
 use skysvd::eval::{self, offgrid_errors, OffGridErrors, TermErrors};
 use skysvd::model::{Precision, SkyModel, Transform};
 use skysvd::sky::SkyEngine;
@@ -53,14 +53,6 @@ pub fn parse_max_error(s: &str) -> Result<f64> {
     Ok(value)
 }
 
-pub fn compress_table(
-    table: &SkyTable,
-    settings: &CompressSettings,
-    bars: &Bars,
-) -> Result<(SkyModel, CompressReport)> {
-    Ok(compress(table, settings, bars)?)
-}
-
 pub fn run(args: CompressArgs) -> Result<()> {
     let start = Instant::now();
     let table = SkyTable::load(&args.table)?;
@@ -75,7 +67,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
         bail!("--terms must be at least 1");
     }
     let bars = Bars::new(args.quiet);
-    let (model, report) = compress_table(&table, &settings, &bars)?;
+    let (model, report) = compress(&table, &settings, &bars)?;
     model.save(&args.output)?;
     let chosen = &report.curve[model.terms - 1];
     eprintln!(

@@ -166,9 +166,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
                         .sum()
                 })
                 .collect();
-            let solid = std::f64::consts::PI
-                * skysvd::atmosphere::SUN_ANGULAR_RADIUS_RAD.powi(2)
-                * (1.0 - skysvd::sky::SUN_LIMB_DARKENING_U / 3.0);
+            let solid = skysvd::sky::sun_disc_effective_solid_angle_sr();
             scene.sun_radiance =
                 [0, 1, 2].map(|c| (t[c] as f64 * table.toa_irradiance[c] / solid) as f32);
         }

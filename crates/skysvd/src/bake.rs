@@ -251,18 +251,11 @@ impl Baker<'_> {
             let rt = ray.radius[k];
             let mu_t = ray.mu[k];
             let mu_s_t = ((r * mu_s + ray.distance[k] * nu) / rt).clamp(-1.0, 1.0);
-            let sin_t = (1.0 - mu_t * mu_t).max(0.0).sqrt();
-            let sin_s = (1.0 - mu_s_t * mu_s_t).max(0.0).sqrt();
-            let cos_phi = if sin_t * sin_s > 1e-9 {
-                (nu - mu_t * mu_s_t) / (sin_t * sin_s)
-            } else {
-                1.0
-            };
             k_buf.iter_mut().for_each(|x| *x = 0.0);
             if !e
                 .multiple
                 .sources
-                .accumulate(rt, mu_s_t, mu_t, cos_phi, 1.0, k_buf)
+                .accumulate(rt, mu_s_t, mu_t, nu, 1.0, k_buf)
             {
                 continue;
             }
@@ -296,12 +289,8 @@ impl Baker<'_> {
         let h = a.altitude_m(altitude_index);
         let r = m.bottom_radius_m + h;
         let step = self.settings.multiple_step;
-        let half = a.elevation_count / 2;
         let sub_sun = subsample(0, a.sun_elevation_count, step);
         let sub_col = subsample(0, a.azimuth_count, step);
-        let mut sub_row = subsample(0, half, 1);
-        let ground_rows = sub_row.len();
-        sub_row.extend(subsample(half, a.elevation_count, 1));
         let mut samples = RaySamples::default();
         let (mut spectrum, mut sun_t, mut k_buf) = (
             vec![0.0; nl],
@@ -315,14 +304,15 @@ impl Baker<'_> {
         let cos_az: Vec<f64> = (0..a.azimuth_count)
             .map(|i| a.azimuth_rad(i).cos())
             .collect();
-        let mut multiple = vec![0.0f32; sub_sun.len() * sub_row.len() * sub_col.len() * nch];
+        // Orders ≥ 2 on every row (near the horizon they change too fast in elevation to
+        // interpolate), every `step`-th sun elevation and column: [sun'][row][column'][channel].
+        let mut multiple = vec![0.0f32; sub_sun.len() * a.elevation_count * sub_col.len() * nch];
         for row in 0..a.elevation_count {
             let (se, ce) = a.elevation_rad(row, h).sin_cos();
             let ray = self.view_ray(r, se, self.settings.points_per_panel, &mut samples);
             // Orders ≥ 2 vary slowly along the ray: fewer points suffice.
             let ms_ray =
                 self.view_ray(r, se, self.settings.multiple_points_per_panel, &mut samples);
-            let sub_row_pos = sub_row.iter().position(|&x| x == row);
             for (s, &(ss, cs)) in sun.iter().enumerate() {
                 let sub_sun_pos = sub_sun.iter().position(|&x| x == s);
                 for (i, &ca) in cos_az.iter().enumerate() {
@@ -331,11 +321,11 @@ impl Baker<'_> {
                     self.project(&spectrum, &mut pixel);
                     let at = ((s * a.elevation_count + row) * a.azimuth_count + i) * nch;
                     slab[at..at + nch].copy_from_slice(&pixel);
-                    if let (Some(rp), Some(sp)) = (sub_row_pos, sub_sun_pos) {
+                    if let Some(sp) = sub_sun_pos {
                         if let Some(cp) = sub_col.iter().position(|&x| x == i) {
                             self.multiple(&ms_ray, r, ss, nu, &mut k_buf, &mut spectrum);
                             self.project(&spectrum, &mut pixel);
-                            let at = ((sp * sub_row.len() + rp) * sub_col.len() + cp) * nch;
+                            let at = ((sp * a.elevation_count + row) * sub_col.len() + cp) * nch;
                             multiple[at..at + nch].copy_from_slice(&pixel);
                         }
                     }
@@ -343,29 +333,21 @@ impl Baker<'_> {
             }
             progress.advance(1);
         }
-        // Add the interpolated orders ≥ 2; rows interpolate within their side of the horizon.
+        // Add the interpolated orders ≥ 2.
         let sun_map = interpolation_map(&sub_sun, 0, 0, a.sun_elevation_count);
         let col_map = interpolation_map(&sub_col, 0, 0, a.azimuth_count);
-        let mut row_map = interpolation_map(&sub_row[..ground_rows], 0, 0, half);
-        row_map.extend(interpolation_map(
-            &sub_row[ground_rows..],
-            ground_rows,
-            half,
-            a.elevation_count,
-        ));
-        let (nr, nq) = (sub_row.len(), sub_col.len());
-        let at = |s: usize, r: usize, c: usize| ((s * nr + r) * nq + c) * nch;
+        let nq = sub_col.len();
+        let at = |s: usize, r: usize, c: usize| ((s * a.elevation_count + r) * nq + c) * nch;
         for (s, &(s0, s1, ws)) in sun_map.iter().enumerate() {
-            for (row, &(r0, r1, wr)) in row_map.iter().enumerate() {
+            for row in 0..a.elevation_count {
                 for (i, &(c0, c1, wc)) in col_map.iter().enumerate() {
                     let dst = ((s * a.elevation_count + row) * a.azimuth_count + i) * nch;
                     for ch in 0..nch {
-                        let v = |s, r, c| multiple[at(s, r, c) + ch] as f64;
-                        let lerp_c = |s, r| (1.0 - wc) * v(s, r, c0) + wc * v(s, r, c1);
-                        let lerp_r = |s| (1.0 - wr) * lerp_c(s, r0) + wr * lerp_c(s, r1);
+                        let v = |s, c| multiple[at(s, row, c) + ch] as f64;
+                        let lerp_c = |s| (1.0 - wc) * v(s, c0) + wc * v(s, c1);
                         // Across sun elevations twilight light falls off exponentially:
                         // interpolate geometrically where both neighbours are positive.
-                        let (v0, v1) = (lerp_r(s0), lerp_r(s1));
+                        let (v0, v1) = (lerp_c(s0), lerp_c(s1));
                         let v = if v0 > 0.0 && v1 > 0.0 {
                             v0.powf(1.0 - ws) * v1.powf(ws)
                         } else {
@@ -379,7 +361,7 @@ impl Baker<'_> {
     }
 }
 
-/// Bakes the table. Progress phases: "bake" (one item per altitude and sky-map row).
+/// Bakes the table. Progress phase: "sky table" (one item per altitude and sky-map row).
 pub fn bake(
     engine: &SkyEngine,
     settings: &BakeSettings,

@@ -250,9 +250,7 @@ impl SkyModel {
     /// irradiance / (π ρ² (1 − u/3)); multiply by 1 − u(1 − cos α') toward the limb.
     pub fn sun_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
         let t = self.sun_transmittance(altitude_m, sun_elevation_rad);
-        let solid = std::f64::consts::PI
-            * SUN_ANGULAR_RADIUS_RAD.powi(2)
-            * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
+        let solid = crate::sky::sun_disc_effective_solid_angle_sr();
         [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c] / solid) as f32)
     }
 

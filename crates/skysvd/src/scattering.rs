@@ -109,21 +109,29 @@ impl SourceTable {
         self.grid.directions() * self.scatterers * self.wavelengths
     }
 
-    /// Adds w · K(r, μ_s, μ, φ) (quadrilinear) to `out` (length n_scat·n_λ). Returns false where
-    /// the sun is too far below the horizon for any source.
+    /// Adds w · K(r, μ_s, μ, φ) (quadrilinear) to `out` (length n_scat·n_λ) for a direction
+    /// of view–sun cosine ν, whose azimuth from the sun is cos φ = (ν − μ μ_s)/(sin θ sin θ_s).
+    /// Returns false where the sun is too far below the horizon for any source.
     #[inline]
     pub fn accumulate(
         &self,
         r: f64,
         mu_s: f64,
         mu: f64,
-        cos_phi: f64,
+        nu: f64,
         weight: f64,
         out: &mut [f64],
     ) -> bool {
         let g = &self.grid;
         let Some(sc) = g.sun_coord(mu_s) else {
             return false;
+        };
+        let sin_view = (1.0 - mu * mu).max(0.0).sqrt();
+        let sin_sun = (1.0 - mu_s * mu_s).max(0.0).sqrt();
+        let cos_phi = if sin_view * sin_sun > 1e-9 {
+            (nu - mu * mu_s) / (sin_view * sin_sun)
+        } else {
+            1.0
         };
         let (ir, fr) = split(g.radius_coord(r), g.radii);
         let (is, fs) = split(sc, g.sun_cosines);
@@ -319,14 +327,7 @@ impl<'a> Integrator<'a> {
             }
             if let Some(sources) = terms.sources {
                 scratch.sources.iter_mut().for_each(|s| *s = 0.0);
-                let sin_t = (1.0 - mu_t * mu_t).max(0.0).sqrt();
-                let sin_s = (1.0 - mu_s_t * mu_s_t).max(0.0).sqrt();
-                let cos_phi = if sin_t * sin_s > 1e-9 {
-                    (nu - mu_t * mu_s_t) / (sin_t * sin_s)
-                } else {
-                    1.0
-                };
-                if sources.accumulate(rt, mu_s_t, mu_t, cos_phi, 1.0, &mut scratch.sources) {
+                if sources.accumulate(rt, mu_s_t, mu_t, nu, 1.0, &mut scratch.sources) {
                     for l in 0..nl {
                         let mut j = 0.0;
                         for (s, &ci) in m.scatterers.iter().enumerate() {

@@ -21,6 +21,13 @@ pub const SUN_ELEVATION_RANGE_RAD: (f64, f64) = (
 /// Allen's Astrophysical Quantities gives u ≈ 0.56–0.65 across 450–650 nm).
 pub const SUN_LIMB_DARKENING_U: f64 = 0.6;
 
+/// π ρ² (1 − u/3), sr: the solid angle that turns transmitted solar irradiance into the
+/// radiance at the centre of the limb-darkened disc 1 − u(1 − cos α') of angular radius ρ
+/// (the disc then integrates back to the irradiance).
+pub fn sun_disc_effective_solid_angle_sr() -> f64 {
+    std::f64::consts::PI * SUN_ANGULAR_RADIUS_RAD.powi(2) * (1.0 - SUN_LIMB_DARKENING_U / 3.0)
+}
+
 /// A viewpoint, sun and view direction. Angles in radians; azimuth relative to the sun's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct View {
@@ -204,9 +211,7 @@ impl SkyEngine {
     /// T_sun · E_sun / (π ρ² (1 − u/3)), so that the limb-darkened disc 1 − u(1 − cos α')
     /// integrates to the transmitted irradiance (ρ the angular radius).
     pub fn sun_centre_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> Vec<f64> {
-        let solid = std::f64::consts::PI
-            * SUN_ANGULAR_RADIUS_RAD.powi(2)
-            * (1.0 - SUN_LIMB_DARKENING_U / 3.0);
+        let solid = sun_disc_effective_solid_angle_sr();
         self.sun_transmittance(altitude_m, sun_elevation_rad)
             .iter()
             .zip(&self.medium.solar_irradiance)
