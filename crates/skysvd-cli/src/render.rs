@@ -7,7 +7,8 @@ use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::display::{exposure_from_ev100, EXPOSURE_PERCENTILE};
 use skysvd::model::{SkyMap, SkyModel};
 use skysvd::render::{
-    render_linear, render_reference, to_srgb8, Camera, DisplayCurve, Exposure, Projection, Scene,
+    render_display_into, render_display_scalar_into, render_linear, render_reference, to_srgb8,
+    Camera, DisplayCurve, Exposure, Projection, Scene,
 };
 use skysvd::sky::SkyEngine;
 use skysvd::table::SkyTable;
@@ -290,16 +291,27 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     };
     let curve = DisplayCurve::new();
     let scale = Exposure::Auto.scale(&map);
+    // A display frame as an application makes it: sky map, then exposure, tone curve and
+    // sRGB fused into the per-pixel pass, into a frame buffer reused from frame to frame.
+    let mut frame = vec![];
     let mut frame_ms = vec![];
-    let mut sky_ms = vec![];
-    for _ in 0..15 {
+    let mut scalar_ms = vec![];
+    let mut linear_ms = vec![];
+    for _ in 0..30 {
         let t = Instant::now();
         model.sky_map_into(h, sun, &mut map);
-        let pixels = render_linear(&map, &scene, &camera)?;
-        sky_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        let rgb = to_srgb8(&pixels, scale, &curve);
+        render_display_into(&map, &scene, &camera, scale, &curve, &mut frame)?;
         frame_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(rgb);
+        std::hint::black_box(&frame);
+        // The same frame without the vector kernel (its reference path).
+        let t = Instant::now();
+        model.sky_map_into(h, sun, &mut map);
+        render_display_scalar_into(&map, &scene, &camera, scale, &curve, &mut frame)?;
+        scalar_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        // The linear-radiance image (what EXR output holds), allocated per call.
+        let t = Instant::now();
+        std::hint::black_box(render_linear(&map, &scene, &camera)?);
+        linear_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let atmosphere = args
         .atmosphere
@@ -339,7 +351,12 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         model.terms,
         median(reconstruct)
     );
-    println!("1920x1080 frame from the model: {:.2} ms (sky map + per-pixel lookup + sun: {:.2} ms; median of 15)", frame, median(sky_ms));
+    println!("1920x1080 display frame from the model: {frame:.2} ms (sky map, lookup, sun, exposure, tone curve, sRGB; median of 30)");
+    println!(
+        "1920x1080 display frame, scalar path: {:.2} ms; linear-radiance image (as EXR holds): {:.2} ms (medians of 30)",
+        median(scalar_ms),
+        median(linear_ms)
+    );
     println!(
         "1920x1080 frame by the reference path: {:.0} ms (extrapolated from a 96x54 subsample)",
         reference_ms

@@ -16,6 +16,9 @@ use crate::model::SkyMap;
 use crate::scattering::Scratch;
 use crate::sky::{SkyEngine, View, SUN_LIMB_DARKENING_U};
 use rayon::prelude::*;
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 use std::f32::consts::{FRAC_PI_2, PI};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -224,29 +227,36 @@ fn abs_atan2(y: f32, x: f32) -> f32 {
     r
 }
 
-/// Bilinear sky-map lookup at fractional (column, row), in f32 (the per-pixel hot path).
-#[inline]
-fn lookup(map: &SkyMap, column: f32, row: f32) -> [f32; 3] {
-    let (nz, ne) = (map.axes.azimuth_count, map.axes.elevation_count);
-    let c = column.clamp(0.0, (nz - 1) as f32);
-    let r = row.clamp(0.0, (ne - 1) as f32);
-    let (i, j) = ((c as usize).min(nz - 2), (r as usize).min(ne - 2));
+/// Sky-map texels padded to four lanes (RGB, 0) and multiplied by a gain (the exposure, for
+/// display renders), so a bilinear lookup is four 4-wide loads and multiply-adds.
+fn padded_texels(map: &SkyMap, gain: f32) -> Vec<[f32; 4]> {
+    map.values
+        .chunks_exact(3)
+        .map(|t| [t[0] * gain, t[1] * gain, t[2] * gain, 0.0])
+        .collect()
+}
+
+/// Bilinear lookup at fractional (column, row) of padded texels (the per-pixel hot path).
+#[inline(always)]
+fn lookup(texels: &[[f32; 4]], columns: usize, rows: usize, column: f32, row: f32) -> [f32; 3] {
+    let c = column.clamp(0.0, (columns - 1) as f32);
+    let r = row.clamp(0.0, (rows - 1) as f32);
+    let (i, j) = ((c as usize).min(columns - 2), (r as usize).min(rows - 2));
     let (fi, fj) = (c - i as f32, r - j as f32);
-    let v = &map.values;
-    let p = (j * nz + i) * 3;
-    let q = p + nz * 3;
-    let (w00, w01, w10, w11) = (
-        (1.0 - fi) * (1.0 - fj),
-        fi * (1.0 - fj),
-        (1.0 - fi) * fj,
-        fi * fj,
+    let p = j * columns + i;
+    let (a, b, c, d) = (
+        texels[p],
+        texels[p + 1],
+        texels[p + columns],
+        texels[p + columns + 1],
     );
-    let (a, b, c, d) = (&v[p..p + 6], &v[q..q + 6], w00, w01);
-    [
-        c * a[0] + d * a[3] + w10 * b[0] + w11 * b[3],
-        c * a[1] + d * a[4] + w10 * b[1] + w11 * b[4],
-        c * a[2] + d * a[5] + w10 * b[2] + w11 * b[5],
-    ]
+    let mut out = [0.0; 4];
+    for k in 0..4 {
+        let top = a[k] + (b[k] - a[k]) * fi;
+        let bottom = c[k] + (d[k] - c[k]) * fi;
+        out[k] = top + (bottom - top) * fj;
+    }
+    [out[0], out[1], out[2]]
 }
 
 /// The sun's direction in the world frame.
@@ -263,14 +273,14 @@ fn add_sun_disc(
     d: [f32; 3],
     sun_dir: [f32; 3],
     cos_radius: f32,
-    scene: &Scene,
+    sun_radiance: [f32; 3],
 ) {
     let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
     if cos_sun > cos_radius {
         let rho = cos_sun.min(1.0).acos() / SUN_ANGULAR_RADIUS_RAD as f32;
         let limb = 1.0 - SUN_LIMB_DARKENING_U as f32 * (1.0 - (1.0 - rho * rho).max(0.0).sqrt());
         for c in 0..3 {
-            rgb[c] += scene.sun_radiance[c] * limb;
+            rgb[c] += sun_radiance[c] * limb;
         }
     }
 }
@@ -301,111 +311,289 @@ fn fast_asin(x: f32) -> f32 {
 const BLOCK: usize = 8;
 
 /// Per-frame constants of the sky-map lookup.
-struct Lookup<'a> {
-    map: &'a SkyMap,
+struct Lookup {
+    texels: Vec<[f32; 4]>,
+
+    azimuth_count: usize,
+    elevation_count: usize,
     delta: f32,
-    columns: f32,
-    rows: f32,
     cos_sun_az: f32,
     sin_sun_az: f32,
     sun_dir: [f32; 3],
     cos_radius: f32,
+    /// Sun-disc centre radiance times the gain.
+    sun_radiance: [f32; 3],
 }
 
-impl Lookup<'_> {
-    /// (relative azimuth θ ∈ [0, π], elevation, the across-sun component) of a direction.
+impl Lookup {
+    fn new(map: &SkyMap, scene: &Scene, gain: f32) -> Self {
+        let (sin_sun_az, cos_sun_az) = (scene.sun_azimuth_rad as f32).sin_cos();
+        Lookup {
+            texels: padded_texels(map, gain),
+            azimuth_count: map.axes.azimuth_count,
+            elevation_count: map.axes.elevation_count,
+            delta: map.axes.horizon_elevation_rad(map.altitude_m) as f32,
+            cos_sun_az,
+            sin_sun_az,
+            sun_dir: sun_direction(scene),
+            cos_radius: (SUN_ANGULAR_RADIUS_RAD as f32).cos(),
+            sun_radiance: scene.sun_radiance.map(|v| v * gain),
+        }
+    }
+
+    /// (signed relative azimuth θ ∈ [−π, π], elevation) of a direction. The sign (the side of
+    /// the sun's vertical plane) keeps θ smooth across that plane, so blocks there interpolate
+    /// too; the map, mirror-symmetric, is looked up at |θ|.
     #[inline]
-    fn angles(&self, d: [f32; 3]) -> (f32, f32, f32) {
+    fn angles(&self, d: [f32; 3]) -> (f32, f32) {
         // Relative azimuth: rotate the horizontal part by −sun azimuth.
         let rx = d[0] * self.cos_sun_az + d[1] * self.sin_sun_az;
         let ry = d[1] * self.cos_sun_az - d[0] * self.sin_sun_az;
-        (abs_atan2(ry, rx), fast_asin(d[2]), ry)
+        let theta = abs_atan2(ry, rx);
+        (if ry < 0.0 { -theta } else { theta }, fast_asin(d[2]))
     }
 
-    /// Sky radiance at (θ, elevation) through the model's inverse mappings.
-    #[inline]
-    fn sky(&self, theta: f32, elevation: f32) -> [f32; 3] {
+    /// Fractional sky-map (column, row) of (θ, elevation): the inverse mappings of
+    /// `TableAxes::azimuth_coord` and `elevation_coord`, branch-free so that loops over pixels
+    /// vectorise.
+    #[inline(always)]
+    fn coords(&self, theta: f32, elevation: f32) -> (f32, f32) {
         let delta = self.delta;
-        let column = (-1.0 + (1.0 + 8.0 / PI * theta.max(0.0)).sqrt()) * 0.5 * self.columns;
-        let f = if elevation >= delta {
-            0.5 + 0.5 * ((elevation - delta) / (FRAC_PI_2 - delta)).sqrt()
+        let column =
+            (-1.0 + (1.0 + 8.0 / PI * theta.abs()).sqrt()) * 0.5 * (self.azimuth_count - 1) as f32;
+        let above = elevation >= delta;
+        let span = if above {
+            FRAC_PI_2 - delta
         } else {
-            0.5 - 0.5 * ((delta - elevation).min(delta + FRAC_PI_2) / (delta + FRAC_PI_2)).sqrt()
+            delta + FRAC_PI_2
         };
-        lookup(self.map, column, f * self.rows)
+        let offset = ((elevation - delta).abs().min(span) / span).sqrt();
+        let f = 0.5 + if above { 0.5 * offset } else { -0.5 * offset };
+        (column, f * (self.elevation_count - 1) as f32)
+    }
+
+    /// Sky radiance (times the gain) at (θ, elevation).
+    #[inline(always)]
+    fn sky(&self, theta: f32, elevation: f32) -> [f32; 3] {
+        let (column, row) = self.coords(theta, elevation);
+        lookup(
+            &self.texels,
+            self.azimuth_count,
+            self.elevation_count,
+            column,
+            row,
+        )
     }
 
     /// Sky plus sun disc for one direction, computed exactly.
     #[inline]
-    fn exact(&self, d: [f32; 3], scene: &Scene) -> [f32; 3] {
-        let (theta, elevation, _) = self.angles(d);
+    fn exact(&self, d: [f32; 3]) -> [f32; 3] {
+        let (theta, elevation) = self.angles(d);
         let mut rgb = self.sky(theta, elevation);
         if elevation > self.delta {
-            add_sun_disc(&mut rgb, d, self.sun_dir, self.cos_radius, scene);
+            add_sun_disc(
+                &mut rgb,
+                d,
+                self.sun_dir,
+                self.cos_radius,
+                self.sun_radiance,
+            );
         }
         rgb
     }
 }
 
+/// How a render stores a pixel's radiance (already multiplied by the render's gain).
+trait PixelEncoder: Sync {
+    type Pixel: Send;
+    fn encode(&self, rgb: [f32; 3]) -> Self::Pixel;
+    /// Fills an interpolated block (BLOCK pixels wide, `rows` high, row `dy` at
+    /// `out[dy * stride..]`, corner angles as in `render_pixels`) by a vector kernel; false
+    /// where there is none (the caller then goes pixel by pixel).
+    fn block(
+        &self,
+        _lk: &Lookup,
+        _corners: [(f32, f32); 4],
+        _rows: usize,
+        _out: &mut [Self::Pixel],
+        _stride: usize,
+    ) -> bool {
+        false
+    }
+}
+
+struct LinearEncoder;
+
+impl PixelEncoder for LinearEncoder {
+    type Pixel = [f32; 3];
+    fn encode(&self, rgb: [f32; 3]) -> [f32; 3] {
+        rgb
+    }
+}
+
+struct DisplayEncoder<'a> {
+    curve: &'a DisplayCurve,
+    simd: bool,
+}
+
+impl PixelEncoder for DisplayEncoder<'_> {
+    type Pixel = [u8; 3];
+    #[inline(always)]
+    fn encode(&self, rgb: [f32; 3]) -> [u8; 3] {
+        rgb.map(|v| self.curve.code(v))
+    }
+    fn block(
+        &self,
+        lk: &Lookup,
+        corners: [(f32, f32); 4],
+        rows: usize,
+        out: &mut [[u8; 3]],
+        stride: usize,
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd {
+            // SAFETY: `simd` is only set where `avx2::available()` said so.
+            unsafe { avx2::display_block(lk, self.curve, corners, rows, out, stride) };
+            return true;
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (lk, corners, rows, out, stride);
+        false
+    }
+}
+
+/// Whether the display path may use this CPU's vector kernel.
+fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        avx2::available()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Linear radiance per pixel (row-major, RGB), sky from `map` plus the sun disc.
-///
-/// Perspective views interpolate the two angles (not the map coordinates, whose mappings are
-/// steep at the horizon) bilinearly over 8 × 8 pixel blocks, where both vary smoothly; blocks
-/// that contain the sun's vertical plane (where |θ| has a kink), come near the zenith or nadir
-/// (where azimuth is singular) or near the sun's disc are computed per pixel.
 pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec<[f32; 3]>> {
     camera.validate()?;
-    let b = basis(camera);
-    let axes = map.axes;
-    let (sin_sun_az, cos_sun_az) = (scene.sun_azimuth_rad as f32).sin_cos();
-    let lk = Lookup {
+    let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
+    render_pixels(map, scene, camera, 1.0, &mut pixels, &LinearEncoder);
+    Ok(pixels)
+}
+
+/// A display frame (row-major 8-bit sRGB through the tone curve of [`DisplayCurve`]) written
+/// into `frame`, which is resized to the camera's pixels and can be reused from frame to
+/// frame: the whole per-frame CPU path of an application, with no linear intermediate image.
+/// Uses an AVX2 kernel where the CPU has one.
+pub fn render_display_into(
+    map: &SkyMap,
+    scene: &Scene,
+    camera: &Camera,
+    exposure_scale: f64,
+    curve: &DisplayCurve,
+    frame: &mut Vec<[u8; 3]>,
+) -> Result<()> {
+    render_display_with(
         map,
-        delta: axes.horizon_elevation_rad(map.altitude_m) as f32,
-        columns: (axes.azimuth_count - 1) as f32,
-        rows: (axes.elevation_count - 1) as f32,
-        cos_sun_az,
-        sin_sun_az,
-        sun_dir: sun_direction(scene),
-        cos_radius: (SUN_ANGULAR_RADIUS_RAD as f32).cos(),
-    };
-    let (w, h) = (camera.width, camera.height);
-    let mut pixels = vec![[0.0f32; 3]; w * h];
+        scene,
+        camera,
+        exposure_scale,
+        curve,
+        frame,
+        simd_available(),
+    )
+}
+
+/// [`render_display_into`] without the vector kernel: its reference, for tests and benchmarks.
+pub fn render_display_scalar_into(
+    map: &SkyMap,
+    scene: &Scene,
+    camera: &Camera,
+    exposure_scale: f64,
+    curve: &DisplayCurve,
+    frame: &mut Vec<[u8; 3]>,
+) -> Result<()> {
+    render_display_with(map, scene, camera, exposure_scale, curve, frame, false)
+}
+
+fn render_display_with(
+    map: &SkyMap,
+    scene: &Scene,
+    camera: &Camera,
+    exposure_scale: f64,
+    curve: &DisplayCurve,
+    frame: &mut Vec<[u8; 3]>,
+    simd: bool,
+) -> Result<()> {
+    camera.validate()?;
+    frame.resize(camera.width * camera.height, [0; 3]);
+    let encoder = DisplayEncoder { curve, simd };
+    render_pixels(map, scene, camera, exposure_scale as f32, frame, &encoder);
+    Ok(())
+}
+
+/// Renders `gain` × radiance through `encoder` into `out` (camera already validated; pixels
+/// outside a fisheye circle are left as they are).
+///
+/// Perspective views interpolate the two angles (signed azimuth and elevation, not the map
+/// coordinates, whose mappings are steep at the horizon) bilinearly over 8 × 8 pixel blocks,
+/// where both vary smoothly; blocks across the anti-sun half of the sun's vertical plane
+/// (where signed azimuth wraps), near the zenith or nadir (where azimuth is singular) or near
+/// the sun's disc are computed per pixel.
+fn render_pixels<E: PixelEncoder>(
+    map: &SkyMap,
+    scene: &Scene,
+    camera: &Camera,
+    gain: f32,
+    out: &mut [E::Pixel],
+    encoder: &E,
+) {
+    let b = basis(camera);
+    let lk = Lookup::new(map, scene, gain);
+    let w = camera.width;
     if camera.projection != Projection::Perspective {
-        pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            for (x, out) in row.iter_mut().enumerate() {
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
                 if let Some(d) = camera.direction(&b, x, y) {
-                    *out = lk.exact(d, scene);
+                    *px = encoder.encode(lk.exact(d));
                 }
             }
         });
-        return Ok(pixels);
+        return;
     }
     // Angular size of a block, for the sun test.
     let block_angle = (camera.fov_rad as f32) * BLOCK as f32 / w as f32;
     let near_sun = (SUN_ANGULAR_RADIUS_RAD as f32 + 2.0 * block_angle)
         .min(PI)
         .cos();
-    pixels
-        .par_chunks_mut(w * BLOCK)
+    let blocks = w.div_ceil(BLOCK);
+    // Directions and angles at the block corners, computed once (neighbouring bands share a
+    // row of them); the grid extends one block past the right and bottom edges.
+    let corners: Vec<([f32; 3], (f32, f32))> = (0..=camera.height.div_ceil(BLOCK))
+        .into_par_iter()
+        .flat_map_iter(|by| {
+            let (b, lk) = (&b, &lk);
+            (0..=blocks).map(move |bx| {
+                let d = camera
+                    .direction(b, bx * BLOCK, by * BLOCK)
+                    .unwrap_or([0.0, 0.0, 1.0]);
+                (d, lk.angles(d))
+            })
+        })
+        .collect();
+    out.par_chunks_mut(w * BLOCK)
         .enumerate()
         .for_each(|(by, band)| {
             let y0 = by * BLOCK;
             let rows = band.len() / w;
-            // Corner directions of this band's blocks (the grid extends one block past the edge).
-            let corners = |y: usize| -> Vec<([f32; 3], (f32, f32, f32))> {
-                (0..=w.div_ceil(BLOCK))
-                    .map(|i| {
-                        let d = camera
-                            .direction(&b, i * BLOCK, y)
-                            .unwrap_or([0.0, 0.0, 1.0]);
-                        (d, lk.angles(d))
-                    })
-                    .collect()
-            };
-            let (top, bottom) = (corners(y0), corners(y0 + BLOCK));
-            for bx in 0..w.div_ceil(BLOCK) {
+            let top = &corners[by * (blocks + 1)..(by + 1) * (blocks + 1)];
+            let bottom = &corners[(by + 1) * (blocks + 1)..(by + 2) * (blocks + 1)];
+            for bx in 0..blocks {
                 let c = [top[bx], top[bx + 1], bottom[bx], bottom[bx + 1]];
-                let kink = c.iter().any(|k| k.1 .2 > 0.0) && c.iter().any(|k| k.1 .2 <= 0.0);
+                // Signed θ wraps from π to −π across the anti-sun half of the vertical plane.
+                let wrap =
+                    c.iter().any(|k| k.1 .0 > FRAC_PI_2) && c.iter().any(|k| k.1 .0 < -FRAC_PI_2);
                 let pole = c.iter().any(|k| k.0[2].abs() > 0.98);
                 let sun = c.iter().any(|k| {
                     k.0[0] * lk.sun_dir[0] + k.0[1] * lk.sun_dir[1] + k.0[2] * lk.sun_dir[2]
@@ -413,14 +601,18 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
                 });
                 let x0 = bx * BLOCK;
                 let x1 = (x0 + BLOCK).min(w);
-                if kink || pole || sun {
+                if wrap || pole || sun {
                     for dy in 0..rows {
                         for x in x0..x1 {
                             if let Some(d) = camera.direction(&b, x, y0 + dy) {
-                                band[dy * w + x] = lk.exact(d, scene);
+                                band[dy * w + x] = encoder.encode(lk.exact(d));
                             }
                         }
                     }
+                    continue;
+                }
+                let angles = c.map(|k| k.1);
+                if x1 - x0 == BLOCK && encoder.block(&lk, angles, rows, &mut band[x0..], w) {
                     continue;
                 }
                 let inv = 1.0 / BLOCK as f32;
@@ -434,15 +626,26 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
                         c[1].1 .0 + (c[3].1 .0 - c[1].1 .0) * fy,
                         c[1].1 .1 + (c[3].1 .1 - c[1].1 .1) * fy,
                     );
-                    let out = &mut band[dy * w + x0..dy * w + x1];
-                    for (k, px) in out.iter_mut().enumerate() {
+                    let row = &mut band[dy * w + x0..dy * w + x1];
+                    // Map coordinates of the row's pixels first (a loop that vectorises), then
+                    // the lookups.
+                    let mut coords = [(0.0f32, 0.0f32); BLOCK];
+                    for (k, xy) in coords.iter_mut().enumerate() {
                         let fx = k as f32 * inv;
-                        *px = lk.sky(t0 + (t1 - t0) * fx, e0 + (e1 - e0) * fx);
+                        *xy = lk.coords(t0 + (t1 - t0) * fx, e0 + (e1 - e0) * fx);
+                    }
+                    for (px, (column, r)) in row.iter_mut().zip(coords) {
+                        *px = encoder.encode(lookup(
+                            &lk.texels,
+                            lk.azimuth_count,
+                            lk.elevation_count,
+                            column,
+                            r,
+                        ));
                     }
                 }
             }
         });
-    Ok(pixels)
 }
 
 /// The same frame from the physical reference path, per pixel (slow; for comparisons).
@@ -479,7 +682,7 @@ pub fn render_reference(
                     .linear_srgb;
                 *out = [c[0] as f32, c[1] as f32, c[2] as f32];
                 if elevation > -(horizon.min(1.0).acos()) {
-                    add_sun_disc(out, d, sun_dir, cos_radius, scene);
+                    add_sun_disc(out, d, sun_dir, cos_radius, scene.sun_radiance);
                 }
             }
             Ok(())
@@ -491,6 +694,7 @@ pub fn render_reference(
 /// sRGB encoding, indexed by the float's exponent and top 10 mantissa bits (log spacing of
 /// 1/1024 per entry, < 0.1 code of error; no exp, pow or sqrt per pixel).
 pub struct DisplayCurve {
+    /// Codes per bin, then 255 (values ≥ `MAX_X`).
     table: Vec<u8>,
 }
 
@@ -499,6 +703,11 @@ impl DisplayCurve {
     const MIN_BITS: u32 = 0x3780_0000; // 2^-16
     const MAX_X: f32 = 16.0;
     const SHIFT: u32 = 13;
+
+    /// Index of the saturated entry (255), just past the bins.
+    fn saturated_index(&self) -> usize {
+        self.table.len() - 1
+    }
 
     pub fn new() -> Self {
         let n = ((Self::MAX_X.to_bits() - Self::MIN_BITS) >> Self::SHIFT) as usize;
@@ -510,6 +719,7 @@ impl DisplayCurve {
                 let x = (lo * hi).sqrt();
                 (255.0 * srgb_encode(tone_map(x)) + 0.5) as u8
             })
+            .chain([255])
             .collect();
         DisplayCurve { table }
     }
@@ -562,11 +772,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn block_interpolation_matches_the_exact_path() {
+    /// A sky map with structure in both directions, values 0.9–4.4.
+    fn synthetic_map() -> SkyMap {
         use crate::axes::TableAxes;
-        // A synthetic sky map with structure in both directions, seen at a real frame's
-        // pixel pitch (the interpolation error is quadratic in the block's angular size).
         let axes = TableAxes {
             altitude_count: 2,
             altitude_min_m: 0.0,
@@ -581,12 +789,19 @@ mod tests {
         let values = (0..64 * 64 * 3)
             .map(|i| 1.0 + ((i / 3) % 64) as f32 * 0.05 + ((i / 192) as f32 * 0.1).sin())
             .collect();
-        let map = SkyMap {
+        SkyMap {
             axes,
             altitude_m: 7000.0,
             sun_elevation_rad: 0.3,
             values,
-        };
+        }
+    }
+
+    #[test]
+    fn block_interpolation_matches_the_exact_path() {
+        // Seen at a real frame's pixel pitch (the interpolation error is quadratic in the
+        // block's angular size).
+        let map = synthetic_map();
         let scene = Scene {
             sun_elevation_rad: 0.3,
             sun_azimuth_rad: 0.2,
@@ -603,21 +818,11 @@ mod tests {
             };
             let fast = render_linear(&map, &scene, &camera).unwrap();
             let b = basis(&camera);
-            let (s, c) = (scene.sun_azimuth_rad as f32).sin_cos();
-            let lk = Lookup {
-                map: &map,
-                delta: axes.horizon_elevation_rad(7000.0) as f32,
-                columns: 63.0,
-                rows: 63.0,
-                cos_sun_az: c,
-                sin_sun_az: s,
-                sun_dir: sun_direction(&scene),
-                cos_radius: (SUN_ANGULAR_RADIUS_RAD as f32).cos(),
-            };
+            let lk = Lookup::new(&map, &scene, 1.0);
             let mut worst = 0.0f32;
             for y in 0..camera.height {
                 for x in 0..camera.width {
-                    let exact = lk.exact(camera.direction(&b, x, y).unwrap(), &scene);
+                    let exact = lk.exact(camera.direction(&b, x, y).unwrap());
                     for k in 0..3 {
                         worst = worst.max(
                             (fast[y * camera.width + x][k] - exact[k]).abs()
@@ -628,6 +833,46 @@ mod tests {
             }
             // 0.5 %: well under one 8-bit code; the largest errors sit on the horizon row.
             assert!(worst < 5e-3, "yaw {yaw} pitch {pitch}: {worst}");
+        }
+    }
+
+    #[test]
+    fn simd_display_matches_scalar() {
+        if !simd_available() {
+            eprintln!("no AVX2 on this CPU: the vector kernel is not used, nothing to compare");
+            return;
+        }
+        let map = synthetic_map();
+        let scene = Scene {
+            sun_elevation_rad: 0.3,
+            sun_azimuth_rad: 0.2,
+            sun_radiance: [1e4; 3],
+        };
+        let curve = DisplayCurve::new();
+        for (yaw, pitch, width) in [(0.0, 0.0, 1280), (2.0, 0.6, 1283), (-1.0, -0.4, 640)] {
+            let camera = Camera {
+                yaw_rad: yaw,
+                pitch_rad: pitch,
+                fov_rad: 1.2,
+                projection: Projection::Perspective,
+                width,
+                height: 361,
+            };
+            let (mut fast, mut slow) = (vec![], vec![]);
+            render_display_into(&map, &scene, &camera, 0.4, &curve, &mut fast).unwrap();
+            render_display_scalar_into(&map, &scene, &camera, 0.4, &curve, &mut slow).unwrap();
+            let mut differing = 0;
+            for (f, s) in fast.iter().zip(&slow) {
+                for c in 0..3 {
+                    // Rounding order differs (FMA), so a value on a bin edge may move one code.
+                    assert!(f[c].abs_diff(s[c]) <= 1, "yaw {yaw}: {f:?} vs {s:?}");
+                    differing += (f[c] != s[c]) as usize;
+                }
+            }
+            assert!(
+                differing * 1000 < fast.len() * 3,
+                "yaw {yaw}: {differing} codes differ"
+            );
         }
     }
 
