@@ -3,6 +3,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import zlib from 'node:zlib';
 import { readFileSync } from 'node:fs';
+import { execFileSync } from 'node:child_process';
 import {
   crc32, parseModel, halfToFloat, floatToHalf, interpolate, radianceAt, skyPercentile,
   azimuthFromF, azimuthToF, elevationFromF, elevationToF, horizonElevation,
@@ -96,6 +97,31 @@ test('a model written by the Rust CLI parses (when SKYSVD_TEST_MODEL is set)', {
   const it = interpolate(m, 1000, 30);
   const zen = radianceAt(m, it, 1000, Math.PI / 2, Math.PI / 2);
   assert.ok(zen[2] > 0, 'zenith radiance is positive');
+});
+
+test('the viewer decodes a CLI model to the radiance `skysvd query --model` gives', { skip: !(process.env.SKYSVD_TEST_MODEL && process.env.SKYSVD_BIN) }, () => {
+  const path = process.env.SKYSVD_TEST_MODEL;
+  const m = parseModel(new Uint8Array(readFileSync(path)));
+  assert.equal(m.header.precision, 'q8', 'the compress default stores 8-bit terms');
+  // Deterministic points over every axis, off the grid.
+  const rows = [];
+  for (let i = 0; i < 240; i++) {
+    const f = (k) => ((i * [0.618034, 0.414214, 0.732051, 0.236068][k]) % 1);
+    rows.push([20000 * f(0) ** 2, -10 + 100 * f(1), 360 * f(2), -80 + 169 * f(3)]);
+  }
+  const csv = ['altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg', ...rows.map((r) => r.join(','))].join('\n');
+  const out = execFileSync(process.env.SKYSVD_BIN, ['query', '--model', path, '-q'], { input: csv }).toString().trim().split('\n');
+  assert.equal(out.length, rows.length + 1);
+  const DEG = Math.PI / 180;
+  rows.forEach(([h, sun, az, el], i) => {
+    const want = out[i + 1].split(',').slice(4, 7).map(Number);
+    const got = radianceAt(m, interpolate(m, h, sun), h, az * DEG, el * DEG);
+    const scale = Math.max(...want.map(Math.abs), 1e-12);
+    for (let c = 0; c < 3; c++) {
+      // f32 sums and a fast pow in Rust, doubles in JS.
+      assert.ok(Math.abs(got[c] - want[c]) <= 2e-3 * scale, `row ${i} channel ${c}: ${got[c]} vs ${want[c]}`);
+    }
+  });
 });
 
 const expectError = (bytes, re) => {

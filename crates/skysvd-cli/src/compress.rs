@@ -24,9 +24,12 @@ pub struct CompressArgs {
     /// Keep exactly this many terms instead of choosing the smallest meeting --max-error.
     #[arg(long)]
     terms: Option<usize>,
-    /// Storage precision of the factors.
-    #[arg(long, default_value = "f16")]
+    /// Storage precision of the factors: q8 (leading terms f16, the rest 8-bit), f16 or f32.
+    #[arg(long, default_value = "q8")]
     precision: String,
+    /// Largest model file to choose, bytes (0: no limit); ignored with --terms.
+    #[arg(long, default_value_t = skysvd::compress::PAPER_MODEL_BYTES)]
+    max_bytes: usize,
     /// What the SVD factors: gamma (radiance^(1/2.4), default), log, or linear (the paper's).
     #[arg(long, default_value = "gamma")]
     transform: String,
@@ -61,6 +64,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
         terms: args.terms,
         precision: Precision::parse(&args.precision)?,
         transform: Transform::parse(&args.transform)?,
+        max_bytes: (args.max_bytes > 0).then_some(args.max_bytes),
         ..CompressSettings::default()
     };
     if args.terms == Some(0) {
@@ -82,8 +86,13 @@ pub fn run(args: CompressArgs) -> Result<()> {
     print_errors(chosen);
     eprintln!("phases: {}", bars.summary());
     if !report.met_target {
+        let limit = if report.capped_by_bytes {
+            format!(" (the most that fit --max-bytes {})", args.max_bytes)
+        } else {
+            String::new()
+        };
         eprintln!(
-            "warning: {} terms do not meet --max-error {}",
+            "warning: {} terms{limit} do not meet --max-error {}",
             model.terms, args.max_error
         );
     }

@@ -24,6 +24,10 @@ pub struct QueryArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+    /// Answer from this compressed model (.skysvd) instead of the physical reference: its
+    /// linear sRGB radiance, clamped to its axes as at run time.
+    #[arg(long, conflicts_with_all = ["atmosphere", "orders", "wavelengths"])]
+    model: Option<std::path::PathBuf>,
 }
 
 const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg";
@@ -86,6 +90,9 @@ pub fn run(args: QueryArgs) -> Result<()> {
         Some(path) => std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?,
     };
     let rows = parse_rows(&text)?;
+    if let Some(path) = &args.model {
+        return query_model(path, &rows);
+    }
     let mut config = AtmosphereConfig::load(&args.atmosphere)?;
     if let Some(orders) = args.orders {
         if orders > 200 {
@@ -158,6 +165,39 @@ pub fn run(args: QueryArgs) -> Result<()> {
             )?;
         }
         writeln!(out)?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+/// The model's answer per row (r, g, b and luminance, as for the reference).
+fn query_model(path: &std::path::Path, rows: &[(usize, [String; 4], View)]) -> Result<()> {
+    use skysvd::spectrum::{LUMINOUS_EFFICACY_LM_PER_W, SRGB_LUMINANCE_WEIGHTS};
+    let model = skysvd::model::SkyModel::load(path)?;
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?;
+    for (_, fields, v) in rows {
+        let c = model.radiance(
+            v.altitude_m,
+            v.sun_elevation_rad,
+            v.view_azimuth_rad,
+            v.view_elevation_rad,
+        );
+        let luminance: f64 = SRGB_LUMINANCE_WEIGHTS
+            .iter()
+            .zip(&c)
+            .map(|(w, v)| w * *v as f64)
+            .sum::<f64>()
+            * LUMINOUS_EFFICACY_LM_PER_W;
+        writeln!(
+            out,
+            "{},{:.6e},{:.6e},{:.6e},{luminance:.6e}",
+            fields.join(","),
+            c[0],
+            c[1],
+            c[2]
+        )?;
     }
     out.flush()?;
     Ok(())

@@ -23,8 +23,9 @@ pub struct ViewArgs {
     rebuild: bool,
 }
 
-/// Terms of the built-in model.
-pub const BUILTIN_TERMS: usize = 22;
+/// Changes whenever the bake or compression changes what they make (2: q8 factors within
+/// 800 KB), so a cached model from an older build is not reused.
+const MODEL_REVISION: u32 = 2;
 
 /// Where the built-in model is cached: `$XDG_CACHE_HOME/skysvd` (or the platform's cache
 /// directory; `SKYSVD_CACHE_DIR` overrides it).
@@ -38,8 +39,10 @@ pub fn cache_dir() -> PathBuf {
 /// The cached built-in model's bytes, rebuilding it when absent, unreadable or corrupt.
 pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     let dir = cache_dir();
-    // The version in the name changes whenever the bake or compression changes what they make.
-    let path = dir.join(format!("earth-v{}.skysvd", env!("CARGO_PKG_VERSION")));
+    let path = dir.join(format!(
+        "earth-v{}-{MODEL_REVISION}.skysvd",
+        env!("CARGO_PKG_VERSION")
+    ));
     if !rebuild {
         if let Ok(bytes) = std::fs::read(&path) {
             match SkyModel::from_bytes(&path.display().to_string(), bytes.clone()) {
@@ -69,9 +72,10 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     };
     let bars = Bars::new(false);
     let (table, _, _) = bake_table(&args, &bars)?;
-    // 22 terms: the most that fit the paper's 800 KB budget at f16 (787 604 bytes).
+    // The compress defaults (gamma, q8) with as many terms as fit the paper's 800 KB; the
+    // error curve is for `skysvd eval`, not needed here.
     let settings = CompressSettings {
-        terms: Some(BUILTIN_TERMS),
+        measure_errors: false,
         ..CompressSettings::default()
     };
     let (model, _) = compress(&table, &settings, &bars)?;

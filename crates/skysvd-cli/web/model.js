@@ -161,9 +161,11 @@ export function horizonElevation(R, h) {
 export function azimuthFromF(f) {
   return (Math.PI * (f + f * f)) / 2;
 }
-/** Relative azimuth |theta| in [0, pi] -> f in [0,1]. */
+/** Relative azimuth (any angle, folded into [0, pi] by the mirror symmetry) -> f in [0,1]. */
 export function azimuthToF(theta) {
-  return (-1 + Math.sqrt(1 + (8 * clamp(Math.abs(theta), 0, Math.PI)) / Math.PI)) / 2;
+  const a = ((theta % (2 * Math.PI)) + 2 * Math.PI) % (2 * Math.PI);
+  const folded = a > Math.PI ? 2 * Math.PI - a : a;
+  return (-1 + Math.sqrt(1 + (8 * clamp(folded, 0, Math.PI)) / Math.PI)) / 2;
 }
 /** Sky-map elevation: f in [0,1] -> elevation (radians) for horizon elevation delta. */
 export function elevationFromF(f, delta) {
@@ -192,7 +194,7 @@ export function lerpIndex(x, count) {
 // ---------------------------------------------------------------------------
 // Parsing and validation
 
-const DTYPE_SIZE = { f16: 2, f32: 4 };
+const DTYPE_SIZE = { u8: 1, f16: 2, f32: 4 };
 
 function isFiniteNumber(x) {
   return typeof x === 'number' && Number.isFinite(x);
@@ -207,6 +209,8 @@ function readBlock(view, spec, name) {
   let raw = null;
   if (spec.dtype === 'f32') {
     for (let i = 0; i < n; i++) out[i] = view.getFloat32(spec.offset + 4 * i, true);
+  } else if (spec.dtype === 'u8') {
+    for (let i = 0; i < n; i++) out[i] = view.getUint8(spec.offset + i);
   } else {
     raw = new Uint16Array(n);
     const tab = halfTable();
@@ -305,17 +309,29 @@ export function parseModel(input) {
   need(['linear', 'log', 'gamma'].includes(transform), `transform ${JSON.stringify(header.transform)} is not linear, log or gamma`);
   need(L <= 1024, 'terms must not exceed 1024');
 
+  // q8 (docs/formats.md): the first float_terms terms as floats, the rest 8-bit codes.
+  const precision = header.precision;
+  need(['q8', 'f16', 'f32'].includes(precision), `precision ${JSON.stringify(precision)} is not q8, f16 or f32`);
+  const F = precision === 'q8' ? Math.min(4, L) : L;
+  need(header.float_terms === undefined || header.float_terms === F, `float_terms ${JSON.stringify(header.float_terms)} should be ${F} for ${precision}`);
+  const Q = L - F;
+
   const A = alt.count;
   const S = sun.count;
   const E = sm.elevation_count;
   const Z = sm.azimuth_count;
   const expected = {
     row_scale: [A, S],
-    s: [A, S, L],
-    t: [L, E, Z, 3],
+    s: [A, S, F],
+    t: [F, E, Z, 3],
     column_scale: [E, Z, 3],
     sun_transmittance: [A, S, 3],
   };
+  if (Q > 0) {
+    expected.s_q8 = [A, S, Q];
+    expected.t_q8 = [Q, E, Z, 3];
+    expected.q8_codes = [Q, 4];
+  }
   const blocks = header.blocks;
   need(blocks && typeof blocks === 'object', 'blocks missing');
   const dataStart = 16 + headerBytes;
@@ -344,8 +360,29 @@ export function parseModel(input) {
   for (let i = 0; i < rowScale.length; i++) {
     if (rowScale[i] < 0) throw new ModelError(`block "row_scale" has a negative value at element ${i}`);
   }
-  const sBlk = readBlock(view, blocks.s, 's');
-  const tBlk = readBlock(view, blocks.t, 't');
+  let sBlk = readBlock(view, blocks.s, 's');
+  let tBlk = readBlock(view, blocks.t, 't');
+  if (Q > 0) {
+    // Decode value = offset + step * code per term and merge with the float terms.
+    const codes = readBlock(view, blocks.q8_codes, 'q8_codes').data;
+    const sq = readBlock(view, blocks.s_q8, 's_q8').data;
+    const tq = readBlock(view, blocks.t_q8, 't_q8').data;
+    const rows = A * S;
+    const cols = E * Z * 3;
+    const s = new Float32Array(rows * L);
+    for (let r = 0; r < rows; r++) {
+      for (let k = 0; k < F; k++) s[r * L + k] = sBlk.data[r * F + k];
+      for (let q = 0; q < Q; q++) s[r * L + F + q] = codes[4 * q] + codes[4 * q + 1] * sq[r * Q + q];
+    }
+    const t = new Float32Array(L * cols);
+    t.set(tBlk.data);
+    for (let q = 0; q < Q; q++) {
+      const [offset, step] = [codes[4 * q + 2], codes[4 * q + 3]];
+      for (let c = 0; c < cols; c++) t[(F + q) * cols + c] = offset + step * tq[q * cols + c];
+    }
+    sBlk = { data: s, raw: null };
+    tBlk = { data: t, raw: null };
+  }
   const columnScale = readBlock(view, blocks.column_scale, 'column_scale').data;
   const sunT = readBlock(view, blocks.sun_transmittance, 'sun_transmittance').data;
 

@@ -207,6 +207,9 @@ mod tests {
     }
 }
 
+/// The paper's model size, bytes (~800 KB): the default budget of a model file.
+pub const PAPER_MODEL_BYTES: usize = 800_000;
+
 /// How to compress.
 #[derive(Debug, Clone, Copy)]
 pub struct CompressSettings {
@@ -218,6 +221,11 @@ pub struct CompressSettings {
     pub transform: Transform,
     /// Most terms considered when choosing.
     pub max_terms: usize,
+    /// Largest model file considered when choosing, bytes (`None`: no limit).
+    pub max_bytes: Option<usize>,
+    /// Measure the error of every term count (the slow part). Off, the report's curve and
+    /// term map are empty and L is `terms`, else the most that fit `max_bytes`.
+    pub measure_errors: bool,
 }
 
 impl Default for CompressSettings {
@@ -225,9 +233,11 @@ impl Default for CompressSettings {
         CompressSettings {
             max_code_error: 1.0,
             terms: None,
-            precision: crate::model::Precision::F16,
+            precision: crate::model::Precision::Q8,
             transform: Transform::Gamma,
-            max_terms: 32,
+            max_terms: 64,
+            max_bytes: Some(PAPER_MODEL_BYTES),
+            measure_errors: true,
         }
     }
 }
@@ -242,6 +252,8 @@ pub struct CompressReport {
     pub singular_values: Vec<f64>,
     /// Whether the chosen model meets `max_code_error`.
     pub met_target: bool,
+    /// Whether the byte budget (not the term limit) capped the terms tried.
+    pub capped_by_bytes: bool,
 }
 
 /// Compresses an RGB table into a model: SVD, then the smallest L meeting the target.
@@ -281,15 +293,16 @@ pub fn compress(
     let mut s = vec![0.0f32; normalised.rows * k];
     for r in 0..normalised.rows {
         for j in 0..k {
-            s[r * k + j] = p.round((factors.s[(r, j)] / balance) as f32);
+            s[r * k + j] = (factors.s[(r, j)] / balance) as f32;
         }
     }
     let mut t = vec![0.0f32; k * cols];
     for j in 0..k {
         for c in 0..cols {
-            t[j * cols + c] = p.round((factors.t[(j, c)] * balance) as f32);
+            t[j * cols + c] = (factors.t[(j, c)] * balance) as f32;
         }
     }
+    let quantisers = p.round_factors(&mut s, &mut t, k);
     let full = SkyModel {
         axes: table.axes,
         top_radius_m: table.top_radius_m,
@@ -301,6 +314,7 @@ pub fn compress(
         row_scale: normalised.row_scale.iter().map(|v| *v as f32).collect(),
         s,
         t,
+        quantisers,
         column_scale: normalised
             .column_scale
             .iter()
@@ -317,17 +331,45 @@ pub fn compress(
             table.toa_irradiance[2],
         ],
     };
+    // Without --terms, only term counts whose file fits the budget are candidates (sizes
+    // follow from the shapes alone, before any error is measured).
+    let fitting = match (settings.terms, settings.max_bytes) {
+        (None, Some(budget)) => (1..=k)
+            .take_while(|l| crate::eval::truncated(&full, *l).to_bytes().len() <= budget)
+            .last()
+            .ok_or_else(|| {
+                Error::invalid(
+                    "max bytes",
+                    format!("{budget} bytes cannot hold even a 1-term model of this table"),
+                )
+            })?,
+        _ => k,
+    };
+    let full = crate::eval::truncated(&full, fitting);
+    if !settings.measure_errors {
+        let chosen = settings.terms.map_or(fitting, |l| l.min(fitting));
+        return Ok((
+            crate::eval::truncated(&full, chosen),
+            CompressReport {
+                curve: vec![],
+                term_map: vec![],
+                singular_values: factors.singular_values,
+                met_target: false,
+                capped_by_bytes: fitting < k,
+            },
+        ));
+    }
     progress.phase("errors by terms", 1);
     let exposures = crate::eval::exposures(table);
     let (curve, term_map) =
         crate::eval::errors_by_terms(table, &full, &exposures, settings.max_code_error);
     progress.advance(1);
     let chosen = match settings.terms {
-        Some(l) => l.min(k),
+        Some(l) => l.min(fitting),
         None => curve
             .iter()
             .find(|e| e.fixed_max_code_error < settings.max_code_error)
-            .map_or(k, |e| e.terms),
+            .map_or(fitting, |e| e.terms),
     };
     let met_target = curve[chosen - 1].fixed_max_code_error < settings.max_code_error;
     let model = crate::eval::truncated(&full, chosen);
@@ -338,6 +380,7 @@ pub fn compress(
             term_map,
             singular_values: factors.singular_values,
             met_target,
+            capped_by_bytes: fitting < k,
         },
     ))
 }

@@ -232,6 +232,7 @@ impl Container {
             )));
         }
         let elem = match dtype {
+            "u8" => 1,
             "f16" => 2,
             _ => 4,
         };

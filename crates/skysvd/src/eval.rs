@@ -202,6 +202,8 @@ pub fn truncated(model: &SkyModel, terms: usize) -> SkyModel {
             .flat_map(|row| row[..terms].iter().copied())
             .collect(),
         t: model.t[..terms * cols].to_vec(),
+        quantisers: model.quantisers[..terms.saturating_sub(model.precision.float_terms(terms))]
+            .to_vec(),
         ..model.clone()
     }
 }

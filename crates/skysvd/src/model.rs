@@ -33,6 +33,55 @@ pub const MODEL_VERSION: u32 = 1;
 pub enum Precision {
     F16,
     F32,
+    /// The first [`Q8_LEAD_TERMS`] terms in f16, every later term as 8-bit codes with its own
+    /// offset and step (s and t each); scales and transmittance in f16. Twice the terms of f16
+    /// in the same bytes, at the same error (docs/error.md).
+    Q8,
+}
+
+/// Terms a q8 model keeps in f16: the leading terms carry most of every sky, and 8 bits of
+/// them would show (a code's worth of noise over much of the table); later terms are small
+/// corrections whose 8-bit rounding stays far below their own truncation error.
+pub const Q8_LEAD_TERMS: usize = 4;
+
+/// An affine 8-bit code: value = offset + step · code, code in 0..=255.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quantiser {
+    pub offset: f32,
+    pub step: f32,
+}
+
+impl Quantiser {
+    /// The code spanning `values` from their minimum to their maximum.
+    pub fn fit(values: impl Iterator<Item = f32>) -> Self {
+        let (lo, hi) = values.fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        if lo > hi {
+            return Quantiser {
+                offset: 0.0,
+                step: 1.0,
+            };
+        }
+        let step = (hi - lo) / 255.0;
+        Quantiser {
+            offset: lo,
+            step: if step > 0.0 { step } else { 1.0 },
+        }
+    }
+    #[inline]
+    pub fn code(&self, v: f32) -> u8 {
+        ((v - self.offset) / self.step).round().clamp(0.0, 255.0) as u8
+    }
+    #[inline]
+    pub fn value(&self, code: u8) -> f32 {
+        self.offset + self.step * code as f32
+    }
+}
+
+/// The two codes of one q8 term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TermQuantisers {
+    pub s: Quantiser,
+    pub t: Quantiser,
 }
 
 impl Precision {
@@ -40,9 +89,10 @@ impl Precision {
         match s {
             "f16" => Ok(Precision::F16),
             "f32" => Ok(Precision::F32),
+            "q8" => Ok(Precision::Q8),
             _ => Err(Error::invalid(
                 "precision",
-                format!("'{s}' (expected f16 or f32)"),
+                format!("'{s}' (expected q8, f16 or f32)"),
             )),
         }
     }
@@ -50,21 +100,65 @@ impl Precision {
         match self {
             Precision::F16 => "f16",
             Precision::F32 => "f32",
+            Precision::Q8 => "q8",
         }
     }
-    /// Rounds a value to what the file will hold.
+    /// The float type of the blocks stored as floats (all but a q8 model's 8-bit terms).
+    fn float_dtype(&self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F16 | Precision::Q8 => "f16",
+        }
+    }
+    /// Rounds a value of a float block to what the file will hold.
     #[inline]
     pub fn round(&self, v: f32) -> f32 {
         match self {
-            Precision::F16 => half::f16::from_f32(v).to_f32(),
+            Precision::F16 | Precision::Q8 => half::f16::from_f32(v).to_f32(),
             Precision::F32 => v,
         }
     }
     fn bytes(&self, v: &[f32]) -> Vec<u8> {
         match self {
-            Precision::F16 => container::f16_bytes(v),
+            Precision::F16 | Precision::Q8 => container::f16_bytes(v),
             Precision::F32 => container::f32_bytes(v),
         }
+    }
+    /// Terms stored as floats out of `terms`.
+    pub fn float_terms(&self, terms: usize) -> usize {
+        match self {
+            Precision::Q8 => terms.min(Q8_LEAD_TERMS),
+            Precision::F16 | Precision::F32 => terms,
+        }
+    }
+    /// Rounds factors s (`[row][term]`, `terms` wide) and t (`[term][column]`) to what the file
+    /// will hold; returns the codes of a q8 model's 8-bit terms (empty otherwise).
+    pub fn round_factors(&self, s: &mut [f32], t: &mut [f32], terms: usize) -> Vec<TermQuantisers> {
+        let lead = self.float_terms(terms);
+        let cols = t.len() / terms.max(1);
+        for row in s.chunks_exact_mut(terms) {
+            for v in &mut row[..lead] {
+                *v = self.round(*v);
+            }
+        }
+        for v in &mut t[..lead * cols] {
+            *v = self.round(*v);
+        }
+        (lead..terms)
+            .map(|k| {
+                let q = TermQuantisers {
+                    s: Quantiser::fit(s.chunks_exact(terms).map(|row| row[k])),
+                    t: Quantiser::fit(t[k * cols..(k + 1) * cols].iter().copied()),
+                };
+                for row in s.chunks_exact_mut(terms) {
+                    row[k] = q.s.value(q.s.code(row[k]));
+                }
+                for v in &mut t[k * cols..(k + 1) * cols] {
+                    *v = q.t.value(q.t.code(*v));
+                }
+                q
+            })
+            .collect()
     }
 }
 
@@ -148,6 +242,8 @@ pub struct SkyModel {
     pub s: Vec<f32>,
     /// `[term][elevation row][azimuth column][channel]`.
     pub t: Vec<f32>,
+    /// A q8 model's codes of terms `Q8_LEAD_TERMS..terms` (s and t hold their decoded values).
+    pub quantisers: Vec<TermQuantisers>,
     /// `[elevation row][azimuth column][channel]`.
     pub column_scale: Vec<f32>,
     /// `[altitude][sun][channel]`.
@@ -275,6 +371,10 @@ impl SkyModel {
         );
         h.insert("terms".into(), json!(self.terms));
         h.insert("precision".into(), json!(self.precision.name()));
+        h.insert(
+            "float_terms".into(),
+            json!(self.precision.float_terms(self.terms)),
+        );
         h.insert("transform".into(), json!(self.transform.name()));
         h
     }
@@ -289,43 +389,77 @@ impl SkyModel {
             a.azimuth_count,
             self.terms,
         );
-        container::encode(
-            MODEL_MAGIC,
-            MODEL_VERSION,
-            self.header(),
-            &[
+        let (lead, cols) = (p.float_terms(l), self.columns());
+        let float = |name, shape, values: &[f32]| Block {
+            name,
+            dtype: p.float_dtype(),
+            shape,
+            bytes: p.bytes(values),
+        };
+        let lead_s: Vec<f32> = self
+            .s
+            .chunks_exact(l)
+            .flat_map(|row| row[..lead].iter().copied())
+            .collect();
+        let mut blocks = vec![
+            Block {
+                name: "row_scale",
+                dtype: "f32",
+                shape: vec![na, ns],
+                bytes: container::f32_bytes(&self.row_scale),
+            },
+            float("s", vec![na, ns, lead], &lead_s),
+            float("t", vec![lead, ne, nz, 3], &self.t[..lead * cols]),
+            float("column_scale", vec![ne, nz, 3], &self.column_scale),
+            float(
+                "sun_transmittance",
+                vec![na, ns, 3],
+                &self.sun_transmittance,
+            ),
+        ];
+        let q = &self.quantisers;
+        if !q.is_empty() {
+            let s_codes = self
+                .s
+                .chunks_exact(l)
+                .flat_map(|row| q.iter().zip(&row[lead..]).map(|(q, v)| q.s.code(*v)))
+                .collect();
+            let t_codes = q
+                .iter()
+                .enumerate()
+                .flat_map(|(i, q)| {
+                    let k = lead + i;
+                    self.t[k * cols..(k + 1) * cols]
+                        .iter()
+                        .map(|v| q.t.code(*v))
+                })
+                .collect();
+            let params: Vec<f32> = q
+                .iter()
+                .flat_map(|q| [q.s.offset, q.s.step, q.t.offset, q.t.step])
+                .collect();
+            blocks.extend([
                 Block {
-                    name: "row_scale",
+                    name: "s_q8",
+                    dtype: "u8",
+                    shape: vec![na, ns, q.len()],
+                    bytes: s_codes,
+                },
+                Block {
+                    name: "t_q8",
+                    dtype: "u8",
+                    shape: vec![q.len(), ne, nz, 3],
+                    bytes: t_codes,
+                },
+                Block {
+                    name: "q8_codes",
                     dtype: "f32",
-                    shape: vec![na, ns],
-                    bytes: container::f32_bytes(&self.row_scale),
+                    shape: vec![q.len(), 4],
+                    bytes: container::f32_bytes(&params),
                 },
-                Block {
-                    name: "s",
-                    dtype: p.name(),
-                    shape: vec![na, ns, l],
-                    bytes: p.bytes(&self.s),
-                },
-                Block {
-                    name: "t",
-                    dtype: p.name(),
-                    shape: vec![l, ne, nz, 3],
-                    bytes: p.bytes(&self.t),
-                },
-                Block {
-                    name: "column_scale",
-                    dtype: p.name(),
-                    shape: vec![ne, nz, 3],
-                    bytes: p.bytes(&self.column_scale),
-                },
-                Block {
-                    name: "sun_transmittance",
-                    dtype: p.name(),
-                    shape: vec![na, ns, 3],
-                    bytes: p.bytes(&self.sun_transmittance),
-                },
-            ],
-        )
+            ]);
+        }
+        container::encode(MODEL_MAGIC, MODEL_VERSION, self.header(), &blocks)
     }
 
     /// Writes atomically (temp file, then rename).
@@ -357,7 +491,7 @@ impl SkyModel {
         let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or(""))
             .map_err(|e| c.error(e.to_string()))?;
         let block = |name: &str, shape: &[usize]| match precision {
-            Precision::F16 => c.f16_block(name, shape),
+            Precision::F16 | Precision::Q8 => c.f16_block(name, shape),
             Precision::F32 => c.f32_block(name, shape),
         };
         let (na, ns, ne, nz) = (
@@ -383,9 +517,47 @@ impl SkyModel {
         if row_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("row_scale holds negative values"));
         }
+        let (lead, cols) = (precision.float_terms(terms), ne * nz * 3);
+        let mut s = block("s", &[na, ns, lead])?;
+        let mut t = block("t", &[lead, ne, nz, 3])?;
+        let mut quantisers = vec![];
+        if lead < terms {
+            let q = terms - lead;
+            let params = c.f32_block("q8_codes", &[q, 4])?;
+            quantisers = params
+                .chunks_exact(4)
+                .map(|p| TermQuantisers {
+                    s: Quantiser {
+                        offset: p[0],
+                        step: p[1],
+                    },
+                    t: Quantiser {
+                        offset: p[2],
+                        step: p[3],
+                    },
+                })
+                .collect();
+            let s_codes = c.block("s_q8", "u8", &[na, ns, q])?;
+            s = s
+                .chunks_exact(lead)
+                .zip(s_codes.chunks_exact(q))
+                .flat_map(|(floats, codes)| {
+                    let decoded = quantisers.iter().zip(codes).map(|(q, c)| q.s.value(*c));
+                    floats.iter().copied().chain(decoded).collect::<Vec<_>>()
+                })
+                .collect();
+            let t_codes = c.block("t_q8", "u8", &[q, ne, nz, 3])?;
+            t.extend(
+                t_codes
+                    .chunks_exact(cols)
+                    .zip(&quantisers)
+                    .flat_map(|(codes, q)| codes.iter().map(|c| q.t.value(*c))),
+            );
+        }
         Ok(SkyModel {
-            s: block("s", &[na, ns, terms])?,
-            t: block("t", &[terms, ne, nz, 3])?,
+            s,
+            t,
+            quantisers,
             column_scale: block("column_scale", &[ne, nz, 3])?,
             sun_transmittance: block("sun_transmittance", &[na, ns, 3])?,
             row_scale,
@@ -453,5 +625,27 @@ mod tests {
         }
         assert_eq!(super::pow_2_4(-1.0), 0.0);
         assert_eq!(super::pow_2_4(f32::NAN), 0.0);
+    }
+
+    #[test]
+    fn quantiser_spans_its_values_to_half_a_step() {
+        let values: Vec<f32> = (0..1000)
+            .map(|i| (i as f32 * 0.37).sin() * 3.0 - 1.0)
+            .collect();
+        let q = super::Quantiser::fit(values.iter().copied());
+        for v in &values {
+            let decoded = q.value(q.code(*v));
+            assert!(
+                (decoded - v).abs() <= 0.5 * q.step * 1.0001,
+                "{v} -> {decoded}"
+            );
+            // Decoded values are fixed points (the file round trip is exact).
+            assert_eq!(q.value(q.code(decoded)), decoded);
+        }
+        // Constant or empty inputs still give a usable code.
+        let flat = super::Quantiser::fit([2.5f32; 4].into_iter());
+        assert_eq!(flat.value(flat.code(2.5)), 2.5);
+        let empty = super::Quantiser::fit(std::iter::empty());
+        assert!(empty.step > 0.0);
     }
 }

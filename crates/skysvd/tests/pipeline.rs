@@ -236,3 +236,71 @@ fn runtime_clamps_and_never_returns_nan() {
         assert!(m.sun_radiance(h, s).iter().all(|v| v.is_finite()));
     }
 }
+
+#[test]
+fn q8_matches_f16_at_half_the_bytes_per_term() {
+    let (f16, f16_report) = compress(
+        table(),
+        &CompressSettings {
+            terms: Some(16),
+            precision: Precision::F16,
+            ..CompressSettings::default()
+        },
+        &Silent,
+    )
+    .unwrap();
+    let (q8, q8_report) = compress(
+        table(),
+        &CompressSettings {
+            terms: Some(16),
+            ..CompressSettings::default()
+        },
+        &Silent,
+    )
+    .unwrap();
+    assert_eq!(q8.precision, Precision::Q8);
+    let (e16, e8) = (&f16_report.curve[15], &q8_report.curve[15]);
+    eprintln!("16 terms: f16 {e16:?}\n          q8 {e8:?}");
+    // The 8-bit rounding of terms 5..16 adds little to their truncation error.
+    assert!(e8.relative_rms_error < 1.1 * e16.relative_rms_error);
+    assert!(e8.adaptive_max_code_error < e16.adaptive_max_code_error + 0.5);
+    assert!(e8.fixed_max_code_error < e16.fixed_max_code_error + 0.5);
+    // Per 8-bit term: one byte per value instead of two.
+    let per_term = |m: &SkyModel| {
+        (skysvd::eval::truncated(m, 16).to_bytes().len()
+            - skysvd::eval::truncated(m, 15).to_bytes().len()) as f64
+    };
+    let ratio = per_term(&q8) / per_term(&f16);
+    assert!((0.45..0.55).contains(&ratio), "{ratio}");
+}
+
+#[test]
+fn byte_budget_caps_the_terms() {
+    let budget = 20_000;
+    let settings = CompressSettings {
+        max_bytes: Some(budget),
+        ..CompressSettings::default()
+    };
+    let (m, report) = compress(table(), &settings, &Silent).unwrap();
+    assert!(report.capped_by_bytes);
+    assert!(m.to_bytes().len() <= budget);
+    // One more term would not have fit.
+    let (more, _) = compress(
+        table(),
+        &CompressSettings {
+            terms: Some(m.terms + 1),
+            max_bytes: None,
+            measure_errors: false,
+            ..settings
+        },
+        &Silent,
+    )
+    .unwrap();
+    assert!(more.to_bytes().len() > budget, "{} terms", m.terms);
+    let tiny = CompressSettings {
+        max_bytes: Some(100),
+        ..settings
+    };
+    let err = compress(table(), &tiny, &Silent).unwrap_err().to_string();
+    assert!(err.contains("100 bytes"), "{err}");
+}
