@@ -33,6 +33,9 @@ pub struct CompressArgs {
     /// What the SVD factors: gamma (radiance^(1/2.4), default), log, or linear (the paper's).
     #[arg(long, default_value = "gamma")]
     transform: String,
+    /// Skip the reweighted second SVD that evens out the worst errors across skies.
+    #[arg(long)]
+    no_row_weights: bool,
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -65,6 +68,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
         precision: Precision::parse(&args.precision)?,
         transform: Transform::parse(&args.transform)?,
         max_bytes: (args.max_bytes > 0).then_some(args.max_bytes),
+        equalise_rows: !args.no_row_weights,
         ..CompressSettings::default()
     };
     if args.terms == Some(0) {

@@ -226,6 +226,9 @@ pub struct CompressSettings {
     /// Measure the error of every term count (the slow part). Off, the report's curve and
     /// term map are empty and L is `terms`, else the most that fit `max_bytes`.
     pub measure_errors: bool,
+    /// Reweight the rows once toward even worst-case errors at the target L (`terms`, else the
+    /// most that fit `max_bytes`).
+    pub equalise_rows: bool,
 }
 
 impl Default for CompressSettings {
@@ -238,6 +241,7 @@ impl Default for CompressSettings {
             max_terms: 64,
             max_bytes: Some(PAPER_MODEL_BYTES),
             measure_errors: true,
+            equalise_rows: true,
         }
     }
 }
@@ -256,44 +260,25 @@ pub struct CompressReport {
     pub capped_by_bytes: bool,
 }
 
-/// Compresses an RGB table into a model: SVD, then the smallest L meeting the target.
-pub fn compress(
+/// The model of a factorisation (of the normalised matrix with rows multiplied by `weights`,
+/// which the s factors divide out), rounded to its storage precision.
+fn model_from_factors(
     table: &SkyTable,
+    normalised: &Normalised,
+    factors: &Factors,
+    weights: Option<&[f64]>,
     settings: &CompressSettings,
-    progress: &dyn crate::progress::Progress,
-) -> Result<(crate::model::SkyModel, CompressReport)> {
-    use crate::model::SkyModel;
-    if table.channels != crate::table::ChannelSet::Rgb {
-        return Err(Error::invalid(
-            "table",
-            "compress needs an rgb table (bake with --channels rgb)",
-        ));
-    }
-    if !(settings.max_code_error.is_finite() && settings.max_code_error > 0.0) {
-        return Err(Error::invalid(
-            "max error",
-            format!("{} codes must be positive", settings.max_code_error),
-        ));
-    }
-    let normalised = normalise(table, settings.transform);
-    let rank = normalised.rows.min(normalised.cols);
-    let max_terms = settings
-        .terms
-        .unwrap_or(settings.max_terms)
-        .max(1)
-        .min(rank);
-    progress.phase("svd", 1);
-    let factors = randomized_svd(&normalised.matrix, max_terms, 16, 3)?;
-    progress.advance(1);
-    // Balance the factors (t ~ O(1)) so both sit well inside f16's range.
+) -> crate::model::SkyModel {
+    // Scale the factors so t ~ O(1) and both sit well inside f16's range.
     let balance = (normalised.cols as f64).sqrt();
     let p = settings.precision;
     let cols = normalised.cols;
     let k = factors.singular_values.len();
     let mut s = vec![0.0f32; normalised.rows * k];
     for r in 0..normalised.rows {
+        let w = weights.map_or(1.0, |w| w[r]);
         for j in 0..k {
-            s[r * k + j] = (factors.s[(r, j)] / balance) as f32;
+            s[r * k + j] = (factors.s[(r, j)] / (balance * w)) as f32;
         }
     }
     let mut t = vec![0.0f32; k * cols];
@@ -303,7 +288,7 @@ pub fn compress(
         }
     }
     let quantisers = p.round_factors(&mut s, &mut t, k);
-    let full = SkyModel {
+    crate::model::SkyModel {
         axes: table.axes,
         top_radius_m: table.top_radius_m,
         terms: k,
@@ -330,7 +315,39 @@ pub fn compress(
             table.toa_irradiance[1],
             table.toa_irradiance[2],
         ],
-    };
+    }
+}
+
+/// Compresses an RGB table into a model: SVD, then the smallest L meeting the target.
+pub fn compress(
+    table: &SkyTable,
+    settings: &CompressSettings,
+    progress: &dyn crate::progress::Progress,
+) -> Result<(crate::model::SkyModel, CompressReport)> {
+    if table.channels != crate::table::ChannelSet::Rgb {
+        return Err(Error::invalid(
+            "table",
+            "compress needs an rgb table (bake with --channels rgb)",
+        ));
+    }
+    if !(settings.max_code_error.is_finite() && settings.max_code_error > 0.0) {
+        return Err(Error::invalid(
+            "max error",
+            format!("{} codes must be positive", settings.max_code_error),
+        ));
+    }
+    let normalised = normalise(table, settings.transform);
+    let rank = normalised.rows.min(normalised.cols);
+    let max_terms = settings
+        .terms
+        .unwrap_or(settings.max_terms)
+        .max(1)
+        .min(rank);
+    progress.phase("svd", 1);
+    let factors = randomized_svd(&normalised.matrix, max_terms, 16, 3)?;
+    progress.advance(1);
+    let full = model_from_factors(table, &normalised, &factors, None, settings);
+    let k = full.terms;
     // Without --terms, only term counts whose file fits the budget are candidates (sizes
     // follow from the shapes alone, before any error is measured).
     let fitting = match (settings.terms, settings.max_bytes) {
@@ -345,11 +362,35 @@ pub fn compress(
             })?,
         _ => k,
     };
+    let target = settings.terms.map_or(fitting, |l| l.min(fitting));
+    let full = if settings.equalise_rows && target < rank {
+        // One reweighted SVD toward even worst-case errors across skies (docs/error.md): rows
+        // whose worst code error at the target L is above the median weigh more.
+        progress.phase("row weights", 1);
+        let exposures = crate::eval::exposures(table);
+        let errors =
+            crate::eval::row_max_errors(table, &crate::eval::truncated(&full, target), &exposures);
+        let score: Vec<f64> = errors.iter().map(|(f, a)| f + 0.5 * a).collect();
+        let mut sorted = score.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2].max(1e-6);
+        let weights: Vec<f64> = score
+            .iter()
+            .map(|e| (e / median).sqrt().clamp(0.05, 20.0))
+            .collect();
+        let weighted = Mat::from_fn(normalised.rows, normalised.cols, |r, c| {
+            normalised.matrix[(r, c)] * weights[r]
+        });
+        let factors = randomized_svd(&weighted, max_terms, 16, 3)?;
+        progress.advance(1);
+        model_from_factors(table, &normalised, &factors, Some(&weights), settings)
+    } else {
+        full
+    };
     let full = crate::eval::truncated(&full, fitting);
     if !settings.measure_errors {
-        let chosen = settings.terms.map_or(fitting, |l| l.min(fitting));
         return Ok((
-            crate::eval::truncated(&full, chosen),
+            crate::eval::truncated(&full, target),
             CompressReport {
                 curve: vec![],
                 term_map: vec![],

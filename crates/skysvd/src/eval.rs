@@ -189,6 +189,32 @@ pub fn errors_by_terms(
     (curve, term_map)
 }
 
+/// Per table row (sky), the model's worst fixed- and adaptive-exposure code errors.
+pub fn row_max_errors(
+    table: &SkyTable,
+    model: &SkyModel,
+    exposures: &Exposures,
+) -> Vec<(f64, f64)> {
+    let a = &table.axes;
+    let codes = SrgbCodes::new();
+    (0..a.rows())
+        .into_par_iter()
+        .map(|row| {
+            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+            let map = model.sky_map(a.altitude_m(ai), a.sun_elevation_rad(si));
+            let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
+            map.values.iter().zip(table.sky_map(ai, si)).fold(
+                (0.0f64, 0.0f64),
+                |(f, ad), (v, o)| {
+                    let fe = (codes.code(kf * o) - codes.code(kf * v)).abs() as f64;
+                    let ae = (codes.code(ka * o) - codes.code(ka * v)).abs() as f64;
+                    (f.max(fe), ad.max(ae))
+                },
+            )
+        })
+        .collect()
+}
+
 /// The model keeping only its first `terms` terms.
 pub fn truncated(model: &SkyModel, terms: usize) -> SkyModel {
     let l = model.terms;

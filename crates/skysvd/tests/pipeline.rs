@@ -304,3 +304,20 @@ fn byte_budget_caps_the_terms() {
     let err = compress(table(), &tiny, &Silent).unwrap_err().to_string();
     assert!(err.contains("100 bytes"), "{err}");
 }
+
+#[test]
+fn row_weights_lower_the_worst_error() {
+    let run = |equalise_rows| {
+        let settings = CompressSettings {
+            terms: Some(8),
+            equalise_rows,
+            ..CompressSettings::default()
+        };
+        compress(table(), &settings, &Silent).unwrap().1.curve[7].clone()
+    };
+    let (plain, weighted) = (run(false), run(true));
+    eprintln!("8 terms: plain {plain:?}\n weighted {weighted:?}");
+    let worst =
+        |e: &skysvd::eval::TermErrors| e.fixed_max_code_error + 0.5 * e.adaptive_max_code_error;
+    assert!(worst(&weighted) < worst(&plain));
+}
