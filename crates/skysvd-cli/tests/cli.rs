@@ -220,5 +220,33 @@ fn tiny_pipeline_end_to_end() {
     ]);
     let png = std::fs::read(&image).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    // The compressed model answers query rows; positive radiance up, a blue zenith at noon.
+    let rows = format!("{HEADER}0,60,0,89\n1000,10,180,-30\n");
+    let out = skysvd(&["query", "-q", "--model", &p(&model)], &rows);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines[0].ends_with(",r,g,b,luminance_cd_m2"));
+    let zenith: Vec<f64> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert!(
+        zenith[4..].iter().all(|v| v.is_finite() && *v > 0.0),
+        "{text}"
+    );
+    assert!(zenith[6] > zenith[4], "zenith bluer than red: {text}");
+    fails_with(
+        &["query", "--model", &p(&model), "--wavelengths", "440"],
+        &rows,
+        "cannot be used with",
+    );
+    fails_with(
+        &["query", "--model", &p(&dir.join("missing.skysvd"))],
+        &rows,
+        "missing.skysvd",
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
