@@ -7,8 +7,8 @@ use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::display::{exposure_from_ev100, EXPOSURE_PERCENTILE};
 use skysvd::model::{SkyMap, SkyModel};
 use skysvd::render::{
-    render_display_into, render_display_scalar_into, render_linear, render_reference, to_srgb8,
-    Camera, DisplayCurve, Exposure, Projection, Scene,
+    render_display_into, render_linear, render_reference, to_srgb8, Camera, DisplayCurve, Exposure,
+    Kernel, Projection, Scene,
 };
 use skysvd::sky::SkyEngine;
 use skysvd::table::SkyTable;
@@ -294,20 +294,19 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     // A display frame as an application makes it: sky map, then exposure, tone curve and
     // sRGB fused into the per-pixel pass, into a frame buffer reused from frame to frame.
     let mut frame = vec![];
-    let mut frame_ms = vec![];
-    let mut scalar_ms = vec![];
-    let mut linear_ms = vec![];
+    let (mut frame_ms, mut scalar_ms, mut linear_ms) = (vec![], vec![], vec![]);
     for _ in 0..30 {
-        let t = Instant::now();
-        model.sky_map_into(h, sun, &mut map);
-        render_display_into(&map, &scene, &camera, scale, &curve, &mut frame)?;
-        frame_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(&frame);
-        // The same frame without the vector kernel (its reference path).
-        let t = Instant::now();
-        model.sky_map_into(h, sun, &mut map);
-        render_display_scalar_into(&map, &scene, &camera, scale, &curve, &mut frame)?;
-        scalar_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        // The vector kernel, then the same frame without it (its reference path).
+        for (kernel, times) in [
+            (Kernel::Auto, &mut frame_ms),
+            (Kernel::Scalar, &mut scalar_ms),
+        ] {
+            let t = Instant::now();
+            model.sky_map_into(h, sun, &mut map);
+            render_display_into(&map, &scene, &camera, scale, &curve, kernel, &mut frame)?;
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            std::hint::black_box(&frame);
+        }
         // The linear-radiance image (what EXR output holds), allocated per call.
         let t = Instant::now();
         std::hint::black_box(render_linear(&map, &scene, &camera)?);

@@ -482,50 +482,28 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
     Ok(pixels)
 }
 
+/// Which code draws the interpolated blocks of a display frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// The CPU's vector kernel where it has one (x86-64 with AVX2 and FMA), else scalar.
+    Auto,
+    /// The scalar path: the vector kernel's reference, for tests and benchmarks.
+    Scalar,
+}
+
 /// A display frame (row-major 8-bit sRGB through the tone curve of [`DisplayCurve`]) written
 /// into `frame`, which is resized to the camera's pixels and can be reused from frame to
 /// frame: the whole per-frame CPU path of an application, with no linear intermediate image.
-/// Uses an AVX2 kernel where the CPU has one.
 pub fn render_display_into(
     map: &SkyMap,
     scene: &Scene,
     camera: &Camera,
     exposure_scale: f64,
     curve: &DisplayCurve,
+    kernel: Kernel,
     frame: &mut Vec<[u8; 3]>,
 ) -> Result<()> {
-    render_display_with(
-        map,
-        scene,
-        camera,
-        exposure_scale,
-        curve,
-        frame,
-        simd_available(),
-    )
-}
-
-/// [`render_display_into`] without the vector kernel: its reference, for tests and benchmarks.
-pub fn render_display_scalar_into(
-    map: &SkyMap,
-    scene: &Scene,
-    camera: &Camera,
-    exposure_scale: f64,
-    curve: &DisplayCurve,
-    frame: &mut Vec<[u8; 3]>,
-) -> Result<()> {
-    render_display_with(map, scene, camera, exposure_scale, curve, frame, false)
-}
-
-fn render_display_with(
-    map: &SkyMap,
-    scene: &Scene,
-    camera: &Camera,
-    exposure_scale: f64,
-    curve: &DisplayCurve,
-    frame: &mut Vec<[u8; 3]>,
-    simd: bool,
-) -> Result<()> {
+    let simd = kernel == Kernel::Auto && simd_available();
     camera.validate()?;
     frame.resize(camera.width * camera.height, [0; 3]);
     let encoder = DisplayEncoder { curve, simd };
@@ -859,8 +837,18 @@ mod tests {
                 height: 361,
             };
             let (mut fast, mut slow) = (vec![], vec![]);
-            render_display_into(&map, &scene, &camera, 0.4, &curve, &mut fast).unwrap();
-            render_display_scalar_into(&map, &scene, &camera, 0.4, &curve, &mut slow).unwrap();
+            render_display_into(&map, &scene, &camera, 0.4, &curve, Kernel::Auto, &mut fast)
+                .unwrap();
+            render_display_into(
+                &map,
+                &scene,
+                &camera,
+                0.4,
+                &curve,
+                Kernel::Scalar,
+                &mut slow,
+            )
+            .unwrap();
             let mut differing = 0;
             for (f, s) in fast.iter().zip(&slow) {
                 for c in 0..3 {
