@@ -136,10 +136,19 @@ fn row8(
         let index =
             _mm256_srai_epi32::<{ DisplayCurve::SHIFT as i32 }>(_mm256_sub_epi32(bits, min_bits));
         let index = _mm256_min_epi32(_mm256_max_epi32(index, _mm256_setzero_si256()), saturated);
-        let mut lanes = [0i32; 8];
-        // SAFETY: eight lanes.
-        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, index) };
-        out[k] = [0, 1, 2].map(|c| curve.table[lanes[c] as usize]);
-        out[k + 1] = [4, 5, 6].map(|c| curve.table[lanes[c] as usize]);
+        // SAFETY: indices lie in 0..=saturated_index and the table holds three bytes past it,
+        // so every 4-byte read stays inside; the low byte is the code.
+        let codes = _mm256_and_si256(
+            unsafe { _mm256_i32gather_epi32::<1>(curve.table.as_ptr() as *const i32, index) },
+            _mm256_set1_epi32(0xff),
+        );
+        // Narrow to bytes: (r, g, b, pad) of pixel k in the low half's first 32 bits, of
+        // pixel k + 1 in the high half's.
+        let words = _mm256_packus_epi32(codes, codes);
+        let bytes = _mm256_packus_epi16(words, words);
+        let first = _mm_cvtsi128_si32(_mm256_castsi256_si128(bytes)) as u32;
+        let second = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(bytes)) as u32;
+        out[k] = [first as u8, (first >> 8) as u8, (first >> 16) as u8];
+        out[k + 1] = [second as u8, (second >> 8) as u8, (second >> 16) as u8];
     }
 }

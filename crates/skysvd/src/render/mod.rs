@@ -672,7 +672,8 @@ pub fn render_reference(
 /// sRGB encoding, indexed by the float's exponent and top 10 mantissa bits (log spacing of
 /// 1/1024 per entry, < 0.1 code of error; no exp, pow or sqrt per pixel).
 pub struct DisplayCurve {
-    /// Codes per bin, then 255 (values ≥ `MAX_X`).
+    /// Codes per bin, then 255 (values ≥ `MAX_X`), then three bytes of padding (the vector
+    /// kernel gathers 4-byte words).
     table: Vec<u8>,
 }
 
@@ -684,7 +685,7 @@ impl DisplayCurve {
 
     /// Index of the saturated entry (255), just past the bins.
     fn saturated_index(&self) -> usize {
-        self.table.len() - 1
+        self.table.len() - 4
     }
 
     pub fn new() -> Self {
@@ -697,7 +698,7 @@ impl DisplayCurve {
                 let x = (lo * hi).sqrt();
                 (255.0 * srgb_encode(tone_map(x)) + 0.5) as u8
             })
-            .chain([255])
+            .chain([255, 0, 0, 0])
             .collect();
         DisplayCurve { table }
     }
