@@ -6,6 +6,7 @@ use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::compress::{compress, CompressSettings};
 use skysvd::eval::{self, offgrid_errors, OffGridErrors, TermErrors};
 use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::progress::Progress;
 use skysvd::sky::SkyEngine;
 use skysvd::table::SkyTable;
 use std::path::{Path, PathBuf};
@@ -36,6 +37,12 @@ pub struct CompressArgs {
     /// Skip the reweighted second SVD that evens out the worst errors across skies.
     #[arg(long)]
     no_row_weights: bool,
+    /// Random off-grid skies compared with the physical reference (0 skips the reference solve).
+    #[arg(long, default_value_t = 48)]
+    offgrid_skies: usize,
+    /// Random directions per off-grid sky.
+    #[arg(long, default_value_t = 128)]
+    offgrid_directions: usize,
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -88,6 +95,15 @@ pub fn run(args: CompressArgs) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     print_errors(chosen);
+    if let Some(o) = offgrid(
+        &table,
+        &model,
+        args.offgrid_skies,
+        args.offgrid_directions,
+        &bars,
+    )? {
+        eprintln!("{}", offgrid_line(&o));
+    }
     eprintln!("phases: {}", bars.summary());
     if !report.met_target {
         let limit = if report.capped_by_bytes {
@@ -101,6 +117,33 @@ pub fn run(args: CompressArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The off-grid check against the table's atmosphere (`None` for 0 skies).
+fn offgrid(
+    table: &SkyTable,
+    model: &SkyModel,
+    skies: usize,
+    directions: usize,
+    bars: &Bars,
+) -> Result<Option<OffGridErrors>> {
+    if skies == 0 {
+        return Ok(None);
+    }
+    let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+    let engine = SkyEngine::new(config, bars)?;
+    bars.phase("off-grid check", 1);
+    let errors = offgrid_errors(model, &engine, skies, directions)?;
+    bars.advance(1);
+    bars.finish();
+    Ok(Some(errors))
+}
+
+fn offgrid_line(o: &OffGridErrors) -> String {
+    format!(
+        "off-grid vs reference ({} skies x {} directions): adaptive max {:.3} codes, p99.9 {:.3}, relative RMS {:.2e}",
+        o.skies, o.directions_per_sky, o.offgrid_adaptive_max_code_error, o.offgrid_adaptive_p999_code_error, o.offgrid_relative_rms_error
+    )
 }
 
 fn print_errors(e: &TermErrors) {
@@ -148,19 +191,13 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     let (curve, term_map) = eval::errors_by_terms(&table, &model, &exposures, 1.0);
     let errors = curve[model.terms - 1].clone();
     let model_bytes = std::fs::metadata(&args.model)?.len() as usize;
-    let offgrid: Option<OffGridErrors> = if args.offgrid_skies > 0 {
-        let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
-        let engine = SkyEngine::new(config, &bars)?;
-        bars.finish();
-        Some(offgrid_errors(
-            &model,
-            &engine,
-            args.offgrid_skies,
-            args.offgrid_directions,
-        )?)
-    } else {
-        None
-    };
+    let offgrid = offgrid(
+        &table,
+        &model,
+        args.offgrid_skies,
+        args.offgrid_directions,
+        &bars,
+    )?;
     if let Some(prefix) = &args.plots {
         write_plots(prefix, &model, &curve, &term_map)?;
     }
@@ -189,10 +226,7 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         );
         print_errors(&errors);
         if let Some(o) = &offgrid {
-            println!(
-                "off-grid vs reference ({} skies x {} directions): adaptive max {:.3} codes, p99.9 {:.3}, relative RMS {:.2e}",
-                o.skies, o.directions_per_sky, o.offgrid_adaptive_max_code_error, o.offgrid_adaptive_p999_code_error, o.offgrid_relative_rms_error
-            );
+            println!("{}", offgrid_line(o));
         }
         println!("terms  bytes    fixed_max  adaptive_max  adaptive_p999  relative_rms");
         for e in &curve {
@@ -223,7 +257,8 @@ fn write_plots(
     };
     skysvd::plot::term_map_png(&with("-term-map.png"), &model.axes, term_map, model.terms)?;
     skysvd::plot::curve_png(&with("-error-curve.png"), curve)?;
-    // σ_k of the normalised matrix = ‖s_k‖ · ‖t_k‖ (the factors are orthogonal).
+    // Term sizes ‖s_k‖ · ‖t_k‖ in the normalised matrix: its singular values when the rows are
+    // unweighted (orthogonal factors), the weighted SVD's divided back otherwise.
     let cols = model.axes.directions() * 3;
     let sigma: Vec<f64> = (0..model.terms)
         .map(|k| {

@@ -130,6 +130,21 @@ impl Gaussian {
     }
 }
 
+/// faer's SIMD kernels can return with the upper halves of the vector registers dirty, and on
+/// x86-64 the crate's SSE code then runs several times slower on those threads (measured: the
+/// atmosphere solve after a compression 7× slower). `vzeroupper` on every rayon worker and on
+/// this thread after each factorisation restores full speed.
+fn clear_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX; vzeroupper only zeroes the registers' upper halves, which
+        // no live value occupies between Rust statements.
+        let clear = || unsafe { std::arch::x86_64::_mm256_zeroupper() };
+        rayon::broadcast(|_| clear());
+        clear();
+    }
+}
+
 fn orthonormal_columns(m: &Mat<f64>) -> Mat<f64> {
     m.qr().compute_thin_Q()
 }
@@ -155,6 +170,7 @@ pub fn randomized_svd(a: &Mat<f64>, k: usize, oversample: usize, power: usize) -
     let s = Mat::from_fn(m, k, |r, c| u[(r, c)] * sigma[c]);
     let v = svd.V();
     let t = Mat::from_fn(k, n, |r, c| v[(c, r)]);
+    clear_upper_vector_state();
     Ok(Factors {
         s,
         t,
@@ -170,6 +186,7 @@ pub fn exact_svd(a: &Mat<f64>, k: usize) -> Result<Factors> {
     let k = k.min(a.nrows().min(a.ncols()));
     let sigma: Vec<f64> = (0..k).map(|i| svd.S().column_vector()[i]).collect();
     let (u, v) = (svd.U(), svd.V());
+    clear_upper_vector_state();
     Ok(Factors {
         s: Mat::from_fn(a.nrows(), k, |r, c| u[(r, c)] * sigma[c]),
         t: Mat::from_fn(k, a.ncols(), |r, c| v[(c, r)]),
