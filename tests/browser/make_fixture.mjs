@@ -137,7 +137,7 @@ export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash =
     radiance_unit: 'W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))',
     planet: planet || { bottom_radius_m: R_BOTTOM, top_radius_m: R_TOP },
     altitude: { count: A, min_m: axes.altitude.min_m, max_m: axes.altitude.max_m, mapping: 'quadratic' },
-    sun_elevation: { count: S, min_deg: axes.sun.min_deg, max_deg: axes.sun.max_deg, mapping: 'sine' },
+    sun_elevation: { count: S, min_deg: axes.sun.min_deg, max_deg: axes.sun.max_deg, mapping: 'asinh' },
     sky_map: { azimuth_count: Z, elevation_count: E, azimuth_mapping: 'quadratic', elevation_mapping: 'horizon-sqrt' },
     sun,
     terms: L,
@@ -191,7 +191,7 @@ export function makeFixtureModel({ A = 8, S = 32, E = 32, Z = 32, terms = 12, pr
   const axes = {
     A, S, E, Z,
     altitude: { count: A, min_m: 0, max_m: 20000, mapping: 'quadratic' },
-    sun: { count: S, min_deg: -12, max_deg: 90, mapping: 'sine' },
+    sun: { count: S, min_deg: -12, max_deg: 90, mapping: 'asinh' },
   };
   const rows = A * S;
   const cols = E * Z * 3;

@@ -62,7 +62,7 @@ test('axis mappings invert', () => {
   assert.equal(elevationFromF(1, -0.05), Math.PI / 2);
   assert.equal(elevationFromF(0, -0.05), -Math.PI / 2);
   const alt = { count: 32, min_m: 0, max_m: 20000, mapping: 'quadratic' };
-  const sun = { count: 128, min_deg: -12, max_deg: 90, mapping: 'sine' };
+  const sun = { count: 128, min_deg: -12, max_deg: 90, mapping: 'asinh' };
   for (const i of [0, 5, 17, 31]) assert.ok(Math.abs(altitudeCoord(alt, altitudeAt(alt, i)) - i) < 1e-9);
   for (const i of [0, 40, 127]) assert.ok(Math.abs(sunElevationCoord(sun, sunElevationAt(sun, i)) - i) < 1e-9);
   assert.equal(altitudeCoord(alt, -5), 0);

@@ -24,8 +24,8 @@ pub struct ViewArgs {
 }
 
 /// Changes whenever the bake or compression changes what they make (2: q8 factors within
-/// 800 KB), so a cached model from an older build is not reused.
-const MODEL_REVISION: u32 = 2;
+/// 800 KB; 3: the asinh sun axis), so a cached model from an older build is not reused.
+const MODEL_REVISION: u32 = 3;
 
 /// Where the built-in model is cached: `$XDG_CACHE_HOME/skysvd` (or the platform's cache
 /// directory; `SKYSVD_CACHE_DIR` overrides it).

@@ -102,7 +102,10 @@ export function floatToHalf(v) {
 const DEG = Math.PI / 180;
 
 const ALTITUDE_MAPPINGS = ['quadratic', 'linear'];
-const SUN_MAPPINGS = ['sine', 'linear'];
+const SUN_MAPPINGS = ['asinh', 'linear'];
+/** Scale of the asinh sun-elevation mapping, degrees (docs/formats.md). */
+const SUN_MAPPING_SCALE_DEG = 20;
+const sunMapping = (deg) => Math.asinh(deg / SUN_MAPPING_SCALE_DEG);
 const AZIMUTH_MAPPINGS = ['quadratic'];
 const ELEVATION_MAPPINGS = ['horizon-sqrt'];
 
@@ -130,10 +133,10 @@ export function altitudeAt(axis, i) {
 export function sunElevationCoord(axis, elDeg) {
   if (axis.count <= 1) return 0;
   let f;
-  if (axis.mapping === 'sine') {
-    const a = Math.sin(axis.min_deg * DEG);
-    const b = Math.sin(axis.max_deg * DEG);
-    f = (Math.sin(clamp(elDeg, -90, 90) * DEG) - a) / (b - a);
+  if (axis.mapping === 'asinh') {
+    const a = sunMapping(axis.min_deg);
+    const b = sunMapping(axis.max_deg);
+    f = (sunMapping(clamp(elDeg, -90, 90)) - a) / (b - a);
   } else {
     f = (elDeg - axis.min_deg) / (axis.max_deg - axis.min_deg);
   }
@@ -144,10 +147,10 @@ export function sunElevationCoord(axis, elDeg) {
 export function sunElevationAt(axis, i) {
   if (axis.count <= 1) return axis.min_deg;
   const f = i / (axis.count - 1);
-  if (axis.mapping === 'sine') {
-    const a = Math.sin(axis.min_deg * DEG);
-    const b = Math.sin(axis.max_deg * DEG);
-    return Math.asin(clamp(a + (b - a) * f, -1, 1)) / DEG;
+  if (axis.mapping === 'asinh') {
+    const a = sunMapping(axis.min_deg);
+    const b = sunMapping(axis.max_deg);
+    return clamp(SUN_MAPPING_SCALE_DEG * Math.sinh(a + (b - a) * f), -90, 90);
   }
   return axis.min_deg + (axis.max_deg - axis.min_deg) * f;
 }

@@ -4,7 +4,9 @@
 //! value; samples sit at integer x. The mappings (also written into file headers, see
 //! `docs/formats.md`) put samples where the sky changes fast:
 //! - altitude "quadratic": h = h_min + (h_max − h_min) f², dense near the ground;
-//! - sun elevation "sine": sin φ_sun uniform, dense near the horizon (sunset), sparse at noon;
+//! - sun elevation "asinh": asinh(φ_sun / 20°) uniform, densest around the horizon (sunset and
+//!   twilight, where the sky changes within a fraction of a degree) and about 4.6 times sparser
+//!   at the zenith — never as sparse as a sine mapping's last step (spacing ∝ 1/cos φ);
 //! - sky-map azimuth "quadratic": relative azimuth θ = π (f + f²)/2 over [0, π] (the sky is
 //!   mirror-symmetric about the sun's vertical plane), twice as dense toward the sun;
 //! - sky-map elevation "horizon-sqrt": the geometric horizon δ(h) = −acos(R/(R + h)) sits at
@@ -14,6 +16,14 @@
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Scale of the sun-elevation mapping, rad (20°): sample spacing ∝ √(scale² + φ²).
+pub const SUN_MAPPING_SCALE_RAD: f64 = 20.0 * PI / 180.0;
+
+/// The sun-elevation axis is uniform in asinh(φ / 20°).
+fn sun_mapping(sun_elevation_rad: f64) -> f64 {
+    (sun_elevation_rad / SUN_MAPPING_SCALE_RAD).asinh()
+}
 
 /// Axes of a sky table or model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -158,17 +168,17 @@ impl TableAxes {
     pub fn sun_elevation_rad(&self, i: usize) -> f64 {
         let f = Self::fraction(i, self.sun_elevation_count);
         let (a, b) = (
-            self.sun_elevation_min_rad.sin(),
-            self.sun_elevation_max_rad.sin(),
+            sun_mapping(self.sun_elevation_min_rad),
+            sun_mapping(self.sun_elevation_max_rad),
         );
-        (a + (b - a) * f).clamp(-1.0, 1.0).asin()
+        (SUN_MAPPING_SCALE_RAD * (a + (b - a) * f).sinh()).clamp(-FRAC_PI_2, FRAC_PI_2)
     }
     pub fn sun_elevation_coord(&self, sun_elevation_rad: f64) -> f64 {
         let (a, b) = (
-            self.sun_elevation_min_rad.sin(),
-            self.sun_elevation_max_rad.sin(),
+            sun_mapping(self.sun_elevation_min_rad),
+            sun_mapping(self.sun_elevation_max_rad),
         );
-        ((sun_elevation_rad.sin() - a) / (b - a)).clamp(0.0, 1.0)
+        ((sun_mapping(sun_elevation_rad) - a) / (b - a)).clamp(0.0, 1.0)
             * (self.sun_elevation_count - 1) as f64
     }
 
@@ -252,6 +262,20 @@ mod tests {
                 assert!((a.elevation_coord(a.elevation_rad(j, h), h) - j as f64).abs() < 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn sun_rows_are_dense_at_the_horizon_and_never_sparse() {
+        let a = axes();
+        let step = |i: usize| (a.sun_elevation_rad(i + 1) - a.sun_elevation_rad(i)).to_degrees();
+        let n = a.sun_elevation_count;
+        let horizon = (0..n - 1)
+            .find(|i| a.sun_elevation_rad(i + 1) > 0.0)
+            .unwrap();
+        assert!(step(horizon) < 0.5, "{}", step(horizon));
+        assert!(step(n - 2) < 2.1, "{}", step(n - 2));
+        assert!((a.sun_elevation_rad(n - 1) - FRAC_PI_2).abs() < 1e-12);
+        assert!((a.sun_elevation_rad(0) - a.sun_elevation_min_rad).abs() < 1e-12);
     }
 
     #[test]

@@ -246,7 +246,7 @@ pub fn write_axes(h: &mut Map<String, Value>, a: &TableAxes, top_radius_m: f64) 
     h.insert("altitude".into(), json!({"count": a.altitude_count, "min_m": a.altitude_min_m, "max_m": a.altitude_max_m, "mapping": "quadratic"}));
     h.insert(
         "sun_elevation".into(),
-        json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "sine"}),
+        json!({"count": a.sun_elevation_count, "min_deg": header_degrees(a.sun_elevation_min_rad), "max_deg": header_degrees(a.sun_elevation_max_rad), "mapping": "asinh", "mapping_scale_deg": 20.0}),
     );
     h.insert(
         "sky_map".into(),
@@ -274,7 +274,7 @@ pub fn read_axes(c: &Container) -> Result<(TableAxes, f64)> {
         }
         Ok(v as usize)
     };
-    for (section, expected) in [("altitude", "quadratic"), ("sun_elevation", "sine")] {
+    for (section, expected) in [("altitude", "quadratic"), ("sun_elevation", "asinh")] {
         let m = c
             .field(section)?
             .get("mapping")
