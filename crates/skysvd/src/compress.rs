@@ -353,7 +353,7 @@ pub fn compress(
             format!("{} codes must be positive", settings.max_code_error),
         ));
     }
-    let normalised = normalise(table, settings.transform);
+    let mut normalised = normalise(table, settings.transform);
     let rank = normalised.rows.min(normalised.cols);
     let max_terms = settings
         .terms
@@ -395,10 +395,13 @@ pub fn compress(
             .iter()
             .map(|e| (e / median).sqrt().clamp(0.05, 20.0))
             .collect();
-        let weighted = Mat::from_fn(normalised.rows, normalised.cols, |r, c| {
-            normalised.matrix[(r, c)] * weights[r]
-        });
-        let factors = randomized_svd(&weighted, max_terms, 16, 3)?;
+        // In place: the unweighted matrix is not needed again (saves a 400 MB copy).
+        for c in 0..normalised.cols {
+            for (r, w) in weights.iter().enumerate() {
+                normalised.matrix[(r, c)] *= w;
+            }
+        }
+        let factors = randomized_svd(&normalised.matrix, max_terms, 16, 3)?;
         progress.advance(1);
         model_from_factors(table, &normalised, &factors, Some(&weights), settings)
     } else {
