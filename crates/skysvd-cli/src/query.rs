@@ -172,7 +172,8 @@ pub fn run(args: QueryArgs) -> Result<()> {
 
 /// The model's answer per row (r, g, b and luminance, as for the reference).
 fn query_model(path: &std::path::Path, rows: &[(usize, [String; 4], View)]) -> Result<()> {
-    use skysvd::spectrum::{LUMINOUS_EFFICACY_LM_PER_W, SRGB_LUMINANCE_WEIGHTS};
+    use skysvd::display::luminance_weight;
+    use skysvd::spectrum::LUMINOUS_EFFICACY_LM_PER_W;
     let model = skysvd::model::SkyModel::load(path)?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
@@ -184,12 +185,7 @@ fn query_model(path: &std::path::Path, rows: &[(usize, [String; 4], View)]) -> R
             v.view_azimuth_rad,
             v.view_elevation_rad,
         );
-        let luminance: f64 = SRGB_LUMINANCE_WEIGHTS
-            .iter()
-            .zip(&c)
-            .map(|(w, v)| w * *v as f64)
-            .sum::<f64>()
-            * LUMINOUS_EFFICACY_LM_PER_W;
+        let luminance = luminance_weight(&c) * LUMINOUS_EFFICACY_LM_PER_W;
         writeln!(
             out,
             "{},{:.6e},{:.6e},{:.6e},{luminance:.6e}",

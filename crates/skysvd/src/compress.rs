@@ -11,6 +11,7 @@
 //! iterations), checked against faer's dense thin SVD in the tests.
 
 use crate::error::{Error, Result};
+use crate::eval::Exposures;
 use crate::model::Transform;
 use crate::table::SkyTable;
 use faer::Mat;
@@ -29,8 +30,9 @@ pub struct Normalised {
 /// under adaptive exposure, and such values display as black either way.
 pub const LOG_FLOOR: f64 = 1e-5;
 
-/// Builds the normalised matrix of a table for a transform.
-pub fn normalise(table: &SkyTable, transform: Transform) -> Normalised {
+/// Builds the normalised matrix of a table for a transform (`exposures` of the same table:
+/// the gamma transform's row scales).
+pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) -> Normalised {
     let rows = table.axes.rows();
     let cols = table.axes.directions() * table.channel_count();
     let data = &table.radiance;
@@ -68,7 +70,6 @@ pub fn normalise(table: &SkyTable, transform: Transform) -> Normalised {
         Transform::Gamma => {
             // Rows in units of their sky's 98th-percentile luminance (what adaptive exposure maps
             // to white), so the SVD's squared error is the squared display error.
-            let exposures = crate::eval::exposures(table);
             let row_scale: Vec<f64> = exposures.adaptive.iter().map(|k| 1.0 / k).collect();
             let g = 1.0 / crate::model::GAMMA as f64;
             let matrix = Mat::from_fn(rows, cols, |r, c| {
@@ -270,7 +271,6 @@ pub struct CompressReport {
     pub curve: Vec<crate::eval::TermErrors>,
     /// Per sky-map direction, the smallest term count meeting the target (fixed exposure).
     pub term_map: Vec<Option<usize>>,
-    pub singular_values: Vec<f64>,
     /// Whether the chosen model meets `max_code_error`.
     pub met_target: bool,
     /// Whether the byte budget (not the term limit) capped the terms tried.
@@ -353,7 +353,10 @@ pub fn compress(
             format!("{} codes must be positive", settings.max_code_error),
         ));
     }
-    let mut normalised = normalise(table, settings.transform);
+    // Every sky's exposure: the gamma transform's row scales, the row weights' and the error
+    // curve's code errors.
+    let exposures = crate::eval::exposures(table);
+    let mut normalised = normalise(table, settings.transform, &exposures);
     let rank = normalised.rows.min(normalised.cols);
     let max_terms = settings
         .terms
@@ -384,7 +387,6 @@ pub fn compress(
         // One reweighted SVD toward even worst-case errors across skies (docs/error.md): rows
         // whose worst code error at the target L is above the median weigh more.
         progress.phase("row weights", 1);
-        let exposures = crate::eval::exposures(table);
         let errors =
             crate::eval::row_max_errors(table, &crate::eval::truncated(&full, target), &exposures);
         let score: Vec<f64> = errors.iter().map(|(f, a)| f + 0.5 * a).collect();
@@ -414,14 +416,12 @@ pub fn compress(
             CompressReport {
                 curve: vec![],
                 term_map: vec![],
-                singular_values: factors.singular_values,
                 met_target: false,
                 capped_by_bytes: fitting < k,
             },
         ));
     }
     progress.phase("errors by terms", 1);
-    let exposures = crate::eval::exposures(table);
     let (curve, term_map) =
         crate::eval::errors_by_terms(table, &full, &exposures, settings.max_code_error);
     progress.advance(1);
@@ -439,7 +439,6 @@ pub fn compress(
         CompressReport {
             curve,
             term_map,
-            singular_values: factors.singular_values,
             met_target,
             capped_by_bytes: fitting < k,
         },
