@@ -11,6 +11,7 @@ use skysvd::render::{
     Kernel, Projection, Scene,
 };
 use skysvd::sky::SkyEngine;
+use skysvd::sun::SunDisc;
 use skysvd::table::SkyTable;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -31,10 +32,10 @@ pub struct RenderArgs {
     /// Sun elevation, degrees.
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     sun_elevation: f64,
-    /// Sun azimuth, degrees (from +x toward +y).
+    /// Sun azimuth, degrees: a compass bearing, clockwise from north (docs/conventions.md).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     sun_azimuth: f64,
-    /// Camera yaw (azimuth of the view centre), degrees.
+    /// Camera yaw (bearing of the view centre, clockwise from north), degrees.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     yaw: f64,
     /// Camera pitch (elevation of the view centre), degrees.
@@ -129,6 +130,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         sun_elevation_rad: sun_el,
         sun_azimuth_rad: args.sun_azimuth.to_radians(),
         sun_radiance: [0.0; 3],
+        sun_disc: SunDisc::default(),
     };
     let start = Instant::now();
     let (pixels, map_for_exposure): (Vec<[f32; 3]>, Option<SkyMap>) = if args.reference {
@@ -146,6 +148,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     } else if is_model(&args.source) {
         let model = SkyModel::load(Path::new(&args.source))?;
         let map = model.sky_map(args.altitude, sun_el);
+        scene.sun_disc = model.sun;
         if !args.no_sun {
             scene.sun_radiance = model.sun_radiance(args.altitude, sun_el);
         }
@@ -167,7 +170,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
                         .sum()
                 })
                 .collect();
-            let solid = skysvd::sky::sun_disc_effective_solid_angle_sr();
+            let solid = SunDisc::default().effective_solid_angle_sr();
             scene.sun_radiance =
                 [0, 1, 2].map(|c| (t[c] as f64 * table.toa_irradiance[c] / solid) as f32);
         }
@@ -288,6 +291,7 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         sun_elevation_rad: sun,
         sun_azimuth_rad: 0.0,
         sun_radiance: model.sun_radiance(h, sun),
+        sun_disc: model.sun,
     };
     let curve = DisplayCurve::new();
     let scale = Exposure::Auto.scale(&map);

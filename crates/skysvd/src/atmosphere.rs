@@ -590,8 +590,7 @@ pub struct Medium {
 /// Half-width of the triangular band over which the solar spectrum is averaged per sample, nm.
 pub const SOLAR_BAND_HALF_WIDTH_NM: f64 = 10.0;
 
-/// Angular radius of the sun seen from Earth, rad (Bruneton 2017 demo: 0.004675).
-pub const SUN_ANGULAR_RADIUS_RAD: f64 = 0.004675;
+pub use skysvd_runtime::sun::SUN_ANGULAR_RADIUS_RAD;
 
 impl Medium {
     pub fn new(config: AtmosphereConfig) -> Result<Self> {

@@ -332,6 +332,7 @@ fn model_from_factors(
             table.toa_irradiance[1],
             table.toa_irradiance[2],
         ],
+        sun: crate::sun::SunDisc::default(),
     }
 }
 

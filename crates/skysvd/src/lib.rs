@@ -6,7 +6,6 @@
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 
 pub mod atmosphere;
-pub mod error;
 pub mod geometry;
 pub mod phase;
 pub mod quadrature;
@@ -14,14 +13,15 @@ pub mod ray;
 pub mod spectrum;
 pub mod transmittance;
 
-pub use error::{Error, Result};
-pub mod axes;
+// The runtime's modules, re-exported so the solver, the CLI and its users see one library.
+pub use skysvd_runtime::{
+    axes, conformance, container, convention, display, error, header, lighting, model, sun,
+};
+pub use skysvd_runtime::{Error, Result};
+
 pub mod bake;
 pub mod compress;
-pub mod container;
-pub mod display;
 pub mod eval;
-pub mod model;
 pub mod multiple;
 pub mod plot;
 pub mod progress;

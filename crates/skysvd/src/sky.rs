@@ -2,7 +2,7 @@
 //! answering radiance queries for any viewpoint, sun and view direction. This is the reference
 //! path that `skysvd query` exposes and the bake is checked against.
 
-use crate::atmosphere::{AtmosphereConfig, Medium, SUN_ANGULAR_RADIUS_RAD};
+use crate::atmosphere::{AtmosphereConfig, Medium};
 use crate::error::{Error, Result};
 use crate::geometry::sun_visible;
 use crate::multiple::{self, MultipleScattering};
@@ -16,17 +16,6 @@ pub const SUN_ELEVATION_RANGE_RAD: (f64, f64) = (
     -20.0 * std::f64::consts::PI / 180.0,
     std::f64::consts::FRAC_PI_2,
 );
-
-/// Limb-darkening coefficient u of the linear law I(μ)/I(1) = 1 − u(1 − μ) (visible band,
-/// Allen's Astrophysical Quantities gives u ≈ 0.56–0.65 across 450–650 nm).
-pub const SUN_LIMB_DARKENING_U: f64 = 0.6;
-
-/// π ρ² (1 − u/3), sr: the solid angle that turns transmitted solar irradiance into the
-/// radiance at the centre of the limb-darkened disc 1 − u(1 − cos α') of angular radius ρ
-/// (the disc then integrates back to the irradiance).
-pub fn sun_disc_effective_solid_angle_sr() -> f64 {
-    std::f64::consts::PI * SUN_ANGULAR_RADIUS_RAD.powi(2) * (1.0 - SUN_LIMB_DARKENING_U / 3.0)
-}
 
 /// A viewpoint, sun and view direction. Angles in radians; azimuth relative to the sun's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -211,7 +200,7 @@ impl SkyEngine {
     /// T_sun · E_sun / (π ρ² (1 − u/3)), so that the limb-darkened disc 1 − u(1 − cos α')
     /// integrates to the transmitted irradiance (ρ the angular radius).
     pub fn sun_centre_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> Vec<f64> {
-        let solid = sun_disc_effective_solid_angle_sr();
+        let solid = skysvd_runtime::sun::SunDisc::default().effective_solid_angle_sr();
         self.sun_transmittance(altitude_m, sun_elevation_rad)
             .iter()
             .zip(&self.medium.solar_irradiance)

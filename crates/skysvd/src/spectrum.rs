@@ -11,8 +11,8 @@ const CMF_CSV: &str = include_str!("../data/cie1931_2deg_cmf_5nm.csv");
 const SOLAR_CSV: &str = include_str!("../data/astm_g173_extraterrestrial.csv");
 const OZONE_CSV: &str = include_str!("../data/ozone_cross_section.csv");
 
-/// Maximum luminous efficacy of radiation for photopic vision, lm/W (CIE; 683 lm/W at 555 nm).
-pub const LUMINOUS_EFFICACY_LM_PER_W: f64 = 683.0;
+/// The runtime owns the display constants (one definition).
+pub use skysvd_runtime::display::{LUMINOUS_EFFICACY_LM_PER_W, SRGB_LUMINANCE_WEIGHTS};
 
 /// A function of wavelength tabulated at increasing wavelengths, linearly interpolated.
 #[derive(Debug, Clone)]
@@ -117,9 +117,6 @@ pub const XYZ_TO_LINEAR_SRGB: [[f64; 3]; 3] = [
     [-0.9692660, 1.8760108, 0.0415560],
     [0.0556434, -0.2040259, 1.0572252],
 ];
-
-/// Luminance weights of linear sRGB (the Y row of the inverse matrix).
-pub const SRGB_LUMINANCE_WEIGHTS: [f64; 3] = [0.2126729, 0.7151522, 0.0721750];
 
 /// Converts spectral radiance sampled at a set of wavelengths to CIE XYZ and linear sRGB.
 ///

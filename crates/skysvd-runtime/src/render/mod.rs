@@ -1,20 +1,16 @@
 //! CPU rendering of a sky map through a camera: the paper's display step on the CPU.
 //!
-//! World frame: z up; a direction of azimuth α (rad, from +x toward +y) and elevation e is
-//! (cos e cos α, cos e sin α, sin e). The sun sits at `sun_azimuth_rad`; the sky map is indexed
-//! by the azimuth relative to it. Camera yaw is the azimuth of the view centre, pitch its
-//! elevation. Projections: perspective (horizontal field of view), fisheye (equidistant, the
+//! Angles follow [`crate::convention`]: world frame x east, y north, z up; bearings clockwise
+//! from north. The sun sits at bearing `sun_azimuth_rad`; the sky map is indexed by the azimuth
+//! relative to it. Camera yaw is the bearing of the view centre, pitch its elevation; image
+//! right is yaw + 90°. Projections: perspective (horizontal field of view), fisheye (equidistant, the
 //! field of view across the image's shorter side) and equirectangular (the whole sphere).
 //! Display: x = exposure · radiance, y = 1 − exp(−x) per channel, then sRGB (docs/rendering.md).
 
-use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
-use crate::display::{
-    exposure_from_ev100, sky_percentile, srgb_encode, tone_map, EXPOSURE_PERCENTILE,
-};
+use crate::display::{display_code, exposure_from_ev100, sky_percentile, EXPOSURE_PERCENTILE};
 use crate::error::{Error, Result};
 use crate::model::SkyMap;
-use crate::scattering::Scratch;
-use crate::sky::{SkyEngine, View, SUN_LIMB_DARKENING_U};
+use crate::sun::SunDisc;
 use rayon::prelude::*;
 
 #[cfg(target_arch = "x86_64")]
@@ -93,6 +89,11 @@ impl Camera {
     }
 
     /// World direction through the centre of pixel (x, y); `None` outside a fisheye circle.
+    /// (The renderers reuse one basis per frame; this is for slow paths.)
+    pub fn pixel_direction(&self, x: usize, y: usize) -> Option<[f32; 3]> {
+        self.direction(&basis(self), x, y)
+    }
+
     #[inline]
     fn direction(&self, basis: &Basis, x: usize, y: usize) -> Option<[f32; 3]> {
         let (w, h) = (self.width as f32, self.height as f32);
@@ -122,11 +123,11 @@ impl Camera {
                 ))
             }
             Projection::Equirect => {
-                // Azimuth decreases to the right, as in the other projections (right = yaw − 90°).
-                let azimuth = self.yaw_rad as f32 - (px / w - 0.5) * 2.0 * PI;
+                // Bearing grows to the right, as in the other projections (right = yaw + 90°).
+                let azimuth = self.yaw_rad as f32 + (px / w - 0.5) * 2.0 * PI;
                 let elevation = FRAC_PI_2 - py / h * PI;
                 let (se, ce) = elevation.sin_cos();
-                Some([ce * azimuth.cos(), ce * azimuth.sin(), se])
+                Some([ce * azimuth.sin(), ce * azimuth.cos(), se])
             }
         }
     }
@@ -151,12 +152,14 @@ fn normalise(a: [f32; 3]) -> [f32; 3] {
     scale3(a, 1.0 / n)
 }
 
+/// Camera axes in the world frame: forward at (yaw, pitch), right at bearing yaw + 90° on the
+/// horizon, up = right × forward.
 fn basis(camera: &Camera) -> Basis {
     let (sy, cy) = (camera.yaw_rad as f32).sin_cos();
     let (sp, cp) = (camera.pitch_rad as f32).sin_cos();
-    let forward = [cp * cy, cp * sy, sp];
-    let right = [sy, -cy, 0.0];
-    let up = [-sp * cy, -sp * sy, cp];
+    let forward = [cp * sy, cp * cy, sp];
+    let right = [cy, -sy, 0.0];
+    let up = [-sp * sy, -sp * cy, cp];
     Basis {
         forward,
         right,
@@ -198,8 +201,10 @@ impl Exposure {
 pub struct Scene {
     pub sun_elevation_rad: f64,
     pub sun_azimuth_rad: f64,
-    /// Sun-disc centre radiance (linear sRGB); zeros to omit the disc.
+    /// Sun-disc centre radiance (linear sRGB, W·m⁻²·sr⁻¹); zeros to omit the disc.
     pub sun_radiance: [f32; 3],
+    /// The disc's size and limb darkening (a model's [`crate::SkyModel::sun`]).
+    pub sun_disc: SunDisc,
 }
 
 /// Fast |atan2(y, x)| (max error 2e-6 rad): Hastings' 11th-degree odd polynomial for atan on
@@ -259,28 +264,22 @@ fn lookup(texels: &[[f32; 4]], columns: usize, rows: usize, column: f32, row: f3
     [out[0], out[1], out[2]]
 }
 
-/// The sun's direction in the world frame.
-fn sun_direction(scene: &Scene) -> [f32; 3] {
-    let (sun_s, sun_c) = (scene.sun_elevation_rad as f32).sin_cos();
-    let sun_az = scene.sun_azimuth_rad as f32;
-    [sun_c * sun_az.cos(), sun_c * sun_az.sin(), sun_s]
-}
+impl Scene {
+    /// The sun's direction in the world frame.
+    pub fn sun_direction(&self) -> [f32; 3] {
+        crate::convention::direction(self.sun_azimuth_rad, self.sun_elevation_rad).map(|v| v as f32)
+    }
 
-/// Adds the limb-darkened solar disc, 1 − u(1 − cos α'), where direction `d` falls inside it.
-#[inline]
-fn add_sun_disc(
-    rgb: &mut [f32; 3],
-    d: [f32; 3],
-    sun_dir: [f32; 3],
-    cos_radius: f32,
-    sun_radiance: [f32; 3],
-) {
-    let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
-    if cos_sun > cos_radius {
-        let rho = cos_sun.min(1.0).acos() / SUN_ANGULAR_RADIUS_RAD as f32;
-        let limb = 1.0 - SUN_LIMB_DARKENING_U as f32 * (1.0 - (1.0 - rho * rho).max(0.0).sqrt());
-        for c in 0..3 {
-            rgb[c] += sun_radiance[c] * limb;
+    /// Adds the limb-darkened solar disc (radiance × [`SunDisc::limb_factor`]) where the unit
+    /// direction `d` falls inside it.
+    #[inline]
+    pub fn add_sun_disc(&self, rgb: &mut [f32; 3], d: [f32; 3], sun_dir: [f32; 3], gain: f32) {
+        let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
+        if cos_sun > (self.sun_disc.angular_radius_rad as f32).cos() {
+            let limb = self.sun_disc.limb_factor(cos_sun.min(1.0).acos() as f64) as f32;
+            for c in 0..3 {
+                rgb[c] += self.sun_radiance[c] * gain * limb;
+            }
         }
     }
 }
@@ -320,9 +319,8 @@ struct Lookup {
     cos_sun_az: f32,
     sin_sun_az: f32,
     sun_dir: [f32; 3],
-    cos_radius: f32,
-    /// Sun-disc centre radiance times the gain.
-    sun_radiance: [f32; 3],
+    scene: Scene,
+    gain: f32,
 }
 
 impl Lookup {
@@ -335,9 +333,9 @@ impl Lookup {
             delta: map.axes.horizon_elevation_rad(map.altitude_m) as f32,
             cos_sun_az,
             sin_sun_az,
-            sun_dir: sun_direction(scene),
-            cos_radius: (SUN_ANGULAR_RADIUS_RAD as f32).cos(),
-            sun_radiance: scene.sun_radiance.map(|v| v * gain),
+            sun_dir: scene.sun_direction(),
+            scene: *scene,
+            gain,
         }
     }
 
@@ -346,9 +344,10 @@ impl Lookup {
     /// too; the map, mirror-symmetric, is looked up at |θ|.
     #[inline]
     fn angles(&self, d: [f32; 3]) -> (f32, f32) {
-        // Relative azimuth: rotate the horizontal part by −sun azimuth.
-        let rx = d[0] * self.cos_sun_az + d[1] * self.sin_sun_az;
-        let ry = d[1] * self.cos_sun_az - d[0] * self.sin_sun_az;
+        // Relative bearing θ = α − α_sun of d = (cos e sin α, cos e cos α, sin e):
+        // cos θ ∝ d_y cos α_sun + d_x sin α_sun, sin θ ∝ d_x cos α_sun − d_y sin α_sun.
+        let rx = d[1] * self.cos_sun_az + d[0] * self.sin_sun_az;
+        let ry = d[0] * self.cos_sun_az - d[1] * self.sin_sun_az;
         let theta = abs_atan2(ry, rx);
         (if ry < 0.0 { -theta } else { theta }, fast_asin(d[2]))
     }
@@ -391,13 +390,8 @@ impl Lookup {
         let (theta, elevation) = self.angles(d);
         let mut rgb = self.sky(theta, elevation);
         if elevation > self.delta {
-            add_sun_disc(
-                &mut rgb,
-                d,
-                self.sun_dir,
-                self.cos_radius,
-                self.sun_radiance,
-            );
+            self.scene
+                .add_sun_disc(&mut rgb, d, self.sun_dir, self.gain);
         }
         rgb
     }
@@ -542,7 +536,7 @@ fn render_pixels<E: PixelEncoder>(
     }
     // Angular size of a block, for the sun test.
     let block_angle = (camera.fov_rad as f32) * BLOCK as f32 / w as f32;
-    let near_sun = (SUN_ANGULAR_RADIUS_RAD as f32 + 2.0 * block_angle)
+    let near_sun = (scene.sun_disc.angular_radius_rad as f32 + 2.0 * block_angle)
         .min(PI)
         .cos();
     let blocks = w.div_ceil(BLOCK);
@@ -626,48 +620,6 @@ fn render_pixels<E: PixelEncoder>(
         });
 }
 
-/// The same frame from the physical reference path, per pixel (slow; for comparisons).
-pub fn render_reference(
-    engine: &SkyEngine,
-    altitude_m: f64,
-    scene: &Scene,
-    camera: &Camera,
-) -> Result<Vec<[f32; 3]>> {
-    camera.validate()?;
-    let b = basis(camera);
-    let sun_dir = sun_direction(scene);
-    let cos_radius = (SUN_ANGULAR_RADIUS_RAD as f32).cos();
-    let horizon = engine.medium.bottom_radius_m / (engine.medium.bottom_radius_m + altitude_m);
-    let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
-    pixels
-        .par_chunks_mut(camera.width)
-        .enumerate()
-        .try_for_each_init(Scratch::default, |scratch, (y, row)| -> Result<()> {
-            for (x, out) in row.iter_mut().enumerate() {
-                let Some(d) = camera.direction(&b, x, y) else {
-                    continue;
-                };
-                let azimuth = (d[1] as f64).atan2(d[0] as f64) - scene.sun_azimuth_rad;
-                let elevation = (d[2] as f64).clamp(-1.0, 1.0).asin();
-                let view = View {
-                    altitude_m,
-                    sun_elevation_rad: scene.sun_elevation_rad,
-                    view_azimuth_rad: azimuth,
-                    view_elevation_rad: elevation,
-                };
-                let c = engine
-                    .colour(&engine.spectral_radiance(&view, scratch)?)
-                    .linear_srgb;
-                *out = [c[0] as f32, c[1] as f32, c[2] as f32];
-                if elevation > -(horizon.min(1.0).acos()) {
-                    add_sun_disc(out, d, sun_dir, cos_radius, scene.sun_radiance);
-                }
-            }
-            Ok(())
-        })?;
-    Ok(pixels)
-}
-
 /// A table mapping exposed linear values to 8-bit display codes through the tone curve and
 /// sRGB encoding, indexed by the float's exponent and top 10 mantissa bits (log spacing of
 /// 1/1024 per entry, < 0.1 code of error; no exp, pow or sqrt per pixel).
@@ -695,8 +647,7 @@ impl DisplayCurve {
                 // The bin's centre in log space.
                 let lo = f32::from_bits(Self::MIN_BITS + ((i as u32) << Self::SHIFT)) as f64;
                 let hi = f32::from_bits(Self::MIN_BITS + (((i + 1) as u32) << Self::SHIFT)) as f64;
-                let x = (lo * hi).sqrt();
-                (255.0 * srgb_encode(tone_map(x)) + 0.5) as u8
+                display_code((lo * hi).sqrt())
             })
             .chain([255, 0, 0, 0])
             .collect();
@@ -785,6 +736,7 @@ mod tests {
             sun_elevation_rad: 0.3,
             sun_azimuth_rad: 0.2,
             sun_radiance: [1e4; 3],
+            sun_disc: SunDisc::default(),
         };
         for (yaw, pitch) in [(0.0, 0.0), (2.0, 0.6), (-1.0, -0.4), (0.2, 1.3)] {
             let camera = Camera {
@@ -826,6 +778,7 @@ mod tests {
             sun_elevation_rad: 0.3,
             sun_azimuth_rad: 0.2,
             sun_radiance: [1e4; 3],
+            sun_disc: SunDisc::default(),
         };
         let curve = DisplayCurve::new();
         for (yaw, pitch, width) in [(0.0, 0.0, 1280), (2.0, 0.6, 1283), (-1.0, -0.4, 640)] {
@@ -878,7 +831,7 @@ mod tests {
         let c = DisplayCurve::new();
         for i in 0..4000 {
             let x = 1e-6 * 1.005f64.powi(i);
-            let want = 255.0 * srgb_encode(tone_map(x));
+            let want = 255.0 * crate::display::srgb_encode(crate::display::tone_map(x));
             assert!((c.code(x as f32) as f64 - want).abs() <= 0.6, "{x}");
         }
         assert_eq!(c.code(-1.0), 0);

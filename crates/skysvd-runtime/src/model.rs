@@ -1,27 +1,26 @@
 //! The compressed sky model (`.skysvd`) and its runtime: the paper's display step.
 //!
 //! ```no_run
-//! use skysvd::model::SkyModel;
+//! use skysvd_runtime::model::SkyModel;
 //! let model = SkyModel::load(std::path::Path::new("earth.skysvd"))?;
 //! // Per frame: reconstruct the sky map at the current viewpoint and sun (≈ 0.1 ms) …
 //! let map = model.sky_map(7000.0, 20f64.to_radians());
 //! // … and look up any direction (azimuth relative to the sun, elevation), linear sRGB.
 //! let rgb = map.radiance(0.3, 0.1);
 //! let sun = model.sun_radiance(7000.0, 20f64.to_radians());
-//! # Ok::<(), skysvd::Error>(())
+//! # Ok::<(), skysvd_runtime::Error>(())
 //! ```
 //!
 //! Queries outside the axes clamp to the nearest end (altitude to [min, max], sun elevation
 //! to [min, max]); a NaN altitude or sun elevation is treated as the axis minimum, a NaN view
 //! azimuth or elevation as 0 (toward the sun, on the horizontal). Nothing panics or returns NaN.
 
-use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
 use crate::axes::clamp_altitude;
 use crate::axes::{cell, TableAxes};
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
-use crate::sky::SUN_LIMB_DARKENING_U;
-use crate::table::{read_axes, write_axes};
+use crate::header::{read_axes, write_axes};
+use crate::sun::SunDisc;
 use serde_json::{json, Map, Value};
 use std::path::Path;
 
@@ -248,7 +247,10 @@ pub struct SkyModel {
     pub column_scale: Vec<f32>,
     /// `[altitude][sun][channel]`.
     pub sun_transmittance: Vec<f32>,
+    /// Solar irradiance at the top of the atmosphere per channel, W·m⁻².
     pub toa_irradiance_rgb: [f64; 3],
+    /// The sun's disc as the header describes it.
+    pub sun: SunDisc,
 }
 
 /// One reconstructed sky map: linear sRGB `[row][column][channel]` for a viewpoint and sun.
@@ -345,9 +347,16 @@ impl SkyModel {
     /// Linear sRGB radiance at the centre of the sun's disc (W·m⁻²·sr⁻¹): transmitted
     /// irradiance / (π ρ² (1 − u/3)); multiply by 1 − u(1 − cos α') toward the limb.
     pub fn sun_radiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
+        let e = self.sun_irradiance(altitude_m, sun_elevation_rad);
+        let solid = self.sun.effective_solid_angle_sr();
+        e.map(|v| (v as f64 / solid) as f32)
+    }
+
+    /// Linear sRGB solar irradiance at the viewpoint on a surface facing the sun, W·m⁻²:
+    /// E = T(h, φ_sun) · E_toa (the disc's light; the sky's is [`SkyMap::irradiance`]).
+    pub fn sun_irradiance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
         let t = self.sun_transmittance(altitude_m, sun_elevation_rad);
-        let solid = crate::sky::sun_disc_effective_solid_angle_sr();
-        [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c] / solid) as f32)
+        [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c]) as f32)
     }
 
     fn header(&self) -> Map<String, Value> {
@@ -367,7 +376,7 @@ impl SkyModel {
         write_axes(&mut h, a, self.top_radius_m);
         h.insert(
             "sun".into(),
-            json!({"angular_radius_rad": SUN_ANGULAR_RADIUS_RAD, "limb_darkening_u": SUN_LIMB_DARKENING_U, "toa_irradiance_rgb": self.toa_irradiance_rgb}),
+            json!({"angular_radius_rad": self.sun.angular_radius_rad, "limb_darkening_u": self.sun.limb_darkening_u, "toa_irradiance_rgb": self.toa_irradiance_rgb}),
         );
         h.insert("terms".into(), json!(self.terms));
         h.insert("precision".into(), json!(self.precision.name()));
@@ -504,14 +513,26 @@ impl SkyModel {
         let hash_text = atmosphere.get("hash").and_then(Value::as_str).unwrap_or("");
         let atmosphere_hash = u64::from_str_radix(hash_text, 16)
             .map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
-        let toa: Vec<f64> = c
-            .field("sun")?
+        let sun_header = c.field("sun")?;
+        let sun_number = |key: &str| {
+            sun_header
+                .get(key)
+                .and_then(Value::as_f64)
+                .ok_or_else(|| c.error(format!("header lacks a number sun.{key}")))
+        };
+        let sun = SunDisc {
+            angular_radius_rad: sun_number("angular_radius_rad")?,
+            limb_darkening_u: sun_number("limb_darkening_u")?,
+        };
+        sun.validate().map_err(|e| c.error(e.to_string()))?;
+        let toa: Vec<f64> = sun_header
             .get("toa_irradiance_rgb")
             .and_then(Value::as_array)
             .map(|a| a.iter().filter_map(Value::as_f64).collect())
             .unwrap_or_default();
-        if toa.len() != 3 {
-            return Err(c.error("sun.toa_irradiance_rgb must hold 3 numbers"));
+        // Bounded so that radiance stays finite (the Sun gives ~1.4e3 W·m⁻² in total).
+        if toa.len() != 3 || toa.iter().any(|v| !(0.0..=1e6).contains(v)) {
+            return Err(c.error("sun.toa_irradiance_rgb must hold 3 numbers in 0..=1e6 W m^-2"));
         }
         let row_scale = c.f32_block("row_scale", &[na, ns])?;
         if row_scale.iter().any(|v| *v < 0.0) {
@@ -573,6 +594,7 @@ impl SkyModel {
                 .to_string(),
             atmosphere_hash,
             toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
+            sun,
         })
     }
 }

@@ -2,7 +2,12 @@
 //! percentile exposure and tone mapping (docs/error.md, docs/rendering.md).
 
 use crate::axes::TableAxes;
-use crate::spectrum::{LUMINOUS_EFFICACY_LM_PER_W, SRGB_LUMINANCE_WEIGHTS};
+
+/// Luminous efficacy of the photopic curve's peak, lm/W: luminance (cd/m²) = 683 · Y.
+pub const LUMINOUS_EFFICACY_LM_PER_W: f64 = 683.0;
+
+/// Luminance Y of linear sRGB primaries (IEC 61966-2-1, D65): Y = 0.2127 r + 0.7152 g + 0.0722 b.
+pub const SRGB_LUMINANCE_WEIGHTS: [f64; 3] = [0.2126729, 0.7151522, 0.0721750];
 
 /// sRGB transfer function (IEC 61966-2-1) of a linear value in [0, 1].
 #[inline]
@@ -141,6 +146,16 @@ pub fn exposure_from_ev100(ev100: f64) -> f64 {
 #[inline]
 pub fn tone_map(x: f64) -> f64 {
     1.0 - (-x.max(0.0)).exp()
+}
+
+/// The 8-bit display code of an exposed linear value x = exposure · radiance:
+/// round(255 · sRGB(1 − e⁻ˣ)), 0 for NaN or x ≤ 0. The one display rule of every renderer;
+/// `render::DisplayCurve` is its fast table.
+pub fn display_code(x: f64) -> u8 {
+    if x.is_nan() {
+        return 0;
+    }
+    (255.0 * srgb_encode(tone_map(x)) + 0.5) as u8
 }
 
 #[cfg(test)]

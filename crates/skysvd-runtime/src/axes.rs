@@ -14,7 +14,6 @@
 //!   φ = δ − (δ + π/2)(1 − 2f)², concentrating samples at the horizon (after Hillaire 2020).
 
 use crate::error::{Error, Result};
-use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Scale of the sun-elevation mapping, rad (20°): sample spacing ∝ √(scale² + φ²).
@@ -26,7 +25,7 @@ fn sun_mapping(sun_elevation_rad: f64) -> f64 {
 }
 
 /// Axes of a sky table or model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TableAxes {
     pub altitude_count: usize,
     pub altitude_min_m: f64,

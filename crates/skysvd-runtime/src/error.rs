@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-/// Errors returned by the skysvd library. None of its functions panic on bad input.
+/// Errors returned by skysvd (runtime and solver). None of its functions panic on bad input.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// An atmosphere description that cannot be used: `source` names the file (or preset),
@@ -32,26 +32,26 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
-    pub(crate) fn config(source_name: &str, key: &str, reason: impl Into<String>) -> Self {
+    pub fn config(source_name: &str, key: &str, reason: impl Into<String>) -> Self {
         Error::Config {
             source_name: source_name.to_string(),
             key: key.to_string(),
             reason: reason.into(),
         }
     }
-    pub(crate) fn invalid(what: &str, reason: impl Into<String>) -> Self {
+    pub fn invalid(what: &str, reason: impl Into<String>) -> Self {
         Error::InvalidInput {
             what: what.to_string(),
             reason: reason.into(),
         }
     }
-    pub(crate) fn format(path: &str, reason: impl Into<String>) -> Self {
+    pub fn format(path: &str, reason: impl Into<String>) -> Self {
         Error::Format {
             path: path.to_string(),
             reason: reason.into(),
         }
     }
-    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
             source,

@@ -1,0 +1,49 @@
+//! CPU rendering: the runtime's renderer ([`skysvd_runtime::render`]), plus the same frame from
+//! the physical reference path for comparisons.
+
+pub use skysvd_runtime::render::*;
+
+use crate::convention::{angles, relative_azimuth};
+use crate::error::Result;
+use crate::scattering::Scratch;
+use crate::sky::{SkyEngine, View};
+use rayon::prelude::*;
+
+/// The same frame from the physical reference path, per pixel (slow; for comparisons).
+pub fn render_reference(
+    engine: &SkyEngine,
+    altitude_m: f64,
+    scene: &Scene,
+    camera: &Camera,
+) -> Result<Vec<[f32; 3]>> {
+    camera.validate()?;
+    let sun_dir = scene.sun_direction();
+    let horizon = engine.medium.bottom_radius_m / (engine.medium.bottom_radius_m + altitude_m);
+    let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
+    pixels
+        .par_chunks_mut(camera.width)
+        .enumerate()
+        .try_for_each_init(Scratch::default, |scratch, (y, row)| -> Result<()> {
+            for (x, out) in row.iter_mut().enumerate() {
+                let Some(d) = camera.pixel_direction(x, y) else {
+                    continue;
+                };
+                let (bearing, elevation) = angles(d.map(|v| v as f64));
+                let view = View {
+                    altitude_m,
+                    sun_elevation_rad: scene.sun_elevation_rad,
+                    view_azimuth_rad: relative_azimuth(bearing, scene.sun_azimuth_rad),
+                    view_elevation_rad: elevation,
+                };
+                let c = engine
+                    .colour(&engine.spectral_radiance(&view, scratch)?)
+                    .linear_srgb;
+                *out = [c[0] as f32, c[1] as f32, c[2] as f32];
+                if elevation > -(horizon.min(1.0).acos()) {
+                    scene.add_sun_disc(out, d, sun_dir, 1.0);
+                }
+            }
+            Ok(())
+        })?;
+    Ok(pixels)
+}
