@@ -2,6 +2,7 @@
 
 mod bake;
 mod compress;
+mod conformance;
 mod progress;
 mod query;
 mod render;
@@ -38,6 +39,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Display-speed benchmark: sky-map reconstruction, CPU frame, reference path.
     Bench(render::BenchArgs),
+    /// Conformance vectors: a model's answers to probe queries, for testing other implementations.
+    Conformance(conformance::ConformanceArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +53,7 @@ fn main() -> ExitCode {
         Command::View(args) => viewcmd::run(args),
         Command::Render(args) => render::run(args),
         Command::Bench(args) => render::run_bench(args),
+        Command::Conformance(args) => conformance::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

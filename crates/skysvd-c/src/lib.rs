@@ -1,0 +1,1 @@
+//! C API of the skysvd runtime (in progress).
