@@ -16,8 +16,8 @@ pub struct ConformanceArgs {
 }
 
 pub fn run(args: ConformanceArgs) -> Result<()> {
-    let bytes = std::fs::read(&args.model)
-        .with_context(|| format!("reading {}", args.model.display()))?;
+    let bytes =
+        std::fs::read(&args.model).with_context(|| format!("reading {}", args.model.display()))?;
     let model = SkyModel::from_bytes(&args.model.display().to_string(), bytes.clone())?;
     let text = vectors(&model, &bytes);
     if args.output.as_os_str() == "-" {

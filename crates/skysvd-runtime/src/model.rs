@@ -333,6 +333,31 @@ impl SkyModel {
             .radiance(azimuth_rad, elevation_rad)
     }
 
+    /// Sky irradiance (W·m⁻², sun disc excluded) on a surface of world normal `normal` at a
+    /// viewpoint, for a sun at (`sun_elevation_rad`, bearing `sun_azimuth_rad`):
+    /// [`SkyMap::irradiance`] of a reconstructed map (reuse one map for many normals).
+    pub fn irradiance(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+        sun_azimuth_rad: f64,
+        normal: [f64; 3],
+    ) -> [f32; 3] {
+        self.sky_map(altitude_m, sun_elevation_rad)
+            .irradiance(normal, sun_azimuth_rad)
+    }
+
+    /// Order-2 SH coefficients of the sky at a viewpoint ([`SkyMap::sh9`], world frame).
+    pub fn sh9(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+        sun_azimuth_rad: f64,
+    ) -> [[f32; 3]; 9] {
+        self.sky_map(altitude_m, sun_elevation_rad)
+            .sh9(sun_azimuth_rad)
+    }
+
     /// Transmittance to the sun per channel (bilinear over the axes).
     pub fn sun_transmittance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
         let mut out = [0.0f32; 3];
