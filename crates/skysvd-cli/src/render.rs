@@ -4,11 +4,10 @@
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
 use skysvd::atmosphere::AtmosphereConfig;
-use skysvd::display::{exposure_from_ev100, EXPOSURE_PERCENTILE};
-use skysvd::model::{SkyMap, SkyModel};
+use skysvd::model::SkyModel;
 use skysvd::render::{
-    render_display_into, render_linear, render_reference, to_srgb8, Camera, DisplayCurve, Exposure,
-    Kernel, Projection, Scene,
+    cube_face_camera, cube_strip, reference_sky_map, render_display_into, render_linear,
+    render_reference, to_srgb8, Camera, DisplayCurve, Exposure, Kernel, Projection, Scene,
 };
 use skysvd::sky::SkyEngine;
 use skysvd::sun::SunDisc;
@@ -44,7 +43,7 @@ pub struct RenderArgs {
     /// Field of view, degrees (horizontal for perspective, across the short side for fisheye).
     #[arg(long, default_value_t = 70.0)]
     fov: f64,
-    /// perspective, fisheye or equirect.
+    /// perspective, fisheye, equirect, or cubemap (six 90° faces of --width pixels side by side).
     #[arg(long, default_value = "perspective")]
     projection: String,
     #[arg(long, default_value_t = 1280)]
@@ -103,11 +102,17 @@ pub fn run(args: RenderArgs) -> Result<()> {
             args.sun_elevation
         );
     }
+    // A cube map is six 90° views at the face size --width (docs/rendering.md).
+    let cubemap = args.projection == "cubemap";
     let camera = Camera {
         yaw_rad: args.yaw.to_radians(),
         pitch_rad: args.pitch.to_radians(),
         fov_rad: args.fov.to_radians(),
-        projection: Projection::parse(&args.projection)?,
+        projection: if cubemap {
+            Projection::Perspective
+        } else {
+            Projection::parse(&args.projection)?
+        },
         width: args.width,
         height: args.height,
     };
@@ -133,7 +138,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         sun_disc: SunDisc::default(),
     };
     let start = Instant::now();
-    let (pixels, map_for_exposure): (Vec<[f32; 3]>, Option<SkyMap>) = if args.reference {
+    // The sky map that sets the auto exposure (L98, one rule for every source) and, except
+    // for the reference path, the one that is drawn.
+    let (source, map) = if args.reference {
         let bars = Bars::new(args.quiet);
         let engine = SkyEngine::new(AtmosphereConfig::load(&args.source)?, &bars)?;
         bars.finish();
@@ -143,22 +150,20 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 .linear_srgb;
             scene.sun_radiance = [c[0] as f32, c[1] as f32, c[2] as f32];
         }
-        let pixels = render_reference(&engine, args.altitude, &scene, &camera)?;
-        (pixels, None)
+        let map = reference_sky_map(&engine, args.altitude, sun_el)?;
+        (Source::Reference(Box::new(engine)), map)
     } else if is_model(&args.source) {
         let model = SkyModel::load(Path::new(&args.source))?;
-        let map = model.sky_map(args.altitude, sun_el);
         scene.sun_disc = model.sun;
         if !args.no_sun {
             scene.sun_radiance = model.sun_radiance(args.altitude, sun_el);
         }
-        (render_linear(&map, &scene, &camera)?, Some(map))
+        (Source::Map, model.sky_map(args.altitude, sun_el))
     } else {
         let table = SkyTable::load(Path::new(&args.source))?;
         if table.channels != skysvd::table::ChannelSet::Rgb {
             bail!("{}: only rgb tables can be rendered", args.source);
         }
-        let map = table.sky_map_at(args.altitude, sun_el);
         if !args.no_sun {
             let t: Vec<f32> = (0..3)
                 .map(|c| {
@@ -174,17 +179,32 @@ pub fn run(args: RenderArgs) -> Result<()> {
             scene.sun_radiance =
                 [0, 1, 2].map(|c| (t[c] as f64 * table.toa_irradiance[c] / solid) as f32);
         }
-        (render_linear(&map, &scene, &camera)?, Some(map))
+        (Source::Map, table.sky_map_at(args.altitude, sun_el))
+    };
+    let draw = |camera: &Camera| -> Result<Vec<[f32; 3]>> {
+        Ok(match &source {
+            Source::Reference(engine) => render_reference(engine, args.altitude, &scene, camera)?,
+            Source::Map => render_linear(&map, &scene, camera)?,
+        })
+    };
+    let (pixels, camera) = if cubemap {
+        let faces = (0..6)
+            .map(|f| draw(&cube_face_camera(f, args.width)))
+            .collect::<Result<Vec<_>>>()?;
+        let strip = Camera {
+            width: 6 * args.width,
+            height: args.width,
+            ..camera
+        };
+        (cube_strip(&faces, args.width), strip)
+    } else {
+        (draw(&camera)?, camera)
     };
     let elapsed = start.elapsed();
     if ext == "exr" {
         write_exr(&args.output, &pixels, camera.width, camera.height)?;
     } else {
-        let scale = match (exposure, &map_for_exposure) {
-            (Exposure::Auto, Some(map)) => exposure.scale(map),
-            (Exposure::Auto, None) => 1.0 / pixel_percentile(&pixels),
-            (Exposure::Ev100(ev), _) => exposure_from_ev100(ev),
-        };
+        let scale = exposure.scale(&map);
         write_png(
             &args.output,
             &to_srgb8(&pixels, scale, &DisplayCurve::new()),
@@ -204,18 +224,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// 98th-percentile luminance of the pixels above zero (auto exposure without a sky map).
-fn pixel_percentile(pixels: &[[f32; 3]]) -> f64 {
-    let mut l: Vec<f64> = pixels
-        .iter()
-        .map(|p| skysvd::display::luminance_weight(p))
-        .filter(|v| *v > 0.0)
-        .collect();
-    l.sort_by(f64::total_cmp);
-    l.get((l.len() as f64 * EXPOSURE_PERCENTILE) as usize)
-        .copied()
-        .unwrap_or(1.0)
-        .max(1e-30)
+/// What a render draws: a sky map (model or table) or the physical reference, per pixel.
+enum Source {
+    Map,
+    Reference(Box<SkyEngine>),
 }
 
 pub fn write_png(path: &Path, rgb: &[u8], width: usize, height: usize) -> Result<()> {

@@ -3,8 +3,10 @@
 
 pub use skysvd_runtime::render::*;
 
+use crate::axes::TableAxes;
 use crate::convention::{angles, relative_azimuth};
 use crate::error::Result;
+use crate::model::SkyMap;
 use crate::scattering::Scratch;
 use crate::sky::{SkyEngine, View};
 use rayon::prelude::*;
@@ -46,4 +48,47 @@ pub fn render_reference(
             Ok(())
         })?;
     Ok(pixels)
+}
+
+/// A 64 × 64 sky map of the physical reference at one viewpoint and sun (the texel directions of
+/// the default sky-map axes): what the reference path's auto exposure is keyed on, so that
+/// every source of a render uses the one L98 rule of [`crate::display::sky_percentile`].
+pub fn reference_sky_map(
+    engine: &SkyEngine,
+    altitude_m: f64,
+    sun_elevation_rad: f64,
+) -> Result<SkyMap> {
+    let axes = TableAxes {
+        altitude_count: 2,
+        altitude_min_m: 0.0,
+        altitude_max_m: engine.top_altitude_m(),
+        sun_elevation_count: 2,
+        sun_elevation_min_rad: -std::f64::consts::FRAC_PI_2,
+        sun_elevation_max_rad: std::f64::consts::FRAC_PI_2,
+        azimuth_count: 64,
+        elevation_count: 64,
+        bottom_radius_m: engine.medium.bottom_radius_m,
+    };
+    let texels: Vec<[f32; 3]> = (0..axes.directions())
+        .into_par_iter()
+        .map_init(Scratch::default, |scratch, k| -> Result<[f32; 3]> {
+            let (j, i) = (k / axes.azimuth_count, k % axes.azimuth_count);
+            let view = View {
+                altitude_m,
+                sun_elevation_rad,
+                view_azimuth_rad: axes.azimuth_rad(i),
+                view_elevation_rad: axes.elevation_rad(j, altitude_m),
+            };
+            let c = engine
+                .colour(&engine.spectral_radiance(&view, scratch)?)
+                .linear_srgb;
+            Ok([c[0] as f32, c[1] as f32, c[2] as f32])
+        })
+        .collect::<Result<_>>()?;
+    Ok(SkyMap {
+        axes,
+        altitude_m,
+        sun_elevation_rad,
+        values: texels.concat(),
+    })
 }

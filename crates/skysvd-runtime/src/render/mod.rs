@@ -16,6 +16,7 @@ use rayon::prelude::*;
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 use std::f32::consts::{FRAC_PI_2, PI};
+use std::f64::consts as f64c;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Projection {
@@ -476,6 +477,53 @@ pub fn render_linear(map: &SkyMap, scene: &Scene, camera: &Camera) -> Result<Vec
     Ok(pixels)
 }
 
+/// The six faces of a cube map in file order, each a 90° × 90° perspective view of the camera
+/// convention: (name, yaw rad, pitch rad). Side faces have world up at the top of the image; the
+/// up face (pitch 90°, yaw 0) has south at the top, the down face north (docs/rendering.md).
+pub const CUBE_FACES: [(&str, f64, f64); 6] = [
+    ("+x east", f64c::FRAC_PI_2, 0.0),
+    ("-x west", -f64c::FRAC_PI_2, 0.0),
+    ("+y north", 0.0, 0.0),
+    ("-y south", f64c::PI, 0.0),
+    ("+z up", 0.0, f64c::FRAC_PI_2),
+    ("-z down", 0.0, -f64c::FRAC_PI_2),
+];
+
+/// The camera of cube-map face `face` (index into [`CUBE_FACES`]) at `size` × `size` pixels.
+pub fn cube_face_camera(face: usize, size: usize) -> Camera {
+    let (_, yaw_rad, pitch_rad) = CUBE_FACES[face.min(5)];
+    Camera {
+        yaw_rad,
+        pitch_rad,
+        fov_rad: f64c::FRAC_PI_2,
+        projection: Projection::Perspective,
+        width: size,
+        height: size,
+    }
+}
+
+/// Lays six square faces of `size` pixels side by side: a strip 6·size wide and size high,
+/// faces in [`CUBE_FACES`] order, row-major.
+pub fn cube_strip<P: Copy + Default>(faces: &[Vec<P>], size: usize) -> Vec<P> {
+    let mut out = vec![P::default(); 6 * size * size];
+    for (f, face) in faces.iter().enumerate().take(6) {
+        for y in 0..size {
+            let row = &face[y * size..(y + 1) * size];
+            out[y * 6 * size + f * size..y * 6 * size + (f + 1) * size].copy_from_slice(row);
+        }
+    }
+    out
+}
+
+/// A cube map of linear radiance (sky + sun disc) as a [`cube_strip`]: an environment map for
+/// image-based lighting or reflections.
+pub fn render_cubemap_linear(map: &SkyMap, scene: &Scene, size: usize) -> Result<Vec<[f32; 3]>> {
+    let faces = (0..6)
+        .map(|f| render_linear(map, scene, &cube_face_camera(f, size)))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(cube_strip(&faces, size))
+}
+
 /// Which code draws the interpolated blocks of a display frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kernel {
@@ -816,6 +864,43 @@ mod tests {
                 "yaw {yaw}: {differing} codes differ"
             );
         }
+    }
+
+    #[test]
+    fn cube_faces_see_their_axes() {
+        // The centre pixel of each face looks along its axis, and the six faces tile the
+        // sphere: every direction is inside exactly one face's frustum.
+        let axes = [
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ];
+        for (f, axis) in axes.iter().enumerate() {
+            let d = cube_face_camera(f, 65).pixel_direction(32, 32).unwrap();
+            for k in 0..3 {
+                assert!((d[k] - axis[k]).abs() < 1e-6, "face {f}: {d:?}");
+            }
+        }
+        // Side faces: image top is world up; up face: image top is south (−y).
+        let top = cube_face_camera(2, 65).pixel_direction(32, 0).unwrap();
+        assert!(top[2] > 0.6, "{top:?}");
+        let top = cube_face_camera(4, 65).pixel_direction(32, 0).unwrap();
+        assert!(top[1] < -0.6, "{top:?}");
+        let map = synthetic_map();
+        let scene = Scene {
+            sun_elevation_rad: 0.3,
+            sun_azimuth_rad: 0.2,
+            sun_radiance: [0.0; 3],
+            sun_disc: SunDisc::default(),
+        };
+        let strip = render_cubemap_linear(&map, &scene, 16).unwrap();
+        assert_eq!(strip.len(), 6 * 16 * 16);
+        // Face 2's pixel (5, 7) sits at column 2·16 + 5 of row 7.
+        let face = render_linear(&map, &scene, &cube_face_camera(2, 16)).unwrap();
+        assert_eq!(strip[7 * 96 + 32 + 5], face[7 * 16 + 5]);
     }
 
     #[test]
