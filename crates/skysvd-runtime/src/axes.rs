@@ -183,7 +183,11 @@ impl TableAxes {
 
     /// Relative azimuth of sky-map column i, rad in [0, π].
     pub fn azimuth_rad(&self, i: usize) -> f64 {
-        let f = Self::fraction(i, self.azimuth_count);
+        self.azimuth_at_coord(i as f64)
+    }
+    /// Relative azimuth at a fractional column, θ = π (f + f²)/2 with f = column/(n − 1).
+    pub fn azimuth_at_coord(&self, column: f64) -> f64 {
+        let f = column / (self.azimuth_count - 1) as f64;
         PI * (f + f * f) * 0.5
     }
     /// Fractional column of a relative azimuth (any angle: folded into [0, π] by symmetry).
@@ -203,7 +207,11 @@ impl TableAxes {
 
     /// Elevation of sky-map row j seen from an altitude, rad.
     pub fn elevation_rad(&self, j: usize, altitude_m: f64) -> f64 {
-        let f = Self::fraction(j, self.elevation_count);
+        self.elevation_at_coord(j as f64, altitude_m)
+    }
+    /// Elevation at a fractional row seen from an altitude, rad (the "horizon-sqrt" mapping).
+    pub fn elevation_at_coord(&self, row: f64, altitude_m: f64) -> f64 {
+        let f = row / (self.elevation_count - 1) as f64;
         let delta = self.horizon_elevation_rad(altitude_m);
         if f >= 0.5 {
             delta + (FRAC_PI_2 - delta) * (2.0 * f - 1.0).powi(2)

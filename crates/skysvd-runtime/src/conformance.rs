@@ -200,6 +200,119 @@ pub fn parse(text: &str) -> Vec<Record> {
         .collect()
 }
 
+/// The viewpoint of a `case` record and its reconstructed map.
+struct Case {
+    altitude_m: f64,
+    sun_elevation_rad: f64,
+    sun_azimuth_rad: f64,
+    map: crate::SkyMap,
+}
+
+/// What the runtime answers to one record of a case: (values, index of the record's first
+/// expected field, whether they are display codes); `None` for an unknown kind.
+fn answer(model: &SkyModel, c: &Case, r: &Record) -> Option<(Vec<f64>, usize, bool)> {
+    let f = |v: [f32; 3]| v.iter().map(|x| *x as f64).collect::<Vec<_>>();
+    let (h, sun, map) = (c.altitude_m, c.sun_elevation_rad, &c.map);
+    Some(match r.kind.as_str() {
+        "texel" => {
+            let k = (r.number(0) as usize * map.axes.azimuth_count + r.number(1) as usize) * 3;
+            let v = map.values.get(k..k + 3).unwrap_or(&[f32::NAN; 3]);
+            (v.iter().map(|x| *x as f64).collect(), 2, false)
+        }
+        "radiance" => (f(map.radiance(r.number(0), r.number(1))), 2, false),
+        "sun" => {
+            let mut v = f(model.sun_radiance(h, sun));
+            v.extend(f(model.sun_irradiance(h, sun)));
+            v.extend(f(model.sun_transmittance(h, sun)));
+            (v, 0, false)
+        }
+        "l98" => {
+            let l98 = sky_percentile(
+                &map.axes,
+                map.altitude_m,
+                &map.values,
+                3,
+                EXPOSURE_PERCENTILE,
+            );
+            (vec![l98], 0, false)
+        }
+        "display" => {
+            let e = r.number(0);
+            let rgb = map.radiance(r.number(1), r.number(2));
+            (
+                rgb.iter()
+                    .map(|v| display_code(e * *v as f64) as f64)
+                    .collect(),
+                3,
+                true,
+            )
+        }
+        "irradiance" => {
+            let n = [r.number(0), r.number(1), r.number(2)];
+            (f(map.irradiance(n, c.sun_azimuth_rad)), 3, false)
+        }
+        "sh9" => {
+            let sh = map.sh9(c.sun_azimuth_rad);
+            let k = r.number(0) as usize;
+            (sh.get(k).map_or(vec![f64::NAN; 3], |v| f(*v)), 1, false)
+        }
+        _ => return None,
+    })
+}
+
+/// Checks a conformance file against `model` through the runtime's public API, as the other
+/// implementations do: the count of values checked, or the records that disagree.
+pub fn check(model: &SkyModel, text: &str) -> std::result::Result<usize, Vec<String>> {
+    let mut failures = vec![];
+    let mut checked = 0;
+    let mut tol = (
+        RELATIVE_TOLERANCE,
+        ABSOLUTE_TOLERANCE,
+        CODE_TOLERANCE as f64,
+    );
+    let mut case: Option<Case> = None;
+    for r in parse(text) {
+        match r.kind.as_str() {
+            "skysvd-conformance" | "model" => continue,
+            "tolerance" => tol = (r.number(0), r.number(1), r.number(2)),
+            "case" => {
+                let (h, sun) = (r.number(0), r.number(1));
+                case = Some(Case {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    sun_azimuth_rad: r.number(2),
+                    map: model.sky_map(h, sun),
+                });
+            }
+            _ => {
+                let Some((got, first, codes)) = case.as_ref().and_then(|c| answer(model, c, &r))
+                else {
+                    failures.push(format!("unexpected record '{r}'"));
+                    continue;
+                };
+                for (k, g) in got.iter().enumerate() {
+                    let want = r.number(first + k);
+                    let bound = if codes {
+                        tol.2
+                    } else {
+                        tol.0 * want.abs() + tol.1
+                    };
+                    checked += 1;
+                    if !((g - want).abs() <= bound) {
+                        failures.push(format!("{r}: value {k} is {g}, expected {want}"));
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    if failures.is_empty() {
+        Ok(checked)
+    } else {
+        Err(failures)
+    }
+}
+
 impl std::fmt::Display for Record {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.kind)?;

@@ -7,14 +7,13 @@
 //! Directions are in the world frame of [`crate::convention`] (x east, y north, z up) for a sun
 //! at bearing `sun_azimuth_rad`.
 //!
-//! Fast path: one sample per sky-map texel, weighted by the solid angle of the texel's cell in
-//! the map's own coordinates (its elevation band × azimuth span, [`texel_solid_angles`]), and
-//! mirrored about the sun's vertical plane (the map stores relative azimuths 0…π). Reference
-//! path: the same integrals over a fine uniform grid of bilinear lookups, independent of the
-//! texel layout; tests compare the two.
+//! Fast path: the map's bilinear interpolant integrated cell by cell in the map's own
+//! coordinates (a few sub-cells per cell, each weighted by its exact solid angle), mirrored
+//! about the sun's vertical plane (the map stores relative azimuths 0…π). Reference path: the
+//! same integrals over a fine uniform grid of bilinear lookups in world directions, independent
+//! of the map's layout; tests compare the two.
 
 use crate::convention::direction;
-use crate::display::texel_solid_angles;
 use crate::model::SkyMap;
 use std::f64::consts::PI;
 
@@ -70,23 +69,49 @@ fn unit(n: [f64; 3]) -> Option<[f64; 3]> {
 }
 
 impl SkyMap {
-    /// Visits every texel and its mirror image: (world direction, solid angle sr, radiance).
-    fn for_each_sample(&self, sun_azimuth_rad: f64, mut f: impl FnMut([f64; 3], f64, &[f32])) {
+    /// Visits the quadrature samples of the sphere: (world direction, solid angle sr,
+    /// radiance). Each cell between four texels is split into `SUB_ROWS` × `SUB_COLUMNS`
+    /// sub-cells in map coordinates, each sampled at its centre by the map's bilinear lookup
+    /// and weighted by its exact solid angle |sin e₁ − sin e₀| · (θ₁ − θ₀); every sample is
+    /// used twice, mirrored about the sun's vertical plane (Σ weights = 4π).
+    fn for_each_sample(&self, sun_azimuth_rad: f64, mut f: impl FnMut([f64; 3], f64, [f32; 3])) {
+        const SUB_ROWS: usize = 3;
+        const SUB_COLUMNS: usize = 2;
         let a = &self.axes;
         let sun_az = if sun_azimuth_rad.is_finite() {
             sun_azimuth_rad
         } else {
             0.0
         };
-        let weights = texel_solid_angles(a, self.altitude_m);
-        for j in 0..a.elevation_count {
-            let e = a.elevation_rad(j, self.altitude_m);
-            for i in 0..a.azimuth_count {
-                let k = j * a.azimuth_count + i;
-                let texel = &self.values[k * 3..k * 3 + 3];
-                let theta = a.azimuth_rad(i);
-                f(direction(sun_az + theta, e), weights[k], texel);
-                f(direction(sun_az - theta, e), weights[k], texel);
+        let rows = (a.elevation_count - 1) * SUB_ROWS;
+        let columns = (a.azimuth_count - 1) * SUB_COLUMNS;
+        let row_at = |k: f64| k / SUB_ROWS as f64;
+        let column_at = |k: f64| k / SUB_COLUMNS as f64;
+        // Per sub-column: centre coordinate, azimuth span, and the two mirrored bearings' sin/cos.
+        let column_data: Vec<(f64, f64, (f64, f64), (f64, f64))> = (0..columns)
+            .map(|c| {
+                let theta = a.azimuth_at_coord(column_at(c as f64 + 0.5));
+                let span = a.azimuth_at_coord(column_at(c as f64 + 1.0))
+                    - a.azimuth_at_coord(column_at(c as f64));
+                let x = column_at(c as f64 + 0.5);
+                (
+                    x,
+                    span,
+                    (sun_az + theta).sin_cos(),
+                    (sun_az - theta).sin_cos(),
+                )
+            })
+            .collect();
+        for r in 0..rows {
+            let e = |k: f64| a.elevation_at_coord(row_at(k), self.altitude_m);
+            let band = (e(r as f64 + 1.0).sin() - e(r as f64).sin()).abs();
+            let (se, ce) = e(r as f64 + 0.5).sin_cos();
+            let y = row_at(r as f64 + 0.5);
+            for &(x, span, (s1, c1), (s2, c2)) in &column_data {
+                let l = self.lookup(x, y);
+                let w = band * span;
+                f([ce * s1, ce * c1, se], w, l);
+                f([ce * s2, ce * c2, se], w, l);
             }
         }
     }

@@ -321,3 +321,59 @@ fn row_weights_lower_the_worst_error() {
         |e: &skysvd::eval::TermErrors| e.fixed_max_code_error + 0.5 * e.adaptive_max_code_error;
     assert!(worst(&weighted) < worst(&plain));
 }
+
+#[test]
+fn lighting_matches_brute_force_on_a_real_sky() {
+    // Irradiance and SH of a reconstructed sky (ground half included) against the uniform-grid
+    // integrals of bilinear lookups: the texel quadrature's error on this 16 × 16 map.
+    let m = model(None, Precision::Q8, Transform::Gamma);
+    let mut worst = (0.0f64, 0.0f64);
+    for (h, sun_deg, sun_az) in [(0.0, 30.0, 0.4), (3000.0, 2.0, -2.0), (20e3, 60.0, 1.0)] {
+        let map = m.sky_map(h, f64::to_radians(sun_deg));
+        for n in [
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            skysvd::convention::direction(sun_az, 0.0),
+            skysvd::convention::direction(sun_az + PI, 0.3),
+        ] {
+            let (fast, slow) = (
+                map.irradiance(n, sun_az),
+                map.irradiance_reference(n, sun_az, 300),
+            );
+            for c in 0..3 {
+                worst.0 = worst.0.max((fast[c] as f64 / slow[c] as f64 - 1.0).abs());
+            }
+        }
+        let (fast, slow) = (map.sh9(sun_az), map.sh9_reference(sun_az, 300));
+        for k in 0..9 {
+            for c in 0..3 {
+                worst.1 = worst
+                    .1
+                    .max(((fast[k][c] - slow[k][c]) / slow[0][c]).abs() as f64);
+            }
+        }
+    }
+    eprintln!(
+        "irradiance worst relative error {:.2e}, SH worst (of L00) {:.2e}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 5e-3 && worst.1 < 5e-3, "{worst:?}");
+}
+
+#[test]
+fn conformance_vectors_survive_the_file_and_catch_a_change() {
+    let m = model(None, Precision::Q8, Transform::Gamma);
+    let bytes = m.to_bytes();
+    let text = skysvd::conformance::vectors(&m, &bytes);
+    let loaded = SkyModel::from_bytes("round trip", bytes).unwrap();
+    let checked = skysvd::conformance::check(&loaded, &text).unwrap();
+    assert!(checked > 5000, "{checked} values");
+    // A model with one term fewer is caught.
+    let fewer = skysvd::eval::truncated(&loaded, loaded.terms - 1);
+    assert!(skysvd::conformance::check(&fewer, &text).is_err());
+    // So is a damaged record.
+    let l98 = text.lines().find(|l| l.starts_with("l98 ")).unwrap();
+    let value: f64 = l98[4..].parse().unwrap();
+    let damaged = text.replacen(l98, &format!("l98 {}", value * 1.01), 1);
+    assert!(skysvd::conformance::check(&loaded, &damaged).is_err());
+}
