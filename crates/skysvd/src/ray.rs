@@ -53,6 +53,15 @@ impl Rules {
 
 impl RaySamples {
     /// Fills the samples for the ray from radius r with zenith cosine μ over [0, length].
+    /// Empties the samples and zeroes the total columns (a ray of length 0).
+    pub fn clear_columns(&mut self, constituents: usize) {
+        self.distance_m.clear();
+        self.weight_m.clear();
+        self.columns_m.clear();
+        self.total_columns_m.clear();
+        self.total_columns_m.resize(constituents, 0.0);
+    }
+
     pub fn fill(
         &mut self,
         medium: &Medium,
@@ -64,11 +73,7 @@ impl RaySamples {
         points_per_panel: usize,
     ) {
         let nc = medium.constituents.len();
-        self.distance_m.clear();
-        self.weight_m.clear();
-        self.columns_m.clear();
-        self.total_columns_m.clear();
-        self.total_columns_m.resize(nc, 0.0);
+        self.clear_columns(nc);
         self.density.resize(nc, 0.0);
         if length_m <= 0.0 {
             return;

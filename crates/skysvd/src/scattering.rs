@@ -231,6 +231,17 @@ pub struct Integrator<'a> {
     pub points_per_panel: usize,
 }
 
+impl Scratch {
+    /// Transmittance per wavelength over the segment of the last [`Integrator::segment`] (or
+    /// whole ray of [`Integrator::radiance`]): T = exp(−Σ_i β_i^e C_i), C_i the segment's
+    /// column of constituent i (m).
+    pub fn segment_transmittance(&self, medium: &Medium, out: &mut [f64]) {
+        for (l, t) in out.iter_mut().enumerate() {
+            *t = (-medium.optical_depth(&self.samples.total_columns_m, l)).exp();
+        }
+    }
+}
+
 impl<'a> Integrator<'a> {
     pub fn new(
         medium: &'a Medium,
@@ -258,13 +269,42 @@ impl<'a> Integrator<'a> {
         scratch: &mut Scratch,
         out: &mut [f64],
     ) {
+        self.segment(r, mu, mu_s, nu, f64::INFINITY, terms, scratch, out);
+    }
+
+    /// As [`Self::radiance`] for the first `max_distance_m` metres of the ray only (aerial
+    /// perspective): the light scattered toward the viewer between x and x_d, d = min(max
+    /// distance, ray length), plus the ground's reflection only if the ray reaches the ground
+    /// within it. The transmittance T(x, x_d) over the same segment is then
+    /// [`Scratch::segment_transmittance`]. A max distance of ∞ (or beyond the ray) is the whole
+    /// ray, so the sky map's radiance is the limit of the segment's.
+    pub fn segment(
+        &self,
+        r: f64,
+        mu: f64,
+        mu_s: f64,
+        nu: f64,
+        max_distance_m: f64,
+        terms: Terms,
+        scratch: &mut Scratch,
+        out: &mut [f64],
+    ) {
         let m = self.medium;
         let nl = m.wavelength_count();
         let nc = m.constituents.len();
         out.iter_mut().for_each(|o| *o = 0.0);
         let r = r.clamp(m.bottom_radius_m, m.top_radius_m);
-        let ground = distance_to_ground(m.bottom_radius_m, r, mu);
-        let length = ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
+        let to_ground = distance_to_ground(m.bottom_radius_m, r, mu);
+        let full = to_ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
+        let limit = if max_distance_m.is_nan() {
+            0.0
+        } else {
+            max_distance_m.max(0.0)
+        };
+        let length = full.min(limit);
+        // The ground term belongs to the segment only if the segment ends on the ground.
+        let ground = to_ground.filter(|d| *d <= limit);
+        scratch.samples.clear_columns(nc);
         if length <= 0.0 && ground.is_none() {
             return;
         }

@@ -172,6 +172,53 @@ impl SkyEngine {
         Ok(out)
     }
 
+    /// Aerial perspective of the first `distance_m` metres of a view ray (∞ = the whole ray):
+    /// (in-scattered spectral radiance W·m⁻²·sr⁻¹·nm⁻¹, transmittance per wavelength), all
+    /// orders as the sky. A surface at that distance is seen as L_surface · T + in-scatter. A
+    /// segment that reaches the ground first stops there (and then includes the ground's
+    /// reflection, as the sky does).
+    pub fn spectral_segment(
+        &self,
+        view: &View,
+        distance_m: f64,
+        scratch: &mut Scratch,
+    ) -> Result<(Vec<f64>, Vec<f64>)> {
+        view.validate(self.top_altitude_m())?;
+        if distance_m.is_nan() || distance_m < 0.0 {
+            return Err(Error::invalid(
+                "distance",
+                format!("{distance_m} m must be a number >= 0"),
+            ));
+        }
+        let v = view.radial(self.medium.bottom_radius_m);
+        let n = self.medium.wavelength_count();
+        let (mut inscatter, mut transmittance) = (vec![0.0; n], vec![0.0; n]);
+        self.integrator().segment(
+            v.radius_m,
+            v.mu,
+            v.mu_s,
+            v.nu,
+            distance_m,
+            self.terms(),
+            scratch,
+            &mut inscatter,
+        );
+        scratch.segment_transmittance(&self.medium, &mut transmittance);
+        Ok((inscatter, transmittance))
+    }
+
+    /// Linear sRGB transmittance of a spectral one, as the tables' sun transmittance
+    /// ([`crate::bake::channel_transmittance`]).
+    pub fn rgb_transmittance(&self, transmittance: &[f64]) -> [f64; 3] {
+        let weights = crate::bake::channel_weights(self, crate::table::ChannelSet::Rgb);
+        let t = crate::bake::channel_transmittance(
+            &weights,
+            &self.medium.solar_irradiance,
+            transmittance,
+        );
+        [t[0], t[1], t[2]]
+    }
+
     /// XYZ, linear sRGB and luminance of a spectrum of this medium's wavelengths.
     pub fn colour(&self, spectrum: &[f64]) -> Colour {
         let xyz = self.medium.colour.xyz(spectrum);

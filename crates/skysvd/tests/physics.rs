@@ -565,3 +565,90 @@ fn matches_disort_reference() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// The aerial perspective of a segment: its limits (distance 0, the whole ray), monotonicity,
+/// transmittance against the closed form of a short horizontal path, and additivity:
+/// L(0, d₂) = L(0, d₁) + T(0, d₁) · L(d₁, d₂), the second segment seen from the point x_{d₁}.
+#[test]
+fn segments_add_up_and_meet_their_limits() {
+    let mut c = coarse(config(HG_TOML));
+    c.ground_albedo = SpectralValue::Constant(0.3);
+    let e = engine(c);
+    let m = &e.medium;
+    let mut scratch = Scratch::default();
+    for v in [
+        view(500.0, 20.0, 30.0, 2.0),
+        view(3000.0, 5.0, 0.0, -4.0),
+        view(0.0, 60.0, 120.0, 30.0),
+    ] {
+        let whole = radiance(&e, &v);
+        let (inf, t_inf) = e.spectral_segment(&v, f64::INFINITY, &mut scratch).unwrap();
+        assert_eq!(inf, whole, "the whole ray is the sky's radiance");
+        let (zero, t_zero) = e.spectral_segment(&v, 0.0, &mut scratch).unwrap();
+        assert!(zero.iter().all(|x| *x == 0.0) && t_zero.iter().all(|t| *t == 1.0));
+        let mut last = (zero, t_zero);
+        for d in [100.0, 1e3, 1e4, 1e5, 1e6] {
+            let next = e.spectral_segment(&v, d, &mut scratch).unwrap();
+            for l in 0..next.0.len() {
+                assert!(
+                    next.0[l] >= last.0[l] * (1.0 - 1e-12),
+                    "in-scatter falls at {d} m"
+                );
+                assert!(
+                    next.1[l] <= last.1[l] * (1.0 + 1e-12),
+                    "transmittance rises at {d} m"
+                );
+            }
+            last = next;
+        }
+        assert!(t_inf
+            .iter()
+            .zip(&last.1)
+            .all(|(a, b)| (a - b).abs() < 1e-12 || *a <= *b));
+        // Additivity at d₁ = 2 km, d₂ = 7 km (both inside the ray).
+        let (d1, d2) = (2000.0, 7000.0);
+        let r = v.radial(m.bottom_radius_m);
+        let r1 = (r.radius_m.powi(2) + d1 * d1 + 2.0 * r.radius_m * r.mu * d1).sqrt();
+        let (mu1, mu_s1) = (
+            (r.radius_m * r.mu + d1) / r1,
+            (r.radius_m * r.mu_s + d1 * r.nu) / r1,
+        );
+        let (first, t1) = e.spectral_segment(&v, d1, &mut scratch).unwrap();
+        let (both, _) = e.spectral_segment(&v, d2, &mut scratch).unwrap();
+        let mut second = vec![0.0; first.len()];
+        e.integrator().segment(
+            r1,
+            mu1,
+            mu_s1,
+            r.nu,
+            d2 - d1,
+            e.terms(),
+            &mut scratch,
+            &mut second,
+        );
+        for l in 0..first.len() {
+            let sum = first[l] + t1[l] * second[l];
+            assert!(rel(sum, both[l]) < 2e-4, "{v:?}: {sum} vs {}", both[l]);
+        }
+    }
+    // Transmittance of 100 m along the ground: exp(−β_e(ground) · 100 m) (the path rises 0.8 mm).
+    let (_, t) = e
+        .spectral_segment(&view(0.0, 30.0, 0.0, 0.0), 100.0, &mut scratch)
+        .unwrap();
+    let beta: f64 = (0..m.constituents.len())
+        .map(|i| m.constituents[i].extinction_per_m[0])
+        .sum();
+    assert!(
+        rel(t[0], (-beta * 100.0).exp()) < 1e-6,
+        "{} vs {}",
+        t[0],
+        (-beta * 100.0).exp()
+    );
+    // Bad distances are refused.
+    assert!(e
+        .spectral_segment(&view(0.0, 30.0, 0.0, 0.0), -1.0, &mut scratch)
+        .is_err());
+    assert!(e
+        .spectral_segment(&view(0.0, 30.0, 0.0, 0.0), f64::NAN, &mut scratch)
+        .is_err());
+}
