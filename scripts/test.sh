@@ -16,10 +16,7 @@ if [ ! -d node_modules/playwright-core ]; then
   npm ci --no-audit --no-fund
 fi
 
-echo "== cargo test"
-cargo test --release --workspace
-
-echo "== small model for the browser tests"
+echo "== small model and its conformance vectors (for cargo test and the browser tests)"
 cargo build --release -q
 out=target/test-model
 mkdir -p "$out"
@@ -27,6 +24,14 @@ if [ ! -f "$out/small.skysvd" ]; then
   ./target/release/skysvd bake -q --altitudes 8 --sun-elevations 24 --sky-map 32x32 -o "$out/small.skytable"
   ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd"
 fi
+# Rewritten every run (milliseconds): the vectors are this runtime's answers for the model.
+./target/release/skysvd conformance "$out/small.skysvd" -o "$out/small.conformance"
+# Absolute: cargo runs each test in its crate's directory.
+export SKYSVD_TEST_MODEL="$PWD/$out/small.skysvd"
+export SKYSVD_TEST_VECTORS="$PWD/$out/small.conformance"
+
+echo "== cargo test"
+cargo test --release --workspace
 
 echo "== browser tests"
 SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL="$out/small.skysvd" node --test tests/browser/
