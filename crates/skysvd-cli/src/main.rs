@@ -6,6 +6,7 @@ mod conformance;
 mod progress;
 mod query;
 mod render;
+mod signals;
 mod view;
 mod viewcmd;
 
@@ -44,6 +45,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    signals::install();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Query(args) => query::run(args),

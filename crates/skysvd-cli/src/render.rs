@@ -242,14 +242,30 @@ pub fn write_png(path: &Path, rgb: &[u8], width: usize, height: usize) -> Result
     Ok(())
 }
 
+/// Writes linear radiance as an RGB float EXR, encoded in memory and written atomically (a
+/// unique temporary beside the target, then a rename: see `container::write_atomic`). Refuses
+/// non-finite pixels: an EXR of NaN is never written.
 fn write_exr(path: &Path, pixels: &[[f32; 3]], width: usize, height: usize) -> Result<()> {
-    let tmp = path.with_extension("tmp.exr");
-    exr::prelude::write_rgb_file(&tmp, width, height, |x, y| {
+    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+    if let Some(i) = pixels.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+        bail!(
+            "{}: pixel ({}, {}) is not finite ({:?}); nothing written",
+            path.display(),
+            i % width.max(1),
+            i / width.max(1),
+            pixels[i]
+        );
+    }
+    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
         let p = pixels[y * width + x];
         (p[0], p[1], p[2])
-    })
-    .with_context(|| format!("writing {}", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    });
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    Image::from_channels((width, height), channels)
+        .write()
+        .to_buffered(&mut bytes)
+        .with_context(|| format!("encoding {}", path.display()))?;
+    skysvd::container::write_atomic(path, bytes.get_ref())?;
     Ok(())
 }
 

@@ -9,13 +9,14 @@
 //! | …            | data blocks at the offsets the header lists (16-byte aligned)       |
 //! | last 4 bytes | u32 LE CRC-32 (IEEE, as zlib) of every byte before it               |
 //!
-//! Writes go to a temporary file in the target directory and are renamed over the target, so
-//! a crash never leaves a half-written file under the final name.
+//! Writes go to a uniquely named temporary file in the target directory and are renamed over
+//! the target, so a crash never leaves a half-written file under the final name; only regular
+//! files are replaced (docs/reliability.md).
 
 use crate::error::{Error, Result};
 use serde_json::{json, Map, Value};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One data block: a name, its element type, shape and little-endian bytes.
 pub struct Block<'a> {
@@ -78,28 +79,163 @@ pub fn encode(
     out
 }
 
-/// Writes bytes to `path` atomically (temporary file in the same directory, then rename).
+/// Temporary files being written now: removed by [`remove_temporaries`] when the process is
+/// interrupted (the CLI calls it on SIGINT/SIGTERM), so a killed write leaves nothing behind.
+static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes every temporary file of a write still in progress (safe to call at any time, from
+/// any thread; a later rename of a removed file fails with an error instead of writing).
+pub fn remove_temporaries() {
+    let list = TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner());
+    for p in list.iter() {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+fn register(path: &Path) {
+    TEMPORARIES
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(path.to_path_buf());
+}
+
+fn unregister(path: &Path) {
+    let mut list = TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(i) = list.iter().position(|p| p == path) {
+        list.swap_remove(i);
+    }
+}
+
+/// The file an output path designates: the path itself when it is missing or a regular file,
+/// the final target of a symbolic link to a regular file (written through: the link stays, the
+/// file it names is replaced), and an error for anything else — a directory, FIFO, socket or
+/// device node is never replaced, nor a dangling link.
+pub fn output_target(path: &Path) -> std::io::Result<PathBuf> {
+    use std::io::{Error as IoError, ErrorKind};
+    let refuse = |what: &str| {
+        IoError::new(
+            ErrorKind::InvalidInput,
+            format!("is {what}; outputs replace only regular files (or create missing ones)"),
+        )
+    };
+    let meta = match std::fs::symlink_metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == ErrorKind::NotFound => return Ok(path.to_path_buf()),
+        Err(e) => return Err(e),
+    };
+    let (target, meta) = if meta.file_type().is_symlink() {
+        let target = std::fs::canonicalize(path)
+            .map_err(|_| refuse("a symbolic link to nothing (a dangling link)"))?;
+        let meta = std::fs::metadata(&target)?;
+        (target, meta)
+    } else {
+        (path.to_path_buf(), meta)
+    };
+    let kind = meta.file_type();
+    if kind.is_file() {
+        return Ok(target);
+    }
+    Err(refuse(if kind.is_dir() {
+        "a directory"
+    } else {
+        special_kind(&kind)
+    }))
+}
+
+#[cfg(unix)]
+fn special_kind(kind: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if kind.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if kind.is_socket() {
+        "a socket"
+    } else if kind.is_char_device() || kind.is_block_device() {
+        "a device node"
+    } else {
+        "not a regular file"
+    }
+}
+
+#[cfg(not(unix))]
+fn special_kind(_: &std::fs::FileType) -> &'static str {
+    "not a regular file"
+}
+
+/// Writes bytes to `path` atomically: a new temporary file with a unique name beside the
+/// target (created exclusively, so it never clobbers anything), synced, then renamed over the
+/// target. Only a missing path or a regular file is replaced; a symbolic link is written
+/// through to the regular file it names ([`output_target`]). An existing file keeps its
+/// permissions. The temporary is removed on failure and on SIGINT/SIGTERM.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
+    let target = output_target(path).map_err(|e| Error::io(path, e))?;
+    let dir = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
+    let name = target
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let (tmp, mut file) = create_temporary(dir, &name).map_err(|e| Error::io(path, e))?;
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        if let Ok(meta) = std::fs::metadata(&target) {
+            file.set_permissions(meta.permissions())?;
+        }
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        drop(file);
+        pause_for_tests();
+        std::fs::rename(&tmp, &target)
     })();
+    unregister(&tmp);
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::io(path, e));
     }
     Ok(())
+}
+
+/// `SKYSVD_TEST_WRITE_PAUSE_MS`: hold every finished temporary this long before the rename, so
+/// a test can interrupt a write in progress (docs/reliability.md). Unset: no pause.
+fn pause_for_tests() {
+    if let Some(ms) = std::env::var("SKYSVD_TEST_WRITE_PAUSE_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms.min(60_000)));
+    }
+}
+
+/// A new file `.NAME.PID-N-R.tmp` in `dir`, registered for removal on interruption.
+fn create_temporary(dir: &Path, name: &str) -> std::io::Result<(PathBuf, std::fs::File)> {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let mut last = None;
+    for _ in 0..64 {
+        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        // Clock bits make names from a reused PID differ too.
+        let r = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.subsec_nanos())
+            .unwrap_or(0);
+        let tmp = dir.join(format!(".{name}.{}-{n}-{r:08x}.tmp", std::process::id()));
+        // Registered before it exists, so no interruption can leave it behind.
+        register(&tmp);
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(f) => return Ok((tmp, f)),
+            Err(e) => {
+                unregister(&tmp);
+                if e.kind() != std::io::ErrorKind::AlreadyExists {
+                    return Err(e);
+                }
+                last = Some(e);
+            }
+        }
+    }
+    Err(last.unwrap_or_else(|| std::io::Error::other("no free temporary name")))
 }
 
 /// A parsed container: the header and the verified bytes.
@@ -345,5 +481,121 @@ mod tests {
         let n = b.len();
         b[n - 8] ^= 0x40;
         check(b, "checksum");
+    }
+
+    /// A fresh empty directory under the system temporary directory.
+    fn scratch_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("skysvd-container-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn entries(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn writes_create_and_replace_regular_files_only() {
+        let d = scratch_dir("write");
+        let out = d.join("a.bin");
+        write_atomic(&out, b"one").unwrap();
+        write_atomic(&out, b"two").unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"two");
+        // The old fixed temporary name of another writer is never touched.
+        std::fs::write(d.join(".a.bin.tmp"), b"keep").unwrap();
+        write_atomic(&out, b"three").unwrap();
+        assert_eq!(std::fs::read(d.join(".a.bin.tmp")).unwrap(), b"keep");
+        assert_eq!(entries(&d), vec![".a.bin.tmp", "a.bin"]);
+
+        let sub = d.join("sub");
+        std::fs::create_dir(&sub).unwrap();
+        let e = write_atomic(&sub, b"x").unwrap_err().to_string();
+        assert!(e.contains("is a directory"), "{e}");
+        assert!(sub.is_dir());
+        std::fs::remove_dir(&sub).unwrap();
+        assert_eq!(entries(&d), vec![".a.bin.tmp", "a.bin"]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn special_files_are_refused_and_links_written_through() {
+        use std::os::unix::fs::{symlink, FileTypeExt, PermissionsExt};
+        let d = scratch_dir("special");
+        let fifo = d.join("pipe");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if made {
+            let e = write_atomic(&fifo, b"x").unwrap_err().to_string();
+            assert!(e.contains("FIFO"), "{e}");
+            assert!(std::fs::symlink_metadata(&fifo)
+                .unwrap()
+                .file_type()
+                .is_fifo());
+            std::fs::remove_file(&fifo).unwrap();
+        }
+        let null = Path::new("/dev/null");
+        if null.exists() {
+            let e = write_atomic(null, b"x").unwrap_err().to_string();
+            assert!(e.contains("device node"), "{e}");
+            assert!(std::fs::metadata(null)
+                .unwrap()
+                .file_type()
+                .is_char_device());
+        }
+        // A link to a regular file: the file it names is replaced, the link stays.
+        let real = d.join("real.bin");
+        std::fs::write(&real, b"old").unwrap();
+        std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let link = d.join("link.bin");
+        symlink("real.bin", &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        assert_eq!(
+            std::fs::metadata(&real).unwrap().permissions().mode() & 0o777,
+            0o640
+        );
+        // A link to a directory or to nothing is refused.
+        symlink(".", d.join("dirlink")).unwrap();
+        let e = write_atomic(&d.join("dirlink"), b"x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("directory"), "{e}");
+        symlink("missing.bin", d.join("dangling")).unwrap();
+        let e = write_atomic(&d.join("dangling"), b"x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("dangling"), "{e}");
+        assert!(!d.join("missing.bin").exists());
+        assert_eq!(
+            entries(&d),
+            vec!["dangling", "dirlink", "link.bin", "real.bin"]
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn interrupted_writes_leave_no_temporary() {
+        let d = scratch_dir("interrupt");
+        let (tmp, _file) = create_temporary(&d, "big.bin").unwrap();
+        assert!(tmp.exists());
+        remove_temporaries();
+        assert!(!tmp.exists());
+        unregister(&tmp);
+        assert!(entries(&d).is_empty());
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }
