@@ -787,3 +787,40 @@ fn one_handle_serves_many_threads() {
         }
     });
 }
+
+#[test]
+fn header_compiles_as_cplusplus() {
+    let Ok(probe) = Command::new("c++").arg("--version").output() else {
+        println!("skipped: no c++ compiler to check the header's extern \"C\" guards");
+        return;
+    };
+    assert!(probe.status.success());
+    let dir = scratch("cplusplus");
+    let source = dir.join("use.cpp");
+    std::fs::write(
+        &source,
+        "#include \"skysvd.h\"\nint main() {\n    skysvd_model *m = skysvd_model_load(\"x\");\n    skysvd_model_free(m);\n    return skysvd_display_code(0.5) > 0 ? 0 : 1;\n}\n",
+    )
+    .unwrap();
+    let lib = library_dir();
+    let out = Command::new("c++")
+        .args(["-std=c++11", "-Wall", "-Wextra", "-Werror", "-I"])
+        .arg(repo_root().join("include"))
+        .arg(&source)
+        .arg("-o")
+        .arg(dir.join("use"))
+        .arg("-L")
+        .arg(&lib)
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .arg("-lskysvd")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Linking proves the names are unmangled; running proves they resolve.
+    let (ok, _, stderr) = run(&dir.join("use"), &[]);
+    assert!(ok, "{stderr}");
+}
