@@ -300,13 +300,25 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     };
     let (h, sun) = (7000.0, 20f64.to_radians());
     let mut map = model.sky_map(h, sun);
-    let reconstruct: Vec<f64> = (0..300)
-        .map(|i| {
-            let t = Instant::now();
-            model.sky_map_into(h + i as f64, sun, &mut map);
-            t.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
+    // The blocked, parallel reconstruction and its plain reference, interleaved.
+    let (mut reconstruct, mut plain) = (vec![], vec![]);
+    for i in 0..300 {
+        let t = Instant::now();
+        model.sky_map_into(h + i as f64, sun, &mut map);
+        reconstruct.push(t.elapsed().as_secs_f64() * 1e6);
+        let t = Instant::now();
+        std::hint::black_box(model.sky_map_reference(h + i as f64, sun));
+        plain.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    let (mut irradiance, mut sh) = (vec![], vec![]);
+    for i in 0..50 {
+        let t = Instant::now();
+        std::hint::black_box(map.irradiance([0.1 * i as f64, 0.3, 1.0], 0.2));
+        irradiance.push(t.elapsed().as_secs_f64() * 1e6);
+        let t = Instant::now();
+        std::hint::black_box(map.sh9(0.2));
+        sh.push(t.elapsed().as_secs_f64() * 1e6);
+    }
     let camera = Camera {
         yaw_rad: 0.0,
         pitch_rad: 0.05,
@@ -376,11 +388,17 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300)",
+        "sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300; plain term-by-term sum: {:.1} us)",
         model.axes.azimuth_count,
         model.axes.elevation_count,
         model.terms,
-        median(reconstruct)
+        median(reconstruct),
+        median(plain)
+    );
+    println!(
+        "lighting: sky irradiance {:.0} us, order-2 SH {:.0} us (medians of 50)",
+        median(irradiance),
+        median(sh)
     );
     println!("1920x1080 display frame from the model: {frame:.2} ms (sky map, lookup, sun, exposure, tone curve, sRGB; median of 30)");
     println!(

@@ -284,31 +284,22 @@ impl SkyModel {
         map
     }
 
-    /// As [`Self::sky_map`], reusing `map`'s storage (no allocation per frame).
-    pub fn sky_map_into(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
-        let weights = self.axes.row_weights(altitude_m, sun_elevation_rad);
+    /// The interpolated coefficients s_k and row scale of a viewpoint and sun: s_k and
+    /// log(row scale) bilinear over the axes' index coordinates.
+    fn coefficients(&self, altitude_m: f64, sun_elevation_rad: f64) -> (Vec<f32>, f32) {
         let l = self.terms;
         let mut coefficients = vec![0.0f32; l];
         let mut log_scale = 0.0;
-        for (row, w) in weights {
+        for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
             log_scale += w * (self.row_scale[row] as f64).max(1e-30).ln();
             for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
                 *c += (w as f32) * s;
             }
         }
-        let scale = log_scale.exp() as f32;
-        let cols = self.columns();
-        map.values.resize(cols, 0.0);
-        map.values.iter_mut().for_each(|v| *v = 0.0);
-        for (k, c) in coefficients.iter().enumerate() {
-            for (v, t) in map.values.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
-                *v += c * t;
-            }
-        }
-        let transform = self.transform;
-        for (v, cs) in map.values.iter_mut().zip(&self.column_scale) {
-            *v = transform.apply(*v, scale * cs);
-        }
+        (coefficients, log_scale.exp() as f32)
+    }
+
+    fn set_viewpoint(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
         map.axes = self.axes;
         map.altitude_m = clamp_altitude(&self.axes, altitude_m);
         map.sun_elevation_rad = if sun_elevation_rad.is_nan() {
@@ -319,6 +310,70 @@ impl SkyModel {
                 self.axes.sun_elevation_max_rad,
             )
         };
+    }
+
+    /// As [`Self::sky_map`], reusing `map`'s storage (no allocation per frame). The columns are
+    /// summed in blocks that stay in the L1 cache while every term is added (all terms of one
+    /// block, then the next), in parallel over blocks: the same sums as
+    /// [`Self::sky_map_reference`], in the same order per value.
+    pub fn sky_map_into(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
+        /// Columns per block: 4 KB of f32, so the block and a term's slice fit in L1.
+        const BLOCK: usize = 1024;
+        let (coefficients, scale) = self.coefficients(altitude_m, sun_elevation_rad);
+        let cols = self.columns();
+        map.values.resize(cols, 0.0);
+        let transform = self.transform;
+        let fill = |b: usize, block: &mut [f32]| {
+            let start = b * BLOCK;
+            block.iter_mut().for_each(|v| *v = 0.0);
+            for (k, c) in coefficients.iter().enumerate() {
+                let t = &self.t[k * cols + start..k * cols + start + block.len()];
+                for (v, t) in block.iter_mut().zip(t) {
+                    *v += c * t;
+                }
+            }
+            for (v, cs) in block.iter_mut().zip(&self.column_scale[start..]) {
+                *v = transform.apply(*v, scale * cs);
+            }
+        };
+        // Below a few blocks the threads cost more than they save.
+        if cols >= 4 * BLOCK {
+            use rayon::prelude::*;
+            map.values
+                .par_chunks_mut(BLOCK)
+                .enumerate()
+                .for_each(|(b, block)| fill(b, block));
+        } else {
+            for (b, block) in map.values.chunks_mut(BLOCK).enumerate() {
+                fill(b, block);
+            }
+        }
+        self.set_viewpoint(altitude_m, sun_elevation_rad, map);
+    }
+
+    /// The sky map by the paper's eq. 4 written out plainly, term by term over all columns:
+    /// radiance = transform(Σ_k s_k t_k, row scale · column scale). The reference of
+    /// [`Self::sky_map_into`].
+    pub fn sky_map_reference(&self, altitude_m: f64, sun_elevation_rad: f64) -> SkyMap {
+        let (coefficients, scale) = self.coefficients(altitude_m, sun_elevation_rad);
+        let cols = self.columns();
+        let mut values = vec![0.0f32; cols];
+        for (k, c) in coefficients.iter().enumerate() {
+            for (v, t) in values.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
+                *v += c * t;
+            }
+        }
+        for (v, cs) in values.iter_mut().zip(&self.column_scale) {
+            *v = self.transform.apply(*v, scale * cs);
+        }
+        let mut map = SkyMap {
+            axes: self.axes,
+            altitude_m: 0.0,
+            sun_elevation_rad: 0.0,
+            values,
+        };
+        self.set_viewpoint(altitude_m, sun_elevation_rad, &mut map);
+        map
     }
 
     /// Linear sRGB radiance for one direction (reconstructs a map: use [`Self::sky_map`] for many).
@@ -663,6 +718,65 @@ impl SkyMap {
 
 #[cfg(test)]
 mod tests {
+    /// A model of random factors over a full-size 64 × 64 map (values need not be a sky).
+    pub(crate) fn synthetic_model(terms: usize, transform: super::Transform) -> super::SkyModel {
+        let axes = crate::axes::TableAxes {
+            altitude_count: 4,
+            altitude_min_m: 0.0,
+            altitude_max_m: 20e3,
+            sun_elevation_count: 6,
+            sun_elevation_min_rad: -0.2,
+            sun_elevation_max_rad: 1.5,
+            azimuth_count: 64,
+            elevation_count: 64,
+            bottom_radius_m: 6360e3,
+        };
+        let mut seed = 12345u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        };
+        let cols = 64 * 64 * 3;
+        super::SkyModel {
+            axes,
+            top_radius_m: 6420e3,
+            terms,
+            precision: super::Precision::F32,
+            transform,
+            atmosphere_name: "synthetic".into(),
+            atmosphere_hash: 0,
+            row_scale: (0..24).map(|i| 1.0 + i as f32).collect(),
+            s: (0..24 * terms).map(|_| next()).collect(),
+            t: (0..terms * cols).map(|_| next()).collect(),
+            quantisers: vec![],
+            column_scale: (0..cols).map(|_| 1.0 + next()).collect(),
+            sun_transmittance: (0..24 * 3).map(|_| 0.5 + next()).collect(),
+            toa_irradiance_rgb: [1.5, 1.8, 1.7],
+            sun: crate::sun::SunDisc::default(),
+        }
+    }
+
+    #[test]
+    fn blocked_reconstruction_equals_the_plain_sum() {
+        for transform in [
+            super::Transform::Linear,
+            super::Transform::Log,
+            super::Transform::Gamma,
+        ] {
+            let m = synthetic_model(40, transform);
+            for (h, sun) in [
+                (0.0, -0.2),
+                (1234.0, 0.3),
+                (20e3, 1.5),
+                (f64::NAN, f64::NAN),
+            ] {
+                let (fast, slow) = (m.sky_map(h, sun), m.sky_map_reference(h, sun));
+                assert_eq!(fast.values, slow.values, "{transform:?} {h} {sun}");
+                assert_eq!(fast.altitude_m.to_bits(), slow.altitude_m.to_bits());
+            }
+        }
+    }
+
     #[test]
     fn fast_gamma_matches_powf() {
         for i in 0..20000 {
