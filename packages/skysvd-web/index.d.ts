@@ -1,0 +1,172 @@
+// Types of skysvd-web (hand-written; they describe src/*.js).
+// Angles are degrees where a name ends in _deg, radians in _rad; radiance is linear sRGB,
+// W m^-2 sr^-1; world frame x east, y north, z up; azimuths are compass bearings; a view
+// azimuth given to a model is relative to the sun's bearing.
+
+export type RGB = [number, number, number];
+export type Vec3 = [number, number, number];
+
+export declare const MAGIC: 'SKYSVDMD';
+export declare const FORMAT_VERSION: 1;
+export declare const SRGB_LUMINANCE_WEIGHTS: readonly [number, number, number];
+export declare const EXPOSURE_PERCENTILE: 0.98;
+export declare const LUMINOUS_EFFICACY_LM_PER_W: 683;
+
+/** A model file that cannot be read; the message names what is wrong. */
+export declare class ModelError extends Error {
+  name: 'ModelError';
+}
+
+/** A WebGL problem the renderer cannot work around. */
+export declare class RendererError extends Error {
+  name: 'RendererError';
+}
+
+export interface ModelInfo {
+  readonly bytes: number;
+  readonly terms: number;
+  readonly precision: 'q8' | 'f16' | 'f32';
+  readonly transform: 'linear' | 'log' | 'gamma';
+  readonly atmosphere: { readonly name: string; readonly hash: string };
+  readonly altitude: { readonly count: number; readonly min_m: number; readonly max_m: number };
+  readonly sun_elevation: { readonly count: number; readonly min_deg: number; readonly max_deg: number };
+  readonly sky_map: { readonly rows: number; readonly cols: number };
+  readonly bottom_radius_m: number;
+  readonly top_radius_m: number;
+  readonly sun: { readonly angular_radius_rad: number; readonly limb_darkening_u: number; readonly toa_irradiance_rgb: readonly [number, number, number] };
+  /** The file's JSON header as read. */
+  readonly header: Record<string, unknown>;
+}
+
+/** One reconstructed sky map at a viewpoint. */
+export declare class SkyMap {
+  /** Elevation rows and relative-azimuth columns. */
+  readonly rows: number;
+  readonly cols: number;
+  /** Radiance [row][col][rgb]. */
+  readonly values: Float32Array;
+  /** The viewpoint, clamped to the model's axes. */
+  readonly altitude_m: number;
+  readonly sun_elevation_deg: number;
+  /** Elevation of the geometric horizon (rows rows/2.. lie above it). */
+  readonly horizon_deg: number;
+  radiance(view_azimuth_deg: number, view_elevation_deg: number): RGB;
+  /** Bilinear lookup at fractional (column, row) coordinates. */
+  lookup(column: number, row: number): RGB;
+  l98(): number;
+  irradiance(normal: Vec3, sun_azimuth_deg: number): RGB;
+  sh9(sun_azimuth_deg: number): RGB[];
+}
+
+export interface Coefficients {
+  /** s_k at the viewpoint. */
+  s: Float32Array;
+  rowScale: number;
+  altitude_m: number;
+  sun_rad: number;
+}
+
+/** A loaded `.skysvd` model. */
+export declare class SkyModel {
+  readonly info: ModelInfo;
+  /** Radiance for one direction: view azimuth relative to the sun, view elevation. */
+  radiance(altitude_m: number, sun_elevation_deg: number, view_azimuth_deg: number, view_elevation_deg: number): RGB;
+  /** The sky map at a viewpoint: values [row][col][rgb] (Float32Array) plus rows/cols. */
+  skyMap(altitude_m: number, sun_elevation_deg: number): SkyMap;
+  /** Interpolated s_k and row scale (what a GPU reconstruction needs per frame). */
+  coefficients(altitude_m: number, sun_elevation_deg: number): Coefficients;
+  /** Radiance at the centre of the sun's disc. */
+  sunRadiance(altitude_m: number, sun_elevation_deg: number): RGB;
+  /** Solar irradiance on a surface facing the sun, W m^-2. */
+  sunIrradiance(altitude_m: number, sun_elevation_deg: number): RGB;
+  sunTransmittance(altitude_m: number, sun_elevation_deg: number): RGB;
+  /** The auto-exposure key: solid-angle-weighted 98th percentile of luminance weight Y above the horizon. */
+  l98(altitude_m: number, sun_elevation_deg: number): number;
+  /** Sky irradiance (sun disc excluded), W m^-2, on a surface of world normal [east, north, up]. */
+  irradiance(altitude_m: number, sun_elevation_deg: number, sun_azimuth_deg: number, normal: Vec3): RGB;
+  /** Order-2 SH coefficients of the sky, world frame: 9 x [r, g, b]. */
+  sh9(altitude_m: number, sun_elevation_deg: number, sun_azimuth_deg: number): RGB[];
+  /** round(255 sRGB(1 - e^-x)) of an exposed value x. */
+  displayCode(x: number): number;
+  /** 683 / (1.2 2^EV100). */
+  exposureFromEv100(ev100: number): number;
+}
+
+export declare function loadModel(buffer: ArrayBuffer | ArrayBufferView): SkyModel;
+export declare function crc32(bytes: Uint8Array, start?: number, end?: number): number;
+export declare function displayCode(x: number): number;
+export declare function exposureFromEv100(ev100: number): number;
+export declare function srgbEncode(linear: number): number;
+export declare function toneMap(x: number): number;
+export declare function luminanceWeight(rgb: ArrayLike<number>, offset?: number): number;
+export declare function sh9Basis(direction: Vec3): number[];
+export declare function sh9Irradiance(coefficients: RGB[], normal: Vec3): RGB;
+export declare function skyPercentile(axes: unknown, altitude_m: number, values: ArrayLike<number>, fraction?: number): number;
+
+export type Exposure = 'auto' | number | { ev100: number } | { scale: number };
+
+export interface Frame {
+  altitude_m: number;
+  sun_elevation_deg: number;
+  sun_azimuth_deg?: number;
+  yaw_deg?: number;
+  pitch_deg?: number;
+  /** Horizontal field of view (perspective). Default 70. */
+  fov_deg?: number;
+  projection?: 'perspective' | 'equirect';
+  /** Default 'auto' (1 / L98). */
+  exposure?: Exposure;
+  /** false: no sun disc. */
+  sun?: boolean;
+  /** [x, y, width, height] in pixels of the target; default the drawing buffer. */
+  viewport?: [number, number, number, number];
+  /** Default null (the canvas). */
+  framebuffer?: WebGLFramebuffer | null;
+}
+
+export interface ViewState {
+  altitude_m: number;
+  sun_elevation_deg: number;
+  rowScale: number;
+  horizon_rad: number;
+  l98(): number;
+}
+
+export interface SamplerValue {
+  texture: WebGLTexture;
+  target: number;
+  unit: number;
+}
+
+export declare class SkyRenderer {
+  constructor(gl: WebGL2RenderingContext);
+  readonly gl: WebGL2RenderingContext;
+  /** Format of the reconstructed sky map. */
+  readonly targetFormat: 'RGBA32F' | 'RGBA16F';
+  /** The reconstructed map (columns x rows, radiance / rowScale) after update()/render(). */
+  readonly skyMapTexture: WebGLTexture | null;
+  setModel(model: SkyModel): void;
+  disposeModel(): void;
+  dispose(): void;
+  /** Reconstructs the sky map at a viewpoint (when it changed). */
+  update(altitude_m: number, sun_elevation_deg: number): ViewState;
+  exposureScale(exposure: Exposure | undefined, view: ViewState): number;
+  /** The sky pass's uniforms for a frame (samplers as {texture, target, unit}). */
+  frameUniforms(frame: Frame): Record<string, number | number[] | SamplerValue>;
+  render(frame: Frame): ViewState & { exposure: number };
+  /** GPU lookup at [relative azimuth, elevation] pairs (rad): [r, g, b] per pair. */
+  probe(altitude_m: number, sun_elevation_deg: number, directions_rad: ArrayLike<number>): Float32Array;
+  readSkyMap(altitude_m: number, sun_elevation_deg: number): { rows: number; cols: number; rowScale: number; texels: Float32Array };
+}
+
+/** The GLSL of shaders/ (GLSL ES 3.00 entries with includes resolved, and the libraries). */
+export declare const shaders: {
+  readonly FULLSCREEN_VERT: string;
+  readonly RECONSTRUCT_FRAG: string;
+  readonly SKY_FRAG: string;
+  readonly PROBE_FRAG: string;
+  readonly SKYSVD_COMMON: string;
+  readonly SKYSVD_RECONSTRUCT: string;
+  readonly SKYSVD_LOOKUP: string;
+  readonly SKYSVD_SKY: string;
+};

@@ -1,0 +1,596 @@
+// model.js — the `.skysvd` reader and the CPU runtime: crates/skysvd-runtime/src/{container,
+// header,model}.rs. The Rust runtime is the reference: this copy accepts exactly the files it
+// accepts, and its answers are checked against the conformance vectors (`skysvd conformance`).
+// Pure ES module without DOM access (runs in Node and in browsers).
+//
+// File layout (little-endian, docs/formats.md):
+//   0..8    magic "SKYSVDMD"          8..12  u32 version (1)
+//   12..16  u32 header length H        16..16+H  UTF-8 JSON header, space padded
+//   ...     data blocks at the offsets the header lists
+//   n-4..n  u32 CRC-32 (IEEE, as zlib) of bytes [0, n-4)
+//
+// Public angles are degrees (the names say so); inside, radians as in the Rust runtime.
+
+import { Axes, cell } from './axes.js';
+import { displayCode, exposureFromEv100, skyPercentile, EXPOSURE_PERCENTILE } from './display.js';
+import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
+
+export const MAGIC = 'SKYSVDMD';
+export const FORMAT_VERSION = 1;
+/** Terms a q8 model keeps as f16 floats (model.rs `Q8_LEAD_TERMS`). */
+export const Q8_LEAD_TERMS = 4;
+
+const DEG = Math.PI / 180;
+
+/** A model that cannot be read: the message names what is wrong. */
+export class ModelError extends Error {
+  constructor(message) {
+    super(message);
+    this.name = 'ModelError';
+  }
+}
+
+// ---------------------------------------------------------------------------
+// CRC-32 (IEEE 802.3 / zlib, reflected polynomial 0xEDB88320)
+
+let CRC_TABLE = null;
+/** CRC-32 of bytes[start, end), an unsigned 32-bit number. */
+export function crc32(bytes, start = 0, end = bytes.length) {
+  if (!CRC_TABLE) {
+    CRC_TABLE = new Uint32Array(256);
+    for (let n = 0; n < 256; n++) {
+      let c = n;
+      for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1;
+      CRC_TABLE[n] = c >>> 0;
+    }
+  }
+  const t = CRC_TABLE;
+  let c = 0xffffffff;
+  for (let i = start; i < end; i++) c = t[(c ^ bytes[i]) & 0xff] ^ (c >>> 8);
+  return (c ^ 0xffffffff) >>> 0;
+}
+
+// ---------------------------------------------------------------------------
+// IEEE half floats
+
+let HALF_TABLE = null;
+/** Value of a half-float bit pattern (exact: every half is an f32). */
+export function halfToFloat(h) {
+  if (!HALF_TABLE) {
+    HALF_TABLE = new Float32Array(65536);
+    for (let b = 0; b < 65536; b++) {
+      const s = b & 0x8000 ? -1 : 1;
+      const e = (b >> 10) & 0x1f;
+      const m = b & 0x3ff;
+      HALF_TABLE[b] = e === 0 ? s * m * 2 ** -24 : e === 31 ? (m ? NaN : s * Infinity) : s * (1 + m / 1024) * 2 ** (e - 15);
+    }
+  }
+  return HALF_TABLE[h & 0xffff];
+}
+
+/** Round-to-nearest-even float -> half bit pattern (for writing test models). */
+export function floatToHalf(v) {
+  const u32 = new Uint32Array(new Float32Array([v]).buffer);
+  const x = u32[0];
+  const sign = (x >>> 16) & 0x8000;
+  const exp = (x >>> 23) & 0xff;
+  let mant = x & 0x7fffff;
+  if (exp === 0xff) return sign | 0x7c00 | (mant ? 0x200 : 0);
+  const e = exp - 127 + 15;
+  if (e >= 31) return sign | 0x7c00;
+  if (e <= 0) {
+    if (e < -10) return sign;
+    mant |= 0x800000;
+    const shift = 14 - e;
+    let h = mant >>> shift;
+    const rem = mant & ((1 << shift) - 1);
+    const half = 1 << (shift - 1);
+    if (rem > half || (rem === half && h & 1)) h++;
+    return sign | h;
+  }
+  let h = (e << 10) | (mant >>> 13);
+  const rem = mant & 0x1fff;
+  if (rem > 0x1000 || (rem === 0x1000 && h & 1)) h++;
+  return sign | h;
+}
+
+// ---------------------------------------------------------------------------
+// Container (container.rs `Container::decode`, `block`)
+
+const isObject = (v) => v !== null && typeof v === 'object' && !Array.isArray(v);
+/** serde_json's as_f64: any JSON number. */
+const asF64 = (v) => (typeof v === 'number' ? v : undefined);
+/** serde_json's as_u64: a non-negative integer. */
+const asU64 = (v) => (Number.isInteger(v) && v >= 0 ? v : undefined);
+const ELEMENT_BYTES = { u8: 1, f16: 2, f32: 4 };
+
+class Container {
+  constructor(bytes) {
+    const n = bytes.length;
+    if (n < 20) throw new ModelError(`truncated: ${n} bytes is too short for a header`);
+    let magic = '';
+    for (let i = 0; i < 8; i++) magic += String.fromCharCode(bytes[i]);
+    if (magic !== MAGIC) {
+      throw new ModelError(`wrong magic ${JSON.stringify(magic)}: not a ${MAGIC} file (not a skysvd model)`);
+    }
+    const view = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+    const version = view.getUint32(8, true);
+    if (version !== FORMAT_VERSION) {
+      throw new ModelError(`unknown version ${version} (this reader reads version ${FORMAT_VERSION})`);
+    }
+    const headerLen = view.getUint32(12, true);
+    if (16 + headerLen + 4 > n) {
+      throw new ModelError(`truncated: header of ${headerLen} bytes does not fit in ${n} bytes`);
+    }
+    let header;
+    try {
+      header = JSON.parse(new TextDecoder('utf-8', { fatal: true }).decode(bytes.subarray(16, 16 + headerLen)));
+    } catch (e) {
+      header = undefined;
+    }
+    if (!isObject(header)) throw new ModelError('the header is not a JSON object');
+    // Size before checksum: a truncated file is reported as truncated, not as corrupt.
+    const blocks = isObject(header.blocks) ? header.blocks : {};
+    let end = 16 + headerLen;
+    let any = false;
+    for (const b of Object.values(blocks)) {
+      const off = isObject(b) ? asU64(b.offset) : undefined;
+      const len = isObject(b) ? asU64(b.bytes) : undefined;
+      if (off === undefined || len === undefined) continue;
+      end = any ? Math.max(end, off + len) : off + len;
+      any = true;
+    }
+    const body = n - 4;
+    if (end > body) throw new ModelError(`truncated: the header's blocks need ${end + 4} bytes, the file has ${n}`);
+    const stored = view.getUint32(body, true);
+    const actual = crc32(bytes, 0, body);
+    if (stored !== actual) {
+      const hex = (v) => v.toString(16).padStart(8, '0');
+      throw new ModelError(`checksum mismatch (stored ${hex(stored)}, computed ${hex(actual)}): the file is corrupt`);
+    }
+    this.bytes = bytes;
+    this.view = view;
+    this.header = header;
+  }
+
+  field(key) {
+    if (!(key in this.header)) throw new ModelError(`header lacks '${key}'`);
+    return this.header[key];
+  }
+
+  /** [offset, count] of a block after checking its dtype, shape and size. */
+  block(name, dtype, shape) {
+    const b = isObject(this.header.blocks) ? this.header.blocks[name] : undefined;
+    if (b === undefined) throw new ModelError(`missing block '${name}'`);
+    const got = isObject(b) && typeof b.dtype === 'string' ? b.dtype : '';
+    if (got !== dtype) throw new ModelError(`block '${name}' has dtype '${got}', expected '${dtype}'`);
+    const gotShape = isObject(b) && Array.isArray(b.shape) ? b.shape.map(asU64).filter((v) => v !== undefined) : [];
+    if (gotShape.length !== shape.length || gotShape.some((v, i) => v !== shape[i])) {
+      throw new ModelError(`block '${name}' has shape [${gotShape.join(', ')}], the header's axes need [${shape.join(', ')}]`);
+    }
+    const count = shape.reduce((a, c) => a * c, 1);
+    const offset = isObject(b) && asU64(b.offset) !== undefined ? b.offset : Infinity;
+    const len = isObject(b) && asU64(b.bytes) !== undefined ? b.bytes : 0;
+    if (len !== count * ELEMENT_BYTES[dtype]) {
+      throw new ModelError(`block '${name}' holds ${len} bytes, its shape needs ${count * ELEMENT_BYTES[dtype]}`);
+    }
+    if (!(offset + len <= this.bytes.length)) throw new ModelError(`block '${name}' lies outside the file`);
+    return [offset, count];
+  }
+
+  f32Block(name, shape) {
+    const [offset, count] = this.block(name, 'f32', shape);
+    const out = new Float32Array(count);
+    for (let i = 0; i < count; i++) out[i] = this.view.getFloat32(offset + 4 * i, true);
+    return this.finite(name, out);
+  }
+
+  f16Block(name, shape) {
+    const [offset, count] = this.block(name, 'f16', shape);
+    const out = new Float32Array(count);
+    for (let i = 0; i < count; i++) out[i] = halfToFloat(this.view.getUint16(offset + 2 * i, true));
+    return this.finite(name, out);
+  }
+
+  u8Block(name, shape) {
+    const [offset, count] = this.block(name, 'u8', shape);
+    return this.bytes.subarray(offset, offset + count);
+  }
+
+  finite(name, v) {
+    for (let i = 0; i < v.length; i++) {
+      if (!Number.isFinite(v[i])) throw new ModelError(`block '${name}' holds non-finite values (element ${i} is ${v[i]})`);
+    }
+    return v;
+  }
+}
+
+// ---------------------------------------------------------------------------
+// Header (header.rs `read_axes`, model.rs `from_container`)
+
+function readAxes(c) {
+  const num = (section, key) => {
+    const s = c.field(section);
+    const v = isObject(s) ? asF64(s[key]) : undefined;
+    if (v === undefined) throw new ModelError(`header lacks a number ${section}.${key}`);
+    return v;
+  };
+  const count = (section, key) => {
+    const v = num(section, key);
+    if (!Number.isInteger(v) || v < 0) throw new ModelError(`${section}.${key} = ${v} is not a count`);
+    return v;
+  };
+  for (const [section, expected] of [['altitude', 'quadratic'], ['sun_elevation', 'asinh']]) {
+    const s = c.field(section);
+    const m = isObject(s) && typeof s.mapping === 'string' ? s.mapping : '';
+    if (m !== expected) throw new ModelError(`${section}.mapping '${m}' is not supported (expected '${expected}')`);
+  }
+  const sky = c.field('sky_map');
+  for (const [key, expected] of [['azimuth_mapping', 'quadratic'], ['elevation_mapping', 'horizon-sqrt']]) {
+    const m = isObject(sky) && typeof sky[key] === 'string' ? sky[key] : '';
+    if (m !== expected) throw new ModelError(`sky_map.${key} '${m}' is not supported (expected '${expected}')`);
+  }
+  const axes = new Axes({
+    altitudeCount: count('altitude', 'count'),
+    altitudeMin_m: num('altitude', 'min_m'),
+    altitudeMax_m: num('altitude', 'max_m'),
+    sunCount: count('sun_elevation', 'count'),
+    sunMin_rad: num('sun_elevation', 'min_deg') * DEG,
+    sunMax_rad: num('sun_elevation', 'max_deg') * DEG,
+    azimuthCount: count('sky_map', 'azimuth_count'),
+    elevationCount: count('sky_map', 'elevation_count'),
+    bottomRadius_m: num('planet', 'bottom_radius_m'),
+  });
+  const why = axes.validate();
+  if (why) throw new ModelError(`inconsistent header: ${why}`);
+  const top = num('planet', 'top_radius_m');
+  if (Number.isNaN(top) || top <= axes.bottomRadius_m || axes.altitudeMax_m > top - axes.bottomRadius_m + 1e-6) {
+    throw new ModelError('inconsistent header: altitudes exceed the atmosphere');
+  }
+  return [axes, top];
+}
+
+const TRANSFORMS = ['linear', 'log', 'gamma'];
+const TRANSFORM_CODE = { linear: 0, log: 1, gamma: 2 };
+const PRECISIONS = ['f16', 'f32', 'q8'];
+
+/** Reads every rule of model.rs `from_container`; returns the fields of a SkyModel. */
+function readModel(bytes) {
+  const c = new Container(bytes);
+  const [axes, top] = readAxes(c);
+  const channels = c.field('channels');
+  if (!(Array.isArray(channels) && channels.length === 3 && channels[0] === 'r' && channels[1] === 'g' && channels[2] === 'b')) {
+    throw new ModelError(`channels ${JSON.stringify(channels)} are not ["r","g","b"]`);
+  }
+  const terms = asU64(c.field('terms'));
+  if (!(terms >= 1 && terms <= 4096)) throw new ModelError('terms must be a count in 1..=4096');
+  const precisionText = c.field('precision');
+  const precision = typeof precisionText === 'string' ? precisionText : '';
+  if (!PRECISIONS.includes(precision)) {
+    throw new ModelError(`invalid precision: '${precision}' (expected q8, f16 or f32)`);
+  }
+  const transformText = c.field('transform');
+  const transform = typeof transformText === 'string' ? transformText : '';
+  if (!TRANSFORMS.includes(transform)) {
+    throw new ModelError(`invalid transform: '${transform}' (expected gamma, log or linear)`);
+  }
+  const atmosphere = c.field('atmosphere');
+  const hashText = isObject(atmosphere) && typeof atmosphere.hash === 'string' ? atmosphere.hash : '';
+  // Rust's u64::from_str_radix(_, 16): an optional '+', hex digits, a value below 2^64.
+  if (!/^\+?[0-9a-fA-F]+$/.test(hashText) || BigInt('0x' + hashText.replace('+', '')) >= 1n << 64n) {
+    throw new ModelError(`atmosphere.hash '${hashText}' is not hexadecimal`);
+  }
+  const sunHeader = c.field('sun');
+  const sunNumber = (key) => {
+    const v = isObject(sunHeader) ? asF64(sunHeader[key]) : undefined;
+    if (v === undefined) throw new ModelError(`header lacks a number sun.${key}`);
+    return v;
+  };
+  const angularRadius_rad = sunNumber('angular_radius_rad');
+  const limbU = sunNumber('limb_darkening_u');
+  if (!(angularRadius_rad > 0 && angularRadius_rad <= 0.1)) {
+    throw new ModelError(`invalid sun angular radius: ${angularRadius_rad} rad is outside (0, 0.1]`);
+  }
+  if (!(limbU >= 0 && limbU <= 1)) throw new ModelError(`invalid sun limb darkening: u = ${limbU} is outside [0, 1]`);
+  // As Rust's filter_map(as_f64): entries that are not numbers are skipped.
+  const toa = isObject(sunHeader) && Array.isArray(sunHeader.toa_irradiance_rgb) ? sunHeader.toa_irradiance_rgb.filter((v) => typeof v === 'number') : [];
+  // Bounded so that radiance stays finite (the Sun gives ~1.4e3 W m^-2 in total).
+  if (toa.length !== 3 || toa.some((v) => !(v >= 0 && v <= 1e6))) {
+    throw new ModelError('sun.toa_irradiance_rgb must hold 3 numbers in 0..=1e6 W m^-2');
+  }
+  const { altitudeCount: na, sunCount: ns, elevationCount: ne, azimuthCount: nz } = axes;
+  const rowScale = c.f32Block('row_scale', [na, ns]);
+  for (let i = 0; i < rowScale.length; i++) {
+    if (rowScale[i] < 0) throw new ModelError(`row_scale holds negative values (element ${i})`);
+  }
+  const block = (name, shape) => (precision === 'f32' ? c.f32Block(name, shape) : c.f16Block(name, shape));
+  const lead = precision === 'q8' ? Math.min(terms, Q8_LEAD_TERMS) : terms;
+  const cols = ne * nz * 3;
+  const rows = na * ns;
+  let s = block('s', [na, ns, lead]);
+  let t = block('t', [lead, ne, nz, 3]);
+  if (lead < terms) {
+    // q8: value = offset + step * code per term, in f32 as Rust's Quantiser::value.
+    const q = terms - lead;
+    const params = c.f32Block('q8_codes', [q, 4]);
+    const sCodes = c.u8Block('s_q8', [na, ns, q]);
+    const sFull = new Float32Array(rows * terms);
+    for (let r = 0; r < rows; r++) {
+      for (let k = 0; k < lead; k++) sFull[r * terms + k] = s[r * lead + k];
+      for (let k = 0; k < q; k++) sFull[r * terms + lead + k] = Math.fround(params[4 * k] + Math.fround(params[4 * k + 1] * sCodes[r * q + k]));
+    }
+    const tCodes = c.u8Block('t_q8', [q, ne, nz, 3]);
+    const tFull = new Float32Array(terms * cols);
+    tFull.set(t);
+    for (let k = 0; k < q; k++) {
+      const offset = params[4 * k + 2];
+      const step = params[4 * k + 3];
+      const base = (lead + k) * cols;
+      for (let j = 0; j < cols; j++) tFull[base + j] = Math.fround(offset + Math.fround(step * tCodes[k * cols + j]));
+    }
+    s = sFull;
+    t = tFull;
+  }
+  const columnScale = block('column_scale', [ne, nz, 3]);
+  const sunTransmittance = block('sun_transmittance', [na, ns, 3]);
+  return {
+    axes, top, terms, precision, transform, rowScale, s, t, columnScale, sunTransmittance,
+    toa, angularRadius_rad, limbU, header: c.header,
+    atmosphere: { name: isObject(atmosphere) && typeof atmosphere.name === 'string' ? atmosphere.name : '', hash: hashText },
+  };
+}
+
+// ---------------------------------------------------------------------------
+// Runtime (model.rs `SkyModel`, `SkyMap`)
+
+// The runtime computes sky maps in f32; this copy repeats its f32 arithmetic operation by
+// operation (Math.fround after each one), so that its maps match the reference to the last
+// bit or so and quantities that cancel (SH coefficients of a symmetric sky) agree too.
+const f32 = Math.fround;
+const F32_0_4 = f32(0.4);
+const F32_0_8 = f32(0.8);
+const F32_0_2 = f32(0.2);
+const F32_ONE_BITS = 0x3f800000;
+const bitsF32 = new Float32Array(1);
+const bitsU32 = new Uint32Array(bitsF32.buffer);
+
+/**
+ * max(x, 0)^2.4 as model.rs `pow_2_4`: x^2 y with y = x^0.4 solving y^5 = x^2, from a
+ * bit-level first guess refined by three Newton steps (all in f32).
+ */
+export function pow24(x) {
+  if (!(x > 0)) return 0;
+  const x2 = f32(x * x);
+  bitsF32[0] = x;
+  const guess = f32(f32(F32_0_4 * f32(f32(bitsU32[0]) - F32_ONE_BITS)) + F32_ONE_BITS);
+  bitsU32[0] = guess > 0 ? Math.min(Math.trunc(guess), 0xffffffff) : 0;
+  let y = bitsF32[0];
+  for (let i = 0; i < 3; i++) {
+    const y2 = f32(y * y);
+    y = f32(f32(F32_0_8 * y) + f32(f32(F32_0_2 * x2) / f32(y2 * y2)));
+  }
+  return f32(x2 * y);
+}
+
+/** One reconstructed sky map: linear sRGB radiance [row][column][rgb], W m^-2 sr^-1. */
+export class SkyMap {
+  constructor(axes, altitude_m, sun_rad, values) {
+    this._axes = axes;
+    /** Sky-map rows (elevation) and columns (relative azimuth). */
+    this.rows = axes.elevationCount;
+    this.cols = axes.azimuthCount;
+    /** Float32Array [row][column][rgb]. */
+    this.values = values;
+    /** The viewpoint after clamping to the model's axes. */
+    this.altitude_m = altitude_m;
+    this.sun_elevation_deg = sun_rad / DEG;
+    /** Elevation of the geometric horizon, degrees (rows rows/2.. lie above it). */
+    this.horizon_deg = axes.horizon_rad(altitude_m) / DEG;
+  }
+
+  /** Radiance in a direction (azimuth relative to the sun, elevation; degrees), bilinear. */
+  radiance(view_azimuth_deg, view_elevation_deg) {
+    return this._radiance(view_azimuth_deg * DEG, view_elevation_deg * DEG);
+  }
+
+  /** SkyMap::radiance in radians: NaN angles read as 0, then a bilinear lookup. */
+  _radiance(azimuth_rad, elevation_rad) {
+    const a = this._axes;
+    const az = Number.isFinite(azimuth_rad) ? azimuth_rad : 0;
+    const el = Number.isFinite(elevation_rad) ? elevation_rad : 0;
+    return this.lookup(a.azimuthCoord(az), a.elevationCoord(el, this.altitude_m));
+  }
+
+  /** Bilinear lookup at fractional (column, row) coordinates, texels at integers. */
+  lookup(column, row) {
+    const [i, fi] = cell(column, this.cols);
+    const [j, fj] = cell(row, this.rows);
+    const Z = this.cols;
+    const v = this.values;
+    const p00 = (j * Z + i) * 3;
+    const p01 = p00 + 3;
+    const p10 = p00 + 3 * Z;
+    const p11 = p10 + 3;
+    // f32, as model.rs `lookup`: (1 - fj)((1 - fi) v00 + fi v01) + fj((1 - fi) v10 + fi v11).
+    const a = f32(fi);
+    const b = f32(fj);
+    const na = f32(1 - a);
+    const nb = f32(1 - b);
+    const out = [0, 0, 0];
+    for (let c = 0; c < 3; c++) {
+      const top = f32(f32(na * v[p00 + c]) + f32(a * v[p01 + c]));
+      const bottom = f32(f32(na * v[p10 + c]) + f32(a * v[p11 + c]));
+      out[c] = f32(f32(nb * top) + f32(b * bottom));
+    }
+    return out;
+  }
+
+  /** The auto-exposure key L98: solid-angle-weighted 98th percentile of Y above the horizon. */
+  l98() {
+    return skyPercentile(this._axes, this.altitude_m, this.values, EXPOSURE_PERCENTILE);
+  }
+
+  /** Sky irradiance (W m^-2, sun disc excluded) on a surface of world normal [x east, y north, z up]. */
+  irradiance(normal, sun_azimuth_deg) {
+    return mapIrradiance(this, normal, sun_azimuth_deg * DEG);
+  }
+
+  /** Order-2 SH coefficients of the sky (world frame), 9 x [r, g, b]. */
+  sh9(sun_azimuth_deg) {
+    return mapSh9(this, sun_azimuth_deg * DEG);
+  }
+}
+
+/** A loaded `.skysvd` model. Radiance in linear sRGB, W m^-2 sr^-1. */
+export class SkyModel {
+  constructor(bytes) {
+    const m = readModel(bytes);
+    this._m = m;
+    this._axes = m.axes;
+    this._cache = null;
+    const a = m.axes;
+    /** Everything a renderer or a UI needs to know about the model. */
+    this.info = Object.freeze({
+      bytes: bytes.length,
+      terms: m.terms,
+      precision: m.precision,
+      transform: m.transform,
+      atmosphere: Object.freeze({ ...m.atmosphere }),
+      altitude: Object.freeze({ count: a.altitudeCount, min_m: a.altitudeMin_m, max_m: a.altitudeMax_m }),
+      sun_elevation: Object.freeze({ count: a.sunCount, min_deg: a.sunMin_rad / DEG, max_deg: a.sunMax_rad / DEG }),
+      sky_map: Object.freeze({ rows: a.elevationCount, cols: a.azimuthCount }),
+      bottom_radius_m: a.bottomRadius_m,
+      top_radius_m: m.top,
+      sun: Object.freeze({ angular_radius_rad: m.angularRadius_rad, limb_darkening_u: m.limbU, toa_irradiance_rgb: Object.freeze([...m.toa]) }),
+      header: m.header,
+    });
+  }
+
+  /**
+   * The interpolated coefficients at a viewpoint: s_k linear and row_scale geometric
+   * (bilinear in log), over the four (altitude, sun) rows around it (f32 s_k, as the runtime).
+   * Returns {s: Float32Array(L), rowScale, altitude_m, sun_rad} (viewpoint clamped to the axes).
+   */
+  coefficients(altitude_m, sun_elevation_deg) {
+    const m = this._m;
+    const a = this._axes;
+    const sun = sun_elevation_deg * DEG;
+    const L = m.terms;
+    const s = new Float32Array(L);
+    let logScale = 0;
+    for (const [row, w] of a.rowWeights(altitude_m, sun)) {
+      logScale += w * Math.log(Math.max(m.rowScale[row], 1e-30));
+      const w32 = f32(w);
+      for (let k = 0; k < L; k++) s[k] = f32(s[k] + f32(w32 * m.s[row * L + k]));
+    }
+    return { s, rowScale: f32(Math.exp(logScale)), altitude_m: a.clampAltitude(altitude_m), sun_rad: a.clampSun(sun) };
+  }
+
+  /**
+   * Reconstructs the sky map at a viewpoint (the paper's display step):
+   * radiance[row][col][c] = row_scale * column_scale[row][col][c] * f(sum_k s_k t_k[row][col][c]),
+   * f the model's transform (linear: x, log: e^x, gamma: max(x, 0)^2.4). f32 as the runtime.
+   */
+  skyMap(altitude_m, sun_elevation_deg) {
+    const m = this._m;
+    const { s, rowScale, altitude_m: h, sun_rad } = this.coefficients(altitude_m, sun_elevation_deg);
+    const cols = this._axes.directions * 3;
+    const acc = new Float32Array(cols);
+    const t = m.t;
+    for (let k = 0; k < m.terms; k++) {
+      const c = s[k];
+      const base = k * cols;
+      for (let j = 0; j < cols; j++) acc[j] = f32(acc[j] + f32(c * t[base + j]));
+    }
+    const cs = m.columnScale;
+    const out = acc;
+    if (m.transform === 'linear') for (let j = 0; j < cols; j++) out[j] = f32(acc[j] * f32(rowScale * cs[j]));
+    else if (m.transform === 'log') for (let j = 0; j < cols; j++) out[j] = f32(f32(Math.exp(acc[j])) * f32(rowScale * cs[j]));
+    else for (let j = 0; j < cols; j++) out[j] = f32(pow24(acc[j]) * f32(rowScale * cs[j]));
+    return new SkyMap(this._axes, h, sun_rad, out);
+  }
+
+  /** The last map, reused while the viewpoint stays the same (for the one-shot queries below). */
+  _map(altitude_m, sun_elevation_deg) {
+    const c = this._cache;
+    if (c && Object.is(c.h, altitude_m) && Object.is(c.sun, sun_elevation_deg)) return c.map;
+    const map = this.skyMap(altitude_m, sun_elevation_deg);
+    this._cache = { h: altitude_m, sun: sun_elevation_deg, map };
+    return map;
+  }
+
+  /** Radiance [r, g, b] for one direction: view azimuth relative to the sun, view elevation (degrees). */
+  radiance(altitude_m, sun_elevation_deg, view_azimuth_deg, view_elevation_deg) {
+    return this._map(altitude_m, sun_elevation_deg).radiance(view_azimuth_deg, view_elevation_deg);
+  }
+
+  /** Transmittance to the sun per channel (bilinear over the axes). */
+  sunTransmittance(altitude_m, sun_elevation_deg) {
+    const out = [0, 0, 0];
+    const st = this._m.sunTransmittance;
+    for (const [row, w] of this._axes.rowWeights(altitude_m, sun_elevation_deg * DEG)) {
+      const w32 = f32(w);
+      for (let c = 0; c < 3; c++) out[c] = f32(out[c] + f32(w32 * st[row * 3 + c]));
+    }
+    return out;
+  }
+
+  /** Solar irradiance on a surface facing the sun, W m^-2: E = T(h, phi_sun) E_toa. */
+  sunIrradiance(altitude_m, sun_elevation_deg) {
+    const t = this.sunTransmittance(altitude_m, sun_elevation_deg);
+    return t.map((v, c) => f32(v * this._m.toa[c]));
+  }
+
+  /**
+   * Radiance at the centre of the sun's disc, W m^-2 sr^-1: E / (pi rho^2 (1 - u/3)); toward
+   * the limb multiply by 1 - u (1 - cos a'), cos a' = sqrt(1 - (angle / rho)^2).
+   */
+  sunRadiance(altitude_m, sun_elevation_deg) {
+    const m = this._m;
+    const solid = Math.PI * m.angularRadius_rad ** 2 * (1 - m.limbU / 3);
+    return this.sunIrradiance(altitude_m, sun_elevation_deg).map((v) => f32(v / solid));
+  }
+
+  /** The auto-exposure key L98 (luminance weight Y, W m^-2 sr^-1); auto exposure = 1 / L98. */
+  l98(altitude_m, sun_elevation_deg) {
+    return this._map(altitude_m, sun_elevation_deg).l98();
+  }
+
+  /** Sky irradiance (W m^-2, sun disc excluded) on a surface of world normal [x east, y north, z up]. */
+  irradiance(altitude_m, sun_elevation_deg, sun_azimuth_deg, normal) {
+    return this._map(altitude_m, sun_elevation_deg).irradiance(normal, sun_azimuth_deg);
+  }
+
+  /** Order-2 SH coefficients of the sky, world frame: 9 x [r, g, b] (sh9Irradiance turns them into irradiance). */
+  sh9(altitude_m, sun_elevation_deg, sun_azimuth_deg) {
+    return this._map(altitude_m, sun_elevation_deg).sh9(sun_azimuth_deg);
+  }
+
+  /** The 8-bit display code of an exposed value x: round(255 sRGB(1 - e^-x)). */
+  displayCode(x) {
+    return displayCode(x);
+  }
+
+  /** Exposure multiplier of an EV100 value: 683 / (1.2 * 2^EV100). */
+  exposureFromEv100(ev100) {
+    return exposureFromEv100(ev100);
+  }
+
+  /** What a GPU reconstruction needs: t_k, column scale, axes, transform (see renderer.js). */
+  gpuData() {
+    const m = this._m;
+    return { terms: m.terms, t: m.t, columnScale: m.columnScale, transform: m.transform, transformCode: TRANSFORM_CODE[m.transform], axes: this._axes };
+  }
+}
+
+/** Reads a `.skysvd` model from an ArrayBuffer or a Uint8Array; throws ModelError naming what is wrong. */
+export function loadModel(input) {
+  let bytes;
+  if (input instanceof Uint8Array) bytes = input;
+  else if (input instanceof ArrayBuffer) bytes = new Uint8Array(input);
+  else if (ArrayBuffer.isView(input)) bytes = new Uint8Array(input.buffer, input.byteOffset, input.byteLength);
+  else throw new ModelError(`loadModel needs an ArrayBuffer or a Uint8Array, got ${input === null ? 'null' : typeof input}`);
+  return new SkyModel(bytes);
+}
+
+export { sh9Irradiance, displayCode, exposureFromEv100 };

@@ -1,0 +1,437 @@
+// renderer.js — a WebGL2 sky renderer on the shaders of shaders/ (shaders.generated.js).
+//
+//   const sky = new SkyRenderer(gl);       // any WebGL2 context
+//   sky.setModel(model);                   // a SkyModel from loadModel()
+//   sky.render({ altitude_m: 1000, sun_elevation_deg: 20, sun_azimuth_deg: 135,
+//                yaw_deg: 150, pitch_deg: 5, fov_deg: 70, exposure: 'auto' });
+//
+// Pass 1 (reconstruct.frag.glsl) writes the sky map at the viewpoint into a float texture of
+// columns x rows (relative azimuth x elevation): column_scale * f(sum_k s_k t_k), t_k one
+// layer each of an RGBA32F TEXTURE_2D_ARRAY, s_k interpolated on the CPU (uniforms). Pass 2
+// (sky.frag.glsl) draws the sky through a camera: direction -> sky-map coordinates (the
+// model's inverse mappings), bilinear lookup by exact texel fetches, x row_scale, the
+// limb-darkened sun disc above the horizon, exposure, 1 - e^-x, sRGB. Pass 1 runs only when
+// the altitude or sun elevation changes. The reconstructed texture, its uniforms and the GLSL
+// libraries are public so another renderer (a three.js ShaderMaterial, say) can draw with them.
+
+import * as SH from './shaders.generated.js';
+import { exposureFromEv100 } from './display.js';
+
+const DEG = Math.PI / 180;
+
+/** A WebGL problem the renderer cannot work around (the message says what is missing). */
+export class RendererError extends Error {
+  constructor(message) {
+    super(message);
+    this.name = 'RendererError';
+  }
+}
+
+/** `source` with `#define NAME VALUE` lines after its #version line. */
+export function withDefines(source, defines) {
+  const lines = Object.entries(defines).map(([k, v]) => `#define ${k} ${v}\n`).join('');
+  const end = source.indexOf('\n') + 1;
+  return source.slice(0, end) + lines + source.slice(end);
+}
+
+/**
+ * Camera axes in the world frame (render/mod.rs `basis`): forward at (yaw, pitch), right at
+ * bearing yaw + 90 deg on the horizon, up = right x forward.
+ */
+export function cameraBasis(yaw_deg, pitch_deg) {
+  const y = yaw_deg * DEG;
+  const p = pitch_deg * DEG;
+  const [sy, cy, sp, cp] = [Math.sin(y), Math.cos(y), Math.sin(p), Math.cos(p)];
+  return { forward: [cp * sy, cp * cy, sp], right: [cy, -sy, 0], up: [-sp * sy, -sp * cy, cp] };
+}
+
+function compile(gl, type, source, label) {
+  const shader = gl.createShader(type);
+  gl.shaderSource(shader, source);
+  gl.compileShader(shader);
+  if (!gl.getShaderParameter(shader, gl.COMPILE_STATUS) && !gl.isContextLost()) {
+    const log = gl.getShaderInfoLog(shader);
+    gl.deleteShader(shader);
+    throw new RendererError(`shader "${label}" failed to compile: ${log}`);
+  }
+  return shader;
+}
+
+/** A linked program with cached uniform locations; set(name, value) infers the type. */
+export class Program {
+  constructor(gl, vertex, fragment, label) {
+    this.gl = gl;
+    const vs = compile(gl, gl.VERTEX_SHADER, vertex, `${label} (vertex)`);
+    const fs = compile(gl, gl.FRAGMENT_SHADER, fragment, label);
+    const p = gl.createProgram();
+    gl.attachShader(p, vs);
+    gl.attachShader(p, fs);
+    gl.linkProgram(p);
+    if (!gl.getProgramParameter(p, gl.LINK_STATUS) && !gl.isContextLost()) {
+      throw new RendererError(`program "${label}" failed to link: ${gl.getProgramInfoLog(p)}`);
+    }
+    gl.deleteShader(vs);
+    gl.deleteShader(fs);
+    this.program = p;
+    this.locations = new Map();
+    this.types = new Map();
+    const n = gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS) || 0;
+    for (let i = 0; i < n; i++) {
+      const info = gl.getActiveUniform(p, i);
+      this.types.set(info.name.replace(/\[0\]$/, ''), info.type);
+    }
+  }
+  use() {
+    this.gl.useProgram(this.program);
+    return this;
+  }
+  location(name) {
+    if (!this.locations.has(name)) this.locations.set(name, this.gl.getUniformLocation(this.program, name));
+    return this.locations.get(name);
+  }
+  /** Sets a uniform by its declared type (numbers, arrays, or {texture, target, unit} for samplers). */
+  set(name, value) {
+    const gl = this.gl;
+    const loc = this.location(name);
+    const type = this.types.get(name);
+    if (loc === null || type === undefined) return this;
+    switch (type) {
+      case gl.FLOAT: gl.uniform1f(loc, value); break;
+      case gl.FLOAT_VEC2: gl.uniform2fv(loc, value); break;
+      case gl.FLOAT_VEC3: gl.uniform3fv(loc, value); break;
+      case gl.FLOAT_VEC4: gl.uniform4fv(loc, value); break;
+      case gl.INT: gl.uniform1i(loc, value); break;
+      default:
+        // samplers
+        gl.activeTexture(gl.TEXTURE0 + value.unit);
+        gl.bindTexture(value.target, value.texture);
+        gl.uniform1i(loc, value.unit);
+    }
+    return this;
+  }
+  setAll(uniforms) {
+    for (const [k, v] of Object.entries(uniforms)) this.set(k, v);
+    return this;
+  }
+}
+
+function texture2D(gl, internal, w, h, format, type, data) {
+  const t = gl.createTexture();
+  gl.bindTexture(gl.TEXTURE_2D, t);
+  gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+  gl.texImage2D(gl.TEXTURE_2D, 0, internal, w, h, 0, format, type, data);
+  for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.NEAREST);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+  return t;
+}
+
+/** RGB [n][3] -> RGBA [n][4] with alpha 0 (RGB float textures are not renderable or usable everywhere). */
+function rgba(rgb) {
+  const n = rgb.length / 3;
+  const out = new Float32Array(4 * n);
+  for (let i = 0; i < n; i++) {
+    out[4 * i] = rgb[3 * i];
+    out[4 * i + 1] = rgb[3 * i + 1];
+    out[4 * i + 2] = rgb[3 * i + 2];
+  }
+  return out;
+}
+
+export class SkyRenderer {
+  /**
+   * @param {WebGL2RenderingContext} gl any WebGL2 context (canvas or offscreen).
+   * Needs float render targets: EXT_color_buffer_float (RGBA32F), else
+   * EXT_color_buffer_half_float (RGBA16F).
+   */
+  constructor(gl) {
+    if (!gl || typeof gl.texImage3D !== 'function') throw new RendererError('SkyRenderer needs a WebGL2 context');
+    this.gl = gl;
+    const full = gl.getExtension('EXT_color_buffer_float');
+    const half = gl.getExtension('EXT_color_buffer_half_float');
+    const formats = [];
+    if (full) formats.push({ internal: gl.RGBA32F, type: gl.FLOAT, name: 'RGBA32F' });
+    if (full || half) formats.push({ internal: gl.RGBA16F, type: gl.HALF_FLOAT, name: 'RGBA16F' });
+    this.target = formats.find((f) => this._renderable(f)) || null;
+    if (!this.target) {
+      throw new RendererError('this WebGL2 implementation cannot render to floating-point textures (EXT_color_buffer_float / EXT_color_buffer_half_float missing), which the sky map needs');
+    }
+    this.vao = gl.createVertexArray();
+    this.skyProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.SKY_FRAG, 'sky');
+    this.probeProgram = null;
+    this.model = null;
+    this.key = null;
+    this.view = null;
+  }
+
+  /** 'RGBA32F' or 'RGBA16F': the format of the reconstructed sky map. */
+  get targetFormat() {
+    return this.target.name;
+  }
+
+  _renderable(format) {
+    const gl = this.gl;
+    const t = texture2D(gl, format.internal, 4, 4, gl.RGBA, format.type, null);
+    const fb = gl.createFramebuffer();
+    const prev = gl.getParameter(gl.FRAMEBUFFER_BINDING);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
+    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, t, 0);
+    const ok = gl.checkFramebufferStatus(gl.FRAMEBUFFER) === gl.FRAMEBUFFER_COMPLETE;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, prev);
+    gl.deleteFramebuffer(fb);
+    gl.deleteTexture(t);
+    return ok;
+  }
+
+  _targetTexture(w, h, format) {
+    const gl = this.gl;
+    const texture = texture2D(gl, format.internal, w, h, gl.RGBA, format.type, null);
+    const framebuffer = gl.createFramebuffer();
+    const prev = gl.getParameter(gl.FRAMEBUFFER_BINDING);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
+    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
+    const status = gl.checkFramebufferStatus(gl.FRAMEBUFFER);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, prev);
+    if (status !== gl.FRAMEBUFFER_COMPLETE) throw new RendererError(`${format.name} render target ${w}x${h} is incomplete (0x${status.toString(16)})`);
+    return { texture, framebuffer, w, h };
+  }
+
+  /** Uploads a SkyModel: t_k as layers of an RGBA32F TEXTURE_2D_ARRAY, the column scale as RGBA32F. */
+  setModel(model) {
+    const gl = this.gl;
+    const { terms, t, columnScale, transformCode, axes } = model.gpuData();
+    const Z = axes.azimuthCount;
+    const E = axes.elevationCount;
+    const vectors = Math.ceil(terms / 4);
+    const layers = 4 * vectors;
+    const limits = {
+      layers: gl.getParameter(gl.MAX_ARRAY_TEXTURE_LAYERS),
+      size: gl.getParameter(gl.MAX_TEXTURE_SIZE),
+      uniforms: gl.getParameter(gl.MAX_FRAGMENT_UNIFORM_VECTORS),
+    };
+    if (layers > limits.layers) throw new RendererError(`the model has ${terms} terms but this GPU allows only ${limits.layers} texture layers`);
+    if (Z > limits.size || E > limits.size) throw new RendererError(`sky map ${Z}x${E} exceeds the GPU's texture size limit ${limits.size}`);
+    if (vectors + 8 > limits.uniforms) throw new RendererError(`the model has ${terms} terms, ${vectors} uniform vectors; this GPU allows ${limits.uniforms} per fragment shader`);
+    this.disposeModel();
+    const program = new Program(gl, SH.FULLSCREEN_VERT, withDefines(SH.RECONSTRUCT_FRAG, { SKYSVD_TERM_VECTORS: vectors }), 'reconstruct');
+    const data = new Float32Array(layers * E * Z * 4);
+    data.set(rgba(t));
+    const terms3d = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, terms3d);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, Z, E, layers, 0, gl.RGBA, gl.FLOAT, data);
+    for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D_ARRAY, p, gl.NEAREST);
+    this.gpu = {
+      program,
+      vectors,
+      transformCode,
+      terms: terms3d,
+      columnScale: texture2D(gl, gl.RGBA32F, Z, E, gl.RGBA, gl.FLOAT, rgba(columnScale)),
+      skyMap: this._targetTexture(Z, E, this.target),
+      s: new Float32Array(layers),
+    };
+    this.model = model;
+    this.axes = axes;
+    this.key = null;
+    const err = gl.getError();
+    if (err !== gl.NO_ERROR && !gl.isContextLost()) throw new RendererError(`WebGL error 0x${err.toString(16)} while uploading the model`);
+  }
+
+  disposeModel() {
+    const gl = this.gl;
+    if (!this.gpu) return;
+    gl.deleteProgram(this.gpu.program.program);
+    gl.deleteTexture(this.gpu.terms);
+    gl.deleteTexture(this.gpu.columnScale);
+    gl.deleteTexture(this.gpu.skyMap.texture);
+    gl.deleteFramebuffer(this.gpu.skyMap.framebuffer);
+    this.gpu = null;
+    this.model = null;
+    this.key = null;
+  }
+
+  dispose() {
+    this.disposeModel();
+    const gl = this.gl;
+    gl.deleteProgram(this.skyProgram.program);
+    if (this.probeProgram) gl.deleteProgram(this.probeProgram.program);
+    gl.deleteVertexArray(this.vao);
+  }
+
+  /** The reconstructed sky-map texture (columns x rows; radiance / rowScale), after update(). */
+  get skyMapTexture() {
+    return this.gpu ? this.gpu.skyMap.texture : null;
+  }
+
+  /**
+   * Pass 1 at a viewpoint, if it changed: interpolated s_k on the CPU, the sum on the GPU.
+   * Returns {altitude_m, sun_elevation_deg (both clamped to the model's axes), rowScale,
+   * horizon_rad, l98()}: what the sky pass (or a ShaderMaterial) needs besides the texture.
+   */
+  update(altitude_m, sun_elevation_deg) {
+    if (!this.model) throw new RendererError('no model: call setModel first');
+    if (this.key && Object.is(this.key.h, altitude_m) && Object.is(this.key.sun, sun_elevation_deg)) return this.view;
+    const gl = this.gl;
+    const model = this.model;
+    const c = model.coefficients(altitude_m, sun_elevation_deg);
+    const g = this.gpu;
+    g.s.fill(0);
+    g.s.set(c.s);
+    const prev = {
+      framebuffer: gl.getParameter(gl.FRAMEBUFFER_BINDING),
+      viewport: gl.getParameter(gl.VIEWPORT),
+      scissor: gl.isEnabled(gl.SCISSOR_TEST),
+      blend: gl.isEnabled(gl.BLEND),
+      depth: gl.isEnabled(gl.DEPTH_TEST),
+    };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, g.skyMap.framebuffer);
+    gl.viewport(0, 0, g.skyMap.w, g.skyMap.h);
+    gl.disable(gl.SCISSOR_TEST);
+    gl.disable(gl.BLEND);
+    gl.disable(gl.DEPTH_TEST);
+    gl.bindVertexArray(this.vao);
+    g.program.use().setAll({
+      u_terms: { texture: g.terms, target: gl.TEXTURE_2D_ARRAY, unit: 0 },
+      u_columnScale: { texture: g.columnScale, target: gl.TEXTURE_2D, unit: 1 },
+      u_s: g.s,
+      u_transform: g.transformCode,
+    });
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, prev.framebuffer);
+    gl.viewport(prev.viewport[0], prev.viewport[1], prev.viewport[2], prev.viewport[3]);
+    if (prev.scissor) gl.enable(gl.SCISSOR_TEST);
+    if (prev.blend) gl.enable(gl.BLEND);
+    if (prev.depth) gl.enable(gl.DEPTH_TEST);
+    let l98 = null;
+    this.key = { h: altitude_m, sun: sun_elevation_deg };
+    this.view = {
+      altitude_m: c.altitude_m,
+      sun_elevation_deg: c.sun_rad / DEG,
+      rowScale: c.rowScale,
+      horizon_rad: this.axes.horizon_rad(c.altitude_m),
+      /** The auto-exposure key of this map (CPU, the runtime's rule), computed once. */
+      l98: () => (l98 === null ? (l98 = model.l98(altitude_m, sun_elevation_deg)) : l98),
+    };
+    return this.view;
+  }
+
+  /** The linear exposure multiplier of `exposure`: 'auto' (1 / L98), {ev100}, {scale} or a number. */
+  exposureScale(exposure, view) {
+    if (exposure === undefined || exposure === 'auto') return 1 / view.l98();
+    if (typeof exposure === 'number') return exposure;
+    if (exposure && Number.isFinite(exposure.ev100)) return exposureFromEv100(exposure.ev100);
+    if (exposure && Number.isFinite(exposure.scale)) return exposure.scale;
+    throw new RendererError(`exposure must be 'auto', {ev100}, {scale} or a number, got ${JSON.stringify(exposure)}`);
+  }
+
+  /**
+   * The uniforms of the sky pass (sky.frag.glsl) for a frame, as {name: value}; samplers as
+   * {texture, target, unit}. Runs pass 1 when needed. See render() for `frame`.
+   */
+  frameUniforms(frame) {
+    const gl = this.gl;
+    const view = this.update(frame.altitude_m, frame.sun_elevation_deg);
+    const [x0, y0, w, h] = frame.viewport || [0, 0, gl.drawingBufferWidth, gl.drawingBufferHeight];
+    const { forward, right, up } = cameraBasis(frame.yaw_deg || 0, frame.pitch_deg || 0);
+    const tanHalf = Math.tan(((frame.fov_deg || 70) * DEG) / 2);
+    const sunAz = (frame.sun_azimuth_deg || 0) * DEG;
+    const sunEl = view.sun_elevation_deg * DEG;
+    const info = this.model.info.sun;
+    const sunRadiance = frame.sun === false ? [0, 0, 0] : this.model.sunRadiance(frame.altitude_m, frame.sun_elevation_deg);
+    const exposure = this.exposureScale(frame.exposure, view);
+    return {
+      u_skyMap: { texture: this.gpu.skyMap.texture, target: gl.TEXTURE_2D, unit: 0 },
+      u_rowScale: view.rowScale,
+      u_horizon: view.horizon_rad,
+      u_viewport: [x0, y0, w, h],
+      u_projection: frame.projection === 'equirect' ? 1 : 0,
+      u_forward: forward,
+      u_right: right,
+      u_up: up,
+      u_tanHalf: [tanHalf, (tanHalf * h) / w],
+      u_yaw: (frame.yaw_deg || 0) * DEG,
+      u_sunBearing: [Math.sin(sunAz), Math.cos(sunAz)],
+      u_sunDirection: [Math.cos(sunEl) * Math.sin(sunAz), Math.cos(sunEl) * Math.cos(sunAz), Math.sin(sunEl)],
+      u_sunRadiance: sunRadiance,
+      u_sunAngularRadius: info.angular_radius_rad,
+      u_sunLimbU: info.limb_darkening_u,
+      u_exposure: exposure,
+    };
+  }
+
+  /**
+   * Draws the sky into `frame.framebuffer` (null: the canvas) over `frame.viewport`
+   * ([x, y, w, h], default the drawing buffer). frame: {altitude_m, sun_elevation_deg,
+   * sun_azimuth_deg, yaw_deg, pitch_deg, fov_deg (horizontal), projection ('perspective' |
+   * 'equirect'), exposure ('auto' | {ev100} | {scale} | number), sun (false: no disc)}.
+   * Returns {exposure (the multiplier used), rowScale, horizon_rad, l98()}.
+   */
+  render(frame) {
+    const gl = this.gl;
+    const uniforms = this.frameUniforms(frame);
+    const [x0, y0, w, h] = uniforms.u_viewport;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, frame.framebuffer || null);
+    gl.viewport(x0, y0, w, h);
+    gl.bindVertexArray(this.vao);
+    this.skyProgram.use().setAll(uniforms);
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    return { ...this.view, exposure: uniforms.u_exposure };
+  }
+
+  /**
+   * The GPU lookup (probe.frag.glsl) at directions [relative azimuth, elevation] in radians,
+   * a flat array of pairs, at a viewpoint: Float32Array of [r, g, b] radiances. For tests and
+   * queries; needs RGBA32F targets.
+   */
+  probe(altitude_m, sun_elevation_deg, directions_rad) {
+    const gl = this.gl;
+    if (this.target.name !== 'RGBA32F') throw new RendererError('probe needs RGBA32F render targets (EXT_color_buffer_float)');
+    const view = this.update(altitude_m, sun_elevation_deg);
+    if (!this.probeProgram) this.probeProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.PROBE_FRAG, 'probe');
+    const n = directions_rad.length / 2;
+    const w = Math.min(n, 256);
+    const h = Math.ceil(n / w);
+    const input = new Float32Array(w * h * 4);
+    for (let i = 0; i < n; i++) {
+      input[4 * i] = directions_rad[2 * i];
+      input[4 * i + 1] = directions_rad[2 * i + 1];
+    }
+    const dirs = texture2D(gl, gl.RGBA32F, w, h, gl.RGBA, gl.FLOAT, input);
+    const out = this._targetTexture(w, h, this.target);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, out.framebuffer);
+    gl.viewport(0, 0, w, h);
+    gl.bindVertexArray(this.vao);
+    this.probeProgram.use().setAll({
+      u_skyMap: { texture: this.gpu.skyMap.texture, target: gl.TEXTURE_2D, unit: 0 },
+      u_directions: { texture: dirs, target: gl.TEXTURE_2D, unit: 1 },
+      u_rowScale: view.rowScale,
+      u_horizon: view.horizon_rad,
+    });
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    const px = new Float32Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.FLOAT, px);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.deleteTexture(dirs);
+    gl.deleteTexture(out.texture);
+    gl.deleteFramebuffer(out.framebuffer);
+    const rgb = new Float32Array(3 * n);
+    for (let i = 0; i < n; i++) for (let c = 0; c < 3; c++) rgb[3 * i + c] = px[4 * i + c];
+    return rgb;
+  }
+
+  /**
+   * Reads the reconstructed map back: {rows, cols, rowScale, texels: Float32Array
+   * [row][col][rgba] as stored (radiance / rowScale)}.
+   */
+  readSkyMap(altitude_m, sun_elevation_deg) {
+    const gl = this.gl;
+    const view = this.update(altitude_m, sun_elevation_deg);
+    const { w, h, framebuffer } = this.gpu.skyMap;
+    const prev = gl.getParameter(gl.FRAMEBUFFER_BINDING);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
+    const texels = new Float32Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.FLOAT, texels);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, prev);
+    return { rows: h, cols: w, rowScale: view.rowScale, texels };
+  }
+}

@@ -1,0 +1,94 @@
+// conformance.test.mjs — the package against the Rust runtime's conformance vectors.
+//
+//   SKYSVD_TEST_MODEL=target/test-model/small.skysvd \
+//   SKYSVD_TEST_VECTORS=target/test-model/small.conformance node --test packages/skysvd-web/test/
+//
+// Every record of the file (format: crates/skysvd-runtime/src/conformance.rs) is checked
+// through the package's public API, within the file's own tolerances.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
+import { loadModel, crc32 } from '../src/index.js';
+import { parseConformance } from './conformance_file.mjs';
+
+const MODEL = process.env.SKYSVD_TEST_MODEL;
+const VECTORS = process.env.SKYSVD_TEST_VECTORS;
+const skip = !(MODEL && VECTORS) && 'set SKYSVD_TEST_MODEL and SKYSVD_TEST_VECTORS (scripts/test.sh does)';
+const DEG = 180 / Math.PI;
+
+test('every conformance record matches within the file\'s tolerances', { skip }, () => {
+  const bytes = new Uint8Array(readFileSync(MODEL));
+  const file = parseConformance(readFileSync(VECTORS, 'utf8'));
+  assert.equal(file.model.bytes, bytes.length, 'the vectors were made from another model file');
+  assert.equal(file.model.crc, crc32(bytes).toString(16).padStart(8, '0'), 'the vectors were made from another model file');
+  const model = loadModel(bytes);
+  assert.equal(model.info.terms, file.model.terms);
+  assert.equal(model.info.transform, file.model.transform);
+  assert.equal(model.info.precision, file.model.precision);
+  const { relative, absolute, codes } = file.tolerance;
+  const counts = {};
+  const failures = [];
+  let worstRelative = 0;
+  const near = (got, want, what) => {
+    const bound = relative * Math.abs(want) + absolute;
+    const err = Math.abs(got - want);
+    worstRelative = Math.max(worstRelative, err / (Math.abs(want) + absolute));
+    if (!(err <= bound)) failures.push(`${what}: got ${got}, expected ${want} (|diff| ${err.toExponential(2)} > ${bound.toExponential(2)})`);
+  };
+  for (const c of file.cases) {
+    const h = c.altitude_m;
+    const sunDeg = c.sun_elevation_rad * DEG;
+    const sunAzDeg = c.sun_azimuth_rad * DEG;
+    const map = model.skyMap(h, sunDeg);
+    for (const r of c.records) {
+      const where = `case ${c.line} / ${r.line}`;
+      counts[r.kind] = (counts[r.kind] || 0) + 1;
+      const f = r.numbers;
+      switch (r.kind) {
+        case 'texel': {
+          const k = (f[0] * map.cols + f[1]) * 3;
+          for (let ch = 0; ch < 3; ch++) near(map.values[k + ch], f[2 + ch], `${where} channel ${ch}`);
+          break;
+        }
+        case 'radiance': {
+          const got = model.radiance(h, sunDeg, f[0] * DEG, f[1] * DEG);
+          for (let ch = 0; ch < 3; ch++) near(got[ch], f[2 + ch], `${where} channel ${ch}`);
+          break;
+        }
+        case 'sun': {
+          const got = [...model.sunRadiance(h, sunDeg), ...model.sunIrradiance(h, sunDeg), ...model.sunTransmittance(h, sunDeg)];
+          got.forEach((v, i) => near(v, f[i], `${where} value ${i}`));
+          break;
+        }
+        case 'l98':
+          near(model.l98(h, sunDeg), f[0], where);
+          break;
+        case 'display': {
+          const rgb = model.radiance(h, sunDeg, f[1] * DEG, f[2] * DEG);
+          for (let ch = 0; ch < 3; ch++) {
+            const got = model.displayCode(f[0] * rgb[ch]);
+            if (!(Math.abs(got - f[3 + ch]) <= codes)) failures.push(`${where} channel ${ch}: code ${got}, expected ${f[3 + ch]}`);
+          }
+          break;
+        }
+        case 'irradiance': {
+          const got = model.irradiance(h, sunDeg, sunAzDeg, [f[0], f[1], f[2]]);
+          for (let ch = 0; ch < 3; ch++) near(got[ch], f[3 + ch], `${where} channel ${ch}`);
+          break;
+        }
+        case 'sh9': {
+          const got = model.sh9(h, sunDeg, sunAzDeg)[f[0]];
+          for (let ch = 0; ch < 3; ch++) near(got[ch], f[1 + ch], `${where} channel ${ch}`);
+          break;
+        }
+        default:
+          failures.push(`${where}: unknown record kind '${r.kind}'`);
+      }
+    }
+  }
+  for (const kind of ['texel', 'radiance', 'sun', 'l98', 'display', 'irradiance', 'sh9']) {
+    assert.ok(counts[kind] > 0, `the vectors hold no '${kind}' record`);
+  }
+  console.log(`# ${file.cases.length} cases, records ${JSON.stringify(counts)}, worst |diff| / (|expected| + absolute) ${worstRelative.toExponential(2)}`);
+  assert.deepEqual(failures.slice(0, 20), [], `${failures.length} values out of tolerance`);
+});

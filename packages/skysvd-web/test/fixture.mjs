@@ -1,0 +1,291 @@
+// fixture.mjs — synthesise a small but valid `.skysvd` model (format version 1).
+//
+// The sky is an analytic single-scattering-like approximation (Rayleigh + Mie + ozone
+// optical depths, Kasten–Young air masses, a crude multiple-scattering boost, a Lambertian
+// ground with aerial perspective, earth-shadow twilight dimming). It is tabulated on the
+// same axes as the real bake and compressed with a genuine truncated SVD (row/column
+// scaling + Gram-matrix Jacobi eigen-decomposition), so the viewer sees the real pipeline.
+//
+// Usage:  node packages/skysvd-web/test/fixture.mjs OUT.skysvd [--terms L] [--large]
+// Module: import { makeFixtureModel, writeModel } from './fixture.mjs'
+
+import { writeFileSync } from 'node:fs';
+import { fileURLToPath } from 'node:url';
+import { crc32, floatToHalf } from '../src/model.js';
+import { Axes } from '../src/axes.js';
+
+const DEG = Math.PI / 180;
+const R_BOTTOM = 6360000;
+const horizonElevation = (R, h) => -Math.acos(R / (R + Math.max(h, 0)));
+const R_TOP = 6420000;
+const TOA = [196.0, 188.0, 178.0];
+
+function airmass(elDeg) {
+  const e = Math.max(elDeg, -4.5);
+  return 1 / (Math.sin(e * DEG) + 0.50572 * (e + 6.07995) ** -1.6364);
+}
+
+/** Analytic radiance (rgb, W m^-2 sr^-1) at altitude h (m), sun elevation, relative azimuth, view elevation (rad). */
+export function analyticSky(h, sunElDeg, relAz, el) {
+  const tauR0 = [0.046, 0.108, 0.265];
+  const tauO0 = [0.0098, 0.0282, 0.0013];
+  const fR = Math.exp(-h / 8000);
+  const fM = Math.exp(-h / 1200);
+  const fO = Math.min(1, Math.max(0.4, 1 - h / 40000));
+  const tauM = 0.02 * fM;
+  const tau = [0, 1, 2].map((c) => tauR0[c] * fR + tauM + tauO0[c] * fO);
+  const tauR = tauR0.map((t) => t * fR);
+  const delta = horizonElevation(R_BOTTOM, h);
+  const es = sunElDeg * DEG;
+  const ms = airmass(sunElDeg);
+  const twilight = sunElDeg >= 0 ? 1 : Math.exp(sunElDeg / 2);
+  const sky = (elv) => {
+    const cosg = Math.sin(elv) * Math.sin(es) + Math.cos(elv) * Math.cos(es) * Math.cos(relAz);
+    const pR = (3 / (16 * Math.PI)) * (1 + cosg * cosg);
+    const g = 0.76;
+    const pM = (1 - g * g) / (4 * Math.PI * (1 + g * g - 2 * g * cosg) ** 1.5);
+    const mv = airmass(Math.max(elv / DEG, 0)) * (1 + 3 * Math.max(0, -elv / DEG)); // below 0 at altitude
+    const w = 0.55 * (1 - 0.6 * Math.sin(Math.max(elv, 0))); // scattering happens higher up for high views
+    return [0, 1, 2].map((c) => {
+      const ts = Math.exp(-tau[c] * ms * w);
+      const single = ((tauR[c] * pR + tauM * pM) / tau[c]) * (1 - Math.exp(-tau[c] * mv));
+      const multi = 0.9 * (tauR[c] / tau[c]) * (1 - Math.exp(-tau[c] * mv)) * (1 / (4 * Math.PI));
+      return TOA[c] * twilight * ts * (single + multi);
+    });
+  };
+  if (el >= delta) return sky(el);
+  // ground: Lambertian (albedo 0.1) lit by the attenuated sun plus some skylight, seen through haze
+  const Lh = sky(Math.max(delta, 0) + 0.002);
+  const dist = Math.min(Math.max(h, 1) / Math.max(Math.sin(-el), 1e-4), Math.sqrt(2 * R_BOTTOM * Math.max(h, 1)) + 2000);
+  return [0, 1, 2].map((c) => {
+    const beta = (tauR0[c] + 0.02) / 8000;
+    const tv = Math.exp(-beta * dist * Math.exp(-h / 16000));
+    const ts = sunElDeg > 0 ? Math.exp(-tau[c] * ms) : 0;
+    const lg = (0.1 / Math.PI) * (TOA[c] * ts * Math.max(Math.sin(es), 0) + 2.0 * Math.PI * Lh[c]);
+    return lg * tv + Lh[c] * (1 - tv);
+  });
+}
+
+export function sunTransmittance(h, sunElDeg) {
+  const delta = horizonElevation(R_BOTTOM, h);
+  if (sunElDeg * DEG < delta) return [0, 0, 0];
+  const fR = Math.exp(-h / 8000);
+  const fM = Math.exp(-h / 1200);
+  const tauR0 = [0.046, 0.108, 0.265];
+  const tauO0 = [0.0098, 0.0282, 0.0013];
+  const m = airmass(sunElDeg);
+  return [0, 1, 2].map((c) => Math.exp(-(tauR0[c] * fR + 0.02 * fM + tauO0[c]) * m));
+}
+
+// Cyclic Jacobi eigen-decomposition of a symmetric n x n matrix (Float64Array, row-major).
+function jacobiEigen(G, n) {
+  const a = Float64Array.from(G);
+  const v = new Float64Array(n * n);
+  for (let i = 0; i < n; i++) v[i * n + i] = 1;
+  for (let sweep = 0; sweep < 30; sweep++) {
+    let off = 0;
+    for (let p = 0; p < n; p++) for (let q = p + 1; q < n; q++) off += a[p * n + q] ** 2;
+    let diag = 0;
+    for (let p = 0; p < n; p++) diag += a[p * n + p] ** 2;
+    if (off <= 1e-24 * diag) break;
+    for (let p = 0; p < n; p++) {
+      for (let q = p + 1; q < n; q++) {
+        const apq = a[p * n + q];
+        if (Math.abs(apq) < 1e-300) continue;
+        const theta = (a[q * n + q] - a[p * n + p]) / (2 * apq);
+        const t = Math.sign(theta || 1) / (Math.abs(theta) + Math.sqrt(theta * theta + 1));
+        const c = 1 / Math.sqrt(t * t + 1);
+        const s = t * c;
+        for (let k = 0; k < n; k++) {
+          const akp = a[k * n + p], akq = a[k * n + q];
+          a[k * n + p] = c * akp - s * akq;
+          a[k * n + q] = s * akp + c * akq;
+        }
+        for (let k = 0; k < n; k++) {
+          const apk = a[p * n + k], aqk = a[q * n + k];
+          a[p * n + k] = c * apk - s * aqk;
+          a[q * n + k] = s * apk + c * aqk;
+        }
+        for (let k = 0; k < n; k++) {
+          const vkp = v[k * n + p], vkq = v[k * n + q];
+          v[k * n + p] = c * vkp - s * vkq;
+          v[k * n + q] = s * vkp + c * vkq;
+        }
+      }
+    }
+  }
+  const vals = Array.from({ length: n }, (_, i) => a[i * n + i]);
+  return { vals, vecs: v };
+}
+
+/** Serialise a model. blocks: {row_scale, s, t, column_scale, sun_transmittance} as Float32Arrays. */
+export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash = '5eed5eed5eed5eed', planet, headerPadding = 0 }) {
+  const { A, S, E, Z } = axes;
+  const L = terms;
+  const specs = [
+    ['row_scale', 'f32', [A, S]],
+    ['s', precision, [A, S, L]],
+    ['t', precision, [L, E, Z, 3]],
+    ['column_scale', precision, [E, Z, 3]],
+    ['sun_transmittance', precision, [A, S, 3]],
+  ];
+  const header = {
+    format: 'skysvd-model',
+    version: 1,
+    atmosphere: { name: 'fixture-analytic', hash },
+    channels: ['r', 'g', 'b'],
+    radiance_unit: 'W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))',
+    planet: planet || { bottom_radius_m: R_BOTTOM, top_radius_m: R_TOP },
+    altitude: { count: A, min_m: axes.altitude.min_m, max_m: axes.altitude.max_m, mapping: 'quadratic' },
+    sun_elevation: { count: S, min_deg: axes.sun.min_deg, max_deg: axes.sun.max_deg, mapping: 'asinh' },
+    sky_map: { azimuth_count: Z, elevation_count: E, azimuth_mapping: 'quadratic', elevation_mapping: 'horizon-sqrt' },
+    sun,
+    terms: L,
+    precision,
+    transform: 'linear',
+    blocks: {},
+  };
+  // The offsets depend on the header length and vice versa: grow the header until it fits.
+  let hb = 0;
+  let headerText = '';
+  let dataEnd = 0;
+  for (let iter = 0; iter < 16; iter++) {
+    let off = 16 + hb;
+    for (const [name, dtype, shape] of specs) {
+      const n = shape.reduce((x, y) => x * y, 1);
+      const bytes = n * (dtype === 'f16' ? 2 : 4);
+      header.blocks[name] = { dtype, shape, offset: off, bytes };
+      off += Math.ceil(bytes / 16) * 16;
+    }
+    dataEnd = off;
+    const text = JSON.stringify(header);
+    const len = Buffer.byteLength(text);
+    if (len <= hb) {
+      headerText = text + ' '.repeat(hb - len);
+      break;
+    }
+    hb = Math.ceil((16 + len + headerPadding) / 16) * 16 - 16;
+  }
+  if (!headerText) throw new Error('header layout did not converge');
+  const total = dataEnd + 4;
+  const out = new Uint8Array(total);
+  const dv = new DataView(out.buffer);
+  for (let i = 0; i < 8; i++) out[i] = 'SKYSVDMD'.charCodeAt(i);
+  dv.setUint32(8, 1, true);
+  const hbytes = Buffer.from(headerText, 'utf8');
+  dv.setUint32(12, hbytes.length, true);
+  out.set(hbytes, 16);
+  for (const [name, dtype] of specs) {
+    const b = header.blocks[name];
+    const data = blocks[name];
+    for (let i = 0; i < data.length; i++) {
+      if (dtype === 'f16') dv.setUint16(b.offset + 2 * i, floatToHalf(data[i]), true);
+      else dv.setFloat32(b.offset + 4 * i, data[i], true);
+    }
+  }
+  dv.setUint32(total - 4, crc32(out, 0, total - 4), true);
+  return out;
+}
+
+/** Build the analytic fixture and compress it. Returns the model file bytes. */
+export function makeFixtureModel({ A = 8, S = 32, E = 32, Z = 32, terms = 12, precision = 'f16', headerPadding = 0 } = {}) {
+  const axes = {
+    A, S, E, Z,
+    altitude: { count: A, min_m: 0, max_m: 20000, mapping: 'quadratic' },
+    sun: { count: S, min_deg: -12, max_deg: 90, mapping: 'asinh' },
+  };
+  const grid = new Axes({
+    altitudeCount: A, altitudeMin_m: 0, altitudeMax_m: 20000, sunCount: S, sunMin_rad: -12 * DEG, sunMax_rad: 90 * DEG,
+    azimuthCount: Z, elevationCount: E, bottomRadius_m: R_BOTTOM,
+  });
+  const rows = A * S;
+  const cols = E * Z * 3;
+  const M = new Float64Array(rows * cols);
+  const sunT = new Float32Array(rows * 3);
+  for (let a = 0; a < A; a++) {
+    const h = grid.altitude_m(a);
+    for (let s = 0; s < S; s++) {
+      const se = grid.sun_rad(s) / DEG;
+      const r = a * S + s;
+      const st = sunTransmittance(h, se);
+      sunT.set(st, r * 3);
+      for (let e = 0; e < E; e++) {
+        const el = grid.elevation_rad(e, h);
+        for (let z = 0; z < Z; z++) {
+          const az = grid.azimuth_rad(z);
+          const L = analyticSky(h, se, az, el);
+          const j = (e * Z + z) * 3;
+          M[r * cols + j] = L[0];
+          M[r * cols + j + 1] = L[1];
+          M[r * cols + j + 2] = L[2];
+        }
+      }
+    }
+  }
+  // row and column scaling
+  const rowScale = new Float32Array(rows);
+  for (let r = 0; r < rows; r++) {
+    let ss = 0;
+    for (let j = 0; j < cols; j++) ss += M[r * cols + j] ** 2;
+    rowScale[r] = Math.max(Math.sqrt(ss / cols), 1e-30);
+    for (let j = 0; j < cols; j++) M[r * cols + j] /= rowScale[r];
+  }
+  const colScale = new Float32Array(cols);
+  for (let j = 0; j < cols; j++) {
+    let ss = 0;
+    for (let r = 0; r < rows; r++) ss += M[r * cols + j] ** 2;
+    colScale[j] = Math.max(Math.sqrt(ss / rows), 1e-30);
+    for (let r = 0; r < rows; r++) M[r * cols + j] /= colScale[j];
+  }
+  // truncated SVD through the Gram matrix
+  const G = new Float64Array(rows * rows);
+  for (let p = 0; p < rows; p++) {
+    for (let q = p; q < rows; q++) {
+      let acc = 0;
+      const op = p * cols, oq = q * cols;
+      for (let j = 0; j < cols; j++) acc += M[op + j] * M[oq + j];
+      G[p * rows + q] = G[q * rows + p] = acc;
+    }
+  }
+  const { vals, vecs } = jacobiEigen(G, rows);
+  const order = vals.map((v, i) => [v, i]).sort((x, y) => y[0] - x[0]).map((x) => x[1]);
+  const L = Math.min(terms, rows);
+  const sBlk = new Float32Array(rows * L);
+  const tBlk = new Float32Array(L * cols);
+  const norm = Math.sqrt(cols);
+  for (let k = 0; k < L; k++) {
+    const idx = order[k];
+    const sigma = Math.sqrt(Math.max(vals[idx], 0));
+    if (sigma === 0) continue;
+    for (let j = 0; j < cols; j++) {
+      let acc = 0;
+      for (let r = 0; r < rows; r++) acc += vecs[r * rows + idx] * M[r * cols + j];
+      tBlk[k * cols + j] = (acc / sigma) * norm;
+    }
+    for (let r = 0; r < rows; r++) sBlk[r * L + k] = (vecs[r * rows + idx] * sigma) / norm;
+  }
+  return writeModel({
+    axes,
+    terms: L,
+    precision,
+    headerPadding,
+    sun: { angular_radius_rad: 0.004675, limb_darkening_u: 0.6, toa_irradiance_rgb: TOA },
+    blocks: { row_scale: rowScale, s: sBlk, t: tBlk, column_scale: colScale, sun_transmittance: sunT },
+  });
+}
+
+// As a script with an output path (without one, e.g. when the test runner loads this file,
+// it writes nothing).
+if (process.argv[1] && fileURLToPath(import.meta.url) === process.argv[1] && process.argv.length > 2) {
+  const args = process.argv.slice(2);
+  const out = args.find((a, i) => !a.startsWith('--') && args[i - 1] !== '--terms');
+  if (!out) throw new Error('usage: node fixture.mjs OUT.skysvd [--terms L] [--large]');
+  const ti = args.indexOf('--terms');
+  const opts = {};
+  if (ti >= 0) opts.terms = parseInt(args[ti + 1], 10);
+  if (args.includes('--large')) Object.assign(opts, { A: 16, S: 64, E: 64, Z: 64, terms: opts.terms || 12 });
+  const t0 = Date.now();
+  const bytes = makeFixtureModel(opts);
+  writeFileSync(out, bytes);
+  console.log(`wrote ${out}: ${bytes.length} bytes in ${Date.now() - t0} ms`);
+}

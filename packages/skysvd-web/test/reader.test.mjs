@@ -1,0 +1,167 @@
+// reader.test.mjs — the `.skysvd` reader: CRC, half floats, axes, the analytic fixture, and
+// damaged or unusual files, each accepted or rejected exactly as the Rust reader does (checked
+// against `skysvd conformance` when SKYSVD_BIN names the binary).
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import zlib from 'node:zlib';
+import { mkdtempSync, writeFileSync, readFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { spawnSync } from 'node:child_process';
+import { loadModel, ModelError, crc32 } from '../src/index.js';
+import { halfToFloat, floatToHalf } from '../src/model.js';
+import { Axes } from '../src/axes.js';
+import { makeFixtureModel, analyticSky } from './fixture.mjs';
+
+const DEG = Math.PI / 180;
+const SMALL = { A: 3, S: 5, E: 8, Z: 6, terms: 3, headerPadding: 256 };
+const small = makeFixtureModel(SMALL);
+
+const withCrc = (bytes) => {
+  const b = Uint8Array.from(bytes);
+  new DataView(b.buffer).setUint32(b.length - 4, crc32(b, 0, b.length - 4), true);
+  return b;
+};
+const headerLength = (bytes) => new DataView(bytes.buffer, bytes.byteOffset).getUint32(12, true);
+const headerOf = (bytes) => JSON.parse(Buffer.from(bytes.subarray(16, 16 + headerLength(bytes))).toString('utf8'));
+/** `bytes` with an edited header (same length, space padded) and a fresh CRC. */
+const patchHeader = (bytes, edit) => {
+  const h = headerOf(bytes);
+  edit(h);
+  const n = headerLength(bytes);
+  const text = JSON.stringify(h);
+  assert.ok(Buffer.byteLength(text) <= n, 'the patched header must fit');
+  const b = Uint8Array.from(bytes);
+  b.set(Buffer.from(text.padEnd(n, ' '), 'utf8'), 16);
+  return withCrc(b);
+};
+
+test('crc32 matches zlib and the standard check value', () => {
+  assert.equal(crc32(Buffer.from('123456789')), 0xcbf43926);
+  if (zlib.crc32) assert.equal(crc32(small, 0, small.length - 4), zlib.crc32(small.subarray(0, small.length - 4)));
+});
+
+test('half floats round-trip', () => {
+  for (const v of [0, 1, -2, 0.5, 65504, 6.1035156e-5, 5.96e-8, 1234.5, -0.0001]) {
+    const back = halfToFloat(floatToHalf(v));
+    assert.ok(Math.abs(back - v) <= Math.abs(v) * 1e-3 + 6e-8, `${v} -> ${back}`);
+  }
+  assert.equal(halfToFloat(0x3c00), 1);
+  assert.equal(halfToFloat(0xc000), -2);
+  assert.equal(halfToFloat(0x7bff), 65504);
+});
+
+test('axis mappings invert (axes.rs mappings_invert)', () => {
+  const a = new Axes({ altitudeCount: 32, altitudeMin_m: 0, altitudeMax_m: 20e3, sunCount: 128, sunMin_rad: -12 * DEG, sunMax_rad: 90 * DEG, azimuthCount: 64, elevationCount: 64, bottomRadius_m: 6360e3 });
+  assert.equal(a.validate(), null);
+  for (let i = 0; i < 32; i++) assert.ok(Math.abs(a.altitudeCoord(a.altitude_m(i)) - i) < 1e-9);
+  for (let i = 0; i < 128; i++) assert.ok(Math.abs(a.sunCoord(a.sun_rad(i)) - i) < 1e-6);
+  for (let i = 0; i < 64; i++) {
+    assert.ok(Math.abs(a.azimuthCoord(a.azimuth_rad(i)) - i) < 1e-9);
+    assert.ok(Math.abs(a.azimuthCoord(-a.azimuth_rad(i)) - i) < 1e-9);
+    for (const h of [0, 7000, 20e3]) assert.ok(Math.abs(a.elevationCoord(a.elevation_rad(i, h), h) - i) < 1e-9);
+  }
+  // The horizon lies between the two middle rows, at -3.52 deg from 12 km.
+  assert.ok(Math.abs(a.horizon_rad(12e3) / DEG + 3.52) < 0.05);
+  assert.ok(a.elevation_rad(31, 12e3) < a.horizon_rad(12e3) && a.elevation_rad(32, 12e3) > a.horizon_rad(12e3));
+});
+
+test('the fixture reconstructs its analytic sky', () => {
+  const m = loadModel(makeFixtureModel());
+  assert.equal(m.info.terms, 12);
+  const a = new Axes({ altitudeCount: 8, altitudeMin_m: 0, altitudeMax_m: 20000, sunCount: 32, sunMin_rad: -12 * DEG, sunMax_rad: 90 * DEG, azimuthCount: 32, elevationCount: 32, bottomRadius_m: 6360000 });
+  const h = a.altitude_m(4);
+  const sun = a.sun_rad(20) / DEG;
+  const map = m.skyMap(h, sun);
+  let num = 0;
+  let den = 0;
+  for (const [e, z] of [[20, 3], [25, 10], [28, 20], [31, 31], [10, 5]]) {
+    const got = map.lookup(z, e);
+    const want = analyticSky(h, sun, a.azimuth_rad(z), a.elevation_rad(e, h));
+    for (let c = 0; c < 3; c++) {
+      num += (got[c] - want[c]) ** 2;
+      den += want[c] ** 2;
+    }
+  }
+  assert.ok(Math.sqrt(num / den) < 0.05, `relative error ${Math.sqrt(num / den)}`);
+  assert.ok(m.l98(h, sun) > 0);
+  // The one-direction query is the map's lookup; the mirror image is the same radiance.
+  assert.deepEqual(m.radiance(h, sun, 40, 10), map.radiance(40, 10));
+  assert.deepEqual(m.radiance(h, sun, -40, 10), map.radiance(40, 10));
+  // Out-of-range and NaN viewpoints clamp, as in Rust.
+  assert.deepEqual(m.skyMap(-50, sun).values, m.skyMap(0, sun).values);
+  assert.deepEqual(m.skyMap(NaN, NaN).values, m.skyMap(0, -12).values);
+});
+
+// Each damaged or unusual file: what the reader must say (null: accept it).
+const VARIANTS = [
+  ['too short', () => new Uint8Array(10), /truncated: 10 bytes/],
+  ['wrong magic', () => withCrc(Uint8Array.from(Buffer.from('NOTAMODEL_______________________'))), /wrong magic/],
+  ['version 2', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 2, true); return withCrc(b); }, /unknown version 2/],
+  ['cut short', () => small.subarray(0, small.length - 100), /truncated/],
+  ['a flipped byte', () => { const b = Uint8Array.from(small); b[b.length - 50] ^= 0xff; return b; }, /checksum mismatch/],
+  ['header longer than the file', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(12, 1 << 30, true); return b; }, /truncated: header/],
+  ['header not JSON', () => { const b = Uint8Array.from(small); b[16] = 0x7b; b[17] = 0x7b; return withCrc(b); }, /not a JSON object/],
+  ['t of the wrong shape', () => patchHeader(small, (h) => { h.blocks.t.shape = [1, 2, 3, 3]; }), /block 't' has shape/],
+  ['block past the end', () => patchHeader(small, (h) => { h.blocks.s.offset += 1 << 20; }), /truncated: the header's blocks need/],
+  ['row_scale in f16', () => patchHeader(small, (h) => { h.blocks.row_scale.dtype = 'f16'; }), /block 'row_scale' has dtype 'f16', expected 'f32'/],
+  ['block size wrong', () => patchHeader(small, (h) => { h.blocks.s.bytes -= 2; }), /block 's' holds/],
+  ['elevation mapping linear', () => patchHeader(small, (h) => { h.sky_map.elevation_mapping = 'linear'; }), /sky_map.elevation_mapping 'linear' is not supported/],
+  ['altitude mapping linear', () => patchHeader(small, (h) => { h.altitude.mapping = 'linear'; }), /altitude.mapping 'linear' is not supported/],
+  ['sun mapping linear', () => patchHeader(small, (h) => { h.sun_elevation.mapping = 'linear'; }), /sun_elevation.mapping 'linear' is not supported/],
+  ['one altitude', () => patchHeader(small, (h) => { h.altitude.count = 1; }), /altitude count: 1 is outside/],
+  ['odd elevation count', () => patchHeader(small, (h) => { h.sky_map.elevation_count = 7; }), /must be even/],
+  ['count not an integer', () => patchHeader(small, (h) => { h.sky_map.azimuth_count = 6.5; }), /azimuth_count = 6.5 is not a count/],
+  ['altitudes above the atmosphere', () => patchHeader(small, (h) => { h.planet.top_radius_m = h.planet.bottom_radius_m + 1000; }), /altitudes exceed the atmosphere/],
+  ['channels', () => patchHeader(small, (h) => { h.channels = ['x', 'y', 'z']; }), /channels/],
+  ['no transform', () => patchHeader(small, (h) => { delete h.transform; }), /header lacks 'transform'/],
+  ['unknown transform', () => patchHeader(small, (h) => { h.transform = 'cubic'; }), /invalid transform: 'cubic'/],
+  ['unknown precision', () => patchHeader(small, (h) => { h.precision = 'f64'; }), /invalid precision: 'f64'/],
+  ['no terms', () => patchHeader(small, (h) => { h.terms = 0; }), /terms must be a count/],
+  ['hash not hexadecimal', () => patchHeader(small, (h) => { h.atmosphere.hash = 'xyz'; }), /atmosphere.hash 'xyz' is not hexadecimal/],
+  ['sun too large', () => patchHeader(small, (h) => { h.sun.angular_radius_rad = 0.2; }), /sun angular radius/],
+  ['limb darkening above 1', () => patchHeader(small, (h) => { h.sun.limb_darkening_u = 1.5; }), /limb darkening/],
+  ['two toa values', () => patchHeader(small, (h) => { h.sun.toa_irradiance_rgb = [1, 2]; }), /toa_irradiance_rgb must hold 3 numbers/],
+  ['NaN in column_scale', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.column_scale.offset, 0x7e00, true); return withCrc(b); }, /block 'column_scale' holds non-finite values/],
+  ['negative row_scale', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setFloat32(headerOf(small).blocks.row_scale.offset, -1, true); return withCrc(b); }, /row_scale holds negative values/],
+  // Accepted by the Rust reader (and so here), though an older viewer refused them.
+  ['no format or version keys', () => patchHeader(small, (h) => { delete h.format; delete h.version; }), null],
+  ['toa with an extra non-number', () => patchHeader(small, (h) => { h.sun.toa_irradiance_rgb = [1, 2, 'x', 3]; }), null],
+  ['hash with a plus sign', () => patchHeader(small, (h) => { h.atmosphere.hash = '+5eed'; }), null],
+  ['an unknown extra block', () => patchHeader(small, (h) => { h.blocks.extra = { dtype: 'u8', shape: [1], offset: 16, bytes: 1 }; }), null],
+];
+
+test('damaged and unusual files: accepted or rejected with a message naming the problem', () => {
+  for (const [name, make, pattern] of VARIANTS) {
+    const bytes = make();
+    if (pattern === null) {
+      assert.doesNotThrow(() => loadModel(bytes), `${name} must be accepted`);
+      continue;
+    }
+    assert.throws(() => loadModel(bytes), (e) => {
+      assert.ok(e instanceof ModelError, `${name}: ${e}`);
+      assert.match(e.message, pattern, name);
+      return true;
+    }, name);
+  }
+  assert.throws(() => loadModel('not bytes'), /ArrayBuffer or a Uint8Array/);
+});
+
+test('the Rust reader agrees on every variant', { skip: !process.env.SKYSVD_BIN && 'set SKYSVD_BIN to compare with the Rust reader' }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'skysvd-variants-'));
+  for (const [name, make, pattern] of VARIANTS) {
+    const file = join(dir, 'variant.skysvd');
+    writeFileSync(file, make());
+    const r = spawnSync(process.env.SKYSVD_BIN, ['conformance', file, '-o', join(dir, 'out.txt')], { encoding: 'utf8' });
+    if (pattern === null) assert.equal(r.status, 0, `${name}: Rust rejects it: ${r.stderr}`);
+    else assert.notEqual(r.status, 0, `${name}: Rust accepts it`);
+  }
+  // And the fixture itself, in f16 and f32.
+  for (const precision of ['f16', 'f32']) {
+    const file = join(dir, `fixture-${precision}.skysvd`);
+    writeFileSync(file, makeFixtureModel({ ...SMALL, precision }));
+    const r = spawnSync(process.env.SKYSVD_BIN, ['conformance', file, '-o', join(dir, 'out.txt')], { encoding: 'utf8' });
+    assert.equal(r.status, 0, r.stderr);
+    assert.equal(loadModel(readFileSync(file)).info.precision, precision);
+  }
+});

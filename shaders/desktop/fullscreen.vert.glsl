@@ -1,0 +1,6 @@
+#version 330 core
+// desktop/fullscreen.vert.glsl (GLSL 3.30) — one triangle covering the viewport (draw 3 vertices, no buffers).
+const vec2 SKYSVD_CORNERS[3] = vec2[3](vec2(-1.0, -1.0), vec2(3.0, -1.0), vec2(-1.0, 3.0));
+void main() {
+  gl_Position = vec4(SKYSVD_CORNERS[gl_VertexID], 0.0, 1.0);
+}
