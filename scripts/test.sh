@@ -35,3 +35,6 @@ cargo test --release --workspace
 
 echo "== browser tests"
 SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL="$out/small.skysvd" node --test tests/browser/
+
+echo "== Python package tests"
+bash scripts/test-python.sh
