@@ -300,16 +300,13 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     };
     let (h, sun) = (7000.0, 20f64.to_radians());
     let mut map = model.sky_map(h, sun);
-    // The blocked, parallel reconstruction and its plain reference, interleaved.
-    let (mut reconstruct, mut plain) = (vec![], vec![]);
-    for i in 0..300 {
-        let t = Instant::now();
-        model.sky_map_into(h + i as f64, sun, &mut map);
-        reconstruct.push(t.elapsed().as_secs_f64() * 1e6);
-        let t = Instant::now();
-        std::hint::black_box(model.sky_map_reference(h + i as f64, sun));
-        plain.push(t.elapsed().as_secs_f64() * 1e6);
-    }
+    let reconstruct: Vec<f64> = (0..300)
+        .map(|i| {
+            let t = Instant::now();
+            model.sky_map_into(h + i as f64, sun, &mut map);
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
     let (mut irradiance, mut sh) = (vec![], vec![]);
     for i in 0..50 {
         let t = Instant::now();
@@ -388,12 +385,11 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300; plain term-by-term sum: {:.1} us)",
+        "sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300)",
         model.axes.azimuth_count,
         model.axes.elevation_count,
         model.terms,
-        median(reconstruct),
-        median(plain)
+        median(reconstruct)
     );
     println!(
         "lighting: sky irradiance {:.0} us, order-2 SH {:.0} us (medians of 50)",

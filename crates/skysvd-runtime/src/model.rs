@@ -178,21 +178,26 @@ pub enum Transform {
 pub const GAMMA: f32 = 2.4;
 
 /// max(x, 0)^2.4, ~10× faster than `powf` and within 1e-6 relative: x² · y with y = x^0.4
-/// solving y⁵ = x², from a bit-level first guess refined by three Newton steps.
+/// solving y⁵ = x², from a bit-level first guess refined by three Newton steps. Branch-free
+/// (selects), so loops over it vectorise. Below 1e-18 the result (< 1e-43) is not an f32 worth
+/// keeping and the iteration would divide 0 by 0: it gives 0, as do x ≤ 0 and NaN.
 #[inline]
 pub fn pow_2_4(x: f32) -> f32 {
-    if x.is_nan() || x <= 0.0 {
-        return 0.0;
-    }
+    let ok = x > 1e-18;
+    let x = if ok { x } else { 1.0 };
     let x2 = x * x;
-    // log2-linear guess of x^0.4 from the float's bits.
+    // log2-linear guess of x^0.4 from the float's bits (in 0.57e9..1.5e9: an i32 holds it).
     let one = 0x3f80_0000u32 as f32;
-    let mut y = f32::from_bits((0.4 * (x.to_bits() as f32 - one) + one) as u32);
+    let mut y = f32::from_bits((0.4 * (x.to_bits() as f32 - one) + one) as i32 as u32);
     for _ in 0..3 {
         let y2 = y * y;
         y = 0.8 * y + 0.2 * x2 / (y2 * y2);
     }
-    x2 * y
+    if ok {
+        x2 * y
+    } else {
+        0.0
+    }
 }
 
 impl Transform {
@@ -221,6 +226,17 @@ impl Transform {
             Transform::Linear => sum * scale,
             Transform::Log => sum.exp() * scale,
             Transform::Gamma => pow_2_4(sum) * scale,
+        }
+    }
+
+    /// [`Self::apply`] over a slice of sums, in place, with per-value column scales times one
+    /// row scale: the same arithmetic per value, one loop per transform (so it vectorises).
+    pub fn apply_in_place(&self, sums: &mut [f32], column_scale: &[f32], row_scale: f32) {
+        let pairs = sums.iter_mut().zip(column_scale);
+        match self {
+            Transform::Linear => pairs.for_each(|(v, cs)| *v *= row_scale * cs),
+            Transform::Log => pairs.for_each(|(v, cs)| *v = v.exp() * (row_scale * cs)),
+            Transform::Gamma => pairs.for_each(|(v, cs)| *v = pow_2_4(*v) * (row_scale * cs)),
         }
     }
 }
@@ -312,68 +328,23 @@ impl SkyModel {
         };
     }
 
-    /// As [`Self::sky_map`], reusing `map`'s storage (no allocation per frame). The columns are
-    /// summed in blocks that stay in the L1 cache while every term is added (all terms of one
-    /// block, then the next), in parallel over blocks: the same sums as
-    /// [`Self::sky_map_reference`], in the same order per value.
+    /// As [`Self::sky_map`], reusing `map`'s storage (no allocation per frame): the paper's
+    /// eq. 4, radiance = transform(Σ_k s_k t_k, row scale · column scale), term by term over all
+    /// columns. (Column blocks that stay in L1, serial or parallel, measured no faster: the loop
+    /// streams the 2 MB of f32 factors from L3 either way; `skysvd bench`.)
     pub fn sky_map_into(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
-        /// Columns per block: 4 KB of f32, so the block and a term's slice fit in L1.
-        const BLOCK: usize = 1024;
         let (coefficients, scale) = self.coefficients(altitude_m, sun_elevation_rad);
         let cols = self.columns();
         map.values.resize(cols, 0.0);
-        let transform = self.transform;
-        let fill = |b: usize, block: &mut [f32]| {
-            let start = b * BLOCK;
-            block.iter_mut().for_each(|v| *v = 0.0);
-            for (k, c) in coefficients.iter().enumerate() {
-                let t = &self.t[k * cols + start..k * cols + start + block.len()];
-                for (v, t) in block.iter_mut().zip(t) {
-                    *v += c * t;
-                }
-            }
-            for (v, cs) in block.iter_mut().zip(&self.column_scale[start..]) {
-                *v = transform.apply(*v, scale * cs);
-            }
-        };
-        // Below a few blocks the threads cost more than they save.
-        if cols >= 4 * BLOCK {
-            use rayon::prelude::*;
-            map.values
-                .par_chunks_mut(BLOCK)
-                .enumerate()
-                .for_each(|(b, block)| fill(b, block));
-        } else {
-            for (b, block) in map.values.chunks_mut(BLOCK).enumerate() {
-                fill(b, block);
-            }
-        }
-        self.set_viewpoint(altitude_m, sun_elevation_rad, map);
-    }
-
-    /// The sky map by the paper's eq. 4 written out plainly, term by term over all columns:
-    /// radiance = transform(Σ_k s_k t_k, row scale · column scale). The reference of
-    /// [`Self::sky_map_into`].
-    pub fn sky_map_reference(&self, altitude_m: f64, sun_elevation_rad: f64) -> SkyMap {
-        let (coefficients, scale) = self.coefficients(altitude_m, sun_elevation_rad);
-        let cols = self.columns();
-        let mut values = vec![0.0f32; cols];
+        map.values.iter_mut().for_each(|v| *v = 0.0);
         for (k, c) in coefficients.iter().enumerate() {
-            for (v, t) in values.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
+            for (v, t) in map.values.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
                 *v += c * t;
             }
         }
-        for (v, cs) in values.iter_mut().zip(&self.column_scale) {
-            *v = self.transform.apply(*v, scale * cs);
-        }
-        let mut map = SkyMap {
-            axes: self.axes,
-            altitude_m: 0.0,
-            sun_elevation_rad: 0.0,
-            values,
-        };
-        self.set_viewpoint(altitude_m, sun_elevation_rad, &mut map);
-        map
+        self.transform
+            .apply_in_place(&mut map.values, &self.column_scale, scale);
+        self.set_viewpoint(altitude_m, sun_elevation_rad, map);
     }
 
     /// Linear sRGB radiance for one direction (reconstructs a map: use [`Self::sky_map`] for many).
@@ -718,65 +689,6 @@ impl SkyMap {
 
 #[cfg(test)]
 mod tests {
-    /// A model of random factors over a full-size 64 × 64 map (values need not be a sky).
-    pub(crate) fn synthetic_model(terms: usize, transform: super::Transform) -> super::SkyModel {
-        let axes = crate::axes::TableAxes {
-            altitude_count: 4,
-            altitude_min_m: 0.0,
-            altitude_max_m: 20e3,
-            sun_elevation_count: 6,
-            sun_elevation_min_rad: -0.2,
-            sun_elevation_max_rad: 1.5,
-            azimuth_count: 64,
-            elevation_count: 64,
-            bottom_radius_m: 6360e3,
-        };
-        let mut seed = 12345u32;
-        let mut next = || {
-            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-        };
-        let cols = 64 * 64 * 3;
-        super::SkyModel {
-            axes,
-            top_radius_m: 6420e3,
-            terms,
-            precision: super::Precision::F32,
-            transform,
-            atmosphere_name: "synthetic".into(),
-            atmosphere_hash: 0,
-            row_scale: (0..24).map(|i| 1.0 + i as f32).collect(),
-            s: (0..24 * terms).map(|_| next()).collect(),
-            t: (0..terms * cols).map(|_| next()).collect(),
-            quantisers: vec![],
-            column_scale: (0..cols).map(|_| 1.0 + next()).collect(),
-            sun_transmittance: (0..24 * 3).map(|_| 0.5 + next()).collect(),
-            toa_irradiance_rgb: [1.5, 1.8, 1.7],
-            sun: crate::sun::SunDisc::default(),
-        }
-    }
-
-    #[test]
-    fn blocked_reconstruction_equals_the_plain_sum() {
-        for transform in [
-            super::Transform::Linear,
-            super::Transform::Log,
-            super::Transform::Gamma,
-        ] {
-            let m = synthetic_model(40, transform);
-            for (h, sun) in [
-                (0.0, -0.2),
-                (1234.0, 0.3),
-                (20e3, 1.5),
-                (f64::NAN, f64::NAN),
-            ] {
-                let (fast, slow) = (m.sky_map(h, sun), m.sky_map_reference(h, sun));
-                assert_eq!(fast.values, slow.values, "{transform:?} {h} {sun}");
-                assert_eq!(fast.altitude_m.to_bits(), slow.altitude_m.to_bits());
-            }
-        }
-    }
-
     #[test]
     fn fast_gamma_matches_powf() {
         for i in 0..20000 {
@@ -786,6 +698,10 @@ mod tests {
         }
         assert_eq!(super::pow_2_4(-1.0), 0.0);
         assert_eq!(super::pow_2_4(f32::NAN), 0.0);
+        for tiny in [0.0, 1e-30, 1e-20, f32::MIN_POSITIVE, -0.0] {
+            assert_eq!(super::pow_2_4(tiny), 0.0, "{tiny}");
+        }
+        assert!((super::pow_2_4(1e-17) / 1e-17f32.powf(2.4) - 1.0).abs() < 1e-5);
     }
 
     #[test]
