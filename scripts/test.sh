@@ -33,6 +33,15 @@ export SKYSVD_TEST_VECTORS="$PWD/$out/small.conformance"
 echo "== cargo test"
 cargo test --release --workspace
 
+echo "== the runtime alone: its dependencies and its example"
+# A renderer links skysvd-runtime alone: none of the solver's, codecs' or CLI's crates.
+forbidden=$(cargo tree -q -p skysvd-runtime -e normal --prefix none | grep -E '^(faer|image|exr|toml|clap) ' || true)
+if [ -n "$forbidden" ]; then
+  echo "skysvd-runtime must not depend on: $forbidden"
+  exit 1
+fi
+cargo run -q --release -p skysvd-runtime --example sky -- "$SKYSVD_TEST_MODEL" "$out/example.ppm"
+
 echo "== browser tests"
 SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL="$out/small.skysvd" node --test tests/browser/
 
