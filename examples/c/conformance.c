@@ -157,7 +157,9 @@ int main(int argc, char **argv) {
         fprintf(stderr, "conformance: cannot read %s\n", argv[1]);
         return 1;
     }
-    const uint32_t model_crc = crc32_ieee(bytes, model_len);
+    /* The file's own checksum: CRC-32 of every byte before the trailing 4 (a CRC over the
+       whole file would be the same residue for every intact file). */
+    const uint32_t model_crc = model_len >= 4 ? crc32_ieee(bytes, model_len - 4) : 0;
     skysvd_model *from_bytes = skysvd_model_load_bytes(bytes, model_len);
     free(bytes);
     if (!from_bytes) {

@@ -26,7 +26,7 @@ def test_every_record_matches(model_path, vectors_path):
     data = open(model_path, "rb").read()
     # The vectors must describe this very file.
     assert int(fields[0]) == len(data), "vectors were made for another model (size differs)"
-    assert fields[1] == f"{zlib.crc32(data):08x}", "vectors were made for another model (CRC differs)"
+    assert fields[1] == f"{zlib.crc32(data[:-4]):08x}", "vectors were made for another model (CRC differs)"
     model = skysvd.Model.from_bytes(data, model_path)
     assert model.terms == int(fields[2]) and model.transform == fields[3] and model.precision == fields[4]
     kind, fields = records[2]

@@ -7,7 +7,7 @@
 //!
 //! ```text
 //! skysvd-conformance 1
-//! model <bytes> <crc32 of the whole file, 8 hex digits> <terms> <transform> <precision>
+//! model <bytes> <the file's CRC-32: of every byte but the last 4, 8 hex digits> <terms> <transform> <precision>
 //! tolerance <relative> <absolute W m^-2 sr^-1> <codes>
 //! case <altitude_m> <sun_elevation_rad> <sun_azimuth_rad>
 //! texel <row> <column> <r> <g> <b>                      sky map [row][column] of the case
@@ -71,7 +71,9 @@ pub fn vectors(model: &SkyModel, file_bytes: &[u8]) -> String {
     line(format!(
         "model {} {:08x} {} {} {}",
         file_bytes.len(),
-        crc32fast::hash(file_bytes),
+        // The file's stored checksum; a CRC over the whole file, checksum included, is the
+        // same residue for every intact file and would tell models apart by size alone.
+        crc32fast::hash(&file_bytes[..file_bytes.len().saturating_sub(4)]),
         model.terms,
         model.transform.name(),
         model.precision.name()

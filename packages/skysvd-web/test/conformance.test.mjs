@@ -20,7 +20,7 @@ test('every conformance record matches within the file\'s tolerances', { skip },
   const bytes = new Uint8Array(readFileSync(MODEL));
   const file = parseConformance(readFileSync(VECTORS, 'utf8'));
   assert.equal(file.model.bytes, bytes.length, 'the vectors were made from another model file');
-  assert.equal(file.model.crc, crc32(bytes).toString(16).padStart(8, '0'), 'the vectors were made from another model file');
+  assert.equal(file.model.crc, crc32(bytes, 0, bytes.length - 4).toString(16).padStart(8, '0'), 'the vectors were made from another model file');
   const model = loadModel(bytes);
   assert.equal(model.info.terms, file.model.terms);
   assert.equal(model.info.transform, file.model.transform);
