@@ -99,6 +99,12 @@ pub fn bake_table(
     settings.axes.elevation_count = elevations;
     settings.channels = ChannelSet::parse(&args.channels)?;
     settings.axes.validate()?;
+    // The whole run's memory, before the solve (the table is allocated only after it).
+    let channels = settings.channels.count();
+    skysvd::budget::check(
+        &skysvd::bake::bake_description(&settings.axes, channels),
+        skysvd::budget::solve_bytes(&config) + skysvd::budget::bake_bytes(&settings.axes, channels),
+    )?;
     let start = Instant::now();
     let engine = SkyEngine::new(config, bars)?;
     let solve = start.elapsed();

@@ -68,7 +68,10 @@ pub fn parse_max_error(s: &str) -> Result<f64> {
 
 pub fn run(args: CompressArgs) -> Result<()> {
     let start = Instant::now();
+    // Everything refusable is refused before the compression writes anything.
+    skysvd::budget::check_offgrid(args.offgrid_skies, args.offgrid_directions)?;
     let table = SkyTable::load(&args.table)?;
+    check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
     let settings = CompressSettings {
         max_code_error: parse_max_error(&args.max_error)?,
         terms: args.terms,
@@ -116,6 +119,20 @@ pub fn run(args: CompressArgs) -> Result<()> {
             model.terms, args.max_error
         );
     }
+    Ok(())
+}
+
+/// Refuses, before any work, an off-grid check whose solve and samples exceed the memory budget.
+fn check_offgrid_solve(table: &SkyTable, skies: usize, directions: usize) -> Result<()> {
+    if skies == 0 {
+        return Ok(());
+    }
+    // The table reader validated the embedded atmosphere and its hash.
+    let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+    skysvd::budget::check(
+        &skysvd::sky::solve_description(&config),
+        skysvd::budget::solve_bytes(&config) + skysvd::budget::offgrid_bytes(skies, directions),
+    )?;
     Ok(())
 }
 
@@ -177,8 +194,14 @@ pub struct EvalArgs {
 }
 
 pub fn run_eval(args: EvalArgs) -> Result<()> {
+    skysvd::budget::check_offgrid(args.offgrid_skies, args.offgrid_directions)?;
     let table = SkyTable::load(&args.table)?;
     let model = SkyModel::load(&args.model)?;
+    check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
+    skysvd::budget::check(
+        &format!("evaluating {} terms", model.terms),
+        skysvd::budget::evaluate_bytes(&table.axes, model.terms),
+    )?;
     if model.axes != table.axes || model.atmosphere_hash != table.atmosphere_hash {
         bail!(
             "{} was not compressed from {}: axes or atmosphere differ",

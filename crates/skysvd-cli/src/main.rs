@@ -22,6 +22,11 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Memory limit for the work asked (e.g. 8G, 512M; default: SKYSVD_MAX_MEMORY, else the
+    /// machine's physical memory): a bake, solve, compression or render estimated to need
+    /// more is refused before it starts.
+    #[arg(long, global = true, value_name = "SIZE")]
+    max_memory: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -47,6 +52,15 @@ enum Command {
 fn main() -> ExitCode {
     signals::install();
     let cli = Cli::parse();
+    if let Some(size) = &cli.max_memory {
+        match skysvd::budget::parse_size(size) {
+            Ok(bytes) => skysvd::budget::set_max_memory_bytes(bytes),
+            Err(e) => {
+                eprintln!("error: --max-memory: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     let result = match cli.command {
         Command::Query(args) => query::run(args),
         Command::Bake(args) => bake::run(args),

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::scattering::Scratch;
 use skysvd::sky::{SkyEngine, View};
-use std::io::Write;
+use std::io::{BufRead, Write};
 
 #[derive(clap::Args)]
 pub struct QueryArgs {
@@ -32,66 +32,195 @@ pub struct QueryArgs {
 
 const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg";
 
-/// Parses the CSV; errors give the line number.
-fn parse_rows(text: &str) -> Result<Vec<(usize, [String; 4], View)>> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    match lines.next() {
-        Some((_, h)) if h.trim().replace(' ', "") == HEADER => {}
-        Some((i, h)) => bail!(
-            "line {}: expected the header '{HEADER}', found '{}'",
-            i + 1,
-            h.trim()
-        ),
-        None => bail!("the input is empty: expected the header '{HEADER}'"),
+/// Longest input line, bytes: a longer one (or a stream without newlines, /dev/zero) is an
+/// error, so memory stays bounded whatever the input.
+pub const MAX_LINE_BYTES: usize = 4096;
+
+/// Rows read, solved and written at a time: memory is bounded by one chunk, not the input.
+const CHUNK_ROWS: usize = 4096;
+
+/// One input row: its line number, its four fields as written (echoed to the output) and the
+/// view they describe.
+pub struct Row {
+    pub line: usize,
+    pub fields: [String; 4],
+    pub view: View,
+}
+
+/// Parses one data line (1-based `line` for messages); `None` for a blank line.
+pub fn parse_line(line: usize, text: &str) -> Result<Option<Row>> {
+    if text.trim().is_empty() {
+        return Ok(None);
     }
-    let mut rows = vec![];
-    for (i, line) in lines {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != 4 {
-            bail!(
-                "line {}: expected 4 comma-separated values, found {}",
-                i + 1,
-                fields.len()
-            );
+    let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+    if fields.len() != 4 {
+        bail!(
+            "line {line}: expected 4 comma-separated values, found {}",
+            fields.len()
+        );
+    }
+    let mut v = [0.0; 4];
+    for (k, f) in fields.iter().enumerate() {
+        let column = HEADER.split(',').nth(k).unwrap_or("?");
+        let shown: String = f.chars().take(40).collect();
+        let x = f
+            .parse::<f64>()
+            .ok()
+            .with_context(|| format!("line {line}: column {column} ('{shown}') is not a number"))?;
+        if !x.is_finite() {
+            bail!("line {line}: column {column} ('{shown}') is not a finite number");
         }
-        let mut v = [0.0; 4];
-        for (k, f) in fields.iter().enumerate() {
-            v[k] = f
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .with_context(|| {
-                    format!(
-                        "line {}: column {} ('{f}') is not a finite number",
-                        i + 1,
-                        HEADER.split(',').nth(k).unwrap()
-                    )
-                })?;
-        }
-        let view = View {
+        v[k] = x;
+    }
+    Ok(Some(Row {
+        line,
+        fields: [0, 1, 2, 3].map(|k| fields[k].to_string()),
+        view: View {
             altitude_m: v[0],
             sun_elevation_rad: v[1].to_radians(),
-            view_azimuth_rad: v[2].to_radians(),
+            // Bearings fold in degrees first (exact), so 1e308 is still a direction.
+            view_azimuth_rad: v[2].rem_euclid(360.0).to_radians(),
             view_elevation_rad: v[3].to_radians(),
-        };
-        rows.push((i + 1, [0, 1, 2, 3].map(|k| fields[k].to_string()), view));
+        },
+    }))
+}
+
+/// Checks a header line (a UTF-8 byte-order mark and spaces are allowed).
+pub fn check_header(line: usize, text: &str) -> Result<()> {
+    let h = text.trim_start_matches('\u{feff}').trim().replace(' ', "");
+    if h != HEADER {
+        let shown: String = text.chars().take(80).collect();
+        bail!(
+            "line {line}: expected the header '{HEADER}', found '{}'",
+            shown.trim()
+        );
     }
-    Ok(rows)
+    Ok(())
+}
+
+/// A CSV input read line by line in bounded memory.
+pub struct CsvReader<R: BufRead> {
+    input: R,
+    line: usize,
+    buf: Vec<u8>,
+}
+
+impl<R: BufRead> CsvReader<R> {
+    /// Reads and checks the header (the first non-blank line).
+    pub fn new(input: R) -> Result<Self> {
+        let mut r = CsvReader {
+            input,
+            line: 0,
+            buf: Vec::new(),
+        };
+        loop {
+            match r.next_line()? {
+                None => bail!("the input is empty: expected the header '{HEADER}'"),
+                Some(t) if t.trim().trim_start_matches('\u{feff}').is_empty() => continue,
+                Some(t) => {
+                    check_header(r.line, &t)?;
+                    return Ok(r);
+                }
+            }
+        }
+    }
+
+    /// The next line without its end of line, or `None` at the end of the input.
+    fn next_line(&mut self) -> Result<Option<String>> {
+        self.buf.clear();
+        self.line += 1;
+        let mut any = false;
+        loop {
+            let available = self
+                .input
+                .fill_buf()
+                .with_context(|| format!("reading line {}", self.line))?;
+            if available.is_empty() {
+                break;
+            }
+            any = true;
+            let (take, done) = match available.iter().position(|b| *b == b'\n') {
+                Some(i) => (i, true),
+                None => (available.len(), false),
+            };
+            let room = MAX_LINE_BYTES + 1 - self.buf.len().min(MAX_LINE_BYTES + 1);
+            self.buf.extend_from_slice(&available[..take.min(room)]);
+            self.input.consume(take + usize::from(done));
+            if self.buf.len() > MAX_LINE_BYTES {
+                bail!(
+                    "line {}: longer than {MAX_LINE_BYTES} bytes (not a row of four numbers)",
+                    self.line
+                );
+            }
+            if done {
+                break;
+            }
+        }
+        if !any {
+            return Ok(None);
+        }
+        if self.buf.last() == Some(&b'\r') {
+            self.buf.pop();
+        }
+        let text = std::str::from_utf8(&self.buf)
+            .with_context(|| format!("line {}: not UTF-8 text", self.line))?;
+        Ok(Some(text.to_string()))
+    }
+
+    /// Up to `max` rows (fewer only at the end of the input).
+    pub fn chunk(&mut self, max: usize) -> Result<Vec<Row>> {
+        let mut rows = Vec::with_capacity(max.min(CHUNK_ROWS));
+        while rows.len() < max {
+            let Some(text) = self.next_line()? else { break };
+            if let Some(row) = parse_line(self.line, &text)? {
+                rows.push(row);
+            }
+        }
+        Ok(rows)
+    }
+}
+
+fn open_input(input: Option<&str>) -> Result<Box<dyn BufRead>> {
+    Ok(match input {
+        None | Some("-") => Box::new(std::io::BufReader::new(std::io::stdin())),
+        Some(path) => Box::new(std::io::BufReader::new(
+            std::fs::File::open(path).with_context(|| format!("reading {path}"))?,
+        )),
+    })
+}
+
+/// A regular file can be read twice: every row is checked before the (slower) solve and before
+/// anything is written. Stdin and pipes are checked a chunk at a time (docs/cli.md).
+fn is_regular_file(input: Option<&str>) -> bool {
+    match input {
+        None | Some("-") => false,
+        Some(path) => std::fs::metadata(path)
+            .map(|m| m.is_file())
+            .unwrap_or(false),
+    }
+}
+
+/// Checks every row of a regular file in bounded memory (one chunk at a time).
+fn prevalidate(input: Option<&str>, check: &dyn Fn(&Row) -> Result<()>) -> Result<()> {
+    let mut reader = CsvReader::new(open_input(input)?)?;
+    loop {
+        let rows = reader.chunk(CHUNK_ROWS)?;
+        if rows.is_empty() {
+            return Ok(());
+        }
+        rows.iter().try_for_each(check)?;
+    }
 }
 
 pub fn run(args: QueryArgs) -> Result<()> {
-    let text = match args.input.as_deref() {
-        None | Some("-") => {
-            std::io::read_to_string(std::io::stdin().lock()).context("reading stdin")?
-        }
-        Some(path) => std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?,
-    };
-    let rows = parse_rows(&text)?;
+    let input = args.input.as_deref();
     if let Some(path) = &args.model {
-        return query_model(path, &rows);
+        let model = skysvd::model::SkyModel::load(path)?;
+        if is_regular_file(input) {
+            prevalidate(input, &|_| Ok(()))?;
+        }
+        let mut reader = CsvReader::new(open_input(input)?)?;
+        return query_model(&model, &mut reader);
     }
     let mut config = AtmosphereConfig::load(&args.atmosphere)?;
     if let Some(orders) = args.orders {
@@ -101,15 +230,28 @@ pub fn run(args: QueryArgs) -> Result<()> {
         config.sampling.max_scattering_order = orders;
     }
     let top = config.top_radius_m - config.bottom_radius_m;
-    // Validate every row before the (slower) solve, so a bad row fails fast.
-    for (line, _, view) in &rows {
-        view.validate(top).with_context(|| format!("line {line}"))?;
+    let check = |row: &Row| -> Result<()> {
+        row.view
+            .validate(top)
+            .with_context(|| format!("line {}", row.line))?;
+        Ok(())
+    };
+    // Validate rows before the (slower) solve, so a bad row fails fast: every row of a file,
+    // the first chunk of a stream.
+    if is_regular_file(input) {
+        prevalidate(input, &check)?;
     }
+    let mut reader = CsvReader::new(open_input(input)?)?;
+    let first = reader.chunk(CHUNK_ROWS)?;
+    first.iter().try_for_each(check)?;
     let mut wavelength_index = vec![];
     if let Some(wl) = &args.wavelengths {
         for w in wl {
             if !w.is_finite() {
-                bail!("--wavelengths: {w} is not a wavelength");
+                bail!(
+                    "--wavelengths: {} is not a wavelength",
+                    skysvd::numbers::num(*w)
+                );
             }
         }
         // Solve exactly at the requested wavelengths.
@@ -125,19 +267,13 @@ pub fn run(args: QueryArgs) -> Result<()> {
                     .wavelengths_nm
                     .iter()
                     .position(|x| x == w)
-                    .unwrap()
+                    .unwrap_or(0)
             })
             .collect();
     }
     let bars = Bars::new(args.quiet);
     let engine = SkyEngine::new(config, &bars)?;
     bars.finish();
-    let results: Vec<Vec<f64>> = rows
-        .par_iter()
-        .map_init(Scratch::default, |scratch, (_, _, view)| {
-            engine.spectral_radiance(view, scratch)
-        })
-        .collect::<skysvd::Result<_>>()?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     match &args.wavelengths {
@@ -150,50 +286,91 @@ pub fn run(args: QueryArgs) -> Result<()> {
         }
         None => writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?,
     }
-    for ((_, fields, _), spectrum) in rows.iter().zip(&results) {
-        write!(out, "{}", fields.join(","))?;
-        if args.wavelengths.is_some() {
-            for &i in &wavelength_index {
-                write!(out, ",{:.6e}", spectrum[i])?;
-            }
-        } else {
-            let c = engine.colour(spectrum);
-            write!(
-                out,
-                ",{:.6e},{:.6e},{:.6e},{:.6e}",
-                c.linear_srgb[0], c.linear_srgb[1], c.linear_srgb[2], c.luminance_cd_m2
-            )?;
+    let mut rows = first;
+    while !rows.is_empty() {
+        rows.iter().try_for_each(check)?;
+        let results: Vec<Vec<f64>> = rows
+            .par_iter()
+            .map_init(Scratch::default, |scratch, row| {
+                engine.spectral_radiance(&row.view, scratch)
+            })
+            .collect::<skysvd::Result<_>>()?;
+        for (row, spectrum) in rows.iter().zip(&results) {
+            let values: Vec<f64> = if args.wavelengths.is_some() {
+                wavelength_index.iter().map(|&i| spectrum[i]).collect()
+            } else {
+                let c = engine.colour(spectrum);
+                vec![
+                    c.linear_srgb[0],
+                    c.linear_srgb[1],
+                    c.linear_srgb[2],
+                    c.luminance_cd_m2,
+                ]
+            };
+            write_row(&mut out, row, &values)?;
         }
-        writeln!(out)?;
+        rows = reader.chunk(CHUNK_ROWS)?;
     }
     out.flush()?;
     Ok(())
 }
 
-/// The model's answer per row (r, g, b and luminance, as for the reference).
-fn query_model(path: &std::path::Path, rows: &[(usize, [String; 4], View)]) -> Result<()> {
+/// Writes one output row; a non-finite value is an error naming the line, never "NaN" in CSV.
+fn write_row(out: &mut impl Write, row: &Row, values: &[f64]) -> Result<()> {
+    if values.iter().any(|v| !v.is_finite()) {
+        bail!(
+            "line {}: the radiance is not finite ({values:?}); the atmosphere's inputs are out of range",
+            row.line
+        );
+    }
+    write!(out, "{}", row.fields.join(","))?;
+    for v in values {
+        write!(out, ",{v:.6e}")?;
+    }
+    writeln!(out)?;
+    Ok(())
+}
+
+/// The model's answer per row (r, g, b and luminance, as for the reference), a chunk at a time.
+fn query_model<R: BufRead>(
+    model: &skysvd::model::SkyModel,
+    reader: &mut CsvReader<R>,
+) -> Result<()> {
     use skysvd::display::luminance_weight;
     use skysvd::spectrum::LUMINOUS_EFFICACY_LM_PER_W;
-    let model = skysvd::model::SkyModel::load(path)?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?;
-    for (_, fields, v) in rows {
-        let c = model.radiance(
-            v.altitude_m,
-            v.sun_elevation_rad,
-            v.view_azimuth_rad,
-            v.view_elevation_rad,
-        );
-        let luminance = luminance_weight(&c) * LUMINOUS_EFFICACY_LM_PER_W;
-        writeln!(
-            out,
-            "{},{:.6e},{:.6e},{:.6e},{luminance:.6e}",
-            fields.join(","),
-            c[0],
-            c[1],
-            c[2]
-        )?;
+    let mut header_written = false;
+    loop {
+        let rows = reader.chunk(CHUNK_ROWS)?;
+        if !header_written {
+            writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?;
+            header_written = true;
+        }
+        if rows.is_empty() {
+            break;
+        }
+        // Consecutive rows of one viewpoint and sun share a reconstructed sky map.
+        let answers: Vec<[f32; 3]> = rows
+            .par_iter()
+            .map_init(
+                || None::<(f64, f64, skysvd::model::SkyMap)>,
+                |cache, row| {
+                    let v = &row.view;
+                    let key = (v.altitude_m, v.sun_elevation_rad);
+                    if cache.as_ref().map(|c| (c.0, c.1)) != Some(key) {
+                        *cache = Some((key.0, key.1, model.sky_map(key.0, key.1)));
+                    }
+                    let map = &cache.as_ref().expect("just filled").2;
+                    map.radiance(v.view_azimuth_rad, v.view_elevation_rad)
+                },
+            )
+            .collect();
+        for (row, c) in rows.iter().zip(&answers) {
+            let luminance = luminance_weight(c) * LUMINOUS_EFFICACY_LM_PER_W;
+            let values = [c[0] as f64, c[1] as f64, c[2] as f64, luminance];
+            write_row(&mut out, row, &values)?;
+        }
     }
     out.flush()?;
     Ok(())

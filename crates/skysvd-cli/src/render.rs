@@ -70,6 +70,13 @@ pub fn parse_exposure(s: &str) -> Result<Exposure> {
         .ok()
         .filter(|v: &f64| v.is_finite())
         .with_context(|| format!("--exposure '{s}': expected auto or an EV100 number"))?;
+    // Beyond ±60 EV the exposure factor 683/(1.2·2^EV) leaves f32 range (0 or infinite).
+    if !(-60.0..=60.0).contains(&ev) {
+        bail!(
+            "--exposure {}: EV100 must lie in -60..=60",
+            skysvd::numbers::num(ev)
+        );
+    }
     Ok(Exposure::Ev100(ev))
 }
 
@@ -93,7 +100,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         ("--fov", args.fov),
     ] {
         if !v.is_finite() {
-            bail!("{name}: {v} is not a number");
+            bail!("{name}: {} is not a finite number", skysvd::numbers::num(v));
         }
     }
     if !(-90.0..=90.0).contains(&args.sun_elevation) {
@@ -104,8 +111,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     // A cube map is six 90° views at the face size --width (docs/rendering.md).
     let cubemap = args.projection == "cubemap";
+    // Bearings fold to [0, 360) in degrees first (exact), so that any finite bearing, even
+    // 1e308, is a direction and never a NaN after the trigonometry.
+    let (yaw_deg, sun_azimuth_deg) = (
+        args.yaw.rem_euclid(360.0),
+        args.sun_azimuth.rem_euclid(360.0),
+    );
     let camera = Camera {
-        yaw_rad: args.yaw.to_radians(),
+        yaw_rad: yaw_deg.to_radians(),
         pitch_rad: args.pitch.to_radians(),
         fov_rad: args.fov.to_radians(),
         projection: if cubemap {
@@ -131,9 +144,17 @@ pub fn run(args: RenderArgs) -> Result<()> {
         );
     }
     let sun_el = args.sun_elevation.to_radians();
+    let mut needed = skysvd::budget::render_bytes(camera.width, camera.height);
+    let mut what = format!("a {}x{} render", camera.width, camera.height);
+    if args.reference {
+        let config = AtmosphereConfig::load(&args.source)?;
+        needed += skysvd::budget::solve_bytes(&config);
+        what = format!("{what} by {}", skysvd::sky::solve_description(&config));
+    }
+    skysvd::budget::check(&what, needed)?;
     let mut scene = Scene {
         sun_elevation_rad: sun_el,
-        sun_azimuth_rad: args.sun_azimuth.to_radians(),
+        sun_azimuth_rad: sun_azimuth_deg.to_radians(),
         sun_radiance: [0.0; 3],
         sun_disc: SunDisc::default(),
     };
@@ -201,6 +222,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         (draw(&camera)?, camera)
     };
     let elapsed = start.elapsed();
+    check_finite(&args.output, &pixels, camera.width)?;
     if ext == "exr" {
         write_exr(&args.output, &pixels, camera.width, camera.height)?;
     } else {
@@ -242,11 +264,8 @@ pub fn write_png(path: &Path, rgb: &[u8], width: usize, height: usize) -> Result
     Ok(())
 }
 
-/// Writes linear radiance as an RGB float EXR, encoded in memory and written atomically (a
-/// unique temporary beside the target, then a rename: see `container::write_atomic`). Refuses
-/// non-finite pixels: an EXR of NaN is never written.
-fn write_exr(path: &Path, pixels: &[[f32; 3]], width: usize, height: usize) -> Result<()> {
-    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+/// Refuses an image holding a non-finite radiance (no NaN or infinity is ever written).
+fn check_finite(path: &Path, pixels: &[[f32; 3]], width: usize) -> Result<()> {
     if let Some(i) = pixels.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
         bail!(
             "{}: pixel ({}, {}) is not finite ({:?}); nothing written",
@@ -256,6 +275,15 @@ fn write_exr(path: &Path, pixels: &[[f32; 3]], width: usize, height: usize) -> R
             pixels[i]
         );
     }
+    Ok(())
+}
+
+/// Writes linear radiance as an RGB float EXR, encoded in memory and written atomically (a
+/// unique temporary beside the target, then a rename: see `container::write_atomic`). Refuses
+/// non-finite pixels: an EXR of NaN is never written.
+fn write_exr(path: &Path, pixels: &[[f32; 3]], width: usize, height: usize) -> Result<()> {
+    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+    check_finite(path, pixels, width)?;
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
         let p = pixels[y * width + x];
         (p[0], p[1], p[2])

@@ -1,5 +1,6 @@
 //! SIGINT, SIGTERM and SIGHUP end the process after removing the temporary files of writes in
-//! progress (`container::remove_temporaries`), with exit status 128 + the signal's number.
+//! progress (`container::remove_temporaries`), with exit status 128 + the signal's number;
+//! SIGPIPE (a closed stdout) ends it quietly.
 //!
 //! The signals are blocked in every thread (the mask is inherited, so this runs first in
 //! `main`, before any thread exists) and taken by one thread with `sigwait`: the cleanup runs
@@ -10,6 +11,9 @@ pub fn install() {
     // SAFETY: plain libc calls on a zeroed, then initialised, signal set owned by this frame;
     // the set is copied into the waiting thread.
     unsafe {
+        // A closed stdout (`skysvd eval … | head`) ends the process quietly, as for any Unix
+        // tool, instead of a "failed printing to stdout" panic (Rust ignores SIGPIPE).
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         let mut set: libc::sigset_t = std::mem::zeroed();
         libc::sigemptyset(&mut set);
         for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {

@@ -398,3 +398,699 @@ fn interrupted_writes_remove_their_temporary() {
     }
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+// ---------------------------------------------------------------------------------------------
+// Resource limits, checked before any work
+// ---------------------------------------------------------------------------------------------
+
+fn rayleigh() -> AtmosphereConfig {
+    AtmosphereConfig::preset("rayleigh").unwrap()
+}
+
+fn write_toml(dir: &Path, name: &str, config: &AtmosphereConfig) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, config.to_toml()).unwrap();
+    s(&p)
+}
+
+/// Every `[sampling]` count at its documented maximum, 1e5 wavelengths, a 1e15 m top radius:
+/// refused with what was asked, what it needs, the limit and the flag — within a second.
+#[test]
+fn documented_maxima_are_refused_not_aborted() {
+    let d = scratch("maxima");
+    let mut c = rayleigh();
+    let sp = &mut c.sampling;
+    sp.ray_points_per_panel = 64;
+    sp.solver_points_per_panel = 64;
+    sp.sphere_sky_elevations = 256;
+    sp.sphere_ground_elevations = 256;
+    sp.sphere_azimuths = 512;
+    sp.source_radii = 256;
+    sp.source_sun_cosines = 256;
+    sp.source_view_cosines = 256;
+    sp.source_azimuths = 256;
+    let maxed = write_toml(&d, "max.toml", &c);
+    let row = format!("{HEADER}0,30,0,10\n");
+    let t = std::time::Instant::now();
+    let e = fails(
+        &["query", "-q", "--max-memory", "4G", "--atmosphere", &maxed],
+        row.as_bytes(),
+        "--max-memory",
+    );
+    assert!(
+        e.contains("would need about") && e.contains("TB") && e.contains("4.3 GB"),
+        "{e}"
+    );
+    assert!(e.contains("source table 256x256x256x256"), "{e}");
+    fails(
+        &[
+            "bake",
+            "-q",
+            "--max-memory",
+            "4G",
+            "--atmosphere",
+            &maxed,
+            "-o",
+            &s(&d.join("x")),
+        ],
+        b"",
+        "--max-memory",
+    );
+    assert!(
+        t.elapsed().as_secs() < 10,
+        "refusals must come before the work"
+    );
+
+    let mut c = rayleigh();
+    c.sampling.wavelengths_nm = (0..100_000).map(|i| 360.0 + i as f64 * 0.0047).collect();
+    let many = write_toml(&d, "many.toml", &c);
+    fails(
+        &["query", "-q", "--atmosphere", &many],
+        row.as_bytes(),
+        "at most 1000",
+    );
+
+    let mut c = rayleigh();
+    c.top_radius_m = 1e15;
+    let tall = write_toml(&d, "tall.toml", &c);
+    let e = fails(
+        &["query", "-q", "--atmosphere", &tall],
+        row.as_bytes(),
+        "top_radius_m",
+    );
+    assert!(e.contains("1e15") && e.contains("1000000 m"), "{e}");
+    assert!(!d.join("x").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn huge_bakes_and_renders_are_refused_before_the_solve() {
+    let d = scratch("huge");
+    let t = std::time::Instant::now();
+    let e = fails(
+        &[
+            "bake",
+            "-q",
+            "--max-memory",
+            "8G",
+            "--altitudes",
+            "4096",
+            "--sun-elevations",
+            "4096",
+            "--sky-map",
+            "4096x4096",
+            "-o",
+            &s(&d.join("t.skytable")),
+        ],
+        b"",
+        "--max-memory",
+    );
+    assert!(
+        e.contains("4096 altitudes") && e.contains("PB") && e.contains("8.6 GB"),
+        "{e}"
+    );
+    let m = write_model(&d);
+    fails(
+        &[
+            "render",
+            &s(&m),
+            "-q",
+            "--max-memory",
+            "1G",
+            "--width",
+            "16384",
+            "--height",
+            "16384",
+            "-o",
+            &s(&d.join("big.png")),
+        ],
+        b"",
+        "16384x16384 render",
+    );
+    fails(
+        &["render", &s(&m), "--max-memory", "lots", "-o", "x.png"],
+        b"",
+        "--max-memory",
+    );
+    assert!(t.elapsed().as_secs() < 10, "{:?}", t.elapsed());
+    assert_eq!(names(&d), vec!["m.skysvd"]);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn huge_offgrid_checks_are_refused_up_front() {
+    let d = scratch("offgrid");
+    let t = d.join("t.skytable");
+    table().save(&t).unwrap();
+    let m = write_model(&d);
+    let out = d.join("out.skysvd");
+    // Was: a capacity-overflow panic (exit 101) in eval, and for compress an abort after
+    // writing its output.
+    let e = fails(
+        &[
+            "eval",
+            "-q",
+            &s(&t),
+            &s(&m),
+            "--offgrid-directions",
+            "18446744073709551615",
+        ],
+        b"",
+        "--offgrid-directions 18446744073709551615",
+    );
+    assert!(e.contains("over the limit of 1e7"), "{e}");
+    fails(
+        &[
+            "compress",
+            "-q",
+            &s(&t),
+            "-o",
+            &s(&out),
+            "--offgrid-skies",
+            "4294967295",
+        ],
+        b"",
+        "--offgrid-skies 4294967295",
+    );
+    assert!(!out.exists(), "a refused compression writes nothing");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn endless_and_unbounded_inputs_are_read_in_bounded_memory() {
+    let d = scratch("endless");
+    // No newline for ever (/dev/zero): refused at the line-length limit.
+    let zeros = vec![0u8; 1 << 20];
+    fails(&["query", "-q"], &zeros, "longer than 4096 bytes");
+    if Path::new("/dev/zero").exists() {
+        fails(&["query", "-q", "/dev/zero"], b"", "longer than 4096 bytes");
+        fails(
+            &["query", "-q", "--atmosphere", "/dev/zero"],
+            HEADER.as_bytes(),
+            "larger than 4194304 bytes",
+        );
+    }
+    // An endless stdin: answers come out while the input is still open (streaming).
+    let m = write_model(&d);
+    let mut child = bin()
+        .args(["query", "--model", &s(&m)])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut first = vec![0u8; 4096];
+        std::io::Read::read_exact(&mut stdout, &mut first).unwrap();
+        tx.send(first).unwrap();
+        // Keep draining, so the child never writes into a closed pipe.
+        std::io::copy(&mut stdout, &mut std::io::sink()).unwrap();
+    });
+    stdin.write_all(HEADER.as_bytes()).unwrap();
+    let row = "1000,20,45,10\n".repeat(1000);
+    let start = std::time::Instant::now();
+    let first = loop {
+        if let Ok(first) = rx.try_recv() {
+            break first;
+        }
+        assert!(
+            start.elapsed().as_secs() < 60,
+            "no output while the input streams"
+        );
+        stdin.write_all(row.as_bytes()).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let first = String::from_utf8(first).unwrap();
+    assert!(first.starts_with(HEADER.trim_end()), "{first}");
+    assert!(first.contains("\n1000,20,45,10,"), "{first}");
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
+    reader.join().unwrap();
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// A table's embedded atmosphere is validated and hash-checked when the table is read, so a
+/// hostile table cannot make eval or compress solve something the limits refuse.
+#[test]
+fn hostile_embedded_atmospheres_are_refused() {
+    let d = scratch("hostile");
+    let m = write_model(&d);
+    let save_raw = |t: &SkyTable, name: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, t.to_bytes()).unwrap();
+        s(&p)
+    };
+    // Out of its bounds (hash fixed to match): refused by the TOML's own checks.
+    let mut c = rayleigh();
+    c.sampling.source_radii = 1_000_000;
+    let mut t = table();
+    t.atmosphere_toml = c.to_toml();
+    t.atmosphere_hash = c.hash();
+    let bad = save_raw(&t, "bounds.skytable");
+    fails(
+        &["compress", "-q", &bad, "-o", &s(&d.join("o"))],
+        b"",
+        "sampling.source_radii",
+    );
+    // Within each bound but over the memory budget: refused before the solve.
+    let mut c = rayleigh();
+    c.sampling.source_radii = 256;
+    c.sampling.source_sun_cosines = 256;
+    c.sampling.source_view_cosines = 256;
+    c.sampling.source_azimuths = 256;
+    let mut t = table();
+    t.atmosphere_toml = c.to_toml();
+    t.atmosphere_hash = c.hash();
+    t.atmosphere_name = c.name.clone();
+    let big = save_raw(&t, "budget.skytable");
+    fails(
+        &[
+            "compress",
+            "-q",
+            "--max-memory",
+            "4G",
+            &big,
+            "-o",
+            &s(&d.join("o")),
+        ],
+        b"",
+        "--max-memory",
+    );
+    fails(
+        &["eval", "-q", "--max-memory", "4G", &big, &s(&m)],
+        b"",
+        "--max-memory",
+    );
+    // Altered without fixing the hash.
+    let mut t = table();
+    t.atmosphere_toml = t.atmosphere_toml.replace("6420000", "6430000");
+    let altered = save_raw(&t, "altered.skytable");
+    fails(
+        &["compress", "-q", &altered, "-o", &s(&d.join("o"))],
+        b"",
+        "does not match atmosphere.hash",
+    );
+    assert!(!d.join("o").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let d = scratch("pipe");
+    let m = write_model(&d);
+    let mut child = bin()
+        .args(["query", "--model", &s(&m)])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let mut stdin = child.stdin.take().unwrap();
+    let rows = format!("{HEADER}{}", "0,30,0,10\n".repeat(20_000));
+    let _ = stdin.write_all(rows.as_bytes());
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.signal(), Some(13), "{err}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Readers accept only what the writers produce
+// ---------------------------------------------------------------------------------------------
+
+fn header_range(bytes: &[u8]) -> std::ops::Range<usize> {
+    let h = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    16..16 + h
+}
+
+fn fix_crc(bytes: &mut [u8]) {
+    let n = bytes.len() - 4;
+    let crc = crc32fast_hash(&bytes[..n]);
+    bytes[n..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// CRC-32 (IEEE), bitwise: what the container's checksum is (kept here so the test does not
+/// depend on the reader's own code).
+fn crc32fast_hash(data: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in data {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// Rewrites the JSON header in place (padded to its old length) and fixes the checksum: a
+/// mutant that passes every integrity check, as a hostile file would.
+fn patch_header(bytes: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    let mut out = bytes.to_vec();
+    let range = header_range(bytes);
+    let mut header: serde_json::Value =
+        serde_json::from_str(std::str::from_utf8(&bytes[range.clone()]).unwrap()).unwrap();
+    edit(&mut header);
+    // Room for longer numbers: the readers ignore this descriptive string.
+    header["radiance_unit"] = "".into();
+    let mut text = serde_json::to_string(&header).unwrap();
+    assert!(text.len() <= range.len(), "patched header must fit");
+    while text.len() < range.len() {
+        text.push(' ');
+    }
+    out[range].copy_from_slice(text.as_bytes());
+    fix_crc(&mut out);
+    out
+}
+
+fn block_offset(bytes: &[u8], name: &str) -> usize {
+    let header: serde_json::Value =
+        serde_json::from_str(std::str::from_utf8(&bytes[header_range(bytes)]).unwrap()).unwrap();
+    header["blocks"][name]["offset"].as_u64().unwrap() as usize
+}
+
+#[track_caller]
+fn model_refused(bytes: Vec<u8>, needle: &str) {
+    let e = SkyModel::from_bytes("mutant.skysvd", bytes)
+        .err()
+        .unwrap_or_else(|| panic!("a mutant ({needle}) was accepted"))
+        .to_string();
+    assert!(
+        e.contains("mutant.skysvd") && e.contains(needle),
+        "{e} should mention {needle}"
+    );
+}
+
+#[test]
+fn model_reader_refuses_layouts_the_writer_cannot_make() {
+    let good = model_bytes(Precision::Q8);
+    SkyModel::from_bytes("good", good.clone()).unwrap();
+    // Header length not a multiple of 16 (checksum fixed).
+    let mut b = good.clone();
+    let h = u32::from_le_bytes(b[12..16].try_into().unwrap());
+    b[12..16].copy_from_slice(&(h - 1).to_le_bytes());
+    fix_crc(&mut b);
+    model_refused(b, "multiple of 16");
+    // A block at offset 0 (inside the magic and header).
+    model_refused(
+        patch_header(&good, |h| h["blocks"]["t"]["offset"] = 0.into()),
+        "16-byte boundary after the header",
+    );
+    // Two blocks on the same bytes.
+    let s_offset = block_offset(&good, "s");
+    model_refused(
+        patch_header(&good, |h| h["blocks"]["t"]["offset"] = s_offset.into()),
+        "overlaps",
+    );
+    // A block running past the end, and one whose end overflows.
+    model_refused(
+        patch_header(&good, |h| h["blocks"]["t"]["offset"] = (1u64 << 40).into()),
+        "truncated",
+    );
+    model_refused(
+        patch_header(&good, |h| h["blocks"]["t"]["bytes"] = u64::MAX.into()),
+        "ends beyond any file",
+    );
+}
+
+#[test]
+fn model_reader_refuses_values_whose_reconstruction_is_not_finite() {
+    let good = model_bytes(Precision::Q8);
+    // One q8 factor parameter of 1e38 (finite, checksum fixed): was NaN everywhere.
+    let mut b = good.clone();
+    let q = block_offset(&good, "q8_codes");
+    b[q + 4..q + 8].copy_from_slice(&1e38f32.to_le_bytes());
+    fix_crc(&mut b);
+    model_refused(b, "reconstruction would overflow");
+    // A huge row scale.
+    let mut b = good.clone();
+    let r = block_offset(&good, "row_scale");
+    b[r..r + 4].copy_from_slice(&1e38f32.to_le_bytes());
+    fix_crc(&mut b);
+    model_refused(b, "can reconstruct radiance up to");
+    // Sun constants: negative or 1e308 irradiance (a black or infinite sun), a vanishing disc.
+    for toa in [-1.0, 1e308] {
+        model_refused(
+            patch_header(&good, |h| h["sun"]["toa_irradiance_rgb"][0] = toa.into()),
+            "toa_irradiance_rgb",
+        );
+    }
+    model_refused(
+        patch_header(&good, |h| h["sun"]["angular_radius_rad"] = 1e-300.into()),
+        "angular_radius_rad",
+    );
+    // A transmittance above 1.
+    let mut m = model(Precision::F32);
+    m.sun_transmittance[0] = 3.0;
+    model_refused(m.to_bytes(), "sun_transmittance");
+    // Every precision the writer makes is still read.
+    for p in [Precision::F32, Precision::F16, Precision::Q8] {
+        SkyModel::from_bytes("good", model_bytes(p)).unwrap();
+    }
+}
+
+#[test]
+fn table_reader_names_bad_irradiance_and_ranges() {
+    let good = table().to_bytes();
+    SkyTable::from_bytes("good", good.clone()).unwrap();
+    let e = SkyTable::from_bytes(
+        "t.skytable",
+        patch_header(&good, |h| h["toa_irradiance"][0] = serde_json::Value::Null),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        e.contains("toa_irradiance[0] = null is not a number"),
+        "{e}"
+    );
+    let mut t = table();
+    t.sun_transmittance[2] = -0.5;
+    let e = SkyTable::from_bytes("t", t.to_bytes())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("sun_transmittance"), "{e}");
+    // The writer refuses what the reader would refuse.
+    let d = scratch("table-write");
+    let mut t = table();
+    t.toa_irradiance[1] = f64::INFINITY;
+    let e = t.save(&d.join("t.skytable")).unwrap_err().to_string();
+    assert!(e.contains("nothing written"), "{e}");
+    t.toa_irradiance[1] = 1.0;
+    t.radiance[7] = f32::NAN;
+    assert!(t.save(&d.join("t.skytable")).is_err());
+    assert!(names(&d).is_empty());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// No silent garbage
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn absurd_solar_irradiance_is_refused_at_parse_time() {
+    let d = scratch("solar");
+    let mut c = rayleigh();
+    c.solar_irradiance = skysvd::atmosphere::SolarIrradiance::Constant(1e308);
+    let hot = write_toml(&d, "hot.toml", &c);
+    let row = format!("{HEADER}0,30,0,10\n");
+    // Was: NaN,NaN,NaN,inf from query, an all-NaN EXR, an unreadable table (exit 0).
+    let e = fails(
+        &["query", "-q", "--atmosphere", &hot],
+        row.as_bytes(),
+        "solar_irradiance",
+    );
+    assert!(e.contains("got 1e308") && e.contains("(0, 1000]"), "{e}");
+    fails(
+        &[
+            "render",
+            "--reference",
+            &hot,
+            "-q",
+            "--width",
+            "8",
+            "--height",
+            "4",
+            "-o",
+            &s(&d.join("r.exr")),
+        ],
+        b"",
+        "solar_irradiance",
+    );
+    fails(
+        &[
+            "bake",
+            "-q",
+            "--atmosphere",
+            &hot,
+            "-o",
+            &s(&d.join("t.skytable")),
+        ],
+        b"",
+        "solar_irradiance",
+    );
+    assert_eq!(names(&d), vec!["hot.toml"]);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// `--yaw 1e308` and `--sun-azimuth 1e308` are bearings like any other: the image equals the
+/// one of the folded bearing (was an all-NaN EXR / black PNG).
+#[test]
+fn huge_bearings_render_as_their_folded_direction() {
+    let d = scratch("bearing");
+    let m = write_model(&d);
+    let folded = format!("{:?}", 1e308f64.rem_euclid(360.0));
+    let render = |yaw: &str, sun_az: &str, out: &str| {
+        succeeds(
+            &[
+                "render",
+                &s(&m),
+                "-q",
+                "--width",
+                "32",
+                "--height",
+                "16",
+                "--yaw",
+                yaw,
+                "--sun-azimuth",
+                sun_az,
+                "--sun-elevation",
+                "5",
+                "--pitch",
+                "3",
+                "-o",
+                out,
+            ],
+            b"",
+        );
+        std::fs::read(out).unwrap()
+    };
+    for ext in ["png", "exr"] {
+        let huge = render("1e308", "-1e308", &s(&d.join(format!("huge.{ext}"))));
+        let neg = format!("{:?}", (-1e308f64).rem_euclid(360.0));
+        let small = render(&folded, &neg, &s(&d.join(format!("small.{ext}"))));
+        assert!(
+            huge == small,
+            "{ext}: a 1e308 bearing differs from its folded value"
+        );
+    }
+    // The PNG is not black.
+    let png = image_pixels(&d.join("huge.png"));
+    assert!(png.iter().any(|v| *v > 20), "black image");
+    fails(
+        &[
+            "render",
+            &s(&m),
+            "-q",
+            "--yaw",
+            "inf",
+            "-o",
+            &s(&d.join("x.png")),
+        ],
+        b"",
+        "--yaw",
+    );
+    fails(
+        &[
+            "render",
+            &s(&m),
+            "-q",
+            "--exposure",
+            "-1e308",
+            "-o",
+            &s(&d.join("x.png")),
+        ],
+        b"",
+        "-60..=60",
+    );
+    // query folds view bearings the same way.
+    let out = succeeds(
+        &["query", "--model", &s(&m)],
+        format!("{HEADER}100,10,1e308,5\n100,10,{folded},5\n").as_bytes(),
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows[0][4..], rows[1][4..], "{text}");
+    assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+fn image_pixels(path: &Path) -> Vec<u8> {
+    image::open(path).unwrap().to_rgb8().into_raw()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Messages
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn messages_print_numbers_readably() {
+    let d = scratch("messages");
+    let row = |r: &str| format!("{HEADER}{r}\n");
+    // -20.0001 was reported as "-20.000° is outside -20°..=90°".
+    let e = fails(
+        &["query", "-q"],
+        row("0,-20.0001,0,10").as_bytes(),
+        "sun elevation",
+    );
+    assert!(e.contains("-20.0001° is outside -20°..=90°"), "{e}");
+    // 1e308 was printed with 300 digits.
+    let mut c = rayleigh();
+    c.top_radius_m = 1e308;
+    let tall = write_toml(&d, "tall.toml", &c);
+    let e = fails(
+        &["query", "-q", "--atmosphere", &tall],
+        row("0,30,0,10").as_bytes(),
+        "top_radius_m",
+    );
+    assert!(e.contains("1e308") && e.len() < 300, "{e}");
+    let e = fails(
+        &["query", "-q"],
+        row("1e308,30,0,10").as_bytes(),
+        "altitude",
+    );
+    assert!(e.contains("1e308 m is outside"), "{e}");
+    // inf was reported as "must not be negative".
+    let mut c = rayleigh();
+    c.constituents[0].scattering_per_m = skysvd::atmosphere::SpectralValue::PowerLaw {
+        coefficient: 1e-5,
+        exponent: 1e308,
+    };
+    write_toml(&d, "inf.toml", &c);
+    let e = fails(
+        &["query", "-q", "--atmosphere", &s(&d.join("inf.toml"))],
+        row("0,30,0,10").as_bytes(),
+        "scattering_per_m",
+    );
+    assert!(
+        e.contains("is infinite at") && !e.contains("negative"),
+        "{e}"
+    );
+    // A UTF-8 byte-order mark before the header is accepted.
+    let m = write_model(&d);
+    let out = succeeds(
+        &["query", "--model", &s(&m)],
+        format!("\u{feff}{}", row("0,30,0,10")).as_bytes(),
+    );
+    assert_eq!(String::from_utf8(out.stdout).unwrap().lines().count(), 2);
+    // Usage errors exit 2 (as documented in docs/cli.md); every other error exits 1.
+    let out = run(&["query", "--no-such-flag"], b"");
+    assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&d).unwrap();
+}

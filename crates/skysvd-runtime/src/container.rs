@@ -238,6 +238,32 @@ fn create_temporary(dir: &Path, name: &str) -> std::io::Result<(PathBuf, std::fs
     Err(last.unwrap_or_else(|| std::io::Error::other("no free temporary name")))
 }
 
+/// Every block's (name, start, end) from a header, sorted by start; an error for a block
+/// without a numeric offset and byte count, or whose end overflows.
+fn block_extents(header: &Value) -> std::result::Result<Vec<(String, u64, u64)>, String> {
+    let Some(blocks) = header.get("blocks") else {
+        return Ok(vec![]);
+    };
+    let blocks = blocks
+        .as_object()
+        .ok_or_else(|| "the header's 'blocks' is not an object".to_string())?;
+    let mut extents = Vec::with_capacity(blocks.len());
+    for (name, b) in blocks {
+        let number = |key: &str| {
+            b.get(key)
+                .and_then(Value::as_u64)
+                .ok_or_else(|| format!("block '{name}' lacks a byte count '{key}'"))
+        };
+        let (offset, len) = (number("offset")?, number("bytes")?);
+        let end = offset
+            .checked_add(len)
+            .ok_or_else(|| format!("block '{name}' ends beyond any file"))?;
+        extents.push((name.clone(), offset, end));
+    }
+    extents.sort_by_key(|e| (e.1, e.2));
+    Ok(extents)
+}
+
 /// A parsed container: the header and the verified bytes.
 pub struct Container {
     pub version: u32,
@@ -275,6 +301,11 @@ impl Container {
             ));
         }
         let header_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        if header_len % 16 != 0 {
+            return fail(format!(
+                "header length {header_len} is not a multiple of 16 (the format pads it)"
+            ));
+        }
         if 16 + header_len + 4 > bytes.len() {
             return fail(format!(
                 "truncated: header of {header_len} bytes does not fit in {} bytes",
@@ -295,26 +326,39 @@ impl Container {
             name: name.to_string(),
         };
         // Size before checksum: a truncated file is reported as truncated, not as corrupt.
-        let blocks = container
-            .header
-            .get("blocks")
-            .and_then(Value::as_object)
-            .cloned()
-            .unwrap_or_default();
-        let end = blocks
-            .values()
-            .filter_map(|b| {
-                Some(b.get("offset")?.as_u64()? as usize + b.get("bytes")?.as_u64()? as usize)
-            })
-            .max()
-            .unwrap_or(16 + header_len);
+        let extents = match block_extents(&container.header) {
+            Ok(e) => e,
+            Err(why) => return fail(why),
+        };
         let body = container.bytes.len() - 4;
-        if end > body {
+        let end = extents
+            .iter()
+            .map(|e| e.2)
+            .max()
+            .unwrap_or(16 + header_len as u64);
+        if end > body as u64 {
             return fail(format!(
                 "truncated: the header's blocks need {} bytes, the file has {}",
-                end + 4,
+                end.saturating_add(4),
                 container.bytes.len()
             ));
+        }
+        // Where the writer puts blocks: after the header, 16-byte aligned, disjoint.
+        let mut previous: Option<&(String, u64, u64)> = None;
+        for e in &extents {
+            let (name, start, _) = e;
+            if *start < 16 + header_len as u64 || start % 16 != 0 {
+                return fail(format!(
+                    "block '{name}' starts at byte {start}, not on a 16-byte boundary after the header (which ends at {})",
+                    16 + header_len
+                ));
+            }
+            if let Some((other, _, other_end)) = previous {
+                if start < other_end {
+                    return fail(format!("block '{name}' overlaps block '{other}'"));
+                }
+            }
+            previous = Some(e);
         }
         let stored = u32::from_le_bytes(container.bytes[body..].try_into().unwrap());
         let actual = crc32fast::hash(&container.bytes[..body]);
@@ -327,6 +371,11 @@ impl Container {
     pub fn read(path: &Path, magic: &[u8; 8], supported_version: u32) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         Self::decode(&path.display().to_string(), bytes, magic, supported_version)
+    }
+
+    /// The name errors carry (usually the path).
+    pub fn name(&self) -> &str {
+        &self.name
     }
 
     pub fn error(&self, why: impl Into<String>) -> Error {
@@ -372,13 +421,15 @@ impl Container {
             "f16" => 2,
             _ => 4,
         };
-        let count: usize = shape.iter().product();
+        let needed = shape
+            .iter()
+            .try_fold(elem, |n: usize, d| n.checked_mul(*d))
+            .ok_or_else(|| self.error(format!("block '{name}': shape {shape:?} is too large")))?;
         let offset = b.get("offset").and_then(Value::as_u64).unwrap_or(u64::MAX) as usize;
         let len = b.get("bytes").and_then(Value::as_u64).unwrap_or(0) as usize;
-        if len != count * elem {
+        if len != needed {
             return Err(self.error(format!(
-                "block '{name}' holds {len} bytes, its shape needs {}",
-                count * elem
+                "block '{name}' holds {len} bytes, its shape needs {needed}"
             )));
         }
         self.bytes

@@ -576,6 +576,13 @@ impl SkyModel {
             limb_darkening_u: sun_number("limb_darkening_u")?,
         };
         sun.validate().map_err(|e| c.error(e.to_string()))?;
+        // A disc below 1e-5 rad would make the disc radiance E / (π ρ² (1 − u/3)) overflow.
+        if sun.angular_radius_rad < MIN_SUN_ANGULAR_RADIUS_RAD {
+            return Err(c.error(format!(
+                "sun.angular_radius_rad {:e} is below {MIN_SUN_ANGULAR_RADIUS_RAD:e} rad",
+                sun.angular_radius_rad
+            )));
+        }
         let toa: Vec<f64> = sun_header
             .get("toa_irradiance_rgb")
             .and_then(Value::as_array)
@@ -626,12 +633,25 @@ impl SkyModel {
                     .flat_map(|(codes, q)| codes.iter().map(|c| q.t.value(*c))),
             );
         }
+        let column_scale = block("column_scale", &[ne, nz, 3])?;
+        let sun_transmittance = block("sun_transmittance", &[na, ns, 3])?;
+        check_reconstruction_bound(terms, transform, &s, &t, &row_scale, &column_scale)
+            .map_err(|why| c.error(why))?;
+        // A transmittance is a fraction, but as a linear-sRGB channel sees it: the channels'
+        // colour-matching weights are partly negative, so a channel's share of a reddened sun
+        // can fall slightly below 0 (−0.003 in the default model at sunset) or rise above 1.
+        if sun_transmittance
+            .iter()
+            .any(|v| !(-0.05..=1.05).contains(v))
+        {
+            return Err(c.error("sun_transmittance holds values outside -0.05..=1.05"));
+        }
         Ok(SkyModel {
             s,
             t,
             quantisers,
-            column_scale: block("column_scale", &[ne, nz, 3])?,
-            sun_transmittance: block("sun_transmittance", &[na, ns, 3])?,
+            column_scale,
+            sun_transmittance,
             row_scale,
             axes,
             top_radius_m,
@@ -648,6 +668,72 @@ impl SkyModel {
             sun,
         })
     }
+}
+
+/// Smallest sun disc a model header may describe, rad (Pluto sees the Sun at 1.2e-4 rad).
+pub const MIN_SUN_ANGULAR_RADIUS_RAD: f64 = 1e-5;
+
+/// Largest radiance a model's reconstruction may reach, W·m⁻²·sr⁻¹: far above any sky (~1e4),
+/// and low enough that integrals over the sphere, SH projections and exposed display values
+/// stay finite in f32.
+pub const MAX_RECONSTRUCTED_RADIANCE: f64 = 1e30;
+
+/// Checks, from the factors alone, that no reconstruction can leave f32 range or exceed
+/// [`MAX_RECONSTRUCTED_RADIANCE`]. Interpolated coefficients are convex combinations of grid
+/// rows, so per column c the term sum is bounded by U_c = Σ_k max_r |s_rk| · |t_kc|, the row
+/// scale by its maximum, and the radiance by max(rs) · cs_c · g(U_c) with g the transform
+/// (U, e^U or U^2.4). Scales must not be negative.
+fn check_reconstruction_bound(
+    terms: usize,
+    transform: Transform,
+    s: &[f32],
+    t: &[f32],
+    row_scale: &[f32],
+    column_scale: &[f32],
+) -> std::result::Result<(), String> {
+    if row_scale.iter().chain(column_scale).any(|v| *v < 0.0) {
+        return Err("row_scale or column_scale holds negative values".into());
+    }
+    let cols = column_scale.len();
+    let mut s_max = vec![0f64; terms];
+    for row in s.chunks_exact(terms) {
+        for (m, v) in s_max.iter_mut().zip(row) {
+            *m = m.max(v.abs() as f64);
+        }
+    }
+    let max_row_scale = row_scale.iter().fold(0f64, |m, v| m.max(*v as f64));
+    // Largest term sum each transform may take before its own arithmetic leaves f32 range
+    // (x² inside pow_2_4; e^x).
+    let sum_limit = match transform {
+        Transform::Linear => MAX_RECONSTRUCTED_RADIANCE,
+        Transform::Gamma => 1e15,
+        Transform::Log => 80.0,
+    };
+    let mut worst = 0f64;
+    for c in 0..cols {
+        let u: f64 = (0..terms)
+            .map(|k| s_max[k] * (t[k * cols + c].abs() as f64))
+            .sum();
+        if u.is_nan() || u > sum_limit {
+            return Err(format!(
+                "its factors can sum to {u:e} in column {c}, beyond the {} transform's range {sum_limit:e}: reconstruction would overflow",
+                transform.name()
+            ));
+        }
+        let g = match transform {
+            Transform::Linear => u,
+            Transform::Log => u.exp(),
+            Transform::Gamma => u.powf(2.4),
+        };
+        worst = worst.max(g * column_scale[c] as f64);
+    }
+    let bound = worst * max_row_scale;
+    if bound.is_nan() || bound > MAX_RECONSTRUCTED_RADIANCE {
+        return Err(format!(
+            "its factors and scales can reconstruct radiance up to {bound:e} W m^-2 sr^-1, above the {MAX_RECONSTRUCTED_RADIANCE:e} a model may hold"
+        ));
+    }
+    Ok(())
 }
 
 impl SkyMap {

@@ -178,6 +178,31 @@ fn zero_value() -> SpectralValue {
     SpectralValue::Constant(0.0)
 }
 
+/// Documented bounds of the physical inputs (docs/atmosphere.md, docs/reliability.md): wide
+/// enough for any planet-like atmosphere, tight enough that every sum and product of the solve
+/// stays finite and its memory bounded.
+pub mod bounds {
+    /// Planet radius, m: 1 m to 10¹⁰ m (Jupiter is 7·10⁷ m; the physics tests use a planet
+    /// 100 times the Earth's as a plane-parallel atmosphere).
+    pub const BOTTOM_RADIUS_M: (f64, f64) = (1.0, 1e10);
+    /// Atmosphere thickness `top_radius_m − bottom_radius_m`, m: at most 1000 km.
+    pub const MAX_THICKNESS_M: f64 = 1e6;
+    /// Sampled wavelengths: at most 1000.
+    pub const MAX_WAVELENGTHS: usize = 1000;
+    /// Solar spectral irradiance, W·m⁻²·nm⁻¹: at most 1000 (the Sun's peak is ~2).
+    pub const MAX_SOLAR_IRRADIANCE: f64 = 1e3;
+    /// Scattering and absorption coefficients at density 1, m⁻¹: at most 1 (dense fog ~0.05).
+    pub const MAX_COEFFICIENT_PER_M: f64 = 1.0;
+    /// Exponential scale heights, m.
+    pub const SCALE_HEIGHT_M: (f64, f64) = (1.0, 1e7);
+    /// Piecewise-linear relative densities: at most 1000.
+    pub const MAX_RELATIVE_DENSITY: f64 = 1e3;
+    /// Phase asymmetry |g|: at most 0.999 (the Henyey–Greenstein peak stays below 10⁵ sr⁻¹).
+    pub const MAX_ASYMMETRY: f64 = 0.999;
+    /// Largest atmosphere file read, bytes.
+    pub const MAX_FILE_BYTES: u64 = 4 << 20;
+}
+
 /// Names of the built-in atmospheres.
 pub const PRESETS: [&str; 3] = ["earth", "paper", "rayleigh"];
 
@@ -235,31 +260,41 @@ impl AtmosphereConfig {
                 ),
             ));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = read_limited(path, bounds::MAX_FILE_BYTES).map_err(|e| Error::io(path, e))?;
         Self::from_toml(&text, preset_or_path)
     }
 
-    /// Checks every value; errors name the key.
+    /// Checks every value against its documented bounds ([`bounds`]); errors name the key.
     pub fn validate(&self, src: &str) -> Result<()> {
+        use crate::numbers::num;
         let err = |key: &str, reason: String| Err(Error::config(src, key, reason));
         if self.name.trim().is_empty() {
             return err("name", "must not be empty".into());
         }
-        if !(self.bottom_radius_m.is_finite() && self.bottom_radius_m > 0.0) {
+        let (lo, hi) = bounds::BOTTOM_RADIUS_M;
+        if !(self.bottom_radius_m.is_finite() && (lo..=hi).contains(&self.bottom_radius_m)) {
             return err(
                 "bottom_radius_m",
                 format!(
-                    "must be a positive number of metres (got {})",
-                    self.bottom_radius_m
+                    "must lie in {}..={} m (got {})",
+                    num(lo),
+                    num(hi),
+                    num(self.bottom_radius_m)
                 ),
             );
         }
-        if !(self.top_radius_m.is_finite() && self.top_radius_m > self.bottom_radius_m) {
+        let thickness = self.top_radius_m - self.bottom_radius_m;
+        if !(self.top_radius_m.is_finite()
+            && thickness > 0.0
+            && thickness <= bounds::MAX_THICKNESS_M)
+        {
             return err(
                 "top_radius_m",
                 format!(
-                    "must exceed bottom_radius_m = {} (got {})",
-                    self.bottom_radius_m, self.top_radius_m
+                    "must exceed bottom_radius_m = {} by at most {} m (got {})",
+                    num(self.bottom_radius_m),
+                    num(bounds::MAX_THICKNESS_M),
+                    num(self.top_radius_m)
                 ),
             );
         }
@@ -270,11 +305,21 @@ impl AtmosphereConfig {
                 "the wavelength list is empty".into(),
             );
         }
+        if s.wavelengths_nm.len() > bounds::MAX_WAVELENGTHS {
+            return err(
+                "sampling.wavelengths_nm",
+                format!(
+                    "{} wavelengths: at most {} are allowed",
+                    s.wavelengths_nm.len(),
+                    bounds::MAX_WAVELENGTHS
+                ),
+            );
+        }
         for (i, w) in s.wavelengths_nm.iter().enumerate() {
             if !(w.is_finite() && (360.0..=830.0).contains(w)) {
                 return err(
                     &format!("sampling.wavelengths_nm[{i}]"),
-                    format!("must lie in 360-830 nm (got {w})"),
+                    format!("must lie in 360-830 nm (got {})", num(*w)),
                 );
             }
             if i > 0 && *w <= s.wavelengths_nm[i - 1] {
@@ -293,7 +338,7 @@ impl AtmosphereConfig {
         if !(s.order_tolerance.is_finite() && s.order_tolerance > 0.0 && s.order_tolerance < 1.0) {
             return err(
                 "sampling.order_tolerance",
-                format!("must lie in (0, 1) (got {})", s.order_tolerance),
+                format!("must lie in (0, 1) (got {})", num(s.order_tolerance)),
             );
         }
         let counts = [
@@ -325,11 +370,21 @@ impl AtmosphereConfig {
             "ground_albedo",
             &self.ground_albedo,
             &s.wavelengths_nm,
-            Some(1.0),
+            1.0,
+            "",
         )?;
         match &self.solar_irradiance {
-            SolarIrradiance::Constant(v) if !(v.is_finite() && *v > 0.0) => {
-                return err("solar_irradiance", format!("must be positive (got {v})"));
+            SolarIrradiance::Constant(v)
+                if !(v.is_finite() && *v > 0.0 && *v <= bounds::MAX_SOLAR_IRRADIANCE) =>
+            {
+                return err(
+                    "solar_irradiance",
+                    format!(
+                        "must lie in (0, {}] W m^-2 nm^-1 (got {})",
+                        num(bounds::MAX_SOLAR_IRRADIANCE),
+                        num(*v)
+                    ),
+                );
             }
             SolarIrradiance::Named(n) if n != "astm-g173" => {
                 return err(
@@ -348,8 +403,18 @@ impl AtmosphereConfig {
                     values,
                     &s.wavelengths_nm,
                 )?;
-                if values.iter().any(|v| *v < 0.0) {
-                    return err("solar_irradiance", "values must not be negative".into());
+                if let Some(v) = values
+                    .iter()
+                    .find(|v| !(0.0..=bounds::MAX_SOLAR_IRRADIANCE).contains(*v))
+                {
+                    return err(
+                        "solar_irradiance",
+                        format!(
+                            "values must lie in 0..={} W m^-2 nm^-1 (got {})",
+                            num(bounds::MAX_SOLAR_IRRADIANCE),
+                            num(*v)
+                        ),
+                    );
                 }
             }
             _ => {}
@@ -361,10 +426,16 @@ impl AtmosphereConfig {
             let key = |k: &str| format!("constituents[{i}].{k}");
             match &c.density {
                 DensityProfile::Exponential { scale_height_m } => {
-                    if !(scale_height_m.is_finite() && *scale_height_m > 0.0) {
+                    let (lo, hi) = bounds::SCALE_HEIGHT_M;
+                    if !(scale_height_m.is_finite() && (lo..=hi).contains(scale_height_m)) {
                         return err(
                             &key("density.scale_height_m"),
-                            format!("must be positive (got {scale_height_m})"),
+                            format!(
+                                "must lie in {}..={} m (got {})",
+                                num(lo),
+                                num(hi),
+                                num(*scale_height_m)
+                            ),
                         );
                     }
                 }
@@ -388,10 +459,17 @@ impl AtmosphereConfig {
                             "must be finite and increasing".into(),
                         );
                     }
-                    if values.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+                    if let Some(v) = values
+                        .iter()
+                        .find(|v| !(0.0..=bounds::MAX_RELATIVE_DENSITY).contains(*v))
+                    {
                         return err(
                             &key("density.values"),
-                            "must be finite and not negative".into(),
+                            format!(
+                                "must lie in 0..={} (got {})",
+                                num(bounds::MAX_RELATIVE_DENSITY),
+                                num(*v)
+                            ),
                         );
                     }
                 }
@@ -401,20 +479,29 @@ impl AtmosphereConfig {
                 &key("scattering_per_m"),
                 &c.scattering_per_m,
                 &s.wavelengths_nm,
-                None,
+                bounds::MAX_COEFFICIENT_PER_M,
+                " m^-1",
             )?;
             check_spectral(
                 src,
                 &key("absorption_per_m"),
                 &c.absorption_per_m,
                 &s.wavelengths_nm,
-                None,
+                bounds::MAX_COEFFICIENT_PER_M,
+                " m^-1",
             )?;
             match c.phase {
                 PhaseSpec::HenyeyGreenstein { g } | PhaseSpec::CornetteShanks { g }
-                    if !(g.is_finite() && g.abs() < 1.0) =>
+                    if !(g.is_finite() && g.abs() <= bounds::MAX_ASYMMETRY) =>
                 {
-                    return err(&key("phase.g"), format!("|g| must be < 1 (got {g})"));
+                    return err(
+                        &key("phase.g"),
+                        format!(
+                            "|g| must be at most {} (got {})",
+                            bounds::MAX_ASYMMETRY,
+                            num(g)
+                        ),
+                    );
                 }
                 _ => {}
             }
@@ -476,8 +563,10 @@ fn check_spectral(
     key: &str,
     v: &SpectralValue,
     sampled: &[f64],
-    max: Option<f64>,
+    max: f64,
+    unit: &str,
 ) -> Result<()> {
+    use crate::numbers::num;
     if let SpectralValue::Table {
         wavelengths_nm,
         values,
@@ -506,24 +595,48 @@ fn check_spectral(
     }
     for w in sampled {
         let x = sample(v, *w);
-        if !x.is_finite() || x < 0.0 {
-            return Err(Error::config(
-                src,
-                key,
-                format!("must not be negative (got {x} at {w} nm)"),
-            ));
-        }
-        if let Some(m) = max {
-            if x > m {
-                return Err(Error::config(
-                    src,
-                    key,
-                    format!("must not exceed {m} (got {x} at {w} nm)"),
-                ));
-            }
+        let reason = if x.is_nan() {
+            Some(format!("is not a number at {} nm", num(*w)))
+        } else if x.is_infinite() {
+            Some(format!("is infinite at {} nm", num(*w)))
+        } else if x < 0.0 {
+            Some(format!(
+                "must not be negative (got {} at {} nm)",
+                num(x),
+                num(*w)
+            ))
+        } else if x > max {
+            Some(format!(
+                "must not exceed {}{unit} (got {} at {} nm)",
+                num(max),
+                num(x),
+                num(*w)
+            ))
+        } else {
+            None
+        };
+        if let Some(reason) = reason {
+            return Err(Error::config(src, key, reason));
         }
     }
     Ok(())
+}
+
+/// Reads at most `limit` bytes of UTF-8 text; a longer input (e.g. /dev/zero) is an error.
+fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(limit + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("larger than {} bytes: not an atmosphere file", limit),
+        ));
+    }
+    String::from_utf8(bytes)
+        .map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"))
 }
 
 /// Value of a spectral quantity at one wavelength (the file has been validated).

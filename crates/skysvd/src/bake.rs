@@ -384,6 +384,18 @@ impl Baker<'_> {
     }
 }
 
+/// What a bake is, for budget messages.
+pub fn bake_description(a: &TableAxes, channels: usize) -> String {
+    format!(
+        "a bake of {} altitudes x {} sun elevations x {}x{} directions x {channels} channels ({:e} entries)",
+        a.altitude_count,
+        a.sun_elevation_count,
+        a.azimuth_count,
+        a.elevation_count,
+        crate::budget::table_entries(a, channels)
+    )
+}
+
 /// Bakes the table. Progress phase: "sky table" (one item per altitude and sky-map row).
 pub fn bake(
     engine: &SkyEngine,
@@ -404,6 +416,10 @@ pub fn bake(
         ));
     }
     let a = settings.axes;
+    crate::budget::check(
+        &bake_description(&a, settings.channels.count()),
+        crate::budget::bake_bytes(&a, settings.channels.count()),
+    )?;
     let weights = channel_weights(engine, settings.channels);
     let nch = weights.len();
     let baker = Baker {

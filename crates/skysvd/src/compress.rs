@@ -354,6 +354,14 @@ pub fn compress(
             format!("{} codes must be positive", settings.max_code_error),
         ));
     }
+    let wanted_terms = settings.terms.unwrap_or(settings.max_terms).max(1);
+    crate::budget::check(
+        &format!(
+            "compressing a table of {:e} entries with up to {wanted_terms} terms",
+            crate::budget::table_entries(&table.axes, 3)
+        ),
+        crate::budget::compress_bytes(&table.axes, wanted_terms),
+    )?;
     // Every sky's exposure: the gamma transform's row scales, the row weights' and the error
     // curve's code errors.
     let exposures = crate::eval::exposures(table);

@@ -254,6 +254,11 @@ pub fn offgrid_errors(
     directions: usize,
 ) -> crate::Result<OffGridErrors> {
     let a = model.axes;
+    crate::budget::check_offgrid(skies, directions)?;
+    crate::budget::check(
+        &format!("an off-grid check of {skies} skies x {directions} directions"),
+        crate::budget::offgrid_bytes(skies, directions),
+    )?;
     let mut state = 0x0FF6_81D5u64;
     let mut uniform = move || {
         state ^= state << 13;

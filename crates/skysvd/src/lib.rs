@@ -20,9 +20,11 @@ pub use skysvd_runtime::{
 pub use skysvd_runtime::{Error, Result};
 
 pub mod bake;
+pub mod budget;
 pub mod compress;
 pub mod eval;
 pub mod multiple;
+pub mod numbers;
 pub mod plot;
 pub mod progress;
 pub mod render;

@@ -40,14 +40,19 @@ pub struct RadialView {
 impl View {
     /// Checks the view lies in the model's domain; errors name the offending value.
     pub fn validate(&self, top_altitude_m: f64) -> Result<()> {
-        let deg = |x: f64| x.to_degrees();
+        use crate::numbers::{num, num_converted};
+        let deg = |x: f64| num_converted(x.to_degrees());
         if !(self.altitude_m.is_finite()
             && self.altitude_m >= 0.0
             && self.altitude_m <= top_altitude_m)
         {
             return Err(Error::invalid(
                 "altitude",
-                format!("{} m is outside 0..={top_altitude_m} m", self.altitude_m),
+                format!(
+                    "{} m is outside 0..={} m",
+                    num(self.altitude_m),
+                    num(top_altitude_m)
+                ),
             ));
         }
         let (lo, hi) = SUN_ELEVATION_RANGE_RAD;
@@ -58,7 +63,7 @@ impl View {
             return Err(Error::invalid(
                 "sun elevation",
                 format!(
-                    "{:.3}° is outside {:.0}°..={:.0}°",
+                    "{}° is outside {}°..={}°",
                     deg(self.sun_elevation_rad),
                     deg(lo),
                     deg(hi)
@@ -68,7 +73,7 @@ impl View {
         if !self.view_azimuth_rad.is_finite() {
             return Err(Error::invalid(
                 "view azimuth",
-                format!("{} is not a finite angle", self.view_azimuth_rad),
+                format!("{} is not a finite angle", num(self.view_azimuth_rad)),
             ));
         }
         if !(self.view_elevation_rad.is_finite()
@@ -76,7 +81,7 @@ impl View {
         {
             return Err(Error::invalid(
                 "view elevation",
-                format!("{:.3}° is outside -90°..=90°", deg(self.view_elevation_rad)),
+                format!("{}° is outside -90°..=90°", deg(self.view_elevation_rad)),
             ));
         }
         Ok(())
@@ -92,6 +97,23 @@ impl View {
             nu: (ce * cs * self.view_azimuth_rad.cos() + se * ss).clamp(-1.0, 1.0),
         }
     }
+}
+
+/// What a solve is, for budget messages: the atmosphere and its largest sampling counts.
+pub fn solve_description(config: &AtmosphereConfig) -> String {
+    let s = &config.sampling;
+    format!(
+        "solving the atmosphere '{}' ({} wavelengths, source table {}x{}x{}x{}, sphere {}+{}x{})",
+        config.name,
+        s.wavelengths_nm.len(),
+        s.source_radii,
+        s.source_sun_cosines,
+        s.source_view_cosines,
+        s.source_azimuths,
+        s.sphere_sky_elevations,
+        s.sphere_ground_elevations,
+        s.sphere_azimuths
+    )
 }
 
 /// Colour of a spectral radiance.
@@ -113,8 +135,15 @@ pub struct SkyEngine {
 }
 
 impl SkyEngine {
-    /// Samples the atmosphere, tabulates transmittance and solves multiple scattering.
+    /// Samples the atmosphere, tabulates transmittance and solves multiple scattering; refuses
+    /// (before allocating) a solve whose memory estimate exceeds the budget
+    /// ([`crate::budget::solve_bytes`]).
     pub fn new(config: AtmosphereConfig, progress: &dyn Progress) -> Result<Self> {
+        config.validate(&config.name)?;
+        crate::budget::check(
+            &solve_description(&config),
+            crate::budget::solve_bytes(&config),
+        )?;
         let medium = Medium::new(config)?;
         progress.phase("transmittance", 1);
         let transmittance = TransmittanceTable::new(

@@ -1,5 +1,6 @@
 //! The 4-D sky table I(h, φ_sun, θ, φ) and its `.skytable` file (docs/formats.md).
 
+use crate::atmosphere::AtmosphereConfig;
 use crate::axes::TableAxes;
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
@@ -9,6 +10,9 @@ use std::path::Path;
 
 pub const TABLE_MAGIC: &[u8; 8] = b"SKYTABLE";
 pub const TABLE_VERSION: u32 = 1;
+
+/// Largest top-of-atmosphere irradiance per channel a table may hold (as a model's header).
+pub const MAX_TOA_IRRADIANCE: f64 = 1e6;
 
 /// What a table's channels hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -164,9 +168,39 @@ impl SkyTable {
         )
     }
 
-    /// Writes atomically (temp file, then rename).
+    /// Writes atomically (temp file, then rename); refuses a table its reader would refuse
+    /// (non-finite values, an out-of-range solar irradiance) instead of writing it.
     pub fn save(&self, path: &Path) -> Result<()> {
+        self.check_writable()?;
         container::write_atomic(path, &self.to_bytes())
+    }
+
+    /// The values a table file may hold: finite radiance and transmittance, toa irradiance in
+    /// 0..=[`MAX_TOA_IRRADIANCE`].
+    pub fn check_writable(&self) -> Result<()> {
+        let bad = |what: &str| {
+            Err(Error::invalid(
+                "table",
+                format!("{what}; nothing written (the atmosphere's inputs are out of range)"),
+            ))
+        };
+        if let Some(i) = self.radiance.iter().position(|v| !v.is_finite()) {
+            return bad(&format!("radiance entry {i} is {}", self.radiance[i]));
+        }
+        if self.sun_transmittance.iter().any(|v| !v.is_finite()) {
+            return bad("the sun transmittance is not finite");
+        }
+        if let Some(v) = self
+            .toa_irradiance
+            .iter()
+            .find(|v| !(0.0..=MAX_TOA_IRRADIANCE).contains(*v))
+        {
+            return bad(&format!(
+                "the solar irradiance per channel is {} (outside 0..=1e6)",
+                crate::numbers::num(*v)
+            ));
+        }
+        Ok(())
     }
 
     pub fn load(path: &Path) -> Result<Self> {
@@ -201,16 +235,51 @@ impl SkyTable {
         let hash_text = text(atmosphere, "hash")?;
         let atmosphere_hash = u64::from_str_radix(&hash_text, 16)
             .map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
-        let toa_irradiance: Vec<f64> = c
+        let toa_values = c
             .field("toa_irradiance")?
             .as_array()
-            .map(|a| a.iter().filter_map(Value::as_f64).collect())
-            .unwrap_or_default();
-        if toa_irradiance.len() != nc {
+            .ok_or_else(|| c.error("toa_irradiance is not a list of numbers"))?;
+        if toa_values.len() != nc {
             return Err(c.error(format!(
                 "toa_irradiance has {} values for {nc} channels",
-                toa_irradiance.len()
+                toa_values.len()
             )));
+        }
+        let mut toa_irradiance = Vec::with_capacity(nc);
+        for (i, v) in toa_values.iter().enumerate() {
+            // What a bake can write: finite, not negative, within 1e6 (the runtime's bound).
+            match v.as_f64() {
+                Some(x) if (0.0..=MAX_TOA_IRRADIANCE).contains(&x) => toa_irradiance.push(x),
+                _ => {
+                    return Err(c.error(format!(
+                        "toa_irradiance[{i}] = {v} is not a number in 0..=1e6 (a table whose solar irradiance overflowed cannot be used)"
+                    )))
+                }
+            }
+        }
+        let atmosphere_toml = text(atmosphere, "toml")?;
+        // The embedded atmosphere is what eval and compress re-solve: it must pass the same
+        // checks (and budget) as a file, and be the one the hash names.
+        let config = AtmosphereConfig::from_toml(
+            &atmosphere_toml,
+            &format!("{}: atmosphere.toml", c.name()),
+        )?;
+        if config.hash() != atmosphere_hash {
+            return Err(c.error(format!(
+                "atmosphere.toml does not match atmosphere.hash {hash_text} (it hashes to {:016x}): the header was altered",
+                config.hash()
+            )));
+        }
+        let sun_transmittance = c.f32_block(
+            "sun_transmittance",
+            &[axes.altitude_count, axes.sun_elevation_count, nc],
+        )?;
+        // Colour-weighted, as in a model: slightly below 0 or above 1 for a reddened sun.
+        if sun_transmittance
+            .iter()
+            .any(|v| !(-0.05..=1.05).contains(v))
+        {
+            return Err(c.error("sun_transmittance holds values outside -0.05..=1.05"));
         }
         Ok(SkyTable {
             radiance: c.f32_block(
@@ -223,15 +292,12 @@ impl SkyTable {
                     nc,
                 ],
             )?,
-            sun_transmittance: c.f32_block(
-                "sun_transmittance",
-                &[axes.altitude_count, axes.sun_elevation_count, nc],
-            )?,
+            sun_transmittance,
             axes,
             channels,
             atmosphere_name: text(atmosphere, "name")?,
             atmosphere_hash,
-            atmosphere_toml: text(atmosphere, "toml")?,
+            atmosphere_toml,
             top_radius_m,
             toa_irradiance,
         })
