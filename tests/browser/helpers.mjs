@@ -3,10 +3,12 @@
 // Server: the real `skysvd view MODEL --port 0` (binary from $SKYSVD_BIN, else
 // target/release/skysvd). When $SKYSVD_BIN is not set and the default binary is missing or
 // cannot serve (e.g. a CLI without the `view` subcommand yet), a tiny Node static server
-// that mimics it (web/ assets + /model.skysvd) is used instead, with a warning.
+// that mimics it (web/ assets, the skysvd-web package under /skysvd-web/, /model.skysvd) is
+// used instead, with a warning.
 // Setting $SKYSVD_BIN makes the real binary mandatory.
 //
-// Model: $SKYSVD_TEST_MODEL, else a synthetic fixture (make_fixture.mjs) in a temp dir.
+// Model: $SKYSVD_TEST_MODEL, else a synthetic fixture (packages/skysvd-web/test/fixture.mjs)
+// in a temp dir.
 // Browser: $CHROMIUM or /usr/bin/chromium (Debian's package), through playwright-core.
 
 import { spawn } from 'node:child_process';
@@ -16,11 +18,12 @@ import { tmpdir } from 'node:os';
 import { dirname, join, resolve, extname } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
-import { makeFixtureModel } from './make_fixture.mjs';
+import { makeFixtureModel } from '../../packages/skysvd-web/test/fixture.mjs';
 
 const HERE = dirname(fileURLToPath(import.meta.url));
 export const REPO = resolve(HERE, '../..');
 export const WEB_DIR = join(REPO, 'crates/skysvd-cli/web');
+export const PACKAGE_DIR = join(REPO, 'packages/skysvd-web');
 
 export const CHROMIUM_ARGS = [
   '--no-sandbox',
@@ -69,8 +72,10 @@ function startNodeServer(model) {
       res.end(bytes);
       return;
     }
-    const file = join(WEB_DIR, name);
-    if (!name.includes('/') && !name.startsWith('.') && MIME[extname(name)] && existsSync(file)) {
+    // The viewer's own files, and the package's modules under skysvd-web/src/ (as view.rs).
+    const pkg = /^skysvd-web\/src\/[a-z.]+\.js$/.test(name);
+    const file = pkg ? join(PACKAGE_DIR, name.slice('skysvd-web/'.length)) : join(WEB_DIR, name);
+    if ((pkg || (!name.includes('/') && !name.startsWith('.'))) && MIME[extname(name)] && existsSync(file)) {
       res.writeHead(200, { 'Content-Type': MIME[extname(name)], 'Cache-Control': 'no-store' });
       res.end(readFileSync(file));
       return;

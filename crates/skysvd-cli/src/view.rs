@@ -1,7 +1,9 @@
 //! `skysvd view`: a tiny local HTTP server for the browser viewer.
 //!
-//! Serves the embedded web assets (`web/`, compiled in with `include_str!`) and the model
-//! bytes at `/model.skysvd`. Everything is local: no CDN, no bundler.
+//! Serves the embedded web assets (compiled in with `include_str!`) and the model bytes at
+//! `/model.skysvd`: the viewer's page (`web/`) and, under `/skysvd-web/src/`, the modules of
+//! the skysvd-web package (`packages/skysvd-web/src/`) it imports. Everything is local: no
+//! CDN, no bundler.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::sync::Arc;
@@ -32,19 +34,49 @@ const ASSETS: &[Asset] = &[
         body: include_str!("../web/main.js"),
     },
     Asset {
-        path: "model.js",
+        path: "viewer.js",
         mime: "text/javascript; charset=utf-8",
-        body: include_str!("../web/model.js"),
+        body: include_str!("../web/viewer.js"),
     },
     Asset {
-        path: "renderer.js",
+        path: "viewer-shaders.generated.js",
         mime: "text/javascript; charset=utf-8",
-        body: include_str!("../web/renderer.js"),
+        body: include_str!("../web/viewer-shaders.generated.js"),
     },
     Asset {
-        path: "shaders.js",
+        path: "skysvd-web/src/index.js",
         mime: "text/javascript; charset=utf-8",
-        body: include_str!("../web/shaders.js"),
+        body: include_str!("../../../packages/skysvd-web/src/index.js"),
+    },
+    Asset {
+        path: "skysvd-web/src/model.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/model.js"),
+    },
+    Asset {
+        path: "skysvd-web/src/axes.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/axes.js"),
+    },
+    Asset {
+        path: "skysvd-web/src/display.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/display.js"),
+    },
+    Asset {
+        path: "skysvd-web/src/lighting.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/lighting.js"),
+    },
+    Asset {
+        path: "skysvd-web/src/renderer.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/renderer.js"),
+    },
+    Asset {
+        path: "skysvd-web/src/shaders.generated.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/shaders.generated.js"),
     },
 ];
 
@@ -268,9 +300,9 @@ mod tests {
         for (path, mime) in [
             ("/index.html", "text/html"),
             ("/main.js", "text/javascript"),
-            ("/model.js", "text/javascript"),
-            ("/renderer.js", "text/javascript"),
-            ("/shaders.js", "text/javascript"),
+            ("/viewer.js", "text/javascript"),
+            ("/skysvd-web/src/index.js", "text/javascript"),
+            ("/skysvd-web/src/shaders.generated.js", "text/javascript"),
             ("/style.css", "text/css"),
         ] {
             let r = get(&url, path);
@@ -302,11 +334,20 @@ mod tests {
                     if r.is_empty() || r.starts_with("data:") || r.contains("://") {
                         continue;
                     }
-                    refs.push((a.path, r.to_string()));
+                    // Relative to the referencing asset's directory.
+                    let dir = a.path.rsplit_once('/').map_or("", |(d, _)| d);
+                    let full = if dir.is_empty() {
+                        r.to_string()
+                    } else {
+                        format!("{dir}/{r}")
+                    };
+                    refs.push((a.path, full));
                 }
             }
         }
         assert!(refs.iter().any(|(_, r)| r == "main.js"));
+        assert!(refs.iter().any(|(_, r)| r == "skysvd-web/src/index.js"));
+        assert!(refs.iter().any(|(_, r)| r == "skysvd-web/src/model.js"));
         for (from, r) in refs {
             assert!(
                 embedded.contains(&r.as_str()),

@@ -1,7 +1,8 @@
 // main.js — the skysvd viewer: state, controls, render loop, test API (window.skysvd).
-import { parseModel, interpolate, skyPercentile, sunCentreRadiance, radianceAt, horizonElevation } from './model.js';
-import { Renderer } from './renderer.js';
-import * as shaders from './shaders.js';
+// The model, its sky and the display rules come from the skysvd-web package (served at
+// /skysvd-web/); viewer.js adds the comparison renderer and the ground texture.
+import { loadModel, shaders } from './skysvd-web/src/index.js';
+import { ViewerRenderer } from './viewer.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('view');
@@ -41,7 +42,6 @@ const state = {
 
 let renderer = null;
 let model = null;
-let interpBuf = null;
 let adaptLog = null;     // smoothed log(L98) for auto exposure
 let lastExposure = { scale: 1, key: null };
 let adapting = false;
@@ -159,7 +159,7 @@ function bindControls() {
   });
   canvas.addEventListener('pointermove', (e) => {
     if (!drag || e.pointerId !== drag.id) return;
-    const degPerPx = state.fov_deg / Math.max(1, canvas.clientHeight);
+    const degPerPx = state.fov_deg / Math.max(1, canvas.clientWidth);
     const dx = e.clientX - drag.x;
     const dy = e.clientY - drag.y;
     drag.x = e.clientX;
@@ -200,13 +200,14 @@ function resizeCanvas() {
 const AUTO_MIN_KEY = 5e-5;   // floor of the auto-exposure key (luminance weight, ~0.03 cd/m^2)
 const ADAPT_TAU_S = 0.35;    // eye-adaptation time constant
 
-function exposureScale(interp, dt, snap) {
+function exposureScale(dt, snap) {
   if (state.exposure_mode === 'manual') {
     adapting = false;
-    lastExposure = { scale: 683 / (1.2 * 2 ** state.exposure_ev), key: null };
+    lastExposure = { scale: model.exposureFromEv100(state.exposure_ev), key: null };
     return lastExposure.scale;
   }
-  const key = Math.max(skyPercentile(model, interp, 0.98), AUTO_MIN_KEY);
+  // The runtime's L98 (solid-angle-weighted, above the horizon) of the map at the viewpoint.
+  const key = Math.max(model.l98(state.altitude_m, state.sun_elevation_deg), AUTO_MIN_KEY);
   const target = Math.log(key);
   if (adaptLog === null || snap) adaptLog = target;
   else adaptLog += (target - adaptLog) * (1 - Math.exp(-Math.max(dt, 0) / ADAPT_TAU_S));
@@ -216,14 +217,11 @@ function exposureScale(interp, dt, snap) {
 }
 
 function frameParams(dt, snap) {
-  interpBuf = interpolate(model, state.altitude_m, state.sun_elevation_deg, interpBuf);
-  const exposure = exposureScale(interpBuf, dt, snap);
+  const exposure = exposureScale(dt, snap);
   return {
     ...state,
     width: canvas.width,
     height: canvas.height,
-    interp: interpBuf,
-    sunCentre: sunCentreRadiance(model, interpBuf.sunTransmittance),
     exposureScale: exposure,
   };
 }
@@ -251,8 +249,8 @@ function drawFrame(dt, snap) {
 function updateReadout() {
   $('ro-altitude').textContent = `${Math.round(state.altitude_m)} m`;
   $('ro-sun').textContent = `${state.sun_elevation_deg.toFixed(1)}°`;
-  $('ro-terms').textContent = model ? String(model.L) : '–';
-  $('ro-size').textContent = model ? `${model.byteLength.toLocaleString('en-US')} bytes` : '–';
+  $('ro-terms').textContent = model ? String(model.info.terms) : '–';
+  $('ro-size').textContent = model ? `${model.info.bytes.toLocaleString('en-US')} bytes` : '–';
   $('ro-exposure').textContent = state.exposure_mode === 'manual'
     ? `EV100 ${state.exposure_ev.toFixed(1)}`
     : `auto, L98 ${(683 * (lastExposure.key || 0)).toPrecision(3)} cd/m²`;
@@ -297,7 +295,7 @@ function tick(now) {
 function loadBytes(buffer, name) {
   let m;
   try {
-    m = parseModel(buffer);
+    m = loadModel(buffer);
   } catch (e) {
     showError('Could not read the sky model', `${name}: ${e.message}`);
     return false;
@@ -309,7 +307,6 @@ function loadBytes(buffer, name) {
     return false;
   }
   model = m;
-  interpBuf = null;
   adaptLog = null;
   error = null;
   $('message').hidden = true;
@@ -321,15 +318,41 @@ function loadBytes(buffer, name) {
   return true;
 }
 
+/**
+ * The state given in the page's URL: ?altitude_m=…&sun_elevation_deg=…&sun_azimuth_deg=…&yaw_deg=…
+ * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&size=WxH (canvas pixels).
+ */
+function urlState() {
+  const out = {};
+  for (const [k, v] of params) {
+    if (k === 'model' || k === 'nowebgl2') continue;
+    if (k === 'size') {
+      const m = /^(\d+)x(\d+)$/.exec(v);
+      if (!m) throw new Error(`size must be WIDTHxHEIGHT, got ${JSON.stringify(v)}`);
+      forcedSize = [Math.max(1, +m[1]), Math.max(1, +m[2])];
+    } else if (k === 'exposure') out.exposure = v === 'auto' ? 'auto' : Number(v);
+    else if (k === 'terrain' || k === 'animate_day' || k === 'animate_climb') out[k] = !['0', 'false', 'no'].includes(v);
+    else if (k === 'mode' || k === 'exposure_mode') out[k] = v;
+    else out[k] = Number(v);
+  }
+  return out;
+}
+
 async function start() {
   bindControls();
   syncControls();
+  try {
+    applyState(urlState());
+  } catch (e) {
+    showError('Bad page parameters', e.message);
+    return;
+  }
   if (params.has('nowebgl2')) {
     showError('WebGL2 is not available', 'This viewer needs WebGL2 (forced off by the ?nowebgl2 flag). Try a current Chrome, Firefox or Safari with hardware acceleration enabled.');
     return;
   }
   try {
-    renderer = new Renderer(canvas);
+    renderer = new ViewerRenderer(canvas);
   } catch (e) {
     showError(e.message.startsWith('WebGL2 is not available') ? 'WebGL2 is not available' : 'Could not initialise WebGL2', e.message);
     return;
@@ -372,7 +395,7 @@ window.skysvd = {
   get state() { return { ...state }; },
   get error() { return error; },
   get model() {
-    return model && { terms: model.L, bytes: model.byteLength, header: model.header, altitudes: model.A, sun_elevations: model.S, sky_map: [model.Z, model.E] };
+    return model && { terms: model.info.terms, bytes: model.info.bytes, header: model.info.header, altitudes: model.info.altitude.count, sun_elevations: model.info.sun_elevation.count, sky_map: [model.info.sky_map.cols, model.info.sky_map.rows] };
   },
   get info() {
     return renderer && { target_format: renderer.targetFormat.name, timer_query: !!renderer.timerExt, canvas: [canvas.width, canvas.height], exposure: { ...lastExposure }, frame_ms: frameMs };
@@ -383,7 +406,7 @@ window.skysvd = {
     const f = drawFrame(0, true);
     if (!f) return null;
     renderer.gl.finish();
-    return { width: f.width, height: f.height, exposure_scale: f.exposureScale, row_scale: f.interp.rowScale };
+    return { width: f.width, height: f.height, exposure_scale: f.exposureScale, row_scale: renderer.sky.update(f.altitude_m, f.sun_elevation_deg).rowScale };
   },
   /** Render, then mean 8-bit sRGB over a region given in canvas fractions (y from the top). */
   readRegion(x0, y0, x1, y1) {
@@ -400,8 +423,6 @@ window.skysvd = {
     if (!drawFrame(0, true)) return null;
     return { width: canvas.width, height: canvas.height, data: Array.from(renderer.readPixels()) };
   },
-  /** Debug: replace the pass-2 display shader source (null restores the default). */
-  debugDisplayShader(src) { renderer.setDisplaySource(src); requestFrame(); },
   /** Fix the drawing-buffer size (null: follow the layout and devicePixelRatio). */
   setCanvasSize(w, h) {
     forcedSize = w ? [Math.max(1, w | 0), Math.max(1, h | 0)] : null;
@@ -409,21 +430,19 @@ window.skysvd = {
   },
   /** CPU model radiance (rgb) at the current state for a relative azimuth / elevation (deg). */
   radiance(relAzDeg, elDeg) {
-    const it = interpolate(model, state.altitude_m, state.sun_elevation_deg);
-    return radianceAt(model, it, state.altitude_m, (relAzDeg * Math.PI) / 180, (elDeg * Math.PI) / 180);
+    return model.radiance(state.altitude_m, state.sun_elevation_deg, relAzDeg, elDeg);
   },
-  horizonDeg() { return (horizonElevation(model.bottomRadius, state.altitude_m) * 180) / Math.PI; },
+  horizonDeg() { return model.skyMap(state.altitude_m, state.sun_elevation_deg).horizon_deg; },
   /**
    * Frame-time benchmark. modes: list of 'svd' | 'static' | 'raymarch', interleaved frame by
    * frame (so load drift on a shared machine hits all alike); each frame is synchronised by
    * a 1-pixel readPixels. 'svd' includes the per-frame CPU work (s_k / row_scale / sun
-   * interpolation at a moving sun, auto-exposure estimate) and both passes.
-   * opts: {cpu: false} / {pass1: false} to leave parts of (a) out, for a breakdown.
+   * interpolation at a moving sun, the auto-exposure key) and both passes.
+   * opts: {cpu: false} to leave the CPU work and pass 1 out (the sky pass alone), for a breakdown.
    */
   bench(modes = ['svd'], frames = 30, warmup = 3, opts = {}) {
     if (typeof modes === 'string') modes = [modes];
     const cpu = opts.cpu !== false;
-    const pass1 = opts.pass1 !== false;
     resizeCanvas();
     if (modes.includes('raymarch')) renderer.ensureRaymarch();
     const base = state.sun_elevation_deg;
@@ -436,7 +455,7 @@ window.skysvd = {
           state.sun_elevation_deg = base + 0.001 * (i % 10);
           f = frameParams(0, false);
         }
-        renderer.render({ ...f, mode, timing: false, skipSkyMap: !pass1 });
+        renderer.render({ ...f, mode, timing: false });
         renderer.sync();
         const dt = performance.now() - t0;
         if (i >= warmup) times[mode].push(dt);
