@@ -300,7 +300,8 @@ pub fn check(model: &SkyModel, text: &str) -> std::result::Result<usize, Vec<Str
                         tol.0 * want.abs() + tol.1
                     };
                     checked += 1;
-                    if !((g - want).abs() <= bound) {
+                    let within = (g - want).abs() <= bound; // false for NaN too
+                    if !within {
                         failures.push(format!("{r}: value {k} is {g}, expected {want}"));
                         break;
                     }

@@ -15,6 +15,9 @@
 //!
 //! Angles follow [`convention`]: bearings clockwise from north, azimuths relative to the sun.
 
+// Kernels index per-channel arrays in lockstep: index loops read better there.
+#![allow(clippy::needless_range_loop)]
+
 pub mod axes;
 pub mod conformance;
 pub mod container;

@@ -87,19 +87,23 @@ impl SkyMap {
         let columns = (a.azimuth_count - 1) * SUB_COLUMNS;
         let row_at = |k: f64| k / SUB_ROWS as f64;
         let column_at = |k: f64| k / SUB_COLUMNS as f64;
-        // Per sub-column: centre coordinate, azimuth span, and the two mirrored bearings' sin/cos.
-        let column_data: Vec<(f64, f64, (f64, f64), (f64, f64))> = (0..columns)
+        // Per sub-column: centre coordinate, azimuth span, the two mirrored bearings' sin/cos.
+        struct Column {
+            x: f64,
+            span: f64,
+            one_side: (f64, f64),
+            other_side: (f64, f64),
+        }
+        let column_data: Vec<Column> = (0..columns)
             .map(|c| {
                 let theta = a.azimuth_at_coord(column_at(c as f64 + 0.5));
-                let span = a.azimuth_at_coord(column_at(c as f64 + 1.0))
-                    - a.azimuth_at_coord(column_at(c as f64));
-                let x = column_at(c as f64 + 0.5);
-                (
-                    x,
-                    span,
-                    (sun_az + theta).sin_cos(),
-                    (sun_az - theta).sin_cos(),
-                )
+                Column {
+                    x: column_at(c as f64 + 0.5),
+                    span: a.azimuth_at_coord(column_at(c as f64 + 1.0))
+                        - a.azimuth_at_coord(column_at(c as f64)),
+                    one_side: (sun_az + theta).sin_cos(),
+                    other_side: (sun_az - theta).sin_cos(),
+                }
             })
             .collect();
         for r in 0..rows {
@@ -107,9 +111,10 @@ impl SkyMap {
             let band = (e(r as f64 + 1.0).sin() - e(r as f64).sin()).abs();
             let (se, ce) = e(r as f64 + 0.5).sin_cos();
             let y = row_at(r as f64 + 0.5);
-            for &(x, span, (s1, c1), (s2, c2)) in &column_data {
-                let l = self.lookup(x, y);
-                let w = band * span;
+            for col in &column_data {
+                let l = self.lookup(col.x, y);
+                let w = band * col.span;
+                let ((s1, c1), (s2, c2)) = (col.one_side, col.other_side);
                 f([ce * s1, ce * c1, se], w, l);
                 f([ce * s2, ce * c2, se], w, l);
             }

@@ -57,7 +57,7 @@ impl SunDisc {
     #[inline]
     pub fn limb_factor(&self, angle_rad: f64) -> f64 {
         let r = angle_rad / self.angular_radius_rad;
-        if !(r < 1.0) {
+        if r.is_nan() || r >= 1.0 {
             return 0.0;
         }
         1.0 - self.limb_darkening_u * (1.0 - (1.0 - r * r).sqrt())
