@@ -41,7 +41,12 @@ pub fn sh9_basis(d: [f64; 3]) -> [f64; 9] {
 /// L_lm = ∫ L Y_lm dω: E(n) = Σ Â_l L_lm Y_lm(n), Â₀ = π, Â₁ = 2π/3, Â₂ = π/4 — the clamped
 /// cosine's SH convolution (Ramamoorthi & Hanrahan 2001); exact for a sky of order ≤ 2, within a
 /// few per cent for a real sky.
+///
+/// `n` may have any length (it is normalised); a zero or non-finite normal gives zeros.
 pub fn sh9_irradiance(coefficients: &[[f32; 3]; 9], n: [f64; 3]) -> [f32; 3] {
+    let Some(n) = unit(n) else {
+        return [0.0; 3];
+    };
     let y = sh9_basis(n);
     let band = [
         PI,
@@ -63,9 +68,16 @@ pub fn sh9_irradiance(coefficients: &[[f32; 3]; 9], n: [f64; 3]) -> [f32; 3] {
     e.map(|v| v.max(0.0) as f32)
 }
 
+/// n / |n|, scaled by its largest component first so that no finite normal (even 1e308 long)
+/// overflows; `None` for a zero or non-finite normal.
 fn unit(n: [f64; 3]) -> Option<[f64; 3]> {
+    let m = n.iter().fold(0f64, |m, v| m.max(v.abs()));
+    if !(m.is_finite() && m > 0.0) {
+        return None;
+    }
+    let n = n.map(|v| v / m);
     let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-    (len.is_finite() && len > 0.0).then(|| n.map(|v| v / len))
+    Some(n.map(|v| v / len))
 }
 
 impl SkyMap {

@@ -125,7 +125,7 @@ impl Camera {
             }
             Projection::Equirect => {
                 // Bearing grows to the right, as in the other projections (right = yaw + 90°).
-                let azimuth = self.yaw_rad as f32 + (px / w - 0.5) * 2.0 * PI;
+                let azimuth = bearing_f32(self.yaw_rad) + (px / w - 0.5) * 2.0 * PI;
                 let elevation = FRAC_PI_2 - py / h * PI;
                 let (se, ce) = elevation.sin_cos();
                 Some([ce * azimuth.sin(), ce * azimuth.cos(), se])
@@ -153,10 +153,21 @@ fn normalise(a: [f32; 3]) -> [f32; 3] {
     scale3(a, 1.0 / n)
 }
 
+/// A bearing folded to [0, 2π) in f64 before the cast, so any finite bearing (even 1e308,
+/// infinite as an f32) is a direction; NaN or infinite → 0 (north).
+#[inline]
+fn bearing_f32(rad: f64) -> f32 {
+    if rad.is_finite() {
+        rad.rem_euclid(f64c::TAU) as f32
+    } else {
+        0.0
+    }
+}
+
 /// Camera axes in the world frame: forward at (yaw, pitch), right at bearing yaw + 90° on the
 /// horizon, up = right × forward.
 fn basis(camera: &Camera) -> Basis {
-    let (sy, cy) = (camera.yaw_rad as f32).sin_cos();
+    let (sy, cy) = bearing_f32(camera.yaw_rad).sin_cos();
     let (sp, cp) = (camera.pitch_rad as f32).sin_cos();
     let forward = [cp * sy, cp * cy, sp];
     let right = [cy, -sy, 0.0];
@@ -326,7 +337,7 @@ struct Lookup {
 
 impl Lookup {
     fn new(map: &SkyMap, scene: &Scene, gain: f32) -> Self {
-        let (sin_sun_az, cos_sun_az) = (scene.sun_azimuth_rad as f32).sin_cos();
+        let (sin_sun_az, cos_sun_az) = bearing_f32(scene.sun_azimuth_rad).sin_cos();
         Lookup {
             texels: padded_texels(map, gain),
             azimuth_count: map.axes.azimuth_count,
