@@ -42,6 +42,9 @@ if [ -n "$forbidden" ]; then
 fi
 cargo run -q --release -p skysvd-runtime --example sky -- "$SKYSVD_TEST_MODEL" "$out/example.ppm"
 
+echo "== skysvd-web package (Node): reader, conformance vectors, generated shaders"
+SKYSVD_BIN=target/release/skysvd node --test packages/skysvd-web/test/
+
 echo "== browser tests"
 SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL="$out/small.skysvd" node --test tests/browser/
 

@@ -104,6 +104,31 @@ const asF64 = (v) => (typeof v === 'number' ? v : undefined);
 const asU64 = (v) => (Number.isInteger(v) && v >= 0 ? v : undefined);
 const ELEMENT_BYTES = { u8: 1, f16: 2, f32: 4 };
 
+/**
+ * Every block's [name, start, end] from a header, sorted by (start, end) (container.rs
+ * `block_extents`); an error for a 'blocks' that is not an object, or a block without a
+ * numeric offset and byte count.
+ */
+function blockExtents(header) {
+  if (!('blocks' in header)) return [];
+  const blocks = header.blocks;
+  if (!isObject(blocks)) throw new ModelError("the header's 'blocks' is not an object");
+  const extents = [];
+  for (const [name, b] of Object.entries(blocks)) {
+    const number = (key) => {
+      const v = isObject(b) ? asU64(b[key]) : undefined;
+      if (v === undefined) throw new ModelError(`block '${name}' lacks a byte count '${key}'`);
+      return v;
+    };
+    const offset = number('offset');
+    const len = number('bytes');
+    if (offset + len > Number.MAX_SAFE_INTEGER) throw new ModelError(`block '${name}' ends beyond any file`);
+    extents.push([name, offset, offset + len]);
+  }
+  // Stable, as Rust's sort_by_key.
+  return extents.map((e, i) => [e, i]).sort((a, b) => a[0][1] - b[0][1] || a[0][2] - b[0][2] || a[1] - b[1]).map((x) => x[0]);
+}
+
 class Container {
   constructor(bytes) {
     const n = bytes.length;
@@ -119,6 +144,9 @@ class Container {
       throw new ModelError(`unknown version ${version} (this reader reads version ${FORMAT_VERSION})`);
     }
     const headerLen = view.getUint32(12, true);
+    if (headerLen % 16 !== 0) {
+      throw new ModelError(`header length ${headerLen} is not a multiple of 16 (the format pads it)`);
+    }
     if (16 + headerLen + 4 > n) {
       throw new ModelError(`truncated: header of ${headerLen} bytes does not fit in ${n} bytes`);
     }
@@ -130,18 +158,20 @@ class Container {
     }
     if (!isObject(header)) throw new ModelError('the header is not a JSON object');
     // Size before checksum: a truncated file is reported as truncated, not as corrupt.
-    const blocks = isObject(header.blocks) ? header.blocks : {};
-    let end = 16 + headerLen;
-    let any = false;
-    for (const b of Object.values(blocks)) {
-      const off = isObject(b) ? asU64(b.offset) : undefined;
-      const len = isObject(b) ? asU64(b.bytes) : undefined;
-      if (off === undefined || len === undefined) continue;
-      end = any ? Math.max(end, off + len) : off + len;
-      any = true;
-    }
+    const extents = blockExtents(header);
     const body = n - 4;
+    const end = extents.length ? Math.max(...extents.map((e) => e[2])) : 16 + headerLen;
     if (end > body) throw new ModelError(`truncated: the header's blocks need ${end + 4} bytes, the file has ${n}`);
+    // Where the writer puts blocks: after the header, 16-byte aligned, disjoint.
+    let previous = null;
+    for (const e of extents) {
+      const [name, start] = e;
+      if (start < 16 + headerLen || start % 16 !== 0) {
+        throw new ModelError(`block '${name}' starts at byte ${start}, not on a 16-byte boundary after the header (which ends at ${16 + headerLen})`);
+      }
+      if (previous && start < previous[2]) throw new ModelError(`block '${name}' overlaps block '${previous[0]}'`);
+      previous = e;
+    }
     const stored = view.getUint32(body, true);
     const actual = crc32(bytes, 0, body);
     if (stored !== actual) {
@@ -250,6 +280,45 @@ function readAxes(c) {
   return [axes, top];
 }
 
+/** Smallest sun disc a header may give, rad (model.rs `MIN_SUN_ANGULAR_RADIUS_RAD`). */
+const MIN_SUN_ANGULAR_RADIUS_RAD = 1e-5;
+/** Largest radiance a model may reconstruct, W m^-2 sr^-1 (model.rs `MAX_RECONSTRUCTED_RADIANCE`). */
+const MAX_RECONSTRUCTED_RADIANCE = 1e30;
+
+/**
+ * model.rs `check_reconstruction_bound`: the largest value any viewpoint can reconstruct,
+ * bounded column by column from max_row |s_k| |t_k|, f(u) and the scales, stays finite:
+ * u = sum_k max|s_k| |t_k[c]| within the transform's range (linear 1e30, gamma 1e15, log 80)
+ * and f(u) column_scale[c] max(row_scale) <= 1e30.
+ */
+function checkReconstructionBound(terms, transform, s, t, rowScale, columnScale) {
+  for (const v of [rowScale, columnScale]) {
+    for (let i = 0; i < v.length; i++) if (v[i] < 0) throw new ModelError('row_scale or column_scale holds negative values');
+  }
+  const cols = columnScale.length;
+  const sMax = new Float64Array(terms);
+  for (let r = 0; r < s.length / terms; r++) {
+    for (let k = 0; k < terms; k++) sMax[k] = Math.max(sMax[k], Math.abs(s[r * terms + k]));
+  }
+  let maxRowScale = 0;
+  for (let i = 0; i < rowScale.length; i++) maxRowScale = Math.max(maxRowScale, rowScale[i]);
+  const limit = { linear: MAX_RECONSTRUCTED_RADIANCE, gamma: 1e15, log: 80 }[transform];
+  let worst = 0;
+  for (let c = 0; c < cols; c++) {
+    let u = 0;
+    for (let k = 0; k < terms; k++) u += sMax[k] * Math.abs(t[k * cols + c]);
+    if (Number.isNaN(u) || u > limit) {
+      throw new ModelError(`its factors can sum to ${u.toExponential()} in column ${c}, beyond the ${transform} transform's range ${limit.toExponential()}: reconstruction would overflow`);
+    }
+    const g = transform === 'linear' ? u : transform === 'log' ? Math.exp(u) : Math.pow(u, 2.4);
+    worst = Math.max(worst, g * columnScale[c]);
+  }
+  const bound = worst * maxRowScale;
+  if (Number.isNaN(bound) || bound > MAX_RECONSTRUCTED_RADIANCE) {
+    throw new ModelError(`its factors and scales can reconstruct radiance up to ${bound.toExponential()} W m^-2 sr^-1, above the 1e30 a model may hold`);
+  }
+}
+
 const TRANSFORMS = ['linear', 'log', 'gamma'];
 const TRANSFORM_CODE = { linear: 0, log: 1, gamma: 2 };
 const PRECISIONS = ['f16', 'f32', 'q8'];
@@ -292,6 +361,10 @@ function readModel(bytes) {
     throw new ModelError(`invalid sun angular radius: ${angularRadius_rad} rad is outside (0, 0.1]`);
   }
   if (!(limbU >= 0 && limbU <= 1)) throw new ModelError(`invalid sun limb darkening: u = ${limbU} is outside [0, 1]`);
+  // A disc below 1e-5 rad would make the disc radiance E / (pi rho^2 (1 - u/3)) overflow.
+  if (angularRadius_rad < MIN_SUN_ANGULAR_RADIUS_RAD) {
+    throw new ModelError(`sun.angular_radius_rad ${angularRadius_rad.toExponential()} is below 1e-5 rad`);
+  }
   // As Rust's filter_map(as_f64): entries that are not numbers are skipped.
   const toa = isObject(sunHeader) && Array.isArray(sunHeader.toa_irradiance_rgb) ? sunHeader.toa_irradiance_rgb.filter((v) => typeof v === 'number') : [];
   // Bounded so that radiance stays finite (the Sun gives ~1.4e3 W m^-2 in total).
@@ -333,6 +406,12 @@ function readModel(bytes) {
   }
   const columnScale = block('column_scale', [ne, nz, 3]);
   const sunTransmittance = block('sun_transmittance', [na, ns, 3]);
+  checkReconstructionBound(terms, transform, s, t, rowScale, columnScale);
+  // A transmittance as a linear-sRGB channel sees it: slightly outside [0, 1] is possible.
+  for (let i = 0; i < sunTransmittance.length; i++) {
+    const v = sunTransmittance[i];
+    if (!(v >= -0.05 && v <= 1.05)) throw new ModelError('sun_transmittance holds values outside -0.05..=1.05');
+  }
   return {
     axes, top, terms, precision, transform, rowScale, s, t, columnScale, sunTransmittance,
     toa, angularRadius_rad, limbU, header: c.header,
@@ -354,12 +433,14 @@ const F32_ONE_BITS = 0x3f800000;
 const bitsF32 = new Float32Array(1);
 const bitsU32 = new Uint32Array(bitsF32.buffer);
 
+const F32_1E_18 = f32(1e-18);
+
 /**
  * max(x, 0)^2.4 as model.rs `pow_2_4`: x^2 y with y = x^0.4 solving y^5 = x^2, from a
- * bit-level first guess refined by three Newton steps (all in f32).
+ * bit-level first guess refined by three Newton steps (all in f32); 0 for x <= 1e-18 and NaN.
  */
 export function pow24(x) {
-  if (!(x > 0)) return 0;
+  if (!(x > F32_1E_18)) return 0;
   const x2 = f32(x * x);
   bitsF32[0] = x;
   const guess = f32(f32(F32_0_4 * f32(f32(bitsU32[0]) - F32_ONE_BITS)) + F32_ONE_BITS);

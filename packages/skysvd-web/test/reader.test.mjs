@@ -128,7 +128,15 @@ const VARIANTS = [
   ['no format or version keys', () => patchHeader(small, (h) => { delete h.format; delete h.version; }), null],
   ['toa with an extra non-number', () => patchHeader(small, (h) => { h.sun.toa_irradiance_rgb = [1, 2, 'x', 3]; }), null],
   ['hash with a plus sign', () => patchHeader(small, (h) => { h.atmosphere.hash = '+5eed'; }), null],
-  ['an unknown extra block', () => patchHeader(small, (h) => { h.blocks.extra = { dtype: 'u8', shape: [1], offset: 16, bytes: 1 }; }), null],
+  ['header length not a multiple of 16', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(12, headerLength(small) - 8, true); return withCrc(b); }, /header length \d+ is not a multiple of 16/],
+  ['a block inside the header', () => patchHeader(small, (h) => { h.blocks.extra = { dtype: 'u8', shape: [1], offset: 16, bytes: 1 }; }), /block 'extra' starts at byte 16, not on a 16-byte boundary after the header/],
+  ['a misaligned block', () => patchHeader(small, (h) => { h.blocks.s.offset += 2; }), /block 's' starts at byte \d+, not on a 16-byte boundary/],
+  ['overlapping blocks', () => patchHeader(small, (h) => { h.blocks.t.offset = h.blocks.s.offset; }), /overlaps block/],
+  ['blocks not an object', () => patchHeader(small, (h) => { h.blocks = [1]; }), /'blocks' is not an object/],
+  ['a block without a byte count', () => patchHeader(small, (h) => { delete h.blocks.s.bytes; }), /block 's' lacks a byte count 'bytes'/],
+  ['sun below 1e-5 rad', () => patchHeader(small, (h) => { h.sun.angular_radius_rad = 5e-6; }), /below 1e-5 rad/],
+  ['sun transmittance above 1.05', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.sun_transmittance.offset, floatToHalf(2), true); return withCrc(b); }, /sun_transmittance holds values outside/],
+  ['radiance beyond 1e30', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setFloat32(headerOf(small).blocks.row_scale.offset, 1e35, true); return withCrc(b); }, /can reconstruct radiance up to/],
 ];
 
 test('damaged and unusual files: accepted or rejected with a message naming the problem', () => {
