@@ -3,6 +3,7 @@
 mod bake;
 mod compress;
 mod conformance;
+mod http;
 mod progress;
 mod query;
 mod render;

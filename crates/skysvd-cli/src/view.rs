@@ -8,7 +8,7 @@
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::sync::Arc;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::Result;
 
 /// One embedded asset: URL path (without the leading `/`), MIME type, contents.
 struct Asset {
@@ -83,11 +83,6 @@ const ASSETS: &[Asset] = &[
 /// URL path of the model.
 const MODEL_PATH: &str = "model.skysvd";
 
-fn header(name: &str, value: &str) -> tiny_http::Header {
-    tiny_http::Header::from_bytes(name.as_bytes(), value.as_bytes())
-        .expect("static header is valid")
-}
-
 /// Response status, content type and body for a request path (query string already removed).
 fn route(path: &str, model: &Arc<Vec<u8>>) -> (u16, &'static str, Body) {
     let p = path.trim_start_matches('/');
@@ -123,61 +118,60 @@ impl Body {
     }
 }
 
-fn handle(request: tiny_http::Request, model: &Arc<Vec<u8>>) {
-    let method = request.method().clone();
-    let url = request.url().to_string();
-    let path = url.split(['?', '#']).next().unwrap_or("/");
-    let (status, mime, body) = match method {
-        tiny_http::Method::Get | tiny_http::Method::Head => route(path, model),
-        _ => (
-            405,
-            "text/plain; charset=utf-8",
-            Body::Static(b"405 method not allowed\n"),
-        ),
-    };
-    let data = if method == tiny_http::Method::Head {
-        &[][..]
-    } else {
-        body.bytes()
-    };
-    let mut response = tiny_http::Response::from_data(data.to_vec())
-        .with_status_code(status)
-        // Always send Content-Length (tiny_http switches to chunked above 32 KiB otherwise).
-        .with_chunked_threshold(usize::MAX)
-        .with_header(header("Content-Type", mime))
-        .with_header(header("Cache-Control", "no-store"))
-        .with_header(header("X-Content-Type-Options", "nosniff"));
-    if status == 405 {
-        response = response.with_header(header("Allow", "GET, HEAD"));
+impl AsRef<[u8]> for Body {
+    fn as_ref(&self) -> &[u8] {
+        self.bytes()
     }
-    // A client that went away is not an error worth reporting.
-    let _ = request.respond(response);
 }
 
-/// Serve the viewer for `model_bytes` on `host:port` (port 0 = any free port).
+/// Serve the viewer for `model_bytes` on `host:port` (port 0 = any free port) with the
+/// hardened server of [`crate::http`] (Host check, connection and header limits, timeouts).
 ///
 /// Calls `on_ready(url)` once listening (e.g. `http://127.0.0.1:PORT/`), then serves forever.
+/// A bind address other than loopback is announced with a warning on stderr naming it.
 pub fn serve(
     model_bytes: Vec<u8>,
     host: &str,
     port: u16,
     on_ready: impl FnOnce(&str),
 ) -> Result<()> {
-    let server = tiny_http::Server::http((host, port))
-        .map_err(|e| anyhow!("{e}"))
-        .with_context(|| format!("cannot listen on {host}:{port}"))?;
-    let addr = server
-        .server_addr()
-        .to_ip()
-        .ok_or_else(|| anyhow!("server is not listening on an IP address"))?;
-    on_ready(&url_for(addr));
+    serve_with(
+        model_bytes,
+        host,
+        port,
+        crate::http::Limits::default(),
+        on_ready,
+    )
+}
+
+/// [`serve`] with explicit limits (tests shorten the timeouts).
+pub fn serve_with(
+    model_bytes: Vec<u8>,
+    host: &str,
+    port: u16,
+    limits: crate::http::Limits,
+    on_ready: impl FnOnce(&str),
+) -> Result<()> {
     let model = Arc::new(model_bytes);
-    for request in server.incoming_requests() {
-        let model = Arc::clone(&model);
-        // One short-lived thread per request, so a slow client cannot stall the others.
-        std::thread::spawn(move || handle(request, &model));
-    }
-    Ok(())
+    crate::http::serve(
+        host,
+        port,
+        limits,
+        |addr| {
+            if !addr.ip().is_loopback() {
+                let scope = if addr.ip().is_unspecified() {
+                    "every network interface"
+                } else {
+                    "a network interface"
+                };
+                eprintln!(
+                    "warning: listening on http://{addr}/ ({scope}, not only this machine): anyone who can reach it can load the viewer and the model; pages of other sites are still refused (Host check). --host 127.0.0.1 keeps it local."
+                );
+            }
+            on_ready(&url_for(addr))
+        },
+        move |path: &str| route(path, &model),
+    )
 }
 
 /// Browser URL for a bound address (an unspecified bind address is shown as loopback).
