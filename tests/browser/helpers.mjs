@@ -72,11 +72,16 @@ function startNodeServer(model) {
       res.end(bytes);
       return;
     }
-    // The viewer's own files, and the package's modules under skysvd-web/src/ (as view.rs).
+    // The viewer's own files, and the package's modules under skysvd-web/src/ (as view.rs);
+    // the three.js example at three/ and three.js's modules under vendor/three/.
     const pkg = /^skysvd-web\/src\/[a-z.]+\.js$/.test(name);
-    const file = pkg ? join(PACKAGE_DIR, name.slice('skysvd-web/'.length)) : join(WEB_DIR, name);
-    if ((pkg || (!name.includes('/') && !name.startsWith('.'))) && MIME[extname(name)] && existsSync(file)) {
-      res.writeHead(200, { 'Content-Type': MIME[extname(name)], 'Cache-Control': 'no-store' });
+    const ex = /^three\/([a-z]+\.(js|html))?$/.exec(name);
+    const vendor = /^vendor\/three\/((?:[A-Za-z0-9_-][A-Za-z0-9._-]*\/)*[A-Za-z0-9_-][A-Za-z0-9._-]*\.js)$/.exec(name);
+    const file = pkg ? join(PACKAGE_DIR, name.slice('skysvd-web/'.length))
+      : ex ? join(REPO, 'examples/three', ex[1] || 'index.html')
+        : vendor ? join(REPO, 'node_modules/three', vendor[1]) : join(WEB_DIR, name);
+    if ((pkg || ex || vendor || (!name.includes('/') && !name.startsWith('.'))) && MIME[extname(file)] && existsSync(file)) {
+      res.writeHead(200, { 'Content-Type': MIME[extname(file)], 'Cache-Control': 'no-store' });
       res.end(readFileSync(file));
       return;
     }

@@ -2,10 +2,13 @@
 //!
 //! Serves the embedded web assets (compiled in with `include_str!`) and the model bytes at
 //! `/model.skysvd`: the viewer's page (`web/`) and, under `/skysvd-web/src/`, the modules of
-//! the skysvd-web package (`packages/skysvd-web/src/`) it imports. Everything is local: no
-//! CDN, no bundler.
+//! the skysvd-web package (`packages/skysvd-web/src/`) it imports; the three.js example
+//! (`examples/three/`) at `/three/`, with three.js's own modules under `/vendor/three/` read at
+//! run time from the checkout's `node_modules/three` (`npm ci`). Everything is local: no CDN,
+//! no bundler.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Result;
@@ -78,6 +81,23 @@ const ASSETS: &[Asset] = &[
         mime: "text/javascript; charset=utf-8",
         body: include_str!("../../../packages/skysvd-web/src/shaders.generated.js"),
     },
+    Asset {
+        path: "skysvd-web/src/three.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/three.js"),
+    },
+    // The three.js example (examples/three/), at /three/; three.js itself is read from disk
+    // (`vendor_three`).
+    Asset {
+        path: "three/index.html",
+        mime: "text/html; charset=utf-8",
+        body: include_str!("../../../examples/three/index.html"),
+    },
+    Asset {
+        path: "three/main.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../examples/three/main.js"),
+    },
 ];
 
 /// URL path of the model.
@@ -86,7 +106,14 @@ const MODEL_PATH: &str = "model.skysvd";
 /// Response status, content type and body for a request path (query string already removed).
 fn route(path: &str, model: &Arc<Vec<u8>>) -> (u16, &'static str, Body) {
     let p = path.trim_start_matches('/');
-    let p = if p.is_empty() { "index.html" } else { p };
+    let p = match p {
+        "" => "index.html",
+        "three" | "three/" => "three/index.html",
+        p => p,
+    };
+    if let Some(rest) = p.strip_prefix(VENDOR_THREE) {
+        return vendor_three(three_root().as_deref(), rest);
+    }
     if p == MODEL_PATH {
         return (
             200,
@@ -104,9 +131,68 @@ fn route(path: &str, model: &Arc<Vec<u8>>) -> (u16, &'static str, Body) {
     }
 }
 
+/// URL prefix of three.js's files (the npm package `three`, read from disk: embedding them
+/// would make `cargo build` depend on `npm ci`).
+const VENDOR_THREE: &str = "vendor/three/";
+
+/// `node_modules/three` of the current directory, else of the nearest directory above this
+/// executable that has one (target/release/skysvd in a checkout: the checkout's).
+fn three_root() -> Option<PathBuf> {
+    let mut bases: Vec<PathBuf> = std::env::current_dir().into_iter().collect();
+    if let Ok(exe) = std::env::current_exe() {
+        bases.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
+    }
+    bases
+        .into_iter()
+        .map(|b| b.join("node_modules/three"))
+        .find(|d| {
+            std::fs::read_to_string(d.join("package.json"))
+                .is_ok_and(|p| p.contains("\"name\": \"three\""))
+        })
+}
+
+/// A `.js` file of three.js under `root` for the URL path `rest` (after /vendor/three/).
+/// Only plain names ([A-Za-z0-9._-], not starting with '.') separated by '/' are accepted, and
+/// the resolved file must lie inside the root (no traversal, no symlink out of it).
+fn vendor_three(root: Option<&Path>, rest: &str) -> (u16, &'static str, Body) {
+    const TEXT: &str = "text/plain; charset=utf-8";
+    let Some(root) = root else {
+        return (
+            404,
+            TEXT,
+            Body::Static(
+                b"404: three.js is not installed. skysvd view serves /vendor/three/ from \
+node_modules/three in the current directory or in the skysvd checkout holding this \
+executable: run `npm ci` there.\n",
+            ),
+        );
+    };
+    let plain = |s: &str| {
+        !s.is_empty()
+            && !s.starts_with('.')
+            && s.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b"._-".contains(&b))
+    };
+    let not_found = (404, TEXT, Body::Static(&b"404 not found\n"[..]));
+    if !rest.ends_with(".js") || !rest.split('/').all(plain) {
+        return not_found;
+    }
+    let (Ok(root), Ok(file)) = (root.canonicalize(), root.join(rest).canonicalize()) else {
+        return not_found;
+    };
+    if !file.starts_with(&root) || !file.is_file() {
+        return not_found;
+    }
+    match std::fs::read(&file) {
+        Ok(bytes) => (200, "text/javascript; charset=utf-8", Body::Owned(bytes)),
+        Err(_) => not_found,
+    }
+}
+
 enum Body {
     Static(&'static [u8]),
     Model(Arc<Vec<u8>>),
+    Owned(Vec<u8>),
 }
 
 impl Body {
@@ -114,6 +200,7 @@ impl Body {
         match self {
             Body::Static(b) => b,
             Body::Model(m) => m.as_slice(),
+            Body::Owned(b) => b,
         }
     }
 }
@@ -328,9 +415,15 @@ mod tests {
                     if r.is_empty() || r.starts_with("data:") || r.contains("://") {
                         continue;
                     }
-                    // Relative to the referencing asset's directory.
+                    // Relative to the referencing asset's directory; absolute from the root
+                    // (a directory means its index.html).
                     let dir = a.path.rsplit_once('/').map_or("", |(d, _)| d);
-                    let full = if dir.is_empty() {
+                    let full = if let Some(abs) = r.strip_prefix('/') {
+                        match abs.strip_suffix('/') {
+                            Some(d) => format!("{d}/index.html"),
+                            None => abs.to_string(),
+                        }
+                    } else if dir.is_empty() {
                         r.to_string()
                     } else {
                         format!("{dir}/{r}")
@@ -348,6 +441,63 @@ mod tests {
                 "{from} references {r}, which is not embedded"
             );
         }
+    }
+
+    #[test]
+    fn serves_the_three_example_and_its_modules() {
+        let url = start(b"SKYSVDMD".to_vec());
+        for path in ["/three/", "/three", "/three/index.html"] {
+            let r = get(&url, path);
+            assert_eq!(r.status, 200, "{path}");
+            assert!(String::from_utf8(r.body).unwrap().contains("importmap"));
+        }
+        assert_eq!(get(&url, "/three/main.js").status, 200);
+        assert_eq!(get(&url, "/skysvd-web/src/three.js").status, 200);
+    }
+
+    #[test]
+    fn vendor_three_serves_files_inside_its_root_only() {
+        let dir = std::env::temp_dir().join(format!("skysvd-vendor-{}", std::process::id()));
+        let root = dir.join("node_modules/three");
+        std::fs::create_dir_all(root.join("build")).unwrap();
+        std::fs::write(root.join("build/three.module.js"), "export const A = 1;\n").unwrap();
+        std::fs::write(root.join("package.json"), "{}").unwrap();
+        std::fs::write(dir.join("secret.js"), "no").unwrap();
+        let (status, mime, body) = vendor_three(Some(&root), "build/three.module.js");
+        assert_eq!((status, mime), (200, "text/javascript; charset=utf-8"));
+        assert_eq!(body.bytes(), b"export const A = 1;\n");
+        for bad in [
+            "../../secret.js",
+            "build/../../../secret.js",
+            "build/./three.module.js",
+            "/etc/passwd.js",
+            "build//three.module.js",
+            "package.json",
+            "build/%2e%2e/x.js",
+            "build\\three.module.js",
+            "build/missing.js",
+            "build",
+            "",
+        ] {
+            assert_eq!(vendor_three(Some(&root), bad).0, 404, "{bad}");
+        }
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(dir.join("secret.js"), root.join("build/out.js")).unwrap();
+            assert_eq!(
+                vendor_three(Some(&root), "build/out.js").0,
+                404,
+                "symlink out"
+            );
+        }
+        let (status, _, body) = vendor_three(None, "build/three.module.js");
+        assert_eq!(status, 404);
+        assert!(String::from_utf8_lossy(body.bytes()).contains("npm ci"));
+        std::fs::remove_dir_all(&dir).unwrap();
+        // Through the server: traversal in the URL is refused whatever is installed.
+        let url = start(b"SKYSVDMD".to_vec());
+        assert_eq!(get(&url, "/vendor/three/../../Cargo.toml").status, 404);
+        assert_eq!(get(&url, "/vendor/three/../package.json").status, 404);
     }
 
     #[test]
