@@ -3,6 +3,8 @@
 mod bake;
 mod compress;
 mod conformance;
+#[cfg(test)]
+mod fuzz;
 mod http;
 mod progress;
 mod query;
