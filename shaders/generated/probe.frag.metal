@@ -2,7 +2,7 @@
 // and run `cargo run -p skysvd-shaders` (`cargo test -p skysvd-shaders` fails while this is stale).
 // Metal Shading Language 2.0, fragment stage, entry point `main_`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_skyMap_texture → [[texture(0)]]
-//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale, u_horizon} (std140) → [[buffer(0)]]
+//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → [[buffer(0)]]
 //   set 0 binding 3: texture u_directions_texture → [[texture(1)]]
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 

@@ -3,7 +3,7 @@
 // Metal Shading Language 2.0, fragment stage, entry point `main_`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_terms_texture → [[texture(0)]]
 //   set 0 binding 2: texture u_columnScale_texture → [[texture(1)]]
-//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s, u_transform} (std140) → [[buffer(0)]]
+//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s @0, u_transform @16} (std140 byte offsets, 32 bytes) → [[buffer(0)]]
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 // language: metal2.0

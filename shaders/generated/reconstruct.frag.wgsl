@@ -3,7 +3,7 @@
 // WGSL, fragment stage, entry point `main`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_terms_texture → the same @group/@binding
 //   set 0 binding 2: texture u_columnScale_texture → the same @group/@binding
-//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s, u_transform} (std140) → the same @group/@binding
+//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s @0, u_transform @16} (std140 byte offsets, 32 bytes) → the same @group/@binding
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_reconstruct_uniforms {

@@ -2,8 +2,8 @@
 // and run `cargo run -p skysvd-shaders` (`cargo test -p skysvd-shaders` fails while this is stale).
 // Metal Shading Language 2.0, fragment stage, entry point `main_`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_skyMap_texture → [[texture(0)]]
-//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale, u_horizon} (std140) → [[buffer(0)]]
-//   set 0 binding 3: uniform block skysvd_sky_uniforms {u_viewport, u_projection, u_forward, u_right, u_up, u_tanHalf, u_yaw, u_sunBearing, u_sunDirection, u_sunRadiance, u_sunAngularRadius, u_sunLimbU, u_exposure} (std140) → [[buffer(1)]]
+//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → [[buffer(0)]]
+//   set 0 binding 3: uniform block skysvd_sky_uniforms {u_viewport @0, u_projection @16, u_forward @32, u_right @48, u_up @64, u_tanHalf @80, u_yaw @88, u_sunBearing @96, u_sunDirection @112, u_sunRadiance @128, u_sunAngularRadius @140, u_sunLimbU @144, u_exposure @148} (std140 byte offsets, 160 bytes) → [[buffer(1)]]
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 // language: metal2.0

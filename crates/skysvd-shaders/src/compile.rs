@@ -40,10 +40,11 @@ pub struct Resource {
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum ResourceKind {
-    /// A uniform block and its member names.
+    /// A uniform block: its type name, its members' names and byte offsets (std140), its size.
     UniformBlock {
         block: String,
-        members: Vec<String>,
+        members: Vec<(String, u32)>,
+        size_bytes: u32,
     },
     Texture,
     Sampler,
@@ -169,10 +170,14 @@ impl Compiled {
                 let binding = g.binding?;
                 let ty = &self.module.types[g.ty];
                 let kind = match (&g.space, &ty.inner) {
-                    (AddressSpace::Uniform, TypeInner::Struct { members, .. }) => {
+                    (AddressSpace::Uniform, TypeInner::Struct { members, span }) => {
                         ResourceKind::UniformBlock {
                             block: ty.name.clone().unwrap_or_default(),
-                            members: members.iter().filter_map(|m| m.name.clone()).collect(),
+                            members: members
+                                .iter()
+                                .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                                .collect(),
+                            size_bytes: *span,
                         }
                     }
                     (_, TypeInner::Image { .. }) => ResourceKind::Texture,

@@ -334,8 +334,17 @@ fn outputs(c: &Compiled, base: &str) -> Result<Vec<GeneratedFile>, Error> {
             h.push_str(" Resources (GLSL set/binding → here):\n");
             for (r, letter, index) in &slots {
                 let what = match &r.kind {
-                    ResourceKind::UniformBlock { block, members } => {
-                        format!("uniform block {block} {{{}}} (std140)", members.join(", "))
+                    ResourceKind::UniformBlock {
+                        block,
+                        members,
+                        size_bytes,
+                    } => {
+                        let m: Vec<String> =
+                            members.iter().map(|(n, at)| format!("{n} @{at}")).collect();
+                        format!(
+                            "uniform block {block} {{{}}} (std140 byte offsets, {size_bytes} bytes)",
+                            m.join(", ")
+                        )
                     }
                     ResourceKind::Texture => format!("texture {}", r.name),
                     ResourceKind::Sampler => format!("sampler {}", r.name),
