@@ -387,7 +387,7 @@ impl Baker<'_> {
 /// What a bake is, for budget messages.
 pub fn bake_description(a: &TableAxes, channels: usize) -> String {
     format!(
-        "a bake of {} altitudes x {} sun elevations x {}x{} directions x {channels} channels ({:e} entries)",
+        "a bake of {} altitudes x {} sun elevations x {}x{} directions x {channels} channels ({:.3e} entries)",
         a.altitude_count,
         a.sun_elevation_count,
         a.azimuth_count,

@@ -357,7 +357,7 @@ pub fn compress(
     let wanted_terms = settings.terms.unwrap_or(settings.max_terms).max(1);
     crate::budget::check(
         &format!(
-            "compressing a table of {:e} entries with up to {wanted_terms} terms",
+            "compressing a table of {:.3e} entries with up to {wanted_terms} terms",
             crate::budget::table_entries(&table.axes, 3)
         ),
         crate::budget::compress_bytes(&table.axes, wanted_terms),
