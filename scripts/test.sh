@@ -48,5 +48,8 @@ SKYSVD_BIN=target/release/skysvd node --test packages/skysvd-web/test/
 echo "== browser tests"
 SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL="$out/small.skysvd" node --test tests/browser/
 
+echo "== desktop GLSL 3.30 shaders on headless OpenGL (Mesa llvmpipe)"
+bash scripts/test-desktop-shaders.sh
+
 echo "== Python package tests"
 bash scripts/test-python.sh
