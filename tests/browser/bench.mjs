@@ -4,10 +4,10 @@
 //                                [--modes svd,static,raymarch] [--state JSON] [--bench-opts JSON]
 //
 // Measures, in one page and one run, at 1280x720 by default:
-//   (a) svd      — the SVD sky (terrain texture off): CPU bilinear interpolation of s_k / row_scale / sun
-//                  transmittance + auto-exposure estimate, pass 1 (sky-map reconstruction)
-//                  pass 1b (tone-mapped display map), pass 2 (per-pixel lookup) and the
-//                  sun-disc pass; (a+t) is the same with the procedural ground pass on;
+//   (a) svd      — the SVD sky (terrain texture off): CPU bilinear interpolation of s_k / row_scale
+//                  + the auto-exposure key (L98), pass 1 (sky-map reconstruction) and pass 2
+//                  (per pixel: mappings, exact lookup, sun disc, tone curve); (a+t) is the same
+//                  with the procedural ground pass on;
 //   (b) static   — the floor: the same camera and one texture lookup per pixel;
 //   (c) raymarch — the per-pixel ray-marched comparison shader (LUTs built beforehand).
 // Each frame is synchronised with a 1-pixel readPixels (which waits for the GPU).
