@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The whole test suite: Rust unit and integration tests (release profile: the physics is
-# heavy), then the browser tests of the viewer against a small real model in Debian's
-# headless Chromium. Installs what it needs (chromium via apt, playwright-core via npm ci).
+# heavy), the runtime's example, the web package's Node tests, the browser tests of the viewer
+# and the web package in Debian's headless Chromium, the desktop shaders on Mesa, and the Python
+# package in a fresh venv — all against one small real model and its conformance vectors.
+# Installs what it needs (chromium and Mesa via apt, npm ci, pip into venvs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,9 +13,11 @@ if ! command -v chromium >/dev/null 2>&1 && [ ! -x /usr/bin/chromium ]; then
   apt-get update -qq
   apt-get install -y -qq chromium >/dev/null
 fi
-if [ ! -d node_modules/playwright-core ]; then
+# Reinstalled whenever the lock file changed since the last install (a stamp beside it).
+if ! cmp -s package-lock.json node_modules/.skysvd-installed-lock 2>/dev/null; then
   echo "== npm ci"
   npm ci --no-audit --no-fund
+  cp package-lock.json node_modules/.skysvd-installed-lock
 fi
 
 echo "== small model and its conformance vectors (for cargo test and the browser tests)"
