@@ -329,3 +329,62 @@ fn glslang_accepts_the_translations_and_the_original_entries() {
     let _ = std::fs::remove_dir_all(&dir);
     assert!(errors.is_empty(), "{}", errors.join("\n"));
 }
+
+/// (name, location) of an entry point's user inputs (`outputs` false) or outputs (true).
+fn interface(c: &skysvd_shaders::Compiled, outputs: bool) -> Vec<(String, u32)> {
+    let ep = &c.module.entry_points[0];
+    let location = |b: &Option<naga::Binding>| match b {
+        Some(naga::Binding::Location { location, .. }) => Some(*location),
+        _ => None,
+    };
+    if !outputs {
+        return ep
+            .function
+            .arguments
+            .iter()
+            .filter_map(|a| Some((a.name.clone()?, location(&a.binding)?)))
+            .collect();
+    }
+    let Some(result) = &ep.function.result else {
+        return Vec::new();
+    };
+    match &c.module.types[result.ty].inner {
+        naga::TypeInner::Struct { members, .. } => members
+            .iter()
+            .filter_map(|m| Some((m.name.clone()?, location(&m.binding)?)))
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Locations are assigned in declaration order: a vertex stage and the fragment stage of the
+/// same name (ground.vert / ground.frag) must agree on every varying.
+#[test]
+fn varyings_have_the_same_locations_in_both_stages() {
+    let sources = Sources::new(root());
+    let list = entries(&root()).unwrap();
+    let mut pairs = 0;
+    for vert in list.iter().filter(|e| e.file.ends_with(".vert.glsl")) {
+        let frag_file = vert.file.replace(".vert.glsl", ".frag.glsl");
+        let Some(frag) = list.iter().find(|e| e.file == frag_file) else {
+            continue;
+        };
+        let outs = interface(&compile_entry(&sources, vert, &[]).unwrap(), true);
+        let ins = interface(&compile_entry(&sources, frag, &[]).unwrap(), false);
+        for (name, at) in &ins {
+            let there = outs.iter().find(|(n, _)| n == name).map(|(_, l)| *l);
+            assert_eq!(
+                there,
+                Some(*at),
+                "{name}: {} location {at}, {} {there:?}",
+                frag.file,
+                vert.file
+            );
+        }
+        pairs += usize::from(!ins.is_empty());
+    }
+    assert!(
+        pairs >= 1,
+        "no vertex/fragment pair with varyings was checked"
+    );
+}
