@@ -74,14 +74,29 @@ pub fn bake_table(
         config.sampling.max_scattering_order = orders;
     }
     let (azimuths, elevations) = parse_sky_map(&args.sky_map)?;
+    use skysvd::numbers::num;
     for (name, v) in [
+        ("--altitude-min", args.altitude_min),
         ("--altitude-max", args.altitude_max),
         ("--sun-min", args.sun_min),
         ("--sun-max", args.sun_max),
     ] {
         if !v.is_finite() {
-            bail!("{name}: {v} is not a number");
+            bail!("{name}: {} is not a finite number", num(v));
         }
+    }
+    let top = config.top_radius_m - config.bottom_radius_m;
+    if !(0.0 <= args.altitude_min
+        && args.altitude_min < args.altitude_max
+        && args.altitude_max <= top)
+    {
+        bail!(
+            "--altitude-min {} / --altitude-max {}: altitudes must satisfy 0 <= min < max <= {} m (the top of '{}')",
+            num(args.altitude_min),
+            num(args.altitude_max),
+            num(top),
+            config.name
+        );
     }
     if args.sun_min < -20.0 || args.sun_max > 90.0 {
         bail!(

@@ -61,7 +61,10 @@ pub fn parse_max_error(s: &str) -> Result<f64> {
             .with_context(|| format!("--max-error '{s}' is not a number"))?,
     };
     if !(value.is_finite() && value > 0.0) {
-        bail!("--max-error '{s}' must be positive");
+        bail!(
+            "--max-error '{s}' must be a finite positive number (got {})",
+            skysvd::numbers::num(value)
+        );
     }
     Ok(value)
 }
@@ -69,11 +72,12 @@ pub fn parse_max_error(s: &str) -> Result<f64> {
 pub fn run(args: CompressArgs) -> Result<()> {
     let start = Instant::now();
     // Everything refusable is refused before the compression writes anything.
+    let max_code_error = parse_max_error(&args.max_error)?;
     skysvd::budget::check_offgrid(args.offgrid_skies, args.offgrid_directions)?;
     let table = SkyTable::load(&args.table)?;
     check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
     let settings = CompressSettings {
-        max_code_error: parse_max_error(&args.max_error)?,
+        max_code_error,
         terms: args.terms,
         precision: Precision::parse(&args.precision)?,
         transform: Transform::parse(&args.transform)?,

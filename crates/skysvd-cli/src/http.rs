@@ -108,11 +108,8 @@ pub fn parse_request(head: &[u8]) -> std::result::Result<Request, Refusal> {
         }
         let value = value.trim_matches([' ', '\t']);
         match name.to_ascii_lowercase().as_str() {
-            "host" => {
-                if host.replace(value.to_string()).is_some() {
-                    return Err(refuse(400, "more than one Host header"));
-                }
-            }
+            "host" if host.is_some() => return Err(refuse(400, "more than one Host header")),
+            "host" => host = Some(value.to_string()),
             "connection" => {
                 for token in value.split(',').map(|t| t.trim().to_ascii_lowercase()) {
                     close |= token == "close";

@@ -106,7 +106,13 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if !(-90.0..=90.0).contains(&args.sun_elevation) {
         bail!(
             "--sun-elevation {} is outside -90..=90 degrees",
-            args.sun_elevation
+            skysvd::numbers::num(args.sun_elevation)
+        );
+    }
+    if !(args.fov > 0.0 && args.fov < 360.0) {
+        bail!(
+            "--fov {} must lie in (0, 360) degrees",
+            skysvd::numbers::num(args.fov)
         );
     }
     // A cube map is six 90° views at the face size --width (docs/rendering.md).

@@ -1089,6 +1089,36 @@ fn messages_print_numbers_readably() {
         format!("\u{feff}{}", row("0,30,0,10")).as_bytes(),
     );
     assert_eq!(String::from_utf8(out.stdout).unwrap().lines().count(), 2);
+    // Flags with absurd numbers: short messages naming the value.
+    for (args, needle) in [
+        (
+            vec!["bake", "-q", "--altitude-max", "1e308", "-o", "x"],
+            "--altitude-max 1e308",
+        ),
+        (
+            vec![
+                "render",
+                "m",
+                "-q",
+                "--sun-elevation",
+                "1e308",
+                "-o",
+                "x.png",
+            ],
+            "--sun-elevation 1e308",
+        ),
+        (
+            vec!["render", "m", "-q", "--fov", "1e308", "-o", "x.png"],
+            "--fov 1e308",
+        ),
+        (
+            vec!["compress", "t", "--max-error", "1e308/1e-308"],
+            "got infinity",
+        ),
+    ] {
+        let e = fails(&args, b"", needle);
+        assert!(e.len() < 200, "{e}");
+    }
     // Usage errors exit 2 (as documented in docs/cli.md); every other error exits 1.
     let out = run(&["query", "--no-such-flag"], b"");
     assert_eq!(out.status.code(), Some(2));

@@ -130,6 +130,8 @@ fn get(addr: &str, method: &str, path: &str, host: &str) -> std::io::Result<Repl
 }
 
 /// Raises this process's soft descriptor limit toward `want` (the test holds 1 000+ sockets).
+// rlim_t is u64 on Linux, not everywhere: the casts are for the other platforms.
+#[allow(clippy::unnecessary_cast)]
 fn raise_descriptor_limit(want: u64) -> u64 {
     #[cfg(unix)]
     unsafe {
