@@ -10,7 +10,8 @@ use std::io::{BufRead, Write};
 
 #[derive(clap::Args)]
 pub struct QueryArgs {
-    /// Input CSV (header altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg); `-` or none reads stdin.
+    /// Input CSV (header altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg, and
+    /// optionally ,distance_m for aerial perspective); `-` or none reads stdin.
     input: Option<String>,
     /// A preset (earth, paper, rayleigh) or an atmosphere TOML file.
     #[arg(long, default_value = "earth")]
@@ -32,6 +33,10 @@ pub struct QueryArgs {
 
 const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg";
 
+/// The optional fifth column: the length of the view-ray segment, m (aerial perspective); an
+/// empty field is the whole ray.
+const DISTANCE_COLUMN: &str = "distance_m";
+
 /// Longest input line, bytes: a longer one (or a stream without newlines, /dev/zero) is an
 /// error, so memory stays bounded whatever the input.
 pub const MAX_LINE_BYTES: usize = 4096;
@@ -39,28 +44,44 @@ pub const MAX_LINE_BYTES: usize = 4096;
 /// Rows read, solved and written at a time: memory is bounded by one chunk, not the input.
 const CHUNK_ROWS: usize = 4096;
 
-/// One input row: its line number, its four fields as written (echoed to the output) and the
-/// view they describe.
+/// One input row: its line number, its fields as written (echoed to the output), the view
+/// they describe and, with a distance column, the segment's length (`None`: the whole ray).
 pub struct Row {
     pub line: usize,
-    pub fields: [String; 4],
+    pub fields: Vec<String>,
     pub view: View,
+    pub distance_m: Option<f64>,
 }
 
-/// Parses one data line (1-based `line` for messages); `None` for a blank line.
-pub fn parse_line(line: usize, text: &str) -> Result<Option<Row>> {
+/// Parses one data line (1-based `line` for messages) of a file with or without the distance
+/// column; `None` for a blank line.
+pub fn parse_line(line: usize, text: &str, with_distance: bool) -> Result<Option<Row>> {
     if text.trim().is_empty() {
         return Ok(None);
     }
     let fields: Vec<&str> = text.split(',').map(str::trim).collect();
-    if fields.len() != 4 {
+    let expected = 4 + usize::from(with_distance);
+    if fields.len() != expected {
         bail!(
-            "line {line}: expected 4 comma-separated values, found {}",
+            "line {line}: expected {expected} comma-separated values, found {}",
             fields.len()
         );
     }
+    let distance_m = match fields.get(4) {
+        None | Some(&"") => None,
+        Some(f) => {
+            let shown: String = f.chars().take(40).collect();
+            let d = f.parse::<f64>().ok().with_context(|| {
+                format!("line {line}: column {DISTANCE_COLUMN} ('{shown}') is not a number")
+            })?;
+            if !(d.is_finite() && d >= 0.0) {
+                bail!("line {line}: column {DISTANCE_COLUMN} ('{shown}') must be a finite distance >= 0 m (empty: the whole ray)");
+            }
+            Some(d)
+        }
+    };
     let mut v = [0.0; 4];
-    for (k, f) in fields.iter().enumerate() {
+    for (k, f) in fields.iter().take(4).enumerate() {
         let column = HEADER.split(',').nth(k).unwrap_or("?");
         let shown: String = f.chars().take(40).collect();
         let x = f
@@ -74,7 +95,8 @@ pub fn parse_line(line: usize, text: &str) -> Result<Option<Row>> {
     }
     Ok(Some(Row {
         line,
-        fields: [0, 1, 2, 3].map(|k| fields[k].to_string()),
+        fields: fields.iter().map(|f| f.to_string()).collect(),
+        distance_m,
         view: View {
             altitude_m: v[0],
             sun_elevation_rad: v[1].to_radians(),
@@ -85,17 +107,21 @@ pub fn parse_line(line: usize, text: &str) -> Result<Option<Row>> {
     }))
 }
 
-/// Checks a header line (a UTF-8 byte-order mark and spaces are allowed).
-pub fn check_header(line: usize, text: &str) -> Result<()> {
+/// Checks a header line (a UTF-8 byte-order mark and spaces are allowed): whether it has the
+/// distance column.
+pub fn check_header(line: usize, text: &str) -> Result<bool> {
     let h = text.trim_start_matches('\u{feff}').trim().replace(' ', "");
-    if h != HEADER {
-        let shown: String = text.chars().take(80).collect();
-        bail!(
-            "line {line}: expected the header '{HEADER}', found '{}'",
-            shown.trim()
-        );
+    if h == HEADER {
+        return Ok(false);
     }
-    Ok(())
+    if h == format!("{HEADER},{DISTANCE_COLUMN}") {
+        return Ok(true);
+    }
+    let shown: String = text.chars().take(80).collect();
+    bail!(
+        "line {line}: expected the header '{HEADER}' (optionally ',{DISTANCE_COLUMN}'), found '{}'",
+        shown.trim()
+    );
 }
 
 /// A CSV input read line by line in bounded memory.
@@ -103,6 +129,8 @@ pub struct CsvReader<R: BufRead> {
     input: R,
     line: usize,
     buf: Vec<u8>,
+    /// Whether the header has the distance column.
+    pub with_distance: bool,
 }
 
 impl<R: BufRead> CsvReader<R> {
@@ -112,13 +140,14 @@ impl<R: BufRead> CsvReader<R> {
             input,
             line: 0,
             buf: Vec::new(),
+            with_distance: false,
         };
         loop {
             match r.next_line()? {
                 None => bail!("the input is empty: expected the header '{HEADER}'"),
                 Some(t) if t.trim().trim_start_matches('\u{feff}').is_empty() => continue,
                 Some(t) => {
-                    check_header(r.line, &t)?;
+                    r.with_distance = check_header(r.line, &t)?;
                     return Ok(r);
                 }
             }
@@ -172,7 +201,7 @@ impl<R: BufRead> CsvReader<R> {
         let mut rows = Vec::with_capacity(max.min(CHUNK_ROWS));
         while rows.len() < max {
             let Some(text) = self.next_line()? else { break };
-            if let Some(row) = parse_line(self.line, &text)? {
+            if let Some(row) = parse_line(self.line, &text, self.with_distance)? {
                 rows.push(row);
             }
         }
@@ -220,6 +249,9 @@ pub fn run(args: QueryArgs) -> Result<()> {
             prevalidate(input, &|_| Ok(()))?;
         }
         let mut reader = CsvReader::new(open_input(input)?)?;
+        if reader.with_distance {
+            bail!("the input has a {DISTANCE_COLUMN} column: a model holds no aerial perspective yet, so segments need the physical reference (drop --model)");
+        }
         return query_model(&model, &mut reader);
     }
     let mut config = AtmosphereConfig::load(&args.atmosphere)?;
@@ -276,27 +308,29 @@ pub fn run(args: QueryArgs) -> Result<()> {
     bars.finish();
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    match &args.wavelengths {
-        Some(wl) => {
-            let cols: Vec<String> = wl
-                .iter()
-                .map(|w| format!("radiance_{}", format_nm(*w)))
-                .collect();
-            writeln!(out, "{HEADER},{}", cols.join(","))?;
-        }
-        None => writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?,
-    }
+    let segments = reader.with_distance;
+    writeln!(
+        out,
+        "{}",
+        output_header(segments, args.wavelengths.as_deref())
+    )?;
     let mut rows = first;
     while !rows.is_empty() {
         rows.iter().try_for_each(check)?;
-        let results: Vec<Vec<f64>> = rows
+        // (spectral radiance, spectral transmittance of the segment; empty without distances).
+        let results: Vec<(Vec<f64>, Vec<f64>)> = rows
             .par_iter()
             .map_init(Scratch::default, |scratch, row| {
-                engine.spectral_radiance(&row.view, scratch)
+                if segments {
+                    let d = row.distance_m.unwrap_or(f64::INFINITY);
+                    engine.spectral_segment(&row.view, d, scratch)
+                } else {
+                    Ok((engine.spectral_radiance(&row.view, scratch)?, vec![]))
+                }
             })
             .collect::<skysvd::Result<_>>()?;
-        for (row, spectrum) in rows.iter().zip(&results) {
-            let values: Vec<f64> = if args.wavelengths.is_some() {
+        for (row, (spectrum, transmittance)) in rows.iter().zip(&results) {
+            let mut values: Vec<f64> = if args.wavelengths.is_some() {
                 wavelength_index.iter().map(|&i| spectrum[i]).collect()
             } else {
                 let c = engine.colour(spectrum);
@@ -307,12 +341,46 @@ pub fn run(args: QueryArgs) -> Result<()> {
                     c.luminance_cd_m2,
                 ]
             };
+            if segments {
+                if args.wavelengths.is_some() {
+                    values.extend(wavelength_index.iter().map(|&i| transmittance[i]));
+                } else {
+                    values.extend(engine.rgb_transmittance(transmittance));
+                }
+            }
             write_row(&mut out, row, &values)?;
         }
         rows = reader.chunk(CHUNK_ROWS)?;
     }
     out.flush()?;
     Ok(())
+}
+
+/// The output's header: the input columns, then radiance (colour or per wavelength), then with
+/// segments their transmittance (per channel or per wavelength).
+fn output_header(segments: bool, wavelengths: Option<&[f64]>) -> String {
+    let mut cols = vec![HEADER.to_string()];
+    if segments {
+        cols.push(DISTANCE_COLUMN.into());
+    }
+    match wavelengths {
+        Some(wl) => {
+            cols.extend(wl.iter().map(|w| format!("radiance_{}", format_nm(*w))));
+            if segments {
+                cols.extend(
+                    wl.iter()
+                        .map(|w| format!("transmittance_{}", format_nm(*w))),
+                );
+            }
+        }
+        None => {
+            cols.push("r,g,b,luminance_cd_m2".into());
+            if segments {
+                cols.push("transmittance_r,transmittance_g,transmittance_b".into());
+            }
+        }
+    }
+    cols.join(",")
 }
 
 /// Writes one output row; a non-finite value is an error naming the line, never "NaN" in CSV.
@@ -344,7 +412,7 @@ fn query_model<R: BufRead>(
     loop {
         let rows = reader.chunk(CHUNK_ROWS)?;
         if !header_written {
-            writeln!(out, "{HEADER},r,g,b,luminance_cd_m2")?;
+            writeln!(out, "{}", output_header(false, None))?;
             header_written = true;
         }
         if rows.is_empty() {

@@ -250,3 +250,64 @@ fn tiny_pipeline_end_to_end() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn query_answers_segments_with_their_transmittance() {
+    // Aerial perspective rows: in-scatter over the first distance_m metres, then the segment's
+    // transmittance; an empty distance is the whole ray, and it matches the plain query.
+    let header = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,distance_m\n";
+    let rows = "0,30,0,10,0\n0,30,0,10,1000\n0,30,0,10,100000\n0,30,0,10,\n";
+    let out = skysvd(
+        &["query", "-q", "--atmosphere", "rayleigh"],
+        &format!("{header}{rows}"),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,distance_m,r,g,b,luminance_cd_m2,transmittance_r,transmittance_g,transmittance_b"
+    );
+    let values: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').skip(5).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(values[0], vec![0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
+    for c in 0..3 {
+        // In-scatter grows and transmittance falls with distance; blue is scattered most.
+        assert!(values[1][c] < values[2][c] && values[2][c] <= values[3][c]);
+        assert!(values[1][4 + c] > values[2][4 + c] && values[2][4 + c] >= values[3][4 + c]);
+    }
+    assert!(
+        values[2][6] < values[2][4],
+        "blue must be dimmed more than red"
+    );
+    let whole = skysvd(
+        &["query", "-q", "--atmosphere", "rayleigh"],
+        &format!("{HEADER}0,30,0,10\n"),
+    );
+    let whole: Vec<f64> = String::from_utf8(whole.stdout)
+        .unwrap()
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .skip(4)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(whole, values[3][..4].to_vec());
+    // Bad distances and a model (which holds no aerial perspective yet) are refused.
+    fails_with(
+        &["query", "-q", "--atmosphere", "rayleigh"],
+        &format!("{header}0,30,0,10,-1\n"),
+        "distance_m",
+    );
+    fails_with(
+        &["query", "-q", "--atmosphere", "rayleigh"],
+        &format!("{header}0,30,0,10\n"),
+        "expected 5",
+    );
+}
