@@ -68,7 +68,7 @@ async function main() {
   renderer.shadowMap.enabled = shadows;
 
   const scene = new THREE.Scene();
-  const camera = new THREE.PerspectiveCamera(50, 1, 0.1, 5000);
+  const camera = new THREE.PerspectiveCamera(50, 1, 0.1, 20000);
   camera.position.set(0, 1.7, 0);
 
   const sky = new SkySVD(model, { renderer });
@@ -82,8 +82,9 @@ async function main() {
   const probe = new THREE.LightProbe();
   scene.add(probe);
 
-  // Ground and objects, placed by compass bearing and distance from the camera (m).
-  const ground = new THREE.Mesh(new THREE.CircleGeometry(400, 64), new THREE.MeshStandardMaterial({ color: new THREE.Color(0.12, 0.14, 0.09), roughness: 1 }));
+  // Ground (a 4 km disc: its edge lies 0.02 deg below the horizon) and objects, placed by
+  // compass bearing and distance from the camera (m).
+  const ground = new THREE.Mesh(new THREE.CircleGeometry(4000, 128), new THREE.MeshStandardMaterial({ color: new THREE.Color(0.12, 0.14, 0.09), roughness: 1 }));
   ground.rotation.x = -Math.PI / 2;
   ground.receiveShadow = true;
   scene.add(ground);
