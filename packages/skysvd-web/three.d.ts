@@ -3,7 +3,7 @@
 // Axes: three.js frame X east, Y up, Z south; skysvd's [east, north, up] = (X, -Z, Y).
 
 import type { BufferGeometry, DirectionalLight, Mesh, ShaderMaterial, SphericalHarmonics3, Texture, Vector3, WebGLRenderer } from 'three';
-import type { SkyModel, RGB, Vec3 } from './index';
+import type { SkyModel, RGB, Vec3 } from './index.js';
 
 export interface SkySVDOptions {
   /** Needed for reconstruction 'gpu'. */
