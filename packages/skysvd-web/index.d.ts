@@ -122,6 +122,23 @@ export interface Frame {
   viewport?: [number, number, number, number];
   /** Default null (the canvas). */
   framebuffer?: WebGLFramebuffer | null;
+  /** How to draw this frame; default the renderer's `path`. */
+  path?: RenderPath;
+}
+
+/**
+ * 'exact': the conformance-tested lookup, sun disc and tone curve per pixel. 'display-map':
+ * the displayed sky resampled into a small map when the viewpoint or exposure changes, one
+ * filtered fetch per pixel, the exact pass around the sun (perspective frames; equirectangular
+ * ones are drawn exactly).
+ */
+export type RenderPath = 'exact' | 'display-map';
+
+export interface SkyRendererOptions {
+  /** Default 'exact'. */
+  path?: RenderPath;
+  /** [columns, rows] of the display map (rows even); default 2 (Z - 1) + 1 x max(256, 4 E). */
+  displayMapSize?: [number, number];
 }
 
 export interface ViewState {
@@ -139,8 +156,12 @@ export interface SamplerValue {
 }
 
 export declare class SkyRenderer {
-  constructor(gl: WebGL2RenderingContext);
+  constructor(gl: WebGL2RenderingContext, options?: SkyRendererOptions);
   readonly gl: WebGL2RenderingContext;
+  /** How render() draws (a frame's `path` overrides it). */
+  path: RenderPath;
+  /** The 'display-map' path's map (sRGB, RGBA8) once drawn, else null. */
+  readonly displayMapTexture: WebGLTexture | null;
   /** Format of the reconstructed sky map. */
   readonly targetFormat: 'RGBA32F' | 'RGBA16F';
   /** The reconstructed map (columns x rows, radiance / rowScale) after update()/render(). */
@@ -157,6 +178,8 @@ export declare class SkyRenderer {
   /** GPU lookup at [relative azimuth, elevation] pairs (rad): [r, g, b] per pair. */
   probe(altitude_m: number, sun_elevation_deg: number, directions_rad: ArrayLike<number>): Float32Array;
   readSkyMap(altitude_m: number, sun_elevation_deg: number): { rows: number; cols: number; rowScale: number; texels: Float32Array };
+  /** The rectangle (normalised device coordinates: centre x, y, half width, half height) the 'display-map' path redraws exactly around the sun, or null. */
+  sunQuad(uniforms: Record<string, number | number[] | SamplerValue>): [number, number, number, number] | null;
 }
 
 /** The GLSL of shaders/ (GLSL ES 3.00 entries with includes resolved, and the libraries). */
@@ -165,8 +188,12 @@ export declare const shaders: {
   readonly RECONSTRUCT_FRAG: string;
   readonly SKY_FRAG: string;
   readonly PROBE_FRAG: string;
+  readonly DISPLAY_MAP_FRAG: string;
+  readonly SKY_FAST_FRAG: string;
+  readonly SUN_QUAD_VERT: string;
   readonly SKYSVD_COMMON: string;
   readonly SKYSVD_RECONSTRUCT: string;
   readonly SKYSVD_LOOKUP: string;
   readonly SKYSVD_SKY: string;
+  readonly SKYSVD_DISPLAY_MAP: string;
 };

@@ -4,10 +4,15 @@
 //                                [--modes svd,static,raymarch] [--state JSON] [--bench-opts JSON]
 //
 // Measures, in one page and one run, at 1280x720 by default:
-//   (a) svd      — the SVD sky (terrain texture off): CPU bilinear interpolation of s_k / row_scale
-//                  + the auto-exposure key (L98), pass 1 (sky-map reconstruction) and pass 2
-//                  (per pixel: mappings, exact lookup, sun disc, tone curve); (a+t) is the same
-//                  with the procedural ground pass on;
+//   (a) svd      — the SVD sky (terrain texture off), with the viewer's default sky path
+//                  ('display-map'): CPU bilinear interpolation of s_k / row_scale + the
+//                  auto-exposure key (L98), pass 1 (sky-map reconstruction), pass 1b (the
+//                  display map: exact lookup, exposure, tone curve and sRGB at each of its
+//                  texels) and pass 2 (per pixel: ray, mapping, one filtered fetch), then the
+//                  exact pass over a small rectangle around the sun's disc; the sun moves by
+//                  0.001 deg a frame, so passes 1 and 1b run every frame. (a+t) is the same
+//                  with the procedural ground pass on. --bench-opts '{"path":"exact"}' times
+//                  the exact path instead (the lookup, sun disc and tone curve per pixel);
 //   (b) static   — the floor: the same camera and one texture lookup per pixel;
 //   (c) raymarch — the per-pixel ray-marched comparison shader (LUTs built beforehand).
 // Each frame is synchronised with a 1-pixel readPixels (which waits for the GPU).
@@ -72,11 +77,12 @@ try {
   const ratiosExtra = {};
   const row = (name, st) => `| ${name.padEnd(36)} | ${st.median_ms.toFixed(2).padStart(9)} | ${st.mean_ms.toFixed(2).padStart(9)} | ${st.min_ms.toFixed(2).padStart(9)} | ${String(st.frames).padStart(6)} |`;
   console.log(`skysvd viewer benchmark — ${width}x${height}, ${renderer}`);
-  console.log(`model: L=${info.model.terms}, ${info.model.bytes} bytes, sky map ${info.model.sky_map.join('x')}; server: ${server.kind}; float target ${info.info.target_format}`);
+  const skyPath = benchOpts.path || info.info.sky_path;
+  console.log(`model: L=${info.model.terms}, ${info.model.bytes} bytes, sky map ${info.model.sky_map.join('x')}; server: ${server.kind}; float target ${info.info.target_format}; sky path ${skyPath}`);
   console.log('');
   console.log('| renderer                             | median ms |   mean ms |    min ms | frames |');
   console.log('|--------------------------------------|-----------|-----------|-----------|--------|');
-  console.log(row('(a) SVD sky (CPU interp + 2 passes)', summary.svd));
+  console.log(row(`(a) SVD sky, ${skyPath}`, summary.svd));
   if (abt) console.log(row('(a+t) SVD sky + terrain ground pass', summary.svd_terrain));
   console.log(row('(b) static texture sky (floor)', summary.static));
   console.log(row('(c) ray-marched (Hillaire-style)', summary.raymarch));
@@ -92,7 +98,7 @@ try {
   console.log(`(c)/(a) = ${(c / aForC).toFixed(2)} (ratio of medians, (a) from the same run), ${pairCA.toFixed(2)} (median of per-frame ratios)   target >= 10`);
   const ratios = { a_over_b: a / b, a_over_b_paired: pairAB, c_over_a: c / aForC, c_over_a_paired: pairCA, ...ratiosExtra };
   if (jsonOut) {
-    writeFileSync(jsonOut, JSON.stringify({ width, height, renderer, model: info.model && { terms: info.model.terms, bytes: info.model.bytes }, summary, ratios }, null, 2));
+    writeFileSync(jsonOut, JSON.stringify({ width, height, renderer, sky_path: skyPath, model: info.model && { terms: info.model.terms, bytes: info.model.bytes }, summary, ratios }, null, 2));
   }
 } finally {
   await browser.close();

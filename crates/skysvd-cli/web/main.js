@@ -320,12 +320,13 @@ function loadBytes(buffer, name) {
 
 /**
  * The state given in the page's URL: ?altitude_m=…&sun_elevation_deg=…&sun_azimuth_deg=…&yaw_deg=…
- * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&size=WxH (canvas pixels).
+ * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&size=WxH (canvas pixels);
+ * sky=exact draws every pixel with the exact lookup instead of the display map (start()).
  */
 function urlState() {
   const out = {};
   for (const [k, v] of params) {
-    if (k === 'model' || k === 'nowebgl2') continue;
+    if (k === 'model' || k === 'nowebgl2' || k === 'sky') continue;
     if (k === 'size') {
       const m = /^(\d+)x(\d+)$/.exec(v);
       if (!m) throw new Error(`size must be WIDTHxHEIGHT, got ${JSON.stringify(v)}`);
@@ -353,6 +354,9 @@ async function start() {
   }
   try {
     renderer = new ViewerRenderer(canvas);
+    // The package's fast path (a display map per frame, the exact pass around the sun) unless
+    // ?sky=exact: the same picture within a code (tests/browser/display_map.test.mjs).
+    renderer.sky.path = params.get('sky') || 'display-map';
   } catch (e) {
     showError(e.message.startsWith('WebGL2 is not available') ? 'WebGL2 is not available' : 'Could not initialise WebGL2', e.message);
     return;
@@ -398,7 +402,7 @@ window.skysvd = {
     return model && { terms: model.info.terms, bytes: model.info.bytes, header: model.info.header, altitudes: model.info.altitude.count, sun_elevations: model.info.sun_elevation.count, sky_map: [model.info.sky_map.cols, model.info.sky_map.rows] };
   },
   get info() {
-    return renderer && { target_format: renderer.targetFormat.name, timer_query: !!renderer.timerExt, canvas: [canvas.width, canvas.height], exposure: { ...lastExposure }, frame_ms: frameMs };
+    return renderer && { target_format: renderer.targetFormat.name, sky_path: renderer.sky.path, timer_query: !!renderer.timerExt, canvas: [canvas.width, canvas.height], exposure: { ...lastExposure }, frame_ms: frameMs };
   },
   setState(p) { applyState(p); return { ...state }; },
   /** Render synchronously (auto exposure snaps to its target). */
@@ -438,43 +442,55 @@ window.skysvd = {
    * frame (so load drift on a shared machine hits all alike); each frame is synchronised by
    * a 1-pixel readPixels. 'svd' includes the per-frame CPU work (s_k / row_scale / sun
    * interpolation at a moving sun, the auto-exposure key) and both passes.
-   * opts: {cpu: false} to leave the CPU work and pass 1 out (the sky pass alone), for a breakdown.
+   * opts: {cpu: false} to leave the CPU work and pass 1 out (the sky pass alone), for a breakdown;
+   * {path: 'exact' | 'display-map'} to time that sky path (default the page's).
    */
   bench(modes = ['svd'], frames = 30, warmup = 3, opts = {}) {
     if (typeof modes === 'string') modes = [modes];
     const cpu = opts.cpu !== false;
-    resizeCanvas();
-    if (modes.includes('raymarch')) renderer.ensureRaymarch();
-    const base = state.sun_elevation_deg;
-    const times = Object.fromEntries(modes.map((m) => [m, []]));
-    let f = frameParams(0, true);
-    for (let i = 0; i < warmup + frames; i++) {
-      for (const mode of modes) {
-        const t0 = performance.now();
-        if (mode === 'svd' && cpu) {
-          state.sun_elevation_deg = base + 0.001 * (i % 10);
-          f = frameParams(0, false);
-        }
-        renderer.render({ ...f, mode, timing: false });
-        renderer.sync();
-        const dt = performance.now() - t0;
-        if (i >= warmup) times[mode].push(dt);
-      }
+    const pagePath = renderer.sky.path;
+    if (opts.path !== undefined) renderer.sky.path = opts.path;
+    try {
+      return benchFrames(modes, frames, warmup, cpu);
+    } finally {
+      renderer.sky.path = pagePath;
     }
-    state.sun_elevation_deg = base;
-    const out = {};
-    for (const [mode, t] of Object.entries(times)) {
-      const sorted = [...t].sort((a, b) => a - b);
-      out[mode] = {
-        frames: t.length,
-        mean_ms: t.reduce((a, b) => a + b, 0) / t.length,
-        median_ms: sorted[sorted.length >> 1],
-        min_ms: sorted[0],
-        times_ms: t,
-      };
-    }
-    return { width: canvas.width, height: canvas.height, results: out };
   },
 };
+
+function benchFrames(modes, frames, warmup, cpu) {
+  // Frame loop of bench() (same page state), timings per mode.
+  resizeCanvas();
+  if (modes.includes('raymarch')) renderer.ensureRaymarch();
+  const base = state.sun_elevation_deg;
+  const times = Object.fromEntries(modes.map((m) => [m, []]));
+  let f = frameParams(0, true);
+  for (let i = 0; i < warmup + frames; i++) {
+    for (const mode of modes) {
+      const t0 = performance.now();
+      if (mode === 'svd' && cpu) {
+        state.sun_elevation_deg = base + 0.001 * (i % 10);
+        f = frameParams(0, false);
+      }
+      renderer.render({ ...f, mode, timing: false });
+      renderer.sync();
+      const dt = performance.now() - t0;
+      if (i >= warmup) times[mode].push(dt);
+    }
+  }
+  state.sun_elevation_deg = base;
+  const out = {};
+  for (const [mode, t] of Object.entries(times)) {
+    const sorted = [...t].sort((a, b) => a - b);
+    out[mode] = {
+      frames: t.length,
+      mean_ms: t.reduce((a, b) => a + b, 0) / t.length,
+      median_ms: sorted[sorted.length >> 1],
+      min_ms: sorted[0],
+      times_ms: t,
+    };
+  }
+  return { width: canvas.width, height: canvas.height, results: out };
+}
 
 start().catch((e) => showError('Unexpected error', e && e.stack ? e.stack : String(e)));

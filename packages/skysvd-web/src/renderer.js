@@ -13,6 +13,17 @@
 // limb-darkened sun disc above the horizon, exposure, 1 - e^-x, sRGB. Pass 1 runs only when
 // the altitude or sun elevation changes. The reconstructed texture, its uniforms and the GLSL
 // libraries are public so another renderer (a three.js ShaderMaterial, say) can draw with them.
+//
+// Two ways to draw pass 2 (option `path`, default 'exact'):
+//   'exact'       — the above for every pixel (what the conformance tests check);
+//   'display-map' — pass 1b (display_map.frag.glsl) draws the displayed sky (exposure, tone
+//                   curve, sRGB: the exact pass's values) into a small 8-bit map over (relative
+//                   azimuth, elevation) when the viewpoint or the exposure changes; pass 2
+//                   (sky_fast.frag.glsl) is then a ray and one filtered fetch per pixel, and the
+//                   exact pass redraws only a small rectangle around the sun's disc
+//                   (sun_quad.vert.glsl). Perspective only: equirectangular frames take 'exact'.
+//                   The cost of a plain texture sky; within a code or two of 'exact'
+//                   (tests/browser/display_map.test.mjs).
 
 import * as SH from './shaders.generated.js';
 import { exposureFromEv100 } from './display.js';
@@ -138,15 +149,50 @@ function rgba(rgb) {
   return out;
 }
 
+/** The ways of drawing pass 2 (see the top of this file). */
+export const RENDER_PATHS = Object.freeze(['exact', 'display-map']);
+
+function checkPath(path) {
+  if (!RENDER_PATHS.includes(path)) throw new RendererError(`path must be one of ${RENDER_PATHS.map((p) => `'${p}'`).join(', ')}, got ${JSON.stringify(path)}`);
+  return path;
+}
+
+/**
+ * Display-map size [columns, rows] for a sky map of Z columns x E rows: 2 display columns per
+ * sky-map column in the same azimuth mapping (the sky map's knots are display texels), and 4
+ * rows per sky-map row on each side of the horizon, at least 128 a side (the rows crowd at the
+ * horizon, where the sky changes fastest); within the texture size limit. 127 x 256 on the
+ * 64 x 64 default model. Measured against the exact path (tests/browser/display_map.test.mjs,
+ * 480 x 270): 1 column per sky-map column gives the same errors; 64 rows a side up to 6 codes
+ * (128: 4) on the thin horizon line of the 32 x 32 test model at a low sun.
+ */
+export function displayMapSize(Z, E, maxSize = 4096) {
+  const cols = Math.min(2 * (Z - 1) + 1, maxSize);
+  const half = Math.min(Math.max(128, 4 * Math.ceil(E / 2)), Math.floor(maxSize / 2));
+  return [cols, 2 * half];
+}
+
 export class SkyRenderer {
   /**
    * @param {WebGL2RenderingContext} gl any WebGL2 context (canvas or offscreen).
    * Needs float render targets: EXT_color_buffer_float (RGBA32F), else
    * EXT_color_buffer_half_float (RGBA16F).
+   * @param {object} [options] {path: 'exact' (default) | 'display-map' (see the top of this
+   *   file), displayMapSize: [columns, rows] (rows even; default displayMapSize() of the model)}.
    */
-  constructor(gl) {
+  constructor(gl, options = {}) {
     if (!gl || typeof gl.texImage3D !== 'function') throw new RendererError('SkyRenderer needs a WebGL2 context');
     this.gl = gl;
+    this._path = checkPath(options.path === undefined ? 'exact' : options.path);
+    if (options.displayMapSize !== undefined) {
+      const [w, h] = options.displayMapSize;
+      if (!(Number.isInteger(w) && Number.isInteger(h) && w >= 2 && h >= 4 && h % 2 === 0)) {
+        throw new RendererError(`displayMapSize must be [columns >= 2, rows >= 4 and even], got ${JSON.stringify(options.displayMapSize)}`);
+      }
+    }
+    this._displayMapOption = options.displayMapSize;
+    this.fast = null;
+    this.displayMap = null;
     const full = gl.getExtension('EXT_color_buffer_float');
     const half = gl.getExtension('EXT_color_buffer_half_float');
     const formats = [];
@@ -162,6 +208,15 @@ export class SkyRenderer {
     this.model = null;
     this.key = null;
     this.view = null;
+  }
+
+  /** How render() draws pass 2: 'exact' or 'display-map' (a frame's `path` overrides it). */
+  get path() {
+    return this._path;
+  }
+
+  set path(value) {
+    this._path = checkPath(value);
   }
 
   /** 'RGBA32F' or 'RGBA16F': the format of the reconstructed sky map. */
@@ -239,6 +294,7 @@ export class SkyRenderer {
 
   disposeModel() {
     const gl = this.gl;
+    this._disposeDisplayMap();
     if (!this.gpu) return;
     gl.deleteProgram(this.gpu.program.program);
     gl.deleteTexture(this.gpu.terms);
@@ -255,12 +311,30 @@ export class SkyRenderer {
     const gl = this.gl;
     gl.deleteProgram(this.skyProgram.program);
     if (this.probeProgram) gl.deleteProgram(this.probeProgram.program);
+    if (this.fast) {
+      gl.deleteProgram(this.fast.displayMapProgram.program);
+      gl.deleteProgram(this.fast.skyProgram.program);
+      gl.deleteProgram(this.fast.sunProgram.program);
+      this.fast = null;
+    }
     gl.deleteVertexArray(this.vao);
+  }
+
+  _disposeDisplayMap() {
+    if (!this.displayMap) return;
+    this.gl.deleteTexture(this.displayMap.texture);
+    this.gl.deleteFramebuffer(this.displayMap.framebuffer);
+    this.displayMap = null;
   }
 
   /** The reconstructed sky-map texture (columns x rows; radiance / rowScale), after update(). */
   get skyMapTexture() {
     return this.gpu ? this.gpu.skyMap.texture : null;
+  }
+
+  /** The display map of the 'display-map' path (columns x rows, sRGB, RGBA8), once drawn; else null. */
+  get displayMapTexture() {
+    return this.displayMap ? this.displayMap.texture : null;
   }
 
   /**
@@ -363,12 +437,18 @@ export class SkyRenderer {
    * Draws the sky into `frame.framebuffer` (null: the canvas) over `frame.viewport`
    * ([x, y, w, h], default the drawing buffer). frame: {altitude_m, sun_elevation_deg,
    * sun_azimuth_deg, yaw_deg, pitch_deg, fov_deg (horizontal), projection ('perspective' |
-   * 'equirect'), exposure ('auto' | {ev100} | {scale} | number), sun (false: no disc)}.
+   * 'equirect'), exposure ('auto' | {ev100} | {scale} | number), sun (false: no disc), path
+   * ('exact' | 'display-map'; default this.path)}.
    * Returns {exposure (the multiplier used), rowScale, horizon_rad, l98()}.
    */
   render(frame) {
     const gl = this.gl;
+    const path = frame.path === undefined ? this._path : checkPath(frame.path);
     const uniforms = this.frameUniforms(frame);
+    if (path === 'display-map' && frame.projection !== 'equirect') {
+      this._renderDisplayMapPath(frame, uniforms);
+      return { ...this.view, exposure: uniforms.u_exposure };
+    }
     const [x0, y0, w, h] = uniforms.u_viewport;
     gl.bindFramebuffer(gl.FRAMEBUFFER, frame.framebuffer || null);
     gl.viewport(x0, y0, w, h);
@@ -376,6 +456,122 @@ export class SkyRenderer {
     this.skyProgram.use().setAll(uniforms);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
     return { ...this.view, exposure: uniforms.u_exposure };
+  }
+
+  /** The programs of the 'display-map' path, built on first use. */
+  _fastPrograms() {
+    if (!this.fast) {
+      const gl = this.gl;
+      this.fast = {
+        displayMapProgram: new Program(gl, SH.FULLSCREEN_VERT, SH.DISPLAY_MAP_FRAG, 'display map'),
+        skyProgram: new Program(gl, SH.FULLSCREEN_VERT, SH.SKY_FAST_FRAG, 'sky (display map)'),
+        sunProgram: new Program(gl, SH.SUN_QUAD_VERT, SH.SKY_FRAG, 'sun disc (exact)'),
+      };
+    }
+    return this.fast;
+  }
+
+  /** Uniforms of skysvd_display_map.glsl for the current map and viewpoint. */
+  _displayMapUniforms() {
+    const gl = this.gl;
+    const { w, h } = this.displayMap;
+    const th = Math.tan(this.view.horizon_rad / 2);
+    return {
+      u_displayMap: { texture: this.displayMap.texture, target: gl.TEXTURE_2D, unit: 1 },
+      u_displayMapSize: [w, h, 1 / w, 1 / h],
+      u_horizonT: [th, 1 / (1 - th), 1 / (1 + th)],
+    };
+  }
+
+  /**
+   * Pass 1b, when the viewpoint or the exposure changed: the displayed sky of the exact pass
+   * (sRGB(1 - e^-(exposure radiance))) at each display-map texel's direction.
+   */
+  _updateDisplayMap(uniforms) {
+    const gl = this.gl;
+    if (!this.displayMap) {
+      const [w, h] = this._displayMapOption || displayMapSize(this.axes.azimuthCount, this.axes.elevationCount, gl.getParameter(gl.MAX_TEXTURE_SIZE));
+      this.displayMap = this._targetTexture(w, h, { internal: gl.RGBA8, type: gl.UNSIGNED_BYTE, name: 'RGBA8' });
+      gl.bindTexture(gl.TEXTURE_2D, this.displayMap.texture);
+      for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.LINEAR);
+      this.displayMap.key = null;
+    }
+    const dm = this.displayMap;
+    if (dm.key && dm.key.view === this.view && Object.is(dm.key.exposure, uniforms.u_exposure)) return;
+    const prev = {
+      framebuffer: gl.getParameter(gl.FRAMEBUFFER_BINDING),
+      viewport: gl.getParameter(gl.VIEWPORT),
+      scissor: gl.isEnabled(gl.SCISSOR_TEST),
+      blend: gl.isEnabled(gl.BLEND),
+      depth: gl.isEnabled(gl.DEPTH_TEST),
+    };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, dm.framebuffer);
+    gl.viewport(0, 0, dm.w, dm.h);
+    gl.disable(gl.SCISSOR_TEST);
+    gl.disable(gl.BLEND);
+    gl.disable(gl.DEPTH_TEST);
+    gl.bindVertexArray(this.vao);
+    const { u_displayMap, ...mapping } = this._displayMapUniforms();
+    this._fastPrograms().displayMapProgram.use().setAll({
+      u_skyMap: uniforms.u_skyMap,
+      u_rowScale: uniforms.u_rowScale,
+      u_horizon: uniforms.u_horizon,
+      u_exposure: uniforms.u_exposure,
+      ...mapping,
+    });
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, prev.framebuffer);
+    gl.viewport(prev.viewport[0], prev.viewport[1], prev.viewport[2], prev.viewport[3]);
+    if (prev.scissor) gl.enable(gl.SCISSOR_TEST);
+    if (prev.blend) gl.enable(gl.BLEND);
+    if (prev.depth) gl.enable(gl.DEPTH_TEST);
+    dm.key = { view: this.view, exposure: uniforms.u_exposure };
+  }
+
+  /**
+   * The rectangle [centre x, centre y, half width, half height] in normalised device
+   * coordinates that holds every pixel within 1.25 disc radii of the sun's centre (2 pixels of
+   * margin), or null when none of it is in the picture. A direction at angle b from the view
+   * axis projects at tan b on the image plane, so a disc of angular radius r around a centre at
+   * angle a spans at most tan(r) / cos^2(a + r) there.
+   */
+  sunQuad(uniforms) {
+    const s = uniforms.u_sunDirection;
+    if (!uniforms.u_sunRadiance.some((v) => v > 0)) return null;
+    const dot = (a) => s[0] * a[0] + s[1] * a[1] + s[2] * a[2];
+    const [cz, cx, cy] = [dot(uniforms.u_forward), dot(uniforms.u_right), dot(uniforms.u_up)];
+    const [tx, ty] = uniforms.u_tanHalf;
+    const [, , w, h] = uniforms.u_viewport;
+    const r = 1.25 * uniforms.u_sunAngularRadius;
+    const a = Math.acos(Math.max(-1, Math.min(1, cz)));
+    if (a - r >= Math.PI / 2) return null; // behind the camera
+    if (a + r >= 1.5) {
+      // The disc reaches 86 deg off axis: in the picture only with an extreme field of view;
+      // then the whole viewport.
+      return Math.tan(Math.min(a - r, 1.5)) < Math.hypot(tx, ty) ? [0, 0, 1, 1] : null;
+    }
+    const extent = Math.tan(r) / Math.cos(a + r) ** 2;
+    const quad = [cx / cz / tx, cy / cz / ty, extent / tx + 4 / w, extent / ty + 4 / h];
+    if (Math.abs(quad[0]) - quad[2] > 1 || Math.abs(quad[1]) - quad[3] > 1) return null;
+    return quad;
+  }
+
+  /** The 'display-map' path: pass 1b when needed, the fast pass, the exact pass at the sun. */
+  _renderDisplayMapPath(frame, uniforms) {
+    const gl = this.gl;
+    const programs = this._fastPrograms();
+    this._updateDisplayMap(uniforms);
+    const [x0, y0, w, h] = uniforms.u_viewport;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, frame.framebuffer || null);
+    gl.viewport(x0, y0, w, h);
+    gl.bindVertexArray(this.vao);
+    programs.skyProgram.use().setAll(uniforms).setAll(this._displayMapUniforms());
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    const quad = this.sunQuad(uniforms);
+    if (quad) {
+      programs.sunProgram.use().setAll(uniforms).set('u_sunQuad', quad);
+      gl.drawArrays(gl.TRIANGLES, 0, 6);
+    }
   }
 
   /**
