@@ -14,6 +14,7 @@
 //!   φ = δ − (δ + π/2)(1 − 2f)², concentrating samples at the horizon (after Hillaire 2020).
 
 use crate::error::{Error, Result};
+use crate::numbers::{num, num_converted};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Scale of the sun-elevation mapping, rad (20°): sample spacing ∝ √(scale² + φ²).
@@ -116,7 +117,8 @@ impl TableAxes {
                 "altitude range",
                 format!(
                     "{}..{} m must satisfy 0 <= min < max",
-                    self.altitude_min_m, self.altitude_max_m
+                    num(self.altitude_min_m),
+                    num(self.altitude_max_m)
                 ),
             );
         }
@@ -131,13 +133,13 @@ impl TableAxes {
                 "sun elevation range",
                 format!(
                     "{}°..{}° must satisfy -90 <= min < max <= 90",
-                    lo.to_degrees(),
-                    hi.to_degrees()
+                    num_converted(lo.to_degrees()),
+                    num_converted(hi.to_degrees())
                 ),
             );
         }
         if !(self.bottom_radius_m.is_finite() && self.bottom_radius_m > 0.0) {
-            return bad("planet radius", format!("{} m", self.bottom_radius_m));
+            return bad("planet radius", format!("{} m", num(self.bottom_radius_m)));
         }
         Ok(())
     }

@@ -27,6 +27,7 @@ pub mod error;
 pub mod header;
 pub mod lighting;
 pub mod model;
+pub mod numbers;
 pub mod render;
 pub mod sun;
 

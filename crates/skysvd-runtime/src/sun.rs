@@ -3,6 +3,7 @@
 //! disc the header describes.
 
 use crate::error::{Error, Result};
+use crate::numbers::num;
 
 /// Apparent angular radius of the sun, rad (mean Earth–Sun distance: 0.2678°).
 pub const SUN_ANGULAR_RADIUS_RAD: f64 = 0.004675;
@@ -33,13 +34,13 @@ impl SunDisc {
         if !(self.angular_radius_rad > 0.0 && self.angular_radius_rad <= 0.1) {
             return Err(Error::invalid(
                 "sun angular radius",
-                format!("{} rad is outside (0, 0.1]", self.angular_radius_rad),
+                format!("{} rad is outside (0, 0.1]", num(self.angular_radius_rad)),
             ));
         }
         if !(0.0..=1.0).contains(&self.limb_darkening_u) {
             return Err(Error::invalid(
                 "sun limb darkening",
-                format!("u = {} is outside [0, 1]", self.limb_darkening_u),
+                format!("u = {} is outside [0, 1]", num(self.limb_darkening_u)),
             ));
         }
         Ok(())

@@ -15,7 +15,7 @@ pub mod transmittance;
 
 // The runtime's modules, re-exported so the solver, the CLI and its users see one library.
 pub use skysvd_runtime::{
-    axes, conformance, container, convention, display, error, header, lighting, model, sun,
+    axes, conformance, container, convention, display, error, header, lighting, model, numbers, sun,
 };
 pub use skysvd_runtime::{Error, Result};
 
@@ -24,7 +24,6 @@ pub mod budget;
 pub mod compress;
 pub mod eval;
 pub mod multiple;
-pub mod numbers;
 pub mod plot;
 pub mod progress;
 pub mod render;
