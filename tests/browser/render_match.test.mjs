@@ -21,10 +21,11 @@ const H = 180;
 // rotated picture differs.
 const VIEW = { altitude_m: 1000, sun_elevation_deg: 15, sun_azimuth_deg: 60, yaw_deg: 40, pitch_deg: 10, fov_deg: 70 };
 // Bounds on the per-pixel difference of display codes (0..255). Measured at 320 x 180 with
-// the 32 x 32 test model under SwiftShader: mean |diff| 0.015, 99th percentile of the worst
-// channel 1, max 4 (the CPU interpolates angles over 8 x 8 blocks, computes the sun disc's
-// angle by acos and encodes through a code table; the GPU computes each pixel); against the
-// mirrored render: mean 21, p99 59.
+// the 32 x 32 test model under SwiftShader, the viewer's default display-map path: mean |diff|
+// 0.162, 99th percentile of the worst channel 1, max 4 (the exact path, ?sky=exact: 0.015 / 1 /
+// 4; the CPU interpolates angles over 8 x 8 blocks, computes the sun disc's angle by acos and
+// encodes through a code table; the GPU computes each pixel); against the mirrored render:
+// mean 21, p99 59.
 const MEAN_BOUND = 1;
 const P99_BOUND = 4;
 
