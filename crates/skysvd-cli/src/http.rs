@@ -8,7 +8,8 @@
 //! - Request heads: at most [`Limits::max_header_bytes`] (431 beyond), complete within
 //!   [`Limits::header_timeout`] (408), no bodies (413), HTTP/1.0 or 1.1 only.
 //! - Connections: at most [`Limits::max_connections`], one small-stack thread each; when full,
-//!   the longest-idle connection is closed to make room; an idle keep-alive connection closes
+//!   the longest-idle connection (idle ≥ 250 ms) is closed to make room, else the new one waits
+//!   up to 5 s for room and is then answered 503; an idle keep-alive connection closes
 //!   after [`Limits::idle_timeout`]. Out of file descriptors, the server warns on stderr and
 //!   keeps serving (idle connections are closed, accept retries).
 //! - HEAD answers the real Content-Length without the body.
@@ -335,6 +336,13 @@ fn read_head(
     }
 }
 
+/// How long a connection must have idled before it may be closed to make room for another.
+const MIN_IDLE: Duration = Duration::from_millis(250);
+
+/// How long a new connection may wait for room (busy connections finishing, idle ones ageing
+/// past [`MIN_IDLE`]) before it is answered 503.
+const ROOM_WAIT: Duration = Duration::from_secs(5);
+
 /// Open connections: a clone of each stream (to close it from outside) and since when it idles.
 struct Registry {
     connections: Mutex<HashMap<u64, (TcpStream, Option<Instant>)>>,
@@ -352,7 +360,9 @@ impl Registry {
             }
         }
     }
-    /// Closes the longest-idle connection; false when none idles.
+    /// Closes the longest-idle connection among those idle for at least [`MIN_IDLE`]; false
+    /// when none has. (A connection idles from its accept until its first request is read, so
+    /// without the minimum a request just accepted could be closed before it is read.)
     fn evict_idlest(&self) -> bool {
         let Ok(mut c) = self.connections.lock() else {
             return false;
@@ -360,6 +370,7 @@ impl Registry {
         let oldest = c
             .iter()
             .filter_map(|(id, (_, since))| since.map(|s| (s, *id)))
+            .filter(|(since, _)| since.elapsed() >= MIN_IDLE)
             .min();
         match oldest {
             Some((_, id)) => {
@@ -425,8 +436,17 @@ where
                 continue;
             }
         };
-        if registry.len() >= limits.max_connections && !registry.evict_idlest() {
-            // Full of busy connections: answer 503 at once rather than queue.
+        // Full: wait for room (a connection that finishes, or one idle long enough to close);
+        // the connections behind this one wait in the listen queue meanwhile.
+        let waiting = Instant::now();
+        while registry.len() >= limits.max_connections
+            && !registry.evict_idlest()
+            && waiting.elapsed() < ROOM_WAIT
+        {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        if registry.len() >= limits.max_connections {
+            // Still full of busy connections: answer 503 rather than queue without end.
             let mut s = stream;
             let _ = s.set_write_timeout(Some(Duration::from_secs(1)));
             let _ = write_response(
