@@ -3,6 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::phase::PhaseFunction;
+pub use crate::phase::PhaseSpec;
 use crate::spectrum::{self, ColourConverter, Tabulated};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -90,14 +91,6 @@ impl DensityProfile {
             DensityProfile::PiecewiseLinear { altitudes_m, .. } => altitudes_m,
         }
     }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum PhaseSpec {
-    Rayleigh,
-    HenyeyGreenstein { g: f64 },
-    CornetteShanks { g: f64 },
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -1,7 +1,16 @@
 //! Phase functions p(cos Θ), normalised so that ∫_{4π} p dω = 1 (units sr⁻¹).
 
-use crate::atmosphere::PhaseSpec;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+
+/// A phase function as an atmosphere file names it (`phase = { type = "rayleigh" }`, …).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PhaseSpec {
+    Rayleigh,
+    HenyeyGreenstein { g: f64 },
+    CornetteShanks { g: f64 },
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PhaseFunction {
