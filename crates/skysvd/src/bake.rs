@@ -76,29 +76,6 @@ pub fn channel_weights(engine: &SkyEngine, channels: ChannelSet) -> Vec<Vec<f64>
     }
 }
 
-/// Per-channel transmittance of sunlight for a spectral transmittance T(λ): the transmitted
-/// fraction of the solar spectrum E as each channel sees it,
-/// Σ_λ w_c(λ) E(λ) T(λ) / Σ_λ w_c(λ) E(λ) (0 for a channel that sees no sunlight).
-pub fn channel_transmittance(weights: &[Vec<f64>], solar: &[f64], t: &[f64]) -> Vec<f64> {
-    weights
-        .iter()
-        .map(|w| {
-            let lit: f64 = w
-                .iter()
-                .zip(solar)
-                .zip(t)
-                .map(|((w, e), t)| w * e * t)
-                .sum();
-            let all: f64 = w.iter().zip(solar).map(|(w, e)| w * e).sum();
-            if all != 0.0 {
-                lit / all
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
-
 /// Sample indices 0, step, 2·step, … within `start..end`, always including `end − 1`.
 fn subsample(start: usize, end: usize, step: usize) -> Vec<usize> {
     let mut v: Vec<usize> = (start..end).step_by(step.max(1)).collect();
@@ -452,7 +429,7 @@ pub fn bake(
         for s in 0..a.sun_elevation_count {
             let t = engine.sun_transmittance(a.altitude_m(ai), a.sun_elevation_rad(s));
             sun_transmittance.extend(
-                channel_transmittance(&baker.weights, solar, &t)
+                crate::spectrum::channel_transmittance(&baker.weights, solar, &t)
                     .iter()
                     .map(|v| *v as f32),
             );

@@ -237,10 +237,10 @@ impl SkyEngine {
     }
 
     /// Linear sRGB transmittance of a spectral one, as the tables' sun transmittance
-    /// ([`crate::bake::channel_transmittance`]).
+    /// ([`crate::spectrum::channel_transmittance`] with the sRGB colour-matching weights).
     pub fn rgb_transmittance(&self, transmittance: &[f64]) -> [f64; 3] {
-        let weights = crate::bake::channel_weights(self, crate::table::ChannelSet::Rgb);
-        let t = crate::bake::channel_transmittance(
+        let weights = self.medium.colour.srgb_weights();
+        let t = crate::spectrum::channel_transmittance(
             &weights,
             &self.medium.solar_irradiance,
             transmittance,

@@ -217,6 +217,29 @@ pub fn dataset(name: &str) -> Result<Tabulated> {
     }
 }
 
+/// Per-channel transmittance of sunlight for a spectral transmittance T(λ): the transmitted
+/// fraction of the solar spectrum E as each channel sees it,
+/// Σ_λ w_c(λ) E(λ) T(λ) / Σ_λ w_c(λ) E(λ) (0 for a channel that sees no sunlight).
+pub fn channel_transmittance(weights: &[Vec<f64>], solar: &[f64], t: &[f64]) -> Vec<f64> {
+    weights
+        .iter()
+        .map(|w| {
+            let lit: f64 = w
+                .iter()
+                .zip(solar)
+                .zip(t)
+                .map(|((w, e), t)| w * e * t)
+                .sum();
+            let all: f64 = w.iter().zip(solar).map(|(w, e)| w * e).sum();
+            if all != 0.0 {
+                lit / all
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
