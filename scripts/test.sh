@@ -46,6 +46,19 @@ if [ -n "$forbidden" ]; then
 fi
 cargo run -q --release -p skysvd-runtime --example sky -- "$SKYSVD_TEST_MODEL" "$out/example.ppm"
 
+echo "== C API (crates/skysvd-c): libskysvd.so, include/skysvd.h, the C examples on the test model"
+# cargo test above also runs crates/skysvd-c/tests (header check, 70 bad-input cases in C); here
+# the library is built as a user builds it and both examples run as a user runs them.
+cargo build --release -q -p skysvd-c
+cdir="$out/c"
+mkdir -p "$cdir"
+for prog in sky conformance; do
+  cc -std=c99 -Wall -Wextra -Werror -O2 -Iinclude "examples/c/$prog.c" -Ltarget/release -lskysvd -lm \
+    -Wl,-rpath,"$PWD/target/release" -o "$cdir/$prog"
+done
+"$cdir/sky" "$SKYSVD_TEST_MODEL" "$cdir/frame.ppm" >/dev/null
+"$cdir/conformance" "$SKYSVD_TEST_MODEL" "$SKYSVD_TEST_VECTORS"
+
 echo "== skysvd-web package (Node): reader, conformance vectors, generated shaders"
 SKYSVD_BIN=target/release/skysvd node --test packages/skysvd-web/test/
 
