@@ -19,7 +19,7 @@ pub fn render_reference(
     camera: &Camera,
 ) -> Result<Vec<[f32; 3]>> {
     camera.validate()?;
-    let sun_dir = scene.sun_direction();
+    let sun = scene.sun_geometry();
     let horizon = engine.medium.bottom_radius_m / (engine.medium.bottom_radius_m + altitude_m);
     let mut pixels = vec![[0.0f32; 3]; camera.width * camera.height];
     pixels
@@ -42,7 +42,7 @@ pub fn render_reference(
                     .linear_srgb;
                 *out = [c[0] as f32, c[1] as f32, c[2] as f32];
                 if elevation > -(horizon.min(1.0).acos()) {
-                    scene.add_sun_disc(out, d, sun_dir, 1.0);
+                    scene.add_sun_disc(out, d, &sun, 1.0);
                 }
             }
             Ok(())

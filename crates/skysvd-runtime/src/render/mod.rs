@@ -276,18 +276,33 @@ fn lookup(texels: &[[f32; 4]], columns: usize, rows: usize, column: f32, row: f3
     [out[0], out[1], out[2]]
 }
 
+/// Per-frame constants of the sun disc ([`Scene::sun_geometry`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SunGeometry {
+    /// Unit direction to the disc's centre, world frame.
+    pub direction: [f32; 3],
+    /// cos ρ, ρ the disc's angular radius.
+    pub cos_radius: f32,
+}
+
 impl Scene {
-    /// The sun's direction in the world frame.
-    pub fn sun_direction(&self) -> [f32; 3] {
-        crate::convention::direction(self.sun_azimuth_rad, self.sun_elevation_rad).map(|v| v as f32)
+    /// The sun's direction in the world frame and the cosine of the disc's radius: once per
+    /// frame, for [`Self::add_sun_disc`].
+    pub fn sun_geometry(&self) -> SunGeometry {
+        SunGeometry {
+            direction: crate::convention::direction(self.sun_azimuth_rad, self.sun_elevation_rad)
+                .map(|v| v as f32),
+            cos_radius: (self.sun_disc.angular_radius_rad as f32).cos(),
+        }
     }
 
     /// Adds the limb-darkened solar disc (radiance × [`SunDisc::limb_factor`]) where the unit
     /// direction `d` falls inside it.
     #[inline]
-    pub fn add_sun_disc(&self, rgb: &mut [f32; 3], d: [f32; 3], sun_dir: [f32; 3], gain: f32) {
-        let cos_sun = d[0] * sun_dir[0] + d[1] * sun_dir[1] + d[2] * sun_dir[2];
-        if cos_sun > (self.sun_disc.angular_radius_rad as f32).cos() {
+    pub fn add_sun_disc(&self, rgb: &mut [f32; 3], d: [f32; 3], sun: &SunGeometry, gain: f32) {
+        let s = sun.direction;
+        let cos_sun = d[0] * s[0] + d[1] * s[1] + d[2] * s[2];
+        if cos_sun > sun.cos_radius {
             let limb = self.sun_disc.limb_factor(cos_sun.min(1.0).acos() as f64) as f32;
             for c in 0..3 {
                 rgb[c] += self.sun_radiance[c] * gain * limb;
@@ -330,7 +345,7 @@ struct Lookup {
     delta: f32,
     cos_sun_az: f32,
     sin_sun_az: f32,
-    sun_dir: [f32; 3],
+    sun: SunGeometry,
     scene: Scene,
     gain: f32,
 }
@@ -345,7 +360,7 @@ impl Lookup {
             delta: map.axes.horizon_elevation_rad(map.altitude_m) as f32,
             cos_sun_az,
             sin_sun_az,
-            sun_dir: scene.sun_direction(),
+            sun: scene.sun_geometry(),
             scene: *scene,
             gain,
         }
@@ -402,8 +417,7 @@ impl Lookup {
         let (theta, elevation) = self.angles(d);
         let mut rgb = self.sky(theta, elevation);
         if elevation > self.delta {
-            self.scene
-                .add_sun_disc(&mut rgb, d, self.sun_dir, self.gain);
+            self.scene.add_sun_disc(&mut rgb, d, &self.sun, self.gain);
         }
         rgb
     }
@@ -627,8 +641,8 @@ fn render_pixels<E: PixelEncoder>(
                     c.iter().any(|k| k.1 .0 > FRAC_PI_2) && c.iter().any(|k| k.1 .0 < -FRAC_PI_2);
                 let pole = c.iter().any(|k| k.0[2].abs() > 0.98);
                 let sun = c.iter().any(|k| {
-                    k.0[0] * lk.sun_dir[0] + k.0[1] * lk.sun_dir[1] + k.0[2] * lk.sun_dir[2]
-                        > near_sun
+                    let s = lk.sun.direction;
+                    k.0[0] * s[0] + k.0[1] * s[1] + k.0[2] * s[2] > near_sun
                 });
                 let x0 = bx * BLOCK;
                 let x1 = (x0 + BLOCK).min(w);
