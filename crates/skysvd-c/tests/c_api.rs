@@ -59,6 +59,7 @@ fn synthetic_model_bytes(variant: f32, terms: usize) -> Vec<u8> {
             .collect(),
         toa_irradiance_rgb: [520.0, 480.0, 430.0],
         sun: SunDisc::default(),
+        aerial: None,
     }
     .to_bytes()
 }

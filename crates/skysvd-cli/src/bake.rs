@@ -2,8 +2,9 @@
 
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
+use skysvd::aerial::AerialAxes;
 use skysvd::atmosphere::AtmosphereConfig;
-use skysvd::bake::{bake, BakeSettings};
+use skysvd::bake::{bake, baked_aerial, BakeSettings};
 use skysvd::sky::SkyEngine;
 use skysvd::table::{ChannelSet, SkyTable};
 use std::path::PathBuf;
@@ -41,6 +42,12 @@ pub struct BakeArgs {
     /// Channels: rgb (linear sRGB), xyz or luminance.
     #[arg(long, default_value = "rgb")]
     pub channels: String,
+    /// Skip the aerial perspective (baked by default for rgb tables).
+    #[arg(long)]
+    pub no_aerial: bool,
+    /// Aerial-perspective grid AZIMUTHSxELEVATIONSxDISTANCES.
+    #[arg(long, default_value = "16x32x16")]
+    pub aerial_grid: String,
     /// Output file.
     #[arg(short, long, default_value = "sky.skytable")]
     pub output: PathBuf,
@@ -59,6 +66,27 @@ pub fn parse_sky_map(s: &str) -> Result<(usize, usize)> {
             .with_context(|| format!("--sky-map '{s}': '{v}' is not a count"))
     };
     Ok((parse(a)?, parse(b)?))
+}
+
+/// The aerial perspective's grid from `--aerial-grid AZxELxD`, validated.
+pub fn parse_aerial_grid(s: &str) -> Result<AerialAxes> {
+    let counts: Vec<&str> = s.split(['x', 'X']).collect();
+    let [az, el, d] = counts[..] else {
+        bail!("--aerial-grid '{s}': expected AZIMUTHSxELEVATIONSxDISTANCES, e.g. 16x32x16");
+    };
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<usize>()
+            .with_context(|| format!("--aerial-grid '{s}': '{v}' is not a count"))
+    };
+    let axes = AerialAxes {
+        azimuth_count: parse(az)?,
+        elevation_count: parse(el)?,
+        distance_count: parse(d)?,
+    };
+    axes.validate()
+        .with_context(|| format!("--aerial-grid '{s}'"))?;
+    Ok(axes)
 }
 
 /// Builds the engine and bakes; returns the table and prints nothing.
@@ -113,12 +141,16 @@ pub fn bake_table(
     settings.axes.azimuth_count = azimuths;
     settings.axes.elevation_count = elevations;
     settings.channels = ChannelSet::parse(&args.channels)?;
+    let aerial = parse_aerial_grid(&args.aerial_grid)?;
+    settings.aerial = (!args.no_aerial).then_some(aerial);
     settings.axes.validate()?;
     // The whole run's memory, before the solve (the table is allocated only after it).
     let channels = settings.channels.count();
+    let aerial = baked_aerial(&settings);
     skysvd::budget::check(
-        &skysvd::bake::bake_description(&settings.axes, channels),
-        skysvd::budget::solve_bytes(&config) + skysvd::budget::bake_bytes(&settings.axes, channels),
+        &skysvd::bake::bake_description(&settings.axes, channels, aerial.as_ref()),
+        skysvd::budget::solve_bytes(&config)
+            + skysvd::budget::bake_bytes(&settings.axes, channels, aerial.as_ref()),
     )?;
     let start = Instant::now();
     let engine = SkyEngine::new(config, bars)?;
@@ -155,6 +187,20 @@ pub fn run(args: BakeArgs) -> Result<()> {
         table.radiance.len(),
         size as f64 / 1e6
     );
+    match &table.aerial {
+        Some(x) => eprintln!(
+            "aerial perspective: {}x{} directions x {} distances = {} fractions",
+            x.axes.azimuth_count,
+            x.axes.elevation_count,
+            x.axes.distance_count,
+            x.fraction.len()
+        ),
+        None if !args.no_aerial => eprintln!(
+            "no aerial perspective: it is baked for rgb tables only (--channels {})",
+            args.channels
+        ),
+        None => {}
+    }
     eprintln!(
         "time {:.1} s (solve {:.1} s, tabulate {:.1} s, write {:.1} s); radiance {min:.3e} .. {max:.3e} {}",
         start.elapsed().as_secs_f64(),
@@ -165,4 +211,26 @@ pub fn run(args: BakeArgs) -> Result<()> {
     );
     eprintln!("phases: {}", bars.summary());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aerial_grids_parse_or_say_why_not() {
+        assert_eq!(parse_aerial_grid("16x32x16").unwrap(), AerialAxes::earth());
+        assert_eq!(parse_aerial_grid("8X4x2").unwrap().distance_count, 2);
+        for (bad, why) in [
+            ("16x32", "AZIMUTHSxELEVATIONSxDISTANCES"),
+            ("16x32x16x2", "AZIMUTHSxELEVATIONSxDISTANCES"),
+            ("16xbigx16", "'big' is not a count"),
+            ("16x31x16", "even"),
+            ("16x32x1", "aerial distance count"),
+            ("1000x32x16", "aerial azimuth count"),
+        ] {
+            let e = format!("{:#}", parse_aerial_grid(bad).unwrap_err());
+            assert!(e.contains(why) && e.contains(bad), "{bad}: {e}");
+        }
+    }
 }

@@ -2,9 +2,10 @@
 
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
+use skysvd::aerial_compress::AerialSettings;
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::compress::{compress, CompressSettings};
-use skysvd::eval::{self, offgrid_errors, OffGridErrors, TermErrors};
+use skysvd::eval::{self, aerial_errors, offgrid_errors, AerialErrors, OffGridErrors, TermErrors};
 use skysvd::model::{Precision, SkyModel, Transform};
 use skysvd::progress::Progress;
 use skysvd::sky::SkyEngine;
@@ -43,9 +44,38 @@ pub struct CompressArgs {
     /// Random directions per off-grid sky.
     #[arg(long, default_value_t = 128)]
     offgrid_directions: usize,
+    #[command(flatten)]
+    aerial: AerialArgs,
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// The aerial perspective's share of `skysvd compress`.
+#[derive(clap::Args)]
+pub struct AerialArgs {
+    /// Leave the table's aerial perspective out of the model.
+    #[arg(long)]
+    no_aerial: bool,
+    /// Keep exactly this many aerial-perspective terms instead of the most that fit --aerial-max-bytes.
+    #[arg(long)]
+    aerial_terms: Option<usize>,
+    /// Largest size of the aerial-perspective data in the model, bytes.
+    #[arg(long, default_value_t = skysvd::aerial_compress::AERIAL_MODEL_BYTES)]
+    aerial_max_bytes: usize,
+}
+
+impl AerialArgs {
+    fn settings(&self) -> Result<Option<AerialSettings>> {
+        if self.aerial_terms == Some(0) {
+            bail!("--aerial-terms must be at least 1");
+        }
+        Ok((!self.no_aerial).then_some(AerialSettings {
+            terms: self.aerial_terms,
+            max_bytes: self.aerial_max_bytes,
+            ..AerialSettings::default()
+        }))
+    }
 }
 
 /// "1/255" → 1 code (a fraction of full scale), "0.5" → 0.5 codes (a plain number is in codes).
@@ -83,6 +113,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
         transform: Transform::parse(&args.transform)?,
         max_bytes: (args.max_bytes > 0).then_some(args.max_bytes),
         equalise_rows: !args.no_row_weights,
+        aerial: args.aerial.settings()?,
         ..CompressSettings::default()
     };
     if args.terms == Some(0) {
@@ -102,6 +133,21 @@ pub fn run(args: CompressArgs) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     print_errors(chosen);
+    if let Some(r) = &report.aerial {
+        eprintln!(
+            "aerial perspective: {} terms, {} bytes ({:.1} KB); file {} bytes; grid in-scatter error adaptive max {:.3} codes, p99.9 {:.3}",
+            r.terms,
+            r.bytes,
+            r.bytes as f64 / 1024.0,
+            std::fs::metadata(&args.output)?.len(),
+            r.grid_max_code_error,
+            r.grid_p999_code_error
+        );
+    } else if table.aerial.is_some() {
+        eprintln!("aerial perspective: left out (--no-aerial)");
+    } else {
+        eprintln!("aerial perspective: none (the table was baked with --no-aerial)");
+    }
     if let Some(o) = offgrid(
         &table,
         &model,
@@ -109,7 +155,10 @@ pub fn run(args: CompressArgs) -> Result<()> {
         args.offgrid_directions,
         &bars,
     )? {
-        eprintln!("{}", offgrid_line(&o));
+        eprintln!("{}", offgrid_line(&o.0));
+        if let Some(a) = &o.1 {
+            eprintln!("{}", aerial_line(a));
+        }
     }
     eprintln!("phases: {}", bars.summary());
     if !report.met_target {
@@ -147,7 +196,7 @@ fn offgrid(
     skies: usize,
     directions: usize,
     bars: &Bars,
-) -> Result<Option<OffGridErrors>> {
+) -> Result<Option<(OffGridErrors, Option<AerialErrors>)>> {
     if skies == 0 {
         return Ok(None);
     }
@@ -156,8 +205,24 @@ fn offgrid(
     bars.phase("off-grid check", 1);
     let errors = offgrid_errors(model, &engine, skies, directions)?;
     bars.advance(1);
+    let aerial = match model.aerial {
+        Some(_) => {
+            bars.phase("aerial perspective check", 1);
+            let e = aerial_errors(model, &engine, skies, directions)?;
+            bars.advance(1);
+            Some(e)
+        }
+        None => None,
+    };
     bars.finish();
-    Ok(Some(errors))
+    Ok(Some((errors, aerial)))
+}
+
+fn aerial_line(e: &AerialErrors) -> String {
+    format!(
+        "aerial perspective vs reference ({} segments): in-scatter adaptive max {:.3} codes, p99.9 {:.3}; transmittance max |dT| {:.2e}, max |dT| / max(1 % T, 0.002) {:.3}",
+        e.segments, e.inscatter_max_code_error, e.inscatter_p999_code_error, e.transmittance_max_abs_error, e.transmittance_max_tolerance_ratio
+    )
 }
 
 fn offgrid_line(o: &OffGridErrors) -> String {
@@ -218,13 +283,16 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     let (curve, term_map) = eval::errors_by_terms(&table, &model, &exposures, 1.0);
     let errors = curve[model.terms - 1].clone();
     let model_bytes = std::fs::metadata(&args.model)?.len() as usize;
-    let offgrid = offgrid(
+    let (offgrid, aerial) = match offgrid(
         &table,
         &model,
         args.offgrid_skies,
         args.offgrid_directions,
         &bars,
-    )?;
+    )? {
+        Some((o, a)) => (Some(o), a),
+        None => (None, None),
+    };
     if let Some(prefix) = &args.plots {
         write_plots(prefix, &model, &curve, &term_map)?;
     }
@@ -240,6 +308,11 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         "offgrid_adaptive_p999_code_error": offgrid.as_ref().map(|o| o.offgrid_adaptive_p999_code_error),
         "offgrid_relative_rms_error": offgrid.as_ref().map(|o| o.offgrid_relative_rms_error),
         "offgrid_samples": offgrid.as_ref().map(|o| o.skies * o.directions_per_sky),
+        "aerial": model.aerial.as_ref().map(|m| serde_json::json!({
+            "terms": m.terms,
+            "bytes": skysvd::aerial_compress::aerial_bytes(m, &model.axes, model.precision),
+            "reference": aerial,
+        })),
         "curve": curve,
     });
     if args.json {
@@ -254,6 +327,9 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         print_errors(&errors);
         if let Some(o) = &offgrid {
             println!("{}", offgrid_line(o));
+        }
+        if let Some(a) = &aerial {
+            println!("{}", aerial_line(a));
         }
         println!("terms  bytes    fixed_max  adaptive_max  adaptive_p999  relative_rms");
         for e in &curve {

@@ -289,6 +289,7 @@ fn model_seed(precision: Precision, transform: Transform) -> Vec<u8> {
         sun_transmittance: (0..rows * 3).map(|i| (i % 5) as f32 / 5.0).collect(),
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
+        aerial: None,
     };
     m.quantisers = precision.round_factors(&mut m.s, &mut m.t, terms);
     m.to_bytes()
@@ -310,6 +311,7 @@ fn table_seed() -> Vec<u8> {
             .collect(),
         sun_transmittance: (0..a.rows() * 3).map(|i| (i % 7) as f32 / 7.0).collect(),
         toa_irradiance: vec![500.0, 480.0, 450.0],
+        aerial: None,
     }
     .to_bytes()
 }

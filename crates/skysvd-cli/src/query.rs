@@ -249,8 +249,8 @@ pub fn run(args: QueryArgs) -> Result<()> {
             prevalidate(input, &|_| Ok(()))?;
         }
         let mut reader = CsvReader::new(open_input(input)?)?;
-        if reader.with_distance {
-            bail!("the input has a {DISTANCE_COLUMN} column: a model holds no aerial perspective yet, so segments need the physical reference (drop --model)");
+        if reader.with_distance && model.aerial.is_none() {
+            bail!("the input has a {DISTANCE_COLUMN} column but {} holds no aerial perspective (bake without --no-aerial and compress again, or drop --model for the physical reference)", path.display());
         }
         return query_model(&model, &mut reader);
     }
@@ -399,7 +399,15 @@ fn write_row(out: &mut impl Write, row: &Row, values: &[f64]) -> Result<()> {
     Ok(())
 }
 
-/// The model's answer per row (r, g, b and luminance, as for the reference), a chunk at a time.
+/// One viewpoint and sun's reconstructed sky map and aerial volume (consecutive rows share it).
+struct ModelFrame {
+    key: (f64, f64),
+    map: skysvd::model::SkyMap,
+    volume: Option<skysvd::aerial::AerialVolume>,
+}
+
+/// The model's answer per row (r, g, b and luminance, as for the reference; with distances the
+/// segment's in-scatter and transmittance from the model's aerial perspective), a chunk at a time.
 fn query_model<R: BufRead>(
     model: &skysvd::model::SkyModel,
     reader: &mut CsvReader<R>,
@@ -408,35 +416,54 @@ fn query_model<R: BufRead>(
     use skysvd::spectrum::LUMINOUS_EFFICACY_LM_PER_W;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
+    let segments = reader.with_distance;
     let mut header_written = false;
     loop {
         let rows = reader.chunk(CHUNK_ROWS)?;
         if !header_written {
-            writeln!(out, "{}", output_header(false, None))?;
+            writeln!(out, "{}", output_header(segments, None))?;
             header_written = true;
         }
         if rows.is_empty() {
             break;
         }
-        // Consecutive rows of one viewpoint and sun share a reconstructed sky map.
-        let answers: Vec<[f32; 3]> = rows
+        let answers: Vec<([f32; 3], Option<[f32; 3]>)> = rows
             .par_iter()
             .map_init(
-                || None::<(f64, f64, skysvd::model::SkyMap)>,
+                || None::<ModelFrame>,
                 |cache, row| {
                     let v = &row.view;
                     let key = (v.altitude_m, v.sun_elevation_rad);
-                    if cache.as_ref().map(|c| (c.0, c.1)) != Some(key) {
-                        *cache = Some((key.0, key.1, model.sky_map(key.0, key.1)));
+                    if cache.as_ref().map(|c| c.key) != Some(key) {
+                        *cache = Some(ModelFrame {
+                            key,
+                            map: model.sky_map(key.0, key.1),
+                            volume: segments
+                                .then(|| model.aerial_volume(key.0, key.1))
+                                .flatten(),
+                        });
                     }
-                    let map = &cache.as_ref().expect("just filled").2;
-                    map.radiance(v.view_azimuth_rad, v.view_elevation_rad)
+                    let frame = cache.as_ref().expect("just filled");
+                    let (az, el) = (v.view_azimuth_rad, v.view_elevation_rad);
+                    match (&frame.volume, row.distance_m) {
+                        (Some(volume), Some(d)) => {
+                            let ap = volume.aerial_perspective(&frame.map, az, el, d);
+                            (ap.inscatter, Some(ap.transmittance))
+                        }
+                        (Some(volume), None) => {
+                            let whole =
+                                volume.aerial_perspective(&frame.map, az, el, f64::INFINITY);
+                            (whole.inscatter, Some(whole.transmittance))
+                        }
+                        (None, _) => (frame.map.radiance(az, el), None),
+                    }
                 },
             )
             .collect();
-        for (row, c) in rows.iter().zip(&answers) {
+        for (row, (c, transmittance)) in rows.iter().zip(&answers) {
             let luminance = luminance_weight(c) * LUMINOUS_EFFICACY_LM_PER_W;
-            let values = [c[0] as f64, c[1] as f64, c[2] as f64, luminance];
+            let mut values = vec![c[0] as f64, c[1] as f64, c[2] as f64, luminance];
+            values.extend(transmittance.iter().flatten().map(|t| *t as f64));
             write_row(&mut out, row, &values)?;
         }
     }

@@ -67,6 +67,8 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
         sun_max: 90.0,
         sky_map: "64x64".into(),
         channels: "rgb".into(),
+        no_aerial: false,
+        aerial_grid: "16x32x16".into(),
         output: path.clone(),
         quiet: false,
     };

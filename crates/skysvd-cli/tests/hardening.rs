@@ -134,6 +134,7 @@ fn model(precision: Precision) -> SkyModel {
             .collect(),
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
+        aerial: None,
     }
 }
 
@@ -162,6 +163,7 @@ fn table() -> SkyTable {
             .collect(),
         sun_transmittance: (0..a.rows() * 3).map(|i| (i % 7) as f32 / 7.0).collect(),
         toa_irradiance: vec![500.0, 480.0, 450.0],
+        aerial: None,
     }
 }
 

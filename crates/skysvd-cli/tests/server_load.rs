@@ -46,6 +46,7 @@ fn model_bytes() -> Vec<u8> {
         sun_transmittance: vec![0.5; rows * 3],
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
+        aerial: None,
     }
     .to_bytes()
 }

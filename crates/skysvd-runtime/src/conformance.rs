@@ -17,7 +17,14 @@
 //! display <exposure_scale> <relative_azimuth_rad> <elevation_rad> <code r> <code g> <code b>
 //! irradiance <nx> <ny> <nz> <r> <g> <b>                    world normal, sun at the case's bearing
 //! sh9 <k> <r> <g> <b>                                     k = 0..8, world frame
+//! aerial <relative_azimuth_rad> <elevation_rad> <distance_m> <inscatter r g b> <transmittance r g b>
+//! surface <altitude_m> <sun_elevation_rad> <nx> <ny> <nz> <sun transmittance r g b> <sun irradiance r g b> <sky irradiance r g b>
 //! ```
+//!
+//! `aerial` and `surface` records appear only for a model with an aerial perspective: the
+//! segment's in-scatter and transmittance ([`crate::aerial::AerialVolume::aerial_perspective`]
+//! at the case's viewpoint and sun), and the light at a surface point of the given altitude and
+//! sun elevation for a world normal, sun at the case's bearing ([`crate::SkyModel::surface_light`]).
 //!
 //! Records after a `case` line belong to it. Radiance-like values compare within
 //! `relative · |expected| + absolute`; display codes within `codes`.
@@ -166,9 +173,71 @@ pub fn vectors(model: &SkyModel, file_bytes: &[u8]) -> String {
             for (k, c) in map.sh9(sun_az).iter().enumerate() {
                 line(format!("sh9 {k} {}", rgb(c)));
             }
+            aerial_records(model, &map, sun_az, &mut rng, &mut line);
         }
     }
     out
+}
+
+/// A case's `aerial` and `surface` records (none without an aerial perspective): segments at
+/// the eye, short, long, past the ray's end and in awkward directions (horizon, straight down);
+/// surface points from sea level to above the axis.
+fn aerial_records(
+    model: &SkyModel,
+    map: &crate::SkyMap,
+    sun_az: f64,
+    rng: &mut Rng,
+    line: &mut impl FnMut(String),
+) {
+    let Some(volume) = model.aerial_volume(map.altitude_m, map.sun_elevation_rad) else {
+        return;
+    };
+    let horizon = model.axes.horizon_elevation_rad(map.altitude_m);
+    let mut segments = vec![
+        (0.0, 0.0, 0.0),
+        (0.0, horizon - 2e-3, 30e3),
+        (0.3, horizon + 1e-3, 150e3),
+        (PI, -FRAC_PI_2, 1e9),
+        (1.0, 0.2, 1e30),
+        (-2.0, -0.05, 2500.0),
+    ];
+    segments.extend((0..10).map(|_| {
+        (
+            rng.range(-PI, PI),
+            rng.range(-FRAC_PI_2, FRAC_PI_2),
+            10f64.powf(rng.range(2.0, 6.0)),
+        )
+    }));
+    for (az, el, d) in segments {
+        let ap = volume.aerial_perspective(map, az, el, d);
+        line(format!(
+            "aerial {az} {el} {d} {} {}",
+            rgb(&ap.inscatter),
+            rgb(&ap.transmittance)
+        ));
+    }
+    let a = &model.axes;
+    for h in [
+        a.altitude_min_m,
+        1234.5,
+        0.5 * a.altitude_max_m,
+        a.altitude_max_m + 500.0,
+    ] {
+        let sun = map.sun_elevation_rad + rng.range(-0.01, 0.01);
+        let n = direction(rng.range(-PI, PI), rng.range(0.0, FRAC_PI_2));
+        let Ok(light) = model.surface_light(h, sun) else {
+            return;
+        };
+        line(format!(
+            "surface {h} {sun} {} {} {} {} {} {}",
+            n[0],
+            n[1],
+            n[2],
+            rgb(&light.sun_transmittance),
+            rgb(&light.sun_irradiance),
+            rgb(&light.sky_irradiance(n, sun_az))
+        ));
+    }
 }
 
 /// One parsed record: its kind and numbers (the header's words are kept as text).
@@ -257,6 +326,21 @@ fn answer(model: &SkyModel, c: &Case, r: &Record) -> Option<(Vec<f64>, usize, bo
             let sh = map.sh9(c.sun_azimuth_rad);
             let k = r.number(0) as usize;
             (sh.get(k).map_or(vec![f64::NAN; 3], |v| f(*v)), 1, false)
+        }
+        "aerial" => {
+            let volume = model.aerial_volume(h, sun)?;
+            let ap = volume.aerial_perspective(map, r.number(0), r.number(1), r.number(2));
+            let mut v = f(ap.inscatter);
+            v.extend(f(ap.transmittance));
+            (v, 3, false)
+        }
+        "surface" => {
+            let light = model.surface_light(r.number(0), r.number(1)).ok()?;
+            let n = [r.number(2), r.number(3), r.number(4)];
+            let mut v = f(light.sun_transmittance);
+            v.extend(f(light.sun_irradiance));
+            v.extend(f(light.sky_irradiance(n, c.sun_azimuth_rad)));
+            (v, 5, false)
         }
         _ => return None,
     })

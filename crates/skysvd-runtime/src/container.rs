@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 /// One data block: a name, its element type, shape and little-endian bytes.
 pub struct Block<'a> {
-    pub name: &'a str,
+    pub name: String,
     pub dtype: &'a str,
     pub shape: Vec<usize>,
     pub bytes: Vec<u8>,
@@ -485,7 +485,7 @@ mod tests {
             3,
             h,
             &[Block {
-                name: "x",
+                name: "x".into(),
                 dtype: "f32",
                 shape: vec![2, 3],
                 bytes: f32_bytes(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),

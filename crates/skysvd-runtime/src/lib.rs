@@ -18,12 +18,15 @@
 // Kernels index per-channel arrays in lockstep: index loops read better there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod aerial;
 pub mod axes;
+pub mod colour;
 pub mod conformance;
 pub mod container;
 pub mod convention;
 pub mod display;
 pub mod error;
+pub mod geometry;
 pub mod header;
 pub mod lighting;
 pub mod model;

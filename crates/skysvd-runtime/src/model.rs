@@ -15,6 +15,7 @@
 //! to [min, max]); a NaN altitude or sun elevation is treated as the axis minimum, a NaN view
 //! azimuth or elevation as 0 (toward the sun, on the horizontal). Nothing panics or returns NaN.
 
+use crate::aerial::AerialModel;
 use crate::axes::clamp_altitude;
 use crate::axes::{cell, TableAxes};
 use crate::container::{self, Block, Container};
@@ -103,7 +104,7 @@ impl Precision {
         }
     }
     /// The float type of the blocks stored as floats (all but a q8 model's 8-bit terms).
-    fn float_dtype(&self) -> &'static str {
+    pub(crate) fn float_dtype(&self) -> &'static str {
         match self {
             Precision::F32 => "f32",
             Precision::F16 | Precision::Q8 => "f16",
@@ -117,7 +118,7 @@ impl Precision {
             Precision::F32 => v,
         }
     }
-    fn bytes(&self, v: &[f32]) -> Vec<u8> {
+    pub(crate) fn bytes(&self, v: &[f32]) -> Vec<u8> {
         match self {
             Precision::F16 | Precision::Q8 => container::f16_bytes(v),
             Precision::F32 => container::f32_bytes(v),
@@ -267,6 +268,8 @@ pub struct SkyModel {
     pub toa_irradiance_rgb: [f64; 3],
     /// The sun's disc as the header describes it.
     pub sun: SunDisc,
+    /// The aerial perspective, if the model carries one (docs/aerial-perspective.md).
+    pub aerial: Option<AerialModel>,
 }
 
 /// One reconstructed sky map: linear sRGB `[row][column][channel]` for a viewpoint and sun.
@@ -436,6 +439,9 @@ impl SkyModel {
             json!(self.precision.float_terms(self.terms)),
         );
         h.insert("transform".into(), json!(self.transform.name()));
+        if let Some(aerial) = &self.aerial {
+            h.insert("aerial".into(), aerial.header(self.precision));
+        }
         h
     }
 
@@ -449,75 +455,38 @@ impl SkyModel {
             a.azimuth_count,
             self.terms,
         );
-        let (lead, cols) = (p.float_terms(l), self.columns());
-        let float = |name, shape, values: &[f32]| Block {
-            name,
+        let float = |name: &'static str, shape, values: &[f32]| Block {
+            name: name.into(),
             dtype: p.float_dtype(),
             shape,
             bytes: p.bytes(values),
         };
-        let lead_s: Vec<f32> = self
-            .s
-            .chunks_exact(l)
-            .flat_map(|row| row[..lead].iter().copied())
-            .collect();
-        let mut blocks = vec![
-            Block {
-                name: "row_scale",
-                dtype: "f32",
-                shape: vec![na, ns],
-                bytes: container::f32_bytes(&self.row_scale),
-            },
-            float("s", vec![na, ns, lead], &lead_s),
-            float("t", vec![lead, ne, nz, 3], &self.t[..lead * cols]),
+        let mut blocks = vec![Block {
+            name: "row_scale".into(),
+            dtype: "f32",
+            shape: vec![na, ns],
+            bytes: container::f32_bytes(&self.row_scale),
+        }];
+        blocks.extend(factor_blocks(
+            "",
+            p,
+            &self.s,
+            &self.t,
+            &self.quantisers,
+            &[na, ns],
+            &[ne, nz, 3],
+            l,
+        ));
+        blocks.extend([
             float("column_scale", vec![ne, nz, 3], &self.column_scale),
             float(
                 "sun_transmittance",
                 vec![na, ns, 3],
                 &self.sun_transmittance,
             ),
-        ];
-        let q = &self.quantisers;
-        if !q.is_empty() {
-            let s_codes = self
-                .s
-                .chunks_exact(l)
-                .flat_map(|row| q.iter().zip(&row[lead..]).map(|(q, v)| q.s.code(*v)))
-                .collect();
-            let t_codes = q
-                .iter()
-                .enumerate()
-                .flat_map(|(i, q)| {
-                    let k = lead + i;
-                    self.t[k * cols..(k + 1) * cols]
-                        .iter()
-                        .map(|v| q.t.code(*v))
-                })
-                .collect();
-            let params: Vec<f32> = q
-                .iter()
-                .flat_map(|q| [q.s.offset, q.s.step, q.t.offset, q.t.step])
-                .collect();
-            blocks.extend([
-                Block {
-                    name: "s_q8",
-                    dtype: "u8",
-                    shape: vec![na, ns, q.len()],
-                    bytes: s_codes,
-                },
-                Block {
-                    name: "t_q8",
-                    dtype: "u8",
-                    shape: vec![q.len(), ne, nz, 3],
-                    bytes: t_codes,
-                },
-                Block {
-                    name: "q8_codes",
-                    dtype: "f32",
-                    shape: vec![q.len(), 4],
-                    bytes: container::f32_bytes(&params),
-                },
-            ]);
+        ]);
+        if let Some(aerial) = &self.aerial {
+            blocks.extend(aerial.blocks(&self.axes, p));
         }
         container::encode(MODEL_MAGIC, MODEL_VERSION, self.header(), &blocks)
     }
@@ -550,10 +519,7 @@ impl SkyModel {
             .map_err(|e| c.error(e.to_string()))?;
         let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or(""))
             .map_err(|e| c.error(e.to_string()))?;
-        let block = |name: &str, shape: &[usize]| match precision {
-            Precision::F16 | Precision::Q8 => c.f16_block(name, shape),
-            Precision::F32 => c.f32_block(name, shape),
-        };
+        let block = |name: &str, shape: &[usize]| read_float_block(c, precision, name, shape);
         let (na, ns, ne, nz) = (
             axes.altitude_count,
             axes.sun_elevation_count,
@@ -596,43 +562,7 @@ impl SkyModel {
         if row_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("row_scale holds negative values"));
         }
-        let (lead, cols) = (precision.float_terms(terms), ne * nz * 3);
-        let mut s = block("s", &[na, ns, lead])?;
-        let mut t = block("t", &[lead, ne, nz, 3])?;
-        let mut quantisers = vec![];
-        if lead < terms {
-            let q = terms - lead;
-            let params = c.f32_block("q8_codes", &[q, 4])?;
-            quantisers = params
-                .chunks_exact(4)
-                .map(|p| TermQuantisers {
-                    s: Quantiser {
-                        offset: p[0],
-                        step: p[1],
-                    },
-                    t: Quantiser {
-                        offset: p[2],
-                        step: p[3],
-                    },
-                })
-                .collect();
-            let s_codes = c.block("s_q8", "u8", &[na, ns, q])?;
-            s = s
-                .chunks_exact(lead)
-                .zip(s_codes.chunks_exact(q))
-                .flat_map(|(floats, codes)| {
-                    let decoded = quantisers.iter().zip(codes).map(|(q, c)| q.s.value(*c));
-                    floats.iter().copied().chain(decoded).collect::<Vec<_>>()
-                })
-                .collect();
-            let t_codes = c.block("t_q8", "u8", &[q, ne, nz, 3])?;
-            t.extend(
-                t_codes
-                    .chunks_exact(cols)
-                    .zip(&quantisers)
-                    .flat_map(|(codes, q)| codes.iter().map(|c| q.t.value(*c))),
-            );
-        }
+        let (s, t, quantisers) = read_factors(c, "", precision, terms, &[na, ns], &[ne, nz, 3])?;
         let column_scale = block("column_scale", &[ne, nz, 3])?;
         let sun_transmittance = block("sun_transmittance", &[na, ns, 3])?;
         check_reconstruction_bound(terms, transform, &s, &t, &row_scale, &column_scale)
@@ -646,7 +576,9 @@ impl SkyModel {
         {
             return Err(c.error("sun_transmittance holds values outside -0.05..=1.05"));
         }
+        let aerial = AerialModel::read(c, &axes, precision)?;
         Ok(SkyModel {
+            aerial,
             s,
             t,
             quantisers,
@@ -667,6 +599,150 @@ impl SkyModel {
             toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
             sun,
         })
+    }
+}
+
+/// The blocks of truncated-SVD factors s `[rows…][term]` and t `[term][columns…]` (names
+/// prefixed by `prefix`): `s` and `t` hold the float terms, and for a q8 model `s_q8`, `t_q8`
+/// (the later terms' 8-bit codes) and `q8_codes` (each term's s and t offset and step).
+#[allow(clippy::too_many_arguments)]
+pub fn factor_blocks(
+    prefix: &str,
+    p: Precision,
+    s: &[f32],
+    t: &[f32],
+    quantisers: &[TermQuantisers],
+    row_shape: &[usize],
+    column_shape: &[usize],
+    terms: usize,
+) -> Vec<Block<'static>> {
+    let lead = p.float_terms(terms);
+    let cols: usize = column_shape.iter().product();
+    let shape = |a: &[usize], b: &[usize]| [a, b].concat();
+    let name = |n: &str| format!("{prefix}{n}");
+    let lead_s: Vec<f32> = s
+        .chunks_exact(terms)
+        .flat_map(|row| row[..lead].iter().copied())
+        .collect();
+    let mut blocks = vec![
+        Block {
+            name: name("s"),
+            dtype: p.float_dtype(),
+            shape: shape(row_shape, &[lead]),
+            bytes: p.bytes(&lead_s),
+        },
+        Block {
+            name: name("t"),
+            dtype: p.float_dtype(),
+            shape: shape(&[lead], column_shape),
+            bytes: p.bytes(&t[..lead * cols]),
+        },
+    ];
+    let q = quantisers;
+    if !q.is_empty() {
+        let s_codes = s
+            .chunks_exact(terms)
+            .flat_map(|row| q.iter().zip(&row[lead..]).map(|(q, v)| q.s.code(*v)))
+            .collect();
+        let t_codes = q
+            .iter()
+            .enumerate()
+            .flat_map(|(i, q)| {
+                let k = lead + i;
+                t[k * cols..(k + 1) * cols].iter().map(|v| q.t.code(*v))
+            })
+            .collect();
+        let params: Vec<f32> = q
+            .iter()
+            .flat_map(|q| [q.s.offset, q.s.step, q.t.offset, q.t.step])
+            .collect();
+        blocks.extend([
+            Block {
+                name: name("s_q8"),
+                dtype: "u8",
+                shape: shape(row_shape, &[q.len()]),
+                bytes: s_codes,
+            },
+            Block {
+                name: name("t_q8"),
+                dtype: "u8",
+                shape: shape(&[q.len()], column_shape),
+                bytes: t_codes,
+            },
+            Block {
+                name: name("q8_codes"),
+                dtype: "f32",
+                shape: vec![q.len(), 4],
+                bytes: container::f32_bytes(&params),
+            },
+        ]);
+    }
+    blocks
+}
+
+/// Reads what [`factor_blocks`] wrote: (s `[row][term]`, t `[term][column]`, q8 codes), the
+/// 8-bit terms decoded.
+pub fn read_factors(
+    c: &Container,
+    prefix: &str,
+    precision: Precision,
+    terms: usize,
+    row_shape: &[usize],
+    column_shape: &[usize],
+) -> Result<(Vec<f32>, Vec<f32>, Vec<TermQuantisers>)> {
+    let name = |n: &str| format!("{prefix}{n}");
+    let shape = |a: &[usize], b: &[usize]| [a, b].concat();
+    let block = |name: &str, shape: &[usize]| read_float_block(c, precision, name, shape);
+    let (lead, cols) = (precision.float_terms(terms), column_shape.iter().product());
+    let mut s = block(&name("s"), &shape(row_shape, &[lead]))?;
+    let mut t = block(&name("t"), &shape(&[lead], column_shape))?;
+    let mut quantisers = vec![];
+    if lead < terms {
+        let q = terms - lead;
+        let params = c.f32_block(&name("q8_codes"), &[q, 4])?;
+        quantisers = params
+            .chunks_exact(4)
+            .map(|p| TermQuantisers {
+                s: Quantiser {
+                    offset: p[0],
+                    step: p[1],
+                },
+                t: Quantiser {
+                    offset: p[2],
+                    step: p[3],
+                },
+            })
+            .collect();
+        let s_codes = c.block(&name("s_q8"), "u8", &shape(row_shape, &[q]))?;
+        s = s
+            .chunks_exact(lead)
+            .zip(s_codes.chunks_exact(q))
+            .flat_map(|(floats, codes)| {
+                let decoded = quantisers.iter().zip(codes).map(|(q, c)| q.s.value(*c));
+                floats.iter().copied().chain(decoded).collect::<Vec<_>>()
+            })
+            .collect();
+        let t_codes = c.block(&name("t_q8"), "u8", &shape(&[q], column_shape))?;
+        t.extend(
+            t_codes
+                .chunks_exact(cols)
+                .zip(&quantisers)
+                .flat_map(|(codes, q)| codes.iter().map(|c| q.t.value(*c))),
+        );
+    }
+    Ok((s, t, quantisers))
+}
+
+/// A float block of a model (f16 for q8 and f16 models, f32 for f32).
+pub fn read_float_block(
+    c: &Container,
+    precision: Precision,
+    name: &str,
+    shape: &[usize],
+) -> Result<Vec<f32>> {
+    match precision {
+        Precision::F16 | Precision::Q8 => c.f16_block(name, shape),
+        Precision::F32 => c.f32_block(name, shape),
     }
 }
 

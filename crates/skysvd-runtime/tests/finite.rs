@@ -95,6 +95,7 @@ fn model(scale: f32, transform: Transform) -> SkyModel {
         sun_transmittance: (0..rows * 3).map(|i| (i % 5) as f32 / 4.0).collect(),
         toa_irradiance_rgb: [1e6, 5e5, 0.0],
         sun: SunDisc::default(),
+        aerial: None,
     };
     SkyModel::from_bytes("property model", m.to_bytes()).expect("the reader accepts it")
 }

@@ -11,16 +11,23 @@
 //!   Single scattering and the ground's reflection of the direct sun are evaluated at every
 //!   entry, since they carry the sharp features (aureole, horizon, sunset colours).
 //!
-//! The result matches `skysvd query` to ≲ 1 % (tested in `tests/pipeline.rs`).
+//! The aerial perspective (docs/aerial-perspective.md) is the same integral kept at distance
+//! nodes: its rays (a coarser direction grid) get a panel boundary at each node, so the running
+//! sums at the nodes are the segments' own quadratures ([`Baker::trace`] with
+//! [`Rays::keep_nodes`]; the sky is the one-node case), divided by the whole ray's radiance.
+//!
+//! The result matches `skysvd query` to ≲ 1 % (tested in `tests/pipeline.rs`, the aerial
+//! perspective in `tests/aerial_bake.rs`).
 
+use crate::aerial::AerialAxes;
 use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
 use crate::axes::TableAxes;
 use crate::error::Result;
-use crate::geometry::{distance_to_ground, distance_to_top, radius_at, sun_visible_fraction};
+use crate::geometry::{radius_at, sun_visible_fraction, view_ray_length_m};
 use crate::progress::Progress;
 use crate::ray::{RaySamples, Rules};
 use crate::sky::SkyEngine;
-use crate::table::{ChannelSet, SkyTable};
+use crate::table::{AerialTable, ChannelSet, SkyTable};
 use crate::transmittance::SpectralTransmittance;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -37,11 +44,19 @@ pub struct BakeSettings {
     /// Orders ≥ 2 are integrated on every `multiple_step`-th sun elevation and sky-map column
     /// (every row: near the horizon they change too fast in elevation to interpolate).
     pub multiple_step: usize,
+    /// The aerial perspective's grid (`None`: none). Baked for rgb tables only.
+    pub aerial: Option<AerialAxes>,
+    /// As `multiple_step`, for the aerial perspective. 1 by default: at every second sun and
+    /// column, the interpolated orders ≥ 2 of its segments are off by up to 20 % of an XYZ
+    /// channel in deep twilight (sun −9.5°; 0.3 % at every sun and column), measured by
+    /// `tests/aerial_bake.rs` `default_grid_fractions_match_the_reference`.
+    pub aerial_multiple_step: usize,
 }
 
 impl BakeSettings {
     /// The paper's resolution: 32 altitudes (0–20 km) × 128 sun elevations (−12°–90°) × a
-    /// 64 × 64 sky map, linear sRGB.
+    /// 64 × 64 sky map, linear sRGB, and the default aerial perspective
+    /// ([`AerialAxes::earth`]).
     pub fn paper(bottom_radius_m: f64) -> Self {
         BakeSettings {
             axes: TableAxes {
@@ -59,6 +74,8 @@ impl BakeSettings {
             points_per_panel: 3,
             multiple_points_per_panel: 2,
             multiple_step: 2,
+            aerial: Some(AerialAxes::earth()),
+            aerial_multiple_step: 1,
         }
     }
 }
@@ -115,6 +132,66 @@ struct ViewRay {
     weights: Vec<f64>,
     /// Ground: (distance, T(x, ground) α/π per wavelength).
     ground: Option<(f64, Vec<f64>)>,
+    /// Node q's segment [0, d_q] holds the samples 0..node_ends[q] (the nodes are panel
+    /// boundaries, so its sums are the segment's own quadrature); the last node is the ray's end.
+    node_ends: Vec<usize>,
+    /// Column of each constituent from the eye to each node, m: [q][constituent].
+    node_columns_m: Vec<f64>,
+}
+
+impl ViewRay {
+    fn nodes(&self) -> usize {
+        self.node_ends.len()
+    }
+}
+
+/// Sums along a ray's nodes: row q of `out` (n_λ values each, nodes + 1 rows) becomes
+/// Σ_{k < node_ends[q]} term_k, where `add(k, row)` adds sample k's term to a row; the last row
+/// (the whole ray's, see [`whole_row`]) is zeroed.
+fn cumulate(ray: &ViewRay, nl: usize, out: &mut [f64], mut add: impl FnMut(usize, &mut [f64])) {
+    out.iter_mut().for_each(|o| *o = 0.0);
+    let mut start = 0;
+    for (q, &end) in ray.node_ends.iter().enumerate() {
+        if q > 0 {
+            out.copy_within((q - 1) * nl..q * nl, q * nl);
+        }
+        let row = &mut out[q * nl..(q + 1) * nl];
+        for k in start..end {
+            add(k, row);
+        }
+        start = end;
+    }
+}
+
+/// The whole ray's row (after the nodes'), set to the last node's, for the ground's terms.
+fn whole_row(out: &mut [f64], nodes: usize, nl: usize) -> &mut [f64] {
+    out.copy_within((nodes - 1) * nl..nodes * nl, nodes * nl);
+    &mut out[nodes * nl..(nodes + 1) * nl]
+}
+
+/// The rays a slab traces: a direction grid, and the nodes along each ray at which the
+/// cumulative in-scatter is kept.
+struct Rays<'g> {
+    /// Directions: counts and the sky map's azimuth and elevation mappings.
+    directions: TableAxes,
+    /// Node distances as fractions of the ray's length, ascending, the last 1.
+    node_fractions: &'g [f64],
+    /// Keep every node's value and the whole ray's (aerial perspective), or the whole ray's
+    /// only (sky).
+    keep_nodes: bool,
+    /// Orders ≥ 2 are integrated on every `multiple_step`-th sun elevation and column.
+    multiple_step: usize,
+}
+
+impl Rays<'_> {
+    /// Values per direction: the nodes' and the whole ray's, or the whole ray's.
+    fn values(&self) -> usize {
+        if self.keep_nodes {
+            self.node_fractions.len() + 1
+        } else {
+            1
+        }
+    }
 }
 
 struct Baker<'a> {
@@ -126,10 +203,13 @@ struct Baker<'a> {
 }
 
 impl Baker<'_> {
+    /// The ray from (r, μ) to the ground or the top, with a panel boundary at each node
+    /// d_q = fraction_q · length.
     fn view_ray(
         &self,
         r: f64,
         mu: f64,
+        node_fractions: &[f64],
         points_per_panel: usize,
         samples: &mut RaySamples,
     ) -> ViewRay {
@@ -137,16 +217,29 @@ impl Baker<'_> {
         let nl = m.wavelength_count();
         let nc = m.constituents.len();
         let ns = m.scatterers.len();
-        let ground = distance_to_ground(m.bottom_radius_m, r, mu);
-        let length = ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
-        samples.fill(m, &self.rules, r, mu, length, &[], points_per_panel);
+        let (length, meets_ground) = view_ray_length_m(m.bottom_radius_m, m.top_radius_m, r, mu);
+        let ground = meets_ground.then_some(length);
+        let nodes_m: Vec<f64> = node_fractions.iter().map(|f| f * length).collect();
+        samples.fill(m, &self.rules, r, mu, length, &nodes_m, points_per_panel);
         let n = samples.len();
+        let boundaries: Vec<usize> = nodes_m
+            .iter()
+            .map(|d| samples.boundary_nearest(*d))
+            .collect();
         let mut ray = ViewRay {
             radius: vec![0.0; n],
             distance: vec![0.0; n],
             mu: vec![0.0; n],
             weights: vec![0.0; n * ns * nl],
             ground: None,
+            node_ends: boundaries
+                .iter()
+                .map(|b| samples.boundary_samples[*b])
+                .collect(),
+            node_columns_m: boundaries
+                .iter()
+                .flat_map(|b| samples.boundary_columns(*b).to_vec())
+                .collect(),
         };
         let mut density = vec![0.0; nc];
         for k in 0..n {
@@ -178,7 +271,10 @@ impl Baker<'_> {
         ray
     }
 
-    /// Single scattering + ground-reflected direct sun, spectral, for one sun and azimuth.
+    /// Single scattering, spectral, for one sun and azimuth: row q of `out` ((nodes + 1) × n_λ)
+    /// the segment [0, d_q]'s, Σ_k w_k T_view E_sun T_sun V Σ_i ρ_i β_i p_i(ν) (eq. 1 of
+    /// scattering.rs); the last row the whole ray's plus the ground-reflected direct sun
+    /// T(x, x_g) (α/π) E_sun μ_s,g T_sun(x_g).
     fn single(
         &self,
         ray: &ViewRay,
@@ -191,19 +287,18 @@ impl Baker<'_> {
         let m = &self.engine.medium;
         let nl = m.wavelength_count();
         let ns = m.scatterers.len();
-        out.iter_mut().for_each(|o| *o = 0.0);
         let phase: Vec<f64> = m
             .scatterers
             .iter()
             .map(|&ci| m.constituents[ci].phase.eval(nu))
             .collect();
-        for k in 0..ray.radius.len() {
+        cumulate(ray, nl, out, |k, row| {
             let rt = ray.radius[k];
             let mu_s_t = ((r * mu_s + ray.distance[k] * nu) / rt).clamp(-1.0, 1.0);
             let visible =
                 sun_visible_fraction(m.bottom_radius_m, rt, mu_s_t, SUN_ANGULAR_RADIUS_RAD);
             if visible == 0.0 {
-                continue;
+                return;
             }
             self.sun_table.to_top(rt, mu_s_t, sun_t);
             let w = &ray.weights[k * ns * nl..(k + 1) * ns * nl];
@@ -212,24 +307,29 @@ impl Baker<'_> {
                 for (si, p) in phase.iter().enumerate() {
                     s += p * w[si * nl + l];
                 }
-                out[l] += visible * sun_t[l] * s;
+                row[l] += visible * sun_t[l] * s;
+            }
+        });
+        for row in out[..ray.nodes() * nl].chunks_exact_mut(nl) {
+            for l in 0..nl {
+                row[l] *= m.solar_irradiance[l];
             }
         }
-        for l in 0..nl {
-            out[l] *= m.solar_irradiance[l];
-        }
+        let whole = whole_row(out, ray.nodes(), nl);
         if let Some((d, t)) = &ray.ground {
             let mu_s_g = ((r * mu_s + d * nu) / m.bottom_radius_m).clamp(-1.0, 1.0);
             if mu_s_g > 0.0 {
                 self.sun_table.to_top(m.bottom_radius_m, mu_s_g, sun_t);
                 for l in 0..nl {
-                    out[l] += t[l] * m.solar_irradiance[l] * mu_s_g * sun_t[l];
+                    whole[l] += t[l] * m.solar_irradiance[l] * mu_s_g * sun_t[l];
                 }
             }
         }
     }
 
-    /// Orders ≥ 2 (air and ground), spectral, for one sun and azimuth.
+    /// Orders ≥ 2, spectral, for one sun and azimuth, laid out as [`Self::single`]: the
+    /// segments' Σ_k w_k T_view Σ_i ρ_i β_i K_i (the solver's source table), the whole ray's
+    /// plus the ground-reflected sky T(x, x_g) (α/π) E_diffuse(μ_s,g).
     fn multiple(
         &self,
         ray: &ViewRay,
@@ -243,11 +343,11 @@ impl Baker<'_> {
         let m = &e.medium;
         let nl = m.wavelength_count();
         let ns = m.scatterers.len();
-        out.iter_mut().for_each(|o| *o = 0.0);
         if e.multiple.orders < 2 {
+            out.iter_mut().for_each(|o| *o = 0.0);
             return;
         }
-        for k in 0..ray.radius.len() {
+        cumulate(ray, nl, out, |k, row| {
             let rt = ray.radius[k];
             let mu_t = ray.mu[k];
             let mu_s_t = ((r * mu_s + ray.distance[k] * nu) / rt).clamp(-1.0, 1.0);
@@ -257,47 +357,63 @@ impl Baker<'_> {
                 .sources
                 .accumulate(rt, mu_s_t, mu_t, nu, 1.0, k_buf)
             {
-                continue;
+                return;
             }
             let w = &ray.weights[k * ns * nl..(k + 1) * ns * nl];
             for (o, (wv, kv)) in (0..ns * nl).map(|i| (i % nl, (w[i], k_buf[i]))) {
-                out[o] += wv * kv;
+                row[o] += wv * kv;
             }
-        }
+        });
+        let whole = whole_row(out, ray.nodes(), nl);
         if let Some((d, t)) = &ray.ground {
             let mu_s_g = ((r * mu_s + d * nu) / m.bottom_radius_m).clamp(-1.0, 1.0);
             let mut irradiance = vec![0.0; nl];
             e.multiple.ground.accumulate(mu_s_g, 1.0, &mut irradiance);
             for l in 0..nl {
-                out[l] += t[l] * irradiance[l];
+                whole[l] += t[l] * irradiance[l];
             }
         }
     }
 
+    /// Channel values c = Σ_λ w_c(λ) L(λ) of one spectrum.
     fn project(&self, spectrum: &[f64], out: &mut [f32]) {
         for (o, w) in out.iter_mut().zip(&self.weights) {
             *o = w.iter().zip(spectrum).map(|(a, b)| a * b).sum::<f64>() as f32;
         }
     }
 
-    /// One altitude's slab: [sun][row][column][channel].
-    fn slab(&self, altitude_index: usize, slab: &mut [f32], progress: &dyn Progress) {
-        let a = &self.settings.axes;
+    /// Projects the rows of `spectra` ((nodes + 1) × n_λ) that `rays` keeps.
+    fn project_values(&self, rays: &Rays, spectra: &[f64], out: &mut [f32]) {
+        let nl = self.engine.medium.wavelength_count();
+        let nch = self.weights.len();
+        let first = rays.node_fractions.len() + 1 - rays.values();
+        for (v, o) in out.chunks_exact_mut(nch).enumerate() {
+            self.project(&spectra[(first + v) * nl..(first + v + 1) * nl], o);
+        }
+    }
+
+    /// Radiance of one altitude over a ray grid: `out[sun][row][column][value][channel]`, the
+    /// values those of [`Rays::values`]. Single scattering and the ground's reflection of the
+    /// direct sun at every entry; orders ≥ 2 on every row, every [`Rays::multiple_step`]-th sun
+    /// elevation and column, interpolated ([`add_interpolated`]). Advances `progress` by one
+    /// per row.
+    fn trace(&self, altitude_index: usize, rays: &Rays, out: &mut [f32], progress: &dyn Progress) {
+        let a = &rays.directions;
         let m = &self.engine.medium;
         let nl = m.wavelength_count();
-        let nch = self.weights.len();
+        let width = rays.values() * self.weights.len();
         let h = a.altitude_m(altitude_index);
         let r = m.bottom_radius_m + h;
-        let step = self.settings.multiple_step;
+        let step = rays.multiple_step;
         let sub_sun = subsample(0, a.sun_elevation_count, step);
         let sub_col = subsample(0, a.azimuth_count, step);
         let mut samples = RaySamples::default();
-        let (mut spectrum, mut sun_t, mut k_buf) = (
-            vec![0.0; nl],
+        let (mut spectra, mut sun_t, mut k_buf) = (
+            vec![0.0; (rays.node_fractions.len() + 1) * nl],
             vec![0.0; nl],
             vec![0.0; m.scatterers.len() * nl],
         );
-        let mut pixel = vec![0.0f32; nch];
+        let mut pixel = vec![0.0f32; width];
         let sun: Vec<(f64, f64)> = (0..a.sun_elevation_count)
             .map(|s| a.sun_elevation_rad(s).sin_cos())
             .collect();
@@ -305,75 +421,271 @@ impl Baker<'_> {
             .map(|i| a.azimuth_rad(i).cos())
             .collect();
         // Orders ≥ 2 on every row (near the horizon they change too fast in elevation to
-        // interpolate), every `step`-th sun elevation and column: [sun'][row][column'][channel].
-        let mut multiple = vec![0.0f32; sub_sun.len() * a.elevation_count * sub_col.len() * nch];
+        // interpolate), every `step`-th sun elevation and column: [sun'][row][column'][width].
+        let mut multiple = vec![0.0f32; sub_sun.len() * a.elevation_count * sub_col.len() * width];
         for row in 0..a.elevation_count {
             let (se, ce) = a.elevation_rad(row, h).sin_cos();
-            let ray = self.view_ray(r, se, self.settings.points_per_panel, &mut samples);
+            let nodes = rays.node_fractions;
+            let ray = self.view_ray(r, se, nodes, self.settings.points_per_panel, &mut samples);
             // Orders ≥ 2 vary slowly along the ray: fewer points suffice.
-            let ms_ray =
-                self.view_ray(r, se, self.settings.multiple_points_per_panel, &mut samples);
+            let ms_ray = self.view_ray(
+                r,
+                se,
+                nodes,
+                self.settings.multiple_points_per_panel,
+                &mut samples,
+            );
             for (s, &(ss, cs)) in sun.iter().enumerate() {
                 let sub_sun_pos = sub_sun.iter().position(|&x| x == s);
                 for (i, &ca) in cos_az.iter().enumerate() {
                     let nu = (ce * cs * ca + se * ss).clamp(-1.0, 1.0);
-                    self.single(&ray, r, ss, nu, &mut sun_t, &mut spectrum);
-                    self.project(&spectrum, &mut pixel);
-                    let at = ((s * a.elevation_count + row) * a.azimuth_count + i) * nch;
-                    slab[at..at + nch].copy_from_slice(&pixel);
+                    self.single(&ray, r, ss, nu, &mut sun_t, &mut spectra);
+                    self.project_values(rays, &spectra, &mut pixel);
+                    let at = ((s * a.elevation_count + row) * a.azimuth_count + i) * width;
+                    out[at..at + width].copy_from_slice(&pixel);
                     if let Some(sp) = sub_sun_pos {
                         if let Some(cp) = sub_col.iter().position(|&x| x == i) {
-                            self.multiple(&ms_ray, r, ss, nu, &mut k_buf, &mut spectrum);
-                            self.project(&spectrum, &mut pixel);
-                            let at = ((sp * a.elevation_count + row) * sub_col.len() + cp) * nch;
-                            multiple[at..at + nch].copy_from_slice(&pixel);
+                            self.multiple(&ms_ray, r, ss, nu, &mut k_buf, &mut spectra);
+                            self.project_values(rays, &spectra, &mut pixel);
+                            let at = ((sp * a.elevation_count + row) * sub_col.len() + cp) * width;
+                            multiple[at..at + width].copy_from_slice(&pixel);
                         }
                     }
                 }
             }
             progress.advance(1);
         }
-        // Add the interpolated orders ≥ 2.
-        let sun_map = interpolation_map(&sub_sun, 0, 0, a.sun_elevation_count);
-        let col_map = interpolation_map(&sub_col, 0, 0, a.azimuth_count);
-        let nq = sub_col.len();
-        let at = |s: usize, r: usize, c: usize| ((s * a.elevation_count + r) * nq + c) * nch;
-        for (s, &(s0, s1, ws)) in sun_map.iter().enumerate() {
-            for row in 0..a.elevation_count {
-                for (i, &(c0, c1, wc)) in col_map.iter().enumerate() {
-                    let dst = ((s * a.elevation_count + row) * a.azimuth_count + i) * nch;
-                    for ch in 0..nch {
-                        let v = |s, c| multiple[at(s, row, c) + ch] as f64;
-                        let lerp_c = |s| (1.0 - wc) * v(s, c0) + wc * v(s, c1);
-                        // Across sun elevations twilight light falls off exponentially:
-                        // interpolate geometrically where both neighbours are positive.
-                        let (v0, v1) = (lerp_c(s0), lerp_c(s1));
-                        let v = if v0 > 0.0 && v1 > 0.0 {
-                            v0.powf(1.0 - ws) * v1.powf(ws)
-                        } else {
-                            (1.0 - ws) * v0 + ws * v1
-                        };
-                        slab[dst + ch] += v as f32;
-                    }
+        let grid = [
+            a.sun_elevation_count,
+            a.elevation_count,
+            a.azimuth_count,
+            width,
+        ];
+        add_interpolated(&multiple, &sub_sun, &sub_col, grid, out);
+    }
+
+    /// One altitude's sky slab: [sun][row][column][channel].
+    fn slab(&self, altitude_index: usize, slab: &mut [f32], progress: &dyn Progress) {
+        let rays = Rays {
+            directions: self.settings.axes,
+            node_fractions: &[1.0],
+            keep_nodes: false,
+            multiple_step: self.settings.multiple_step,
+        };
+        self.trace(altitude_index, &rays, slab, progress);
+    }
+
+    /// One altitude of the aerial perspective: `fraction` [sun][row][column][node][XYZ channel]
+    /// ([`aerial_fractions`] of the traced in-scatter) and `optical_depth` [row][node][channel].
+    fn aerial_slab(
+        &self,
+        aerial: &AerialAxes,
+        altitude_index: usize,
+        fraction: &mut [f32],
+        optical_depth: &mut [f32],
+        progress: &dyn Progress,
+    ) {
+        let a = &self.settings.axes;
+        let nodes: Vec<f64> = (1..aerial.distance_count)
+            .map(|q| aerial.node_fraction(q))
+            .collect();
+        let rays = Rays {
+            directions: aerial.directions(a),
+            node_fractions: &nodes,
+            keep_nodes: true,
+            multiple_step: self.settings.aerial_multiple_step,
+        };
+        let nch = self.weights.len();
+        let width = rays.values() * nch;
+        let d = &rays.directions;
+        let mut radiance =
+            vec![0.0f32; d.sun_elevation_count * d.elevation_count * d.azimuth_count * width];
+        self.trace(altitude_index, &rays, &mut radiance, progress);
+        // The fractions are of XYZ (never negative for a physical spectrum, so every partial
+        // sum grows to the whole): linear sRGB is M · XYZ, so XYZ = M⁻¹ · rgb exactly.
+        for v in radiance.chunks_exact_mut(3) {
+            let xyz = crate::colour::linear_srgb_to_xyz([v[0] as f64, v[1] as f64, v[2] as f64]);
+            for c in 0..3 {
+                v[c] = xyz[c] as f32;
+            }
+        }
+        for (values, f) in radiance
+            .chunks_exact(width)
+            .zip(fraction.chunks_exact_mut(nodes.len() * nch))
+        {
+            aerial_fractions(values, nch, &nodes, f);
+        }
+        let h = d.altitude_m(altitude_index);
+        let r = self.engine.medium.bottom_radius_m + h;
+        let mut samples = RaySamples::default();
+        for (row, tau) in optical_depth
+            .chunks_exact_mut(nodes.len() * nch)
+            .enumerate()
+        {
+            let mu = d.elevation_rad(row, h).sin();
+            let ray = self.view_ray(r, mu, &nodes, self.settings.points_per_panel, &mut samples);
+            self.optical_depths(&ray, tau);
+        }
+    }
+
+    /// Optical depth from the eye to each node per channel, `out` [node][channel]:
+    /// τ_c = −ln T_c, T_c = [`crate::spectrum::channel_transmittance`] of
+    /// T(λ) = exp(−Σ_i β_i^e(λ) C_i) (C_i the node's column of constituent i, m), T_c clamped
+    /// to [10⁻⁶, 1] and τ made non-decreasing along the nodes.
+    fn optical_depths(&self, ray: &ViewRay, out: &mut [f32]) {
+        let m = &self.engine.medium;
+        let nc = m.constituents.len();
+        let nch = self.weights.len();
+        let mut previous = vec![0.0f32; nch];
+        for (columns, tau) in ray
+            .node_columns_m
+            .chunks_exact(nc)
+            .zip(out.chunks_exact_mut(nch))
+        {
+            let t: Vec<f64> = (0..m.wavelength_count())
+                .map(|l| (-m.optical_depth(columns, l)).exp())
+                .collect();
+            let tc = crate::spectrum::channel_transmittance(&self.weights, &m.solar_irradiance, &t);
+            for c in 0..nch {
+                // ln(1 / T) rather than −ln T: +0 (not −0) for a clear segment.
+                tau[c] = (tc[c].clamp(1e-6, 1.0).recip().ln() as f32).max(previous[c]);
+            }
+            previous.copy_from_slice(tau);
+        }
+    }
+
+    /// The aerial perspective of every altitude (progress phase "aerial perspective", one item
+    /// per altitude and elevation row).
+    fn aerial(&self, aerial: &AerialAxes, progress: &dyn Progress) -> AerialTable {
+        let a = &self.settings.axes;
+        let nch = self.weights.len();
+        progress.phase(
+            "aerial perspective",
+            (a.altitude_count * aerial.elevation_count) as u64,
+        );
+        let fraction_len = a.sun_elevation_count * aerial.columns();
+        let depth_len = aerial.elevation_count * aerial.stored_nodes() * nch;
+        let mut fraction = vec![0.0f32; a.altitude_count * fraction_len];
+        let mut optical_depth = vec![0.0f32; a.altitude_count * depth_len];
+        fraction
+            .par_chunks_mut(fraction_len)
+            .zip(optical_depth.par_chunks_mut(depth_len))
+            .enumerate()
+            .for_each(|(i, (f, tau))| self.aerial_slab(aerial, i, f, tau, progress));
+        AerialTable {
+            axes: *aerial,
+            fraction,
+            optical_depth,
+        }
+    }
+}
+
+/// Adds orders ≥ 2 integrated at the sub-sampled suns and columns (`multiple`
+/// [sun'][row][column'][width]) to every entry of `out` [sun][row][column][width], `grid` =
+/// [suns, rows, columns, width]: linear across columns, geometric across sun elevations where
+/// both neighbours are positive (twilight light falls off exponentially with the sun's depth),
+/// linear elsewhere.
+fn add_interpolated(
+    multiple: &[f32],
+    sub_sun: &[usize],
+    sub_col: &[usize],
+    grid: [usize; 4],
+    out: &mut [f32],
+) {
+    let [suns, rows, columns, width] = grid;
+    let sun_map = interpolation_map(sub_sun, 0, 0, suns);
+    let col_map = interpolation_map(sub_col, 0, 0, columns);
+    let nq = sub_col.len();
+    let at = |s: usize, r: usize, c: usize| ((s * rows + r) * nq + c) * width;
+    for (s, &(s0, s1, ws)) in sun_map.iter().enumerate() {
+        for row in 0..rows {
+            for (i, &(c0, c1, wc)) in col_map.iter().enumerate() {
+                let dst = ((s * rows + row) * columns + i) * width;
+                for ch in 0..width {
+                    let v = |s, c| multiple[at(s, row, c) + ch] as f64;
+                    let lerp_c = |s| (1.0 - wc) * v(s, c0) + wc * v(s, c1);
+                    let (v0, v1) = (lerp_c(s0), lerp_c(s1));
+                    let v = if v0 > 0.0 && v1 > 0.0 {
+                        v0.powf(1.0 - ws) * v1.powf(ws)
+                    } else {
+                        (1.0 - ws) * v0 + ws * v1
+                    };
+                    out[dst + ch] += v as f32;
                 }
             }
         }
     }
 }
 
+/// Largest channel ratio of a direction's whole-ray radiance below which a channel's fraction
+/// is taken from the channel sums (its own ratio would be noise over a near-zero value).
+const FRACTION_GUARD: f64 = 1e-4;
+
+/// The fractions of one direction, `out` [node q][channel]: from `values` = the cumulative
+/// in-scatter [q][channel] then the whole ray's radiance L_c (ground reflection included),
+///   f_c(q) = L_in,c(0..d_q) / L_c,
+/// or Σ_c L_in,c(0..d_q) / Σ_c L_c where L_c ≤ 10⁻⁴ max_c L_c (or ≤ 0), or d_q / D
+/// (`node_fractions`) where Σ_c L_c ≤ 0 (a dark direction: any fraction reproduces it);
+/// clamped to [0, 1] and made non-decreasing along q. A sky ray's last node is exactly 1 (its
+/// whole ray is its last segment, bit for bit).
+fn aerial_fractions(values: &[f32], nch: usize, node_fractions: &[f64], out: &mut [f32]) {
+    let q_count = node_fractions.len();
+    let whole = &values[q_count * nch..(q_count + 1) * nch];
+    let largest = whole.iter().fold(0.0f64, |m, v| m.max(*v as f64));
+    let whole_sum: f64 = whole.iter().map(|v| *v as f64).sum();
+    let mut previous = vec![0.0f32; nch];
+    for (q, (node, f)) in values
+        .chunks_exact(nch)
+        .zip(out.chunks_exact_mut(nch))
+        .enumerate()
+    {
+        let node_sum: f64 = node.iter().map(|v| *v as f64).sum();
+        for c in 0..nch {
+            let l = whole[c] as f64;
+            let ratio = if l > 0.0 && l > FRACTION_GUARD * largest {
+                node[c] as f64 / l
+            } else if whole_sum > 0.0 {
+                node_sum / whole_sum
+            } else {
+                node_fractions[q]
+            };
+            f[c] = (ratio.clamp(0.0, 1.0) as f32).max(previous[c]);
+        }
+        previous.copy_from_slice(f);
+    }
+}
+
 /// What a bake is, for budget messages.
-pub fn bake_description(a: &TableAxes, channels: usize) -> String {
-    format!(
+pub fn bake_description(a: &TableAxes, channels: usize, aerial: Option<&AerialAxes>) -> String {
+    let mut text = format!(
         "a bake of {} altitudes x {} sun elevations x {}x{} directions x {channels} channels ({:.3e} entries)",
         a.altitude_count,
         a.sun_elevation_count,
         a.azimuth_count,
         a.elevation_count,
         crate::budget::table_entries(a, channels)
-    )
+    );
+    if let Some(x) = aerial {
+        text += &format!(
+            " with an aerial perspective of {}x{} directions x {} distances ({:.3e} entries)",
+            x.azimuth_count,
+            x.elevation_count,
+            x.distance_count,
+            crate::budget::aerial_entries(a, x)
+        );
+    }
+    text
 }
 
-/// Bakes the table. Progress phase: "sky table" (one item per altitude and sky-map row).
+/// The aerial perspective a bake makes: the settings' grid for an rgb table, else none.
+pub fn baked_aerial(settings: &BakeSettings) -> Option<AerialAxes> {
+    settings
+        .aerial
+        .filter(|_| settings.channels == ChannelSet::Rgb)
+}
+
+/// Bakes the table. Progress phases: "sky table" (one item per altitude and sky-map row), then
+/// "aerial perspective" (one per altitude and aerial elevation row) if [`baked_aerial`].
 pub fn bake(
     engine: &SkyEngine,
     settings: &BakeSettings,
@@ -382,6 +694,10 @@ pub fn bake(
     let mut settings = *settings;
     settings.axes.bottom_radius_m = engine.medium.bottom_radius_m;
     settings.axes.validate()?;
+    let aerial = baked_aerial(&settings);
+    if let Some(x) = &aerial {
+        x.validate()?;
+    }
     let top = engine.top_altitude_m();
     if settings.axes.altitude_max_m > top {
         return Err(crate::Error::invalid(
@@ -393,12 +709,12 @@ pub fn bake(
         ));
     }
     let a = settings.axes;
+    let nch = settings.channels.count();
     crate::budget::check(
-        &bake_description(&a, settings.channels.count()),
-        crate::budget::bake_bytes(&a, settings.channels.count()),
+        &bake_description(&a, nch, aerial.as_ref()),
+        crate::budget::bake_bytes(&a, nch, aerial.as_ref()),
     )?;
     let weights = channel_weights(engine, settings.channels);
-    let nch = weights.len();
     let baker = Baker {
         engine,
         sun_table: engine.transmittance.spectral(&engine.medium),
@@ -417,6 +733,7 @@ pub fn bake(
         .par_chunks_mut(slab_len)
         .enumerate()
         .for_each(|(i, slab)| baker.slab(i, slab, progress));
+    let aerial = aerial.map(|x| baker.aerial(&x, progress));
     // Sun transmittance per channel, weighted by the solar spectrum.
     let solar = &engine.medium.solar_irradiance;
     let toa_irradiance: Vec<f64> = baker
@@ -446,6 +763,7 @@ pub fn bake(
         radiance,
         sun_transmittance,
         toa_irradiance,
+        aerial,
     })
 }
 

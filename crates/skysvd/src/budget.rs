@@ -8,6 +8,7 @@
 //! /proc/meminfo), else 16 GiB. Estimates are upper bounds of the largest live buffers (f64
 //! arithmetic, so no parameter can overflow them), within a few tens of % of measured peaks.
 
+use crate::aerial::AerialAxes;
 use crate::atmosphere::AtmosphereConfig;
 use crate::axes::TableAxes;
 use crate::error::{Error, Result};
@@ -158,12 +159,31 @@ pub fn solve_bytes(config: &AtmosphereConfig) -> f64 {
     sources + phase + threads() * per_thread + transmittance
 }
 
-/// Memory of baking `axes` with `channels` channels, bytes, beyond the solve: the table (f32)
-/// and its encoded file (one more copy), each thread's slab of one altitude (f32, twice).
-pub fn bake_bytes(axes: &TableAxes, channels: usize) -> f64 {
+/// Memory of baking `axes` with `channels` channels and an optional aerial perspective, bytes,
+/// beyond the solve: the table's values (f32) three times over when it is written (the values,
+/// the blocks' bytes and the encoded file: the measured peak of a default bake, 1.76 GB with
+/// the aerial perspective, 0.60 GB without) and each thread's slab of one altitude (f32,
+/// twice); for the aerial perspective's slab, every node's and the whole ray's radiance and
+/// their orders ≥ 2 (f32).
+pub fn bake_bytes(axes: &TableAxes, channels: usize, aerial: Option<&AerialAxes>) -> f64 {
     let entries = table_entries(axes, channels);
     let slab = entries / axes.altitude_count.max(1) as f64;
-    entries * 8.0 + threads() * slab * 8.0
+    let sky = entries * 12.0 + threads() * slab * 8.0;
+    sky + aerial.map_or(0.0, |x| {
+        let f = |v: usize| v as f64;
+        let depths = f(axes.altitude_count) * f(x.elevation_count) * f(x.stored_nodes()) * 3.0;
+        let slab = f(axes.sun_elevation_count)
+            * f(x.elevation_count)
+            * f(x.azimuth_count)
+            * f(x.distance_count)
+            * 3.0;
+        (aerial_entries(axes, x) + depths) * 12.0 + threads() * slab * 8.0
+    })
+}
+
+/// Fractions of an aerial perspective: altitudes × sun elevations × [`AerialAxes::columns`].
+pub fn aerial_entries(axes: &TableAxes, aerial: &AerialAxes) -> f64 {
+    axes.altitude_count as f64 * axes.sun_elevation_count as f64 * aerial.columns() as f64
 }
 
 /// Entries of a table: altitudes × sun elevations × sky-map directions × channels.
@@ -237,6 +257,16 @@ mod tests {
         assert_eq!(human_bytes(512.0), "512 B");
         assert_eq!(human_bytes(2.2e15), "2.2 PB");
         assert_eq!(human_bytes(f64::INFINITY), "an unbounded amount");
+    }
+
+    #[test]
+    fn bake_estimates_count_the_aerial_perspective() {
+        let a = crate::bake::BakeSettings::paper(6360e3).axes;
+        let x = AerialAxes::earth();
+        let (sky, both) = (bake_bytes(&a, 3, None), bake_bytes(&a, 3, Some(&x)));
+        // The default aerial perspective holds 1.9 times the sky's entries.
+        assert!(both > 2.5 * sky && both < 3.5 * sky, "{sky} {both}");
+        assert_eq!(aerial_entries(&a, &x), 4096.0 * 32.0 * 16.0 * 15.0 * 3.0);
     }
 
     #[test]

@@ -247,6 +247,8 @@ pub struct CompressSettings {
     /// Reweight the rows once toward even worst-case errors at the target L (`terms`, else the
     /// most that fit `max_bytes`).
     pub equalise_rows: bool,
+    /// How to compress the table's aerial perspective (`None`: leave it out of the model).
+    pub aerial: Option<crate::aerial_compress::AerialSettings>,
 }
 
 impl Default for CompressSettings {
@@ -260,6 +262,7 @@ impl Default for CompressSettings {
             max_bytes: Some(PAPER_MODEL_BYTES),
             measure_errors: true,
             equalise_rows: true,
+            aerial: Some(crate::aerial_compress::AerialSettings::default()),
         }
     }
 }
@@ -275,6 +278,8 @@ pub struct CompressReport {
     pub met_target: bool,
     /// Whether the byte budget (not the term limit) capped the terms tried.
     pub capped_by_bytes: bool,
+    /// The aerial perspective's compression, if the model carries one.
+    pub aerial: Option<crate::aerial_compress::AerialReport>,
 }
 
 /// The model of a factorisation (of the normalised matrix with rows multiplied by `weights`,
@@ -333,15 +338,39 @@ fn model_from_factors(
             table.toa_irradiance[2],
         ],
         sun: crate::sun::SunDisc::default(),
+        aerial: None,
     }
 }
 
-/// Compresses an RGB table into a model: SVD, then the smallest L meeting the target.
+/// Compresses an RGB table into a model: SVD, then the smallest L meeting the target; and the
+/// table's aerial perspective, if it has one and `settings.aerial` asks for it.
 pub fn compress(
     table: &SkyTable,
     settings: &CompressSettings,
     progress: &dyn crate::progress::Progress,
 ) -> Result<(crate::model::SkyModel, CompressReport)> {
+    check_table(table, settings)?;
+    // Every sky's exposure: the gamma transform's row scales, the row weights', the error
+    // curve's and the aerial perspective's code errors.
+    let exposures = crate::eval::exposures(table);
+    let (mut model, mut report) = compress_sky(table, settings, &exposures, progress)?;
+    if let Some(aerial) = &settings.aerial {
+        if let Some((m, r)) = crate::aerial_compress::compress_aerial(
+            table,
+            &exposures,
+            settings.precision,
+            aerial,
+            progress,
+        )? {
+            model.aerial = Some(m);
+            report.aerial = Some(r);
+        }
+    }
+    Ok((model, report))
+}
+
+/// What `compress` refuses before any work.
+fn check_table(table: &SkyTable, settings: &CompressSettings) -> Result<()> {
     if table.channels != crate::table::ChannelSet::Rgb {
         return Err(Error::invalid(
             "table",
@@ -361,11 +390,17 @@ pub fn compress(
             crate::budget::table_entries(&table.axes, 3)
         ),
         crate::budget::compress_bytes(&table.axes, wanted_terms),
-    )?;
-    // Every sky's exposure: the gamma transform's row scales, the row weights' and the error
-    // curve's code errors.
-    let exposures = crate::eval::exposures(table);
-    let mut normalised = normalise(table, settings.transform, &exposures);
+    )
+}
+
+/// The sky part of [`compress`].
+fn compress_sky(
+    table: &SkyTable,
+    settings: &CompressSettings,
+    exposures: &crate::eval::Exposures,
+    progress: &dyn crate::progress::Progress,
+) -> Result<(crate::model::SkyModel, CompressReport)> {
+    let mut normalised = normalise(table, settings.transform, exposures);
     let rank = normalised.rows.min(normalised.cols);
     let max_terms = settings
         .terms
@@ -397,7 +432,7 @@ pub fn compress(
         // whose worst code error at the target L is above the median weigh more.
         progress.phase("row weights", 1);
         let errors =
-            crate::eval::row_max_errors(table, &crate::eval::truncated(&full, target), &exposures);
+            crate::eval::row_max_errors(table, &crate::eval::truncated(&full, target), exposures);
         let score: Vec<f64> = errors.iter().map(|(f, a)| f + 0.5 * a).collect();
         let mut sorted = score.clone();
         sorted.sort_by(f64::total_cmp);
@@ -427,12 +462,13 @@ pub fn compress(
                 term_map: vec![],
                 met_target: false,
                 capped_by_bytes: fitting < k,
+                aerial: None,
             },
         ));
     }
     progress.phase("errors by terms", 1);
     let (curve, term_map) =
-        crate::eval::errors_by_terms(table, &full, &exposures, settings.max_code_error);
+        crate::eval::errors_by_terms(table, &full, exposures, settings.max_code_error);
     progress.advance(1);
     let chosen = match settings.terms {
         Some(l) => l.min(fitting),
@@ -450,6 +486,7 @@ pub fn compress(
             term_map,
             met_target,
             capped_by_bytes: fitting < k,
+            aerial: None,
         },
     ))
 }

@@ -333,3 +333,120 @@ pub fn offgrid_errors(
             .sqrt(),
     })
 }
+
+/// The aerial perspective of a model against the reference path at random segments.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct AerialErrors {
+    pub segments: usize,
+    /// In-scattered radiance, adaptive exposure of each sky (the model's own L98), codes.
+    pub inscatter_max_code_error: f64,
+    pub inscatter_p999_code_error: f64,
+    /// Largest |T_model − T_reference| over channels.
+    pub transmittance_max_abs_error: f64,
+    /// Largest |ΔT| / max(0.01 · T_reference, 0.002): ≤ 1 meets "1 % or 0.002 absolute".
+    pub transmittance_max_tolerance_ratio: f64,
+}
+
+/// Samples `skies` random (altitude, sun) points (uniform in index coordinates, as
+/// [`offgrid_errors`]), `segments_per_sky` random directions each (uniform over the sphere) and
+/// for each a distance log-uniform from 100 m to the ray's length, one segment in ten the whole
+/// ray; compares the model's aerial perspective with `SkyEngine::spectral_segment`.
+pub fn aerial_errors(
+    model: &SkyModel,
+    engine: &SkyEngine,
+    skies: usize,
+    segments_per_sky: usize,
+) -> crate::Result<AerialErrors> {
+    let a = model.axes;
+    if model.aerial.is_none() {
+        return Err(crate::Error::invalid(
+            "model",
+            "it has no aerial perspective to evaluate",
+        ));
+    }
+    crate::budget::check_offgrid(skies, segments_per_sky)?;
+    let mut state = 0x00AE_21A1_u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let m = &engine.medium;
+    let mut cases = vec![];
+    for _ in 0..skies {
+        let fa = uniform() * (a.altitude_count - 1) as f64;
+        let fs = uniform();
+        let h = a.altitude_min_m
+            + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
+        let sun =
+            a.sun_elevation_min_rad + (a.sun_elevation_max_rad - a.sun_elevation_min_rad) * fs;
+        let segments: Vec<(f64, f64, f64)> = (0..segments_per_sky)
+            .map(|i| {
+                let az = std::f64::consts::PI * uniform();
+                let el = (2.0 * uniform() - 1.0).asin();
+                let (length, _) = crate::geometry::view_ray_length_m(
+                    m.bottom_radius_m,
+                    m.top_radius_m,
+                    m.bottom_radius_m + h,
+                    el.sin(),
+                );
+                let u = uniform();
+                let d = if i % 10 == 9 {
+                    1.5 * length + 1.0
+                } else {
+                    (100f64.ln() + u * (length.max(101.0).ln() - 100f64.ln())).exp()
+                };
+                (az, el, d)
+            })
+            .collect();
+        cases.push((h, sun, segments));
+    }
+    let codes = SrgbCodes::new();
+    type Sky = (Vec<f32>, f64, f64);
+    let results: Vec<Sky> = cases
+        .par_iter()
+        .map_init(
+            Scratch::default,
+            |scratch, (h, sun, segments)| -> crate::Result<Sky> {
+                let map = model.sky_map(*h, *sun);
+                let volume = model.aerial_volume(*h, *sun).expect("checked above");
+                let k = (1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE)) as f32;
+                let (mut errors, mut t_abs, mut t_ratio) = (vec![], 0f64, 0f64);
+                for &(az, el, d) in segments {
+                    let view = View {
+                        altitude_m: *h,
+                        sun_elevation_rad: *sun,
+                        view_azimuth_rad: az,
+                        view_elevation_rad: el,
+                    };
+                    let (inscatter, transmittance) = engine.spectral_segment(&view, d, scratch)?;
+                    let reference = engine.colour(&inscatter).linear_srgb;
+                    let t_ref = engine.rgb_transmittance(&transmittance);
+                    let got = volume.aerial_perspective(&map, az, el, d);
+                    for c in 0..3 {
+                        let (r, g) = (reference[c] as f32, got.inscatter[c]);
+                        errors.push((codes.code(k * r) - codes.code(k * g)).abs());
+                        let dt = (got.transmittance[c] as f64 - t_ref[c]).abs();
+                        t_abs = t_abs.max(dt);
+                        t_ratio = t_ratio.max(dt / (0.01 * t_ref[c]).max(0.002));
+                    }
+                }
+                Ok((errors, t_abs, t_ratio))
+            },
+        )
+        .collect::<crate::Result<_>>()?;
+    let mut all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
+    all.sort_by(f32::total_cmp);
+    let p999 = all
+        .get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(0.0);
+    Ok(AerialErrors {
+        segments: skies * segments_per_sky,
+        inscatter_max_code_error: all.last().copied().unwrap_or(0.0) as f64,
+        inscatter_p999_code_error: p999 as f64,
+        transmittance_max_abs_error: results.iter().fold(0.0, |m, r| m.max(r.1)),
+        transmittance_max_tolerance_ratio: results.iter().fold(0.0, |m, r| m.max(r.2)),
+    })
+}

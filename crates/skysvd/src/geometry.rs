@@ -4,31 +4,10 @@
 //! zenith; the sun has zenith cosine μ_s and the ray–sun cosine is ν. At distance t along it:
 //!   r_t = √(t² + 2rμt + r²),  μ_t = (rμ + t)/r_t,  μ_s,t = (rμ_s + tν)/r_t,  ν unchanged.
 
-/// Radius at distance t (m) along a ray from (r, μ).
-#[inline]
-pub fn radius_at(r: f64, mu: f64, t: f64) -> f64 {
-    (t * t + 2.0 * r * mu * t + r * r).max(0.0).sqrt()
-}
-
-/// Distance from (r, μ) to the sphere of radius `top` (r ≤ top), m.
-#[inline]
-pub fn distance_to_top(top: f64, r: f64, mu: f64) -> f64 {
-    let disc = r * r * (mu * mu - 1.0) + top * top;
-    (-r * mu + disc.max(0.0).sqrt()).max(0.0)
-}
-
-/// Distance from (r, μ) to the ground sphere, if the ray hits it, m.
-#[inline]
-pub fn distance_to_ground(bottom: f64, r: f64, mu: f64) -> Option<f64> {
-    if mu >= 0.0 {
-        return None;
-    }
-    let disc = r * r * (mu * mu - 1.0) + bottom * bottom;
-    if disc < 0.0 {
-        return None;
-    }
-    Some((-r * mu - disc.sqrt()).max(0.0))
-}
+// The distances a renderer needs live in the runtime (one implementation, re-exported).
+pub use skysvd_runtime::geometry::{
+    distance_to_ground, distance_to_top, radius_at, view_ray_length_m,
+};
 
 /// Cosine of the zenith angle of the geometric horizon seen from radius r: −√(1 − (R/r)²).
 #[inline]

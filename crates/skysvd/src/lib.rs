@@ -15,10 +15,12 @@ pub mod transmittance;
 
 // The runtime's modules, re-exported so the solver, the CLI and its users see one library.
 pub use skysvd_runtime::{
-    axes, conformance, container, convention, display, error, header, lighting, model, numbers, sun,
+    aerial, axes, colour, conformance, container, convention, display, error, header, lighting,
+    model, numbers, sun,
 };
 pub use skysvd_runtime::{Error, Result};
 
+pub mod aerial_compress;
 pub mod bake;
 pub mod budget;
 pub mod compress;

@@ -21,6 +21,14 @@ pub struct RaySamples {
     pub columns_m: Vec<f64>,
     /// Column of each constituent over the whole ray.
     pub total_columns_m: Vec<f64>,
+    /// Panel boundaries in order along the ray (0 and the ray's length included), m.
+    pub boundary_m: Vec<f64>,
+    /// Samples before each boundary: the points of the ray's first `boundary_samples[b]`
+    /// samples lie in [0, boundary_m[b]].
+    pub boundary_samples: Vec<usize>,
+    /// `boundary_columns_m[b * n_constituents + i]`: column of constituent i from the start to
+    /// boundary b (the quadrature of whole panels, so exact sums of the samples' panels).
+    pub boundary_columns_m: Vec<f64>,
     breaks: Vec<f64>,
     density: Vec<f64>,
 }
@@ -52,16 +60,24 @@ impl Rules {
 }
 
 impl RaySamples {
-    /// Fills the samples for the ray from radius r with zenith cosine μ over [0, length].
-    /// Empties the samples and zeroes the total columns (a ray of length 0).
+    /// Empties the samples and zeroes the total columns (a ray of length 0: one boundary, at 0).
     pub fn clear_columns(&mut self, constituents: usize) {
         self.distance_m.clear();
         self.weight_m.clear();
         self.columns_m.clear();
         self.total_columns_m.clear();
         self.total_columns_m.resize(constituents, 0.0);
+        self.boundary_m.clear();
+        self.boundary_m.push(0.0);
+        self.boundary_samples.clear();
+        self.boundary_samples.push(0);
+        self.boundary_columns_m.clear();
+        self.boundary_columns_m.resize(constituents, 0.0);
     }
 
+    /// Fills the samples for the ray from radius r with zenith cosine μ over [0, length].
+    /// Extra breaks in (0, length) become panel boundaries (closer than 1 mm to another
+    /// boundary, they merge with it).
     pub fn fill(
         &mut self,
         medium: &Medium,
@@ -125,9 +141,29 @@ impl RaySamples {
                         column[i] += wi * half * self.density[i];
                     }
                 }
+                self.boundary_m.push(b);
+                self.boundary_samples.push(self.distance_m.len());
+                self.boundary_columns_m.extend_from_slice(&column);
             }
         }
         self.total_columns_m.copy_from_slice(&column);
+    }
+
+    /// Index of the panel boundary nearest distance t (m): with t among the extra breaks of
+    /// [`Self::fill`], the boundary at t (or within 1 mm of it).
+    pub fn boundary_nearest(&self, t: f64) -> usize {
+        let b = self.boundary_m.partition_point(|x| *x < t);
+        match (b.checked_sub(1), self.boundary_m.get(b)) {
+            (Some(lo), Some(hi)) if t - self.boundary_m[lo] < hi - t => lo,
+            (Some(lo), None) => lo,
+            _ => b,
+        }
+    }
+
+    /// Columns of every constituent from the start to boundary b, m.
+    pub fn boundary_columns(&self, b: usize) -> &[f64] {
+        let nc = self.total_columns_m.len();
+        &self.boundary_columns_m[b * nc..(b + 1) * nc]
     }
 
     pub fn len(&self) -> usize {

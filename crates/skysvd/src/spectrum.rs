@@ -111,12 +111,7 @@ pub fn cie1931_cmf() -> [Tabulated; 3] {
     [column(&rows, 1), column(&rows, 2), column(&rows, 3)]
 }
 
-/// Linear sRGB (ITU-R BT.709 primaries, D65 white) from CIE XYZ, IEC 61966-2-1:1999.
-pub const XYZ_TO_LINEAR_SRGB: [[f64; 3]; 3] = [
-    [3.2404542, -1.5371385, -0.4985314],
-    [-0.9692660, 1.8760108, 0.0415560],
-    [0.0556434, -0.2040259, 1.0572252],
-];
+pub use skysvd_runtime::colour::{xyz_to_linear_srgb, XYZ_TO_LINEAR_SRGB};
 
 /// Converts spectral radiance sampled at a set of wavelengths to CIE XYZ and linear sRGB.
 ///
@@ -180,12 +175,6 @@ impl ColourConverter {
         }
         w
     }
-}
-
-/// Linear sRGB from XYZ.
-pub fn xyz_to_linear_srgb(xyz: [f64; 3]) -> [f64; 3] {
-    let m = &XYZ_TO_LINEAR_SRGB;
-    [0, 1, 2].map(|r| m[r][0] * xyz[0] + m[r][1] * xyz[1] + m[r][2] * xyz[2])
 }
 
 /// (sample index, weight) pairs of the piecewise-linear interpolation of samples at `lambda`.

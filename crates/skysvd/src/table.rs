@@ -1,5 +1,6 @@
 //! The 4-D sky table I(h, φ_sun, θ, φ) and its `.skytable` file (docs/formats.md).
 
+use crate::aerial::{AerialAxes, DISTANCE_MAPPING};
 use crate::atmosphere::AtmosphereConfig;
 use crate::axes::TableAxes;
 use crate::container::{self, Block, Container};
@@ -77,6 +78,177 @@ pub struct SkyTable {
     pub sun_transmittance: Vec<f32>,
     /// Solar irradiance at the top of the atmosphere per channel (W·m⁻² or lux).
     pub toa_irradiance: Vec<f64>,
+    /// The aerial perspective over the same rows (rgb tables only; `None` if not baked).
+    pub aerial: Option<AerialTable>,
+}
+
+/// The aerial perspective of a table (docs/aerial-perspective.md) on the sky's (altitude, sun)
+/// rows, the directions of [`AerialAxes::directions`] and the distance nodes
+/// d_q = D · (q / (n − 1))², q = 1 … n − 1 (node 0, the eye, is zero by definition and not
+/// stored): fractions per CIE XYZ channel, optical depths per linear-sRGB channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AerialTable {
+    pub axes: AerialAxes,
+    /// f_c = L_in,c(0..d_q) / L_c(whole ray, ground reflection included) per CIE XYZ channel c
+    /// (docs/aerial-perspective.md), in [0, 1] and
+    /// non-decreasing along q: `[altitude][sun][elevation j][azimuth i][node q][channel]`
+    /// (rows × [`AerialAxes::columns`]).
+    pub fraction: Vec<f32>,
+    /// τ_c = −ln T_c(0..d_q) ≥ 0 per linear-sRGB channel c (T_c as the sun transmittance's),
+    /// non-decreasing along q: `[altitude][elevation j][node q][channel]`.
+    pub optical_depth: Vec<f32>,
+}
+
+impl AerialTable {
+    /// Index in `fraction` of node q (1 ≤ q < n), channel 0, for a table with `sky`'s rows.
+    #[inline]
+    pub fn fraction_index(
+        &self,
+        sky: &TableAxes,
+        altitude: usize,
+        sun: usize,
+        row: usize,
+        column: usize,
+        node: usize,
+    ) -> usize {
+        let x = &self.axes;
+        let sky_row = altitude * sky.sun_elevation_count + sun;
+        ((sky_row * x.elevation_count + row) * x.azimuth_count + column) * x.stored_nodes() * 3
+            + (node - 1) * 3
+    }
+
+    /// Index in `optical_depth` of node q (1 ≤ q < n), channel 0.
+    #[inline]
+    pub fn optical_depth_index(&self, altitude: usize, row: usize, node: usize) -> usize {
+        let x = &self.axes;
+        ((altitude * x.elevation_count + row) * x.stored_nodes() + node - 1) * 3
+    }
+
+    fn fraction_shape(&self, sky: &TableAxes) -> Vec<usize> {
+        let x = &self.axes;
+        vec![
+            sky.altitude_count,
+            sky.sun_elevation_count,
+            x.elevation_count,
+            x.azimuth_count,
+            x.stored_nodes(),
+            3,
+        ]
+    }
+
+    fn optical_depth_shape(&self, sky: &TableAxes) -> Vec<usize> {
+        let x = &self.axes;
+        vec![sky.altitude_count, x.elevation_count, x.stored_nodes(), 3]
+    }
+
+    fn header(&self) -> Value {
+        let x = &self.axes;
+        json!({
+            "azimuth_count": x.azimuth_count,
+            "elevation_count": x.elevation_count,
+            "distance_count": x.distance_count,
+            "distance_mapping": DISTANCE_MAPPING,
+        })
+    }
+
+    fn blocks(&self, sky: &TableAxes) -> [Block<'static>; 2] {
+        [
+            Block {
+                name: "aerial_fraction".into(),
+                dtype: "f32",
+                shape: self.fraction_shape(sky),
+                bytes: container::f32_bytes(&self.fraction),
+            },
+            Block {
+                name: "aerial_optical_depth".into(),
+                dtype: "f32",
+                shape: self.optical_depth_shape(sky),
+                bytes: container::f32_bytes(&self.optical_depth),
+            },
+        ]
+    }
+
+    /// What a reader accepts: the axes valid, each block as long as its shape, fractions in
+    /// [0, 1] and optical depths ≥ 0 (both finite). The message names the block.
+    pub fn check(&self, sky: &TableAxes) -> std::result::Result<(), String> {
+        self.axes.validate().map_err(|e| e.to_string())?;
+        for (name, values, shape, range) in [
+            (
+                "aerial_fraction",
+                &self.fraction,
+                self.fraction_shape(sky),
+                0.0..=1.0,
+            ),
+            (
+                "aerial_optical_depth",
+                &self.optical_depth,
+                self.optical_depth_shape(sky),
+                0.0..=f32::MAX,
+            ),
+        ] {
+            let len: usize = shape.iter().product();
+            if values.len() != len {
+                return Err(format!(
+                    "block '{name}' holds {} values, its shape {shape:?} needs {len}",
+                    values.len()
+                ));
+            }
+            if let Some(i) = values.iter().position(|v| !range.contains(v)) {
+                return Err(format!(
+                    "block '{name}' entry {i} is {} (outside {}..={})",
+                    values[i],
+                    range.start(),
+                    range.end()
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads the header field "aerial" and its blocks; `None` for a table without the field.
+    fn read(c: &Container, sky: &TableAxes, channels: ChannelSet) -> Result<Option<Self>> {
+        let Some(field) = c.header.get("aerial") else {
+            return Ok(None);
+        };
+        if channels != ChannelSet::Rgb {
+            return Err(c.error("aerial perspective in a table whose channels are not rgb"));
+        }
+        let count = |key: &str| -> Result<usize> {
+            match field.get(key).and_then(Value::as_f64) {
+                Some(v) if v.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&v) => {
+                    Ok(v as usize)
+                }
+                Some(v) => Err(c.error(format!("aerial.{key} = {v} is not a count"))),
+                None => Err(c.error(format!("header lacks a number aerial.{key}"))),
+            }
+        };
+        let axes = AerialAxes {
+            azimuth_count: count("azimuth_count")?,
+            elevation_count: count("elevation_count")?,
+            distance_count: count("distance_count")?,
+        };
+        axes.validate()
+            .map_err(|e| c.error(format!("inconsistent header: {e}")))?;
+        let mapping = field
+            .get("distance_mapping")
+            .and_then(Value::as_str)
+            .unwrap_or("");
+        if mapping != DISTANCE_MAPPING {
+            return Err(c.error(format!(
+                "aerial.distance_mapping '{mapping}' is not supported (expected '{DISTANCE_MAPPING}')"
+            )));
+        }
+        let mut table = AerialTable {
+            axes,
+            fraction: vec![],
+            optical_depth: vec![],
+        };
+        table.fraction = c.f32_block("aerial_fraction", &table.fraction_shape(sky))?;
+        table.optical_depth =
+            c.f32_block("aerial_optical_depth", &table.optical_depth_shape(sky))?;
+        table.check(sky).map_err(|e| c.error(e))?;
+        Ok(Some(table))
+    }
 }
 
 impl SkyTable {
@@ -134,6 +306,9 @@ impl SkyTable {
         h.insert("radiance_unit".into(), json!(self.channels.unit()));
         write_axes(&mut h, a, self.top_radius_m);
         h.insert("toa_irradiance".into(), json!(self.toa_irradiance));
+        if let Some(aerial) = &self.aerial {
+            h.insert("aerial".into(), aerial.header());
+        }
         h
     }
 
@@ -141,31 +316,30 @@ impl SkyTable {
     pub fn to_bytes(&self) -> Vec<u8> {
         let a = &self.axes;
         let nc = self.channel_count();
-        container::encode(
-            TABLE_MAGIC,
-            TABLE_VERSION,
-            self.header(),
-            &[
-                Block {
-                    name: "radiance",
-                    dtype: "f32",
-                    shape: vec![
-                        a.altitude_count,
-                        a.sun_elevation_count,
-                        a.elevation_count,
-                        a.azimuth_count,
-                        nc,
-                    ],
-                    bytes: container::f32_bytes(&self.radiance),
-                },
-                Block {
-                    name: "sun_transmittance",
-                    dtype: "f32",
-                    shape: vec![a.altitude_count, a.sun_elevation_count, nc],
-                    bytes: container::f32_bytes(&self.sun_transmittance),
-                },
-            ],
-        )
+        let mut blocks = vec![
+            Block {
+                name: "radiance".into(),
+                dtype: "f32",
+                shape: vec![
+                    a.altitude_count,
+                    a.sun_elevation_count,
+                    a.elevation_count,
+                    a.azimuth_count,
+                    nc,
+                ],
+                bytes: container::f32_bytes(&self.radiance),
+            },
+            Block {
+                name: "sun_transmittance".into(),
+                dtype: "f32",
+                shape: vec![a.altitude_count, a.sun_elevation_count, nc],
+                bytes: container::f32_bytes(&self.sun_transmittance),
+            },
+        ];
+        if let Some(aerial) = &self.aerial {
+            blocks.extend(aerial.blocks(a));
+        }
+        container::encode(TABLE_MAGIC, TABLE_VERSION, self.header(), &blocks)
     }
 
     /// Writes atomically (temp file, then rename); refuses a table its reader would refuse
@@ -176,7 +350,7 @@ impl SkyTable {
     }
 
     /// The values a table file may hold: finite radiance and transmittance, toa irradiance in
-    /// 0..=[`MAX_TOA_IRRADIANCE`].
+    /// 0..=[`MAX_TOA_IRRADIANCE`], an aerial perspective that passes [`AerialTable::check`].
     pub fn check_writable(&self) -> Result<()> {
         let bad = |what: &str| {
             Err(Error::invalid(
@@ -199,6 +373,13 @@ impl SkyTable {
                 "the solar irradiance per channel is {} (outside 0..=1e6)",
                 crate::numbers::num(*v)
             ));
+        }
+        if let Some(aerial) = &self.aerial {
+            let refuse = |why: String| Error::invalid("table", format!("{why}; nothing written"));
+            if self.channels != ChannelSet::Rgb {
+                return Err(refuse("an aerial perspective needs rgb channels".into()));
+            }
+            aerial.check(&self.axes).map_err(refuse)?;
         }
         Ok(())
     }
@@ -281,17 +462,19 @@ impl SkyTable {
         {
             return Err(c.error("sun_transmittance holds values outside -0.05..=1.05"));
         }
+        let radiance = c.f32_block(
+            "radiance",
+            &[
+                axes.altitude_count,
+                axes.sun_elevation_count,
+                axes.elevation_count,
+                axes.azimuth_count,
+                nc,
+            ],
+        )?;
+        let aerial = AerialTable::read(c, &axes, channels)?;
         Ok(SkyTable {
-            radiance: c.f32_block(
-                "radiance",
-                &[
-                    axes.altitude_count,
-                    axes.sun_elevation_count,
-                    axes.elevation_count,
-                    axes.azimuth_count,
-                    nc,
-                ],
-            )?,
+            radiance,
             sun_transmittance,
             axes,
             channels,
@@ -300,6 +483,7 @@ impl SkyTable {
             atmosphere_toml,
             top_radius_m,
             toa_irradiance,
+            aerial,
         })
     }
 }

@@ -1,0 +1,494 @@
+//! The aerial perspective as a model file stores it, and its reconstruction per frame.
+//!
+//! Stored: the fraction f_c(h, φ_sun, θ, e, d_j) = L_in,c(0..d_j) / L_c(whole ray) of the sky's
+//! radiance that the first d_j metres of the view ray scatter toward the eye, per CIE XYZ
+//! channel c (X, Y, Z of a physical spectrum are never negative, so each partial sum grows
+//! monotonically to the whole; linear-sRGB channels can be negative in a red sunset, where
+//! their ratios are ill-conditioned), factored like the sky, f ≈ column_scale · Σ_k s'_k(h, φ_sun) t'_k(θ, e, j, c) (its own terms, the sky's rows);
+//! the optical depth τ_c(h, e, d_j) = −ln T_c, which has no sun dependence; and the sky's
+//! order-2 SH per row, for the sky light on a surface at its own altitude.
+
+use super::axes::{AerialAxes, DISTANCE_MAPPING};
+use crate::axes::{cell, clamp_altitude, TableAxes};
+use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
+use crate::container::{Block, Container};
+use crate::error::Result;
+use crate::geometry::view_ray_length_m;
+use crate::model::{factor_blocks, read_factors, read_float_block, Precision, TermQuantisers};
+use serde_json::{json, Value};
+
+/// Largest optical depth a file may hold: e^−50 is far below any f32 display value.
+pub const MAX_OPTICAL_DEPTH: f32 = 50.0;
+
+/// The aerial perspective of a model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AerialModel {
+    pub axes: AerialAxes,
+    pub terms: usize,
+    /// `[altitude][sun][term]` (the sky's rows).
+    pub s: Vec<f32>,
+    /// `[term][elevation][azimuth][node 1..n−1][channel]`.
+    pub t: Vec<f32>,
+    /// A q8 model's codes of terms `Q8_LEAD_TERMS..terms` (s and t hold their decoded values).
+    pub quantisers: Vec<TermQuantisers>,
+    /// `[elevation][azimuth][node 1..n−1][channel]`: f = column_scale · Σ_k s_k t_k.
+    pub column_scale: Vec<f32>,
+    /// τ per channel, `[altitude][elevation][node 1..n−1][channel]`.
+    pub optical_depth: Vec<f32>,
+    /// The sky's order-2 SH per row with the sun at bearing 0 (`SkyMap::sh9(0.0)`),
+    /// `[altitude][sun][coefficient][channel]`, W·m⁻²·sr⁻¹·sr.
+    pub sky_sh: Vec<f32>,
+}
+
+/// One frame's aerial perspective: the fraction volume at a viewpoint and sun, and the
+/// optical depths at the viewpoint's altitude. Reuse it for every pixel of the frame.
+#[derive(Debug, Clone, Default)]
+pub struct AerialVolume {
+    pub axes: Option<AerialAxes>,
+    /// The direction axes (the sky's with the aerial grid's counts).
+    pub directions: Option<TableAxes>,
+    pub altitude_m: f64,
+    pub sun_elevation_rad: f64,
+    pub bottom_radius_m: f64,
+    pub top_radius_m: f64,
+    /// `[elevation][azimuth][node 0..n−1][channel]`, in [0, 1], non-decreasing along nodes.
+    pub fraction: Vec<f32>,
+    /// `[elevation][node 0..n−1][channel]` at the viewpoint altitude, non-decreasing.
+    pub optical_depth: Vec<f32>,
+    /// Length of each elevation row's view ray from the viewpoint, m.
+    pub row_length_m: Vec<f64>,
+}
+
+/// In-scattered radiance (W·m⁻²·sr⁻¹, linear sRGB) and transmittance of a view segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AerialPerspective {
+    pub inscatter: [f32; 3],
+    pub transmittance: [f32; 3],
+}
+
+impl AerialModel {
+    fn sh_shape(sky: &TableAxes) -> [usize; 4] {
+        [sky.altitude_count, sky.sun_elevation_count, 9, 3]
+    }
+    fn column_shape(&self) -> [usize; 4] {
+        let a = &self.axes;
+        [a.elevation_count, a.azimuth_count, a.stored_nodes(), 3]
+    }
+    fn depth_shape(&self, sky: &TableAxes) -> [usize; 4] {
+        let a = &self.axes;
+        [sky.altitude_count, a.elevation_count, a.stored_nodes(), 3]
+    }
+
+    /// The header's "aerial" field.
+    pub fn header(&self, precision: Precision) -> Value {
+        let a = &self.axes;
+        json!({
+            "azimuth_count": a.azimuth_count,
+            "elevation_count": a.elevation_count,
+            "distance_count": a.distance_count,
+            "distance_mapping": DISTANCE_MAPPING,
+            "terms": self.terms,
+            "float_terms": precision.float_terms(self.terms),
+        })
+    }
+
+    /// The file's blocks (docs/formats.md).
+    pub fn blocks(&self, sky: &TableAxes, p: Precision) -> Vec<Block<'static>> {
+        let float = |name: &str, shape: &[usize], values: &[f32]| Block {
+            name: name.into(),
+            dtype: p.float_dtype(),
+            shape: shape.to_vec(),
+            bytes: p.bytes(values),
+        };
+        let mut blocks = factor_blocks(
+            "aerial_",
+            p,
+            &self.s,
+            &self.t,
+            &self.quantisers,
+            &[sky.altitude_count, sky.sun_elevation_count],
+            &self.column_shape(),
+            self.terms,
+        );
+        blocks.extend([
+            float(
+                "aerial_column_scale",
+                &self.column_shape(),
+                &self.column_scale,
+            ),
+            float(
+                "aerial_optical_depth",
+                &self.depth_shape(sky),
+                &self.optical_depth,
+            ),
+            float("aerial_sky_sh", &Self::sh_shape(sky), &self.sky_sh),
+        ]);
+        blocks
+    }
+
+    /// Reads the aerial perspective of a model file: `None` if the header has no "aerial".
+    pub fn read(c: &Container, sky: &TableAxes, precision: Precision) -> Result<Option<Self>> {
+        let Some(h) = c.header.get("aerial") else {
+            return Ok(None);
+        };
+        let count = |key: &str| {
+            h.get(key)
+                .and_then(Value::as_u64)
+                .filter(|n| *n <= 4096)
+                .map(|n| n as usize)
+                .ok_or_else(|| c.error(format!("aerial.{key} must be a count in 0..=4096")))
+        };
+        let axes = AerialAxes {
+            azimuth_count: count("azimuth_count")?,
+            elevation_count: count("elevation_count")?,
+            distance_count: count("distance_count")?,
+        };
+        axes.validate().map_err(|e| c.error(e.to_string()))?;
+        let mapping = h.get("distance_mapping").and_then(Value::as_str);
+        if mapping != Some(DISTANCE_MAPPING) {
+            return Err(c.error(format!(
+                "aerial.distance_mapping {mapping:?} is not \"{DISTANCE_MAPPING}\""
+            )));
+        }
+        let terms = count("terms")?;
+        if terms == 0 {
+            return Err(c.error("aerial.terms must be a count in 1..=4096"));
+        }
+        let mut model = AerialModel {
+            axes,
+            terms,
+            s: vec![],
+            t: vec![],
+            quantisers: vec![],
+            column_scale: vec![],
+            optical_depth: vec![],
+            sky_sh: vec![],
+        };
+        let rows = [sky.altitude_count, sky.sun_elevation_count];
+        (model.s, model.t, model.quantisers) =
+            read_factors(c, "aerial_", precision, terms, &rows, &model.column_shape())?;
+        let float = |name: &str, shape: &[usize]| read_float_block(c, precision, name, shape);
+        model.column_scale = float("aerial_column_scale", &model.column_shape())?;
+        model.optical_depth = float("aerial_optical_depth", &model.depth_shape(sky))?;
+        model.sky_sh = float("aerial_sky_sh", &Self::sh_shape(sky))?;
+        if model.column_scale.iter().any(|v| *v < 0.0) {
+            return Err(c.error("aerial_column_scale holds negative values"));
+        }
+        if model
+            .optical_depth
+            .iter()
+            .any(|v| !(0.0..=MAX_OPTICAL_DEPTH).contains(v))
+        {
+            return Err(c.error(format!(
+                "aerial_optical_depth holds values outside 0..={MAX_OPTICAL_DEPTH}"
+            )));
+        }
+        // The SH feed irradiance sums and SH renderers: bounded as reconstructed radiance is.
+        if model
+            .sky_sh
+            .iter()
+            .any(|v| v.abs() as f64 > crate::model::MAX_RECONSTRUCTED_RADIANCE)
+        {
+            return Err(c.error("aerial_sky_sh holds values beyond the radiance bound"));
+        }
+        Ok(Some(model))
+    }
+
+    /// Reconstructs one frame's volume into `v` (no allocation once sized):
+    /// f = clamp(column_scale · Σ_k s_k t_k, 0, 1) with s_k bilinear over the rows, node 0 = 0,
+    /// a running maximum along the nodes (in-scatter never decreases with distance) and 1 at
+    /// the last node of rays that do not meet the ground (their whole ray is the sky).
+    pub fn volume_into(
+        &self,
+        sky: &TableAxes,
+        bottom_radius_m: f64,
+        top_radius_m: f64,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+        v: &mut AerialVolume,
+    ) {
+        let a = self.axes;
+        let l = self.terms;
+        let mut coefficients = vec![0.0f32; l];
+        for (row, w) in sky.row_weights(altitude_m, sun_elevation_rad) {
+            for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
+                *c += (w as f32) * s;
+            }
+        }
+        let cols = a.columns();
+        let mut sums = vec![0.0f32; cols];
+        for (k, c) in coefficients.iter().enumerate() {
+            for (v, t) in sums.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
+                *v += c * t;
+            }
+        }
+        let (nd, stored) = (a.distance_count, a.stored_nodes());
+        v.fraction.clear();
+        v.fraction
+            .resize(a.elevation_count * a.azimuth_count * nd * 3, 0.0);
+        for (d, (src, scale)) in v.fraction.chunks_exact_mut(nd * 3).zip(
+            sums.chunks_exact(stored * 3)
+                .zip(self.column_scale.chunks_exact(stored * 3)),
+        ) {
+            monotone_nodes(d, src, Some(scale), 1.0);
+        }
+        for j in (0..a.elevation_count).filter(|j| !a.meets_ground(*j)) {
+            for i in 0..a.azimuth_count {
+                let end = ((j * a.azimuth_count + i) * nd + nd - 1) * 3;
+                v.fraction[end..end + 3].fill(1.0);
+            }
+        }
+        // Optical depth at the viewpoint: linear in the altitude coordinate.
+        let h = clamp_altitude(sky, altitude_m);
+        let (ia, fa) = cell(sky.altitude_coord(h), sky.altitude_count);
+        let slab = a.elevation_count * stored * 3;
+        let lower = &self.optical_depth[ia * slab..(ia + 1) * slab];
+        let upper = &self.optical_depth[(ia + 1).min(sky.altitude_count - 1) * slab..][..slab];
+        let blended: Vec<f32> = lower
+            .iter()
+            .zip(upper)
+            .map(|(x, y)| x + fa as f32 * (y - x))
+            .collect();
+        v.optical_depth.clear();
+        v.optical_depth.resize(a.elevation_count * nd * 3, 0.0);
+        for (d, src) in v
+            .optical_depth
+            .chunks_exact_mut(nd * 3)
+            .zip(blended.chunks_exact(stored * 3))
+        {
+            monotone_nodes(d, src, None, MAX_OPTICAL_DEPTH);
+        }
+        let directions = a.directions(sky);
+        let r = bottom_radius_m + h;
+        v.row_length_m.clear();
+        v.row_length_m.extend((0..a.elevation_count).map(|j| {
+            let mu = directions.elevation_rad(j, h).sin();
+            view_ray_length_m(bottom_radius_m, top_radius_m, r, mu).0
+        }));
+        v.axes = Some(a);
+        v.directions = Some(directions);
+        v.altitude_m = h;
+        v.sun_elevation_rad = if sun_elevation_rad.is_nan() {
+            sky.sun_elevation_min_rad
+        } else {
+            sun_elevation_rad.clamp(sky.sun_elevation_min_rad, sky.sun_elevation_max_rad)
+        };
+        v.bottom_radius_m = bottom_radius_m;
+        v.top_radius_m = top_radius_m;
+    }
+}
+
+/// One direction's nodes 0..n−1 per channel from its stored nodes 1..n−1 (times `scale` if
+/// given): node 0 is 0, values clamp to [0, `max`] and never decrease along the nodes.
+fn monotone_nodes(out: &mut [f32], stored: &[f32], scale: Option<&[f32]>, max: f32) {
+    out[..3].fill(0.0);
+    for c in 0..3 {
+        let mut running = 0.0f32;
+        for (j, o) in out.chunks_exact_mut(3).skip(1).enumerate() {
+            let k = j * 3 + c;
+            let x = stored[k] * scale.map_or(1.0, |s| s[k]);
+            // NaN-safe: max/min return the number.
+            running = running.max(x.min(max));
+            o[c] = running;
+        }
+    }
+}
+
+impl AerialVolume {
+    /// Fraction of the sky's radiance scattered in (per XYZ channel), and transmittance (per
+    /// linear-sRGB channel), over the first
+    /// `distance_m` of the view ray (relative azimuth and elevation, rad). Bilinear over the
+    /// direction grid; within each elevation row j the distance is read at that row's own
+    /// node coordinate node_coord(d / D_j) (D_j its ray length), linear between nodes;
+    /// T = exp(−τ). A distance of at least the pixel's own ray length D(e) is the whole ray
+    /// (fraction exactly 1); a zero distance is the eye. Distance NaN or ≤ 0 → 0; NaN angles → 0; an empty volume → the
+    /// eye (fraction 0, T = 1).
+    pub fn segment(
+        &self,
+        azimuth_rad: f64,
+        elevation_rad: f64,
+        distance_m: f64,
+    ) -> ([f32; 3], [f32; 3]) {
+        let (Some(a), Some(dirs)) = (self.axes, self.directions) else {
+            return ([0.0; 3], [1.0; 3]);
+        };
+        let az = if azimuth_rad.is_finite() {
+            azimuth_rad
+        } else {
+            0.0
+        };
+        let el = if elevation_rad.is_finite() {
+            elevation_rad
+        } else {
+            0.0
+        };
+        let d = if distance_m > 0.0 { distance_m } else { 0.0 };
+        let (i, fi) = cell(dirs.azimuth_coord(az), a.azimuth_count);
+        let (j, fj) = cell(dirs.elevation_coord(el, self.altitude_m), a.elevation_count);
+        let nd = a.distance_count;
+        let mut fraction = [0.0f32; 3];
+        let mut depth = [0.0f32; 3];
+        for (row, wr) in [(j, 1.0 - fj), (j + 1, fj)] {
+            let length = self.row_length_m[row];
+            let u = match (d > 0.0, length > 0.0) {
+                (false, _) => 0.0,
+                (true, true) => a.node_coord(d / length),
+                (true, false) => (nd - 1) as f64,
+            };
+            let (k, fk) = cell(u, nd);
+            let node = |col: usize, k: usize| ((row * a.azimuth_count + col) * nd + k) * 3;
+            for c in 0..3 {
+                let along = |col: usize| {
+                    let (x0, x1) = (
+                        self.fraction[node(col, k) + c],
+                        self.fraction[node(col, k + 1) + c],
+                    );
+                    x0 as f64 + fk * (x1 - x0) as f64
+                };
+                let f = (1.0 - fi) * along(i) + fi * along(i + 1);
+                fraction[c] += (wr * f) as f32;
+                let at = |k: usize| self.optical_depth[(row * nd + k) * 3 + c] as f64;
+                depth[c] += (wr * (at(k) + fk * (at(k + 1) - at(k)))) as f32;
+            }
+        }
+        let r = self.bottom_radius_m + self.altitude_m;
+        let (whole, _) = view_ray_length_m(self.bottom_radius_m, self.top_radius_m, r, el.sin());
+        // (A zero-length segment is the eye even on the ground, where the ray's length is 0.)
+        if d > 0.0 && d >= whole {
+            fraction = [1.0; 3];
+        }
+        (fraction, depth.map(|t| (-t).exp()))
+    }
+
+    /// The aerial perspective of a segment, with `map` the sky map of the same viewpoint and
+    /// sun: L_in = M (f ⊙ M⁻¹ L_sky(θ, e)) with M the XYZ → linear sRGB matrix (the fraction is
+    /// per XYZ channel), T as [`Self::segment`]. The whole ray gives exactly the sky map's
+    /// radiance.
+    pub fn aerial_perspective(
+        &self,
+        map: &crate::SkyMap,
+        azimuth_rad: f64,
+        elevation_rad: f64,
+        distance_m: f64,
+    ) -> AerialPerspective {
+        let (f, transmittance) = self.segment(azimuth_rad, elevation_rad, distance_m);
+        let sky = map.radiance(azimuth_rad, elevation_rad);
+        if f.iter().all(|v| *v >= 1.0) {
+            return AerialPerspective {
+                inscatter: sky,
+                transmittance,
+            };
+        }
+        let xyz = linear_srgb_to_xyz(sky.map(f64::from));
+        let rgb = xyz_to_linear_srgb([0, 1, 2].map(|c| f[c] as f64 * xyz[c]));
+        AerialPerspective {
+            inscatter: rgb.map(|v| v as f32),
+            transmittance,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::SkyMap;
+
+    fn sky_axes() -> TableAxes {
+        TableAxes {
+            altitude_count: 4,
+            altitude_min_m: 0.0,
+            altitude_max_m: 20e3,
+            sun_elevation_count: 5,
+            sun_elevation_min_rad: -0.2,
+            sun_elevation_max_rad: std::f64::consts::FRAC_PI_2,
+            azimuth_count: 8,
+            elevation_count: 8,
+            bottom_radius_m: 6360e3,
+        }
+    }
+
+    /// A model whose factors are arbitrary (some negative, some above 1): the runtime's rules,
+    /// not the data, must give the limits.
+    fn synthetic() -> AerialModel {
+        let sky = sky_axes();
+        let axes = AerialAxes {
+            azimuth_count: 4,
+            elevation_count: 6,
+            distance_count: 5,
+        };
+        let mut x = 0.3f32;
+        let mut next = move || {
+            x = (x * 7.31 + 0.17).fract();
+            x
+        };
+        let terms = 3;
+        let cols = axes.columns();
+        AerialModel {
+            axes,
+            terms,
+            s: (0..sky.rows() * terms).map(|_| next() - 0.2).collect(),
+            t: (0..terms * cols).map(|_| 1.5 * next() - 0.3).collect(),
+            quantisers: vec![],
+            column_scale: (0..cols).map(|_| next()).collect(),
+            optical_depth: (0..sky.altitude_count * axes.elevation_count * axes.stored_nodes() * 3)
+                .map(|_| 3.0 * next())
+                .collect(),
+            sky_sh: vec![0.0; sky.rows() * 27],
+        }
+    }
+
+    fn map(sky: &TableAxes, h: f64) -> SkyMap {
+        SkyMap {
+            axes: *sky,
+            altitude_m: h,
+            sun_elevation_rad: 0.1,
+            values: (0..sky.directions() * 3)
+                .map(|i| 0.5 + (i as f32 * 0.37).sin().abs())
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn limits_hold_by_construction() {
+        let sky = sky_axes();
+        let model = synthetic();
+        let (bottom, top) = (sky.bottom_radius_m, sky.bottom_radius_m + 100e3);
+        let mut v = AerialVolume::default();
+        for h in [0.0, 1500.0, 12e3, 20e3, f64::NAN, 1e9] {
+            for sun in [-0.3, -0.05, 0.2, 1.5, f64::NAN] {
+                model.volume_into(&sky, bottom, top, h, sun, &mut v);
+                let m = map(&sky, v.altitude_m);
+                for el in [-1.5, -0.2, -0.01, 0.0, 0.003, 0.3, 1.57] {
+                    for az in [0.0, 0.5, 3.1, -2.0] {
+                        let zero = v.aerial_perspective(&m, az, el, 0.0);
+                        assert_eq!(zero.inscatter, [0.0; 3]);
+                        assert_eq!(zero.transmittance, [1.0; 3]);
+                        let whole = v.aerial_perspective(&m, az, el, f64::INFINITY);
+                        assert_eq!(whole.inscatter, m.radiance(az, el), "h {h} el {el}");
+                        let (mut last_f, mut last_t) = ([0.0f32; 3], [1.0f32; 3]);
+                        for k in 0..200 {
+                            let d = 10.0 * 1.08f64.powi(k);
+                            let (f, t) = v.segment(az, el, d);
+                            for c in 0..3 {
+                                assert!((0.0..=1.0).contains(&f[c]), "{f:?}");
+                                assert!(f[c] >= last_f[c] && t[c] <= last_t[c], "d {d}");
+                                assert!(t[c] > 0.0 && t[c] <= 1.0);
+                            }
+                            (last_f, last_t) = (f, t);
+                        }
+                    }
+                }
+                let nan = v.aerial_perspective(&m, f64::NAN, f64::NAN, f64::NAN);
+                assert_eq!(nan.inscatter, [0.0; 3]);
+                let negative = v.segment(0.0, 0.1, -5.0);
+                assert_eq!(negative, ([0.0; 3], [1.0; 3]));
+            }
+        }
+    }
+
+    #[test]
+    fn an_empty_volume_is_the_eye() {
+        let v = AerialVolume::default();
+        assert_eq!(v.segment(0.0, 0.0, 1e4), ([0.0; 3], [1.0; 3]));
+    }
+}

@@ -1,0 +1,41 @@
+//! Ray geometry in a spherically symmetric atmosphere (Bruneton & Neyret 2008, sec. 4), the
+//! part a renderer needs: where a view ray ends. A ray starts at radius r (m, from the planet
+//! centre) with direction cosine μ to the local zenith; at distance t along it
+//!   r_t = √(t² + 2rμt + r²).
+
+/// Radius at distance t (m) along a ray from (r, μ).
+#[inline]
+pub fn radius_at(r: f64, mu: f64, t: f64) -> f64 {
+    (t * t + 2.0 * r * mu * t + r * r).max(0.0).sqrt()
+}
+
+/// Distance from (r, μ) to the sphere of radius `top` (r ≤ top), m.
+#[inline]
+pub fn distance_to_top(top: f64, r: f64, mu: f64) -> f64 {
+    let disc = r * r * (mu * mu - 1.0) + top * top;
+    (-r * mu + disc.max(0.0).sqrt()).max(0.0)
+}
+
+/// Distance from (r, μ) to the ground sphere, if the ray hits it, m.
+#[inline]
+pub fn distance_to_ground(bottom: f64, r: f64, mu: f64) -> Option<f64> {
+    if mu >= 0.0 {
+        return None;
+    }
+    let disc = r * r * (mu * mu - 1.0) + bottom * bottom;
+    if disc < 0.0 {
+        return None;
+    }
+    Some((-r * mu - disc.sqrt()).max(0.0))
+}
+
+/// Length of a view ray from (r, μ), m: to the ground if it meets it, else to the top of the
+/// atmosphere; and whether it meets the ground. The sky's ray and the aerial perspective's
+/// distance axis both end there.
+#[inline]
+pub fn view_ray_length_m(bottom: f64, top: f64, r: f64, mu: f64) -> (f64, bool) {
+    match distance_to_ground(bottom, r, mu) {
+        Some(d) => (d, true),
+        None => (distance_to_top(top, r, mu), false),
+    }
+}

@@ -1,0 +1,305 @@
+//! Compression of the baked aerial perspective (docs/aerial-perspective.md): the fraction
+//! table f(row; θ, e, d_j, c) factored like the sky, f ≈ column_scale · Σ_k s'_k t'_k, with
+//! the sky's rows; the optical depths and the per-row sky SH stored as they are.
+//!
+//! The in-scatter a pixel shows is f · L_sky, so an error δf costs δf · L_sky · k_row on the
+//! display (k_row its sky's adaptive exposure). Before the SVD each column is multiplied by
+//! w_c = RMS over rows of (L_sky · k_row) at its direction and channel, so the factorisation
+//! spends its terms where they show; column_scale = 1 / w_c undoes it.
+
+use crate::colour::linear_srgb_to_xyz;
+use crate::compress::randomized_svd;
+use crate::display::SrgbCodes;
+use crate::error::{Error, Result};
+use crate::eval::Exposures;
+use crate::model::{Precision, SkyMap};
+use crate::table::{AerialTable, SkyTable};
+use faer::Mat;
+use rayon::prelude::*;
+use serde::Serialize;
+use skysvd_runtime::aerial::{AerialAxes, AerialModel, AerialVolume};
+
+/// Default budget of the aerial perspective's share of a model file, bytes (issue #11: ≤ 1 MB).
+pub const AERIAL_MODEL_BYTES: usize = 1_000_000;
+
+/// How to compress the aerial perspective.
+#[derive(Debug, Clone, Copy)]
+pub struct AerialSettings {
+    /// Exactly this many terms (else the most that fit `max_bytes`, up to `max_terms`).
+    pub terms: Option<usize>,
+    pub max_terms: usize,
+    /// Largest size of the aerial blocks, bytes.
+    pub max_bytes: usize,
+}
+
+impl Default for AerialSettings {
+    fn default() -> Self {
+        AerialSettings {
+            terms: None,
+            max_terms: 64,
+            max_bytes: AERIAL_MODEL_BYTES,
+        }
+    }
+}
+
+/// What the aerial compression made.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct AerialReport {
+    pub terms: usize,
+    pub bytes: usize,
+    /// In-scatter f · L_sky of the model against the table at the grid, every sky at its own
+    /// adaptive exposure, 8-bit codes.
+    pub grid_max_code_error: f64,
+    pub grid_p999_code_error: f64,
+}
+
+/// The sky's radiance times its row's adaptive exposure at every aerial direction, in XYZ (the
+/// fraction's channels): `[row][elevation][azimuth][channel]`.
+fn exposed_sky(table: &SkyTable, axes: &AerialAxes, exposures: &Exposures) -> Vec<f32> {
+    let a = &table.axes;
+    let dirs = axes.directions(a);
+    let per_row = axes.elevation_count * axes.azimuth_count * 3;
+    let mut out = vec![0.0f32; a.rows() * per_row];
+    out.par_chunks_mut(per_row)
+        .enumerate()
+        .for_each(|(row, dst)| {
+            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+            let h = a.altitude_m(ai);
+            let map = SkyMap {
+                axes: *a,
+                altitude_m: h,
+                sun_elevation_rad: a.sun_elevation_rad(si),
+                values: table.sky_map(ai, si).to_vec(),
+            };
+            let k = exposures.adaptive[row] as f32;
+            for j in 0..axes.elevation_count {
+                for i in 0..axes.azimuth_count {
+                    let l = map.radiance(dirs.azimuth_rad(i), dirs.elevation_rad(j, h));
+                    let xyz = linear_srgb_to_xyz(l.map(f64::from));
+                    let at = (j * axes.azimuth_count + i) * 3;
+                    for c in 0..3 {
+                        dst[at + c] = k * xyz[c] as f32;
+                    }
+                }
+            }
+        });
+    out
+}
+
+/// Column weights w_c = RMS over rows of the exposed sky at the column's direction and channel,
+/// floored at 10⁻³ of the largest (a direction no sky lights still keeps its terms finite).
+fn column_weights(exposed: &[f32], axes: &AerialAxes, rows: usize) -> Vec<f64> {
+    let per_row = exposed.len() / rows;
+    let mut sq = vec![0.0f64; per_row];
+    for row in exposed.chunks_exact(per_row) {
+        for (s, v) in sq.iter_mut().zip(row) {
+            *s += (*v as f64).powi(2);
+        }
+    }
+    let rms: Vec<f64> = sq.iter().map(|s| (s / rows as f64).sqrt()).collect();
+    let floor = 1e-3 * rms.iter().fold(0f64, |m, v| m.max(*v)).max(1e-30);
+    // Expand over the nodes: columns are [elevation][azimuth][node][channel].
+    let nodes = axes.stored_nodes();
+    let mut w = Vec::with_capacity(axes.columns());
+    for d in rms.chunks_exact(3) {
+        for _ in 0..nodes {
+            w.extend(d.iter().map(|v| v.max(floor)));
+        }
+    }
+    w
+}
+
+/// The aerial model of the first `terms` terms of a fuller one.
+pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
+    let l = model.terms;
+    let terms = terms.clamp(1, l);
+    let cols = model.axes.columns();
+    let lead = (l - model.quantisers.len()).min(terms);
+    AerialModel {
+        terms,
+        s: model
+            .s
+            .chunks_exact(l)
+            .flat_map(|row| row[..terms].iter().copied())
+            .collect(),
+        t: model.t[..terms * cols].to_vec(),
+        quantisers: model.quantisers[..terms - lead].to_vec(),
+        ..model.clone()
+    }
+}
+
+/// Bytes the aerial blocks take in a file.
+pub fn aerial_bytes(model: &AerialModel, sky: &crate::axes::TableAxes, p: Precision) -> usize {
+    model
+        .blocks(sky, p)
+        .iter()
+        .map(|b| b.bytes.len().div_ceil(16) * 16)
+        .sum::<usize>()
+        + serde_json::to_string(&model.header(p)).map_or(0, |s| s.len())
+}
+
+/// The sky's order-2 SH with the sun at bearing 0, per row of the table:
+/// `[altitude][sun][coefficient][channel]`.
+fn sky_sh(table: &SkyTable) -> Vec<f32> {
+    let a = &table.axes;
+    (0..a.rows())
+        .into_par_iter()
+        .flat_map_iter(|row| {
+            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+            let map = SkyMap {
+                axes: *a,
+                altitude_m: a.altitude_m(ai),
+                sun_elevation_rad: a.sun_elevation_rad(si),
+                values: table.sky_map(ai, si).to_vec(),
+            };
+            map.sh9(0.0).into_iter().flatten()
+        })
+        .collect()
+}
+
+/// Compresses a table's aerial perspective for a model of precision `p`; `None` if the table
+/// has none. `exposures` are the table's (`eval::exposures`).
+pub fn compress_aerial(
+    table: &SkyTable,
+    exposures: &Exposures,
+    p: Precision,
+    settings: &AerialSettings,
+    progress: &dyn crate::progress::Progress,
+) -> Result<Option<(AerialModel, AerialReport)>> {
+    let Some(ap) = &table.aerial else {
+        return Ok(None);
+    };
+    let a = &table.axes;
+    let (rows, cols) = (a.rows(), ap.axes.columns());
+    crate::budget::check(
+        &format!("compressing an aerial perspective of {rows} x {cols} entries"),
+        // The f64 matrix, the range finder's copies and the f32 factors.
+        rows as f64 * cols as f64 * 16.0,
+    )?;
+    progress.phase("aerial perspective", 3);
+    let exposed = exposed_sky(table, &ap.axes, exposures);
+    let w = column_weights(&exposed, &ap.axes, rows);
+    let matrix = Mat::from_fn(rows, cols, |r, c| ap.fraction[r * cols + c] as f64 * w[c]);
+    let max_terms = settings
+        .terms
+        .unwrap_or(settings.max_terms)
+        .clamp(1, rows.min(cols));
+    let factors = randomized_svd(&matrix, max_terms, 16, 3)?;
+    drop(matrix);
+    progress.advance(1);
+    let k = factors.singular_values.len();
+    // t ~ O(1) and s within f16's range, as for the sky.
+    let balance = (cols as f64).sqrt();
+    let mut s: Vec<f32> = (0..rows * k)
+        .map(|i| (factors.s[(i / k, i % k)] / balance) as f32)
+        .collect();
+    let mut t: Vec<f32> = (0..k * cols)
+        .map(|i| (factors.t[(i / cols, i % cols)] * balance) as f32)
+        .collect();
+    let quantisers = p.round_factors(&mut s, &mut t, k);
+    let full = AerialModel {
+        axes: ap.axes,
+        terms: k,
+        s,
+        t,
+        quantisers,
+        column_scale: w.iter().map(|v| p.round((1.0 / v) as f32)).collect(),
+        optical_depth: ap.optical_depth.iter().map(|v| p.round(*v)).collect(),
+        sky_sh: sky_sh(table).iter().map(|v| p.round(*v)).collect(),
+    };
+    progress.advance(1);
+    let terms = match settings.terms {
+        Some(l) => l.min(k),
+        None => (1..=k)
+            .take_while(|l| aerial_bytes(&truncated_aerial(&full, *l), a, p) <= settings.max_bytes)
+            .last()
+            .ok_or_else(|| {
+                Error::invalid(
+                    "aerial max bytes",
+                    format!(
+                        "{} bytes cannot hold even a 1-term aerial perspective",
+                        settings.max_bytes
+                    ),
+                )
+            })?,
+    };
+    let model = truncated_aerial(&full, terms);
+    let (grid_max, grid_p999) = grid_errors(table, ap, &model, &exposed);
+    progress.advance(1);
+    let bytes = aerial_bytes(&model, a, p);
+    Ok(Some((
+        model,
+        AerialReport {
+            terms,
+            bytes,
+            grid_max_code_error: grid_max,
+            grid_p999_code_error: grid_p999,
+        },
+    )))
+}
+
+/// The model's in-scatter f · L_sky against the table's at every grid entry (each row's own
+/// reconstruction, the runtime's rules applied), per XYZ channel in adaptive-exposure codes
+/// (the XYZ error bounds what linear sRGB shows, up to the matrix's gain): (max, 99.9th
+/// percentile).
+fn grid_errors(
+    table: &SkyTable,
+    ap: &AerialTable,
+    model: &AerialModel,
+    exposed: &[f32],
+) -> (f64, f64) {
+    let a = &table.axes;
+    let x = &ap.axes;
+    let (nd, stored) = (x.distance_count, x.stored_nodes());
+    let per_row = x.elevation_count * x.azimuth_count * 3;
+    let codes = SrgbCodes::new();
+    let bins = 12750usize;
+    let histogram = (0..a.rows())
+        .into_par_iter()
+        .map_init(AerialVolume::default, |volume, row| {
+            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+            model.volume_into(
+                a,
+                a.bottom_radius_m,
+                table.top_radius_m,
+                a.altitude_m(ai),
+                a.sun_elevation_rad(si),
+                volume,
+            );
+            let mut hist = vec![0u32; bins];
+            let (mut worst, cols) = (0f64, x.columns());
+            let truth = &ap.fraction[row * cols..(row + 1) * cols];
+            for d in 0..x.elevation_count * x.azimuth_count {
+                for q in 0..stored {
+                    for c in 0..3 {
+                        let l = exposed[row * per_row + d * 3 + c];
+                        let want = truth[(d * stored + q) * 3 + c] * l;
+                        let got = volume.fraction[(d * nd + q + 1) * 3 + c] * l;
+                        let e = (codes.code(want) - codes.code(got)).abs() as f64;
+                        worst = worst.max(e);
+                        hist[((e / 0.02) as usize).min(bins - 1)] += 1;
+                    }
+                }
+            }
+            (hist, worst)
+        })
+        .reduce(
+            || (vec![0u32; bins], 0f64),
+            |(mut h, w), (h2, w2)| {
+                h.iter_mut().zip(&h2).for_each(|(a, b)| *a += b);
+                (h, w.max(w2))
+            },
+        );
+    let (hist, worst) = histogram;
+    let total: u64 = hist.iter().map(|v| *v as u64).sum();
+    let target = (total as f64 * 0.999).ceil() as u64;
+    let mut seen = 0u64;
+    let p999 = hist
+        .iter()
+        .position(|v| {
+            seen += *v as u64;
+            seen >= target
+        })
+        .map_or(0.0, |b| (b + 1) as f64 * 0.02);
+    (worst, p999.min(worst))
+}

@@ -1,0 +1,142 @@
+//! The compressed aerial perspective (docs/aerial-perspective.md): the model's runtime lookups
+//! against its table at the grid and against the reference path between grid samples, and the
+//! limits that hold exactly. Small grids: `cargo test --release -p skysvd --test aerial`.
+
+use skysvd::aerial::AerialAxes;
+use skysvd::atmosphere::AtmosphereConfig;
+use skysvd::bake::{bake, BakeSettings};
+use skysvd::compress::{compress, CompressSettings};
+use skysvd::model::{Precision, SkyModel};
+use skysvd::progress::Silent;
+use skysvd::scattering::Scratch;
+use skysvd::sky::{SkyEngine, View};
+use skysvd::table::SkyTable;
+use std::sync::OnceLock;
+
+fn engine() -> &'static SkyEngine {
+    static ENGINE: OnceLock<SkyEngine> = OnceLock::new();
+    ENGINE.get_or_init(|| {
+        let mut c = AtmosphereConfig::preset("earth").unwrap();
+        c.sampling.wavelengths_nm = vec![400.0, 450.0, 500.0, 550.0, 600.0, 680.0];
+        c.sampling.source_sun_cosines = 16;
+        c.sampling.source_view_cosines = 16;
+        SkyEngine::new(c, &Silent).unwrap()
+    })
+}
+
+fn table() -> &'static SkyTable {
+    static TABLE: OnceLock<SkyTable> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut s = BakeSettings::paper(6360e3);
+        s.axes.altitude_count = 4;
+        s.axes.sun_elevation_count = 8;
+        s.axes.sun_elevation_min_rad = (-6.0f64).to_radians();
+        s.axes.azimuth_count = 16;
+        s.axes.elevation_count = 16;
+        s.aerial = Some(AerialAxes {
+            azimuth_count: 8,
+            elevation_count: 16,
+            distance_count: 9,
+        });
+        bake(engine(), &s, &Silent).unwrap()
+    })
+}
+
+/// Every term in f32: the lookups' own error, without the truncation's.
+fn exact_model() -> &'static SkyModel {
+    static MODEL: OnceLock<SkyModel> = OnceLock::new();
+    MODEL.get_or_init(|| {
+        let settings = CompressSettings {
+            precision: Precision::F32,
+            measure_errors: false,
+            max_bytes: None,
+            terms: Some(32),
+            aerial: Some(skysvd::aerial_compress::AerialSettings {
+                terms: Some(32),
+                ..Default::default()
+            }),
+            ..CompressSettings::default()
+        };
+        compress(table(), &settings, &Silent).unwrap().0
+    })
+}
+
+#[test]
+fn the_volume_reproduces_the_table_at_its_nodes() {
+    let (t, m) = (table(), exact_model());
+    let ap = t.aerial.as_ref().unwrap();
+    let x = ap.axes;
+    let a = &t.axes;
+    let dirs = x.directions(a);
+    let mut worst = 0f32;
+    for ai in 0..a.altitude_count {
+        for si in 0..a.sun_elevation_count {
+            let h = a.altitude_m(ai);
+            let v = m.aerial_volume(h, a.sun_elevation_rad(si)).unwrap();
+            let row = ai * a.sun_elevation_count + si;
+            for j in 0..x.elevation_count {
+                for i in 0..x.azimuth_count {
+                    let el = dirs.elevation_rad(j, h);
+                    for q in 1..x.distance_count {
+                        let d = v.row_length_m[j] * x.node_fraction(q) * (1.0 - 1e-9);
+                        if d <= 0.0 {
+                            continue;
+                        }
+                        let (f, _) = v.segment(dirs.azimuth_rad(i), el, d);
+                        for c in 0..3 {
+                            let want = ap.fraction[row * x.columns()
+                                + ((j * x.azimuth_count + i) * x.stored_nodes() + q - 1) * 3
+                                + c];
+                            let e = (f[c] - want).abs();
+                            assert!(
+                                e < 2e-3,
+                                "h {h} sun {si} row {j} col {i} node {q} ch {c}: {} vs {want}",
+                                f[c]
+                            );
+                            worst = worst.max(e);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("worst fraction error at the nodes: {worst:e}");
+}
+
+#[test]
+fn segments_match_the_reference_between_grid_samples() {
+    let m = exact_model();
+    let e = engine();
+    let mut scratch = Scratch::default();
+    let mut worst = (0f64, String::new());
+    for (h, sun) in [(700.0, 0.3), (3000.0, 0.05), (9000.0, 1.0)] {
+        let map = m.sky_map(h, sun);
+        let v = m.aerial_volume(h, sun).unwrap();
+        let scale = map.values.iter().fold(0f32, |a, b| a.max(*b)) as f64;
+        for (az, el) in [(0.2, 0.1), (2.0, -0.05), (1.0, 0.6), (3.0, -0.6)] {
+            for d in [300.0, 3e3, 30e3, 200e3] {
+                let view = View {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    view_azimuth_rad: az,
+                    view_elevation_rad: el,
+                };
+                let (spectrum, transmittance) = e.spectral_segment(&view, d, &mut scratch).unwrap();
+                let want = e.colour(&spectrum).linear_srgb;
+                let t_want = e.rgb_transmittance(&transmittance);
+                let got = v.aerial_perspective(&map, az, el, d);
+                for c in 0..3 {
+                    let err = (got.inscatter[c] as f64 - want[c]).abs() / scale;
+                    if err > worst.0 {
+                        worst = (err, format!("h {h} sun {sun} az {az} el {el} d {d} ch {c}: {} vs {} (T {} vs {})", got.inscatter[c], want[c], got.transmittance[c], t_want[c]));
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "worst in-scatter error / sky max: {:.4} at {}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 0.05, "{}", worst.1);
+}
