@@ -299,7 +299,7 @@ impl AerialVolume {
     /// linear-sRGB channel), over the first
     /// `distance_m` of the view ray (relative azimuth and elevation, rad). Bilinear over the
     /// direction grid; within each elevation row j the distance is read at that row's own
-    /// node coordinate node_coord(d / D_j) (D_j its ray length), linear between nodes;
+    /// node cell (node_coord(d / D_j), D_j its ray length), linear in distance between nodes;
     /// T = exp(−τ). A distance of at least the pixel's own ray length D(e) is the whole ray
     /// (fraction exactly 1); a zero distance is the eye. Distance NaN or ≤ 0 → 0; NaN angles → 0; an empty volume → the
     /// eye (fraction 0, T = 1).
@@ -335,7 +335,16 @@ impl AerialVolume {
                 (true, true) => a.node_coord(d / length),
                 (true, false) => (nd - 1) as f64,
             };
-            let (k, fk) = cell(u, nd);
+            let (k, _) = cell(u, nd);
+            // Linear in distance between the two nodes (in-scatter and optical depth grow in
+            // proportion to d over a short segment; linear in the node coordinate ∝ √d would
+            // overestimate the first cell by up to 2×).
+            let (lo, hi) = (a.node_fraction(k), a.node_fraction(k + 1));
+            let fk = if d > 0.0 && length > 0.0 {
+                ((d / length - lo) / (hi - lo)).clamp(0.0, 1.0)
+            } else {
+                u - k as f64
+            };
             let node = |col: usize, k: usize| ((row * a.azimuth_count + col) * nd + k) * 3;
             for c in 0..3 {
                 let along = |col: usize| {
