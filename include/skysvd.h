@@ -5,7 +5,10 @@
  * altitude, sun elevation and direction, stored as a truncated SVD
  * I(h, phi_sun, theta, phi) ~= sum_k s_k(h, phi_sun) t_k(theta, phi). Per frame, reconstruct
  * the sky map at the viewpoint (skysvd_sky_map, ~0.1 ms for a full-size model) and look up
- * directions, the sun, irradiance and spherical harmonics.
+ * directions, the sun, irradiance and spherical harmonics. A model with an aerial perspective
+ * also answers the air between the eye and a surface (skysvd_aerial_volume_*: per frame one
+ * volume, then one lookup per pixel) and the light on a surface point at its own altitude
+ * (skysvd_surface_light).
  *
  * Build: cargo build --release -p skysvd-c  ->  target/release/libskysvd.so (and .a)
  * Link:  cc -std=c99 -Iinclude app.c -Ltarget/release -lskysvd -Wl,-rpath,$PWD/target/release
@@ -29,12 +32,16 @@
  * Non-finite and out-of-range inputs follow the runtime: altitude and sun elevation clamp to
  * the model's axes (NaN -> the axis minimum); a non-finite view azimuth or elevation counts
  * as 0 (toward the sun, on the horizontal); a non-finite sun bearing of an irradiance or SH
- * query counts as 0; a zero or non-finite normal gives zero irradiance. No output is NaN.
+ * query counts as 0; a zero or non-finite normal gives zero irradiance; a NaN or negative
+ * segment distance counts as 0 (the eye), one of at least the view ray's length (INFINITY
+ * included) is the whole ray. No output is NaN.
  * skysvd_render_display alone rejects a non-finite sun bearing and checks its camera.
  *
  * Threads: a model handle is immutable once loaded; any number of threads may call any
  * function on the same handle at once (skysvd_model_free excepted: no call may use the handle
- * during or after it). Error messages are per thread.
+ * during or after it). An aerial volume is written only by skysvd_aerial_volume_update (and
+ * freed by _free): any number of threads may look it up at once between updates. Error
+ * messages are per thread.
  */
 #ifndef SKYSVD_H
 #define SKYSVD_H
@@ -60,6 +67,8 @@ extern "C" {
 #define SKYSVD_ERROR_BUFFER_TOO_SMALL 5
 /* An internal error was caught at the boundary (a bug: please report it). */
 #define SKYSVD_ERROR_PANIC 6
+/* The model carries no aerial perspective (baked with --no-aerial, or compressed without it). */
+#define SKYSVD_ERROR_NO_AERIAL 7
 
 /* skysvd_camera_t.projection */
 /* Perspective, fov_rad = horizontal field of view (< pi). */
@@ -71,6 +80,9 @@ extern "C" {
 
 /* A loaded model (opaque). */
 typedef struct skysvd_model skysvd_model;
+
+/* One frame's aerial perspective (opaque): the sky map and aerial volume of a viewpoint and sun. */
+typedef struct skysvd_aerial_volume skysvd_aerial_volume;
 
 /* The model's axes and sun disc (skysvd_model_info). */
 typedef struct skysvd_model_info_t {
@@ -88,6 +100,10 @@ typedef struct skysvd_model_info_t {
     double sun_angular_radius_rad;
     double limb_darkening_u;      /* I(mu)/I(1) = 1 - u (1 - mu) */
     double toa_irradiance_rgb[3]; /* solar irradiance above the atmosphere, W m^-2 */
+    size_t aerial_terms;          /* aerial-perspective SVD terms; 0 (counts 0 too): none */
+    size_t aerial_azimuth_count;  /* aerial directions: relative azimuth 0..pi */
+    size_t aerial_elevation_count; /* aerial directions: elevation -pi/2..pi/2 */
+    size_t aerial_distance_count; /* nodes along each view ray, eye and ray's end included */
 } skysvd_model_info_t;
 
 /* A camera of skysvd_render_display. */
@@ -218,6 +234,67 @@ double skysvd_exposure_from_ev100(double ev100);
 int skysvd_render_display(const skysvd_model *m, const skysvd_camera_t *camera,
                           const skysvd_scene_t *scene, double exposure_scale,
                           uint8_t *out_rgb8, size_t out_len);
+
+/* ---- Aerial perspective (models baked and compressed with one) ----
+ *
+ * A surface at distance d along a view ray is seen through the first d metres of air:
+ *   L_seen = L_surface * T + L_in
+ * with T the segment's transmittance (0..1 per channel) and L_in the light it scatters toward
+ * the eye (linear sRGB W m^-2 sr^-1, all orders; docs/aerial-perspective.md). Models without
+ * one give SKYSVD_ERROR_NO_AERIAL. View azimuths are relative to the sun, as for the sky. */
+
+/* 1 if the model carries an aerial perspective, 0 if not (a NULL model gives 0 and records
+ * SKYSVD_ERROR_NULL). */
+int skysvd_has_aerial(const skysvd_model *m);
+
+/* In-scatter and transmittance of the first distance_m metres of one view ray. Reconstructs a
+ * sky map and an aerial volume per call: for many pixels use skysvd_aerial_volume_*. */
+int skysvd_aerial_perspective(const skysvd_model *m, double altitude_m,
+                              double sun_elevation_rad, double view_azimuth_rad,
+                              double view_elevation_rad, double distance_m,
+                              float out_inscatter[3], float out_transmittance[3]);
+
+/* A volume for a viewpoint and sun (~ a sky-map reconstruction's cost, plus the aerial
+ * volume's). NULL on failure (NULL model, SKYSVD_ERROR_NO_AERIAL). Free with
+ * skysvd_aerial_volume_free. */
+skysvd_aerial_volume *skysvd_aerial_volume_create(const skysvd_model *m, double altitude_m,
+                                                  double sun_elevation_rad);
+
+/* Rebuilds the volume for a new viewpoint and sun (once per frame) in its own storage. On
+ * failure it keeps its previous frame. No other call may use the volume meanwhile. */
+int skysvd_aerial_volume_update(skysvd_aerial_volume *volume, const skysvd_model *m,
+                                double altitude_m, double sun_elevation_rad);
+
+/* Frees a volume; NULL is ignored. */
+void skysvd_aerial_volume_free(skysvd_aerial_volume *volume);
+
+/* In-scatter and transmittance of one segment from the volume's frame: view azimuth relative to
+ * the sun and elevation (rad), distance (m). Bilinear over directions, linear between distance
+ * nodes; a distance of at least the view ray's length (to the ground or the top; INFINITY)
+ * gives exactly the sky's radiance and the whole ray's transmittance. */
+int skysvd_aerial_volume_lookup(const skysvd_aerial_volume *volume, double view_azimuth_rad,
+                                double view_elevation_rad, double distance_m,
+                                float out_inscatter[3], float out_transmittance[3]);
+
+/* n segments from the volume: view_azimuth_rad[i], view_elevation_rad[i], distance_m[i] give
+ * out_inscatter[3i .. 3i+2] and out_transmittance[3i .. 3i+2]. Each length counts floats,
+ * >= 3n. With n == 0 the pointers may be NULL. */
+int skysvd_aerial_volume_lookup_many(const skysvd_aerial_volume *volume,
+                                     const double *view_azimuth_rad,
+                                     const double *view_elevation_rad,
+                                     const double *distance_m, size_t n, float *out_inscatter,
+                                     size_t inscatter_len, float *out_transmittance,
+                                     size_t transmittance_len);
+
+/* The light on a surface point at altitude_m, the sun at sun_elevation_rad above that point's
+ * horizon and at bearing sun_azimuth_rad, for a world normal normal[3] (x east, y north, z up;
+ * any length): transmittance T to the sun, solar irradiance T E_toa facing the sun (times
+ * max(0, n . s) on the surface), and sky irradiance E(n) from the model's order-2 SH at that
+ * altitude (W m^-2, sun disc excluded). No sky map is reconstructed (about 0.5 us a point). */
+int skysvd_surface_light(const skysvd_model *m, double altitude_m, double sun_elevation_rad,
+                         double sun_azimuth_rad, const double normal[3],
+                         float out_sun_transmittance[3], float out_sun_irradiance[3],
+                         float out_sky_irradiance[3]);
 
 #ifdef __cplusplus
 }

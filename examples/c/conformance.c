@@ -5,16 +5,19 @@
  *
  * The vectors (written by `skysvd conformance MODEL -o VECTORS`, format in
  * crates/skysvd-runtime/src/conformance.rs and docs/formats.md) hold the Rust runtime's
- * answers for probe inputs. Every texel, radiance, sun, l98, display, irradiance and sh9
- * record is recomputed through the C API and compared within the file's tolerance
- * (relative * |expected| + absolute; display codes within `codes`). Radiance records are
- * checked twice: one skysvd_radiance call each, and all of a case in one
- * skysvd_radiance_many call. Prints "N passed, M failed" and exits non-zero on any failure,
- * on an unknown record, or when the model file's size, CRC-32 or terms differ from the
- * vectors' `model` line. (The CRC-32 of a whole .skysvd file, its own trailing CRC included,
- * is the same residue 2144df1c for every intact file: it tells a damaged file, not another
- * model; the size and the records do that.) Then times one sky-map reconstruction (mean of
- * 200 calls) and a display frame.
+ * answers for probe inputs. Every texel, radiance, sun, l98, display, irradiance, sh9,
+ * aerial and surface record is recomputed through the C API and compared within the file's
+ * tolerance (relative * |expected| + absolute; display codes within `codes`). Radiance and
+ * aerial records are checked twice: one skysvd_radiance (skysvd_aerial_perspective) call
+ * each, and all of a case in one skysvd_radiance_many (skysvd_aerial_volume_lookup_many on
+ * the case's aerial volume) call. A model with an aerial perspective must have aerial and
+ * surface records; one without must have none. Prints "N passed, M failed" and exits
+ * non-zero on any failure, on an unknown record, or when the model file's size, CRC-32 or
+ * terms differ from the vectors' `model` line. (The CRC-32 of a whole .skysvd file, its own
+ * trailing CRC included, is the same residue 2144df1c for every intact file: it tells a
+ * damaged file, not another model; the size and the records do that.) Then times one sky-map reconstruction (mean of
+ * 200 calls) and a display frame, and for a model with an aerial perspective one volume
+ * update and the per-pixel lookup of a 640 x 360 frame of terrain distances.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
@@ -25,7 +28,7 @@
 
 #include "skysvd.h"
 
-#define MAX_FIELDS 16
+#define MAX_FIELDS 24
 #define MAX_BATCH 4096
 #define MAX_REPORTED 20
 
@@ -126,6 +129,15 @@ static double batch_azimuth[MAX_BATCH], batch_elevation[MAX_BATCH], batch_want[M
 static long batch_line[MAX_BATCH];
 static size_t batch_n;
 static float batch_out[MAX_BATCH * 3];
+/* The case's aerial volume (NULL for a model without an aerial perspective) and its aerial
+ * records, for one skysvd_aerial_volume_lookup_many call. */
+static skysvd_aerial_volume *volume;
+static int volume_ok;
+static double aerial_azimuth[MAX_BATCH], aerial_elevation[MAX_BATCH], aerial_distance[MAX_BATCH];
+static double aerial_want[MAX_BATCH][6];
+static long aerial_line[MAX_BATCH];
+static size_t aerial_n;
+static float aerial_inscatter[MAX_BATCH * 3], aerial_transmittance[MAX_BATCH * 3];
 
 static void flush_batch(void) {
     if (batch_n == 0) return;
@@ -144,6 +156,30 @@ static void flush_batch(void) {
     }
     line_number = saved;
     batch_n = 0;
+}
+
+static void flush_aerial(void) {
+    if (aerial_n == 0) return;
+    long saved = line_number;
+    int rc = volume_ok ? skysvd_aerial_volume_lookup_many(
+                             volume, aerial_azimuth, aerial_elevation, aerial_distance,
+                             aerial_n, aerial_inscatter, aerial_n * 3, aerial_transmittance,
+                             aerial_n * 3)
+                       : SKYSVD_ERROR_INVALID;
+    for (size_t i = 0; i < aerial_n; i++) {
+        line_number = aerial_line[i];
+        snprintf(line_copy, sizeof line_copy,
+                 "aerial %.17g %.17g %.17g (batched, case at %.17g m)", aerial_azimuth[i],
+                 aerial_elevation[i], aerial_distance[i], altitude_m);
+        if (rc != SKYSVD_OK)
+            check(0, volume_ok ? skysvd_last_error() : "no aerial volume for the case");
+        else
+            check(rgb_close(&aerial_inscatter[3 * i], aerial_want[i]) &&
+                      rgb_close(&aerial_transmittance[3 * i], aerial_want[i] + 3),
+                  "skysvd_aerial_volume_lookup_many differs from the vectors");
+    }
+    line_number = saved;
+    aerial_n = 0;
 }
 
 int main(int argc, char **argv) {
@@ -189,6 +225,8 @@ int main(int argc, char **argv) {
     check(memcmp(&info, &info_path, sizeof info) == 0,
           "skysvd_model_load and skysvd_model_load_bytes give different models");
 
+    const int has_aerial = skysvd_has_aerial(model);
+    long aerial_records = 0;
     int seen_magic = 0, seen_model = 0, fatal = 0;
     char line[4096];
     while (!fatal && fgets(line, sizeof line, vectors)) {
@@ -248,6 +286,7 @@ int main(int argc, char **argv) {
         }
         if (strcmp(kind, "case") == 0) {
             flush_batch();
+            flush_aerial();
             altitude_m = NUM(1);
             sun_elevation_rad = NUM(2);
             sun_azimuth_rad = NUM(3);
@@ -258,6 +297,15 @@ int main(int argc, char **argv) {
                          SKYSVD_OK;
             if (!have_case) report("malformed case");
             else if (!map_ok) report(skysvd_last_error());
+            /* One volume for the whole file, rebuilt per case as a renderer does per frame. */
+            if (have_case && has_aerial) {
+                if (!volume) volume = skysvd_aerial_volume_create(model, altitude_m,
+                                                                   sun_elevation_rad);
+                volume_ok = volume && skysvd_aerial_volume_update(volume, model, altitude_m,
+                                                                  sun_elevation_rad) ==
+                                          SKYSVD_OK;
+                if (!volume_ok) report(skysvd_last_error());
+            }
             continue;
         }
         if (!have_case) {
@@ -362,16 +410,62 @@ int main(int argc, char **argv) {
                 }
             }
             check(rgb_close(&sh[3 * (int)k], want), "skysvd_sh9 differs from the vectors");
+        } else if (strcmp(kind, "aerial") == 0) {
+            double az = NUM(1), el = NUM(2), d = NUM(3), want[6];
+            for (int i = 0; i < 6; i++) want[i] = NUM(4 + i);
+            float inscatter[3], transmittance[3];
+            aerial_records++;
+            if (bad || count != 10) {
+                report("malformed aerial");
+                continue;
+            }
+            if (skysvd_aerial_perspective(model, altitude_m, sun_elevation_rad, az, el, d,
+                                          inscatter, transmittance) != SKYSVD_OK) {
+                report(skysvd_last_error());
+                continue;
+            }
+            check(rgb_close(inscatter, want) && rgb_close(transmittance, want + 3),
+                  "skysvd_aerial_perspective differs from the vectors");
+            if (aerial_n == MAX_BATCH) flush_aerial();
+            aerial_azimuth[aerial_n] = az;
+            aerial_elevation[aerial_n] = el;
+            aerial_distance[aerial_n] = d;
+            memcpy(aerial_want[aerial_n], want, sizeof want);
+            aerial_line[aerial_n++] = line_number;
+        } else if (strcmp(kind, "surface") == 0) {
+            const double h = NUM(1), sun = NUM(2), normal[3] = {NUM(3), NUM(4), NUM(5)};
+            double want[9];
+            for (int i = 0; i < 9; i++) want[i] = NUM(6 + i);
+            float sun_t[3], sun_e[3], sky_e[3];
+            aerial_records++;
+            if (bad || count != 15) {
+                report("malformed surface");
+                continue;
+            }
+            if (skysvd_surface_light(model, h, sun, sun_azimuth_rad, normal, sun_t, sun_e,
+                                     sky_e) != SKYSVD_OK)
+                report(skysvd_last_error());
+            else
+                check(rgb_close(sun_t, want) && rgb_close(sun_e, want + 3) &&
+                          rgb_close(sky_e, want + 6),
+                      "skysvd_surface_light differs from the vectors");
         } else {
             report("unknown record (this checker knows texel, radiance, sun, l98, display, "
-                   "irradiance, sh9)");
+                   "irradiance, sh9, aerial, surface)");
         }
 #undef NUM
     }
     flush_batch();
+    flush_aerial();
     fclose(vectors);
     if (!seen_model) {
         fprintf(stderr, "conformance: %s has no model line\n", argv[2]);
+        failed++;
+    }
+    if (has_aerial && aerial_records == 0 && !fatal) {
+        fprintf(stderr, "conformance: %s has an aerial perspective but %s has no aerial records "
+                        "(make the vectors with this runtime's skysvd conformance)\n",
+                argv[1], argv[2]);
         failed++;
     }
     printf("%ld passed, %ld failed\n", passed, failed);
@@ -402,10 +496,47 @@ int main(int argc, char **argv) {
     if (frame)
         printf("display frame 640x360: %.3f ms (mean of %d calls)\n",
                (seconds() - t0) / frames * 1e3, frames);
+    if (has_aerial && volume) {
+        /* One volume update (sky map and aerial volume), mean of 200 calls. */
+        t0 = seconds();
+        for (int i = 0; i < calls; i++)
+            rc |= skysvd_aerial_volume_update(volume, model, h + i, sun);
+        printf("aerial volume update: %.4f ms (mean of %d calls; %zu x %zu directions x %zu "
+               "distances, %zu terms)\n",
+               (seconds() - t0) / calls * 1e3, calls, info.aerial_elevation_count,
+               info.aerial_azimuth_count, info.aerial_distance_count, info.aerial_terms);
+        /* Per pixel: a 640 x 360 frame below the horizon, distances 100 m .. 100 km. */
+        const size_t pixels = 640 * 360;
+        double *az = malloc(pixels * sizeof *az), *el = malloc(pixels * sizeof *el);
+        double *d = malloc(pixels * sizeof *d);
+        float *in = malloc(pixels * 3 * sizeof *in), *tr = malloc(pixels * 3 * sizeof *tr);
+        if (az && el && d && in && tr) {
+            for (size_t i = 0; i < pixels; i++) {
+                az[i] = 3.14159265358979323846 * (double)(i % 640) / 640.0;
+                el[i] = -0.3 * (double)(i / 640) / 360.0;
+                d[i] = 100.0 * pow(1000.0, (double)((i * 7919) % pixels) / (double)pixels);
+            }
+            const int frames_ap = 5;
+            t0 = seconds();
+            for (int i = 0; i < frames_ap; i++)
+                rc |= skysvd_aerial_volume_lookup_many(volume, az, el, d, pixels, in,
+                                                       pixels * 3, tr, pixels * 3);
+            const double per_frame = (seconds() - t0) / frames_ap;
+            printf("aerial lookup: %.1f ns per pixel (640x360 frame %.3f ms, mean of %d, one "
+                   "thread)\n",
+                   per_frame / (double)pixels * 1e9, per_frame * 1e3, frames_ap);
+        }
+        free(az);
+        free(el);
+        free(d);
+        free(in);
+        free(tr);
+    }
     if (rc != SKYSVD_OK) {
         fprintf(stderr, "conformance: timing calls failed: %s\n", skysvd_last_error());
         failed++;
     }
+    skysvd_aerial_volume_free(volume);
     free(frame);
     free(map);
     skysvd_model_free(from_path);

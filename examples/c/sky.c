@@ -5,8 +5,9 @@
  *
  * Loads a model, prints its axes, the sky's radiance at the zenith and on the horizon at
  * 1000 m with the sun 20 degrees up, the sun's radiance, the irradiance on an up-facing
- * surface and the sky's SH coefficients; with a second argument, writes a small display
- * frame (auto exposure) as a binary PPM.
+ * surface and the sky's SH coefficients, and (for a model with an aerial perspective) a
+ * terrain point 25 km away lit at its own altitude and seen through the air; with a second
+ * argument, writes a small display frame (auto exposure) as a binary PPM.
  *
  * Build (from the repository root, after cargo build --release -p skysvd-c):
  *   cc -std=c99 -Wall -Wextra -Iinclude examples/c/sky.c -o sky \
@@ -39,6 +40,67 @@ static int write_ppm(const char *path, const uint8_t *rgb, uint32_t width, uint3
         fprintf(stderr, "sky: error writing %s\n", path);
         return 1;
     }
+    return 0;
+}
+
+/*
+ * A flat field 25 km away at bearing 200 deg, 1 deg below the horizontal: its altitude and its
+ * own sun elevation from the planet's curvature, its light from skysvd_surface_light (a grey
+ * Lambertian surface of albedo 0.15: L = albedo / pi * (E_sun cos + E_sky)), then the air
+ * between it and the eye from an aerial volume: L_seen = L * T + L_in. A renderer builds the
+ * volume once per frame and looks up every terrain pixel. Returns non-zero on failure.
+ */
+static int fog_terrain_point(const skysvd_model *model, const skysvd_model_info_t *info,
+                             double altitude_m, double sun_elevation_rad,
+                             double sun_azimuth_rad) {
+    if (!skysvd_has_aerial(model)) {
+        printf("\nno aerial perspective in this model (bake without --no-aerial)\n");
+        return 0;
+    }
+    const double distance_m = 25e3, bearing = 200.0 * PI / 180.0, view_el = -1.0 * PI / 180.0;
+    /* Eye at (0, 0, r) in its east-north-up frame; the point p = eye + d v. */
+    const double r = info->bottom_radius_m + altitude_m;
+    const double v[3] = {cos(view_el) * sin(bearing), cos(view_el) * cos(bearing), sin(view_el)};
+    const double p[3] = {distance_m * v[0], distance_m * v[1], r + distance_m * v[2]};
+    const double rp = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+    const double point_altitude_m = rp - info->bottom_radius_m;
+    /* The sun's elevation above the point's own horizon: asin(s . up_p). (Its bearing there
+     * differs by less than d / R, about 0.2 deg: kept.) */
+    const double s[3] = {cos(sun_elevation_rad) * sin(sun_azimuth_rad),
+                         cos(sun_elevation_rad) * cos(sun_azimuth_rad), sin(sun_elevation_rad)};
+    const double point_sun_el = asin((s[0] * p[0] + s[1] * p[1] + s[2] * p[2]) / rp);
+    const double up[3] = {0.0, 0.0, 1.0};
+    float sun_t[3], sun_e[3], sky_e[3];
+    if (skysvd_surface_light(model, point_altitude_m, point_sun_el, sun_azimuth_rad, up, sun_t,
+                             sun_e, sky_e) != SKYSVD_OK)
+        return fail("skysvd_surface_light");
+    const double albedo = 0.15, cos_sun = point_sun_el > 0 ? sin(point_sun_el) : 0.0;
+    float surface[3];
+    for (int c = 0; c < 3; c++)
+        surface[c] = (float)(albedo / PI * (sun_e[c] * cos_sun + sky_e[c]));
+
+    skysvd_aerial_volume *volume =
+        skysvd_aerial_volume_create(model, altitude_m, sun_elevation_rad);
+    if (!volume) return fail("skysvd_aerial_volume_create");
+    float inscatter[3], transmittance[3];
+    int rc = skysvd_aerial_volume_lookup(volume, bearing - sun_azimuth_rad, view_el, distance_m,
+                                         inscatter, transmittance);
+    skysvd_aerial_volume_free(volume);
+    if (rc != SKYSVD_OK) return fail("skysvd_aerial_volume_lookup");
+    printf("\nterrain point 25 km away at bearing 200 deg, 1 deg down: altitude %.0f m, sun "
+           "%.2f deg above its horizon\n",
+           point_altitude_m, point_sun_el * 180 / PI);
+    printf("  lit (albedo %.2f): sun %.3f %.3f %.3f, sky %.3f %.3f %.3f W m^-2 -> radiance "
+           "%.5f %.5f %.5f\n",
+           albedo, sun_e[0] * cos_sun, sun_e[1] * cos_sun, sun_e[2] * cos_sun, sky_e[0],
+           sky_e[1], sky_e[2], surface[0], surface[1], surface[2]);
+    printf("  air: transmittance %.4f %.4f %.4f, in-scatter %.5f %.5f %.5f W m^-2 sr^-1\n",
+           transmittance[0], transmittance[1], transmittance[2], inscatter[0], inscatter[1],
+           inscatter[2]);
+    printf("  seen through the air %.5f %.5f %.5f W m^-2 sr^-1\n",
+           surface[0] * transmittance[0] + inscatter[0],
+           surface[1] * transmittance[1] + inscatter[1],
+           surface[2] * transmittance[2] + inscatter[2]);
     return 0;
 }
 
@@ -131,6 +193,9 @@ int main(int argc, char **argv) {
         goto done;
     }
     printf("  auto-exposure key L98 %.5f W m^-2 sr^-1 (exposure %.4f)\n", l98, 1.0 / l98);
+
+    if (fog_terrain_point(model, &info, altitude_m, sun_elevation_rad, sun_azimuth_rad))
+        goto done;
 
     if (argc == 3) {
         /* A view toward the sun, 10 degrees up, auto exposure. */

@@ -3,9 +3,9 @@ tabulated over (altitude, sun elevation, sky-map direction) and compressed by tr
 I ≈ Σ_k s_k(h, φ_sun) t_k(θ, φ), for real-time display (after Yanagida et al.).
 
 This package binds the Rust library: the runtime (:class:`Model`: sky maps, radiance, the sun,
-lighting, display codes, CPU renders) and the offline solver (:func:`bake`, :func:`compress`,
-:class:`Reference`). Every rule is the library's; this layer broadcasts arguments, checks them
-and converts units.
+lighting, the aerial perspective, display codes, CPU renders) and the offline solver
+(:func:`bake`, :func:`compress`, :class:`Reference`). Every rule is the library's; this layer
+broadcasts arguments, checks them and converts units.
 
 Units and angles (docs/conventions.md):
 
@@ -30,18 +30,21 @@ Example::
     model = skysvd.Model.load("earth.skysvd")
     rgb = model.radiance(1000.0, 20.0, view_azimuth_deg=[0, 90, 180], view_elevation_deg=10.0)
     frame = model.render(1000.0, 20.0, sun_azimuth_deg=135.0, yaw_deg=135.0, width=640, height=360)
+    # A hillside 20 km away, 1° down: seen = surface · transmittance + inscatter.
+    inscatter, transmittance = model.aerial_perspective(1000.0, 20.0, 60.0, -1.0, 20e3)
 """
 
 from __future__ import annotations
 
 import operator
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import _skysvd
 from ._skysvd import (
+    AERIAL_MODEL_BYTES,
     EXPOSURE_PERCENTILE,
     LUMINOUS_EFFICACY_LM_PER_W,
     PAPER_MODEL_BYTES,
@@ -62,6 +65,8 @@ except ImportError:  # pragma: no cover
 
 __all__ = [
     "Model",
+    "AerialPerspective",
+    "SurfaceLight",
     "Reference",
     "Table",
     "FormatError",
@@ -72,6 +77,7 @@ __all__ = [
     "sh9_irradiance",
     "PRESETS",
     "PAPER_MODEL_BYTES",
+    "AERIAL_MODEL_BYTES",
     "EXPOSURE_PERCENTILE",
     "LUMINOUS_EFFICACY_LM_PER_W",
     "SRGB_LUMINANCE_WEIGHTS",
@@ -91,13 +97,17 @@ def _float_array(name: str, value: Any) -> np.ndarray:
         raise ValueError(f"{name}: expected numbers, got {type(value).__name__}: {e}") from None
 
 
-def _check_finite(name: str, a: np.ndarray) -> None:
-    bad = ~np.isfinite(a)
+def _refuse(name: str, a: np.ndarray, bad: np.ndarray, scalar_rule: str, array_rule: str) -> None:
+    """Raises ``ValueError`` naming the first element of ``a`` where ``bad`` holds, if any."""
     if bad.any():
         if a.ndim == 0:
-            raise ValueError(f"{name} must be a finite number, got {a[()]}")
+            raise ValueError(f"{name} must be {scalar_rule}, got {a[()]}")
         index = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(f"{name} must be finite: {name}[{', '.join(map(str, index))}] is {a[index]}")
+        raise ValueError(f"{name} must be {array_rule}: {name}[{', '.join(map(str, index))}] is {a[index]}")
+
+
+def _check_finite(name: str, a: np.ndarray) -> None:
+    _refuse(name, a, ~np.isfinite(a), "a finite number", "finite")
 
 
 def _scalar(name: str, value: Any) -> float:
@@ -108,11 +118,28 @@ def _scalar(name: str, value: Any) -> float:
     return float(a)
 
 
+def _finite(name: str, value: Any) -> np.ndarray:
+    a = _float_array(name, value)
+    _check_finite(name, a)
+    return a
+
+
+def _distances(name: str, value: Any) -> np.ndarray:
+    """Segment lengths, m: numbers >= 0, +inf (the whole ray) included."""
+    a = _float_array(name, value)
+    bad = np.isnan(a) | (a < 0)
+    _refuse(name, a, bad, "a distance >= 0 m (inf: the whole ray)", "distances >= 0 m (inf: the whole ray)")
+    return a
+
+
 def _broadcast(**named: Any) -> Tuple[Tuple[int, ...], List[np.ndarray]]:
-    """Broadcasts the arguments together: (shape, flat contiguous float64 copies)."""
-    arrays = {n: _float_array(n, v) for n, v in named.items()}
-    for n, a in arrays.items():
-        _check_finite(n, a)
+    """Broadcasts the arguments (finite numbers) together: (shape, flat contiguous float64
+    copies)."""
+    return _broadcast_arrays({n: _finite(n, v) for n, v in named.items()})
+
+
+def _broadcast_arrays(arrays: Dict[str, np.ndarray]) -> Tuple[Tuple[int, ...], List[np.ndarray]]:
+    """As :func:`_broadcast`, for arrays already converted and checked."""
     try:
         shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
     except ValueError:
@@ -133,6 +160,31 @@ def _normals(name: str, normal: Any) -> np.ndarray:
         where = f" at {index}" if index else ""
         raise ValueError(f"{name} has zero length{where}: a normal needs a direction")
     return n
+
+
+def _broadcast_with_normals(normal: Any, **named: Any) -> Tuple[Tuple[int, ...], List[np.ndarray], np.ndarray]:
+    """As :func:`_broadcast`, with world normals (..., 3) whose leading axes broadcast with the
+    other arguments: (shape, flat arguments, flat (3n,) normals)."""
+    n = _normals("normal", normal)
+    shape, flats = _broadcast(**named, normal_without_last_axis=n[..., 0])
+    flat_n = np.ascontiguousarray(np.broadcast_to(n, shape + (3,)), dtype=np.float64).ravel()
+    return shape, flats[:-1], flat_n
+
+
+def _segments(
+    altitude_m: Any, sun_elevation_deg: Any, view_azimuth_deg: Any, view_elevation_deg: Any, distance_m: Any
+) -> Tuple[Tuple[int, ...], List[np.ndarray]]:
+    """The arguments of a view-segment query broadcast together: finite numbers, and distances
+    >= 0 m with +inf for the whole ray."""
+    return _broadcast_arrays(
+        {
+            "altitude_m": _finite("altitude_m", altitude_m),
+            "sun_elevation_deg": _finite("sun_elevation_deg", sun_elevation_deg),
+            "view_azimuth_deg": _finite("view_azimuth_deg", view_azimuth_deg),
+            "view_elevation_deg": _finite("view_elevation_deg", view_elevation_deg),
+            "distance_m": _distances("distance_m", distance_m),
+        }
+    )
 
 
 def _count(name: str, value: Any) -> int:
@@ -172,6 +224,28 @@ def _scalar_or_array(values: np.ndarray, shape: Tuple[int, ...]) -> Any:
 
 
 # --- the runtime -------------------------------------------------------------------------
+
+
+class AerialPerspective(NamedTuple):
+    """The air between the eye and a surface at a distance: a surface of radiance ``L`` there
+    is seen as ``L * transmittance + inscatter``."""
+
+    #: Light the segment scatters toward the eye, linear sRGB W·m⁻²·sr⁻¹ (..., channels).
+    inscatter: np.ndarray
+    #: Transmittance of the segment per channel, 0…1 (..., channels).
+    transmittance: np.ndarray
+
+
+class SurfaceLight(NamedTuple):
+    """The light reaching a surface point at its own altitude (:meth:`Model.surface_light`)."""
+
+    #: Transmittance from the point to the sun per channel, 0…1 (..., 3).
+    sun_transmittance: np.ndarray
+    #: Solar irradiance on a surface facing the sun, W·m⁻² (..., 3); times max(0, n·s).
+    sun_irradiance: np.ndarray
+    #: Sky irradiance on the normal, W·m⁻² (..., 3), sun disc excluded (order-2 SH).
+    sky_irradiance: np.ndarray
+
 
 
 class Model:
@@ -291,11 +365,31 @@ class Model:
         """Solar irradiance at the top of the atmosphere per linear-sRGB channel, W·m⁻²."""
         return np.array(self._m.toa_irradiance_rgb, dtype=np.float64)
 
+    @property
+    def has_aerial(self) -> bool:
+        """Whether the model carries an aerial perspective (:meth:`aerial_perspective`,
+        :meth:`surface_light`)."""
+        return self._m.aerial is not None
+
+    @property
+    def aerial_terms(self) -> Optional[int]:
+        """SVD terms of the aerial perspective (None without one)."""
+        a = self._m.aerial
+        return None if a is None else a[0]
+
+    @property
+    def aerial_grid(self) -> Optional[Tuple[int, int, int]]:
+        """(azimuths, elevations, distances) of the aerial perspective's grid, as
+        :func:`bake`'s ``aerial_grid`` (None without one)."""
+        a = self._m.aerial
+        return None if a is None else (a[1], a[2], a[3])
+
     def __repr__(self) -> str:
         e, z, _ = self.sky_map_shape
+        aerial = "" if self.aerial_grid is None else ", aerial %dx%dx%d" % self.aerial_grid
         return (
             f"<skysvd.Model {self.atmosphere_name!r}: {self.terms} terms {self.precision} {self.transform}, "
-            f"{self.altitude_count} altitudes x {self.sun_elevation_count} suns x {z}x{e} sky map>"
+            f"{self.altitude_count} altitudes x {self.sun_elevation_count} suns x {z}x{e} sky map{aerial}>"
         )
 
     # -- sky maps and radiance --
@@ -370,14 +464,9 @@ class Model:
         E(n) = ∫ L(ω) max(0, n·ω) dω over the whole sphere. The sun's own light is
         :meth:`sun_irradiance` · max(0, n·s). ``sun_azimuth_deg`` is the sun's bearing;
         altitude, sun elevation, sun azimuth and ``normal[..., 0]`` broadcast together."""
-        n = _normals("normal", normal)
-        shape, (h, s, a, _) = _broadcast(
-            altitude_m=altitude_m,
-            sun_elevation_deg=sun_elevation_deg,
-            sun_azimuth_deg=sun_azimuth_deg,
-            normal_without_last_axis=n[..., 0],
+        shape, (h, s, a), flat_n = _broadcast_with_normals(
+            normal, altitude_m=altitude_m, sun_elevation_deg=sun_elevation_deg, sun_azimuth_deg=sun_azimuth_deg
         )
-        flat_n = np.ascontiguousarray(np.broadcast_to(n, shape + (3,)), dtype=np.float64).ravel()
         return _shaped(self._m.irradiance(h, s, a, flat_n), shape, (3,))
 
     def sh9(self, altitude_m: ArrayLike, sun_elevation_deg: ArrayLike, sun_azimuth_deg: ArrayLike) -> np.ndarray:
@@ -389,6 +478,54 @@ class Model:
             altitude_m=altitude_m, sun_elevation_deg=sun_elevation_deg, sun_azimuth_deg=sun_azimuth_deg
         )
         return _shaped(self._m.sh9(h, s, a), shape, (9, 3))
+
+    # -- the aerial perspective --
+
+    def aerial_perspective(
+        self,
+        altitude_m: ArrayLike,
+        sun_elevation_deg: ArrayLike,
+        view_azimuth_deg: ArrayLike,
+        view_elevation_deg: ArrayLike,
+        distance_m: ArrayLike,
+    ) -> AerialPerspective:
+        """The air between the eye and a surface ``distance_m`` metres along a view ray:
+        ``(inscatter, transmittance)``, float32 (..., 3) each, so that a surface of radiance L
+        there is seen as ``L * transmittance + inscatter`` (W·m⁻²·sr⁻¹, linear sRGB).
+
+        ``view_azimuth_deg`` is relative to the sun, as for :meth:`radiance`. Distances are
+        ≥ 0; one of at least the view ray's length (to the ground or the top of the
+        atmosphere; ``inf``) gives the sky's :meth:`radiance` and the whole ray's transmittance,
+        0 the eye (no in-scatter, transmittance 1). The five arguments broadcast together; each
+        distinct (altitude, sun elevation) pair reconstructs its sky map and aerial volume once.
+        ``ValueError`` if the model has no aerial perspective (:attr:`has_aerial`).
+        """
+        shape, (h, s, a, e, d) = _segments(
+            altitude_m, sun_elevation_deg, view_azimuth_deg, view_elevation_deg, distance_m
+        )
+        inscatter, transmittance = self._m.aerial_perspective(h, s, a, e, d)
+        return AerialPerspective(_shaped(inscatter, shape, (3,)), _shaped(transmittance, shape, (3,)))
+
+    def surface_light(
+        self,
+        altitude_m: ArrayLike,
+        sun_elevation_deg: ArrayLike,
+        sun_azimuth_deg: ArrayLike,
+        normal: ArrayLike,
+    ) -> SurfaceLight:
+        """The light on a surface point at its own altitude ``altitude_m`` (a terrain point,
+        not the viewpoint), the sun ``sun_elevation_deg`` above that point's horizon at bearing
+        ``sun_azimuth_deg``, for world normals ``normal`` (..., 3) (any non-zero length):
+        ``(sun_transmittance, sun_irradiance, sky_irradiance)``, float32 (..., 3) each.
+        A Lambertian surface of albedo ρ has radiance ρ/π · (sun_irradiance · max(0, n·s) +
+        sky_irradiance). The sky's part comes from the model's order-2 SH at that altitude (no
+        sky map is reconstructed). Broadcasting as :meth:`irradiance`; ``ValueError`` if the
+        model has no aerial perspective."""
+        shape, (h, s, a), flat_n = _broadcast_with_normals(
+            normal, altitude_m=altitude_m, sun_elevation_deg=sun_elevation_deg, sun_azimuth_deg=sun_azimuth_deg
+        )
+        parts = self._m.surface_light(h, s, a, flat_n)
+        return SurfaceLight(*(_shaped(p, shape, (3,)) for p in parts))
 
     # -- display --
 
@@ -592,6 +729,33 @@ class Reference:
         shape, (h, s) = _broadcast(altitude_m=altitude_m, sun_elevation_deg=sun_elevation_deg)
         return _shaped(self._r.sun_radiance(h, s, w), shape, (3 if w is None else len(w),))
 
+    def aerial_perspective(
+        self,
+        altitude_m: ArrayLike,
+        sun_elevation_deg: ArrayLike,
+        view_azimuth_deg: ArrayLike,
+        view_elevation_deg: ArrayLike,
+        distance_m: ArrayLike,
+        wavelengths_nm: Optional[ArrayLike] = None,
+    ) -> AerialPerspective:
+        """The physical aerial perspective of view segments, as ``skysvd query`` with a
+        ``distance_m`` column computes it: ``(inscatter, transmittance)``, float64 (..., 3)
+        linear sRGB (the transmittance per channel is the transmitted fraction of the solar
+        spectrum as that channel sees it), or with ``wavelengths_nm`` spectral (..., k) each.
+
+        The segment is the first ``distance_m`` metres (≥ 0; ``inf`` or more than the ray's
+        length: the whole ray, whose in-scatter is :meth:`radiance`) of the view ray; the
+        ground's reflection counts only if the segment reaches the ground. Arguments broadcast
+        and are checked as for :meth:`radiance`.
+        """
+        w = _wavelengths(wavelengths_nm)
+        shape, (h, s, a, e, d) = _segments(
+            altitude_m, sun_elevation_deg, view_azimuth_deg, view_elevation_deg, distance_m
+        )
+        inscatter, transmittance = self._r.aerial_perspective(h, s, a, e, d, w)
+        tail = (3 if w is None else len(w),)
+        return AerialPerspective(_shaped(inscatter, shape, tail), _shaped(transmittance, shape, tail))
+
 
 class Table:
     """A baked sky table (``.skytable``): the uncompressed I(h, φ_sun, θ, φ), read whole."""
@@ -660,15 +824,21 @@ def bake(
     sun_max_deg: float = 90.0,
     sky_map: Tuple[int, int] = (64, 64),
     channels: str = "rgb",
+    aerial_grid: Optional[Tuple[int, int, int]] = (16, 32, 16),
 ) -> Dict[str, Any]:
     """Tabulates the sky of an atmosphere into a ``.skytable`` file, as ``skysvd bake``
-    (same options and defaults: the paper's 32 altitudes × 128 sun elevations × 64 × 64).
+    (same options and defaults: the paper's 32 altitudes × 128 sun elevations × 64 × 64, and
+    the aerial perspective on a 16 × 32 × 16 grid).
 
     ``sky_map`` is (azimuths, elevations), as ``--sky-map AZIMUTHSxELEVATIONS``; elevations
     must be even, every count in 2..=4096. Sun elevations lie in −20°..90°. ``channels``:
     ``'rgb'`` (linear sRGB; what :func:`compress` takes), ``'xyz'`` or ``'luminance'``.
+    ``aerial_grid`` is the aerial perspective's (azimuths, elevations, distances), as
+    ``--aerial-grid``: counts in 2..=256, elevations even; ``None`` bakes none
+    (``--no-aerial``); it is baked for ``'rgb'`` tables only.
     Runs with the GIL released; returns a summary dict (path, bytes, atmosphere, channels,
-    entries, radiance_min/max, solve_s, tabulate_s, write_s).
+    entries, radiance_min/max, aerial (azimuths, elevations, distances, fractions; or None),
+    solve_s, tabulate_s, write_s).
     """
     try:
         azimuths, elevations = sky_map
@@ -676,6 +846,16 @@ def bake(
         raise ValueError(f"sky_map must be (azimuths, elevations), got {sky_map!r}") from None
     if not isinstance(channels, str):
         raise ValueError(f"channels must be a string, got {type(channels).__name__}")
+    grid = None
+    if aerial_grid is not None:
+        try:
+            counts = tuple(aerial_grid)
+        except TypeError:
+            counts = ()
+        if len(counts) != 3:
+            raise ValueError(f"aerial_grid must be (azimuths, elevations, distances) or None, got {aerial_grid!r}")
+        names = ("azimuths", "elevations", "distances")
+        grid = tuple(_count(f"aerial_grid {n}", v) for n, v in zip(names, counts))
     return _skysvd.bake(
         os.fspath(output_path),
         os.fspath(atmosphere),
@@ -689,6 +869,7 @@ def bake(
         _count("sky_map azimuths", azimuths),
         _count("sky_map elevations", elevations),
         channels,
+        grid,
     )
 
 
@@ -704,6 +885,9 @@ def compress(
     row_weights: bool = True,
     offgrid_skies: int = 48,
     offgrid_directions: int = 128,
+    aerial: bool = True,
+    aerial_terms: Optional[int] = None,
+    aerial_max_bytes: int = AERIAL_MODEL_BYTES,
 ) -> Dict[str, Any]:
     """Compresses an RGB ``.skytable`` into a ``.skysvd`` model, as ``skysvd compress``.
 
@@ -713,12 +897,18 @@ def compress(
     ``'q8'``, ``'f16'`` or ``'f32'``; ``transform``: ``'gamma'``, ``'log'`` or ``'linear'``;
     ``row_weights``: the reweighted second SVD that evens out the worst errors across skies.
     ``offgrid_skies`` × ``offgrid_directions`` random off-grid samples are compared with the
-    physical reference (0 skips that solve).
+    physical reference (0 skips that solve), and as many segments of the aerial perspective.
+    ``aerial``: compress the table's aerial perspective into the model (``False``:
+    ``--no-aerial``), with exactly ``aerial_terms`` terms or the most that fit
+    ``aerial_max_bytes`` bytes of aerial data.
 
     Returns the report: path, terms, precision, transform, bytes, errors (of the chosen L:
     fixed_max_code_error, adaptive_max_code_error, adaptive_p999_code_error,
     relative_rms_error, model_bytes), curve (the same for every L tried), met_target,
-    capped_by_bytes, offgrid (or None) and seconds.
+    capped_by_bytes, offgrid (or None), aerial (None, or terms, bytes, grid_max_code_error,
+    grid_p999_code_error and reference: None or the segments against the physical path:
+    segments, inscatter_max_code_error, inscatter_p999_code_error,
+    transmittance_max_abs_error, transmittance_max_tolerance_ratio) and seconds.
     """
     for name, v in (("precision", precision), ("transform", transform)):
         if not isinstance(v, str):
@@ -734,4 +924,7 @@ def compress(
         bool(row_weights),
         _count("offgrid_skies", offgrid_skies),
         _count("offgrid_directions", offgrid_directions),
+        bool(aerial),
+        None if aerial_terms is None else _count("aerial_terms", aerial_terms),
+        _count("aerial_max_bytes", aerial_max_bytes),
     )

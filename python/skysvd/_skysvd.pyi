@@ -16,6 +16,7 @@ _Path = Union[str, PathLike[str]]
 
 PRESETS: List[str]
 PAPER_MODEL_BYTES: int
+AERIAL_MODEL_BYTES: int
 EXPOSURE_PERCENTILE: float
 LUMINOUS_EFFICACY_LM_PER_W: float
 SRGB_LUMINANCE_WEIGHTS: List[float]
@@ -46,6 +47,8 @@ class Model:
     sun_limb_darkening_u: float
     sun_effective_solid_angle_sr: float
     toa_irradiance_rgb: Tuple[float, float, float]
+    # (terms, azimuths, elevations, distances) of the aerial perspective, or None.
+    aerial: Optional[Tuple[int, int, int, int]]
     def altitudes_m(self) -> _F64: ...
     def sun_elevations_deg(self) -> _F64: ...
     def sky_map(self, altitude_m: float, sun_elevation_deg: float) -> _F32: ...
@@ -58,6 +61,17 @@ class Model:
         self, altitude_m: _F64, sun_elevation_deg: _F64, sun_azimuth_deg: _F64, normal: _F64
     ) -> _F32: ...
     def sh9(self, altitude_m: _F64, sun_elevation_deg: _F64, sun_azimuth_deg: _F64) -> _F32: ...
+    def aerial_perspective(
+        self,
+        altitude_m: _F64,
+        sun_elevation_deg: _F64,
+        view_azimuth_deg: _F64,
+        view_elevation_deg: _F64,
+        distance_m: _F64,
+    ) -> Tuple[_F32, _F32]: ...
+    def surface_light(
+        self, altitude_m: _F64, sun_elevation_deg: _F64, sun_azimuth_deg: _F64, normal: _F64
+    ) -> Tuple[_F32, _F32, _F32]: ...
     def l98(self, altitude_m: _F64, sun_elevation_deg: _F64) -> _F64: ...
     def render(
         self,
@@ -116,6 +130,15 @@ class Reference:
     def sun_radiance(
         self, altitude_m: _F64, sun_elevation_deg: _F64, wavelengths_nm: Optional[List[float]] = None
     ) -> _F64: ...
+    def aerial_perspective(
+        self,
+        altitude_m: _F64,
+        sun_elevation_deg: _F64,
+        view_azimuth_deg: _F64,
+        view_elevation_deg: _F64,
+        distance_m: _F64,
+        wavelengths_nm: Optional[List[float]] = None,
+    ) -> Tuple[_F64, _F64]: ...
 
 def display_code(x: _F64) -> npt.NDArray[np.uint8]: ...
 def exposure_from_ev100(ev100: _F64) -> _F64: ...
@@ -133,6 +156,7 @@ def bake(
     azimuths: int,
     elevations: int,
     channels: str,
+    aerial_grid: Optional[Tuple[int, int, int]],
 ) -> Dict[str, Any]: ...
 def compress(
     table_path: _Path,
@@ -145,4 +169,7 @@ def compress(
     row_weights: bool,
     offgrid_skies: int,
     offgrid_directions: int,
+    aerial: bool,
+    aerial_terms: Optional[int],
+    aerial_max_bytes: int,
 ) -> Dict[str, Any]: ...

@@ -113,6 +113,26 @@ where
     O: Send + Copy + Default,
     F: Fn(&SkyMap, &[usize], &mut [O]) + Sync,
 {
+    by_frame(
+        altitude_m,
+        sun_elevation_rad,
+        |h, sun| model.sky_map(h, sun),
+        answer,
+    )
+}
+
+/// As [`by_sky`], with `frame(altitude, sun elevation)` building what the queries of one sky
+/// share (a sky map, or a sky map and its aerial volume).
+fn by_frame<R, O, F>(
+    altitude_m: &[f64],
+    sun_elevation_rad: &[f64],
+    frame: impl Fn(f64, f64) -> R + Sync,
+    answer: F,
+) -> Vec<O>
+where
+    O: Send + Copy + Default,
+    F: Fn(&R, &[usize], &mut [O]) + Sync,
+{
     let n = altitude_m.len();
     let mut order: Vec<usize> = (0..n).collect();
     order.par_sort_unstable_by(|&a, &b| {
@@ -141,8 +161,8 @@ where
     }
     parts.into_par_iter().for_each(|(g, out)| {
         let first = order[g.start];
-        let map = model.sky_map(altitude_m[first], sun_elevation_rad[first]);
-        answer(&map, &order[g], out);
+        let shared = frame(altitude_m[first], sun_elevation_rad[first]);
+        answer(&shared, &order[g], out);
     });
     let mut out = vec![O::default(); n];
     for (k, &i) in order.iter().enumerate() {
@@ -151,21 +171,24 @@ where
     out
 }
 
-/// `f(map, query)` for every query of one sky, in parallel chunks.
-fn each<O: Send>(
-    map: &SkyMap,
+/// `f(frame, query)` for every query of one sky, in parallel chunks.
+fn each<R: Sync, O: Send>(
+    frame: &R,
     indices: &[usize],
     out: &mut [O],
-    f: impl Fn(&SkyMap, usize) -> O + Sync,
+    f: impl Fn(&R, usize) -> O + Sync,
 ) {
     out.par_chunks_mut(CHUNK)
         .zip(indices.par_chunks(CHUNK))
         .for_each(|(o, i)| {
             for (o, &k) in o.iter_mut().zip(i) {
-                *o = f(map, k);
+                *o = f(frame, k);
             }
         });
 }
+
+/// A flat numpy array handed to Python.
+type Flat<'py, T> = Bound<'py, PyArray1<T>>;
 
 fn flat3(v: Vec<[f32; 3]>) -> Vec<f32> {
     v.into_flattened()
@@ -270,6 +293,19 @@ impl Model {
     fn toa_irradiance_rgb(&self) -> (f64, f64, f64) {
         let t = self.inner.toa_irradiance_rgb;
         (t[0], t[1], t[2])
+    }
+    /// (terms, azimuths, elevations, distances) of the aerial perspective, or None.
+    #[getter]
+    fn aerial(&self) -> Option<(usize, usize, usize, usize)> {
+        self.inner.aerial.as_ref().map(|a| {
+            let x = &a.axes;
+            (
+                a.terms,
+                x.azimuth_count,
+                x.elevation_count,
+                x.distance_count,
+            )
+        })
     }
 
     /// Altitudes of the model's grid, m.
@@ -450,6 +486,107 @@ impl Model {
         ))
     }
 
+    /// In-scatter (W·m⁻²·sr⁻¹) and transmittance of n view segments, two (3n,) arrays: each
+    /// distinct (altitude, sun elevation) reconstructs its sky map and aerial volume once
+    /// (`AerialVolume::aerial_perspective`). Distances ≥ 0, +∞ the whole ray.
+    fn aerial_perspective<'py>(
+        &self,
+        py: Python<'py>,
+        altitude_m: PyReadonlyArray1<'py, f64>,
+        sun_elevation_deg: PyReadonlyArray1<'py, f64>,
+        view_azimuth_deg: PyReadonlyArray1<'py, f64>,
+        view_elevation_deg: PyReadonlyArray1<'py, f64>,
+        distance_m: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(Flat<'py, f32>, Flat<'py, f32>)> {
+        let [h, sun, az, el, d] = equal_length(
+            [
+                &altitude_m,
+                &sun_elevation_deg,
+                &view_azimuth_deg,
+                &view_elevation_deg,
+                &distance_m,
+            ],
+            [
+                "altitude_m",
+                "sun_elevation_deg",
+                "view_azimuth_deg",
+                "view_elevation_deg",
+                "distance_m",
+            ],
+        )?;
+        self.require_aerial()?;
+        let m = &self.inner;
+        let out: Vec<([f32; 3], [f32; 3])> = py.detach(|| {
+            let (sun, az, el) = (
+                degrees_to_radians(&sun),
+                degrees_to_radians(&az),
+                degrees_to_radians(&el),
+            );
+            // (The volume is always there: the model's aerial perspective was checked above.)
+            let frame = |h, sun| {
+                (
+                    m.sky_map(h, sun),
+                    m.aerial_volume(h, sun).unwrap_or_default(),
+                )
+            };
+            by_frame(&h, &sun, frame, |shared, idx, out| {
+                each(shared, idx, out, |(map, volume), k| {
+                    let ap = volume.aerial_perspective(map, az[k], el[k], d[k]);
+                    (ap.inscatter, ap.transmittance)
+                })
+            })
+        });
+        let (inscatter, transmittance): (Vec<[f32; 3]>, Vec<[f32; 3]>) = out.into_iter().unzip();
+        Ok((
+            PyArray1::from_vec(py, flat3(inscatter)),
+            PyArray1::from_vec(py, flat3(transmittance)),
+        ))
+    }
+
+    /// Light on surface points at their own altitude for n queries (`SkyModel::surface_light`):
+    /// sun transmittance, sun irradiance facing the sun and sky irradiance on world normals
+    /// (flat (3n,)), three (3n,) arrays.
+    fn surface_light<'py>(
+        &self,
+        py: Python<'py>,
+        altitude_m: PyReadonlyArray1<'py, f64>,
+        sun_elevation_deg: PyReadonlyArray1<'py, f64>,
+        sun_azimuth_deg: PyReadonlyArray1<'py, f64>,
+        normal: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(Flat<'py, f32>, Flat<'py, f32>, Flat<'py, f32>)> {
+        let [h, sun, sun_az] = equal_length(
+            [&altitude_m, &sun_elevation_deg, &sun_azimuth_deg],
+            ["altitude_m", "sun_elevation_deg", "sun_azimuth_deg"],
+        )?;
+        let normal = owned(&normal)?;
+        if normal.len() != 3 * h.len() {
+            return Err(value_error(format!(
+                "normal has {} values, expected 3 per query ({})",
+                normal.len(),
+                3 * h.len()
+            )));
+        }
+        self.require_aerial()?;
+        let m = &self.inner;
+        let out = py.detach(|| {
+            (0..h.len())
+                .into_par_iter()
+                .map(|k| {
+                    let light = m.surface_light(h[k], sun[k].to_radians())?;
+                    let n = [normal[3 * k], normal[3 * k + 1], normal[3 * k + 2]];
+                    Ok([
+                        light.sun_transmittance,
+                        light.sun_irradiance,
+                        light.sky_irradiance(n, sun_az[k].to_radians()),
+                    ])
+                })
+                .collect::<skysvd::Result<Vec<[[f32; 3]; 3]>>>()
+        });
+        let out = out.map_err(py_err)?;
+        let part = |i: usize| PyArray1::from_vec(py, out.iter().flat_map(|q| q[i]).collect());
+        Ok((part(0), part(1), part(2)))
+    }
+
     /// The auto-exposure key L98 (W·m⁻²·sr⁻¹ of luminance weight Y) for n queries, (n,).
     fn l98<'py>(
         &self,
@@ -585,6 +722,17 @@ impl Model {
 }
 
 impl Model {
+    /// A `ValueError` unless the model carries an aerial perspective.
+    fn require_aerial(&self) -> PyResult<()> {
+        match self.inner.aerial {
+            Some(_) => Ok(()),
+            None => Err(value_error(
+                "the model has no aerial perspective (bake it with an aerial_grid and \
+                 compress it with aerial=True)",
+            )),
+        }
+    }
+
     /// Scene and camera of a render, as `skysvd render` builds them for a model.
     #[allow(clippy::too_many_arguments)]
     fn view(
@@ -706,7 +854,8 @@ fn atmosphere(name: &str, orders: Option<u32>) -> skysvd::Result<AtmosphereConfi
 /// Bakes a table (`skysvd bake`); returns a summary dict.
 #[pyfunction]
 #[pyo3(signature = (output_path, atmosphere_name, orders, altitudes, altitude_min_m,
-    altitude_max_m, sun_elevations, sun_min_deg, sun_max_deg, azimuths, elevations, channels))]
+    altitude_max_m, sun_elevations, sun_min_deg, sun_max_deg, azimuths, elevations, channels,
+    aerial_grid))]
 #[allow(clippy::too_many_arguments)]
 fn bake<'py>(
     py: Python<'py>,
@@ -722,6 +871,7 @@ fn bake<'py>(
     azimuths: usize,
     elevations: usize,
     channels: &str,
+    aerial_grid: Option<(usize, usize, usize)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     use skysvd::bake::BakeSettings;
     use skysvd::sky::SUN_ELEVATION_RANGE_RAD;
@@ -758,6 +908,18 @@ fn bake<'py>(
     a.elevation_count = elevations;
     settings.channels = ChannelSet::parse(channels).map_err(py_err)?;
     settings.axes.validate().map_err(py_err)?;
+    settings.aerial = match aerial_grid {
+        Some((azimuth_count, elevation_count, distance_count)) => {
+            let grid = skysvd::aerial::AerialAxes {
+                azimuth_count,
+                elevation_count,
+                distance_count,
+            };
+            grid.validate().map_err(py_err)?;
+            Some(grid)
+        }
+        None => None,
+    };
     let (table, solve, tabulate, write) = py
         .detach(|| -> skysvd::Result<_> {
             let start = Instant::now();
@@ -786,6 +948,17 @@ fn bake<'py>(
         });
     d.set_item("radiance_min", min)?;
     d.set_item("radiance_max", max)?;
+    match &table.aerial {
+        Some(x) => {
+            let a = PyDict::new(py);
+            a.set_item("azimuths", x.axes.azimuth_count)?;
+            a.set_item("elevations", x.axes.elevation_count)?;
+            a.set_item("distances", x.axes.distance_count)?;
+            a.set_item("fractions", x.fraction.len())?;
+            d.set_item("aerial", a)?;
+        }
+        None => d.set_item("aerial", py.None())?,
+    }
     d.set_item("solve_s", solve.as_secs_f64())?;
     d.set_item("tabulate_s", tabulate.as_secs_f64())?;
     d.set_item("write_s", write.as_secs_f64())?;
@@ -806,7 +979,8 @@ fn term_errors<'py>(py: Python<'py>, e: &skysvd::eval::TermErrors) -> PyResult<B
 /// Compresses a table into a model (`skysvd compress`); returns its report as a dict.
 #[pyfunction]
 #[pyo3(signature = (table_path, output_path, max_error_codes, terms, precision, max_bytes,
-    transform, row_weights, offgrid_skies, offgrid_directions))]
+    transform, row_weights, offgrid_skies, offgrid_directions, aerial, aerial_terms,
+    aerial_max_bytes))]
 #[allow(clippy::too_many_arguments)]
 fn compress<'py>(
     py: Python<'py>,
@@ -820,11 +994,18 @@ fn compress<'py>(
     row_weights: bool,
     offgrid_skies: usize,
     offgrid_directions: usize,
+    aerial: bool,
+    aerial_terms: Option<usize>,
+    aerial_max_bytes: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
+    use skysvd::aerial_compress::AerialSettings;
     use skysvd::compress::CompressSettings;
     use skysvd::model::{Precision, Transform};
     if terms == Some(0) {
         return Err(value_error("terms must be at least 1"));
+    }
+    if aerial_terms == Some(0) {
+        return Err(value_error("aerial_terms must be at least 1"));
     }
     let settings = CompressSettings {
         max_code_error: max_error_codes,
@@ -833,6 +1014,11 @@ fn compress<'py>(
         transform: Transform::parse(transform).map_err(py_err)?,
         max_bytes: max_bytes.filter(|b| *b > 0),
         equalise_rows: row_weights,
+        aerial: aerial.then_some(AerialSettings {
+            terms: aerial_terms,
+            max_bytes: aerial_max_bytes,
+            ..AerialSettings::default()
+        }),
         ..CompressSettings::default()
     };
     let (model, report, offgrid, seconds) = py
@@ -847,12 +1033,22 @@ fn compress<'py>(
                 let config =
                     AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
                 let engine = SkyEngine::new(config, &Silent)?;
-                Some(skysvd::eval::offgrid_errors(
+                let sky = skysvd::eval::offgrid_errors(
                     &model,
                     &engine,
                     offgrid_skies,
                     offgrid_directions,
-                )?)
+                )?;
+                let aerial = match model.aerial {
+                    Some(_) => Some(skysvd::eval::aerial_errors(
+                        &model,
+                        &engine,
+                        offgrid_skies,
+                        offgrid_directions,
+                    )?),
+                    None => None,
+                };
+                Some((sky, aerial))
             } else {
                 None
             };
@@ -879,7 +1075,34 @@ fn compress<'py>(
     d.set_item("curve", curve)?;
     d.set_item("met_target", report.met_target)?;
     d.set_item("capped_by_bytes", report.capped_by_bytes)?;
-    match offgrid {
+    let aerial_reference = match &offgrid {
+        Some((_, Some(e))) => {
+            let r = PyDict::new(py);
+            r.set_item("segments", e.segments)?;
+            r.set_item("inscatter_max_code_error", e.inscatter_max_code_error)?;
+            r.set_item("inscatter_p999_code_error", e.inscatter_p999_code_error)?;
+            r.set_item("transmittance_max_abs_error", e.transmittance_max_abs_error)?;
+            r.set_item(
+                "transmittance_max_tolerance_ratio",
+                e.transmittance_max_tolerance_ratio,
+            )?;
+            r.into_any()
+        }
+        _ => py.None().into_bound(py),
+    };
+    match &report.aerial {
+        Some(r) => {
+            let a = PyDict::new(py);
+            a.set_item("terms", r.terms)?;
+            a.set_item("bytes", r.bytes)?;
+            a.set_item("grid_max_code_error", r.grid_max_code_error)?;
+            a.set_item("grid_p999_code_error", r.grid_p999_code_error)?;
+            a.set_item("reference", aerial_reference)?;
+            d.set_item("aerial", a)?;
+        }
+        None => d.set_item("aerial", py.None())?,
+    }
+    match offgrid.map(|(sky, _)| sky) {
         Some(o) => {
             let g = PyDict::new(py);
             g.set_item("skies", o.skies)?;
@@ -1072,7 +1295,6 @@ impl Reference {
         wavelengths_nm: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         use skysvd::scattering::Scratch;
-        use skysvd::sky::View;
         let [h, sun, az, el] = equal_length(
             [
                 &altitude_m,
@@ -1087,19 +1309,7 @@ impl Reference {
                 "view_elevation_deg",
             ],
         )?;
-        let views: Vec<View> = (0..h.len())
-            .map(|k| View {
-                altitude_m: h[k],
-                sun_elevation_rad: sun[k].to_radians(),
-                view_azimuth_rad: az[k].to_radians(),
-                view_elevation_rad: el[k].to_radians(),
-            })
-            .collect();
-        // Every view is checked before the (slower) solve or integration, as the CLI does.
-        for (k, v) in views.iter().enumerate() {
-            v.validate(self.engine.top_altitude_m())
-                .map_err(|e| value_error(format!("query {k}: {e}")))?;
-        }
+        let views = self.views(&h, &sun, &az, &el)?;
         let out = py
             .detach(|| {
                 self.with_engine(wavelengths_nm.as_deref(), |engine| {
@@ -1142,30 +1352,157 @@ impl Reference {
             .map_err(py_err)?;
         Ok(PyArray1::from_vec(py, out))
     }
+
+    /// In-scatter and transmittance of n view segments of `distance_m` metres (+∞: the whole
+    /// ray), as `skysvd query` with a `distance_m` column computes them
+    /// (`SkyEngine::spectral_segment`): two (3n,) linear-sRGB arrays (the transmittance per
+    /// channel by `spectrum::channel_transmittance`), or spectral at `wavelengths_nm`, (kn,)
+    /// each.
+    #[pyo3(signature = (altitude_m, sun_elevation_deg, view_azimuth_deg, view_elevation_deg,
+        distance_m, wavelengths_nm = None))]
+    // One argument per keyword of the Python method.
+    #[allow(clippy::too_many_arguments)]
+    fn aerial_perspective<'py>(
+        &self,
+        py: Python<'py>,
+        altitude_m: PyReadonlyArray1<'py, f64>,
+        sun_elevation_deg: PyReadonlyArray1<'py, f64>,
+        view_azimuth_deg: PyReadonlyArray1<'py, f64>,
+        view_elevation_deg: PyReadonlyArray1<'py, f64>,
+        distance_m: PyReadonlyArray1<'py, f64>,
+        wavelengths_nm: Option<Vec<f64>>,
+    ) -> PyResult<(Flat<'py, f64>, Flat<'py, f64>)> {
+        use skysvd::scattering::Scratch;
+        let [h, sun, az, el, d] = equal_length(
+            [
+                &altitude_m,
+                &sun_elevation_deg,
+                &view_azimuth_deg,
+                &view_elevation_deg,
+                &distance_m,
+            ],
+            [
+                "altitude_m",
+                "sun_elevation_deg",
+                "view_azimuth_deg",
+                "view_elevation_deg",
+                "distance_m",
+            ],
+        )?;
+        let views = self.views(&h, &sun, &az, &el)?;
+        if let Some(k) = d.iter().position(|d| d.is_nan() || *d < 0.0) {
+            return Err(value_error(format!(
+                "query {k}: distance {} m must be a number >= 0",
+                d[k]
+            )));
+        }
+        let (inscatter, transmittance) = py
+            .detach(|| {
+                self.with_channels(wavelengths_nm.as_deref(), |engine, channels| {
+                    let segments = views
+                        .par_iter()
+                        .zip(&d)
+                        .map_init(Scratch::default, |scratch, (view, d)| {
+                            engine.spectral_segment(view, *d, scratch)
+                        })
+                        .collect::<skysvd::Result<Vec<_>>>()?;
+                    let inscatter = channels.flatten(segments.iter().map(|s| &s.0[..]), |s| {
+                        engine.colour(s).linear_srgb
+                    });
+                    let transmittance = channels.flatten(segments.iter().map(|s| &s.1[..]), |t| {
+                        engine.rgb_transmittance(t)
+                    });
+                    Ok((inscatter, transmittance))
+                })
+            })
+            .map_err(py_err)?;
+        Ok((
+            PyArray1::from_vec(py, inscatter),
+            PyArray1::from_vec(py, transmittance),
+        ))
+    }
+}
+
+/// The channels of a reference answer: linear sRGB, or the values at requested wavelengths
+/// (their indices in the solve of an engine at exactly those).
+enum Channels {
+    Rgb,
+    Wavelengths(Vec<usize>),
+}
+
+impl Channels {
+    /// Spectra (one per query) as the answer's channels, flattened; `rgb` is the linear-sRGB
+    /// rule of the spectra's quantity (colour matching for radiance, the solar-weighted
+    /// channel rule for transmittance).
+    fn flatten<'a>(
+        &self,
+        spectra: impl Iterator<Item = &'a [f64]>,
+        rgb: impl Fn(&[f64]) -> [f64; 3],
+    ) -> Vec<f64> {
+        match self {
+            Channels::Rgb => spectra.flat_map(rgb).collect(),
+            Channels::Wavelengths(index) => spectra
+                .flat_map(|s| index.iter().map(move |&i| s[i]))
+                .collect(),
+        }
+    }
 }
 
 impl Reference {
-    /// Spectra from `spectra(engine)` (one per query, at the engine's wavelengths) as linear
-    /// sRGB, or at the requested wavelengths from an engine solved at exactly those (as
-    /// `skysvd query --wavelengths` does), flattened.
+    /// The views of n queries (degrees in), each checked before the (slower) solve or
+    /// integration, as the CLI does.
+    fn views(
+        &self,
+        h: &[f64],
+        sun: &[f64],
+        az: &[f64],
+        el: &[f64],
+    ) -> PyResult<Vec<skysvd::sky::View>> {
+        let views: Vec<skysvd::sky::View> = (0..h.len())
+            .map(|k| skysvd::sky::View {
+                altitude_m: h[k],
+                sun_elevation_rad: sun[k].to_radians(),
+                view_azimuth_rad: az[k].to_radians(),
+                view_elevation_rad: el[k].to_radians(),
+            })
+            .collect();
+        for (k, v) in views.iter().enumerate() {
+            v.validate(self.engine.top_altitude_m())
+                .map_err(|e| value_error(format!("query {k}: {e}")))?;
+        }
+        Ok(views)
+    }
+
+    /// `answer(engine, channels)` with the engine at the atmosphere's wavelengths and linear
+    /// sRGB channels, or with one solved at exactly `wavelengths_nm` (as
+    /// `skysvd query --wavelengths` does) and those wavelengths as channels.
+    fn with_channels<T>(
+        &self,
+        wavelengths_nm: Option<&[f64]>,
+        answer: impl FnOnce(&SkyEngine, &Channels) -> skysvd::Result<T>,
+    ) -> skysvd::Result<T> {
+        match wavelengths_nm {
+            None => answer(&self.engine, &Channels::Rgb),
+            Some(w) => {
+                let (engine, index) = self.spectral_engine(w)?;
+                answer(&engine, &Channels::Wavelengths(index))
+            }
+        }
+    }
+
+    /// Spectra from `spectra(engine)` (one per query, at the engine's wavelengths) as the
+    /// answer's channels ([`Self::with_channels`]), flattened.
     fn with_engine(
         &self,
         wavelengths_nm: Option<&[f64]>,
         spectra: impl Fn(&SkyEngine) -> skysvd::Result<Vec<Vec<f64>>>,
     ) -> skysvd::Result<Vec<f64>> {
-        match wavelengths_nm {
-            None => Ok(spectra(&self.engine)?
-                .iter()
-                .flat_map(|s| self.engine.colour(s).linear_srgb)
-                .collect()),
-            Some(w) => {
-                let (engine, index) = self.spectral_engine(w)?;
-                Ok(spectra(&engine)?
-                    .iter()
-                    .flat_map(|s| index.iter().map(|&i| s[i]))
-                    .collect())
-            }
-        }
+        self.with_channels(wavelengths_nm, |engine, channels| {
+            let spectra = spectra(engine)?;
+            Ok(channels.flatten(spectra.iter().map(|s| &s[..]), |s| {
+                engine.colour(s).linear_srgb
+            }))
+        })
     }
 }
 
@@ -1188,6 +1525,10 @@ mod _skysvd {
                 .collect::<Vec<_>>(),
         )?;
         m.add("PAPER_MODEL_BYTES", skysvd::compress::PAPER_MODEL_BYTES)?;
+        m.add(
+            "AERIAL_MODEL_BYTES",
+            skysvd::aerial_compress::AERIAL_MODEL_BYTES,
+        )?;
         m.add("EXPOSURE_PERCENTILE", skysvd::display::EXPOSURE_PERCENTILE)?;
         m.add(
             "LUMINOUS_EFFICACY_LM_PER_W",

@@ -177,3 +177,65 @@ def test_reference_and_table_types_exist():
     assert set(skysvd.PRESETS) >= {"earth", "rayleigh"}
     assert skysvd.PAPER_MODEL_BYTES > 0
     assert issubclass(skysvd.FormatError, OSError)
+
+
+def test_aerial_perspective(model):
+    if not model.has_aerial:
+        pytest.skip("the test model has no aerial perspective")
+    azimuths, elevations, distances = model.aerial_grid
+    assert model.aerial_terms >= 1 and elevations % 2 == 0 and distances >= 2
+    assert "aerial" in repr(model)
+    h, sun = 1500.0, 12.0
+    d = np.array([0.0, 100.0, 1e3, 1e4, 1e5, 1e6, np.inf])
+    ap = model.aerial_perspective(h, sun, 40.0, -2.0, d)
+    inscatter, transmittance = ap  # a plain tuple too
+    assert inscatter.shape == transmittance.shape == (7, 3) and inscatter.dtype == np.float32
+    assert ap.inscatter is inscatter and ap.transmittance is transmittance
+    # The eye: nothing scattered, everything transmitted; the whole ray: the sky itself.
+    np.testing.assert_array_equal(inscatter[0], 0)
+    np.testing.assert_array_equal(transmittance[0], 1)
+    np.testing.assert_array_equal(inscatter[-1], model.radiance(h, sun, 40.0, -2.0))
+    # Farther is more air: transmittance never rises, and falls.
+    assert np.all(np.diff(transmittance, axis=0) <= 0) and np.all(transmittance[-2] < transmittance[1])
+    assert np.all((transmittance > 0) & (transmittance <= 1))
+    # A segment past the top of the atmosphere is the whole ray.
+    up = model.aerial_perspective(h, sun, 0.0, 80.0, 1e6)
+    np.testing.assert_allclose(up.inscatter, model.radiance(h, sun, 0.0, 80.0), rtol=1e-6)
+    # Broadcasting and grouping by sky match one-by-one calls.
+    rng = np.random.default_rng(3)
+    n = 200
+    hs, suns = rng.choice([0.0, 800.0, 9000.0], n), rng.choice([-4.0, 3.0, 50.0], n)
+    az, el, dist = rng.uniform(-360, 360, n), rng.uniform(-90, 90, n), 10 ** rng.uniform(1, 6, n)
+    batch = model.aerial_perspective(hs, suns, az, el, dist)
+    for k in range(0, n, 23):
+        one = model.aerial_perspective(hs[k], suns[k], az[k], el[k], dist[k])
+        np.testing.assert_array_equal(batch.inscatter[k], one.inscatter)
+        np.testing.assert_array_equal(batch.transmittance[k], one.transmittance)
+    grid = model.aerial_perspective(np.array([[0.0], [3000.0]]), 20.0, [0.0, 90.0, 180.0], 5.0, 5e3)
+    assert grid.inscatter.shape == grid.transmittance.shape == (2, 3, 3)
+    assert model.aerial_perspective([], 20.0, 0.0, 5.0, 1e3).inscatter.shape == (0, 3)
+
+
+def test_surface_light(model):
+    if not model.has_aerial:
+        pytest.skip("the test model has no aerial perspective")
+    h = np.array([0.0, 1200.0, 8000.0])
+    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.2, -0.5, 0.8]])
+    light = model.surface_light(h, 25.0, 90.0, normals)
+    assert light.sun_transmittance.shape == light.sun_irradiance.shape == light.sky_irradiance.shape == (3, 3)
+    # The sun's part is the model's sun at the point's own altitude.
+    np.testing.assert_array_equal(light.sun_transmittance, model.sun_transmittance(h, 25.0))
+    np.testing.assert_array_equal(light.sun_irradiance, model.sun_irradiance(h, 25.0))
+    # The sky's part: the order-2 SH irradiance of the sky at that altitude (the model's
+    # stored SH per row against the SH of the reconstructed map, within a few per cent).
+    for k in range(3):
+        want = skysvd.sh9_irradiance(model.sh9(h[k], 25.0, 90.0), normals[k])
+        np.testing.assert_allclose(light.sky_irradiance[k], want, rtol=0.03)
+    # Sun in the east: an east-facing wall gets more sky light than a west-facing one.
+    east, west = model.surface_light(500.0, 25.0, 90.0, [[1, 0, 0], [-1, 0, 0]]).sky_irradiance
+    assert np.all(east > west)
+    # Broadcasting: altitudes (3, 1) against normals (2, 3).
+    b = model.surface_light(h[:, None], 25.0, 90.0, normals[:2])
+    assert b.sky_irradiance.shape == (3, 2, 3)
+    one = model.surface_light(h[1], 25.0, 90.0, normals[0])
+    np.testing.assert_array_equal(b.sky_irradiance[1, 0], one.sky_irradiance)

@@ -1,5 +1,7 @@
 """The Python API against the runtime's conformance vectors (crates/skysvd-runtime/src/conformance.rs):
-every record kind, through the public degree-based API, within the file's tolerances."""
+every record kind, through the public degree-based API, within the file's tolerances. The
+aerial perspective's `aerial` and `surface` records are required of a model that has one and
+refused for a model that has none."""
 
 import math
 import zlib
@@ -10,6 +12,7 @@ import numpy as np
 import skysvd
 
 KINDS = ("texel", "radiance", "sun", "l98", "display", "irradiance", "sh9")
+AERIAL_KINDS = ("aerial", "surface")
 
 
 def parse(path):
@@ -80,31 +83,56 @@ def test_every_record_matches(model_path, vectors_path):
         elif kind == "sh9":
             k = int(f[0])
             close(f"{case} sh9 {k}", model.sh9(h, sun_deg, sun_az_deg)[k], x[1:4])
+        elif kind == "aerial" and model.has_aerial:
+            ap = model.aerial_perspective(h, sun_deg, math.degrees(x[0]), math.degrees(x[1]), x[2])
+            assert ap.inscatter.shape == ap.transmittance.shape == (3,) and ap.inscatter.dtype == np.float32
+            close(f"{case} aerial {' '.join(f[:3])} inscatter", ap.inscatter, x[3:6])
+            close(f"{case} aerial {' '.join(f[:3])} transmittance", ap.transmittance, x[6:9])
+        elif kind == "surface" and model.has_aerial:
+            light = model.surface_light(x[0], math.degrees(x[1]), sun_az_deg, x[2:5])
+            what = f"{case} surface {' '.join(f[:5])}"
+            close(f"{what} sun transmittance", light.sun_transmittance, x[5:8])
+            close(f"{what} sun irradiance", light.sun_irradiance, x[8:11])
+            close(f"{what} sky irradiance", light.sky_irradiance, x[11:14])
+        elif kind in AERIAL_KINDS:
+            failures.append(f"{kind} record for a model without an aerial perspective")
         else:
             failures.append(f"unknown record kind {kind}")
     assert not failures, f"{len(failures)} mismatches, first: " + "; ".join(failures[:8])
     # Every kind was present and checked (an empty or partial file must not pass).
-    for kind in KINDS:
+    for kind in KINDS + (AERIAL_KINDS if model.has_aerial else ()):
         assert checked[kind] > 0, f"no {kind} records in {vectors_path}"
 
 
 def test_batched_queries_match_the_vectors(model_path, vectors_path):
-    """The same radiance records answered in one broadcast call (grouped by sky inside)."""
+    """The same radiance records (and aerial ones, for a model with an aerial perspective)
+    answered in one broadcast call each, grouped by sky inside."""
     records = parse(vectors_path)
     rel, absolute = float(records[2][1][0]), float(records[2][1][1])
-    rows, want = [], []
+    rows = {"radiance": [], "aerial": []}
+    want = {"radiance": [], "aerial": []}
     for kind, f in records[3:]:
         x = [float(v) for v in f]
         if kind == "case":
             h, sun = x[0], math.degrees(x[1])
         elif kind == "radiance":
-            rows.append((h, sun, math.degrees(x[0]), math.degrees(x[1])))
-            want.append(x[2:5])
-    assert rows
-    a = np.array(rows)
+            rows[kind].append((h, sun, math.degrees(x[0]), math.degrees(x[1])))
+            want[kind].append(x[2:5])
+        elif kind == "aerial":
+            rows[kind].append((h, sun, math.degrees(x[0]), math.degrees(x[1]), x[2]))
+            want[kind].append(x[3:9])
+    model = skysvd.Model.load(model_path)
+    assert rows["radiance"], f"no radiance records in {vectors_path}"
+    assert (len(rows["aerial"]) > 0) == model.has_aerial, f"aerial records of {vectors_path} do not fit the model"
     rng = np.random.default_rng(1)
-    perm = rng.permutation(len(a))  # interleave skies so grouping has work to do
-    got = skysvd.Model.load(model_path).radiance(a[perm, 0], a[perm, 1], a[perm, 2], a[perm, 3])
-    want = np.array(want)[perm]
-    assert got.shape == (len(a), 3)
-    np.testing.assert_array_less(np.abs(got - want), rel * np.abs(want) + absolute + 1e-30)
+    for kind in ("radiance", "aerial") if model.has_aerial else ("radiance",):
+        a = np.array(rows[kind])
+        perm = rng.permutation(len(a))  # interleave skies so grouping has work to do
+        columns = [a[perm, i] for i in range(a.shape[1])]
+        if kind == "radiance":
+            got = model.radiance(*columns)
+        else:
+            got = np.concatenate(model.aerial_perspective(*columns), axis=-1)
+        expected = np.array(want[kind])[perm]
+        assert got.shape == expected.shape
+        np.testing.assert_array_less(np.abs(got - expected), rel * np.abs(expected) + absolute + 1e-30)

@@ -117,3 +117,35 @@ def test_solver_arguments(tmp_path):
     with pytest.raises(FileNotFoundError):
         skysvd.Reference(tmp_path / "missing.toml")
     assert not out.exists()
+
+
+def test_aerial_arguments(model):
+    if not model.has_aerial:
+        pytest.skip("the test model has no aerial perspective")
+    for bad in (float("nan"), -1.0):
+        with pytest.raises(ValueError, match="distance_m"):
+            model.aerial_perspective(0, 10, 0, 10, bad)
+    with pytest.raises(ValueError, match=r"distance_m\[1\]"):
+        model.aerial_perspective(0, 10, 0, 10, [5.0, -2.0])
+    with pytest.raises(ValueError, match="altitude_m"):
+        model.aerial_perspective(float("inf"), 10, 0, 10, 1e3)
+    with pytest.raises(ValueError, match="broadcast"):
+        model.aerial_perspective(0, 10, [0, 1, 2], 10, [1e3, 2e3])
+    with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
+        model.surface_light(0, 10, 0, [0, 1])
+    with pytest.raises(ValueError, match="sun_azimuth_deg"):
+        model.surface_light(0, 10, float("nan"), [0, 0, 1])
+
+
+def test_aerial_grid_arguments(tmp_path):
+    out = tmp_path / "t.skytable"
+    small = dict(orders=1, altitudes=2, sun_elevations=2, sky_map=(8, 8))
+    with pytest.raises(ValueError, match="even"):
+        skysvd.bake(out, "rayleigh", aerial_grid=(16, 31, 16), **small)
+    with pytest.raises(ValueError, match="2..=256"):
+        skysvd.bake(out, "rayleigh", aerial_grid=(1, 32, 16), **small)
+    with pytest.raises(ValueError, match="aerial_grid"):
+        skysvd.bake(out, "rayleigh", aerial_grid=(16, 32), **small)
+    with pytest.raises(ValueError, match="aerial_grid distances"):
+        skysvd.bake(out, "rayleigh", aerial_grid=(16, 32, -1), **small)
+    assert not out.exists()

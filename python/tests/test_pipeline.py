@@ -1,5 +1,6 @@
-"""The offline side on a tiny grid: bake → table → compress → model, and the reference sky
-against both. Takes a few seconds (Rayleigh air, two scattering orders)."""
+"""The offline side on a tiny grid: bake → table → compress → model (its aerial perspective
+included), and the reference sky and segments against both. Takes a few seconds (Rayleigh air,
+two scattering orders)."""
 
 import csv
 import io
@@ -35,6 +36,10 @@ def test_bake_report_and_table(baked):
     assert bake["atmosphere"] == ATMOSPHERE and bake["channels"] == ["r", "g", "b"]
     assert bake["entries"] == 3 * 4 * 8 * 8 * 3
     assert bake["radiance_max"] > 0 and bake["solve_s"] > 0
+    # The aerial perspective is baked by default, on the CLI's default grid.
+    a = bake["aerial"]
+    assert (a["azimuths"], a["elevations"], a["distances"]) == (16, 32, 16)
+    assert a["fractions"] == 3 * 4 * 16 * 32 * 15 * 3
     assert table.radiance.shape == (3, 4, 8, 8, 3) and table.radiance.dtype == np.float32
     assert table.sun_transmittance.shape == (3, 4, 3)
     assert table.channels == ["r", "g", "b"] and table.atmosphere_name == ATMOSPHERE
@@ -53,6 +58,11 @@ def test_compress_report(baked):
     assert report["met_target"] == (report["errors"]["fixed_max_code_error"] < 1.0)
     off = report["offgrid"]
     assert off["skies"] == 2 and off["directions_per_sky"] == 8 and off["relative_rms_error"] >= 0
+    a = report["aerial"]
+    assert a["terms"] == model.aerial_terms >= 1 and 0 < a["bytes"] < report["bytes"]
+    assert a["grid_max_code_error"] >= a["grid_p999_code_error"] >= 0
+    assert a["reference"]["segments"] > 0 and a["reference"]["transmittance_max_abs_error"] >= 0
+    assert model.aerial_grid == (16, 32, 16)
 
 
 def test_model_reproduces_the_table(baked):
@@ -91,6 +101,46 @@ def test_reference_agrees_with_the_table(baked, reference):
             assert got.shape == (4, 5, 3) and got.dtype == np.float64
             want = table.radiance[i, j][rows][:, cols]
             np.testing.assert_allclose(got, want, rtol=0.01)
+
+
+def test_model_aerial_perspective_agrees_with_the_reference(baked, reference):
+    """The model's segments against the physical path at grid skies and sky-map directions:
+    a check of the binding's units and frames (degrees, relative azimuths, metres), loose
+    enough for the tiny grid's interpolation."""
+    _, _, _, table, model = baked
+    for i in (0, 2):
+        h = table.altitudes_m[i]
+        elevations, azimuths = model.sky_map_axes(h)
+        el, az = elevations[[1, 3, 5, 6]][:, None], azimuths[[0, 3, 7]][None, :]
+        for sun in table.sun_elevations_deg[[2, 3]]:
+            got = model.aerial_perspective(h, sun, az, el, 50e3)
+            want = reference.aerial_perspective(h, sun, az, el, 50e3)
+            np.testing.assert_allclose(got.inscatter, want.inscatter, rtol=0.1)
+            for d in (5e3, 50e3):
+                got = model.aerial_perspective(h, sun, az, el, d)
+                want = reference.aerial_perspective(h, sun, az, el, d)
+                np.testing.assert_allclose(got.transmittance, want.transmittance, atol=0.01)
+
+
+def test_reference_segments(reference):
+    h, sun, az, el = 1000.0, 15.0, 60.0, np.array([-3.0, 1.0, 30.0])[:, None]
+    d = np.array([0.0, 300.0, 3e3, 3e4, 3e5, np.inf])
+    inscatter, transmittance = reference.aerial_perspective(h, sun, az, el, d)
+    assert inscatter.shape == transmittance.shape == (3, 6, 3) and inscatter.dtype == np.float64
+    # The eye, and the whole ray (the sky's radiance, the same integral).
+    assert np.all(inscatter[:, 0] == 0) and np.all(transmittance[:, 0] == 1)
+    np.testing.assert_allclose(inscatter[:, -1], reference.radiance(h, sun, az, el[:, 0]), rtol=1e-12)
+    # More air: more in-scatter, less transmittance.
+    assert np.all(np.diff(inscatter, axis=1) >= 0) and np.all(np.diff(transmittance, axis=1) <= 0)
+    spectral = reference.aerial_perspective(h, sun, az, 10.0, 2e4, wavelengths_nm=[450.0, 650.0])
+    assert spectral.inscatter.shape == spectral.transmittance.shape == (2,)
+    # Rayleigh air: blue scatters more and passes less.
+    assert spectral.inscatter[0] > spectral.inscatter[1] and spectral.transmittance[0] < spectral.transmittance[1]
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="distance_m"):
+            reference.aerial_perspective(h, sun, az, 10.0, bad)
+    with pytest.raises(ValueError, match="altitude"):
+        reference.aerial_perspective(-5.0, sun, az, 10.0, 1e3)
 
 
 def test_reference_spectral_and_sun(reference):
@@ -138,6 +188,23 @@ def test_reference_matches_skysvd_query(reference):
         ncols = 3 if wavelengths is None else len(wavelengths)
         want = np.array([[float(v) for v in r[4 : 4 + ncols]] for r in table])
         np.testing.assert_allclose(got, want, rtol=1e-6)  # the CLI prints 7 significant digits
+    # Segments: a distance_m column (empty: the whole ray).
+    segments = [(0.0, 30.0, 0.0, 2.0, 5000.0), (3000.0, 2.5, 170.0, -4.0, 40000.0), (9000.0, 20.0, 90.0, 10.0, None)]
+    text = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,distance_m\n" + "".join(
+        ",".join("" if v is None else str(v) for v in r) + "\n" for r in segments
+    )
+    a = np.array([[np.inf if v is None else v for v in r] for r in segments])
+    for wavelengths in (None, [440.0, 610.0]):
+        cmd = [exe, "query", "-q", "--atmosphere", ATMOSPHERE, "--orders", str(ORDERS)]
+        if wavelengths:
+            cmd += ["--wavelengths", ",".join(map(str, wavelengths))]
+        out = subprocess.run(cmd, input=text, capture_output=True, text=True, check=True).stdout
+        table = np.array([[float(v) for v in r[5:]] for r in list(csv.reader(io.StringIO(out)))[1:]])
+        got = reference.aerial_perspective(*a.T, wavelengths_nm=wavelengths)
+        k = 3 if wavelengths is None else len(wavelengths)
+        luminance = 1 if wavelengths is None else 0  # r, g, b, luminance, then the transmittance
+        np.testing.assert_allclose(got.inscatter, table[:, :k], rtol=1e-6)
+        np.testing.assert_allclose(got.transmittance, table[:, k + luminance :], rtol=1e-6)
 
 
 def test_compress_options(baked, tmp_path):
@@ -155,6 +222,20 @@ def test_compress_options(baked, tmp_path):
         skysvd.compress(d / "tiny.skytable", out, max_error_codes=-1, offgrid_skies=0)
     with pytest.raises(ValueError, match="terms"):
         skysvd.compress(d / "tiny.skytable", out, terms=0, offgrid_skies=0)
+    # The aerial perspective: a term count, or left out.
+    r = skysvd.compress(d / "tiny.skytable", out, aerial_terms=3, offgrid_skies=0)
+    assert r["aerial"]["terms"] == 3 and r["aerial"]["reference"] is None
+    assert skysvd.Model.load(out).aerial_terms == 3
+    r = skysvd.compress(d / "tiny.skytable", out, aerial=False, offgrid_skies=0)
+    assert r["aerial"] is None
+    plain = skysvd.Model.load(out)
+    assert not plain.has_aerial and plain.aerial_grid is None and plain.aerial_terms is None
+    with pytest.raises(ValueError, match="no aerial perspective"):
+        plain.aerial_perspective(0.0, 10.0, 0.0, 5.0, 1e3)
+    with pytest.raises(ValueError, match="no aerial perspective"):
+        plain.surface_light(0.0, 10.0, 0.0, [0, 0, 1])
+    with pytest.raises(ValueError, match="aerial_terms"):
+        skysvd.compress(d / "tiny.skytable", out, aerial_terms=0, offgrid_skies=0)
     # A table is not a model, and a model is not a table.
     with pytest.raises(skysvd.FormatError):
         skysvd.Model.load(d / "tiny.skytable")

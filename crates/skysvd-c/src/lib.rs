@@ -12,13 +12,16 @@
 //! codes and leave a message on the calling thread ([`skysvd_last_error`]). Non-finite inputs
 //! follow the runtime: altitude and sun elevation clamp to the model's axes (NaN → the axis
 //! minimum), a non-finite view direction or sun bearing of a query counts as 0, a non-finite
-//! normal gives zero irradiance; no output is ever NaN. A model handle is immutable: one may be
-//! shared by any number of threads.
+//! normal gives zero irradiance; a NaN or negative segment distance is the eye (0 m) and one
+//! of at least the view ray's length (+∞ included) the whole ray; no output is ever NaN. A model
+//! handle is immutable: one may be shared by any number of threads. An aerial volume is
+//! written only by its update: lookups on one volume may run on any number of threads at once.
 //!
 //! The C type names (`skysvd_model`, `skysvd_model_info_t`, …) are kept in Rust so that the
 //! header and this file read alike.
 #![allow(non_camel_case_types)]
 
+use skysvd_runtime::aerial::AerialVolume;
 use skysvd_runtime::display::EXPOSURE_PERCENTILE;
 use skysvd_runtime::display::{display_code, exposure_from_ev100, sky_percentile};
 use skysvd_runtime::lighting::sh9_irradiance;
@@ -45,6 +48,8 @@ pub const SKYSVD_ERROR_FORMAT: c_int = 4;
 pub const SKYSVD_ERROR_BUFFER_TOO_SMALL: c_int = 5;
 /// An internal error (a Rust panic) was caught at the boundary: a bug, please report it.
 pub const SKYSVD_ERROR_PANIC: c_int = 6;
+/// The model carries no aerial perspective (baked with `--no-aerial`, or compressed without it).
+pub const SKYSVD_ERROR_NO_AERIAL: c_int = 7;
 
 /// `skysvd_camera_t.projection`: perspective, horizontal field of view.
 pub const SKYSVD_PROJECTION_PERSPECTIVE: i32 = 0;
@@ -81,6 +86,13 @@ pub struct skysvd_model_info_t {
     pub limb_darkening_u: f64,
     /// Solar irradiance at the top of the atmosphere, linear sRGB W·m⁻².
     pub toa_irradiance_rgb: [f64; 3],
+    /// SVD terms of the aerial perspective; 0 (and the three counts 0) if the model has none.
+    pub aerial_terms: usize,
+    /// Aerial-perspective directions: relative azimuths 0…π, elevations −π/2…π/2.
+    pub aerial_azimuth_count: usize,
+    pub aerial_elevation_count: usize,
+    /// Distance nodes along each view ray, the eye and the ray's end included.
+    pub aerial_distance_count: usize,
 }
 
 /// A camera of [`skysvd_render_display`] (the runtime's `render::Camera`).
@@ -130,6 +142,12 @@ impl Failure {
     }
     fn invalid(message: impl Into<String>) -> Self {
         Failure::new(SKYSVD_ERROR_INVALID, message)
+    }
+    fn no_aerial() -> Self {
+        Failure::new(
+            SKYSVD_ERROR_NO_AERIAL,
+            "the model has no aerial perspective (bake without --no-aerial and compress again)",
+        )
     }
 }
 
@@ -186,14 +204,20 @@ fn call(function: &str, body: impl FnOnce() -> Outcome<()>) -> c_int {
     }
 }
 
-/// As [`call`], for the loaders: the handle, or NULL with the failure recorded.
-fn call_load(function: &str, body: impl FnOnce() -> Outcome<SkyModel>) -> *mut skysvd_model {
+/// As [`call`], for the constructors of handles: the new handle, or NULL with the failure
+/// recorded.
+fn call_handle<T>(function: &str, body: impl FnOnce() -> Outcome<T>) -> *mut T {
     let mut handle = std::ptr::null_mut();
     call(function, || {
-        handle = Box::into_raw(Box::new(skysvd_model { model: body()? }));
+        handle = Box::into_raw(Box::new(body()?));
         Ok(())
     });
     handle
+}
+
+/// [`call_handle`] for the loaders.
+fn call_load(function: &str, body: impl FnOnce() -> Outcome<SkyModel>) -> *mut skysvd_model {
+    call_handle(function, || Ok(skysvd_model { model: body()? }))
 }
 
 /// The model behind a handle, or a NULL failure.
@@ -204,6 +228,27 @@ unsafe fn model_ref<'a>(m: *const skysvd_model) -> Outcome<&'a SkyModel> {
     m.as_ref()
         .map(|h| &h.model)
         .ok_or_else(|| Failure::null("model"))
+}
+
+/// The model behind a handle if it carries an aerial perspective; a NULL or
+/// [`SKYSVD_ERROR_NO_AERIAL`] failure otherwise.
+///
+/// # Safety
+/// As [`model_ref`].
+unsafe fn aerial_model_ref<'a>(m: *const skysvd_model) -> Outcome<&'a SkyModel> {
+    let model = model_ref(m)?;
+    if model.aerial.is_none() {
+        return Err(Failure::no_aerial());
+    }
+    Ok(model)
+}
+
+/// 3n floats for n queries, or an INVALID failure when 3n floats cannot describe memory
+/// (checked before any slice is made of n values).
+fn rgb_floats(n: usize, what: &str) -> Outcome<usize> {
+    n.checked_mul(3)
+        .filter(|k| k.saturating_mul(4) <= isize::MAX as usize)
+        .ok_or_else(|| Failure::invalid(format!("n = {n} {what} overflow 3n floats")))
 }
 
 /// `len` values at `p`, checked for NULL and alignment (an empty slice may be NULL).
@@ -390,7 +435,14 @@ pub unsafe extern "C" fn skysvd_model_info(
             sun_angular_radius_rad: model.sun.angular_radius_rad,
             limb_darkening_u: model.sun.limb_darkening_u,
             toa_irradiance_rgb: model.toa_irradiance_rgb,
+            ..Default::default()
         };
+        if let Some(aerial) = &model.aerial {
+            out.aerial_terms = aerial.terms;
+            out.aerial_azimuth_count = aerial.axes.azimuth_count;
+            out.aerial_elevation_count = aerial.axes.elevation_count;
+            out.aerial_distance_count = aerial.axes.distance_count;
+        }
         Ok(())
     })
 }
@@ -500,11 +552,7 @@ pub unsafe extern "C" fn skysvd_radiance_many(
 ) -> c_int {
     call("skysvd_radiance_many", || {
         let model = model_ref(m)?;
-        // Checked before any slice is made of n values.
-        let need = n
-            .checked_mul(3)
-            .filter(|k| k.saturating_mul(4) <= isize::MAX as usize)
-            .ok_or_else(|| Failure::invalid(format!("n = {n} directions overflow 3n floats")))?;
+        let need = rgb_floats(n, "directions")?;
         let azimuths = input(view_azimuth_rad, n, "view_azimuth_rad")?;
         let elevations = input(view_elevation_rad, n, "view_elevation_rad")?;
         if need == 0 {
@@ -808,6 +856,265 @@ pub unsafe extern "C" fn skysvd_render_display(
             &mut frame,
         )?;
         out.copy_from_slice(frame.as_flattened());
+        Ok(())
+    })
+}
+
+// ---- Aerial perspective and surface light ----
+
+/// One frame's aerial perspective (opaque to C): the sky map and the aerial volume of one
+/// viewpoint and sun, reused for every pixel of the frame (`AerialVolume`, `SkyMap`).
+pub struct skysvd_aerial_volume {
+    map: SkyMap,
+    volume: AerialVolume,
+}
+
+impl skysvd_aerial_volume {
+    /// Reconstructs both for a viewpoint and sun into the handle's storage
+    /// (`SkyModel::sky_map_into`, `aerial_volume_into`).
+    fn update(&mut self, model: &SkyModel, altitude_m: f64, sun_elevation_rad: f64) {
+        model.sky_map_into(altitude_m, sun_elevation_rad, &mut self.map);
+        model.aerial_volume_into(altitude_m, sun_elevation_rad, &mut self.volume);
+    }
+
+    /// In-scatter and transmittance of one segment (`AerialVolume::aerial_perspective`).
+    fn lookup(
+        &self,
+        azimuth_rad: f64,
+        elevation_rad: f64,
+        distance_m: f64,
+    ) -> ([f32; 3], [f32; 3]) {
+        let ap = self
+            .volume
+            .aerial_perspective(&self.map, azimuth_rad, elevation_rad, distance_m);
+        (ap.inscatter, ap.transmittance)
+    }
+}
+
+/// 1 if the model carries an aerial perspective (`skysvd_aerial_*` and `skysvd_surface_light`
+/// work on it), 0 if not. A NULL model gives 0 and records `SKYSVD_ERROR_NULL`.
+///
+/// # Safety
+/// `m` is NULL or a live handle.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_has_aerial(m: *const skysvd_model) -> c_int {
+    let mut has = 0;
+    call("skysvd_has_aerial", || {
+        has = c_int::from(model_ref(m)?.aerial.is_some());
+        Ok(())
+    });
+    has
+}
+
+/// In-scatter L_in (linear sRGB W·m⁻²·sr⁻¹) and transmittance T (0…1 per channel) of the first
+/// `distance_m` metres of one view ray (relative azimuth and elevation, rad), so that a surface
+/// of radiance L_s there is seen as L_s · T + L_in (`SkyModel::aerial_perspective`; reconstructs
+/// a sky map and an aerial volume per call: use `skysvd_aerial_volume_*` for many pixels).
+///
+/// # Safety
+/// `m` is NULL or a live handle; each output is NULL or points to 3 writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_aerial_perspective(
+    m: *const skysvd_model,
+    altitude_m: f64,
+    sun_elevation_rad: f64,
+    view_azimuth_rad: f64,
+    view_elevation_rad: f64,
+    distance_m: f64,
+    out_inscatter: *mut f32,
+    out_transmittance: *mut f32,
+) -> c_int {
+    call("skysvd_aerial_perspective", || {
+        let model = aerial_model_ref(m)?;
+        let inscatter = fixed_output::<_, 3>(out_inscatter, "out_inscatter")?;
+        let transmittance = fixed_output::<_, 3>(out_transmittance, "out_transmittance")?;
+        let ap = model.aerial_perspective(
+            altitude_m,
+            sun_elevation_rad,
+            view_azimuth_rad,
+            view_elevation_rad,
+            distance_m,
+        )?;
+        write_rgb(inscatter, ap.inscatter);
+        write_rgb(transmittance, ap.transmittance);
+        Ok(())
+    })
+}
+
+/// A new aerial volume for a viewpoint and sun; NULL on failure (NULL model, or
+/// `SKYSVD_ERROR_NO_AERIAL`). Free with `skysvd_aerial_volume_free`.
+///
+/// # Safety
+/// `m` is NULL or a live handle.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_aerial_volume_create(
+    m: *const skysvd_model,
+    altitude_m: f64,
+    sun_elevation_rad: f64,
+) -> *mut skysvd_aerial_volume {
+    call_handle("skysvd_aerial_volume_create", || {
+        let model = aerial_model_ref(m)?;
+        let mut v = skysvd_aerial_volume {
+            map: SkyMap {
+                axes: model.axes,
+                altitude_m,
+                sun_elevation_rad,
+                values: vec![],
+            },
+            volume: AerialVolume::default(),
+        };
+        v.update(model, altitude_m, sun_elevation_rad);
+        Ok(v)
+    })
+}
+
+/// Rebuilds a volume for a new viewpoint and sun (once per frame), reusing its storage. On
+/// failure the volume keeps its previous frame.
+///
+/// # Safety
+/// `volume` is NULL or a live volume that no other thread uses during the call; `m` is NULL
+/// or a live handle.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_aerial_volume_update(
+    volume: *mut skysvd_aerial_volume,
+    m: *const skysvd_model,
+    altitude_m: f64,
+    sun_elevation_rad: f64,
+) -> c_int {
+    call("skysvd_aerial_volume_update", || {
+        let v = volume.as_mut().ok_or_else(|| Failure::null("volume"))?;
+        let model = aerial_model_ref(m)?;
+        v.update(model, altitude_m, sun_elevation_rad);
+        Ok(())
+    })
+}
+
+/// Frees a volume (NULL is ignored).
+///
+/// # Safety
+/// `volume` is NULL or a live volume, used by no other thread during the call.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_aerial_volume_free(volume: *mut skysvd_aerial_volume) {
+    if !volume.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(volume))));
+    }
+}
+
+/// The volume behind a pointer, or a NULL failure.
+///
+/// # Safety
+/// `v` is NULL or a live volume.
+unsafe fn volume_ref<'a>(v: *const skysvd_aerial_volume) -> Outcome<&'a skysvd_aerial_volume> {
+    v.as_ref().ok_or_else(|| Failure::null("volume"))
+}
+
+/// In-scatter and transmittance of one segment from a volume: view azimuth relative to the sun
+/// and elevation (rad), distance (m). L_in = M (f ⊙ M⁻¹ L_sky), f the volume's fraction
+/// (bilinear over directions, linear between distance nodes), T = exp(−τ); a distance of at
+/// least the view ray's length gives the sky's radiance and the whole ray's transmittance.
+///
+/// # Safety
+/// `volume` is NULL or a live volume; each output is NULL or points to 3 writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_aerial_volume_lookup(
+    volume: *const skysvd_aerial_volume,
+    view_azimuth_rad: f64,
+    view_elevation_rad: f64,
+    distance_m: f64,
+    out_inscatter: *mut f32,
+    out_transmittance: *mut f32,
+) -> c_int {
+    call("skysvd_aerial_volume_lookup", || {
+        let v = volume_ref(volume)?;
+        let inscatter = fixed_output::<_, 3>(out_inscatter, "out_inscatter")?;
+        let transmittance = fixed_output::<_, 3>(out_transmittance, "out_transmittance")?;
+        let (l, t) = v.lookup(view_azimuth_rad, view_elevation_rad, distance_m);
+        write_rgb(inscatter, l);
+        write_rgb(transmittance, t);
+        Ok(())
+    })
+}
+
+/// `n` segments from a volume: `view_azimuth_rad[i]`, `view_elevation_rad[i]`, `distance_m[i]`
+/// → `out_inscatter[3i..3i+3]`, `out_transmittance[3i..3i+3]`; each length counts floats,
+/// ≥ 3n. With n = 0 the pointers may be NULL.
+///
+/// # Safety
+/// `volume` is NULL or a live volume; the input arrays are NULL or hold `n` doubles; each
+/// output is NULL or points to its length of writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_aerial_volume_lookup_many(
+    volume: *const skysvd_aerial_volume,
+    view_azimuth_rad: *const f64,
+    view_elevation_rad: *const f64,
+    distance_m: *const f64,
+    n: usize,
+    out_inscatter: *mut f32,
+    inscatter_len: usize,
+    out_transmittance: *mut f32,
+    transmittance_len: usize,
+) -> c_int {
+    call("skysvd_aerial_volume_lookup_many", || {
+        let v = volume_ref(volume)?;
+        let need = rgb_floats(n, "segments")?;
+        let azimuths = input(view_azimuth_rad, n, "view_azimuth_rad")?;
+        let elevations = input(view_elevation_rad, n, "view_elevation_rad")?;
+        let distances = input(distance_m, n, "distance_m")?;
+        if need == 0 {
+            return Ok(());
+        }
+        let inscatter = output(out_inscatter, inscatter_len, need, "out_inscatter")?;
+        let transmittance = output(
+            out_transmittance,
+            transmittance_len,
+            need,
+            "out_transmittance",
+        )?;
+        let segments = azimuths.iter().zip(elevations).zip(distances);
+        for ((l, t), ((az, el), d)) in inscatter
+            .chunks_exact_mut(3)
+            .zip(transmittance.chunks_exact_mut(3))
+            .zip(segments)
+        {
+            let (li, ti) = v.lookup(*az, *el, *d);
+            write_rgb(l, li);
+            write_rgb(t, ti);
+        }
+        Ok(())
+    })
+}
+
+/// The light reaching a surface point at altitude `altitude_m` with the sun at
+/// `sun_elevation_rad` above that point's horizon and bearing `sun_azimuth_rad`, for a world
+/// normal (x east, y north, z up; any length): the sun's transmittance T and irradiance
+/// E_sun = T · E_toa facing the sun (times max(0, n·s) on the surface), and the sky's
+/// irradiance E_sky(n) from the model's order-2 SH at that altitude (`SkyModel::surface_light`,
+/// `SurfaceLight::sky_irradiance`). No sky map is reconstructed (about 0.5 µs a point).
+///
+/// # Safety
+/// `m` is NULL or a live handle; `normal` is NULL or holds 3 doubles; each output is NULL or
+/// points to 3 writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_surface_light(
+    m: *const skysvd_model,
+    altitude_m: f64,
+    sun_elevation_rad: f64,
+    sun_azimuth_rad: f64,
+    normal: *const f64,
+    out_sun_transmittance: *mut f32,
+    out_sun_irradiance: *mut f32,
+    out_sky_irradiance: *mut f32,
+) -> c_int {
+    call("skysvd_surface_light", || {
+        let model = aerial_model_ref(m)?;
+        let n = normal3(normal)?;
+        let sun_t = fixed_output::<_, 3>(out_sun_transmittance, "out_sun_transmittance")?;
+        let sun_e = fixed_output::<_, 3>(out_sun_irradiance, "out_sun_irradiance")?;
+        let sky_e = fixed_output::<_, 3>(out_sky_irradiance, "out_sky_irradiance")?;
+        let light = model.surface_light(altitude_m, sun_elevation_rad)?;
+        write_rgb(sun_t, light.sun_transmittance);
+        write_rgb(sun_e, light.sun_irradiance);
+        write_rgb(sky_e, light.sky_irradiance(n, sun_azimuth_rad));
         Ok(())
     })
 }

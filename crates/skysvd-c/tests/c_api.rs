@@ -5,6 +5,7 @@
 //! scripts/test.sh), the error cases in C, and the same entry points called from Rust.
 
 use skysvd::*;
+use skysvd_runtime::aerial::{AerialAxes, AerialModel};
 use skysvd_runtime::axes::TableAxes;
 use skysvd_runtime::model::{Precision, Transform};
 use skysvd_runtime::render::{self, DisplayCurve, Kernel};
@@ -18,9 +19,47 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// An aerial perspective for [`synthetic_model_bytes`]'s axes: smooth factors (not physical
+/// ones: the runtime's rules, clamping and monotone nodes, make any of them a valid volume).
+fn synthetic_aerial(sky: &TableAxes) -> AerialModel {
+    let axes = AerialAxes {
+        azimuth_count: 4,
+        elevation_count: 6,
+        distance_count: 5,
+    };
+    let (terms, cols, rows) = (2, axes.columns(), sky.rows());
+    AerialModel {
+        axes,
+        terms,
+        s: (0..rows * terms)
+            .map(|i| 0.6 + 0.2 * (i % terms) as f32 + 0.01 * (i / terms) as f32)
+            .collect(),
+        t: (0..terms * cols)
+            .map(|i| 0.4 + 0.3 * (i as f32 * 0.37).sin())
+            .collect(),
+        quantisers: vec![],
+        column_scale: (0..cols)
+            .map(|i| 0.5 + 0.4 * ((i / 3) % 4) as f32 / 3.0)
+            .collect(),
+        optical_depth: (0..sky.altitude_count * axes.elevation_count * axes.stored_nodes() * 3)
+            .map(|i| 0.05 * (i % 12) as f32)
+            .collect(),
+        sky_sh: (0..rows * 27)
+            .map(|i| {
+                if i % 27 < 3 {
+                    4.0
+                } else {
+                    0.3 * (i as f32).sin()
+                }
+            })
+            .collect(),
+    }
+}
+
 /// A small model with structure in every axis (values from smooth functions of the indices),
-/// as a file's bytes: the C API and the runtime are compared on it without a baked table.
-fn synthetic_model_bytes(variant: f32, terms: usize) -> Vec<u8> {
+/// as a file's bytes, with or without an aerial perspective: the C API and the runtime are
+/// compared on it without a baked table.
+fn synthetic_model_bytes(variant: f32, terms: usize, aerial: bool) -> Vec<u8> {
     let axes = TableAxes {
         altitude_count: 3,
         altitude_min_m: 0.0,
@@ -59,7 +98,7 @@ fn synthetic_model_bytes(variant: f32, terms: usize) -> Vec<u8> {
             .collect(),
         toa_irradiance_rgb: [520.0, 480.0, 430.0],
         sun: SunDisc::default(),
-        aerial: None,
+        aerial: aerial.then(|| synthetic_aerial(&axes)),
     }
     .to_bytes()
 }
@@ -211,7 +250,7 @@ fn header_constants_match_the_library() {
             Some((name, value.trim().parse().ok()?))
         })
         .collect();
-    let expected: [(&str, i64); 10] = [
+    let expected: [(&str, i64); 11] = [
         ("OK", SKYSVD_OK.into()),
         ("ERROR_NULL", SKYSVD_ERROR_NULL.into()),
         ("ERROR_INVALID", SKYSVD_ERROR_INVALID.into()),
@@ -222,6 +261,7 @@ fn header_constants_match_the_library() {
             SKYSVD_ERROR_BUFFER_TOO_SMALL.into(),
         ),
         ("ERROR_PANIC", SKYSVD_ERROR_PANIC.into()),
+        ("ERROR_NO_AERIAL", SKYSVD_ERROR_NO_AERIAL.into()),
         (
             "PROJECTION_PERSPECTIVE",
             SKYSVD_PROJECTION_PERSPECTIVE.into(),
@@ -266,7 +306,8 @@ fn struct_layouts_match_what_a_c_compiler_sees() {
         layout!(skysvd_model_info_t; terms, altitude_count, altitude_min_m, altitude_max_m,
             sun_elevation_count, sun_elevation_min_rad, sun_elevation_max_rad, azimuth_count,
             elevation_count, bottom_radius_m, top_radius_m, sun_angular_radius_rad,
-            limb_darkening_u, toa_irradiance_rgb),
+            limb_darkening_u, toa_irradiance_rgb, aerial_terms, aerial_azimuth_count,
+            aerial_elevation_count, aerial_distance_count),
         layout!(skysvd_camera_t; yaw_rad, pitch_rad, fov_rad, projection, width, height),
         layout!(skysvd_scene_t; altitude_m, sun_elevation_rad, sun_azimuth_rad, draw_sun),
     ];
@@ -298,12 +339,16 @@ fn struct_layouts_match_what_a_c_compiler_sees() {
 }
 
 /// Writes the synthetic model and its conformance vectors; returns (model, vectors).
-fn synthetic_files(dir: &Path, variant: f32, terms: usize) -> (PathBuf, PathBuf) {
-    let bytes = synthetic_model_bytes(variant, terms);
+fn synthetic_files(dir: &Path, variant: f32, terms: usize, aerial: bool) -> (PathBuf, PathBuf) {
+    let bytes = synthetic_model_bytes(variant, terms, aerial);
     let model = SkyModel::from_bytes("synthetic", bytes.clone()).unwrap();
+    let name = format!(
+        "synthetic{variant}-{terms}{}",
+        if aerial { "-ap" } else { "" }
+    );
     let (model_path, vectors_path) = (
-        dir.join(format!("synthetic{variant}-{terms}.skysvd")),
-        dir.join(format!("synthetic{variant}-{terms}.conformance")),
+        dir.join(format!("{name}.skysvd")),
+        dir.join(format!("{name}.conformance")),
     );
     std::fs::write(&model_path, &bytes).unwrap();
     std::fs::write(
@@ -315,8 +360,8 @@ fn synthetic_files(dir: &Path, variant: f32, terms: usize) -> (PathBuf, PathBuf)
 }
 
 /// Checks written by the conformance example for a vectors file: the model line, the load
-/// comparison, every record but the header's three, and each radiance record once more
-/// (batched).
+/// comparison, every record but the header's three, and each radiance and aerial record once
+/// more (batched).
 fn expected_checks(vectors: &str) -> usize {
     let records = skysvd_runtime::conformance::parse(vectors);
     let probes = records
@@ -325,14 +370,29 @@ fn expected_checks(vectors: &str) -> usize {
             !["skysvd-conformance", "model", "tolerance", "case"].contains(&r.kind.as_str())
         })
         .count();
-    let radiance = records.iter().filter(|r| r.kind == "radiance").count();
-    2 + probes + radiance
+    let batched = records
+        .iter()
+        .filter(|r| r.kind == "radiance" || r.kind == "aerial")
+        .count();
+    2 + probes + batched
+}
+
+/// Writes `records` as a conformance file `name` in `dir`.
+fn write_records(
+    dir: &Path,
+    name: &str,
+    records: &[skysvd_runtime::conformance::Record],
+) -> PathBuf {
+    let path = dir.join(name);
+    let text: String = records.iter().map(|r| format!("{r}\n")).collect();
+    std::fs::write(&path, text).unwrap();
+    path
 }
 
 #[test]
 fn c_conformance_checker_passes_the_runtime_vectors_and_catches_differences() {
     let dir = scratch("conformance");
-    let (model, vectors) = synthetic_files(&dir, 0.0, 2);
+    let (model, vectors) = synthetic_files(&dir, 0.0, 2, true);
     let checker = dir.join("conformance");
     compile(&[example("conformance.c")], &checker);
 
@@ -344,15 +404,75 @@ fn c_conformance_checker_passes_the_runtime_vectors_and_catches_differences() {
         stdout.contains(&format!("{n} passed, 0 failed")),
         "expected {n} checks:\n{stdout}"
     );
-    assert!(stdout.contains("sky-map reconstruction: "), "{stdout}");
+    for needle in [
+        "sky-map reconstruction: ",
+        "aerial volume update: ",
+        "aerial lookup: ",
+    ] {
+        assert!(stdout.contains(needle), "no '{needle}' in:\n{stdout}");
+    }
+    let records = skysvd_runtime::conformance::parse(&text);
+    for kind in ["aerial", "surface"] {
+        assert!(records.iter().any(|r| r.kind == kind), "no {kind} records");
+    }
+
+    // A model without an aerial perspective: its vectors have no aerial records, and pass.
+    let (plain, plain_vectors) = synthetic_files(&dir, 0.0, 2, false);
+    let plain_text = std::fs::read_to_string(&plain_vectors).unwrap();
+    assert!(!plain_text.contains("\naerial ") && !plain_text.contains("\nsurface "));
+    let (ok, stdout, stderr) = run(&checker, &[&plain, &plain_vectors]);
+    let n_plain = expected_checks(&plain_text);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains(&format!("{n_plain} passed, 0 failed")),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("aerial volume update"), "{stdout}");
+
+    // One aerial in-scatter off: its one-off and batched checks fail; one surface value off:
+    // its one check fails.
+    for (kind, field, failures, message) in [
+        ("aerial", 3, 2, "skysvd_aerial_perspective differs"),
+        ("surface", 13, 1, "skysvd_surface_light differs"),
+    ] {
+        let mut tampered = records.clone();
+        let r = tampered.iter_mut().find(|r| r.kind == kind).unwrap();
+        r.fields[field] = format!("{}", r.number(field) * 2.0 + 1.0);
+        let path = write_records(&dir, &format!("tampered-{kind}.conformance"), &tampered);
+        let (ok, stdout, stderr) = run(&checker, &[&model, &path]);
+        assert!(!ok, "a wrong {kind} value passed:\n{stdout}");
+        assert!(
+            stdout.contains(&format!("{} passed, {failures} failed", n - failures)),
+            "{stdout}"
+        );
+        assert!(stderr.contains(message), "{stderr}");
+    }
+    // The aerial records of a model that has an aerial perspective are required …
+    let stripped: Vec<_> = records
+        .iter()
+        .filter(|r| r.kind != "aerial" && r.kind != "surface")
+        .cloned()
+        .collect();
+    let path = write_records(&dir, "stripped.conformance", &stripped);
+    let (ok, stdout, stderr) = run(&checker, &[&model, &path]);
+    assert!(
+        !ok && stderr.contains("no aerial records"),
+        "{stdout}\n{stderr}"
+    );
+    // … and refused for a model that has none.
+    let mut plain_records = skysvd_runtime::conformance::parse(&plain_text);
+    let at = plain_records.iter().position(|r| r.kind == "sh9").unwrap();
+    let aerial = records.iter().find(|r| r.kind == "aerial").unwrap().clone();
+    plain_records.insert(at + 1, aerial);
+    let path = write_records(&dir, "plain-with-aerial.conformance", &plain_records);
+    let (ok, _, stderr) = run(&checker, &[&plain, &path]);
+    assert!(!ok && stderr.contains("no aerial perspective"), "{stderr}");
 
     // One radiance value off: both its checks (single and batched) fail.
-    let mut records = skysvd_runtime::conformance::parse(&text);
-    let first = records.iter_mut().find(|r| r.kind == "radiance").unwrap();
+    let mut tampered = records.clone();
+    let first = tampered.iter_mut().find(|r| r.kind == "radiance").unwrap();
     first.fields[4] = format!("{}", first.number(4) * 2.0 + 1.0);
-    let tampered: String = records.iter().map(|r| format!("{r}\n")).collect();
-    let tampered_path = dir.join("tampered.conformance");
-    std::fs::write(&tampered_path, tampered).unwrap();
+    let tampered_path = write_records(&dir, "tampered.conformance", &tampered);
     let (ok, stdout, stderr) = run(&checker, &[&model, &tampered_path]);
     assert!(!ok, "a wrong value passed:\n{stdout}");
     assert!(
@@ -368,13 +488,13 @@ fn c_conformance_checker_passes_the_runtime_vectors_and_catches_differences() {
     assert!(!ok && stderr.contains("unknown record"), "{stderr}");
 
     // Vectors of a model file of another size: refused before any check.
-    let (bigger, _) = synthetic_files(&dir, 0.0, 3);
+    let (bigger, _) = synthetic_files(&dir, 0.0, 3, true);
     let (ok, stdout, stderr) = run(&checker, &[&bigger, &vectors]);
     assert!(!ok, "{stdout}");
     assert!(stderr.contains("for another model file"), "{stderr}");
     // Of the same size and other values: the `model` line cannot tell (the CRC-32 of a whole
     // container, its own CRC included, is the same residue for every file), the records do.
-    let (same_size, _) = synthetic_files(&dir, 0.25, 2);
+    let (same_size, _) = synthetic_files(&dir, 0.25, 2, true);
     assert_eq!(
         std::fs::metadata(&same_size).unwrap().len(),
         std::fs::metadata(&model).unwrap().len()
@@ -411,7 +531,7 @@ fn c_conformance_on_the_test_model() {
 #[test]
 fn c_example_prints_the_tour_and_writes_a_frame() {
     let dir = scratch("sky");
-    let (model, _) = synthetic_files(&dir, 0.0, 2);
+    let (model, _) = synthetic_files(&dir, 0.0, 2, true);
     let sky = dir.join("sky");
     compile(&[example("sky.c")], &sky);
     let ppm = dir.join("frame.ppm");
@@ -426,6 +546,8 @@ fn c_example_prints_the_tour_and_writes_a_frame() {
         "up-facing surface",
         "k=8",
         "L98",
+        "terrain point 25 km away",
+        "seen through the air",
         "wrote",
     ] {
         assert!(stdout.contains(needle), "no '{needle}' in:\n{stdout}");
@@ -437,6 +559,12 @@ fn c_example_prints_the_tour_and_writes_a_frame() {
     // A picture, not a constant.
     let pixels = &frame[head.len()..];
     assert!(pixels.iter().any(|&v| v != pixels[0]));
+    // Without an aerial perspective the tour says so and goes on.
+    let (plain, _) = synthetic_files(&dir, 0.0, 2, false);
+    let (ok, stdout, stderr) = run(&sky, &[&plain]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("no aerial perspective"), "{stdout}");
+    assert!(!stdout.contains("seen through the air"), "{stdout}");
     // Usage and load errors exit non-zero with a message.
     let (ok, _, stderr) = run(&sky, &[]);
     assert!(!ok && stderr.contains("usage"), "{stderr}");
@@ -448,7 +576,8 @@ fn c_example_prints_the_tour_and_writes_a_frame() {
 #[test]
 fn c_error_cases_fail_cleanly() {
     let dir = scratch("errors");
-    let (model, _) = synthetic_files(&dir, 0.0, 2);
+    let (model, _) = synthetic_files(&dir, 0.0, 2, true);
+    let (plain, _) = synthetic_files(&dir, 0.0, 2, false);
     let bytes = std::fs::read(&model).unwrap();
     let truncated = dir.join("truncated.skysvd");
     std::fs::write(&truncated, &bytes[..bytes.len() - 100]).unwrap();
@@ -458,7 +587,7 @@ fn c_error_cases_fail_cleanly() {
         &errors,
     );
     let missing = dir.join("no-such-model.skysvd");
-    let (ok, stdout, stderr) = run(&errors, &[&model, &truncated, &missing]);
+    let (ok, stdout, stderr) = run(&errors, &[&model, &truncated, &missing, &plain]);
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains(" passed, 0 failed"), "{stdout}");
     assert!(!stdout.contains("FAIL"), "{stdout}");
@@ -489,7 +618,7 @@ fn last_error() -> String {
 
 #[test]
 fn rust_calls_match_the_runtime() {
-    let bytes = synthetic_model_bytes(0.0, 2);
+    let bytes = synthetic_model_bytes(0.0, 2, true);
     let runtime = SkyModel::from_bytes("synthetic", bytes.clone()).unwrap();
     let m = load(&bytes);
     let mut info = skysvd_model_info_t::default();
@@ -503,6 +632,22 @@ fn rust_calls_match_the_runtime() {
     );
     assert_eq!(info.top_radius_m, runtime.top_radius_m);
     assert_eq!(info.toa_irradiance_rgb, runtime.toa_irradiance_rgb);
+    let aerial = runtime.aerial.as_ref().unwrap();
+    assert_eq!(
+        (
+            info.aerial_terms,
+            info.aerial_azimuth_count,
+            info.aerial_elevation_count,
+            info.aerial_distance_count
+        ),
+        (
+            aerial.terms,
+            aerial.axes.azimuth_count,
+            aerial.axes.elevation_count,
+            aerial.axes.distance_count
+        )
+    );
+    assert_eq!(unsafe { skysvd_has_aerial(m.0) }, 1);
 
     let (h, sun) = (3000.0, 0.3);
     let map = runtime.sky_map(h, sun);
@@ -593,9 +738,344 @@ fn rust_calls_match_the_runtime() {
     }
 }
 
+/// A volume handle freed on drop.
+struct Volume(*mut skysvd_aerial_volume);
+unsafe impl Send for Volume {}
+unsafe impl Sync for Volume {}
+impl Drop for Volume {
+    fn drop(&mut self) {
+        unsafe { skysvd_aerial_volume_free(self.0) }
+    }
+}
+
+fn volume(m: &Handle, h: f64, sun: f64) -> Volume {
+    let v = unsafe { skysvd_aerial_volume_create(m.0, h, sun) };
+    assert!(!v.is_null(), "{}", last_error());
+    Volume(v)
+}
+
+/// Segments at the eye, short and long, past the ray's end, below the horizon and straight
+/// down, in every quadrant of azimuth.
+const SEGMENTS: [(f64, f64, f64); 8] = [
+    (0.0, 0.3, 0.0),
+    (0.4, 0.05, 2500.0),
+    (2.9, -0.02, 40e3),
+    (-1.2, 0.6, 400e3),
+    (1.6, -std::f64::consts::FRAC_PI_2, 1e9),
+    (5.0, 0.2, f64::INFINITY),
+    (3.1, -0.3, 12e3),
+    (-4.0, 1.2, 900.0),
+];
+
+#[test]
+fn aerial_calls_match_the_runtime() {
+    let bytes = synthetic_model_bytes(0.0, 2, true);
+    let runtime = SkyModel::from_bytes("synthetic", bytes.clone()).unwrap();
+    let m = load(&bytes);
+    let (h, sun) = (2500.0, 0.15);
+    let map = runtime.sky_map(h, sun);
+    let want_volume = runtime.aerial_volume(h, sun).unwrap();
+    let v = volume(&m, h, sun);
+    let (az, el, d): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+        SEGMENTS.iter().map(|s| s.0).collect(),
+        SEGMENTS.iter().map(|s| s.1).collect(),
+        SEGMENTS.iter().map(|s| s.2).collect(),
+    );
+    let n = SEGMENTS.len();
+    let (mut many_l, mut many_t) = (vec![0f32; 3 * n], vec![0f32; 3 * n]);
+    let rc = unsafe {
+        skysvd_aerial_volume_lookup_many(
+            v.0,
+            az.as_ptr(),
+            el.as_ptr(),
+            d.as_ptr(),
+            n,
+            many_l.as_mut_ptr(),
+            many_l.len(),
+            many_t.as_mut_ptr(),
+            many_t.len(),
+        )
+    };
+    assert_eq!(rc, SKYSVD_OK, "{}", last_error());
+    for (i, &(a, e, dist)) in SEGMENTS.iter().enumerate() {
+        let want = want_volume.aerial_perspective(&map, a, e, dist);
+        let (mut l, mut t) = ([0f32; 3], [0f32; 3]);
+        assert_eq!(
+            unsafe { skysvd_aerial_volume_lookup(v.0, a, e, dist, l.as_mut_ptr(), t.as_mut_ptr()) },
+            SKYSVD_OK
+        );
+        assert_eq!((l, t), (want.inscatter, want.transmittance), "segment {i}");
+        assert_eq!(
+            (&many_l[3 * i..3 * i + 3], &many_t[3 * i..3 * i + 3]),
+            (&l[..], &t[..])
+        );
+        let (mut one_l, mut one_t) = ([0f32; 3], [0f32; 3]);
+        let rc = unsafe {
+            skysvd_aerial_perspective(
+                m.0,
+                h,
+                sun,
+                a,
+                e,
+                dist,
+                one_l.as_mut_ptr(),
+                one_t.as_mut_ptr(),
+            )
+        };
+        assert_eq!(rc, SKYSVD_OK);
+        assert_eq!((one_l, one_t), (l, t), "one-off segment {i}");
+    }
+    // The eye, and the whole ray: zero and the sky.
+    let (mut l, mut t) = ([0f32; 3], [0f32; 3]);
+    unsafe { skysvd_aerial_volume_lookup(v.0, 0.7, 0.2, 0.0, l.as_mut_ptr(), t.as_mut_ptr()) };
+    assert_eq!((l, t), ([0.0; 3], [1.0; 3]));
+    unsafe {
+        skysvd_aerial_volume_lookup(v.0, 0.7, 0.2, f64::INFINITY, l.as_mut_ptr(), t.as_mut_ptr())
+    };
+    assert_eq!(l, map.radiance(0.7, 0.2));
+
+    // An update is the volume of the new frame, as a fresh one is.
+    let (h2, sun2) = (9000.0, -0.05);
+    assert_eq!(
+        unsafe { skysvd_aerial_volume_update(v.0, m.0, h2, sun2) },
+        SKYSVD_OK
+    );
+    let fresh = volume(&m, h2, sun2);
+    let map2 = runtime.sky_map(h2, sun2);
+    let want_volume = runtime.aerial_volume(h2, sun2).unwrap();
+    for &(a, e, dist) in &SEGMENTS {
+        let (mut l1, mut t1, mut l2, mut t2) = ([0f32; 3], [0f32; 3], [0f32; 3], [0f32; 3]);
+        unsafe {
+            skysvd_aerial_volume_lookup(v.0, a, e, dist, l1.as_mut_ptr(), t1.as_mut_ptr());
+            skysvd_aerial_volume_lookup(fresh.0, a, e, dist, l2.as_mut_ptr(), t2.as_mut_ptr());
+        }
+        let want = want_volume.aerial_perspective(&map2, a, e, dist);
+        assert_eq!((l1, t1), (want.inscatter, want.transmittance));
+        assert_eq!((l1, t1), (l2, t2));
+    }
+
+    // Surface light: the runtime's at the point's altitude and sun, any normal.
+    for (hp, sun_p, sun_az, normal) in [
+        (0.0, 0.3, 1.1, [0.0, 0.0, 1.0]),
+        (1234.5, -0.1, -2.0, [0.3, -0.2, 0.9]),
+        (3e4, 1.2, 0.0, [0.0, 5.0, -1.0]),
+    ] {
+        let light = runtime.surface_light(hp, sun_p).unwrap();
+        let (mut st, mut se, mut sk) = ([0f32; 3], [0f32; 3], [0f32; 3]);
+        let rc = unsafe {
+            skysvd_surface_light(
+                m.0,
+                hp,
+                sun_p,
+                sun_az,
+                normal.as_ptr(),
+                st.as_mut_ptr(),
+                se.as_mut_ptr(),
+                sk.as_mut_ptr(),
+            )
+        };
+        assert_eq!(rc, SKYSVD_OK, "{}", last_error());
+        assert_eq!(st, light.sun_transmittance);
+        assert_eq!(se, light.sun_irradiance);
+        assert_eq!(sk, light.sky_irradiance(normal, sun_az));
+        assert_eq!(st, runtime.sun_transmittance(hp, sun_p));
+    }
+}
+
+#[test]
+fn aerial_calls_reject_bad_input_with_messages() {
+    let m = load(&synthetic_model_bytes(0.0, 2, true));
+    let plain = load(&synthetic_model_bytes(0.0, 2, false));
+    let (mut l, mut t) = ([-7f32; 3], [-7f32; 3]);
+    let up = [0.0, 0.0, 1.0];
+    // No aerial perspective: its own code, and a message that says what to do.
+    assert_eq!(unsafe { skysvd_has_aerial(plain.0) }, 0);
+    let mut info = skysvd_model_info_t::default();
+    unsafe { skysvd_model_info(plain.0, &mut info) };
+    assert_eq!(
+        (info.aerial_terms, info.aerial_distance_count),
+        (0, 0),
+        "{info:?}"
+    );
+    let rc = unsafe {
+        skysvd_aerial_perspective(
+            plain.0,
+            0.0,
+            0.1,
+            0.0,
+            0.0,
+            1e3,
+            l.as_mut_ptr(),
+            t.as_mut_ptr(),
+        )
+    };
+    assert_eq!(rc, SKYSVD_ERROR_NO_AERIAL);
+    assert_eq!(
+        last_error(),
+        "skysvd_aerial_perspective: the model has no aerial perspective (bake without --no-aerial and compress again)"
+    );
+    assert!(unsafe { skysvd_aerial_volume_create(plain.0, 0.0, 0.1) }.is_null());
+    assert_eq!(skysvd_last_error_code(), SKYSVD_ERROR_NO_AERIAL);
+    let rc = unsafe {
+        skysvd_surface_light(
+            plain.0,
+            0.0,
+            0.1,
+            0.0,
+            up.as_ptr(),
+            l.as_mut_ptr(),
+            l.as_mut_ptr(),
+            l.as_mut_ptr(),
+        )
+    };
+    assert_eq!(rc, SKYSVD_ERROR_NO_AERIAL);
+    assert!(last_error().starts_with("skysvd_surface_light: "));
+    assert_eq!((l, t), ([-7.0; 3], [-7.0; 3]), "outputs untouched");
+    let v = volume(&m, 100.0, 0.2);
+    assert_eq!(
+        unsafe { skysvd_aerial_volume_update(v.0, plain.0, 0.0, 0.1) },
+        SKYSVD_ERROR_NO_AERIAL
+    );
+    // NULLs.
+    assert_eq!(unsafe { skysvd_has_aerial(std::ptr::null()) }, 0);
+    assert_eq!(skysvd_last_error_code(), SKYSVD_ERROR_NULL);
+    assert_eq!(last_error(), "skysvd_has_aerial: model is NULL");
+    let null_f = std::ptr::null_mut::<f32>();
+    let rc =
+        unsafe { skysvd_aerial_perspective(m.0, 0.0, 0.1, 0.0, 0.0, 1e3, l.as_mut_ptr(), null_f) };
+    assert_eq!(rc, SKYSVD_ERROR_NULL);
+    assert_eq!(
+        last_error(),
+        "skysvd_aerial_perspective: out_transmittance is NULL"
+    );
+    assert!(unsafe { skysvd_aerial_volume_create(std::ptr::null(), 0.0, 0.1) }.is_null());
+    assert_eq!(last_error(), "skysvd_aerial_volume_create: model is NULL");
+    let rc = unsafe { skysvd_aerial_volume_update(std::ptr::null_mut(), m.0, 0.0, 0.1) };
+    assert_eq!(rc, SKYSVD_ERROR_NULL);
+    assert_eq!(last_error(), "skysvd_aerial_volume_update: volume is NULL");
+    let rc = unsafe {
+        skysvd_aerial_volume_lookup(
+            std::ptr::null(),
+            0.0,
+            0.0,
+            1.0,
+            l.as_mut_ptr(),
+            t.as_mut_ptr(),
+        )
+    };
+    assert_eq!(rc, SKYSVD_ERROR_NULL);
+    assert_eq!(last_error(), "skysvd_aerial_volume_lookup: volume is NULL");
+    let rc = unsafe { skysvd_aerial_volume_lookup(v.0, 0.0, 0.0, 1.0, null_f, t.as_mut_ptr()) };
+    assert_eq!(rc, SKYSVD_ERROR_NULL);
+    assert_eq!(
+        last_error(),
+        "skysvd_aerial_volume_lookup: out_inscatter is NULL"
+    );
+    let rc = unsafe {
+        skysvd_surface_light(
+            m.0,
+            0.0,
+            0.1,
+            0.0,
+            std::ptr::null(),
+            l.as_mut_ptr(),
+            l.as_mut_ptr(),
+            l.as_mut_ptr(),
+        )
+    };
+    assert_eq!(rc, SKYSVD_ERROR_NULL);
+    assert_eq!(last_error(), "skysvd_surface_light: normal is NULL");
+    let rc = unsafe {
+        skysvd_surface_light(
+            m.0,
+            0.0,
+            0.1,
+            0.0,
+            up.as_ptr(),
+            l.as_mut_ptr(),
+            null_f,
+            l.as_mut_ptr(),
+        )
+    };
+    assert_eq!(rc, SKYSVD_ERROR_NULL);
+    assert_eq!(
+        last_error(),
+        "skysvd_surface_light: out_sun_irradiance is NULL"
+    );
+    unsafe { skysvd_aerial_volume_free(std::ptr::null_mut()) };
+    // Short buffers, NULL inputs and overflowing counts of the batch.
+    let (az, el, d) = ([0.0, 1.0], [0.1, -0.1], [100.0, 1e4]);
+    let (mut bl, mut bt) = ([-7f32; 6], [-7f32; 6]);
+    let many = |az: *const f64,
+                n: usize,
+                l_len: usize,
+                t_len: usize,
+                bl: &mut [f32; 6],
+                bt: &mut [f32; 6]| unsafe {
+        skysvd_aerial_volume_lookup_many(
+            v.0,
+            az,
+            el.as_ptr(),
+            d.as_ptr(),
+            n,
+            bl.as_mut_ptr(),
+            l_len,
+            bt.as_mut_ptr(),
+            t_len,
+        )
+    };
+    assert_eq!(
+        many(az.as_ptr(), 2, 6, 5, &mut bl, &mut bt),
+        SKYSVD_ERROR_BUFFER_TOO_SMALL
+    );
+    assert_eq!(
+        last_error(),
+        "skysvd_aerial_volume_lookup_many: out_transmittance holds 5 values, 6 are needed"
+    );
+    assert_eq!(
+        many(az.as_ptr(), 2, 5, 6, &mut bl, &mut bt),
+        SKYSVD_ERROR_BUFFER_TOO_SMALL
+    );
+    assert!(
+        last_error().contains("out_inscatter holds 5 values"),
+        "{}",
+        last_error()
+    );
+    assert_eq!((bl, bt), ([-7.0; 6], [-7.0; 6]), "outputs untouched");
+    assert_eq!(
+        many(std::ptr::null(), 2, 6, 6, &mut bl, &mut bt),
+        SKYSVD_ERROR_NULL
+    );
+    assert_eq!(
+        last_error(),
+        "skysvd_aerial_volume_lookup_many: view_azimuth_rad is NULL"
+    );
+    assert_eq!(
+        many(az.as_ptr(), usize::MAX / 2, 6, 6, &mut bl, &mut bt),
+        SKYSVD_ERROR_INVALID
+    );
+    assert!(last_error().contains("overflow"), "{}", last_error());
+    let rc = unsafe {
+        skysvd_aerial_volume_lookup_many(
+            v.0,
+            std::ptr::null(),
+            std::ptr::null(),
+            std::ptr::null(),
+            0,
+            null_f,
+            0,
+            null_f,
+            0,
+        )
+    };
+    assert_eq!(rc, SKYSVD_OK);
+    assert_eq!(many(az.as_ptr(), 2, 6, 6, &mut bl, &mut bt), SKYSVD_OK);
+    assert!(bl.iter().chain(&bt).all(|v| v.is_finite() && *v >= 0.0));
+}
+
 #[test]
 fn render_display_is_the_runtime_frame() {
-    let bytes = synthetic_model_bytes(0.0, 2);
+    let bytes = synthetic_model_bytes(0.0, 2, true);
     let runtime = SkyModel::from_bytes("synthetic", bytes.clone()).unwrap();
     let m = load(&bytes);
     let (h, sun, sun_az) = (1500.0, 0.004, 2.0);
@@ -666,7 +1146,7 @@ fn render_display_is_the_runtime_frame() {
 
 #[test]
 fn rust_calls_reject_bad_input_with_messages() {
-    let bytes = synthetic_model_bytes(0.0, 2);
+    let bytes = synthetic_model_bytes(0.0, 2, true);
     let m = load(&bytes);
     let null = std::ptr::null_mut::<f32>();
     assert_eq!(
@@ -706,9 +1186,10 @@ fn rust_calls_reject_bad_input_with_messages() {
 
 #[test]
 fn non_finite_inputs_give_finite_outputs() {
-    let bytes = synthetic_model_bytes(0.0, 2);
+    let bytes = synthetic_model_bytes(0.0, 2, true);
     let m = load(&bytes);
     let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e300, 1e300];
+    let v = volume(&m, 0.0, 0.0);
     let mut map = vec![0f32; 8 * 8 * 3];
     for &x in &specials {
         for &y in &specials {
@@ -732,6 +1213,53 @@ fn non_finite_inputs_give_finite_outputs() {
                 assert!(sh.iter().all(|v| v.is_finite()), "sh9({x}, {y})");
                 assert_eq!(skysvd_l98(m.0, x, y, &mut l98), 0);
                 assert!(l98.is_finite() && l98 > 0.0, "l98({x}, {y})");
+                let mut t = [0f32; 3];
+                let mut e = [0f32; 3];
+                assert_eq!(
+                    skysvd_surface_light(
+                        m.0,
+                        x,
+                        y,
+                        x,
+                        normal.as_ptr(),
+                        t.as_mut_ptr(),
+                        e.as_mut_ptr(),
+                        rgb.as_mut_ptr()
+                    ),
+                    0
+                );
+                assert!(
+                    t.iter().chain(&e).chain(&rgb).all(|v| v.is_finite()),
+                    "surface_light({x}, {y})"
+                );
+                assert_eq!(skysvd_aerial_volume_update(v.0, m.0, x, y), 0);
+                for &d in &specials {
+                    assert_eq!(
+                        skysvd_aerial_perspective(
+                            m.0,
+                            x,
+                            y,
+                            x,
+                            y,
+                            d,
+                            rgb.as_mut_ptr(),
+                            t.as_mut_ptr()
+                        ),
+                        0
+                    );
+                    assert!(
+                        rgb.iter().chain(&t).all(|v| v.is_finite()),
+                        "aerial_perspective({x}, {y}, d {d})"
+                    );
+                    assert_eq!(
+                        skysvd_aerial_volume_lookup(v.0, y, x, d, rgb.as_mut_ptr(), t.as_mut_ptr()),
+                        0
+                    );
+                    assert!(
+                        rgb.iter().chain(&t).all(|v| v.is_finite()),
+                        "aerial lookup({x}, {y}, d {d})"
+                    );
+                }
             }
         }
     }
@@ -739,7 +1267,7 @@ fn non_finite_inputs_give_finite_outputs() {
 
 #[test]
 fn one_handle_serves_many_threads() {
-    let bytes = synthetic_model_bytes(0.0, 2);
+    let bytes = synthetic_model_bytes(0.0, 2, true);
     let m = load(&bytes);
     let reference: Vec<Vec<f32>> = (0..16)
         .map(|i| {
@@ -756,9 +1284,18 @@ fn one_handle_serves_many_threads() {
             out
         })
         .collect();
+    let v = volume(&m, 4000.0, 0.2);
+    let segments: Vec<([f32; 3], [f32; 3])> = SEGMENTS
+        .iter()
+        .map(|&(az, el, d)| {
+            let (mut l, mut t) = ([0f32; 3], [0f32; 3]);
+            unsafe { skysvd_aerial_volume_lookup(v.0, az, el, d, l.as_mut_ptr(), t.as_mut_ptr()) };
+            (l, t)
+        })
+        .collect();
     std::thread::scope(|s| {
         for t in 0..8 {
-            let (m, reference) = (&m, &reference);
+            let (m, reference, v, segments) = (&m, &reference, &v, &segments);
             s.spawn(move || {
                 let mut out = vec![0f32; 192];
                 for round in 0..200 {
@@ -774,6 +1311,15 @@ fn one_handle_serves_many_threads() {
                     };
                     assert_eq!(rc, SKYSVD_OK);
                     assert_eq!(out, reference[i]);
+                }
+                // Lookups of one volume from many threads at once.
+                for (i, &(az, el, d)) in SEGMENTS.iter().enumerate() {
+                    let (mut l, mut tr) = ([0f32; 3], [0f32; 3]);
+                    let rc = unsafe {
+                        skysvd_aerial_volume_lookup(v.0, az, el, d, l.as_mut_ptr(), tr.as_mut_ptr())
+                    };
+                    assert_eq!(rc, SKYSVD_OK);
+                    assert_eq!((l, tr), segments[i]);
                 }
                 // Error messages are per thread.
                 let mut small = [0f32; 1];

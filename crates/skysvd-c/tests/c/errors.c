@@ -3,7 +3,9 @@
  * message naming what was wrong, leave its outputs untouched, and never crash; non-finite
  * inputs must give finite outputs.
  *
- *   errors MODEL.skysvd TRUNCATED.skysvd MISSING_PATH
+ *   errors MODEL.skysvd TRUNCATED.skysvd MISSING_PATH NO_AERIAL.skysvd
+ *
+ * MODEL carries an aerial perspective, NO_AERIAL is a model without one.
  *
  * Run by crates/skysvd-c/tests/c_api.rs. Prints one line per case and "N passed, M failed";
  * exits non-zero on any failure.
@@ -51,8 +53,8 @@ static void expect_load_fails(const char *name, skysvd_model *m, int want, const
 }
 
 int main(int argc, char **argv) {
-    if (argc != 4) {
-        fprintf(stderr, "usage: %s MODEL TRUNCATED MISSING\n", argv[0]);
+    if (argc != 5) {
+        fprintf(stderr, "usage: %s MODEL TRUNCATED MISSING NO_AERIAL\n", argv[0]);
         return 2;
     }
     expect_load_fails("load NULL path", skysvd_model_load(NULL), SKYSVD_ERROR_NULL,
@@ -227,6 +229,114 @@ int main(int argc, char **argv) {
     scene.sun_elevation_rad = NAN;
     expect("render NaN altitude and sun elevation (clamped)",
            skysvd_render_display(m, &camera, &scene, 1, frame, frame_len), SKYSVD_OK, "");
+
+    /* The aerial perspective. */
+    skysvd_model *plain = skysvd_model_load(argv[4]);
+    if (!plain) {
+        printf("FAIL cannot load %s: %s\n", argv[4], skysvd_last_error());
+        return 1;
+    }
+    float tr[3] = {-7, -7, -7}, e[3] = {-7, -7, -7};
+    rgb[0] = -7.0f;
+    expect_true("has_aerial: yes", skysvd_has_aerial(m) == 1);
+    expect_true("has_aerial: no", skysvd_has_aerial(plain) == 0);
+    expect("has_aerial NULL", skysvd_has_aerial(NULL), SKYSVD_OK, "");
+    expect("has_aerial NULL records", skysvd_last_error_code(), SKYSVD_ERROR_NULL,
+           "skysvd_has_aerial: model is NULL");
+    expect_true("info: aerial counts",
+                info.aerial_terms > 0 && info.aerial_distance_count >= 2);
+    skysvd_model_info_t plain_info;
+    skysvd_model_info(plain, &plain_info);
+    expect_true("info without aerial: zeros",
+                plain_info.aerial_terms == 0 && plain_info.aerial_azimuth_count == 0);
+    expect("aerial_perspective without aerial",
+           skysvd_aerial_perspective(plain, 0, 0.3, 0, 0, 1e3, rgb, tr), SKYSVD_ERROR_NO_AERIAL,
+           "skysvd_aerial_perspective: the model has no aerial perspective");
+    expect_true("aerial_perspective failure leaves outputs", rgb[0] == -7.0f && tr[0] == -7.0f);
+    expect("surface_light without aerial",
+           skysvd_surface_light(plain, 0, 0.3, 0, up, tr, e, rgb), SKYSVD_ERROR_NO_AERIAL,
+           "no aerial perspective");
+    skysvd_aerial_volume *none = skysvd_aerial_volume_create(plain, 0, 0.3);
+    expect("volume_create without aerial", none ? SKYSVD_OK : skysvd_last_error_code(),
+           SKYSVD_ERROR_NO_AERIAL, "skysvd_aerial_volume_create: the model has no aerial");
+    skysvd_aerial_volume_free(none);
+    skysvd_aerial_volume *nul = skysvd_aerial_volume_create(NULL, 0, 0.3);
+    expect("volume_create NULL model", nul ? SKYSVD_OK : skysvd_last_error_code(),
+           SKYSVD_ERROR_NULL, "model is NULL");
+    skysvd_aerial_volume_free(nul);
+    skysvd_aerial_volume_free(NULL);
+    expect_true("volume_free(NULL) is a no-op", 1);
+    expect("aerial_perspective NULL model",
+           skysvd_aerial_perspective(NULL, 0, 0.3, 0, 0, 1e3, rgb, tr), SKYSVD_ERROR_NULL,
+           "model is NULL");
+    expect("aerial_perspective NULL out",
+           skysvd_aerial_perspective(m, 0, 0.3, 0, 0, 1e3, rgb, NULL), SKYSVD_ERROR_NULL,
+           "out_transmittance is NULL");
+    expect("aerial_perspective NaN everything",
+           skysvd_aerial_perspective(m, NAN, NAN, NAN, NAN, NAN, rgb, tr), SKYSVD_OK, "");
+    expect_true("aerial_perspective of NaN inputs is the eye",
+                rgb[0] == 0 && rgb[1] == 0 && rgb[2] == 0 && tr[0] == 1 && tr[2] == 1);
+    expect("aerial_perspective infinite distance",
+           skysvd_aerial_perspective(m, 1000, 0.3, 0.5, 0.2, INFINITY, rgb, tr), SKYSVD_OK, "");
+    float sky[3];
+    skysvd_radiance(m, 1000, 0.3, 0.5, 0.2, sky);
+    expect_true("an infinite distance is the sky",
+                rgb[0] == sky[0] && rgb[1] == sky[1] && rgb[2] == sky[2] && all_finite(tr, 3));
+
+    skysvd_aerial_volume *v = skysvd_aerial_volume_create(m, 1000, 0.3);
+    expect("volume_create", v ? SKYSVD_OK : skysvd_last_error_code(), SKYSVD_OK, "");
+    if (!v) return 1;
+    expect("volume_update NULL volume", skysvd_aerial_volume_update(NULL, m, 0, 0.3),
+           SKYSVD_ERROR_NULL, "skysvd_aerial_volume_update: volume is NULL");
+    expect("volume_update without aerial", skysvd_aerial_volume_update(v, plain, 0, 0.3),
+           SKYSVD_ERROR_NO_AERIAL, "no aerial perspective");
+    expect("volume_update infinite inputs", skysvd_aerial_volume_update(v, m, INFINITY, -INFINITY),
+           SKYSVD_OK, "");
+    expect("lookup NULL volume", skysvd_aerial_volume_lookup(NULL, 0, 0, 1e3, rgb, tr),
+           SKYSVD_ERROR_NULL, "skysvd_aerial_volume_lookup: volume is NULL");
+    expect("lookup NULL out", skysvd_aerial_volume_lookup(v, 0, 0, 1e3, NULL, tr),
+           SKYSVD_ERROR_NULL, "out_inscatter is NULL");
+    expect("lookup negative distance", skysvd_aerial_volume_lookup(v, 0, 0, -5, rgb, tr),
+           SKYSVD_OK, "");
+    expect_true("a negative distance is the eye", rgb[1] == 0 && tr[1] == 1);
+    const double distances[2] = {500.0, NAN};
+    float ins[6], trs[6];
+    for (int i = 0; i < 6; i++) ins[i] = trs[i] = -7.0f;
+    expect("lookup_many short inscatter",
+           skysvd_aerial_volume_lookup_many(v, azimuths, elevations, distances, 2, ins, 5, trs, 6),
+           SKYSVD_ERROR_BUFFER_TOO_SMALL, "out_inscatter holds 5 values, 6 are needed");
+    expect("lookup_many short transmittance",
+           skysvd_aerial_volume_lookup_many(v, azimuths, elevations, distances, 2, ins, 6, trs, 1),
+           SKYSVD_ERROR_BUFFER_TOO_SMALL, "out_transmittance holds 1 values, 6 are needed");
+    expect_true("lookup_many failures leave outputs", ins[0] == -7.0f && trs[0] == -7.0f);
+    expect("lookup_many NULL distances",
+           skysvd_aerial_volume_lookup_many(v, azimuths, elevations, NULL, 2, ins, 6, trs, 6),
+           SKYSVD_ERROR_NULL, "distance_m is NULL");
+    expect("lookup_many overflowing n",
+           skysvd_aerial_volume_lookup_many(v, azimuths, elevations, distances, (size_t)-1 / 2,
+                                            ins, 6, trs, 6),
+           SKYSVD_ERROR_INVALID, "overflow");
+    expect("lookup_many n = 0 with NULLs",
+           skysvd_aerial_volume_lookup_many(v, NULL, NULL, NULL, 0, NULL, 0, NULL, 0), SKYSVD_OK,
+           "");
+    expect("lookup_many NaN inputs",
+           skysvd_aerial_volume_lookup_many(v, azimuths, elevations, distances, 2, ins, 6, trs, 6),
+           SKYSVD_OK, "");
+    expect_true("lookup_many of NaN inputs is finite", all_finite(ins, 6) && all_finite(trs, 6));
+    skysvd_aerial_volume_free(v);
+
+    expect("surface_light NULL model", skysvd_surface_light(NULL, 0, 0.3, 0, up, tr, e, rgb),
+           SKYSVD_ERROR_NULL, "model is NULL");
+    expect("surface_light NULL normal", skysvd_surface_light(m, 0, 0.3, 0, NULL, tr, e, rgb),
+           SKYSVD_ERROR_NULL, "normal is NULL");
+    expect("surface_light NULL out", skysvd_surface_light(m, 0, 0.3, 0, up, tr, e, NULL),
+           SKYSVD_ERROR_NULL, "out_sky_irradiance is NULL");
+    expect("surface_light NaN normal", skysvd_surface_light(m, NAN, NAN, NAN, bad_normal, tr, e,
+                                                            rgb),
+           SKYSVD_OK, "");
+    expect_true("surface_light on a NaN normal: zero sky light, finite sun",
+                rgb[0] == 0 && rgb[2] == 0 && all_finite(tr, 3) && all_finite(e, 3));
+    skysvd_model_free(plain);
 
     free(map);
     skysvd_model_free(m);
