@@ -3,11 +3,16 @@
 
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
+use skysvd::aerial::AerialVolume;
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::model::SkyModel;
+use skysvd::render::terrain::{
+    render_terrain_linear, Terrain, TerrainParams, TerrainView, DEFAULT_ALBEDO,
+};
 use skysvd::render::{
     cube_face_camera, cube_strip, reference_sky_map, render_display_into, render_linear,
-    render_reference, to_srgb8, Camera, DisplayCurve, Exposure, Kernel, Projection, Scene,
+    render_reference, render_terrain_reference, to_srgb8, Camera, DisplayCurve, Exposure, Kernel,
+    Projection, Scene,
 };
 use skysvd::sky::SkyEngine;
 use skysvd::sun::SunDisc;
@@ -56,9 +61,120 @@ pub struct RenderArgs {
     /// Omit the sun disc.
     #[arg(long)]
     no_sun: bool,
+    #[command(flatten)]
+    ground: GroundArgs,
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// The ground under the sky (docs/rendering.md, "Terrain with aerial perspective").
+#[derive(clap::Args)]
+pub struct GroundArgs {
+    /// Draw the procedural terrain with aerial perspective (a model with an aerial
+    /// perspective, or --reference).
+    #[arg(long, group = "ground")]
+    terrain: bool,
+    /// Draw a flat ground at this altitude, m, to the horizon instead.
+    #[arg(long, group = "ground", value_name = "ALTITUDE")]
+    ground_plane: Option<f64>,
+    /// Terrain: seed of the lattice values.
+    #[arg(long, requires = "terrain", default_value_t = TerrainParams::default().seed)]
+    terrain_seed: u32,
+    /// Terrain: noise octaves (1..=12).
+    #[arg(long, requires = "terrain", default_value_t = TerrainParams::default().octaves)]
+    terrain_octaves: u32,
+    /// Terrain: lattice spacing of the first octave, m.
+    #[arg(long, requires = "terrain", default_value_t = TerrainParams::default().scale_m)]
+    terrain_scale: f64,
+    /// Terrain: largest height above the base, m.
+    #[arg(long, requires = "terrain", default_value_t = TerrainParams::default().amplitude_m)]
+    terrain_amplitude: f64,
+    /// Terrain: altitude of its foot and of the flat ground around it, m.
+    #[arg(long, requires = "terrain", default_value_t = TerrainParams::default().base_altitude_m)]
+    terrain_base: f64,
+    /// Terrain: radius of the mountains' disc, m.
+    #[arg(long, requires = "terrain", default_value_t = TerrainParams::default().radius_m)]
+    terrain_radius: f64,
+    /// Ground albedo, linear sRGB: one value (grey) or R,G,B.
+    #[arg(long, requires = "ground", default_value_t = DEFAULT_ALBEDO[0].to_string())]
+    albedo: String,
+    /// Camera position over the terrain, m east of its centre.
+    #[arg(
+        long,
+        requires = "ground",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    camera_x: f64,
+    /// Camera position over the terrain, m north of its centre.
+    #[arg(
+        long,
+        requires = "ground",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    camera_y: f64,
+    /// Draw the ground without aerial perspective (its bare radiance).
+    #[arg(long, requires = "ground")]
+    no_aerial: bool,
+    /// No shadow rays toward the sun.
+    #[arg(long, requires = "terrain")]
+    no_shadows: bool,
+}
+
+impl GroundArgs {
+    /// The ground and view asked for, if any (the camera's altitude from the render).
+    fn build(&self, altitude_m: f64) -> Result<Option<(Terrain, f64, TerrainView)>> {
+        let albedo = parse_albedo(&self.albedo)?;
+        let (terrain, bytes) = if self.terrain {
+            let params = TerrainParams {
+                seed: self.terrain_seed,
+                octaves: self.terrain_octaves,
+                scale_m: self.terrain_scale,
+                amplitude_m: self.terrain_amplitude,
+                base_altitude_m: self.terrain_base,
+                radius_m: self.terrain_radius,
+            };
+            params.validate()?;
+            let bytes = Terrain::grid_bytes(&params);
+            skysvd::budget::check("the terrain's sampling grid", bytes)?;
+            (Terrain::heightfield(params, albedo)?, bytes)
+        } else if let Some(a) = self.ground_plane {
+            (Terrain::plane(a, albedo)?, 0.0)
+        } else {
+            return Ok(None);
+        };
+        let view = TerrainView {
+            camera_x_m: self.camera_x,
+            camera_y_m: self.camera_y,
+            altitude_m,
+            aerial: !self.no_aerial,
+            shadows: !self.no_shadows,
+        };
+        view.validate(&terrain)?;
+        Ok(Some((terrain, bytes, view)))
+    }
+}
+
+/// "0.1" (grey) or "R,G,B", each in 0..=1.
+fn parse_albedo(s: &str) -> Result<[f32; 3]> {
+    let values: Vec<f32> = s
+        .split(',')
+        .map(|v| v.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .ok()
+        .filter(|v: &Vec<f32>| v.len() == 1 || v.len() == 3)
+        .with_context(|| format!("--albedo '{s}': expected one number or R,G,B"))?;
+    let albedo = if values.len() == 1 {
+        [values[0]; 3]
+    } else {
+        [values[0], values[1], values[2]]
+    };
+    if !albedo.iter().all(|a| (0.0..=1.0).contains(a)) {
+        bail!("--albedo '{s}': each value must lie in 0..=1");
+    }
+    Ok(albedo)
 }
 
 pub fn parse_exposure(s: &str) -> Result<Exposure> {
@@ -157,6 +273,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
         needed += skysvd::budget::solve_bytes(&config);
         what = format!("{what} by {}", skysvd::sky::solve_description(&config));
     }
+    let ground = args.ground.build(args.altitude)?;
+    if let Some((_, bytes, _)) = &ground {
+        needed += bytes;
+    }
     skysvd::budget::check(&what, needed)?;
     let mut scene = Scene {
         sun_elevation_rad: sun_el,
@@ -185,7 +305,23 @@ pub fn run(args: RenderArgs) -> Result<()> {
         if !args.no_sun {
             scene.sun_radiance = model.sun_radiance(args.altitude, sun_el);
         }
-        (Source::Map, model.sky_map(args.altitude, sun_el))
+        let map = model.sky_map(args.altitude, sun_el);
+        if ground.is_none() {
+            (Source::Map, map)
+        } else {
+            let volume = model.aerial_volume(args.altitude, sun_el).with_context(|| {
+                format!(
+                    "{}: the model has no aerial perspective to draw ground with (bake without --no-aerial and compress again)",
+                    args.source
+                )
+            })?;
+            (Source::Model(Box::new((model, volume))), map)
+        }
+    } else if ground.is_some() {
+        bail!(
+            "{}: ground needs a .skysvd model with an aerial perspective, or --reference",
+            args.source
+        );
     } else {
         let table = SkyTable::load(Path::new(&args.source))?;
         if table.channels != skysvd::table::ChannelSet::Rgb {
@@ -209,9 +345,17 @@ pub fn run(args: RenderArgs) -> Result<()> {
         (Source::Map, table.sky_map_at(args.altitude, sun_el))
     };
     let draw = |camera: &Camera| -> Result<Vec<[f32; 3]>> {
-        Ok(match &source {
-            Source::Reference(engine) => render_reference(engine, args.altitude, &scene, camera)?,
-            Source::Map => render_linear(&map, &scene, camera)?,
+        Ok(match (&source, &ground) {
+            (Source::Reference(engine), None) => {
+                render_reference(engine, args.altitude, &scene, camera)?
+            }
+            (Source::Reference(engine), Some((terrain, _, view))) => {
+                render_terrain_reference(engine, &scene, camera, terrain, view)?
+            }
+            (Source::Model(m), Some((terrain, _, view))) => {
+                render_terrain_linear(&m.0, &map, &m.1, &scene, camera, terrain, view)?
+            }
+            _ => render_linear(&map, &scene, camera)?,
         })
     };
     let (pixels, camera) = if cubemap {
@@ -252,9 +396,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// What a render draws: a sky map (model or table) or the physical reference, per pixel.
+/// What a render draws: a sky map (model or table), a model's sky map with ground (the model
+/// and the frame's aerial volume), or the physical reference, per pixel.
 enum Source {
     Map,
+    Model(Box<(SkyModel, AerialVolume)>),
     Reference(Box<SkyEngine>),
 }
 
@@ -315,6 +461,61 @@ pub struct BenchArgs {
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// The terrain cockpit view of docs/rendering.md (1280 × 720, 2000 m, sun 5° ahead) from the
+/// model: whole frames (sky map, aerial volume, terrain), with and without the aerial
+/// perspective, interleaved.
+fn bench_terrain(model: &SkyModel) -> Result<()> {
+    if model.aerial.is_none() {
+        println!("terrain: the model has no aerial perspective (not timed)");
+        return Ok(());
+    }
+    let t = Instant::now();
+    let terrain = Terrain::heightfield(TerrainParams::default(), DEFAULT_ALBEDO)?;
+    let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let (h, sun) = (2000.0, 5f64.to_radians());
+    let camera = Camera {
+        yaw_rad: 0.0,
+        pitch_rad: (-2f64).to_radians(),
+        fov_rad: 80f64.to_radians(),
+        projection: Projection::Perspective,
+        width: 1280,
+        height: 720,
+    };
+    let scene = Scene {
+        sun_elevation_rad: sun,
+        sun_azimuth_rad: (-15f64).to_radians(),
+        sun_radiance: model.sun_radiance(h, sun),
+        sun_disc: model.sun,
+    };
+    let mut map = model.sky_map(h, sun);
+    let mut volume = AerialVolume::default();
+    let (mut with_ms, mut without_ms) = (vec![], vec![]);
+    for _ in 0..7 {
+        for (aerial, times) in [(true, &mut with_ms), (false, &mut without_ms)] {
+            let view = TerrainView {
+                camera_x_m: 0.0,
+                camera_y_m: -30e3,
+                altitude_m: h,
+                aerial,
+                shadows: true,
+            };
+            let t = Instant::now();
+            model.sky_map_into(h, sun, &mut map);
+            model.aerial_volume_into(h, sun, &mut volume);
+            std::hint::black_box(render_terrain_linear(
+                model, &map, &volume, &scene, &camera, &terrain, &view,
+            )?);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let (with, without) = (median(with_ms), median(without_ms));
+    println!(
+        "1280x720 terrain frame (2000 m, sun 5 deg, shadows; linear radiance): {with:.0} ms with aerial perspective, {without:.0} ms without (medians of 7, interleaved): ratio {:.2}; terrain grid built once in {build_ms:.0} ms",
+        with / without
+    );
+    Ok(())
 }
 
 fn peak_memory_mb() -> Option<f64> {
@@ -441,6 +642,7 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         reference_ms
     );
     println!("reference / model: {:.0}x", reference_ms / frame);
+    bench_terrain(&model)?;
     if let Some(mb) = peak_memory_mb() {
         println!("peak memory: {mb:.0} MB");
     }

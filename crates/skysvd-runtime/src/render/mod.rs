@@ -15,6 +15,7 @@ use rayon::prelude::*;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+pub mod terrain;
 use std::f32::consts::{FRAC_PI_2, PI};
 use std::f64::consts as f64c;
 
