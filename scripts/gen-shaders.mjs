@@ -93,13 +93,15 @@ function moduleText(dir, comment, imports = {}) {
 export function generate() {
   return {
     [join(REPO, 'packages/skysvd-web/src/shaders.generated.js')]: moduleText(SHADERS, [
-      'Entries: FULLSCREEN_VERT, RECONSTRUCT_FRAG, SKY_FRAG, PROBE_FRAG; libraries: SKYSVD_COMMON (pure',
-      'functions), SKYSVD_RECONSTRUCT, SKYSVD_LOOKUP, SKYSVD_SKY (shaders/README.md).',
+      'Entries: FULLSCREEN_VERT, RECONSTRUCT_FRAG, SKY_FRAG, PROBE_FRAG, ...; libraries: SKYSVD_COMMON (pure',
+      'functions), SKYSVD_RECONSTRUCT, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_AERIAL, ... (shaders/README.md).',
     ]),
     [join(REPO, 'crates/skysvd-cli/web/viewer-shaders.generated.js')]: moduleText(join(SHADERS, 'viewer'), [
-      "The viewer's comparison renderer (ray marching), ground texture, static floor and divider.",
-      'Served beside the package (skysvd view: /skysvd-web/src/...), whose common library it imports.',
-    ], { [join(SHADERS, 'skysvd_common.glsl')]: ['SKYSVD_COMMON', './skysvd-web/src/shaders.generated.js'] }),
+      "The viewer's comparison renderer (ray marching), terrain, static floor and divider.",
+      'Served beside the package (skysvd view: /skysvd-web/src/...), whose libraries it imports.',
+    ], Object.fromEntries(['skysvd_common', 'skysvd_lookup', 'skysvd_aerial'].map((name) => [
+      join(SHADERS, `${name}.glsl`), [identifier(name), './skysvd-web/src/shaders.generated.js'],
+    ]))),
   };
 }
 

@@ -25,7 +25,7 @@ cargo build --release -q
 out=target/test-model
 mkdir -p "$out"
 if [ ! -f "$out/small.skysvd" ]; then
-  ./target/release/skysvd bake -q --no-aerial --altitudes 8 --sun-elevations 24 --sky-map 32x32 -o "$out/small.skytable"
+  ./target/release/skysvd bake -q --altitudes 8 --sun-elevations 24 --sky-map 32x32 -o "$out/small.skytable"
   ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd"
 fi
 # Rewritten every run (milliseconds): the vectors are this runtime's answers for the model.

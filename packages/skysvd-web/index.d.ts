@@ -34,6 +34,8 @@ export interface ModelInfo {
   readonly bottom_radius_m: number;
   readonly top_radius_m: number;
   readonly sun: { readonly angular_radius_rad: number; readonly limb_darkening_u: number; readonly toa_irradiance_rgb: readonly [number, number, number] };
+  /** The aerial perspective's grid and terms, or null when the file has none. */
+  readonly aerial: AerialInfo | null;
   /** The file's JSON header as read. */
   readonly header: Record<string, unknown>;
 }
@@ -56,6 +58,50 @@ export declare class SkyMap {
   l98(): number;
   irradiance(normal: Vec3, sun_azimuth_deg: number): RGB;
   sh9(sun_azimuth_deg: number): RGB[];
+}
+
+export interface AerialInfo {
+  readonly azimuth_count: number;
+  readonly elevation_count: number;
+  /** Nodes along each view ray, d_j = D (j / (n - 1))^2 (D the ray's length), eye and end included. */
+  readonly distance_count: number;
+  readonly terms: number;
+}
+
+/** In-scatter (W m^-2 sr^-1) and transmittance of a view segment: L_seen = L_surface * transmittance + inscatter. */
+export interface AerialPerspective {
+  inscatter: RGB;
+  transmittance: RGB;
+}
+
+/** One frame's aerial perspective at a viewpoint (SkyModel.aerialVolume); angles in radians. */
+export interface AerialVolume {
+  /** The viewpoint, clamped to the model's axes. */
+  readonly altitude_m: number;
+  readonly sun_rad: number;
+  /** [elevation][azimuth][node 0..n-1][rgb] in [0, 1]: the fraction of the sky's radiance scattered in. */
+  readonly fraction: Float32Array;
+  /** [elevation][node 0..n-1][rgb] at the viewpoint altitude. */
+  readonly opticalDepth: Float32Array;
+  /** Each elevation row's view-ray length, m. */
+  readonly rowLength_m: Float64Array;
+  /** [fraction, transmittance] of the first distance_m of the ray (relative azimuth, elevation in rad). */
+  segment(azimuth_rad: number, elevation_rad: number, distance_m: number): [RGB, RGB];
+  /** With `map` the sky map of the same viewpoint: L_in = fraction * L_sky (the sky itself for the whole ray). */
+  aerialPerspective(map: SkyMap, azimuth_rad: number, elevation_rad: number, distance_m: number): AerialPerspective;
+}
+
+/** Sun and sky light at a surface point's own altitude (SkyModel.surfaceLight). */
+export interface SurfaceLight {
+  readonly sun_transmittance: RGB;
+  /** W m^-2 on a surface facing the sun (times max(0, n.s)). */
+  readonly sun_irradiance: RGB;
+  /** The sky's order-2 SH with the sun at bearing 0, 9 x [r, g, b]. */
+  readonly sky_sh9_sun_frame: RGB[];
+  /** Sky irradiance, W m^-2, on a surface of world normal `normal` for a sun at that bearing (rad). */
+  skyIrradiance(normal: Vec3, sun_azimuth_rad: number): RGB;
+  /** The sky's SH in the world frame for a sun at that bearing (rad). */
+  skySh9(sun_azimuth_rad: number): RGB[];
 }
 
 export interface Coefficients {
@@ -86,6 +132,12 @@ export declare class SkyModel {
   irradiance(altitude_m: number, sun_elevation_deg: number, sun_azimuth_deg: number, normal: Vec3): RGB;
   /** Order-2 SH coefficients of the sky, world frame: 9 x [r, g, b]. */
   sh9(altitude_m: number, sun_elevation_deg: number, sun_azimuth_deg: number): RGB[];
+  /** One frame's aerial perspective at a viewpoint; null when the model has none. */
+  aerialVolume(altitude_m: number, sun_elevation_deg: number): AerialVolume | null;
+  /** In-scatter and transmittance of the first distance_m of one view ray (degrees); throws ModelError without an aerial perspective. */
+  aerialPerspective(altitude_m: number, sun_elevation_deg: number, view_azimuth_deg: number, view_elevation_deg: number, distance_m: number): AerialPerspective;
+  /** Sun and sky light at a surface point of that altitude (sun elevation above its horizon); throws ModelError without an aerial perspective. */
+  surfaceLight(altitude_m: number, sun_elevation_deg: number): SurfaceLight;
   /** round(255 sRGB(1 - e^-x)) of an exposed value x. */
   displayCode(x: number): number;
   /** 683 / (1.2 2^EV100). */
@@ -101,6 +153,14 @@ export declare function toneMap(x: number): number;
 export declare function luminanceWeight(rgb: ArrayLike<number>, offset?: number): number;
 export declare function sh9Basis(direction: Vec3): number[];
 export declare function sh9Irradiance(coefficients: RGB[], normal: Vec3): RGB;
+/** SH coefficients turned about the vertical by a bearing (rad, clockwise from north). */
+export declare function rotateSh9AboutUp(sh9: RGB[], bearing_rad: number): RGB[];
+/** [length m, meets the ground] of a view ray from radius r with direction cosine mu to the zenith. */
+export declare function viewRayLength_m(bottom_radius_m: number, top_radius_m: number, r_m: number, mu: number): [number, boolean];
+/** The aerial perspective's one distance mapping. */
+export declare const DISTANCE_MAPPING: 'quadratic';
+/** Largest optical depth a model may hold. */
+export declare const MAX_OPTICAL_DEPTH: 50;
 export declare function skyPercentile(axes: unknown, altitude_m: number, values: ArrayLike<number>, fraction?: number): number;
 
 export type Exposure = 'auto' | number | { ev100: number } | { scale: number };
@@ -146,6 +206,8 @@ export interface ViewState {
   sun_elevation_deg: number;
   rowScale: number;
   horizon_rad: number;
+  /** The viewpoint's aerial volume and ray geometry (u_aerialGeometry) once aerialUniforms() made them, else null. */
+  aerial: { volume: AerialVolume; geometry: [number, number, number] } | null;
   l98(): number;
 }
 
@@ -177,6 +239,14 @@ export declare class SkyRenderer {
   render(frame: Frame): ViewState & { exposure: number };
   /** GPU lookup at [relative azimuth, elevation] pairs (rad): [r, g, b] per pair. */
   probe(altitude_m: number, sun_elevation_deg: number, directions_rad: ArrayLike<number>): Float32Array;
+  /**
+   * The uniforms of shaders/skysvd_aerial.glsl at the current viewpoint (after update() or
+   * render(); samplers on units 2 and 3), or null when the model has no aerial perspective.
+   * Use with frameUniforms()' u_skyMap, u_rowScale and u_horizon.
+   */
+  aerialUniforms(): Record<string, number | number[] | SamplerValue> | null;
+  /** GPU aerial perspective at [relative azimuth rad, elevation rad, distance m] triples: [r, g, b] per triple. */
+  probeAerial(altitude_m: number, sun_elevation_deg: number, segments: ArrayLike<number>): { inscatter: Float32Array; transmittance: Float32Array };
   readSkyMap(altitude_m: number, sun_elevation_deg: number): { rows: number; cols: number; rowScale: number; texels: Float32Array };
   /** The rectangle (normalised device coordinates: centre x, y, half width, half height) the 'display-map' path redraws exactly around the sun, or null. */
   sunQuad(uniforms: Record<string, number | number[] | SamplerValue>): [number, number, number, number] | null;
@@ -196,4 +266,6 @@ export declare const shaders: {
   readonly SKYSVD_LOOKUP: string;
   readonly SKYSVD_SKY: string;
   readonly SKYSVD_DISPLAY_MAP: string;
+  readonly SKYSVD_AERIAL: string;
+  readonly AERIAL_PROBE_FRAG: string;
 };

@@ -2,7 +2,7 @@
 // dependency; its types come from @types/three when installed.
 // Axes: three.js frame X east, Y up, Z south; skysvd's [east, north, up] = (X, -Z, Y).
 
-import type { BufferGeometry, DirectionalLight, Mesh, ShaderMaterial, SphericalHarmonics3, Texture, Vector3, WebGLRenderer } from 'three';
+import type { BufferGeometry, DirectionalLight, Material, Mesh, ShaderMaterial, SphericalHarmonics3, Texture, Vector3, WebGLRenderer } from 'three';
 import type { SkyModel, RGB, Vec3 } from './index.js';
 
 export interface SkySVDOptions {
@@ -48,6 +48,12 @@ export declare class SkySVD extends Mesh<BufferGeometry, ShaderMaterial> {
   sh9(): RGB[];
   /** The sky's SH in three's frame, for a LightProbe of intensity 1. */
   ambientSH(target?: SphericalHarmonics3): SphericalHarmonics3;
+  /**
+   * A built-in material seen through the model's aerial perspective (L T + L_in after its
+   * lighting, the camera at this sky's altitude): installs onBeforeCompile. Needs a model with
+   * an aerial perspective. metresPerUnit: the length of one world unit (default 1).
+   */
+  fog<M extends Material>(material: M, options?: { metresPerUnit?: number }): M;
   dispose(): void;
 }
 

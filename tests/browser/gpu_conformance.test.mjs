@@ -2,7 +2,9 @@
 // against the Rust runtime's conformance vectors:
 //   * reconstruct.frag.glsl for every `case`, the float texture read back (RGBA32F with
 //     EXT_color_buffer_float), times row_scale, against its `texel` records;
-//   * the lookup of skysvd_lookup.glsl (probe.frag.glsl) at every `radiance` direction.
+//   * the lookup of skysvd_lookup.glsl (probe.frag.glsl) at every `radiance` direction;
+//   * the aerial perspective of skysvd_aerial.glsl (aerial_probe.frag.glsl) at every `aerial`
+//     segment (a model with an aerial perspective).
 //
 //   SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL=target/test-model/small.skysvd \
 //   SKYSVD_TEST_VECTORS=target/test-model/small.conformance node --test tests/browser/
@@ -43,6 +45,7 @@ test('GPU reconstruction and lookup match the conformance vectors', { skip: !VEC
     sun_elevation_deg: c.sun_elevation_rad * DEG,
     texels: c.records.filter((r) => r.kind === 'texel').map((r) => r.numbers),
     radiance: c.records.filter((r) => r.kind === 'radiance').map((r) => r.numbers),
+    aerial: c.records.filter((r) => r.kind === 'aerial').map((r) => r.numbers),
   }));
   const context = await browser.newContext();
   const page = await context.newPage();
@@ -67,7 +70,17 @@ test('GPU reconstruction and lookup match the conformance vectors', { skip: !VEC
           return [0, 1, 2].map((ch) => map.texels[k + ch] * map.rowScale);
         });
         const radiance = sky.probe(c.altitude_m, c.sun_elevation_deg, c.radiance.flatMap((r) => [r[0], r[1]]));
-        out.push({ texels, radiance: Array.from(radiance) });
+        const ap = c.aerial.length ? sky.probeAerial(c.altitude_m, c.sun_elevation_deg, c.aerial.flatMap((r) => r.slice(0, 3))) : null;
+        const bottom = model.info.bottom_radius_m;
+        const r = bottom + sky.view.altitude_m;
+        out.push({
+          texels,
+          radiance: Array.from(radiance),
+          aerial: ap && c.aerial.map((rec, i) => [...ap.inscatter.slice(3 * i, 3 * i + 3), ...ap.transmittance.slice(3 * i, 3 * i + 3)]),
+          // Segments that end within 1 mm of their ray's end: f32 and f64 ray lengths may
+          // decide the whole-ray rule (the sky's radiance) differently there.
+          edge: c.aerial.map((rec) => rec[2] > 0 && Math.abs(rec[2] - pkg.viewRayLength_m(bottom, model.info.top_radius_m, r, Math.sin(rec[1]))[0]) <= 1e-3 + 1e-5 * rec[2]),
+        });
       }
       const info = gl.getExtension('WEBGL_debug_renderer_info');
       return { format: sky.targetFormat, renderer: gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER), out };
@@ -77,6 +90,7 @@ test('GPU reconstruction and lookup match the conformance vectors', { skip: !VEC
     const failures = [];
     let worst = 0;
     let checked = 0;
+    let skipped = 0;
     const check = (got, want, what) => {
       const err = Math.abs(got - want);
       worst = Math.max(worst, err / (Math.abs(want) + absolute));
@@ -87,13 +101,109 @@ test('GPU reconstruction and lookup match the conformance vectors', { skip: !VEC
       const r = results.out[i];
       c.texels.forEach((t, j) => t.slice(2).forEach((want, ch) => check(r.texels[j][ch], want, `case ${i} texel ${t[0]},${t[1]} channel ${ch}`)));
       c.radiance.forEach((t, j) => t.slice(2).forEach((want, ch) => check(r.radiance[3 * j + ch], want, `case ${i} radiance ${t[0]},${t[1]} channel ${ch}`)));
+      c.aerial.forEach((t, j) => {
+        if (r.edge[j]) skipped++;
+        else t.slice(3).forEach((want, k) => check(r.aerial[j][k], want, `case ${i} aerial ${t.slice(0, 3)} value ${k}`));
+      });
     });
-    console.log(`# GPU (${results.renderer}, ${results.format}): ${checked} values, worst |diff| / (|expected| + ${absolute}) = ${worst.toExponential(2)}`);
-    const expected = cases.reduce((n, c) => n + 3 * (c.texels.length + c.radiance.length), 0);
+    console.log(`# GPU (${results.renderer}, ${results.format}): ${checked} values, worst |diff| / (|expected| + ${absolute}) = ${worst.toExponential(2)}; ${skipped} aerial records at their ray's end left out`);
+    const expected = cases.reduce((n, c) => n + 3 * (c.texels.length + c.radiance.length) + 6 * c.aerial.length, 0) - 6 * skipped;
+    assert.ok(skipped <= 2, `${skipped} aerial records at their ray's end left out`);
     assert.ok(expected > 0 && checked === expected, `checked ${checked} of ${expected} values`);
     assert.deepEqual(failures.slice(0, 20), [], `${failures.length} values out of tolerance`);
     assert.deepEqual(errors, []);
   } finally {
     await context.close();
+  }
+});
+
+/**
+ * Random view segments of a viewpoint: [relative azimuth rad, elevation rad, distance m], the
+ * distances spread over the eye, short and long segments, the whole ray and beyond.
+ */
+function segments(seed, n) {
+  let x = seed >>> 0;
+  const rnd = () => {
+    x ^= x << 13; x >>>= 0;
+    x ^= x >>> 17;
+    x ^= x << 5; x >>>= 0;
+    return x / 4294967296;
+  };
+  const out = [];
+  for (let i = 0; i < n; i++) {
+    const az = (rnd() * 2 - 1) * Math.PI;
+    const el = Math.asin(rnd() * 2 - 1);
+    const d = [0, 50, 1e3 * rnd(), 3e4 * rnd(), 3e5 * rnd(), 5e6][i % 6];
+    out.push(az, el, d);
+  }
+  return out;
+}
+
+test('GPU aerial perspective (skysvd_aerial.glsl) matches the package\'s CPU runtime', async () => {
+  const srv = server || await startServer();
+  const br = browser || await launchBrowser();
+  const context = await br.newContext();
+  const page = await context.newPage();
+  try {
+    await page.goto(srv.url + '?nowebgl2');
+    const viewpoints = [[0, 30], [2000, 5], [12000, -4], [20000, 60], [350, 0.5]];
+    const result = await page.evaluate(async ([viewpoints, lists]) => {
+      const pkg = await import('/skysvd-web/src/index.js');
+      const model = pkg.loadModel(await (await fetch('/model.skysvd')).arrayBuffer());
+      if (!model.info.aerial) return { skip: 'the test model has no aerial perspective' };
+      const canvas = document.createElement('canvas');
+      const gl = canvas.getContext('webgl2');
+      const sky = new pkg.SkyRenderer(gl);
+      sky.setModel(model);
+      return {
+        out: viewpoints.map(([h, sun], i) => {
+          const gpu = sky.probeAerial(h, sun, lists[i]);
+          const volume = model.aerialVolume(h, sun);
+          const map = model.skyMap(h, sun);
+          const cpu = [];
+          const edge = [];
+          const r = model.info.bottom_radius_m + volume.altitude_m;
+          for (let k = 0; k < lists[i].length; k += 3) {
+            const [az, el, d] = [lists[i][k], lists[i][k + 1], lists[i][k + 2]];
+            const ap = volume.aerialPerspective(map, az, el, d);
+            cpu.push(...ap.inscatter, ...ap.transmittance);
+            const [D] = pkg.viewRayLength_m(model.info.bottom_radius_m, model.info.top_radius_m, r, Math.sin(el));
+            edge.push(d > 0 && Math.abs(d - D) <= 1e-3 + 1e-5 * D);
+          }
+          return { gpu: [Array.from(gpu.inscatter), Array.from(gpu.transmittance)], cpu, edge };
+        }),
+      };
+    }, [viewpoints, viewpoints.map((_, i) => segments(17 + i, 240))]);
+    if (result.skip) {
+      console.log(`# skipped: ${result.skip}`);
+      return;
+    }
+    let worst = 0;
+    let skipped = 0;
+    const failures = [];
+    result.out.forEach(({ gpu, cpu, edge }, v) => {
+      for (let i = 0; i < cpu.length / 6; i++) {
+        // At d = D (the ray's end, e.g. d = 0 looking down from the ground) the whole-ray rule
+        // switches to the sky's radiance: ray lengths in f32 and f64 decide it differently there.
+        if (edge[i]) {
+          skipped++;
+          continue;
+        }
+        for (let c = 0; c < 6; c++) {
+          const got = c < 3 ? gpu[0][3 * i + c] : gpu[1][3 * i + c - 3];
+          const want = cpu[6 * i + c];
+          const err = Math.abs(got - want) / (Math.abs(want) + 1e-6);
+          worst = Math.max(worst, err);
+          if (!(err <= 2e-4)) failures.push(`viewpoint ${v} segment ${i} value ${c}: GPU ${got}, CPU ${want}`);
+        }
+      }
+    });
+    console.log(`# GPU aerial perspective vs CPU: worst |diff| / (|expected| + 1e-6) = ${worst.toExponential(2)} (${skipped} segments ending within 1 mm of their ray's end left out)`);
+    assert.ok(skipped <= 2, `${skipped} of 1200 segments left out`);
+    assert.deepEqual(failures.slice(0, 20), [], `${failures.length} values out of tolerance`);
+  } finally {
+    await context.close();
+    if (!server) await srv.close();
+    if (!browser) await br.close();
   }
 });

@@ -5,7 +5,8 @@
 // cannot serve (e.g. a CLI without the `view` subcommand yet), a tiny Node static server
 // that mimics it (web/ assets, the skysvd-web package under /skysvd-web/, /model.skysvd) is
 // used instead, with a warning.
-// Setting $SKYSVD_BIN makes the real binary mandatory.
+// Setting $SKYSVD_BIN makes the real binary mandatory; $SKYSVD_SERVER=node always uses the
+// stand-in (the package's modules as they are in the tree, whatever a binary embeds).
 //
 // Model: $SKYSVD_TEST_MODEL, else a synthetic fixture (packages/skysvd-web/test/fixture.mjs)
 // in a temp dir.
@@ -140,6 +141,10 @@ function startBinary(bin, model, timeoutMs = 30000) {
 export async function startServer() {
   const model = modelPath();
   const explicit = process.env.SKYSVD_BIN;
+  if (process.env.SKYSVD_SERVER === 'node') {
+    if (explicit) throw new Error('SKYSVD_SERVER=node and SKYSVD_BIN contradict each other');
+    return startNodeServer(model);
+  }
   const bin = explicit ? resolve(explicit) : join(REPO, 'target/release/skysvd');
   if (explicit) return startBinary(bin, model);
   if (existsSync(bin)) {

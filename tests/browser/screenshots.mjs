@@ -8,7 +8,7 @@
 //   viewer-7000m-sun20.png — after a click on the "7000 m / sun 20°" preset;
 //   viewer-2000m-sun5.png  — after a click on the "2000 m / sun 5°" preset;
 //   viewer-split.png       — the 7000 m preset with Renderer = split screen (SVD | ray-marched).
-// Everything else is the page's default (auto exposure, terrain texture on, panel shown).
+// Everything else is the page's default (auto exposure, terrain on, panel shown).
 
 import { mkdirSync } from 'node:fs';
 import { join, resolve } from 'node:path';

@@ -188,3 +188,58 @@ test('SkySVD in three.js draws the SkyRenderer\'s picture for the same camera; a
     await context.close();
   }
 });
+
+test('SkySVD.fog: a black wall 20 km away shows the in-scatter of the CPU runtime; without the fog it stays black', async () => {
+  const { page, context, errors } = await example('altitude_m=2000&sun_elevation_deg=10&sun_azimuth_deg=135');
+  try {
+    const r = await page.evaluate(async ([w, h]) => {
+      const THREE = await import('three');
+      const { loadModel } = await import('skysvd-web');
+      const { SkySVD, installToneCurve } = await import('skysvd-web/three');
+      const model = loadModel(await (await fetch('/model.skysvd')).arrayBuffer());
+      if (!model.info.aerial) return { skip: 'the test model has no aerial perspective' };
+      const canvas = document.createElement('canvas');
+      canvas.width = w;
+      canvas.height = h;
+      const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+      installToneCurve(renderer);
+      const view = { altitude_m: 2000, sun_elevation_deg: 10, sun_azimuth_deg: 135 };
+      const sky = new SkySVD(model, { renderer }).update(view);
+      renderer.toneMappingExposure = sky.autoExposure();
+      // Camera at the origin looking north (three's -Z), 3 deg down; a wall 20 km north.
+      const camera = new THREE.PerspectiveCamera(20, w / h, 1, 1e6);
+      camera.rotation.x = -3 * Math.PI / 180;
+      const wall = new THREE.Mesh(new THREE.PlaneGeometry(40000, 40000), new THREE.MeshBasicMaterial({ color: 0x000000 }));
+      wall.position.set(0, 0, -20000);
+      const scene = new THREE.Scene();
+      scene.add(sky, wall);
+      const centre = () => {
+        renderer.render(scene, camera);
+        const gl = renderer.getContext();
+        const px = new Uint8Array(4);
+        gl.readPixels(w / 2, h / 2, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+        return Array.from(px.slice(0, 3));
+      };
+      const bare = centre();
+      sky.fog(wall.material);
+      const fogged = centre();
+      // The CPU runtime at the centre pixel's ray: bearing 0 (relative azimuth -135 deg), -3 deg,
+      // the wall's distance along it.
+      const d = 20000 / Math.cos(3 * Math.PI / 180);
+      const ap = model.aerialPerspective(view.altitude_m, view.sun_elevation_deg, -135, -3, d);
+      const x = ap.inscatter.map((v) => renderer.toneMappingExposure * v);
+      const enc = (c) => 255 * (c <= 0.0031308 ? 12.92 * c : 1.055 * Math.pow(c, 1 / 2.4) - 0.055);
+      return { bare, fogged, want: x.map((v) => enc(1 - Math.exp(-v))) };
+    }, [W, H]);
+    if (r.skip) {
+      console.log(`# skipped: ${r.skip}`);
+      return;
+    }
+    console.log(`# wall: bare ${r.bare}, fogged ${r.fogged}, CPU in-scatter ${r.want.map((v) => v.toFixed(1))}`);
+    assert.deepEqual(r.bare, [0, 0, 0]);
+    for (let c = 0; c < 3; c++) assert.ok(Math.abs(r.fogged[c] - r.want[c]) <= 2, `channel ${c}: ${r.fogged} vs ${r.want}`);
+    assert.deepEqual(errors, []);
+  } finally {
+    await context.close();
+  }
+});

@@ -57,6 +57,11 @@ const ASSETS: &[Asset] = &[
         body: include_str!("../../../packages/skysvd-web/src/model.js"),
     },
     Asset {
+        path: "skysvd-web/src/aerial.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/aerial.js"),
+    },
+    Asset {
         path: "skysvd-web/src/axes.js",
         mime: "text/javascript; charset=utf-8",
         body: include_str!("../../../packages/skysvd-web/src/axes.js"),

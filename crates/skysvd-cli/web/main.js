@@ -1,6 +1,6 @@
 // main.js — the skysvd viewer: state, controls, render loop, test API (window.skysvd).
 // The model, its sky and the display rules come from the skysvd-web package (served at
-// /skysvd-web/); viewer.js adds the comparison renderer and the ground texture.
+// /skysvd-web/); viewer.js adds the terrain, the comparison renderer and the benchmark floor.
 import { loadModel, shaders } from './skysvd-web/src/index.js';
 import { ViewerRenderer } from './viewer.js';
 
@@ -32,7 +32,9 @@ const state = {
   exposure_mode: 'auto', // 'auto' | 'manual'
   exposure_ev: 13,       // EV100 (manual)
   mode: 'svd',           // 'svd' | 'raymarch' | 'split'
-  terrain: true,
+  terrain: true,         // false: the SVD sky only (the model's own flat ground below the horizon)
+  aerial: 'vertex',      // the terrain's aerial perspective, looked up per 'vertex' | 'pixel', or 'off'
+  albedo: 'cover',       // the terrain's albedo: 'cover' (meadow, forest, rock, snow) or linear [r, g, b]
   split: 0.5,
   animate_day: false,
   animate_climb: false,
@@ -93,6 +95,15 @@ function applyState(p) {
     } else if (k === 'mode') {
       if (!['svd', 'raymarch', 'split'].includes(v)) throw new Error(`mode must be svd, raymarch or split`);
       state.mode = v;
+    } else if (k === 'albedo') {
+      const grey = typeof v === 'number' ? [v, v, v] : v;
+      if (!(grey === 'cover' || (Array.isArray(grey) && grey.length === 3 && grey.every((x) => typeof x === 'number' && x >= 0 && x <= 1)))) {
+        throw new Error(`albedo must be 'cover', a number or [r, g, b] in 0..1`);
+      }
+      state.albedo = grey;
+    } else if (k === 'aerial') {
+      if (!['vertex', 'pixel', 'off'].includes(v)) throw new Error(`aerial must be vertex, pixel or off`);
+      state.aerial = v;
     } else if (k === 'terrain' || k === 'animate_day' || k === 'animate_climb') {
       state[k] = !!v;
     } else if (k in RANGES) {
@@ -123,6 +134,10 @@ function syncControls() {
   $('exposure-ev-out').textContent = state.exposure_ev.toFixed(1);
   $('mode').value = state.mode;
   $('terrain').checked = state.terrain;
+  $('aerial').value = state.aerial;
+  $('aerial').disabled = !state.terrain;
+  $('albedo').value = state.albedo === 'cover' ? 'cover' : 'grey';
+  $('albedo').disabled = !state.terrain;
   $('anim-day').checked = state.animate_day;
   $('anim-climb').checked = state.animate_climb;
 }
@@ -137,12 +152,19 @@ function bindControls() {
   $('exposure-mode').addEventListener('change', (e) => applyState({ exposure_mode: e.target.value }));
   $('mode').addEventListener('change', (e) => applyState({ mode: e.target.value }));
   $('terrain').addEventListener('change', (e) => applyState({ terrain: e.target.checked }));
+  $('aerial').addEventListener('change', (e) => applyState({ aerial: e.target.value }));
+  $('albedo').addEventListener('change', (e) => applyState({ albedo: e.target.value === 'cover' ? 'cover' : 0.1 }));
   $('anim-day').addEventListener('change', (e) => applyState({ animate_day: e.target.checked }));
   $('anim-climb').addEventListener('change', (e) => applyState({ animate_climb: e.target.checked }));
-  const preset = (h, el) => applyState({
-    altitude_m: h, sun_elevation_deg: el, yaw_deg: state.sun_azimuth_deg, pitch_deg: -3, fov_deg: 60,
-    animate_day: false, animate_climb: false,
-  });
+  // The cockpit views: toward the sun, from 30 km before the terrain's centre (so the
+  // mountains lie ahead, as in docs/rendering.md's terrain views).
+  const preset = (h, el) => {
+    const yaw = state.sun_azimuth_deg * Math.PI / 180;
+    applyState({
+      altitude_m: h, sun_elevation_deg: el, yaw_deg: state.sun_azimuth_deg, pitch_deg: -3, fov_deg: 60,
+      cam_x: -30000 * Math.sin(yaw), cam_y: -30000 * Math.cos(yaw), animate_day: false, animate_climb: false,
+    });
+  };
   $('preset-7000').addEventListener('click', () => preset(7000, 20));
   $('preset-2000').addEventListener('click', () => preset(2000, 5));
   $('model-file').addEventListener('change', async (e) => {
@@ -255,6 +277,9 @@ function updateReadout() {
     ? `EV100 ${state.exposure_ev.toFixed(1)}`
     : `auto, L98 ${(683 * (lastExposure.key || 0)).toPrecision(3)} cd/m²`;
   $('ro-frame').textContent = frameMs == null ? '…' : `${frameMs.toFixed(2)} ms (${frameSource})`;
+  $('ro-terrain').textContent = !state.terrain || state.mode === 'raymarch' ? 'off (SVD sky only)'
+    : model && !model.info.aerial ? 'unfogged: this model has no aerial perspective'
+      : `aerial perspective ${state.aerial}`;
 }
 
 let frameRequested = false;
@@ -320,7 +345,8 @@ function loadBytes(buffer, name) {
 
 /**
  * The state given in the page's URL: ?altitude_m=…&sun_elevation_deg=…&sun_azimuth_deg=…&yaw_deg=…
- * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&size=WxH (canvas pixels);
+ * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&aerial=vertex|pixel|off
+ * &albedo=cover|A|R,G,B&size=WxH (canvas pixels);
  * sky=exact draws every pixel with the exact lookup instead of the display map (start()).
  */
 function urlState() {
@@ -333,7 +359,8 @@ function urlState() {
       forcedSize = [Math.max(1, +m[1]), Math.max(1, +m[2])];
     } else if (k === 'exposure') out.exposure = v === 'auto' ? 'auto' : Number(v);
     else if (k === 'terrain' || k === 'animate_day' || k === 'animate_climb') out[k] = !['0', 'false', 'no'].includes(v);
-    else if (k === 'mode' || k === 'exposure_mode') out[k] = v;
+    else if (k === 'mode' || k === 'exposure_mode' || k === 'aerial') out[k] = v;
+    else if (k === 'albedo') out[k] = v === 'cover' ? v : v.split(',').map(Number).concat(v.includes(',') ? [] : [Number(v), Number(v)]);
     else out[k] = Number(v);
   }
   return out;
@@ -396,13 +423,16 @@ function meanRegion(px, w, h) {
 window.skysvd = {
   ready,
   shaders,
-  get state() { return { ...state }; },
+  get state() { return { ...state, albedo: Array.isArray(state.albedo) ? [...state.albedo] : state.albedo }; },
   get error() { return error; },
   get model() {
     return model && { terms: model.info.terms, bytes: model.info.bytes, header: model.info.header, altitudes: model.info.altitude.count, sun_elevations: model.info.sun_elevation.count, sky_map: [model.info.sky_map.cols, model.info.sky_map.rows] };
   },
   get info() {
-    return renderer && { target_format: renderer.targetFormat.name, sky_path: renderer.sky.path, timer_query: !!renderer.timerExt, canvas: [canvas.width, canvas.height], exposure: { ...lastExposure }, frame_ms: frameMs };
+    return renderer && {
+      target_format: renderer.targetFormat.name, sky_path: renderer.sky.path, timer_query: !!renderer.timerExt, canvas: [canvas.width, canvas.height],
+      exposure: { ...lastExposure }, frame_ms: frameMs, aerial: !!(model && model.info.aerial), terrain_nodes: renderer.terrain ? renderer.terrain.nodes : 0,
+    };
   },
   setState(p) { applyState(p); return { ...state }; },
   /** Render synchronously (auto exposure snaps to its target). */
@@ -427,6 +457,15 @@ window.skysvd = {
     if (!drawFrame(0, true)) return null;
     return { width: canvas.width, height: canvas.height, data: Array.from(renderer.readPixels()) };
   },
+  /**
+   * Render, then the distance (m) from the eye to the terrain per pixel, rows top to bottom (0
+   * where the sky shows): {width, height, data}.
+   */
+  readTerrainDistance() {
+    const f = drawFrame(0, true);
+    if (!f) return null;
+    return { width: f.width, height: f.height, data: Array.from(renderer.readTerrainDistance(f)) };
+  },
   /** Fix the drawing-buffer size (null: follow the layout and devicePixelRatio). */
   setCanvasSize(w, h) {
     forcedSize = w ? [Math.max(1, w | 0), Math.max(1, h | 0)] : null;
@@ -438,10 +477,12 @@ window.skysvd = {
   },
   horizonDeg() { return model.skyMap(state.altitude_m, state.sun_elevation_deg).horizon_deg; },
   /**
-   * Frame-time benchmark. modes: list of 'svd' | 'static' | 'raymarch', interleaved frame by
-   * frame (so load drift on a shared machine hits all alike); each frame is synchronised by
-   * a 1-pixel readPixels. 'svd' includes the per-frame CPU work (s_k / row_scale / sun
-   * interpolation at a moving sun, the auto-exposure key) and both passes.
+   * Frame-time benchmark. modes: list of BENCH_MODES keys, interleaved frame by frame (so load
+   * drift on a shared machine hits all alike); each frame is synchronised by a 1-pixel
+   * readPixels. 'svd' (the sky alone) and the 'terrain*' modes (the sky and the terrain with
+   * the aerial perspective per vertex, per pixel or none) include the per-frame CPU
+   * work at a sun that moves every frame (s_k / row_scale / sun interpolation, the
+   * auto-exposure key, the aerial volume and its upload, the terrain's light table) and every pass.
    * opts: {cpu: false} to leave the CPU work and pass 1 out (the sky pass alone), for a breakdown;
    * {path: 'exact' | 'display-map'} to time that sky path (default the page's).
    */
@@ -458,21 +499,35 @@ window.skysvd = {
   },
 };
 
+/** What each bench() mode draws: the viewer's mode and its terrain settings. */
+const BENCH_MODES = {
+  svd: { mode: 'svd', terrain: false },
+  terrain: { mode: 'svd', terrain: true, aerial: 'vertex' },
+  'terrain-pixel': { mode: 'svd', terrain: true, aerial: 'pixel' },
+  'terrain-off': { mode: 'svd', terrain: true, aerial: 'off' },
+  static: { mode: 'static', terrain: false },
+  raymarch: { mode: 'raymarch', terrain: false },
+};
+
 function benchFrames(modes, frames, warmup, cpu) {
   // Frame loop of bench() (same page state), timings per mode.
+  const unknown = modes.filter((m) => !(m in BENCH_MODES));
+  if (unknown.length) throw new Error(`unknown bench mode ${JSON.stringify(unknown[0])} (${Object.keys(BENCH_MODES).join(', ')})`);
   resizeCanvas();
   if (modes.includes('raymarch')) renderer.ensureRaymarch();
+  if (modes.some((m) => BENCH_MODES[m].terrain)) renderer.ensureTerrain();
   const base = state.sun_elevation_deg;
   const times = Object.fromEntries(modes.map((m) => [m, []]));
   let f = frameParams(0, true);
+  let step = 0;
   for (let i = 0; i < warmup + frames; i++) {
     for (const mode of modes) {
       const t0 = performance.now();
-      if (mode === 'svd' && cpu) {
-        state.sun_elevation_deg = base + 0.001 * (i % 10);
+      if (BENCH_MODES[mode].mode === 'svd' && cpu) {
+        state.sun_elevation_deg = base + 0.001 * (step++ % 10);
         f = frameParams(0, false);
       }
-      renderer.render({ ...f, mode, timing: false });
+      renderer.render({ ...f, ...BENCH_MODES[mode], timing: false });
       renderer.sync();
       const dt = performance.now() - t0;
       if (i >= warmup) times[mode].push(dt);

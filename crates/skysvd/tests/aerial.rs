@@ -83,15 +83,13 @@ fn the_volume_reproduces_the_table_at_its_nodes() {
                             continue;
                         }
                         let (f, _) = v.segment(dirs.azimuth_rad(i), el, d);
-                        for c in 0..3 {
-                            let want = ap.fraction[row * x.columns()
-                                + ((j * x.azimuth_count + i) * x.stored_nodes() + q - 1) * 3
-                                + c];
-                            let e = (f[c] - want).abs();
+                        let at = row * x.columns()
+                            + ((j * x.azimuth_count + i) * x.stored_nodes() + q - 1) * 3;
+                        for (c, (got, want)) in f.iter().zip(&ap.fraction[at..at + 3]).enumerate() {
+                            let e = (got - want).abs();
                             assert!(
                                 e < 2e-3,
-                                "h {h} sun {si} row {j} col {i} node {q} ch {c}: {} vs {want}",
-                                f[c]
+                                "h {h} sun {si} row {j} col {i} node {q} ch {c}: {got} vs {want}"
                             );
                             worst = worst.max(e);
                         }

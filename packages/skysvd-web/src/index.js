@@ -15,3 +15,4 @@ export {
 export { sh9Irradiance, sh9Basis } from './lighting.js';
 export { SkyRenderer, RendererError } from './renderer.js';
 export * as shaders from './shaders.generated.js';
+export { rotateSh9AboutUp, viewRayLength_m, DISTANCE_MAPPING, MAX_OPTICAL_DEPTH } from './aerial.js';

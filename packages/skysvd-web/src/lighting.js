@@ -28,19 +28,26 @@ export function sh9Basis([x, y, z]) {
 const SH_BAND = [Math.PI, (2 * Math.PI) / 3, (2 * Math.PI) / 3, (2 * Math.PI) / 3, Math.PI / 4, Math.PI / 4, Math.PI / 4, Math.PI / 4, Math.PI / 4];
 
 /**
- * Irradiance (W m^-2) on a surface of unit normal n from radiance SH coefficients:
- * E(n) = sum A_l L_lm Y_lm(n), A0 = pi, A1 = 2 pi / 3, A2 = pi / 4 (Ramamoorthi & Hanrahan), >= 0.
+ * Irradiance (W m^-2) on a surface of normal n (any length: it is normalised; zero or
+ * non-finite gives zeros) from radiance SH coefficients: E(n) = sum A_l L_lm Y_lm(n), A0 = pi,
+ * A1 = 2 pi / 3, A2 = pi / 4 (Ramamoorthi & Hanrahan), >= 0 (lighting.rs `sh9_irradiance`).
  */
 export function sh9Irradiance(coefficients, normal) {
-  const y = sh9Basis(normal);
+  const n = unit(normal);
+  if (!n) return [0, 0, 0];
+  const y = sh9Basis(n);
   const e = [0, 0, 0];
   for (let k = 0; k < 9; k++) for (let c = 0; c < 3; c++) e[c] += SH_BAND[k] * coefficients[k][c] * y[k];
   return e.map((v) => Math.max(v, 0));
 }
 
+/** n / |n|, scaled by its largest component first (no finite normal overflows); null for a zero or non-finite normal (lighting.rs `unit`). */
 function unit(n) {
-  const len = Math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  return Number.isFinite(len) && len > 0 ? n.map((v) => v / len) : null;
+  const m = Math.max(Math.abs(n[0]), Math.abs(n[1]), Math.abs(n[2]));
+  if (!(Number.isFinite(m) && m > 0)) return null;
+  const v = n.map((x) => x / m);
+  const len = Math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  return v.map((x) => x / len);
 }
 
 /**

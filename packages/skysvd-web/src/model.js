@@ -9,11 +9,14 @@
 //   ...     data blocks at the offsets the header lists
 //   n-4..n  u32 CRC-32 (IEEE, as zlib) of bytes [0, n-4)
 //
+// The optional aerial perspective (header "aerial", blocks aerial_*) is read by aerial.js.
+//
 // Public angles are degrees (the names say so); inside, radians as in the Rust runtime.
 
 import { Axes, cell } from './axes.js';
 import { displayCode, exposureFromEv100, skyPercentile, EXPOSURE_PERCENTILE } from './display.js';
 import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
+import { readAerial, SurfaceLight } from './aerial.js';
 
 export const MAGIC = 'SKYSVDMD';
 export const FORMAT_VERSION = 1;
@@ -323,6 +326,40 @@ const TRANSFORMS = ['linear', 'log', 'gamma'];
 const TRANSFORM_CODE = { linear: 0, log: 1, gamma: 2 };
 const PRECISIONS = ['f16', 'f32', 'q8'];
 
+/**
+ * model.rs `read_factors`: the factors of one SVD, `${prefix}s` [rows..., terms] and
+ * `${prefix}t` [terms, columns...], as Float32Arrays s [row][term] and t [term][column]. A q8
+ * model stores its first Q8_LEAD_TERMS terms as floats and the rest as 8-bit codes
+ * (`${prefix}s_q8`, `${prefix}t_q8`) with per-term (offset, step) pairs (`${prefix}q8_codes`):
+ * value = offset + step * code, in f32 as Rust's Quantiser::value.
+ */
+function readFactors(c, block, prefix, precision, terms, rowShape, columnShape) {
+  const lead = precision === 'q8' ? Math.min(terms, Q8_LEAD_TERMS) : terms;
+  const rows = rowShape.reduce((a, b) => a * b, 1);
+  const cols = columnShape.reduce((a, b) => a * b, 1);
+  const s = block(`${prefix}s`, [...rowShape, lead]);
+  const t = block(`${prefix}t`, [lead, ...columnShape]);
+  if (lead === terms) return { s, t };
+  const q = terms - lead;
+  const params = c.f32Block(`${prefix}q8_codes`, [q, 4]);
+  const sCodes = c.u8Block(`${prefix}s_q8`, [...rowShape, q]);
+  const sFull = new Float32Array(rows * terms);
+  for (let r = 0; r < rows; r++) {
+    for (let k = 0; k < lead; k++) sFull[r * terms + k] = s[r * lead + k];
+    for (let k = 0; k < q; k++) sFull[r * terms + lead + k] = Math.fround(params[4 * k] + Math.fround(params[4 * k + 1] * sCodes[r * q + k]));
+  }
+  const tCodes = c.u8Block(`${prefix}t_q8`, [q, ...columnShape]);
+  const tFull = new Float32Array(terms * cols);
+  tFull.set(t);
+  for (let k = 0; k < q; k++) {
+    const offset = params[4 * k + 2];
+    const step = params[4 * k + 3];
+    const base = (lead + k) * cols;
+    for (let j = 0; j < cols; j++) tFull[base + j] = Math.fround(offset + Math.fround(step * tCodes[k * cols + j]));
+  }
+  return { s: sFull, t: tFull };
+}
+
 /** Reads every rule of model.rs `from_container`; returns the fields of a SkyModel. */
 function readModel(bytes) {
   const c = new Container(bytes);
@@ -377,33 +414,8 @@ function readModel(bytes) {
     if (rowScale[i] < 0) throw new ModelError(`row_scale holds negative values (element ${i})`);
   }
   const block = (name, shape) => (precision === 'f32' ? c.f32Block(name, shape) : c.f16Block(name, shape));
-  const lead = precision === 'q8' ? Math.min(terms, Q8_LEAD_TERMS) : terms;
-  const cols = ne * nz * 3;
-  const rows = na * ns;
-  let s = block('s', [na, ns, lead]);
-  let t = block('t', [lead, ne, nz, 3]);
-  if (lead < terms) {
-    // q8: value = offset + step * code per term, in f32 as Rust's Quantiser::value.
-    const q = terms - lead;
-    const params = c.f32Block('q8_codes', [q, 4]);
-    const sCodes = c.u8Block('s_q8', [na, ns, q]);
-    const sFull = new Float32Array(rows * terms);
-    for (let r = 0; r < rows; r++) {
-      for (let k = 0; k < lead; k++) sFull[r * terms + k] = s[r * lead + k];
-      for (let k = 0; k < q; k++) sFull[r * terms + lead + k] = Math.fround(params[4 * k] + Math.fround(params[4 * k + 1] * sCodes[r * q + k]));
-    }
-    const tCodes = c.u8Block('t_q8', [q, ne, nz, 3]);
-    const tFull = new Float32Array(terms * cols);
-    tFull.set(t);
-    for (let k = 0; k < q; k++) {
-      const offset = params[4 * k + 2];
-      const step = params[4 * k + 3];
-      const base = (lead + k) * cols;
-      for (let j = 0; j < cols; j++) tFull[base + j] = Math.fround(offset + Math.fround(step * tCodes[k * cols + j]));
-    }
-    s = sFull;
-    t = tFull;
-  }
+  const factors = (prefix, rowShape, columnShape, L) => readFactors(c, block, prefix, precision, L, rowShape, columnShape);
+  const { s, t } = factors('', [na, ns], [ne, nz, 3], terms);
   const columnScale = block('column_scale', [ne, nz, 3]);
   const sunTransmittance = block('sun_transmittance', [na, ns, 3]);
   checkReconstructionBound(terms, transform, s, t, rowScale, columnScale);
@@ -412,8 +424,9 @@ function readModel(bytes) {
     const v = sunTransmittance[i];
     if (!(v >= -0.05 && v <= 1.05)) throw new ModelError('sun_transmittance holds values outside -0.05..=1.05');
   }
+  const aerial = readAerial(c.header, axes, factors, block, (why) => new ModelError(why));
   return {
-    axes, top, terms, precision, transform, rowScale, s, t, columnScale, sunTransmittance,
+    axes, top, terms, precision, transform, rowScale, s, t, columnScale, sunTransmittance, aerial,
     toa, angularRadius_rad, limbU, header: c.header,
     atmosphere: { name: isObject(atmosphere) && typeof atmosphere.name === 'string' ? atmosphere.name : '', hash: hashText },
   };
@@ -529,6 +542,7 @@ export class SkyModel {
     this._m = m;
     this._axes = m.axes;
     this._cache = null;
+    this._aerialCache = null;
     const a = m.axes;
     /** Everything a renderer or a UI needs to know about the model. */
     this.info = Object.freeze({
@@ -543,6 +557,13 @@ export class SkyModel {
       bottom_radius_m: a.bottomRadius_m,
       top_radius_m: m.top,
       sun: Object.freeze({ angular_radius_rad: m.angularRadius_rad, limb_darkening_u: m.limbU, toa_irradiance_rgb: Object.freeze([...m.toa]) }),
+      /** The aerial perspective's grid and terms, or null when the file has none. */
+      aerial: m.aerial && Object.freeze({
+        azimuth_count: m.aerial.axes.azimuthCount,
+        elevation_count: m.aerial.axes.elevationCount,
+        distance_count: m.aerial.axes.distanceCount,
+        terms: m.aerial.terms,
+      }),
       header: m.header,
     });
   }
@@ -655,6 +676,51 @@ export class SkyModel {
   /** Exposure multiplier of an EV100 value: 683 / (1.2 * 2^EV100). */
   exposureFromEv100(ev100) {
     return exposureFromEv100(ev100);
+  }
+
+  /** The aerial perspective, or a ModelError saying the file has none. */
+  _aerial() {
+    if (!this._m.aerial) throw new ModelError('the model has no aerial perspective (bake without --no-aerial and compress again)');
+    return this._m.aerial;
+  }
+
+  /**
+   * One frame's aerial volume at a viewpoint (aerial.js AerialVolume: its segment() and
+   * aerialPerspective() take radians), or null when the model has none.
+   */
+  aerialVolume(altitude_m, sun_elevation_deg) {
+    const m = this._m;
+    if (!m.aerial) return null;
+    return m.aerial.volume(this._axes, this._axes.bottomRadius_m, m.top, altitude_m, sun_elevation_deg * DEG);
+  }
+
+  /**
+   * In-scatter (W m^-2 sr^-1) and transmittance of the first `distance_m` metres of one view
+   * ray (azimuth relative to the sun, elevation; degrees): {inscatter: RGB, transmittance: RGB},
+   * L_seen = L_surface * transmittance + inscatter. A distance of at least the ray's length
+   * gives the sky's radiance. Throws ModelError when the model has no aerial perspective.
+   */
+  aerialPerspective(altitude_m, sun_elevation_deg, view_azimuth_deg, view_elevation_deg, distance_m) {
+    this._aerial();
+    const c = this._aerialCache;
+    let volume;
+    if (c && Object.is(c.h, altitude_m) && Object.is(c.sun, sun_elevation_deg)) volume = c.volume;
+    else {
+      volume = this.aerialVolume(altitude_m, sun_elevation_deg);
+      this._aerialCache = { h: altitude_m, sun: sun_elevation_deg, volume };
+    }
+    return volume.aerialPerspective(this._map(altitude_m, sun_elevation_deg), view_azimuth_deg * DEG, view_elevation_deg * DEG, distance_m);
+  }
+
+  /**
+   * The light at a surface point of altitude `altitude_m` with the sun `sun_elevation_deg`
+   * above that point's horizon (aerial.js SurfaceLight): sun transmittance and irradiance, and
+   * the sky's SH from the model's per-row table, bilinear over the rows. Throws ModelError when
+   * the model has no aerial perspective (the table is part of it).
+   */
+  surfaceLight(altitude_m, sun_elevation_deg) {
+    const sh = this._aerial().skySh9SunFrame(this._axes, altitude_m, sun_elevation_deg * DEG);
+    return new SurfaceLight(this.sunTransmittance(altitude_m, sun_elevation_deg), this.sunIrradiance(altitude_m, sun_elevation_deg), sh);
   }
 
   /** What a GPU reconstruction needs: t_k, column scale, axes, transform (see renderer.js). */

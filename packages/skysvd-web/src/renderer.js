@@ -112,6 +112,8 @@ export class Program {
       case gl.FLOAT_VEC3: gl.uniform3fv(loc, value); break;
       case gl.FLOAT_VEC4: gl.uniform4fv(loc, value); break;
       case gl.INT: gl.uniform1i(loc, value); break;
+      case gl.UNSIGNED_INT: gl.uniform1ui(loc, value); break;
+      case gl.UNSIGNED_INT_VEC2: gl.uniform2uiv(loc, value); break;
       default:
         // samplers
         gl.activeTexture(gl.TEXTURE0 + value.unit);
@@ -147,6 +149,33 @@ function rgba(rgb) {
     out[4 * i + 2] = rgb[3 * i + 2];
   }
   return out;
+}
+
+/**
+ * The texels of skysvd_aerial.glsl for a viewpoint (model.aerialVolume: the runtime's
+ * reconstruction, on the CPU): {volume, fraction: RGBA [row][column][node] (texel x = column *
+ * nodes + node, y = row), fractionSize [w, h], depth: RGBA [row][node] (the optical depths,
+ * each row's view-ray length in m in alpha), depthSize, geometry: u_aerialGeometry [r,
+ * r^2 - bottom^2, top^2 - r^2]} (m, m^2; the differences formed exactly, not by subtracting
+ * squares).
+ */
+export function aerialTexels(model, altitude_m, sun_elevation_deg) {
+  const volume = model.aerialVolume(altitude_m, sun_elevation_deg);
+  const rows = volume.rowLength_m.length;
+  const nodes = volume.axes.distanceCount;
+  const depth = rgba(volume.opticalDepth);
+  for (let j = 0; j < rows; j++) for (let k = 0; k < nodes; k++) depth[4 * (j * nodes + k) + 3] = volume.rowLength_m[j];
+  const { bottom_radius_m: bottom, top_radius_m: top } = model.info;
+  const h = volume.altitude_m;
+  const r = bottom + h;
+  return {
+    volume,
+    fraction: rgba(volume.fraction),
+    fractionSize: [volume.axes.azimuthCount * nodes, rows],
+    depth,
+    depthSize: [nodes, rows],
+    geometry: [r, h * (2 * bottom + h), (top - r) * (top + r)],
+  };
 }
 
 /** The ways of drawing pass 2 (see the top of this file). */
@@ -205,6 +234,7 @@ export class SkyRenderer {
     this.vao = gl.createVertexArray();
     this.skyProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.SKY_FRAG, 'sky');
     this.probeProgram = null;
+    this.aerialProbeProgram = null;
     this.model = null;
     this.key = null;
     this.view = null;
@@ -284,6 +314,7 @@ export class SkyRenderer {
       columnScale: texture2D(gl, gl.RGBA32F, Z, E, gl.RGBA, gl.FLOAT, rgba(columnScale)),
       skyMap: this._targetTexture(Z, E, this.target),
       s: new Float32Array(layers),
+      aerial: model.info.aerial && this._aerialTextures(model.info.aerial, limits.size),
     };
     this.model = model;
     this.axes = axes;
@@ -301,6 +332,10 @@ export class SkyRenderer {
     gl.deleteTexture(this.gpu.columnScale);
     gl.deleteTexture(this.gpu.skyMap.texture);
     gl.deleteFramebuffer(this.gpu.skyMap.framebuffer);
+    if (this.gpu.aerial) {
+      gl.deleteTexture(this.gpu.aerial.fraction);
+      gl.deleteTexture(this.gpu.aerial.depth);
+    }
     this.gpu = null;
     this.model = null;
     this.key = null;
@@ -311,6 +346,7 @@ export class SkyRenderer {
     const gl = this.gl;
     gl.deleteProgram(this.skyProgram.program);
     if (this.probeProgram) gl.deleteProgram(this.probeProgram.program);
+    if (this.aerialProbeProgram) gl.deleteProgram(this.aerialProbeProgram.program);
     if (this.fast) {
       gl.deleteProgram(this.fast.displayMapProgram.program);
       gl.deleteProgram(this.fast.skyProgram.program);
@@ -325,6 +361,52 @@ export class SkyRenderer {
     this.gl.deleteTexture(this.displayMap.texture);
     this.gl.deleteFramebuffer(this.displayMap.framebuffer);
     this.displayMap = null;
+  }
+
+  /**
+   * The textures of skysvd_aerial.glsl for a model's aerial grid (RGBA32F, exact fetches):
+   * fraction (azimuth column x distance node) x elevation row, optical depth node x row.
+   */
+  _aerialTextures(grid, maxSize) {
+    const gl = this.gl;
+    const { azimuth_count: nz, elevation_count: ne, distance_count: nd } = grid;
+    if (nz * nd > maxSize || ne > maxSize) throw new RendererError(`aerial grid ${nz}x${nd} x ${ne} exceeds the GPU's texture size limit ${maxSize}`);
+    return {
+      fraction: texture2D(gl, gl.RGBA32F, nz * nd, ne, gl.RGBA, gl.FLOAT, null),
+      depth: texture2D(gl, gl.RGBA32F, nd, ne, gl.RGBA, gl.FLOAT, null),
+    };
+  }
+
+  /** The aerial volume of the viewpoint into the textures of skysvd_aerial.glsl (aerialTexels). */
+  _updateAerial(altitude_m, sun_elevation_deg) {
+    const gl = this.gl;
+    const a = this.gpu.aerial;
+    const t = aerialTexels(this.model, altitude_m, sun_elevation_deg);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    gl.bindTexture(gl.TEXTURE_2D, a.fraction);
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, t.fractionSize[0], t.fractionSize[1], gl.RGBA, gl.FLOAT, t.fraction);
+    gl.bindTexture(gl.TEXTURE_2D, a.depth);
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, t.depthSize[0], t.depthSize[1], gl.RGBA, gl.FLOAT, t.depth);
+    return { volume: t.volume, geometry: t.geometry };
+  }
+
+  /**
+   * The uniforms of skysvd_aerial.glsl at the current viewpoint (after update() or render()),
+   * samplers on texture units 2 and 3; null when the model has no aerial perspective. Use them
+   * with frameUniforms()'s u_skyMap, u_rowScale and u_horizon (the in-scatter is a fraction of
+   * the sky map's radiance).
+   */
+  aerialUniforms() {
+    if (!this.view) throw new RendererError('no viewpoint yet: call update() or render() first');
+    if (!this.gpu.aerial) return null;
+    // Once per viewpoint, on first use (a sky without surfaces to fog needs none).
+    if (!this.view.aerial) this.view.aerial = this._updateAerial(this.key.h, this.key.sun);
+    const gl = this.gl;
+    return {
+      u_aerialFraction: { texture: this.gpu.aerial.fraction, target: gl.TEXTURE_2D, unit: 2 },
+      u_aerialDepth: { texture: this.gpu.aerial.depth, target: gl.TEXTURE_2D, unit: 3 },
+      u_aerialGeometry: this.view.aerial.geometry,
+    };
   }
 
   /** The reconstructed sky-map texture (columns x rows; radiance / rowScale), after update(). */
@@ -383,6 +465,8 @@ export class SkyRenderer {
       sun_elevation_deg: c.sun_rad / DEG,
       rowScale: c.rowScale,
       horizon_rad: this.axes.horizon_rad(c.altitude_m),
+      /** The aerial perspective of this viewpoint ({volume, geometry}), made by aerialUniforms(); else null. */
+      aerial: null,
       /** The auto-exposure key of this map (CPU, the runtime's rule), computed once. */
       l98: () => (l98 === null ? (l98 = model.l98(altitude_m, sun_elevation_deg)) : l98),
     };
@@ -613,6 +697,53 @@ export class SkyRenderer {
     const rgb = new Float32Array(3 * n);
     for (let i = 0; i < n; i++) for (let c = 0; c < 3; c++) rgb[3 * i + c] = px[4 * i + c];
     return rgb;
+  }
+
+  /**
+   * The GPU aerial perspective (aerial_probe.frag.glsl) at segments [relative azimuth rad,
+   * elevation rad, distance m], a flat array of triples, at a viewpoint: {inscatter,
+   * transmittance}, Float32Arrays of [r, g, b] per segment. For tests and queries; needs
+   * RGBA32F render targets and a model with an aerial perspective.
+   */
+  probeAerial(altitude_m, sun_elevation_deg, segments) {
+    const gl = this.gl;
+    if (this.target.name !== 'RGBA32F') throw new RendererError('probeAerial needs RGBA32F render targets (EXT_color_buffer_float)');
+    const view = this.update(altitude_m, sun_elevation_deg);
+    const aerial = this.aerialUniforms();
+    if (!aerial) throw new RendererError('the model has no aerial perspective');
+    if (!this.aerialProbeProgram) this.aerialProbeProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.AERIAL_PROBE_FRAG, 'aerial probe');
+    const n = segments.length / 3;
+    const w = Math.min(n, 256);
+    const h = Math.ceil(n / w);
+    const input = new Float32Array(w * h * 4);
+    for (let i = 0; i < n; i++) input.set([segments[3 * i], segments[3 * i + 1], segments[3 * i + 2]], 4 * i);
+    const inputs = texture2D(gl, gl.RGBA32F, w, h, gl.RGBA, gl.FLOAT, input);
+    const out = this._targetTexture(w, h, this.target);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, out.framebuffer);
+    gl.viewport(0, 0, w, h);
+    gl.bindVertexArray(this.vao);
+    const program = this.aerialProbeProgram.use().setAll({
+      u_skyMap: { texture: this.gpu.skyMap.texture, target: gl.TEXTURE_2D, unit: 0 },
+      u_segments: { texture: inputs, target: gl.TEXTURE_2D, unit: 1 },
+      u_rowScale: view.rowScale,
+      u_horizon: view.horizon_rad,
+      ...aerial,
+    });
+    const read = (output) => {
+      program.set('u_output', output);
+      gl.drawArrays(gl.TRIANGLES, 0, 3);
+      const px = new Float32Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.FLOAT, px);
+      const rgb = new Float32Array(3 * n);
+      for (let i = 0; i < n; i++) for (let c = 0; c < 3; c++) rgb[3 * i + c] = px[4 * i + c];
+      return rgb;
+    };
+    const result = { inscatter: read(0), transmittance: read(1) };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.deleteTexture(inputs);
+    gl.deleteTexture(out.texture);
+    gl.deleteFramebuffer(out.framebuffer);
+    return result;
   }
 
   /**

@@ -8,6 +8,7 @@
 //   sky.sunLight(directionalLight);             // colour and intensity: the sun's irradiance
 //   probe.sh.copy(sky.ambientSH());              // a THREE.LightProbe: the sky's irradiance
 //   renderer.toneMappingExposure = sky.autoExposure();   // 1 / L98 for the whole scene
+//   sky.fog(mesh.material, { metresPerUnit: 1 });         // the mesh seen through the air
 //
 // The sky is a Mesh (unit box, BackSide, depthWrite false, frustumCulled false) drawn on the far
 // plane around the camera; its ShaderMaterial is the package's GLSL (shaders.generated.js:
@@ -36,9 +37,9 @@
 
 import * as THREE from 'three';
 import {
-  SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT,
+  SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT, SKYSVD_AERIAL,
 } from './shaders.generated.js';
-import { RendererError } from './renderer.js';
+import { RendererError, aerialTexels } from './renderer.js';
 
 const DEG = Math.PI / 180;
 
@@ -151,6 +152,41 @@ void main() {
 
 const UPDATE_KEYS = new Set(['altitude_m', 'sun_elevation_deg', 'sun_azimuth_deg']);
 
+// The aerial perspective a fogged material adds (SkySVD.fog): the world position of each
+// fragment, then surface T + L_in of skysvd_aerial.glsl over the segment from the camera
+// (three's cameraPosition) to it, after the material's lighting and before three's tone mapping
+// (the same linear radiance as the sky's).
+const FOG_VERTEX_DECLARE = 'varying vec3 vSkysvdWorld;\n';
+const FOG_VERTEX = `
+  {
+    vec4 skysvdLocal = vec4(transformed, 1.0);
+    #ifdef USE_INSTANCING
+      skysvdLocal = instanceMatrix * skysvdLocal;
+    #endif
+    vSkysvdWorld = (modelMatrix * skysvdLocal).xyz;
+  }
+`;
+const FOG_FRAGMENT_DECLARE = `varying vec3 vSkysvdWorld;
+uniform vec2 u_sunBearing;
+uniform float u_skysvdMetresPerUnit;
+${SKYSVD_COMMON}
+${SKYSVD_LOOKUP}
+${SKYSVD_AERIAL}
+`;
+const FOG_FRAGMENT = `
+  {
+    // three.js (x east, y up, z south) -> skysvd (x east, y north, z up), in metres.
+    vec3 skysvdD = (vSkysvdWorld - cameraPosition) * u_skysvdMetresPerUnit;
+    gl_FragColor.rgb = skysvd_aerial_apply(gl_FragColor.rgb, vec3(skysvdD.x, -skysvdD.z, skysvdD.y), u_sunBearing);
+  }
+`;
+
+/** `text` with `addition` after `anchor` (a line of a three.js shader), or a RendererError. */
+function insertAfter(text, anchor, addition, what) {
+  if (!text.includes(anchor)) throw new RendererError(`SkySVD.fog: the material's ${what} shader has no ${anchor} (a built-in three.js material is needed)`);
+  return text.replace(anchor, `${anchor}\n${addition}`);
+}
+
 function finite(name, v) {
   if (typeof v !== 'number' || !Number.isFinite(v)) throw new TypeError(`${name} must be a finite number, got ${v}`);
   return v;
@@ -227,6 +263,7 @@ export class SkySVD extends THREE.Mesh {
     /** Unit vector toward the sun's centre, three.js frame (for lights). */
     this.sunDirection = new THREE.Vector3(0, 1, 0);
     this._view = null;
+    this._aerial = null;
     this._map = null;
     this._l98 = null;
     this._sh = null;
@@ -286,6 +323,67 @@ export class SkySVD extends THREE.Mesh {
     this.material.uniforms.u_skyMap.value = target.texture;
   }
 
+  /**
+   * Makes a three.js material (a built-in one: MeshStandardMaterial, MeshLambertMaterial, ...)
+   * seen through the model's aerial perspective: after its lighting, each fragment's radiance
+   * L becomes L T + L_in for the segment from the camera to it (skysvd_aerial.glsl, the
+   * runtime's AerialVolume::aerial_perspective, the distance kept short of the ground), the
+   * camera at this sky's altitude. Light the material with sunLight() and ambientSH() (the same
+   * units). options: {metresPerUnit (default 1): the length of one world unit}. Installs an
+   * onBeforeCompile hook (replacing any other); returns the material. Needs a model with an
+   * aerial perspective.
+   */
+  fog(material, { metresPerUnit = 1 } = {}) {
+    if (!this.model.info.aerial) throw new RendererError('SkySVD.fog: the model has no aerial perspective (bake without --no-aerial and compress again)');
+    if (!material || !material.isMaterial) throw new TypeError('SkySVD.fog needs a THREE.Material');
+    if (!(metresPerUnit > 0 && Number.isFinite(metresPerUnit))) throw new TypeError(`metresPerUnit must be a positive length, got ${metresPerUnit}`);
+    const u = this._aerialUniforms();
+    const sky = this.material.uniforms;
+    material.onBeforeCompile = (shader) => {
+      Object.assign(shader.uniforms, {
+        u_skyMap: sky.u_skyMap,
+        u_rowScale: sky.u_rowScale,
+        u_horizon: sky.u_horizon,
+        u_sunBearing: sky.u_sunBearing,
+        ...u,
+        u_skysvdMetresPerUnit: { value: metresPerUnit },
+      });
+      shader.vertexShader = insertAfter(FOG_VERTEX_DECLARE + shader.vertexShader, '#include <project_vertex>', FOG_VERTEX, 'vertex');
+      shader.fragmentShader = insertAfter(FOG_FRAGMENT_DECLARE + shader.fragmentShader, '#include <opaque_fragment>', FOG_FRAGMENT, 'fragment');
+    };
+    material.customProgramCacheKey = () => 'skysvd-aerial-fog';
+    material.needsUpdate = true;
+    return material;
+  }
+
+  /**
+   * The uniforms of skysvd_aerial.glsl, made on first use and filled at each viewpoint:
+   * the fraction and optical-depth textures (RGBA32F, exact fetches) and the ray geometry.
+   */
+  _aerialUniforms() {
+    if (!this._aerial) {
+      const { azimuth_count: nz, elevation_count: ne, distance_count: nd } = this.model.info.aerial;
+      this._aerial = {
+        u_aerialFraction: { value: dataTexture(new Float32Array(nz * nd * ne * 4), nz * nd, ne) },
+        u_aerialDepth: { value: dataTexture(new Float32Array(nd * ne * 4), nd, ne) },
+        u_aerialGeometry: { value: new THREE.Vector3() },
+      };
+      if (this._view) this._updateAerial();
+    }
+    return this._aerial;
+  }
+
+  /** The aerial volume of the viewpoint into the fog's textures (renderer.js `aerialTexels`). */
+  _updateAerial() {
+    const a = this._aerial;
+    const t = aerialTexels(this.model, this._view.altitude_m, this._view.sun_elevation_deg);
+    a.u_aerialFraction.value.image.data.set(t.fraction);
+    a.u_aerialDepth.value.image.data.set(t.depth);
+    a.u_aerialFraction.value.needsUpdate = true;
+    a.u_aerialDepth.value.needsUpdate = true;
+    a.u_aerialGeometry.value.fromArray(t.geometry);
+  }
+
   /** The reconstructed sky map (a THREE.Texture, columns x rows, radiance / u_rowScale). */
   get skyMapTexture() {
     return this.material.uniforms.u_skyMap.value;
@@ -333,6 +431,7 @@ export class SkySVD extends THREE.Mesh {
         u.u_rowScale.value = c.rowScale;
         u.u_horizon.value = this._axes.horizon_rad(c.altitude_m);
       }
+      if (this._aerial) this._updateAerial();
       const sun = model.sunRadiance(next.altitude_m, next.sun_elevation_deg);
       if (this.sunDisc) u.u_sunRadiance.value.set(sun[0], sun[1], sun[2]);
       else u.u_sunRadiance.value.set(0, 0, 0);
@@ -429,6 +528,10 @@ export class SkySVD extends THREE.Mesh {
     this.geometry.dispose();
     this.material.dispose();
     if (this._texture) this._texture.dispose();
+    if (this._aerial) {
+      this._aerial.u_aerialFraction.value.dispose();
+      this._aerial.u_aerialDepth.value.dispose();
+    }
     if (this._gpu) {
       const g = this._gpu;
       g.termTexture.dispose();

@@ -81,12 +81,24 @@ test('every conformance record matches within the file\'s tolerances', { skip },
           for (let ch = 0; ch < 3; ch++) near(got[ch], f[1 + ch], `${where} channel ${ch}`);
           break;
         }
+        case 'aerial': {
+          const ap = model.aerialVolume(h, sunDeg).aerialPerspective(map, f[0], f[1], f[2]);
+          [...ap.inscatter, ...ap.transmittance].forEach((v, i) => near(v, f[3 + i], `${where} value ${i}`));
+          break;
+        }
+        case 'surface': {
+          const light = model.surfaceLight(f[0], f[1] * DEG);
+          const got = [...light.sun_transmittance, ...light.sun_irradiance, ...light.skyIrradiance([f[2], f[3], f[4]], c.sun_azimuth_rad)];
+          got.forEach((v, i) => near(v, f[5 + i], `${where} value ${i}`));
+          break;
+        }
         default:
           failures.push(`${where}: unknown record kind '${r.kind}'`);
       }
     }
   }
-  for (const kind of ['texel', 'radiance', 'sun', 'l98', 'display', 'irradiance', 'sh9']) {
+  const kinds = ['texel', 'radiance', 'sun', 'l98', 'display', 'irradiance', 'sh9', ...(model.info.aerial ? ['aerial', 'surface'] : [])];
+  for (const kind of kinds) {
     assert.ok(counts[kind] > 0, `the vectors hold no '${kind}' record`);
   }
   console.log(`# ${file.cases.length} cases, records ${JSON.stringify(counts)}, worst |diff| / (|expected| + absolute) ${worstRelative.toExponential(2)}`);

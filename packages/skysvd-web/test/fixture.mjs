@@ -11,7 +11,8 @@
 
 import { writeFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
-import { crc32, floatToHalf } from '../src/model.js';
+import { crc32, floatToHalf, loadModel } from '../src/model.js';
+import { AerialAxes, viewRayLength_m, applyMatrix, LINEAR_SRGB_TO_XYZ } from '../src/aerial.js';
 import { Axes } from '../src/axes.js';
 
 const DEG = Math.PI / 180;
@@ -25,8 +26,12 @@ function airmass(elDeg) {
   return 1 / (Math.sin(e * DEG) + 0.50572 * (e + 6.07995) ** -1.6364);
 }
 
-/** Analytic radiance (rgb, W m^-2 sr^-1) at altitude h (m), sun elevation, relative azimuth, view elevation (rad). */
-export function analyticSky(h, sunElDeg, relAz, el) {
+/**
+ * The analytic sky's radiance split in two (rgb, W m^-2 sr^-1) at altitude h (m), sun
+ * elevation (deg), relative azimuth, view elevation (rad): {inscatter, ground}, the light
+ * scattered along the ray and the ground's reflection seen through it (zero above the horizon).
+ */
+function analyticParts(h, sunElDeg, relAz, el) {
   const tauR0 = [0.046, 0.108, 0.265];
   const tauO0 = [0.0098, 0.0282, 0.0013];
   const fR = Math.exp(-h / 8000);
@@ -53,17 +58,26 @@ export function analyticSky(h, sunElDeg, relAz, el) {
       return TOA[c] * twilight * ts * (single + multi);
     });
   };
-  if (el >= delta) return sky(el);
+  if (el >= delta) return { inscatter: sky(el), ground: [0, 0, 0] };
   // ground: Lambertian (albedo 0.1) lit by the attenuated sun plus some skylight, seen through haze
   const Lh = sky(Math.max(delta, 0) + 0.002);
   const dist = Math.min(Math.max(h, 1) / Math.max(Math.sin(-el), 1e-4), Math.sqrt(2 * R_BOTTOM * Math.max(h, 1)) + 2000);
-  return [0, 1, 2].map((c) => {
+  const parts = { inscatter: [0, 0, 0], ground: [0, 0, 0] };
+  for (let c = 0; c < 3; c++) {
     const beta = (tauR0[c] + 0.02) / 8000;
     const tv = Math.exp(-beta * dist * Math.exp(-h / 16000));
     const ts = sunElDeg > 0 ? Math.exp(-tau[c] * ms) : 0;
     const lg = (0.1 / Math.PI) * (TOA[c] * ts * Math.max(Math.sin(es), 0) + 2.0 * Math.PI * Lh[c]);
-    return lg * tv + Lh[c] * (1 - tv);
-  });
+    parts.ground[c] = lg * tv;
+    parts.inscatter[c] = Lh[c] * (1 - tv);
+  }
+  return parts;
+}
+
+/** Analytic radiance (rgb, W m^-2 sr^-1) at altitude h (m), sun elevation, relative azimuth, view elevation (rad). */
+export function analyticSky(h, sunElDeg, relAz, el) {
+  const { inscatter, ground } = analyticParts(h, sunElDeg, relAz, el);
+  return inscatter.map((v, c) => v + ground[c]);
 }
 
 export function sunTransmittance(h, sunElDeg) {
@@ -118,8 +132,60 @@ function jacobiEigen(G, n) {
   return { vals, vecs: v };
 }
 
-/** Serialise a model. blocks: {row_scale, s, t, column_scale, sun_transmittance} as Float32Arrays. */
-export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash = '5eed5eed5eed5eed', planet, headerPadding = 0 }) {
+/**
+ * Truncated SVD of a rows x cols matrix M (Float64Array, row-major, already scaled) through its
+ * Gram matrix: s [row][term] and t [term][column] with M ~ s t, the singular values split
+ * evenly between them (sqrt(cols) normalisation, as the compressor).
+ */
+function truncatedSvd(M, rows, cols, terms) {
+  const G = new Float64Array(rows * rows);
+  for (let p = 0; p < rows; p++) {
+    for (let q = p; q < rows; q++) {
+      let acc = 0;
+      const op = p * cols, oq = q * cols;
+      for (let j = 0; j < cols; j++) acc += M[op + j] * M[oq + j];
+      G[p * rows + q] = G[q * rows + p] = acc;
+    }
+  }
+  const { vals, vecs } = jacobiEigen(G, rows);
+  const order = vals.map((v, i) => [v, i]).sort((x, y) => y[0] - x[0]).map((x) => x[1]);
+  const L = Math.min(terms, rows);
+  const sBlk = new Float32Array(rows * L);
+  const tBlk = new Float32Array(L * cols);
+  const norm = Math.sqrt(cols);
+  for (let k = 0; k < L; k++) {
+    const idx = order[k];
+    const sigma = Math.sqrt(Math.max(vals[idx], 0));
+    if (sigma === 0) continue;
+    for (let j = 0; j < cols; j++) {
+      let acc = 0;
+      for (let r = 0; r < rows; r++) acc += vecs[r * rows + idx] * M[r * cols + j];
+      tBlk[k * cols + j] = (acc / sigma) * norm;
+    }
+    for (let r = 0; r < rows; r++) sBlk[r * L + k] = (vecs[r * rows + idx] * sigma) / norm;
+  }
+  return { s: sBlk, t: tBlk, terms: L };
+}
+
+/** Divides each column of M (rows x cols) by its RMS (floored at 1e-30); returns the scales. */
+function scaleColumns(M, rows, cols) {
+  const scale = new Float32Array(cols);
+  for (let j = 0; j < cols; j++) {
+    let ss = 0;
+    for (let r = 0; r < rows; r++) ss += M[r * cols + j] ** 2;
+    scale[j] = Math.max(Math.sqrt(ss / rows), 1e-30);
+    for (let r = 0; r < rows; r++) M[r * cols + j] /= scale[j];
+  }
+  return scale;
+}
+
+/**
+ * Serialise a model. blocks: {row_scale, s, t, column_scale, sun_transmittance} as
+ * Float32Arrays; aerial (optional): {axes: {azimuth, elevation, distance}, terms, blocks:
+ * {aerial_s, aerial_t, aerial_column_scale, aerial_optical_depth, aerial_sky_sh}}, float
+ * blocks in the model's precision (docs/formats.md).
+ */
+export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash = '5eed5eed5eed5eed', planet, headerPadding = 0, aerial = null }) {
   const { A, S, E, Z } = axes;
   const L = terms;
   const specs = [
@@ -129,6 +195,18 @@ export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash =
     ['column_scale', precision, [E, Z, 3]],
     ['sun_transmittance', precision, [A, S, 3]],
   ];
+  if (aerial) {
+    const { elevation: ae, azimuth: az, distance: ad } = aerial.axes;
+    const columns = [ae, az, ad - 1, 3];
+    specs.push(
+      ['aerial_s', precision, [A, S, aerial.terms]],
+      ['aerial_t', precision, [aerial.terms, ...columns]],
+      ['aerial_column_scale', precision, columns],
+      ['aerial_optical_depth', precision, [A, ae, ad - 1, 3]],
+      ['aerial_sky_sh', precision, [A, S, 9, 3]],
+    );
+    blocks = { ...blocks, ...aerial.blocks };
+  }
   const header = {
     format: 'skysvd-model',
     version: 1,
@@ -145,6 +223,16 @@ export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash =
     transform: 'linear',
     blocks: {},
   };
+  if (aerial) {
+    header.aerial = {
+      azimuth_count: aerial.axes.azimuth,
+      elevation_count: aerial.axes.elevation,
+      distance_count: aerial.axes.distance,
+      distance_mapping: 'quadratic',
+      terms: aerial.terms,
+      float_terms: aerial.terms,
+    };
+  }
   // The offsets depend on the header length and vice versa: grow the header until it fits.
   let hb = 0;
   let headerText = '';
@@ -187,8 +275,96 @@ export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash =
   return out;
 }
 
-/** Build the analytic fixture and compress it. Returns the model file bytes. */
-export function makeFixtureModel({ A = 8, S = 32, E = 32, Z = 32, terms = 12, precision = 'f16', headerPadding = 0 } = {}) {
+const SCALE_HEIGHT_M = 8000;
+const BETA0 = [0.046, 0.108, 0.265].map((t) => (t + 0.02) / SCALE_HEIGHT_M);
+
+/**
+ * The analytic optical depth (rgb) of the first d metres of a view ray from altitude h (m) at
+ * elevation el (rad): an exponential atmosphere along a straight ray,
+ * τ_c = β_c e^(-h/H) (H / μ)(1 - e^(-d μ / H)), μ = sin el, β_c = (τ_R,c + 0.02) / H, H = 8 km,
+ * capped at 50.
+ */
+export function analyticOpticalDepth(h, el, d) {
+  const mu = Math.sin(el);
+  const x = (d * mu) / SCALE_HEIGHT_M;
+  const path = Math.abs(x) < 1e-9 ? d : (SCALE_HEIGHT_M / mu) * (1 - Math.exp(-x));
+  return BETA0.map((b) => Math.min(b * Math.exp(-h / SCALE_HEIGHT_M) * path, 50));
+}
+
+/**
+ * The analytic fraction (per CIE XYZ channel) of the sky's radiance that the first d metres of
+ * a view ray scatter toward the eye: the in-scatter in rgb, L_in,c(d) = s_c L_c (1 -
+ * e^(-τ_c(d))) / (1 - e^(-τ_c(D))) (D the ray's length, s_c the analytic sky's in-scatter share
+ * of the whole ray, 1 above the horizon), in XYZ over the whole ray's XYZ.
+ */
+export function analyticFraction(h, sunElDeg, relAz, el, d) {
+  return fractionOfParts(analyticParts(h, sunElDeg, relAz, el), h, el, d);
+}
+
+/** analyticFraction for a direction whose analytic radiance is split as `parts`. */
+function fractionOfParts({ inscatter, ground }, h, el, d) {
+  const [D] = viewRayLength_m(R_BOTTOM, R_TOP, R_BOTTOM + h, Math.sin(el));
+  const part = analyticOpticalDepth(h, el, Math.min(d, D));
+  const whole = analyticOpticalDepth(h, el, D);
+  const rgb = inscatter.map((v, c) => {
+    const w = 1 - Math.exp(-whole[c]);
+    return v * (w > 0 ? (1 - Math.exp(-part[c])) / w : 1);
+  });
+  const xyz = applyMatrix(LINEAR_SRGB_TO_XYZ, rgb);
+  const all = applyMatrix(LINEAR_SRGB_TO_XYZ, inscatter.map((v, c) => v + ground[c]));
+  return xyz.map((v, c) => (all[c] > 0 ? Math.min(Math.max(v / all[c], 0), 1) : 1));
+}
+
+/**
+ * The analytic aerial perspective on the fixture's grid (the rows of `grid`, directions of
+ * `aerialAxes`), at the nodes d_k = D (k / (n - 1))^2 of each ray, compressed by the same
+ * truncated SVD (column scaling only), with the sky SH of `skyModel` per row.
+ */
+function aerialFixture(grid, aerialAxes, terms, skyModel) {
+  const { azimuth: NZ, elevation: NE, distance: ND } = aerialAxes;
+  const ap = new AerialAxes({ azimuthCount: NZ, elevationCount: NE, distanceCount: ND });
+  const directions = ap.directions(grid);
+  const { altitudeCount: A, sunCount: S } = grid;
+  const rows = A * S;
+  const stored = ND - 1;
+  const cols = NE * NZ * stored * 3;
+  const M = new Float64Array(rows * cols);
+  const depth = new Float32Array(A * NE * stored * 3);
+  const sh = new Float32Array(rows * 27);
+  const length = (h, el) => viewRayLength_m(R_BOTTOM, R_TOP, R_BOTTOM + h, Math.sin(el))[0];
+  for (let a = 0; a < A; a++) {
+    const h = grid.altitude_m(a);
+    for (let e = 0; e < NE; e++) {
+      const el = directions.elevation_rad(e, h);
+      for (let k = 1; k < ND; k++) depth.set(analyticOpticalDepth(h, el, length(h, el) * ap.nodeFraction(k)), ((a * NE + e) * stored + k - 1) * 3);
+    }
+    for (let s = 0; s < S; s++) {
+      const se = grid.sun_rad(s) / DEG;
+      const r = a * S + s;
+      skyModel.skyMap(h, se).sh9(0).forEach((v, k) => sh.set(v, (r * 9 + k) * 3));
+      for (let e = 0; e < NE; e++) {
+        const el = directions.elevation_rad(e, h);
+        for (let z = 0; z < NZ; z++) {
+          const parts = analyticParts(h, se, directions.azimuth_rad(z), el);
+          for (let k = 1; k < ND; k++) M.set(fractionOfParts(parts, h, el, length(h, el) * ap.nodeFraction(k)), r * cols + ((e * NZ + z) * stored + k - 1) * 3);
+        }
+      }
+    }
+  }
+  const columnScale = scaleColumns(M, rows, cols);
+  const svd = truncatedSvd(M, rows, cols, terms);
+  return {
+    axes: aerialAxes,
+    terms: svd.terms,
+    blocks: { aerial_s: svd.s, aerial_t: svd.t, aerial_column_scale: columnScale, aerial_optical_depth: depth, aerial_sky_sh: sh },
+  };
+}
+
+/**
+ * Build the analytic fixture and compress it. Returns the model file bytes. aerial: the aerial
+ * perspective's grid and terms ({azimuth, elevation, distance, terms}), or null for none.
+ */
+export function makeFixtureModel({ A = 8, S = 32, E = 32, Z = 32, terms = 12, precision = 'f16', headerPadding = 0, aerial = { azimuth: 8, elevation: 16, distance: 8, terms: 8 } } = {}) {
   const axes = {
     A, S, E, Z,
     altitude: { count: A, min_m: 0, max_m: 20000, mapping: 'quadratic' },
@@ -230,48 +406,21 @@ export function makeFixtureModel({ A = 8, S = 32, E = 32, Z = 32, terms = 12, pr
     rowScale[r] = Math.max(Math.sqrt(ss / cols), 1e-30);
     for (let j = 0; j < cols; j++) M[r * cols + j] /= rowScale[r];
   }
-  const colScale = new Float32Array(cols);
-  for (let j = 0; j < cols; j++) {
-    let ss = 0;
-    for (let r = 0; r < rows; r++) ss += M[r * cols + j] ** 2;
-    colScale[j] = Math.max(Math.sqrt(ss / rows), 1e-30);
-    for (let r = 0; r < rows; r++) M[r * cols + j] /= colScale[j];
-  }
-  // truncated SVD through the Gram matrix
-  const G = new Float64Array(rows * rows);
-  for (let p = 0; p < rows; p++) {
-    for (let q = p; q < rows; q++) {
-      let acc = 0;
-      const op = p * cols, oq = q * cols;
-      for (let j = 0; j < cols; j++) acc += M[op + j] * M[oq + j];
-      G[p * rows + q] = G[q * rows + p] = acc;
-    }
-  }
-  const { vals, vecs } = jacobiEigen(G, rows);
-  const order = vals.map((v, i) => [v, i]).sort((x, y) => y[0] - x[0]).map((x) => x[1]);
-  const L = Math.min(terms, rows);
-  const sBlk = new Float32Array(rows * L);
-  const tBlk = new Float32Array(L * cols);
-  const norm = Math.sqrt(cols);
-  for (let k = 0; k < L; k++) {
-    const idx = order[k];
-    const sigma = Math.sqrt(Math.max(vals[idx], 0));
-    if (sigma === 0) continue;
-    for (let j = 0; j < cols; j++) {
-      let acc = 0;
-      for (let r = 0; r < rows; r++) acc += vecs[r * rows + idx] * M[r * cols + j];
-      tBlk[k * cols + j] = (acc / sigma) * norm;
-    }
-    for (let r = 0; r < rows; r++) sBlk[r * L + k] = (vecs[r * rows + idx] * sigma) / norm;
-  }
-  return writeModel({
+  const colScale = scaleColumns(M, rows, cols);
+  const { s: sBlk, t: tBlk, terms: L } = truncatedSvd(M, rows, cols, terms);
+  const model = {
     axes,
     terms: L,
     precision,
     headerPadding,
     sun: { angular_radius_rad: 0.004675, limb_darkening_u: 0.6, toa_irradiance_rgb: TOA },
     blocks: { row_scale: rowScale, s: sBlk, t: tBlk, column_scale: colScale, sun_transmittance: sunT },
-  });
+  };
+  if (!aerial) return writeModel(model);
+  // The per-row sky SH of the aerial blocks come from the model's own reconstruction.
+  const sky = loadModel(writeModel(model));
+  const { terms: aerialTerms, ...aerialAxes } = aerial;
+  return writeModel({ ...model, aerial: aerialFixture(grid, aerialAxes, aerialTerms, sky) });
 }
 
 // As a script with an output path (without one, e.g. when the test runner loads this file,

@@ -67,8 +67,9 @@ test('axis mappings invert (axes.rs mappings_invert)', () => {
 });
 
 test('the fixture reconstructs its analytic sky', () => {
-  const m = loadModel(makeFixtureModel());
+  const m = loadModel(makeFixtureModel({ aerial: null }));
   assert.equal(m.info.terms, 12);
+  assert.equal(m.info.aerial, null);
   const a = new Axes({ altitudeCount: 8, altitudeMin_m: 0, altitudeMax_m: 20000, sunCount: 32, sunMin_rad: -12 * DEG, sunMax_rad: 90 * DEG, azimuthCount: 32, elevationCount: 32, bottomRadius_m: 6360000 });
   const h = a.altitude_m(4);
   const sun = a.sun_rad(20) / DEG;
@@ -137,6 +138,22 @@ const VARIANTS = [
   ['sun below 1e-5 rad', () => patchHeader(small, (h) => { h.sun.angular_radius_rad = 5e-6; }), /below 1e-5 rad/],
   ['sun transmittance above 1.05', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.sun_transmittance.offset, floatToHalf(2), true); return withCrc(b); }, /sun_transmittance holds values outside/],
   ['radiance beyond 1e30', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setFloat32(headerOf(small).blocks.row_scale.offset, 1e35, true); return withCrc(b); }, /can reconstruct radiance up to/],
+  // The optional aerial perspective (aerial/model.rs `AerialModel::read`).
+  ['no aerial field (its blocks unknown, ignored)', () => patchHeader(small, (h) => { delete h.aerial; }), null],
+  ['aerial not an object', () => patchHeader(small, (h) => { h.aerial = 5; }), /aerial.azimuth_count must be a count in 0..=4096/],
+  ['aerial azimuth count 1', () => patchHeader(small, (h) => { h.aerial.azimuth_count = 1; }), /aerial azimuth count: 1 is outside 2..=256/],
+  ['aerial elevation count odd', () => patchHeader(small, (h) => { h.aerial.elevation_count = 15; }), /aerial elevation count: 15 must be even/],
+  ['aerial distance count 5000', () => patchHeader(small, (h) => { h.aerial.distance_count = 5000; }), /aerial.distance_count must be a count in 0..=4096/],
+  ['aerial distance mapping linear', () => patchHeader(small, (h) => { h.aerial.distance_mapping = 'linear'; }), /aerial.distance_mapping .*linear.* is not "quadratic"/],
+  ['aerial without terms', () => patchHeader(small, (h) => { delete h.aerial.terms; }), /aerial.terms must be a count/],
+  ['aerial with 0 terms', () => patchHeader(small, (h) => { h.aerial.terms = 0; }), /aerial.terms must be a count in 1..=4096/],
+  ['aerial_sky_sh missing', () => patchHeader(small, (h) => { delete h.blocks.aerial_sky_sh; }), /missing block 'aerial_sky_sh'/],
+  ['aerial_t of the wrong shape', () => patchHeader(small, (h) => { h.blocks.aerial_t.shape[1] = 4; }), /block 'aerial_t' has shape/],
+  ['aerial_s in u8', () => patchHeader(small, (h) => { h.blocks.aerial_s.dtype = 'u8'; }), /block 'aerial_s' has dtype 'u8', expected 'f16'/],
+  ['negative aerial column scale', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_column_scale.offset, floatToHalf(-1), true); return withCrc(b); }, /aerial_column_scale holds negative values/],
+  ['optical depth above 50', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_optical_depth.offset + 2, floatToHalf(60), true); return withCrc(b); }, /aerial_optical_depth holds values outside 0..=50/],
+  ['negative optical depth', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_optical_depth.offset, floatToHalf(-0.5), true); return withCrc(b); }, /aerial_optical_depth holds values outside/],
+  ['NaN in aerial_t', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_t.offset + 10, 0x7e00, true); return withCrc(b); }, /block 'aerial_t' holds non-finite values/],
 ];
 
 test('damaged and unusual files: accepted or rejected with a message naming the problem', () => {

@@ -16,7 +16,7 @@ test('the generated shader modules are up to date (node scripts/gen-shaders.mjs)
 });
 
 test('the package runs the GLSL of shaders/', () => {
-  for (const [name, file] of [['FULLSCREEN_VERT', 'fullscreen.vert'], ['RECONSTRUCT_FRAG', 'reconstruct.frag'], ['SKY_FRAG', 'sky.frag'], ['PROBE_FRAG', 'probe.frag']]) {
+  for (const [name, file] of [['FULLSCREEN_VERT', 'fullscreen.vert'], ['RECONSTRUCT_FRAG', 'reconstruct.frag'], ['SKY_FRAG', 'sky.frag'], ['PROBE_FRAG', 'probe.frag'], ['AERIAL_PROBE_FRAG', 'aerial_probe.frag']]) {
     assert.equal(SH[name], assemble(`${root}shaders/${file}.glsl`), name);
     assert.ok(SH[name].startsWith('#version 300 es\n'), name);
     assert.ok(!SH[name].includes('#include'), name);

@@ -135,3 +135,40 @@ test('installToneCurve: three.js gets skysvd\'s 1 - e^-x as CustomToneMapping', 
   assert.match(THREE.ShaderChunk.tonemapping_pars_fragment, /CustomToneMapping\( vec3 color \) \{ return vec3\( 1\.0 \) - exp\( - max\( toneMappingExposure \* color/);
   installToneCurve(renderer); // idempotent
 });
+
+test('SkySVD.fog: the aerial perspective hook on a built-in material (shaders, uniforms, textures)', () => {
+  const sky = new SkySVD(loadModel(makeFixtureModel({ A: 4, S: 12, E: 16, Z: 16, terms: 8 })));
+  sky.update({ altitude_m: 2000, sun_elevation_deg: 5, sun_azimuth_deg: 135 });
+  const material = new THREE.MeshStandardMaterial();
+  assert.equal(sky.fog(material, { metresPerUnit: 10 }), material);
+  const shader = {
+    uniforms: {},
+    vertexShader: THREE.ShaderLib.standard.vertexShader,
+    fragmentShader: THREE.ShaderLib.standard.fragmentShader,
+  };
+  material.onBeforeCompile(shader);
+  assert.match(shader.vertexShader, /#include <project_vertex>\n[\s\S]*vSkysvdWorld = /);
+  assert.match(shader.fragmentShader, /#include <opaque_fragment>\n[\s\S]*skysvd_aerial_apply\(gl_FragColor\.rgb/);
+  assert.match(shader.fragmentShader, /vec3 skysvd_aerial_apply\(/);
+  // The sky's own uniform objects (updates reach both) and the aerial textures of the viewpoint.
+  assert.equal(shader.uniforms.u_skyMap, sky.material.uniforms.u_skyMap);
+  assert.equal(shader.uniforms.u_sunBearing, sky.material.uniforms.u_sunBearing);
+  assert.equal(shader.uniforms.u_skysvdMetresPerUnit.value, 10);
+  const v = sky.model.aerialVolume(2000, 5);
+  const fraction = shader.uniforms.u_aerialFraction.value.image;
+  assert.equal(fraction.data[4 * 7], v.fraction[3 * 7]);
+  const depth = shader.uniforms.u_aerialDepth.value.image;
+  assert.equal(depth.data[3], Math.fround(v.rowLength_m[0]));
+  // A new viewpoint refills them.
+  sky.update({ altitude_m: 9000 });
+  assert.equal(shader.uniforms.u_aerialDepth.value.image.data[3], Math.fround(sky.model.aerialVolume(9000, 5).rowLength_m[0]));
+  assert.equal(shader.uniforms.u_aerialGeometry.value.x, sky.model.info.bottom_radius_m + 9000);
+  // Bad input.
+  assert.throws(() => sky.fog({}), /needs a THREE.Material/);
+  assert.throws(() => sky.fog(new THREE.MeshBasicMaterial(), { metresPerUnit: 0 }), /metresPerUnit/);
+  const plain = new SkySVD(loadModel(makeFixtureModel({ A: 3, S: 5, E: 8, Z: 6, terms: 3, aerial: null })));
+  assert.throws(() => plain.fog(new THREE.MeshStandardMaterial()), /no aerial perspective/);
+  const custom = new THREE.MeshStandardMaterial();
+  sky.fog(custom);
+  assert.throws(() => custom.onBeforeCompile({ uniforms: {}, vertexShader: 'void main() {}', fragmentShader: 'void main() {}' }), /has no #include <project_vertex>/);
+});

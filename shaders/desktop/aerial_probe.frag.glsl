@@ -1,0 +1,18 @@
+#version 330 core
+// desktop/aerial_probe.frag.glsl (GLSL 3.30) — the aerial perspective at listed segments, for
+// tests and CPU-side queries: fragment x reads (relative azimuth rad, elevation rad, distance
+// m) from u_segments texel (x, y) and writes the in-scatter (W m^-2 sr^-1; u_output 0) or the
+// transmittance (u_output 1) of skysvd_aerial.glsl into a float target of the same size.
+#include "../skysvd_common.glsl"
+#include "../skysvd_lookup.glsl"
+#include "../skysvd_aerial.glsl"
+uniform highp sampler2D u_segments;
+uniform int u_output;
+layout(location = 0) out vec4 o_color;
+void main() {
+  vec3 segment = texelFetch(u_segments, ivec2(gl_FragCoord.xy), 0).xyz;
+  vec3 inscatter;
+  vec3 transmittance;
+  skysvd_aerial_perspective(segment.x, segment.y, segment.z, inscatter, transmittance);
+  o_color = vec4(u_output == 0 ? inscatter : transmittance, 1.0);
+}

@@ -1,0 +1,284 @@
+#version 450 core
+// Vulkan-style GLSL: shaders/aerial_probe.frag.glsl translated from GLSL ES 3.00 by skysvd-shaders; do not edit.
+// aerial_probe.frag.glsl — the aerial perspective at listed segments, for tests and CPU-side
+// queries: fragment x reads (relative azimuth rad, elevation rad, distance m) from
+// u_segments texel (x, y) and writes the in-scatter (W m^-2 sr^-1; u_output 0) or the
+// transmittance (u_output 1) of skysvd_aerial.glsl into a float target of the same size.
+precision highp float;
+precision highp int;
+// skysvd_common.glsl — the pure functions of every skysvd shader: valid GLSL ES 3.00, GLSL 3.30
+// and GLSL 4.50 (no #version, precision statement, uniform, sampler or texture here; entry
+// shaders include it after their #version line). Each function is the GPU copy of a rule of
+// the Rust runtime (crates/skysvd-runtime), checked against its conformance vectors.
+//
+// Conventions (docs/conventions.md): world frame x east, y north, z up; bearings clockwise
+// from north; a direction of bearing a and elevation e is (cos e sin a, cos e cos a, sin e).
+// Sky maps are [row = elevation][column = relative azimuth], texels at integer coordinates.
+
+const float SKYSVD_PI = 3.14159265358979;
+const float SKYSVD_HALF_PI = 1.5707963267948966;
+
+// Transform codes of a model (model.rs `Transform`).
+const int SKYSVD_TRANSFORM_LINEAR = 0;
+const int SKYSVD_TRANSFORM_LOG = 1;
+const int SKYSVD_TRANSFORM_GAMMA = 2;
+
+// The model's transform of a term sum x = sum_k s_k t_k: linear x, log e^x, gamma max(x, 0)^2.4
+// (radiance = row_scale * column_scale * f(x)). The floor 1e-30 keeps pow's argument positive;
+// (1e-30)^2.4 underflows to 0.
+vec3 skysvd_apply_transform(vec3 sum, int transform) {
+  if (transform == SKYSVD_TRANSFORM_LOG) return exp(sum);
+  if (transform == SKYSVD_TRANSFORM_GAMMA) return pow(max(sum, vec3(1e-30)), vec3(2.4));
+  return sum;
+}
+
+// Fractional sky-map column of a relative azimuth (any angle, folded into [0, pi] by the sky's
+// mirror symmetry): the inverse of the "quadratic" mapping theta = pi (f + f^2) / 2,
+// f = (sqrt(1 + 8 theta / pi) - 1) / 2, times (azimuth_count - 1) (axes.rs `azimuth_coord`).
+float skysvd_azimuth_coord(float relative_azimuth_rad, float azimuth_count) {
+  float a = mod(relative_azimuth_rad, 2.0 * SKYSVD_PI);
+  float theta = clamp(a > SKYSVD_PI ? 2.0 * SKYSVD_PI - a : a, 0.0, SKYSVD_PI);
+  float f = 0.5 * (sqrt(1.0 + 8.0 * theta / SKYSVD_PI) - 1.0);
+  return clamp(f, 0.0, 1.0) * (azimuth_count - 1.0);
+}
+
+// Fractional sky-map row of an elevation seen from a viewpoint whose geometric horizon lies at
+// horizon_rad (<= 0): the inverse of the "horizon-sqrt" mapping, f = 1/2 + sqrt((e - d) /
+// (pi/2 - d)) / 2 above the horizon d, f = 1/2 - sqrt((d - e) / (d + pi/2)) / 2 below it,
+// times (elevation_count - 1) (axes.rs `elevation_coord`).
+float skysvd_elevation_coord(float elevation_rad, float horizon_rad, float elevation_count) {
+  float e = clamp(elevation_rad, -SKYSVD_HALF_PI, SKYSVD_HALF_PI);
+  float f = e >= horizon_rad
+      ? 0.5 + 0.5 * sqrt((e - horizon_rad) / (SKYSVD_HALF_PI - horizon_rad))
+      : 0.5 - 0.5 * sqrt((horizon_rad - e) / (horizon_rad + SKYSVD_HALF_PI));
+  return clamp(f, 0.0, 1.0) * (elevation_count - 1.0);
+}
+
+// The bilinear cell of fractional (column, row) coordinates on a map of size (columns, rows),
+// both >= 2: xy = the lower texel, zw = the weights of the next column and row (axes.rs `cell`).
+// Fetch the four texels exactly (texelFetch) and mix: hardware filtering would round the
+// weights to 8 bits on most GPUs.
+vec4 skysvd_bilinear_cell(vec2 coord, vec2 size) {
+  vec2 c = clamp(coord, vec2(0.0), size - 1.0);
+  vec2 i = min(floor(c), size - 2.0);
+  return vec4(i, c - i);
+}
+
+// Unit world direction of a bearing and an elevation (convention.rs `direction`).
+vec3 skysvd_direction(float bearing_rad, float elevation_rad) {
+  return vec3(cos(elevation_rad) * sin(bearing_rad), cos(elevation_rad) * cos(bearing_rad), sin(elevation_rad));
+}
+
+// (relative azimuth |theta| in [0, pi], elevation) of a world direction d for a sun at the
+// bearing whose (sin, cos) is sun_bearing_sincos: cos theta ~ d_y cos a + d_x sin a,
+// sin theta ~ d_x cos a - d_y sin a; elevation = atan(d_z, |d_xy|) (any length of d).
+vec2 skysvd_relative_angles(vec3 d, vec2 sun_bearing_sincos) {
+  float rx = d.y * sun_bearing_sincos.y + d.x * sun_bearing_sincos.x;
+  float ry = d.x * sun_bearing_sincos.y - d.y * sun_bearing_sincos.x;
+  float theta = (rx == 0.0 && ry == 0.0) ? 0.0 : atan(abs(ry), rx);
+  float horizontal = length(d.xy);
+  float elevation = (horizontal == 0.0 && d.z == 0.0) ? 0.0 : atan(d.z, horizontal);
+  return vec2(theta, elevation);
+}
+
+// Ray of a perspective camera through ndc in [-1, 1]^2 (x right, y up): normalize(forward +
+// ndc.x tan_half.x right + ndc.y tan_half.y up), tan_half = (tan(fov/2), tan(fov/2) h / w) for
+// a horizontal field of view fov (render/mod.rs `Camera::direction`).
+vec3 skysvd_perspective_ray(vec2 ndc, vec3 forward, vec3 right, vec3 up, vec2 tan_half) {
+  return normalize(forward + ndc.x * tan_half.x * right + ndc.y * tan_half.y * up);
+}
+
+// Ray of an equirectangular image at uv in [0, 1]^2 (v up): bearing yaw + (u - 1/2) 2 pi,
+// elevation (v - 1/2) pi (render/mod.rs, Projection::Equirect).
+vec3 skysvd_equirect_ray(vec2 uv, float yaw_rad) {
+  return skysvd_direction(yaw_rad + (uv.x - 0.5) * 2.0 * SKYSVD_PI, (uv.y - 0.5) * SKYSVD_PI);
+}
+
+// Radiance of the limb-darkened sun disc relative to its centre at direction d (unit):
+// 1 - u (1 - sqrt(1 - (a / rho)^2)) for an angle a < rho from the centre, 0 outside
+// (sun.rs `limb_factor`); a = 2 asin(|d - s| / 2) from the chord, exact near the centre.
+float skysvd_sun_limb(vec3 d, vec3 sun_dir, float angular_radius_rad, float limb_u) {
+  float angle = 2.0 * asin(min(0.5 * length(d - sun_dir), 1.0));
+  float r = angle / angular_radius_rad;
+  if (!(r < 1.0)) return 0.0;
+  return 1.0 - limb_u * (1.0 - sqrt(1.0 - r * r));
+}
+
+// Tone curve of the renderers: y = 1 - exp(-max(x, 0)) per channel (display.rs `tone_map`).
+vec3 skysvd_tone_map(vec3 x) {
+  return vec3(1.0) - exp(-max(x, vec3(0.0)));
+}
+
+// sRGB transfer function of a linear value clamped to [0, 1] (display.rs `srgb_encode`).
+vec3 skysvd_srgb_encode(vec3 linear) {
+  vec3 x = clamp(linear, vec3(0.0), vec3(1.0));
+  vec3 hi = 1.055 * pow(max(x, vec3(1e-10)), vec3(1.0 / 2.4)) - 0.055;
+  return mix(hi, 12.92 * x, lessThanEqual(x, vec3(0.0031308)));
+}
+
+// The display value of an exposed radiance x = exposure * radiance: sRGB(1 - e^-x); an 8-bit
+// target stores round(255 this), the runtime's display code (display.rs `display_code`).
+vec3 skysvd_display(vec3 exposed) {
+  return skysvd_srgb_encode(skysvd_tone_map(exposed));
+}
+// skysvd_lookup.glsl — radiance of a reconstructed sky map in a direction (GLSL ES 3.00 and
+// 3.30; needs skysvd_common.glsl before it): the runtime's SkyMap::radiance, bilinear between
+// exact texel fetches.
+
+layout(set = 0, binding = 0) uniform texture2D u_skyMap_texture; layout(set = 0, binding = 1) uniform sampler u_skyMap_sampler;  // the reconstruction: columns (relative azimuth) x rows (elevation)
+#define u_skyMap sampler2D(u_skyMap_texture, u_skyMap_sampler)
+layout(std140, set = 0, binding = 2) uniform skysvd_lookup_uniforms {
+  float u_rowScale;          // row_scale at the viewpoint: radiance = u_rowScale * texel
+  float u_horizon;           // elevation of the geometric horizon at the viewpoint, rad (<= 0)
+};
+
+vec3 skysvd_sky_texel(ivec2 p) {
+  return texelFetch(u_skyMap, p, 0).rgb;
+}
+
+// Radiance (W m^-2 sr^-1, linear sRGB) at a relative azimuth and an elevation (rad).
+vec3 skysvd_sky_radiance(float relative_azimuth_rad, float elevation_rad) {
+  vec2 size = vec2(textureSize(u_skyMap, 0));
+  vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, size.x),
+                    skysvd_elevation_coord(elevation_rad, u_horizon, size.y));
+  vec4 c = skysvd_bilinear_cell(coord, size);
+  ivec2 p = ivec2(c.xy);
+  vec3 top = mix(skysvd_sky_texel(p), skysvd_sky_texel(p + ivec2(1, 0)), c.z);
+  vec3 bottom = mix(skysvd_sky_texel(p + ivec2(0, 1)), skysvd_sky_texel(p + ivec2(1, 1)), c.z);
+  return u_rowScale * mix(top, bottom, c.w);
+}
+// skysvd_aerial.glsl — the aerial perspective of a view segment (GLSL ES 3.00 and 3.30; needs
+// skysvd_common.glsl and skysvd_lookup.glsl before it): the runtime's AerialVolume::segment and
+// aerial_perspective (crates/skysvd-runtime/src/aerial/model.rs), exact texel fetches mixed in
+// f32. A surface at distance d along a view ray is seen as
+//   L_seen = L_surface T + L_in,  L_in = M (f * M^-1 L_sky(theta, e)),  T = exp(-tau),
+// f the fraction (per CIE XYZ channel) of the sky's radiance in that direction scattered
+// toward the eye over the first d metres (reconstructed once per frame, like the sky map), M
+// the XYZ -> linear sRGB matrix, tau the optical depth (per linear-sRGB channel) at the
+// viewpoint's altitude.
+//
+// Layouts (texel centres at integers; the renderer uploads both once per viewpoint):
+//   u_aerialFraction: (azimuth column i * distance_count + node k) x elevation row j, XYZ f
+//     in [0, 1], non-decreasing along k, node 0 = 0;
+//   u_aerialDepth: node k x elevation row j, rgb tau; alpha = the length D_j (m) of row j's
+//     view ray from the viewpoint (to the ground or the top of the atmosphere).
+// The directions are the sky map's mappings with the aerial grid's counts; within row j the
+// distance coordinate is u_j = sqrt(clamp(d / D_j, 0, 1)) (distance_count - 1) (nodes at
+// d = D_j (k / (n - 1))^2), linear between nodes; bilinear over (column, row).
+
+// CIE 1931 XYZ <-> linear sRGB (IEC 61966-2-1, D65; colour.rs), column-major.
+const mat3 SKYSVD_XYZ_TO_LINEAR_SRGB = mat3(3.2404542, -0.9692660, 0.0556434,
+                                            -1.5371385, 1.8760108, -0.2040259,
+                                            -0.4985314, 0.0415560, 1.0572252);
+const mat3 SKYSVD_LINEAR_SRGB_TO_XYZ = mat3(0.4124564, 0.2126729, 0.0193339,
+                                            0.3575761, 0.7151522, 0.1191920,
+                                            0.1804375, 0.0721750, 0.9503041);
+
+layout(set = 0, binding = 3) uniform texture2D u_aerialFraction_texture; layout(set = 0, binding = 4) uniform sampler u_aerialFraction_sampler;
+#define u_aerialFraction sampler2D(u_aerialFraction_texture, u_aerialFraction_sampler)
+layout(set = 0, binding = 5) uniform texture2D u_aerialDepth_texture; layout(set = 0, binding = 6) uniform sampler u_aerialDepth_sampler;
+#define u_aerialDepth sampler2D(u_aerialDepth_texture, u_aerialDepth_sampler)
+layout(std140, set = 0, binding = 7) uniform skysvd_aerial_uniforms {
+  vec3 u_aerialGeometry;  // r = bottom + h (m), r^2 - bottom^2 = h (2 bottom + h), top^2 - r^2 (m^2)
+};
+
+// Length (m) of the view ray from the viewpoint with direction cosine mu to the zenith: to the
+// ground if it meets it, else to the top of the atmosphere (geometry.rs view_ray_length_m).
+// Both roots in the form that does not cancel in f32: the near root of
+// t^2 + 2 r mu t + (r^2 - R^2) = 0 is c / (-r mu + sqrt(disc)) (product of the roots).
+// Distance (m) to the ground along the view ray with direction cosine mu, or -1 if the ray
+// misses it (geometry.rs distance_to_ground).
+float skysvd_aerial_ground_distance(float mu) {
+  float rmu = u_aerialGeometry.x * mu;
+  float disc = rmu * rmu - u_aerialGeometry.y;
+  return mu < 0.0 && disc >= 0.0 ? u_aerialGeometry.y / (sqrt(disc) - rmu) : -1.0;
+}
+
+float skysvd_aerial_ray_length(float mu) {
+  float ground = skysvd_aerial_ground_distance(mu);
+  if (ground >= 0.0) return ground;
+  float rmu = u_aerialGeometry.x * mu;
+  float q = sqrt(max(rmu * rmu + u_aerialGeometry.z, 0.0));
+  return mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu;
+}
+
+// The fraction of the sky's radiance scattered in (XYZ) and the transmittance (rgb) of the
+// first distance_m of the view ray at a relative azimuth and an elevation (rad): the fraction
+// is 1 (the whole ray) when a positive distance_m reaches the ray's own length; 0 m is the eye.
+void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                           out vec3 fraction, out vec3 transmittance) {
+  vec2 depthSize = vec2(textureSize(u_aerialDepth, 0));
+  float nodes = depthSize.x;
+  vec2 grid = vec2(float(textureSize(u_aerialFraction, 0).x) / nodes, depthSize.y);
+  float d = distance_m > 0.0 ? distance_m : 0.0;
+  vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, grid.x),
+                    skysvd_elevation_coord(elevation_rad, u_horizon, grid.y));
+  vec4 c = skysvd_bilinear_cell(coord, grid);
+  int n = int(nodes);
+  fraction = vec3(0.0);
+  vec3 depth = vec3(0.0);
+  for (int side = 0; side < 2; ++side) {
+    int row = int(c.y) + side;
+    float weight = side == 0 ? 1.0 - c.w : c.w;
+    float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
+    float u = d > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(d / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
+    float k = min(floor(u), nodes - 2.0);
+    float fk = u - k;
+    ivec2 p = ivec2(int(c.x) * n + int(k), row);
+    ivec2 next = ivec2(n, 0);
+    vec3 near = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb, fk);
+    vec3 far = mix(texelFetch(u_aerialFraction, p + next, 0).rgb, texelFetch(u_aerialFraction, p + next + ivec2(1, 0), 0).rgb, fk);
+    fraction += weight * mix(near, far, c.z);
+    depth += weight * mix(texelFetch(u_aerialDepth, ivec2(int(k), row), 0).rgb, texelFetch(u_aerialDepth, ivec2(int(k) + 1, row), 0).rgb, fk);
+  }
+  if (d > 0.0 && d >= skysvd_aerial_ray_length(sin(elevation_rad))) fraction = vec3(1.0);
+  transmittance = exp(-depth);
+}
+
+// In-scatter (W m^-2 sr^-1, linear sRGB) and transmittance of the first distance_m of the view
+// ray: L_in = M (f * M^-1 L_sky(theta, e)), the sky map's radiance itself where f = 1 in every
+// channel (the whole ray).
+void skysvd_aerial_perspective(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                               out vec3 inscatter, out vec3 transmittance) {
+  vec3 f;
+  skysvd_aerial_segment(relative_azimuth_rad, elevation_rad, distance_m, f, transmittance);
+  vec3 sky = skysvd_sky_radiance(relative_azimuth_rad, elevation_rad);
+  inscatter = all(greaterThanEqual(f, vec3(1.0))) ? sky : SKYSVD_XYZ_TO_LINEAR_SRGB * (f * (SKYSVD_LINEAR_SRGB_TO_XYZ * sky));
+}
+
+// In-scatter and transmittance in front of a surface at distance_m along the view ray: as
+// skysvd_aerial_perspective, the distance kept just short (1e-6) of where the ray meets the
+// ground, if it does (terrain.rs aerial_distance_m). A surface on the ground lies at d = D:
+// in front of it is the air's in-scatter alone, not the whole ray, which holds the model's own
+// ground as well.
+void skysvd_aerial_surface(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                           out vec3 inscatter, out vec3 transmittance) {
+  float ground = skysvd_aerial_ground_distance(sin(elevation_rad));
+  float d = ground >= 0.0 ? min(distance_m, ground * (1.0 - 1e-6)) : distance_m;
+  skysvd_aerial_perspective(relative_azimuth_rad, elevation_rad, d, inscatter, transmittance);
+}
+
+// A surface of radiance `surface` at eye_to_point_m (the world vector from the eye to it, m;
+// world frame x east, y north, z up) for a sun at the bearing whose (sin, cos) is
+// sun_bearing_sincos, as the eye sees it through the air: surface T + L_in
+// (skysvd_aerial_surface).
+vec3 skysvd_aerial_apply(vec3 surface, vec3 eye_to_point_m, vec2 sun_bearing_sincos) {
+  vec2 angles = skysvd_relative_angles(eye_to_point_m, sun_bearing_sincos);
+  vec3 inscatter;
+  vec3 transmittance;
+  skysvd_aerial_surface(angles.x, angles.y, length(eye_to_point_m), inscatter, transmittance);
+  return surface * transmittance + inscatter;
+}
+layout(set = 0, binding = 8) uniform texture2D u_segments_texture; layout(set = 0, binding = 9) uniform sampler u_segments_sampler;
+#define u_segments sampler2D(u_segments_texture, u_segments_sampler)
+layout(std140, set = 0, binding = 10) uniform aerial_probe_frag_uniforms {
+  int u_output;
+};
+layout(location = 0) out vec4 o_color;
+void main() {
+  vec3 segment = texelFetch(u_segments, ivec2(gl_FragCoord.xy), 0).xyz;
+  vec3 inscatter;
+  vec3 transmittance;
+  skysvd_aerial_perspective(segment.x, segment.y, segment.z, inscatter, transmittance);
+  o_color = vec4(u_output == 0 ? inscatter : transmittance, 1.0);
+}

@@ -1,0 +1,118 @@
+// skysvd_aerial.glsl — the aerial perspective of a view segment (GLSL ES 3.00 and 3.30; needs
+// skysvd_common.glsl and skysvd_lookup.glsl before it): the runtime's AerialVolume::segment and
+// aerial_perspective (crates/skysvd-runtime/src/aerial/model.rs), exact texel fetches mixed in
+// f32. A surface at distance d along a view ray is seen as
+//   L_seen = L_surface T + L_in,  L_in = M (f * M^-1 L_sky(theta, e)),  T = exp(-tau),
+// f the fraction (per CIE XYZ channel) of the sky's radiance in that direction scattered
+// toward the eye over the first d metres (reconstructed once per frame, like the sky map), M
+// the XYZ -> linear sRGB matrix, tau the optical depth (per linear-sRGB channel) at the
+// viewpoint's altitude.
+//
+// Layouts (texel centres at integers; the renderer uploads both once per viewpoint):
+//   u_aerialFraction: (azimuth column i * distance_count + node k) x elevation row j, XYZ f
+//     in [0, 1], non-decreasing along k, node 0 = 0;
+//   u_aerialDepth: node k x elevation row j, rgb tau; alpha = the length D_j (m) of row j's
+//     view ray from the viewpoint (to the ground or the top of the atmosphere).
+// The directions are the sky map's mappings with the aerial grid's counts; within row j the
+// distance coordinate is u_j = sqrt(clamp(d / D_j, 0, 1)) (distance_count - 1) (nodes at
+// d = D_j (k / (n - 1))^2), linear between nodes; bilinear over (column, row).
+
+// CIE 1931 XYZ <-> linear sRGB (IEC 61966-2-1, D65; colour.rs), column-major.
+const mat3 SKYSVD_XYZ_TO_LINEAR_SRGB = mat3(3.2404542, -0.9692660, 0.0556434,
+                                            -1.5371385, 1.8760108, -0.2040259,
+                                            -0.4985314, 0.0415560, 1.0572252);
+const mat3 SKYSVD_LINEAR_SRGB_TO_XYZ = mat3(0.4124564, 0.2126729, 0.0193339,
+                                            0.3575761, 0.7151522, 0.1191920,
+                                            0.1804375, 0.0721750, 0.9503041);
+
+uniform highp sampler2D u_aerialFraction;
+uniform highp sampler2D u_aerialDepth;
+uniform vec3 u_aerialGeometry;  // r = bottom + h (m), r^2 - bottom^2 = h (2 bottom + h), top^2 - r^2 (m^2)
+
+// Length (m) of the view ray from the viewpoint with direction cosine mu to the zenith: to the
+// ground if it meets it, else to the top of the atmosphere (geometry.rs view_ray_length_m).
+// Both roots in the form that does not cancel in f32: the near root of
+// t^2 + 2 r mu t + (r^2 - R^2) = 0 is c / (-r mu + sqrt(disc)) (product of the roots).
+// Distance (m) to the ground along the view ray with direction cosine mu, or -1 if the ray
+// misses it (geometry.rs distance_to_ground).
+float skysvd_aerial_ground_distance(float mu) {
+  float rmu = u_aerialGeometry.x * mu;
+  float disc = rmu * rmu - u_aerialGeometry.y;
+  return mu < 0.0 && disc >= 0.0 ? u_aerialGeometry.y / (sqrt(disc) - rmu) : -1.0;
+}
+
+float skysvd_aerial_ray_length(float mu) {
+  float ground = skysvd_aerial_ground_distance(mu);
+  if (ground >= 0.0) return ground;
+  float rmu = u_aerialGeometry.x * mu;
+  float q = sqrt(max(rmu * rmu + u_aerialGeometry.z, 0.0));
+  return mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu;
+}
+
+// The fraction of the sky's radiance scattered in (XYZ) and the transmittance (rgb) of the
+// first distance_m of the view ray at a relative azimuth and an elevation (rad): the fraction
+// is 1 (the whole ray) when a positive distance_m reaches the ray's own length; 0 m is the eye.
+void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                           out vec3 fraction, out vec3 transmittance) {
+  vec2 depthSize = vec2(textureSize(u_aerialDepth, 0));
+  float nodes = depthSize.x;
+  vec2 grid = vec2(float(textureSize(u_aerialFraction, 0).x) / nodes, depthSize.y);
+  float d = distance_m > 0.0 ? distance_m : 0.0;
+  vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, grid.x),
+                    skysvd_elevation_coord(elevation_rad, u_horizon, grid.y));
+  vec4 c = skysvd_bilinear_cell(coord, grid);
+  int n = int(nodes);
+  fraction = vec3(0.0);
+  vec3 depth = vec3(0.0);
+  for (int side = 0; side < 2; ++side) {
+    int row = int(c.y) + side;
+    float weight = side == 0 ? 1.0 - c.w : c.w;
+    float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
+    float u = d > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(d / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
+    float k = min(floor(u), nodes - 2.0);
+    float fk = u - k;
+    ivec2 p = ivec2(int(c.x) * n + int(k), row);
+    ivec2 next = ivec2(n, 0);
+    vec3 near = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb, fk);
+    vec3 far = mix(texelFetch(u_aerialFraction, p + next, 0).rgb, texelFetch(u_aerialFraction, p + next + ivec2(1, 0), 0).rgb, fk);
+    fraction += weight * mix(near, far, c.z);
+    depth += weight * mix(texelFetch(u_aerialDepth, ivec2(int(k), row), 0).rgb, texelFetch(u_aerialDepth, ivec2(int(k) + 1, row), 0).rgb, fk);
+  }
+  if (d > 0.0 && d >= skysvd_aerial_ray_length(sin(elevation_rad))) fraction = vec3(1.0);
+  transmittance = exp(-depth);
+}
+
+// In-scatter (W m^-2 sr^-1, linear sRGB) and transmittance of the first distance_m of the view
+// ray: L_in = M (f * M^-1 L_sky(theta, e)), the sky map's radiance itself where f = 1 in every
+// channel (the whole ray).
+void skysvd_aerial_perspective(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                               out vec3 inscatter, out vec3 transmittance) {
+  vec3 f;
+  skysvd_aerial_segment(relative_azimuth_rad, elevation_rad, distance_m, f, transmittance);
+  vec3 sky = skysvd_sky_radiance(relative_azimuth_rad, elevation_rad);
+  inscatter = all(greaterThanEqual(f, vec3(1.0))) ? sky : SKYSVD_XYZ_TO_LINEAR_SRGB * (f * (SKYSVD_LINEAR_SRGB_TO_XYZ * sky));
+}
+
+// In-scatter and transmittance in front of a surface at distance_m along the view ray: as
+// skysvd_aerial_perspective, the distance kept just short (1e-6) of where the ray meets the
+// ground, if it does (terrain.rs aerial_distance_m). A surface on the ground lies at d = D:
+// in front of it is the air's in-scatter alone, not the whole ray, which holds the model's own
+// ground as well.
+void skysvd_aerial_surface(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                           out vec3 inscatter, out vec3 transmittance) {
+  float ground = skysvd_aerial_ground_distance(sin(elevation_rad));
+  float d = ground >= 0.0 ? min(distance_m, ground * (1.0 - 1e-6)) : distance_m;
+  skysvd_aerial_perspective(relative_azimuth_rad, elevation_rad, d, inscatter, transmittance);
+}
+
+// A surface of radiance `surface` at eye_to_point_m (the world vector from the eye to it, m;
+// world frame x east, y north, z up) for a sun at the bearing whose (sin, cos) is
+// sun_bearing_sincos, as the eye sees it through the air: surface T + L_in
+// (skysvd_aerial_surface).
+vec3 skysvd_aerial_apply(vec3 surface, vec3 eye_to_point_m, vec2 sun_bearing_sincos) {
+  vec2 angles = skysvd_relative_angles(eye_to_point_m, sun_bearing_sincos);
+  vec3 inscatter;
+  vec3 transmittance;
+  skysvd_aerial_surface(angles.x, angles.y, length(eye_to_point_m), inscatter, transmittance);
+  return surface * transmittance + inscatter;
+}
