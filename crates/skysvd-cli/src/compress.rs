@@ -29,7 +29,8 @@ pub struct CompressArgs {
     /// Storage precision of the factors: q8 (leading terms f16, the rest 8-bit), f16 or f32.
     #[arg(long, default_value = "q8")]
     precision: String,
-    /// Largest model file to choose, bytes (0: no limit); ignored with --terms.
+    /// Largest sky part of the model file to choose, bytes (0: no limit; the aerial perspective
+    /// has its own --aerial-max-bytes); ignored with --terms.
     #[arg(long, default_value_t = skysvd::compress::PAPER_MODEL_BYTES)]
     max_bytes: usize,
     /// What the SVD factors: gamma (radiance^(1/2.4), default), log, or linear (the paper's).

@@ -239,7 +239,8 @@ pub struct CompressSettings {
     pub transform: Transform,
     /// Most terms considered when choosing.
     pub max_terms: usize,
-    /// Largest model file considered when choosing, bytes (`None`: no limit).
+    /// Largest model file considered when choosing, bytes, without the aerial perspective (its
+    /// budget is [`crate::aerial_compress::AerialSettings::max_bytes`]); `None`: no limit.
     pub max_bytes: Option<usize>,
     /// Measure the error of every term count (the slow part). Off, the report's curve and
     /// term map are empty and L is `terms`, else the most that fit `max_bytes`.

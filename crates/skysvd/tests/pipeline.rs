@@ -4,27 +4,17 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::bake::{bake, BakeSettings};
 use skysvd::compress::{compress, CompressSettings};
 use skysvd::model::{Precision, SkyModel, Transform};
 use skysvd::progress::Silent;
 use skysvd::scattering::Scratch;
-use skysvd::sky::{SkyEngine, View};
+use skysvd::sky::View;
 use skysvd::table::SkyTable;
 use std::sync::OnceLock;
 
-/// Earth with 6 wavelengths and a coarser solver: the same code paths, a fraction of the time.
-fn engine() -> &'static SkyEngine {
-    static ENGINE: OnceLock<SkyEngine> = OnceLock::new();
-    ENGINE.get_or_init(|| {
-        let mut c = AtmosphereConfig::preset("earth").unwrap();
-        c.sampling.wavelengths_nm = vec![400.0, 450.0, 500.0, 550.0, 600.0, 680.0];
-        c.sampling.source_sun_cosines = 16;
-        c.sampling.source_view_cosines = 16;
-        SkyEngine::new(c, &Silent).unwrap()
-    })
-}
+mod common;
+use common::engine;
 
 /// 4 altitudes × 10 sun elevations × a 16 × 16 map; `SKYSVD_TEST_FULL_MAP=1` uses the default
 /// 128 sun elevations and 64 × 64 map instead (slower: ~30 s; measured in docs/benchmarks.md).
@@ -277,8 +267,11 @@ fn q8_matches_f16_at_half_the_bytes_per_term() {
 #[test]
 fn byte_budget_caps_the_terms() {
     let budget = 20_000;
+    // The budget is the sky's (the aerial perspective has its own, `AerialSettings::max_bytes`):
+    // without one the file is the sky.
     let settings = CompressSettings {
         max_bytes: Some(budget),
+        aerial: None,
         ..CompressSettings::default()
     };
     let (m, report) = compress(table(), &settings, &Silent).unwrap();
