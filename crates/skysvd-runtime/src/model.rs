@@ -680,6 +680,28 @@ pub fn factor_blocks(
     blocks
 }
 
+/// The first `keep` (clamped to 1..=`terms`) of `terms` factors s `[row][term]` and t
+/// `[term][column]`, with the q8 codes of the kept 8-bit terms (`quantisers` are those of the
+/// terms after the float ones).
+pub fn truncated_factors(
+    s: &[f32],
+    t: &[f32],
+    quantisers: &[TermQuantisers],
+    terms: usize,
+    keep: usize,
+) -> (Vec<f32>, Vec<f32>, Vec<TermQuantisers>) {
+    let keep = keep.clamp(1, terms);
+    let cols = t.len() / terms;
+    let float_terms = terms - quantisers.len();
+    (
+        s.chunks_exact(terms)
+            .flat_map(|row| row[..keep].iter().copied())
+            .collect(),
+        t[..keep * cols].to_vec(),
+        quantisers[..keep.saturating_sub(float_terms)].to_vec(),
+    )
+}
+
 /// Reads what [`factor_blocks`] wrote: (s `[row][term]`, t `[term][column]`, q8 codes), the
 /// 8-bit terms decoded.
 pub fn read_factors(

@@ -12,7 +12,7 @@ use crate::compress::randomized_svd;
 use crate::display::SrgbCodes;
 use crate::error::{Error, Result};
 use crate::eval::Exposures;
-use crate::model::{Precision, SkyMap};
+use crate::model::{truncated_factors, Precision, SkyMap};
 use crate::table::{AerialTable, SkyTable};
 use faer::Mat;
 use rayon::prelude::*;
@@ -111,19 +111,13 @@ fn column_weights(exposed: &[f32], axes: &AerialAxes, rows: usize) -> Vec<f64> {
 
 /// The aerial model of the first `terms` terms of a fuller one.
 pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
-    let l = model.terms;
-    let terms = terms.clamp(1, l);
-    let cols = model.axes.columns();
-    let lead = (l - model.quantisers.len()).min(terms);
+    let (s, t, quantisers) =
+        truncated_factors(&model.s, &model.t, &model.quantisers, model.terms, terms);
     AerialModel {
-        terms,
-        s: model
-            .s
-            .chunks_exact(l)
-            .flat_map(|row| row[..terms].iter().copied())
-            .collect(),
-        t: model.t[..terms * cols].to_vec(),
-        quantisers: model.quantisers[..terms - lead].to_vec(),
+        terms: terms.clamp(1, model.terms),
+        s,
+        t,
+        quantisers,
         ..model.clone()
     }
 }

@@ -217,21 +217,37 @@ pub fn row_max_errors(
 
 /// The model keeping only its first `terms` terms.
 pub fn truncated(model: &SkyModel, terms: usize) -> SkyModel {
-    let l = model.terms;
-    let terms = terms.clamp(1, l);
-    let cols = model.axes.directions() * 3;
+    let (s, t, quantisers) =
+        crate::model::truncated_factors(&model.s, &model.t, &model.quantisers, model.terms, terms);
     SkyModel {
-        terms,
-        s: model
-            .s
-            .chunks_exact(l)
-            .flat_map(|row| row[..terms].iter().copied())
-            .collect(),
-        t: model.t[..terms * cols].to_vec(),
-        quantisers: model.quantisers[..terms.saturating_sub(model.precision.float_terms(terms))]
-            .to_vec(),
+        terms: terms.clamp(1, model.terms),
+        s,
+        t,
+        quantisers,
         ..model.clone()
     }
+}
+
+/// A deterministic uniform generator on [0, 1) (xorshift64, 53-bit mantissa): the same random
+/// checks on every machine.
+fn xorshift_uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The 99.9th percentile and the maximum of a sample (0 for an empty one).
+fn p999_and_max(mut all: Vec<f32>) -> (f32, f32) {
+    all.sort_by(f32::total_cmp);
+    let p999 = all
+        .get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(0.0);
+    (p999, all.last().copied().unwrap_or(0.0))
 }
 
 /// Off-grid errors against the physical reference.
@@ -259,13 +275,7 @@ pub fn offgrid_errors(
         &format!("an off-grid check of {skies} skies x {directions} directions"),
         crate::budget::offgrid_bytes(skies, directions),
     )?;
-    let mut state = 0x0FF6_81D5u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = xorshift_uniform(0x0FF6_81D5);
     let mut cases = vec![];
     for _ in 0..skies {
         // Uniform in index coordinates, so every cell is sampled alike.
@@ -317,16 +327,12 @@ pub fn offgrid_errors(
             },
         )
         .collect::<crate::Result<_>>()?;
-    let mut all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
-    all.sort_by(f32::total_cmp);
-    let p999 = all
-        .get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1)))
-        .copied()
-        .unwrap_or(0.0);
+    let all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
+    let (p999, max) = p999_and_max(all);
     Ok(OffGridErrors {
         skies,
         directions_per_sky: directions,
-        offgrid_adaptive_max_code_error: all.last().copied().unwrap_or(0.0) as f64,
+        offgrid_adaptive_max_code_error: max as f64,
         offgrid_adaptive_p999_code_error: p999 as f64,
         offgrid_relative_rms_error: (results.iter().map(|r| r.1).sum::<f64>()
             / results.len().max(1) as f64)
@@ -365,13 +371,7 @@ pub fn aerial_errors(
         ));
     }
     crate::budget::check_offgrid(skies, segments_per_sky)?;
-    let mut state = 0x00AE_21A1_u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = xorshift_uniform(0x00AE_21A1);
     let m = &engine.medium;
     let mut cases = vec![];
     for _ in 0..skies {
@@ -436,15 +436,11 @@ pub fn aerial_errors(
             },
         )
         .collect::<crate::Result<_>>()?;
-    let mut all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
-    all.sort_by(f32::total_cmp);
-    let p999 = all
-        .get(((all.len() as f64 * 0.999) as usize).min(all.len().saturating_sub(1)))
-        .copied()
-        .unwrap_or(0.0);
+    let all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
+    let (p999, max) = p999_and_max(all);
     Ok(AerialErrors {
         segments: skies * segments_per_sky,
-        inscatter_max_code_error: all.last().copied().unwrap_or(0.0) as f64,
+        inscatter_max_code_error: max as f64,
         inscatter_p999_code_error: p999 as f64,
         transmittance_max_abs_error: results.iter().fold(0.0, |m, r| m.max(r.1)),
         transmittance_max_tolerance_ratio: results.iter().fold(0.0, |m, r| m.max(r.2)),

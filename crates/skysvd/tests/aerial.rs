@@ -3,26 +3,17 @@
 //! limits that hold exactly. Small grids: `cargo test --release -p skysvd --test aerial`.
 
 use skysvd::aerial::AerialAxes;
-use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::bake::{bake, BakeSettings};
 use skysvd::compress::{compress, CompressSettings};
 use skysvd::model::{Precision, SkyModel};
 use skysvd::progress::Silent;
 use skysvd::scattering::Scratch;
-use skysvd::sky::{SkyEngine, View};
+use skysvd::sky::View;
 use skysvd::table::SkyTable;
 use std::sync::OnceLock;
 
-fn engine() -> &'static SkyEngine {
-    static ENGINE: OnceLock<SkyEngine> = OnceLock::new();
-    ENGINE.get_or_init(|| {
-        let mut c = AtmosphereConfig::preset("earth").unwrap();
-        c.sampling.wavelengths_nm = vec![400.0, 450.0, 500.0, 550.0, 600.0, 680.0];
-        c.sampling.source_sun_cosines = 16;
-        c.sampling.source_view_cosines = 16;
-        SkyEngine::new(c, &Silent).unwrap()
-    })
-}
+mod common;
+use common::engine;
 
 fn table() -> &'static SkyTable {
     static TABLE: OnceLock<SkyTable> = OnceLock::new();

@@ -5,7 +5,6 @@
 #![allow(clippy::needless_range_loop)]
 
 use skysvd::aerial::AerialAxes;
-use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::bake::{bake, BakeSettings};
 use skysvd::geometry::view_ray_length_m;
 use skysvd::progress::Silent;
@@ -15,17 +14,8 @@ use skysvd::spectrum::xyz_to_linear_srgb;
 use skysvd::table::{ChannelSet, SkyTable};
 use std::sync::OnceLock;
 
-/// Earth with 6 wavelengths and a coarser solver (as tests/pipeline.rs).
-fn engine() -> &'static SkyEngine {
-    static ENGINE: OnceLock<SkyEngine> = OnceLock::new();
-    ENGINE.get_or_init(|| {
-        let mut c = AtmosphereConfig::preset("earth").unwrap();
-        c.sampling.wavelengths_nm = vec![400.0, 450.0, 500.0, 550.0, 600.0, 680.0];
-        c.sampling.source_sun_cosines = 16;
-        c.sampling.source_view_cosines = 16;
-        SkyEngine::new(c, &Silent).unwrap()
-    })
-}
+mod common;
+use common::engine;
 
 /// 3 altitudes × 6 sun elevations from −6° (civil twilight) to 90°, a 16 × 16 sky map and a
 /// 8 × 16 × 9 aerial perspective.
