@@ -299,6 +299,9 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_4, 
     float local_7 = (float)0;
     float u = (float)0;
     float k = (float)0;
+    float lo = (float)0;
+    float hi = (float)0;
+    float local_8 = (float)0;
     float fk = (float)0;
     int2 p_3 = (int2)0;
     int2 next = (int2)0;
@@ -391,57 +394,82 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_4, 
             float _e122 = u;
             float _e124 = nodes;
             k = min(floor(_e122), (_e124 - 2.0));
-            float _e129 = u;
-            float _e130 = k;
-            fk = (_e129 - _e130);
-            float4 _e133 = c_2;
-            int _e136 = n;
-            float _e138 = k;
-            int _e141 = row;
-            p_3 = int2(asint(asuint(asint(asuint(naga_f2i32(_e133.x)) * asuint(_e136))) + asuint(naga_f2i32(_e138))), _e141);
-            int _e144 = n;
-            next = int2(_e144, int(0));
-            int2 _e148 = p_3;
-            float4 _e150 = u_aerialFraction_texture.Load(int3(_e148, int(0)));
-            int2 _e152 = p_3;
-            float4 _e158 = u_aerialFraction_texture.Load(int3(asint(asuint(_e152) + asuint(int2(int(1), int(0)))), int(0)));
-            float _e160 = fk;
-            near = lerp(_e150.xyz, _e158.xyz, (_e160).xxx);
-            int2 _e164 = p_3;
-            int2 _e165 = next;
-            float4 _e168 = u_aerialFraction_texture.Load(int3(asint(asuint(_e164) + asuint(_e165)), int(0)));
-            int2 _e170 = p_3;
-            int2 _e171 = next;
-            float4 _e178 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e170) + asuint(_e171))) + asuint(int2(int(1), int(0)))), int(0)));
-            float _e180 = fk;
-            far = lerp(_e168.xyz, _e178.xyz, (_e180).xxx);
-            float3 _e184 = fraction;
-            float _e185 = weight;
-            float3 _e186 = near;
-            float3 _e187 = far;
-            float4 _e188 = c_2;
-            fraction = (_e184 + (_e185 * lerp(_e186, _e187, (_e188.z).xxx)));
-            float3 _e194 = depth;
-            float _e195 = weight;
-            float _e196 = k;
-            int _e198 = row;
-            float4 _e201 = u_aerialDepth_texture.Load(int3(int2(naga_f2i32(_e196), _e198), int(0)));
-            float _e203 = k;
-            int _e207 = row;
-            float4 _e210 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(naga_f2i32(_e203)) + asuint(int(1))), _e207), int(0)));
-            float _e212 = fk;
-            depth = (_e194 + (_e195 * lerp(_e201.xyz, _e210.xyz, (_e212).xxx)));
+            float _e129 = k;
+            float _e130 = nodes;
+            lo = (_e129 / (_e130 - 1.0));
+            float _e135 = k;
+            float _e138 = nodes;
+            hi = ((_e135 + 1.0) / (_e138 - 1.0));
+            float _e143 = lo;
+            float _e144 = lo;
+            lo = (_e143 * _e144);
+            float _e146 = hi;
+            float _e147 = hi;
+            hi = (_e146 * _e147);
+            float _e149 = d;
+            float _e152 = rowLength;
+            if (((_e149 > 0.0) && (_e152 > 0.0))) {
+                float _e156 = d;
+                float _e157 = rowLength;
+                float _e159 = lo;
+                float _e161 = hi;
+                float _e162 = lo;
+                local_8 = clamp((((_e156 / _e157) - _e159) / (_e161 - _e162)), 0.0, 1.0);
+            } else {
+                float _e168 = u;
+                float _e169 = k;
+                local_8 = (_e168 - _e169);
+            }
+            float _e172 = local_8;
+            fk = _e172;
+            float4 _e174 = c_2;
+            int _e177 = n;
+            float _e179 = k;
+            int _e182 = row;
+            p_3 = int2(asint(asuint(asint(asuint(naga_f2i32(_e174.x)) * asuint(_e177))) + asuint(naga_f2i32(_e179))), _e182);
+            int _e185 = n;
+            next = int2(_e185, int(0));
+            int2 _e189 = p_3;
+            float4 _e191 = u_aerialFraction_texture.Load(int3(_e189, int(0)));
+            int2 _e193 = p_3;
+            float4 _e199 = u_aerialFraction_texture.Load(int3(asint(asuint(_e193) + asuint(int2(int(1), int(0)))), int(0)));
+            float _e201 = fk;
+            near = lerp(_e191.xyz, _e199.xyz, (_e201).xxx);
+            int2 _e205 = p_3;
+            int2 _e206 = next;
+            float4 _e209 = u_aerialFraction_texture.Load(int3(asint(asuint(_e205) + asuint(_e206)), int(0)));
+            int2 _e211 = p_3;
+            int2 _e212 = next;
+            float4 _e219 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e211) + asuint(_e212))) + asuint(int2(int(1), int(0)))), int(0)));
+            float _e221 = fk;
+            far = lerp(_e209.xyz, _e219.xyz, (_e221).xxx);
+            float3 _e225 = fraction;
+            float _e226 = weight;
+            float3 _e227 = near;
+            float3 _e228 = far;
+            float4 _e229 = c_2;
+            fraction = (_e225 + (_e226 * lerp(_e227, _e228, (_e229.z).xxx)));
+            float3 _e235 = depth;
+            float _e236 = weight;
+            float _e237 = k;
+            int _e239 = row;
+            float4 _e242 = u_aerialDepth_texture.Load(int3(int2(naga_f2i32(_e237), _e239), int(0)));
+            float _e244 = k;
+            int _e248 = row;
+            float4 _e251 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(naga_f2i32(_e244)) + asuint(int(1))), _e248), int(0)));
+            float _e253 = fk;
+            depth = (_e235 + (_e236 * lerp(_e242.xyz, _e251.xyz, (_e253).xxx)));
         }
     }
-    float _e217 = d;
-    float _e220 = d;
-    float _e221 = elevation_rad_5;
-    const float _e223 = skysvd_aerial_ray_length(sin(_e221));
-    if (((_e217 > 0.0) && (_e220 >= _e223))) {
+    float _e258 = d;
+    float _e261 = d;
+    float _e262 = elevation_rad_5;
+    const float _e264 = skysvd_aerial_ray_length(sin(_e262));
+    if (((_e258 > 0.0) && (_e261 >= _e264))) {
         fraction = (1.0).xxx;
     }
-    float3 _e228 = depth;
-    transmittance = exp(-(_e228));
+    float3 _e269 = depth;
+    transmittance = exp(-(_e269));
     return;
 }
 
@@ -452,7 +480,7 @@ void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad
     float distance_m_3 = (float)0;
     float3 f_2 = (float3)0;
     float3 sky = (float3)0;
-    float3 local_8 = (float3)0;
+    float3 local_9 = (float3)0;
 
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_7 = elevation_rad_6;
@@ -468,13 +496,13 @@ void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad
     float3 _e18 = f_2;
     if (all((_e18 >= (1.0).xxx))) {
         float3 _e23 = sky;
-        local_8 = _e23;
+        local_9 = _e23;
     } else {
         float3 _e24 = f_2;
         float3 _e25 = sky;
-        local_8 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
+        local_9 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
     }
-    float3 _e30 = local_8;
+    float3 _e30 = local_9;
     inscatter = _e30;
     return;
 }
@@ -484,7 +512,7 @@ void main_1()
     float3 segment = (float3)0;
     float3 inscatter_1 = (float3)0;
     float3 transmittance_2 = (float3)0;
-    float3 local_9 = (float3)0;
+    float3 local_10 = (float3)0;
 
     float4 _e5 = gl_FragCoord_1;
     float4 _e9 = u_segments_texture.Load(int3(naga_f2i32(_e5.xy), int(0)));
@@ -496,12 +524,12 @@ void main_1()
     int _e20 = global_2.u_output;
     if ((_e20 == int(0))) {
         float3 _e23 = inscatter_1;
-        local_9 = _e23;
+        local_10 = _e23;
     } else {
         float3 _e24 = transmittance_2;
-        local_9 = _e24;
+        local_10 = _e24;
     }
-    float3 _e26 = local_9;
+    float3 _e26 = local_10;
     o_color = float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

@@ -298,6 +298,9 @@ void skysvd_aerial_segment(
     float local_7 = {};
     float u = {};
     float k = {};
+    float lo = {};
+    float hi = {};
+    float local_8 = {};
     float fk = {};
     metal::int2 p_3 = {};
     metal::int2 next = {};
@@ -389,57 +392,82 @@ void skysvd_aerial_segment(
             float _e122 = u;
             float _e124 = nodes;
             k = metal::min(metal::floor(_e122), _e124 - 2.0);
-            float _e129 = u;
-            float _e130 = k;
-            fk = _e129 - _e130;
-            metal::float4 _e133 = c_2;
-            int _e136 = n;
-            float _e138 = k;
-            int _e141 = row;
-            p_3 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e133.x)) * as_type<uint>(_e136))) + as_type<uint>(naga_f2i32(_e138))), _e141);
-            int _e144 = n;
-            next = metal::int2(_e144, 0);
-            metal::int2 _e148 = p_3;
-            metal::float4 _e150 = u_aerialFraction_texture.read(metal::uint2(_e148), 0);
-            metal::int2 _e152 = p_3;
-            metal::float4 _e158 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e152) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e160 = fk;
-            near = metal::mix(_e150.xyz, _e158.xyz, metal::float3(_e160));
-            metal::int2 _e164 = p_3;
-            metal::int2 _e165 = next;
-            metal::float4 _e168 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e164) + as_type<metal::uint2>(_e165))), 0);
-            metal::int2 _e170 = p_3;
-            metal::int2 _e171 = next;
-            metal::float4 _e178 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e170) + as_type<metal::uint2>(_e171))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e180 = fk;
-            far = metal::mix(_e168.xyz, _e178.xyz, metal::float3(_e180));
-            metal::float3 _e184 = fraction;
-            float _e185 = weight;
-            metal::float3 _e186 = near;
-            metal::float3 _e187 = far;
-            metal::float4 _e188 = c_2;
-            fraction = _e184 + (_e185 * metal::mix(_e186, _e187, metal::float3(_e188.z)));
-            metal::float3 _e194 = depth;
-            float _e195 = weight;
-            float _e196 = k;
-            int _e198 = row;
-            metal::float4 _e201 = u_aerialDepth_texture.read(metal::uint2(metal::int2(naga_f2i32(_e196), _e198)), 0);
-            float _e203 = k;
-            int _e207 = row;
-            metal::float4 _e210 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(naga_f2i32(_e203)) + as_type<uint>(1)), _e207)), 0);
-            float _e212 = fk;
-            depth = _e194 + (_e195 * metal::mix(_e201.xyz, _e210.xyz, metal::float3(_e212)));
+            float _e129 = k;
+            float _e130 = nodes;
+            lo = _e129 / (_e130 - 1.0);
+            float _e135 = k;
+            float _e138 = nodes;
+            hi = (_e135 + 1.0) / (_e138 - 1.0);
+            float _e143 = lo;
+            float _e144 = lo;
+            lo = _e143 * _e144;
+            float _e146 = hi;
+            float _e147 = hi;
+            hi = _e146 * _e147;
+            float _e149 = d;
+            float _e152 = rowLength;
+            if ((_e149 > 0.0) && (_e152 > 0.0)) {
+                float _e156 = d;
+                float _e157 = rowLength;
+                float _e159 = lo;
+                float _e161 = hi;
+                float _e162 = lo;
+                local_8 = metal::clamp(((_e156 / _e157) - _e159) / (_e161 - _e162), 0.0, 1.0);
+            } else {
+                float _e168 = u;
+                float _e169 = k;
+                local_8 = _e168 - _e169;
+            }
+            float _e172 = local_8;
+            fk = _e172;
+            metal::float4 _e174 = c_2;
+            int _e177 = n;
+            float _e179 = k;
+            int _e182 = row;
+            p_3 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e174.x)) * as_type<uint>(_e177))) + as_type<uint>(naga_f2i32(_e179))), _e182);
+            int _e185 = n;
+            next = metal::int2(_e185, 0);
+            metal::int2 _e189 = p_3;
+            metal::float4 _e191 = u_aerialFraction_texture.read(metal::uint2(_e189), 0);
+            metal::int2 _e193 = p_3;
+            metal::float4 _e199 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e193) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e201 = fk;
+            near = metal::mix(_e191.xyz, _e199.xyz, metal::float3(_e201));
+            metal::int2 _e205 = p_3;
+            metal::int2 _e206 = next;
+            metal::float4 _e209 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e205) + as_type<metal::uint2>(_e206))), 0);
+            metal::int2 _e211 = p_3;
+            metal::int2 _e212 = next;
+            metal::float4 _e219 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e211) + as_type<metal::uint2>(_e212))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e221 = fk;
+            far = metal::mix(_e209.xyz, _e219.xyz, metal::float3(_e221));
+            metal::float3 _e225 = fraction;
+            float _e226 = weight;
+            metal::float3 _e227 = near;
+            metal::float3 _e228 = far;
+            metal::float4 _e229 = c_2;
+            fraction = _e225 + (_e226 * metal::mix(_e227, _e228, metal::float3(_e229.z)));
+            metal::float3 _e235 = depth;
+            float _e236 = weight;
+            float _e237 = k;
+            int _e239 = row;
+            metal::float4 _e242 = u_aerialDepth_texture.read(metal::uint2(metal::int2(naga_f2i32(_e237), _e239)), 0);
+            float _e244 = k;
+            int _e248 = row;
+            metal::float4 _e251 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(naga_f2i32(_e244)) + as_type<uint>(1)), _e248)), 0);
+            float _e253 = fk;
+            depth = _e235 + (_e236 * metal::mix(_e242.xyz, _e251.xyz, metal::float3(_e253)));
         }
     }
-    float _e217 = d;
-    float _e220 = d;
-    float _e221 = elevation_rad_5;
-    float _e223 = skysvd_aerial_ray_length(metal::sin(_e221), global_1);
-    if ((_e217 > 0.0) && (_e220 >= _e223)) {
+    float _e258 = d;
+    float _e261 = d;
+    float _e262 = elevation_rad_5;
+    float _e264 = skysvd_aerial_ray_length(metal::sin(_e262), global_1);
+    if ((_e258 > 0.0) && (_e261 >= _e264)) {
         fraction = metal::float3(1.0);
     }
-    metal::float3 _e228 = depth;
-    transmittance = metal::exp(-(_e228));
+    metal::float3 _e269 = depth;
+    transmittance = metal::exp(-(_e269));
     return;
 }
 
@@ -460,7 +488,7 @@ void skysvd_aerial_perspective(
     float distance_m_3 = {};
     metal::float3 f_2 = {};
     metal::float3 sky = {};
-    metal::float3 local_8 = {};
+    metal::float3 local_9 = {};
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_7 = elevation_rad_6;
     distance_m_3 = distance_m_2;
@@ -475,13 +503,13 @@ void skysvd_aerial_perspective(
     metal::float3 _e18 = f_2;
     if (metal::all(_e18 >= metal::float3(1.0))) {
         metal::float3 _e23 = sky;
-        local_8 = _e23;
+        local_9 = _e23;
     } else {
         metal::float3 _e24 = f_2;
         metal::float3 _e25 = sky;
-        local_8 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
+        local_9 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
     }
-    metal::float3 _e30 = local_8;
+    metal::float3 _e30 = local_9;
     inscatter = _e30;
     return;
 }
@@ -500,7 +528,7 @@ void main_1(
     metal::float3 segment = {};
     metal::float3 inscatter_1 = {};
     metal::float3 transmittance_2 = {};
-    metal::float3 local_9 = {};
+    metal::float3 local_10 = {};
     metal::float4 _e5 = gl_FragCoord_1;
     metal::float4 _e9 = u_segments_texture.read(metal::uint2(naga_f2i32(_e5.xy)), 0);
     segment = _e9.xyz;
@@ -511,12 +539,12 @@ void main_1(
     int _e20 = global_2.u_output;
     if (_e20 == 0) {
         metal::float3 _e23 = inscatter_1;
-        local_9 = _e23;
+        local_10 = _e23;
     } else {
         metal::float3 _e24 = transmittance_2;
-        local_9 = _e24;
+        local_10 = _e24;
     }
-    metal::float3 _e26 = local_9;
+    metal::float3 _e26 = local_10;
     o_color = metal::float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

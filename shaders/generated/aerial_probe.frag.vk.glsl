@@ -164,7 +164,8 @@ vec3 skysvd_sky_radiance(float relative_azimuth_rad, float elevation_rad) {
 //     view ray from the viewpoint (to the ground or the top of the atmosphere).
 // The directions are the sky map's mappings with the aerial grid's counts; within row j the
 // distance coordinate is u_j = sqrt(clamp(d / D_j, 0, 1)) (distance_count - 1) (nodes at
-// d = D_j (k / (n - 1))^2), linear between nodes; bilinear over (column, row).
+// d = D_j (k / (n - 1))^2), its cell read linearly in distance between the two nodes;
+// bilinear over (column, row).
 
 // CIE 1931 XYZ <-> linear sRGB (IEC 61966-2-1, D65; colour.rs), column-major.
 const mat3 SKYSVD_XYZ_TO_LINEAR_SRGB = mat3(3.2404542, -0.9692660, 0.0556434,
@@ -223,7 +224,12 @@ void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, floa
     float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
     float u = d > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(d / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
     float k = min(floor(u), nodes - 2.0);
-    float fk = u - k;
+    // Linear in distance between the cell's two nodes at d = D_j (k / (n - 1))^2.
+    float lo = k / (nodes - 1.0);
+    float hi = (k + 1.0) / (nodes - 1.0);
+    lo *= lo;
+    hi *= hi;
+    float fk = (d > 0.0 && rowLength > 0.0) ? clamp((d / rowLength - lo) / (hi - lo), 0.0, 1.0) : u - k;
     ivec2 p = ivec2(int(c.x) * n + int(k), row);
     ivec2 next = ivec2(n, 0);
     vec3 near = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb, fk);

@@ -279,6 +279,9 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_4: f32, dist
     var local_7: f32;
     var u: f32;
     var k: f32;
+    var lo: f32;
+    var hi: f32;
+    var local_8: f32;
     var fk: f32;
     var p_3: vec2<i32>;
     var next: vec2<i32>;
@@ -364,61 +367,86 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_4: f32, dist
             let _e122 = u;
             let _e124 = nodes;
             k = min(floor(_e122), (_e124 - 2f));
-            let _e129 = u;
-            let _e130 = k;
-            fk = (_e129 - _e130);
-            let _e133 = c_2;
-            let _e136 = n;
-            let _e138 = k;
-            let _e141 = row;
-            p_3 = vec2<i32>(((i32(_e133.x) * _e136) + i32(_e138)), _e141);
-            let _e144 = n;
-            next = vec2<i32>(_e144, 0i);
-            let _e148 = p_3;
-            let _e150 = textureLoad(u_aerialFraction_texture, _e148, 0i);
-            let _e152 = p_3;
-            let _e158 = textureLoad(u_aerialFraction_texture, (_e152 + vec2<i32>(1i, 0i)), 0i);
-            let _e160 = fk;
-            near = mix(_e150.xyz, _e158.xyz, vec3(_e160));
-            let _e164 = p_3;
-            let _e165 = next;
-            let _e168 = textureLoad(u_aerialFraction_texture, (_e164 + _e165), 0i);
-            let _e170 = p_3;
-            let _e171 = next;
-            let _e178 = textureLoad(u_aerialFraction_texture, ((_e170 + _e171) + vec2<i32>(1i, 0i)), 0i);
-            let _e180 = fk;
-            far = mix(_e168.xyz, _e178.xyz, vec3(_e180));
-            let _e184 = (*fraction);
-            let _e185 = weight;
-            let _e186 = near;
-            let _e187 = far;
-            let _e188 = c_2;
-            (*fraction) = (_e184 + (_e185 * mix(_e186, _e187, vec3(_e188.z))));
-            let _e194 = depth;
-            let _e195 = weight;
-            let _e196 = k;
-            let _e198 = row;
-            let _e201 = textureLoad(u_aerialDepth_texture, vec2<i32>(i32(_e196), _e198), 0i);
-            let _e203 = k;
-            let _e207 = row;
-            let _e210 = textureLoad(u_aerialDepth_texture, vec2<i32>((i32(_e203) + 1i), _e207), 0i);
-            let _e212 = fk;
-            depth = (_e194 + (_e195 * mix(_e201.xyz, _e210.xyz, vec3(_e212))));
+            let _e129 = k;
+            let _e130 = nodes;
+            lo = (_e129 / (_e130 - 1f));
+            let _e135 = k;
+            let _e138 = nodes;
+            hi = ((_e135 + 1f) / (_e138 - 1f));
+            let _e143 = lo;
+            let _e144 = lo;
+            lo = (_e143 * _e144);
+            let _e146 = hi;
+            let _e147 = hi;
+            hi = (_e146 * _e147);
+            let _e149 = d;
+            let _e152 = rowLength;
+            if ((_e149 > 0f) && (_e152 > 0f)) {
+                let _e156 = d;
+                let _e157 = rowLength;
+                let _e159 = lo;
+                let _e161 = hi;
+                let _e162 = lo;
+                local_8 = clamp((((_e156 / _e157) - _e159) / (_e161 - _e162)), 0f, 1f);
+            } else {
+                let _e168 = u;
+                let _e169 = k;
+                local_8 = (_e168 - _e169);
+            }
+            let _e172 = local_8;
+            fk = _e172;
+            let _e174 = c_2;
+            let _e177 = n;
+            let _e179 = k;
+            let _e182 = row;
+            p_3 = vec2<i32>(((i32(_e174.x) * _e177) + i32(_e179)), _e182);
+            let _e185 = n;
+            next = vec2<i32>(_e185, 0i);
+            let _e189 = p_3;
+            let _e191 = textureLoad(u_aerialFraction_texture, _e189, 0i);
+            let _e193 = p_3;
+            let _e199 = textureLoad(u_aerialFraction_texture, (_e193 + vec2<i32>(1i, 0i)), 0i);
+            let _e201 = fk;
+            near = mix(_e191.xyz, _e199.xyz, vec3(_e201));
+            let _e205 = p_3;
+            let _e206 = next;
+            let _e209 = textureLoad(u_aerialFraction_texture, (_e205 + _e206), 0i);
+            let _e211 = p_3;
+            let _e212 = next;
+            let _e219 = textureLoad(u_aerialFraction_texture, ((_e211 + _e212) + vec2<i32>(1i, 0i)), 0i);
+            let _e221 = fk;
+            far = mix(_e209.xyz, _e219.xyz, vec3(_e221));
+            let _e225 = (*fraction);
+            let _e226 = weight;
+            let _e227 = near;
+            let _e228 = far;
+            let _e229 = c_2;
+            (*fraction) = (_e225 + (_e226 * mix(_e227, _e228, vec3(_e229.z))));
+            let _e235 = depth;
+            let _e236 = weight;
+            let _e237 = k;
+            let _e239 = row;
+            let _e242 = textureLoad(u_aerialDepth_texture, vec2<i32>(i32(_e237), _e239), 0i);
+            let _e244 = k;
+            let _e248 = row;
+            let _e251 = textureLoad(u_aerialDepth_texture, vec2<i32>((i32(_e244) + 1i), _e248), 0i);
+            let _e253 = fk;
+            depth = (_e235 + (_e236 * mix(_e242.xyz, _e251.xyz, vec3(_e253))));
         }
         continuing {
             let _e68 = side;
             side = (_e68 + 1i);
         }
     }
-    let _e217 = d;
-    let _e220 = d;
-    let _e221 = elevation_rad_5;
-    let _e223 = skysvd_aerial_ray_length(sin(_e221));
-    if ((_e217 > 0f) && (_e220 >= _e223)) {
+    let _e258 = d;
+    let _e261 = d;
+    let _e262 = elevation_rad_5;
+    let _e264 = skysvd_aerial_ray_length(sin(_e262));
+    if ((_e258 > 0f) && (_e261 >= _e264)) {
         (*fraction) = vec3(1f);
     }
-    let _e228 = depth;
-    (*transmittance) = exp(-(_e228));
+    let _e269 = depth;
+    (*transmittance) = exp(-(_e269));
     return;
 }
 
@@ -428,7 +456,7 @@ fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_6: f32, 
     var distance_m_3: f32;
     var f_2: vec3<f32>;
     var sky: vec3<f32>;
-    var local_8: vec3<f32>;
+    var local_9: vec3<f32>;
 
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_7 = elevation_rad_6;
@@ -444,13 +472,13 @@ fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_6: f32, 
     let _e18 = f_2;
     if all((_e18 >= vec3(1f))) {
         let _e23 = sky;
-        local_8 = _e23;
+        local_9 = _e23;
     } else {
         let _e24 = f_2;
         let _e25 = sky;
-        local_8 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
+        local_9 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
     }
-    let _e30 = local_8;
+    let _e30 = local_9;
     (*inscatter) = _e30;
     return;
 }
@@ -459,7 +487,7 @@ fn main_1() {
     var segment: vec3<f32>;
     var inscatter_1: vec3<f32>;
     var transmittance_2: vec3<f32>;
-    var local_9: vec3<f32>;
+    var local_10: vec3<f32>;
 
     let _e5 = gl_FragCoord_1;
     let _e9 = textureLoad(u_segments_texture, vec2<i32>(_e5.xy), 0i);
@@ -471,12 +499,12 @@ fn main_1() {
     let _e20 = global_2.u_output;
     if (_e20 == 0i) {
         let _e23 = inscatter_1;
-        local_9 = _e23;
+        local_10 = _e23;
     } else {
         let _e24 = transmittance_2;
-        local_9 = _e24;
+        local_10 = _e24;
     }
-    let _e26 = local_9;
+    let _e26 = local_10;
     o_color = vec4<f32>(_e26.x, _e26.y, _e26.z, 1f);
     return;
 }

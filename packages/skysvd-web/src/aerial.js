@@ -314,8 +314,8 @@ export class AerialVolume {
    * Fraction of the sky's radiance scattered in (per XYZ channel), and transmittance (per
    * linear-sRGB channel), over the first `distance_m` of the view ray at a relative azimuth
    * and elevation (rad): bilinear over the direction grid; within each elevation row j the
-   * distance is read at that row's own node coordinate node_coord(d / D_j), linear between
-   * nodes; T = exp(-τ). A positive distance of at least the pixel's own ray length D(e) is the
+   * distance is read in that row's own node cell (node_coord(d / D_j)), linear in distance
+   * between its nodes; T = exp(-τ). A positive distance of at least the pixel's own ray length D(e) is the
    * whole ray (fraction exactly 1); 0 is the eye. Distance NaN or <= 0 -> 0; NaN angles -> 0
    * (aerial/model.rs `segment`). Returns [fraction, transmittance].
    */
@@ -333,7 +333,11 @@ export class AerialVolume {
     for (const [row, wr] of [[j, 1 - fj], [j + 1, fj]]) {
       const length = this.rowLength_m[row];
       const u = !(d > 0) ? 0 : length > 0 ? a.nodeCoord(d / length) : nd - 1;
-      const [k, fk] = cell(u, nd);
+      const [k, fu] = cell(u, nd);
+      // Linear in distance between the cell's two nodes (aerial/model.rs `segment`).
+      const lo = a.nodeFraction(k);
+      const hi = a.nodeFraction(k + 1);
+      const fk = d > 0 && length > 0 ? Math.min(Math.max((d / length - lo) / (hi - lo), 0), 1) : fu;
       const node = (col, n) => ((row * a.azimuthCount + col) * nd + n) * 3;
       for (let c = 0; c < 3; c++) {
         const along = (col) => {
