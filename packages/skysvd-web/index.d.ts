@@ -79,15 +79,15 @@ export interface AerialVolume {
   /** The viewpoint, clamped to the model's axes. */
   readonly altitude_m: number;
   readonly sun_rad: number;
-  /** [elevation][azimuth][node 0..n-1][rgb] in [0, 1]: the fraction of the sky's radiance scattered in. */
+  /** [elevation][azimuth][node 0..n-1][X, Y, Z] in [0, 1]: the fraction of the sky's radiance scattered in, per CIE XYZ channel. */
   readonly fraction: Float32Array;
   /** [elevation][node 0..n-1][rgb] at the viewpoint altitude. */
   readonly opticalDepth: Float32Array;
   /** Each elevation row's view-ray length, m. */
   readonly rowLength_m: Float64Array;
-  /** [fraction, transmittance] of the first distance_m of the ray (relative azimuth, elevation in rad). */
+  /** [fraction (XYZ), transmittance (rgb)] of the first distance_m of the ray (relative azimuth, elevation in rad). */
   segment(azimuth_rad: number, elevation_rad: number, distance_m: number): [RGB, RGB];
-  /** With `map` the sky map of the same viewpoint: L_in = fraction * L_sky (the sky itself for the whole ray). */
+  /** With `map` the sky map of the same viewpoint: L_in = M (fraction ⊙ M⁻¹ L_sky), M the XYZ → linear-sRGB matrix (the sky itself for the whole ray). */
   aerialPerspective(map: SkyMap, azimuth_rad: number, elevation_rad: number, distance_m: number): AerialPerspective;
 }
 
