@@ -421,7 +421,7 @@ pub unsafe extern "C" fn skysvd_model_info(
         let out = &mut fixed_output::<_, 1>(out, "out")?[0];
         let a = &model.axes;
         *out = skysvd_model_info_t {
-            terms: model.terms,
+            terms: model.terms(),
             altitude_count: a.altitude_count,
             altitude_min_m: a.altitude_min_m,
             altitude_max_m: a.altitude_max_m,

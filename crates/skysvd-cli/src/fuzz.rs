@@ -15,7 +15,7 @@
 use serde_json::Value;
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::axes::TableAxes;
-use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::model::{FactorGroup, Precision, SkyModel, Transform};
 use skysvd::sun::SunDisc;
 use skysvd::table::{ChannelSet, SkyTable};
 use std::panic::AssertUnwindSafe;
@@ -272,26 +272,28 @@ fn model_seed(precision: Precision, transform: Transform) -> Vec<u8> {
     let mut m = SkyModel {
         axes: a,
         top_radius_m: 6_420_000.0,
-        terms,
         precision,
         transform,
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: 7,
         row_scale: (0..rows).map(|r| 1.0 + r as f32 * 0.1).collect(),
-        s: (0..rows * terms)
-            .map(|i| 1.0 / (1 + i % terms) as f32)
-            .collect(),
-        t: (0..terms * cols)
-            .map(|i| 0.5 + 0.3 * (i as f32 * 0.37).sin())
-            .collect(),
-        quantisers: vec![],
+        groups: vec![FactorGroup::whole_map(
+            &a,
+            terms,
+            (0..rows * terms)
+                .map(|i| 1.0 / (1 + i % terms) as f32)
+                .collect(),
+            (0..terms * cols)
+                .map(|i| 0.5 + 0.3 * (i as f32 * 0.37).sin())
+                .collect(),
+        )],
         column_scale: vec![1.0; cols],
         sun_transmittance: (0..rows * 3).map(|i| (i % 5) as f32 / 5.0).collect(),
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
         aerial: None,
     };
-    m.quantisers = precision.round_factors(&mut m.s, &mut m.t, terms);
+    m.groups[0].round(precision);
     m.to_bytes()
 }
 

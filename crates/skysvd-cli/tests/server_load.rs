@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::axes::TableAxes;
-use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::model::{FactorGroup, Precision, SkyModel, Transform};
 use skysvd::sun::SunDisc;
 
 /// A small valid model file (synthetic factors; the viewer's reader accepts it).
@@ -29,19 +29,21 @@ fn model_bytes() -> Vec<u8> {
     SkyModel {
         axes: a,
         top_radius_m: 6_420_000.0,
-        terms,
         precision: Precision::F32,
         transform: Transform::Gamma,
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: AtmosphereConfig::preset("rayleigh").unwrap().hash(),
         row_scale: vec![1.0; rows],
-        s: (0..rows * terms)
-            .map(|i| 1.0 / (1 + i % terms) as f32)
-            .collect(),
-        t: (0..terms * cols)
-            .map(|i| 0.5 + 0.2 * (i as f32).sin())
-            .collect(),
-        quantisers: vec![],
+        groups: vec![FactorGroup::whole_map(
+            &a,
+            terms,
+            (0..rows * terms)
+                .map(|i| 1.0 / (1 + i % terms) as f32)
+                .collect(),
+            (0..terms * cols)
+                .map(|i| 0.5 + 0.2 * (i as f32).sin())
+                .collect(),
+        )],
         column_scale: vec![1.0; cols],
         sun_transmittance: vec![0.5; rows * 3],
         toa_irradiance_rgb: [500.0, 480.0, 450.0],

@@ -38,7 +38,9 @@ fn run(path: &str, frame_path: Option<&String>) -> Result<(), Box<dyn std::error
     let away = map.radiance(std::f64::consts::PI, 0.02);
     println!(
         "model: {} terms, {} x {} sky map",
-        model.terms, map.axes.elevation_count, map.axes.azimuth_count
+        model.terms_label(),
+        map.axes.elevation_count,
+        map.axes.azimuth_count
     );
     println!("zenith radiance      {zenith:?} W m^-2 sr^-1");
     println!("horizon toward sun   {toward_sun:?}");

@@ -81,7 +81,7 @@ pub fn vectors(model: &SkyModel, file_bytes: &[u8]) -> String {
         // The file's stored checksum; a CRC over the whole file, checksum included, is the
         // same residue for every intact file and would tell models apart by size alone.
         crc32fast::hash(&file_bytes[..file_bytes.len().saturating_sub(4)]),
-        model.terms,
+        model.terms(),
         model.transform.name(),
         model.precision.name()
     ));

@@ -273,12 +273,13 @@ pub struct Container {
 }
 
 impl Container {
-    /// Checks magic, version, length and checksum. `name` labels errors (usually the path).
+    /// Checks magic, version (1 ..= `newest_version`), length and checksum. `name` labels
+    /// errors (usually the path).
     pub fn decode(
         name: &str,
         bytes: Vec<u8>,
         magic: &[u8; 8],
-        supported_version: u32,
+        newest_version: u32,
     ) -> Result<Self> {
         let fail = |why: String| Err(Error::format(name, why));
         if bytes.len() < 20 {
@@ -295,9 +296,13 @@ impl Container {
             ));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if version != supported_version {
+        if !(1..=newest_version).contains(&version) {
+            let known = match newest_version {
+                1 => "version 1".to_string(),
+                n => format!("versions 1 to {n}"),
+            };
             return fail(format!(
-                "unknown version {version} (this build reads version {supported_version})"
+                "unknown version {version} (this build reads {known})"
             ));
         }
         let header_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
@@ -368,9 +373,9 @@ impl Container {
         Ok(container)
     }
 
-    pub fn read(path: &Path, magic: &[u8; 8], supported_version: u32) -> Result<Self> {
+    pub fn read(path: &Path, magic: &[u8; 8], newest_version: u32) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        Self::decode(&path.display().to_string(), bytes, magic, supported_version)
+        Self::decode(&path.display().to_string(), bytes, magic, newest_version)
     }
 
     /// The name errors carry (usually the path).

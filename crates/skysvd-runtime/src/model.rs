@@ -26,7 +26,9 @@ use serde_json::{json, Map, Value};
 use std::path::Path;
 
 pub const MODEL_MAGIC: &[u8; 8] = b"SKYSVDMD";
-pub const MODEL_VERSION: u32 = 1;
+/// The newest format version this build reads and writes: 2 adds column groups. A model of
+/// one group is written as version 1, so that version-1 readers keep reading it.
+pub const MODEL_VERSION: u32 = 2;
 
 /// Storage precision of the factors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -189,7 +191,9 @@ pub fn pow_2_4(x: f32) -> f32 {
     let x2 = x * x;
     // log2-linear guess of x^0.4 from the float's bits (in 0.57e9..1.5e9: an i32 holds it).
     let one = 0x3f80_0000u32 as f32;
-    let mut y = f32::from_bits((0.4 * (x.to_bits() as f32 - one) + one) as i32 as u32);
+    // (The bits of a positive float fit an i32: converting through i32, not u32, vectorises on
+    // SSE2, which has no unsigned conversion.)
+    let mut y = f32::from_bits((0.4 * (x.to_bits() as i32 as f32 - one) + one) as i32 as u32);
     for _ in 0..3 {
         let y2 = y * y;
         y = 0.8 * y + 0.2 * x2 / (y2 * y2);
@@ -242,24 +246,78 @@ impl Transform {
     }
 }
 
+/// The truncated SVD of one band of the sky map's elevation rows (a "column group", format
+/// version 2; docs/formats.md): for a sky row r and a column (y, x, c) of the band,
+///   I[r, (y, x, c)] = row_scale[r] · column_scale[y, x, c] · f(Σ_{k<terms} s[r, k] t[k, (y − first_row, x, c)]).
+/// The sky map's rows near the horizon need many terms and the rest few: bands let each have
+/// its own count (docs/error.md). A version-1 model is one group of every row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FactorGroup {
+    /// The band's first sky-map elevation row.
+    pub first_row: usize,
+    /// Elevation rows in the band.
+    pub rows: usize,
+    pub terms: usize,
+    /// `[altitude][sun][term]`.
+    pub s: Vec<f32>,
+    /// `[term][elevation row − first_row][azimuth column][channel]`.
+    pub t: Vec<f32>,
+    /// A q8 model's codes of terms `Q8_LEAD_TERMS..terms` (s and t hold their decoded values).
+    pub quantisers: Vec<TermQuantisers>,
+}
+
+impl FactorGroup {
+    /// The band's columns in the sky matrix (rows × azimuths × 3, from `first_row`'s).
+    pub fn columns(&self, axes: &TableAxes) -> std::ops::Range<usize> {
+        let per_row = axes.azimuth_count * 3;
+        self.first_row * per_row..(self.first_row + self.rows) * per_row
+    }
+
+    /// One group of every row of `axes`' sky map, from unrounded factors.
+    pub fn whole_map(axes: &TableAxes, terms: usize, s: Vec<f32>, t: Vec<f32>) -> FactorGroup {
+        FactorGroup {
+            first_row: 0,
+            rows: axes.elevation_count,
+            terms,
+            s,
+            t,
+            quantisers: vec![],
+        }
+    }
+
+    /// Rounds the factors to what a file of `precision` holds (q8: codes the later terms).
+    pub fn round(&mut self, precision: Precision) {
+        self.quantisers = precision.round_factors(&mut self.s, &mut self.t, self.terms);
+    }
+
+    /// The group with its first `keep` terms (clamped to 1..=terms).
+    pub fn truncated(&self, keep: usize) -> FactorGroup {
+        let (s, t, quantisers) =
+            truncated_factors(&self.s, &self.t, &self.quantisers, self.terms, keep);
+        FactorGroup {
+            first_row: self.first_row,
+            rows: self.rows,
+            terms: keep.clamp(1, self.terms),
+            s,
+            t,
+            quantisers,
+        }
+    }
+}
+
 /// A loaded model. Channels are linear sRGB (W·m⁻²·sr⁻¹).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SkyModel {
     pub axes: TableAxes,
     pub top_radius_m: f64,
-    pub terms: usize,
     pub precision: Precision,
     pub transform: Transform,
     pub atmosphere_name: String,
     pub atmosphere_hash: u64,
     /// Per (altitude, sun) row: `[altitude][sun]`.
     pub row_scale: Vec<f32>,
-    /// `[altitude][sun][term]`.
-    pub s: Vec<f32>,
-    /// `[term][elevation row][azimuth column][channel]`.
-    pub t: Vec<f32>,
-    /// A q8 model's codes of terms `Q8_LEAD_TERMS..terms` (s and t hold their decoded values).
-    pub quantisers: Vec<TermQuantisers>,
+    /// The factors, one group per band of elevation rows, in row order, covering every row.
+    pub groups: Vec<FactorGroup>,
     /// `[elevation row][azimuth column][channel]`.
     pub column_scale: Vec<f32>,
     /// `[altitude][sun][channel]`.
@@ -289,6 +347,51 @@ impl SkyModel {
         self.axes.directions() * 3
     }
 
+    /// The number of terms over all groups (the terms of a one-group model).
+    pub fn terms(&self) -> usize {
+        self.groups.iter().map(|g| g.terms).sum()
+    }
+
+    /// The terms as people read them: "40", or per group "10+16+32+28".
+    pub fn terms_label(&self) -> String {
+        let per_group: Vec<String> = self.groups.iter().map(|g| g.terms.to_string()).collect();
+        per_group.join("+")
+    }
+
+    /// The model with each group cut to its first `terms[g]` terms (clamped to 1..=its terms;
+    /// groups past the slice's end keep all theirs).
+    pub fn truncated(&self, terms: &[usize]) -> SkyModel {
+        let groups = self
+            .groups
+            .iter()
+            .enumerate()
+            .map(|(g, group)| group.truncated(terms.get(g).copied().unwrap_or(group.terms)))
+            .collect();
+        SkyModel {
+            groups,
+            ..self.clone_without_factors()
+        }
+    }
+
+    /// Everything but the factors (cheap: the factors are most of a model's memory).
+    fn clone_without_factors(&self) -> SkyModel {
+        SkyModel {
+            axes: self.axes,
+            top_radius_m: self.top_radius_m,
+            precision: self.precision,
+            transform: self.transform,
+            atmosphere_name: self.atmosphere_name.clone(),
+            atmosphere_hash: self.atmosphere_hash,
+            row_scale: self.row_scale.clone(),
+            groups: vec![],
+            column_scale: self.column_scale.clone(),
+            sun_transmittance: self.sun_transmittance.clone(),
+            toa_irradiance_rgb: self.toa_irradiance_rgb,
+            sun: self.sun,
+            aerial: self.aerial.clone(),
+        }
+    }
+
     /// Reconstructs the sky map: s_k and log(row scale) interpolated bilinearly in the axes'
     /// index coordinates, then row_scale · column_scale · Σ_k s_k t_k (or its exponential for
     /// the log transform).
@@ -303,18 +406,29 @@ impl SkyModel {
         map
     }
 
-    /// The interpolated coefficients s_k and row scale of a viewpoint and sun: s_k and
-    /// log(row scale) bilinear over the axes' index coordinates.
-    fn coefficients(&self, altitude_m: f64, sun_elevation_rad: f64) -> (Vec<f32>, f32) {
-        let l = self.terms;
-        let mut coefficients = vec![0.0f32; l];
-        let mut log_scale = 0.0;
-        for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
-            log_scale += w * (self.row_scale[row] as f64).max(1e-30).ln();
-            for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
-                *c += (w as f32) * s;
+    /// The interpolated coefficients s_k of every group (in group order, each group's terms in
+    /// turn) and the row scale of a viewpoint and sun: s_k and log(row scale) bilinear over the
+    /// axes' index coordinates, the same weights for every group.
+    pub fn coefficients(&self, altitude_m: f64, sun_elevation_rad: f64) -> (Vec<f32>, f32) {
+        let weights = self.axes.row_weights(altitude_m, sun_elevation_rad);
+        let mut coefficients = Vec::with_capacity(self.terms());
+        for g in &self.groups {
+            let l = g.terms;
+            let start = coefficients.len();
+            coefficients.resize(start + l, 0.0);
+            for (row, w) in weights {
+                for (c, s) in coefficients[start..]
+                    .iter_mut()
+                    .zip(&g.s[row * l..(row + 1) * l])
+                {
+                    *c += (w as f32) * s;
+                }
             }
         }
+        let log_scale: f64 = weights
+            .iter()
+            .map(|(row, w)| w * (self.row_scale[*row] as f64).max(1e-30).ln())
+            .sum();
         (coefficients, log_scale.exp() as f32)
     }
 
@@ -337,13 +451,19 @@ impl SkyModel {
     /// streams the 2 MB of f32 factors from L3 either way; `skysvd bench`.)
     pub fn sky_map_into(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
         let (coefficients, scale) = self.coefficients(altitude_m, sun_elevation_rad);
-        let cols = self.columns();
-        map.values.resize(cols, 0.0);
+        map.values.resize(self.columns(), 0.0);
         map.values.iter_mut().for_each(|v| *v = 0.0);
-        for (k, c) in coefficients.iter().enumerate() {
-            for (v, t) in map.values.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
-                *v += c * t;
+        let mut first_term = 0;
+        for g in &self.groups {
+            let columns = g.columns(&self.axes);
+            let (values, cols) = (&mut map.values[columns.clone()], columns.len());
+            let c = &coefficients[first_term..first_term + g.terms];
+            for (k, c) in c.iter().enumerate() {
+                for (v, t) in values.iter_mut().zip(&g.t[k * cols..(k + 1) * cols]) {
+                    *v += c * t;
+                }
             }
+            first_term += g.terms;
         }
         self.transform
             .apply_in_place(&mut map.values, &self.column_scale, scale);
@@ -413,11 +533,28 @@ impl SkyModel {
         [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c]) as f32)
     }
 
+    /// The version this model is written as: 1 for one group, else 2.
+    fn version(&self) -> u32 {
+        if self.groups.len() == 1 {
+            1
+        } else {
+            MODEL_VERSION
+        }
+    }
+
+    /// Block names of group `g`: version 1's unprefixed, version 2's `g{g}_`.
+    fn group_prefix(&self, g: usize) -> String {
+        match self.version() {
+            1 => String::new(),
+            _ => format!("g{g}_"),
+        }
+    }
+
     fn header(&self) -> Map<String, Value> {
         let a = &self.axes;
         let mut h = Map::new();
         h.insert("format".into(), json!("skysvd-model"));
-        h.insert("version".into(), json!(MODEL_VERSION));
+        h.insert("version".into(), json!(self.version()));
         h.insert(
             "atmosphere".into(),
             json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash)}),
@@ -432,12 +569,21 @@ impl SkyModel {
             "sun".into(),
             json!({"angular_radius_rad": self.sun.angular_radius_rad, "limb_darkening_u": self.sun.limb_darkening_u, "toa_irradiance_rgb": self.toa_irradiance_rgb}),
         );
-        h.insert("terms".into(), json!(self.terms));
+        h.insert("terms".into(), json!(self.terms()));
         h.insert("precision".into(), json!(self.precision.name()));
-        h.insert(
-            "float_terms".into(),
-            json!(self.precision.float_terms(self.terms)),
-        );
+        match self.version() {
+            1 => h.insert(
+                "float_terms".into(),
+                json!(self.precision.float_terms(self.terms())),
+            ),
+            _ => h.insert(
+                "groups".into(),
+                self.groups
+                    .iter()
+                    .map(|g| json!({"first_row": g.first_row, "rows": g.rows, "terms": g.terms}))
+                    .collect(),
+            ),
+        };
         h.insert("transform".into(), json!(self.transform.name()));
         if let Some(aerial) = &self.aerial {
             h.insert("aerial".into(), aerial.header(self.precision));
@@ -448,12 +594,11 @@ impl SkyModel {
     pub fn to_bytes(&self) -> Vec<u8> {
         let a = &self.axes;
         let p = self.precision;
-        let (na, ns, ne, nz, l) = (
+        let (na, ns, ne, nz) = (
             a.altitude_count,
             a.sun_elevation_count,
             a.elevation_count,
             a.azimuth_count,
-            self.terms,
         );
         let float = |name: &'static str, shape, values: &[f32]| Block {
             name: name.into(),
@@ -467,16 +612,18 @@ impl SkyModel {
             shape: vec![na, ns],
             bytes: container::f32_bytes(&self.row_scale),
         }];
-        blocks.extend(factor_blocks(
-            "",
-            p,
-            &self.s,
-            &self.t,
-            &self.quantisers,
-            &[na, ns],
-            &[ne, nz, 3],
-            l,
-        ));
+        for (i, g) in self.groups.iter().enumerate() {
+            blocks.extend(factor_blocks(
+                &self.group_prefix(i),
+                p,
+                &g.s,
+                &g.t,
+                &g.quantisers,
+                &[na, ns],
+                &[g.rows, nz, 3],
+                g.terms,
+            ));
+        }
         blocks.extend([
             float("column_scale", vec![ne, nz, 3], &self.column_scale),
             float(
@@ -488,7 +635,7 @@ impl SkyModel {
         if let Some(aerial) = &self.aerial {
             blocks.extend(aerial.blocks(&self.axes, p));
         }
-        container::encode(MODEL_MAGIC, MODEL_VERSION, self.header(), &blocks)
+        container::encode(MODEL_MAGIC, self.version(), self.header(), &blocks)
     }
 
     /// Writes atomically (temp file, then rename).
@@ -510,11 +657,7 @@ impl SkyModel {
         if channels != &json!(["r", "g", "b"]) {
             return Err(c.error(format!("channels {channels} are not [\"r\",\"g\",\"b\"]")));
         }
-        let terms =
-            c.field("terms")?
-                .as_u64()
-                .filter(|t| (1..=4096).contains(t))
-                .ok_or_else(|| c.error("terms must be a count in 1..=4096"))? as usize;
+        let layout = read_group_layout(c, &axes)?;
         let precision = Precision::parse(c.field("precision")?.as_str().unwrap_or(""))
             .map_err(|e| c.error(e.to_string()))?;
         let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or(""))
@@ -562,11 +705,29 @@ impl SkyModel {
         if row_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("row_scale holds negative values"));
         }
-        let (s, t, quantisers) = read_factors(c, "", precision, terms, &[na, ns], &[ne, nz, 3])?;
         let column_scale = block("column_scale", &[ne, nz, 3])?;
         let sun_transmittance = block("sun_transmittance", &[na, ns, 3])?;
-        check_reconstruction_bound(terms, transform, &s, &t, &row_scale, &column_scale)
-            .map_err(|why| c.error(why))?;
+        let mut groups = Vec::with_capacity(layout.len());
+        for (i, (first_row, rows, terms)) in layout.into_iter().enumerate() {
+            let prefix = match c.version {
+                1 => String::new(),
+                _ => format!("g{i}_"),
+            };
+            let (s, t, quantisers) =
+                read_factors(c, &prefix, precision, terms, &[na, ns], &[rows, nz, 3])?;
+            let group = FactorGroup {
+                first_row,
+                rows,
+                terms,
+                s,
+                t,
+                quantisers,
+            };
+            let scale = &column_scale[group.columns(&axes)];
+            check_reconstruction_bound(terms, transform, &group.s, &group.t, &row_scale, scale)
+                .map_err(|why| c.error(format!("group {i}: {why}")))?;
+            groups.push(group);
+        }
         // A transmittance is a fraction, but as a linear-sRGB channel sees it: the channels'
         // colour-matching weights are partly negative, so a channel's share of a reddened sun
         // can fall slightly below 0 (−0.003 in the default model at sunset) or rise above 1.
@@ -579,15 +740,12 @@ impl SkyModel {
         let aerial = AerialModel::read(c, &axes, precision)?;
         Ok(SkyModel {
             aerial,
-            s,
-            t,
-            quantisers,
+            groups,
             column_scale,
             sun_transmittance,
             row_scale,
             axes,
             top_radius_m,
-            terms,
             precision,
             transform,
             atmosphere_name: atmosphere
@@ -600,6 +758,64 @@ impl SkyModel {
             sun,
         })
     }
+}
+
+/// Largest term count of a group (and of a version-1 model).
+pub const MAX_TERMS: usize = 4096;
+
+/// The (first row, rows, terms) of each group a model header declares: version 1's `terms` as
+/// one group of every row, version 2's `groups` checked to cover the rows in order.
+fn read_group_layout(c: &Container, axes: &TableAxes) -> Result<Vec<(usize, usize, usize)>> {
+    let count = |v: Option<&Value>, what: &str, range: std::ops::RangeInclusive<usize>| {
+        v.and_then(Value::as_u64)
+            .map(|n| n as usize)
+            .filter(|n| range.contains(n))
+            .ok_or_else(|| {
+                c.error(format!(
+                    "{what} must be a count in {}..={}",
+                    range.start(),
+                    range.end()
+                ))
+            })
+    };
+    let rows = axes.elevation_count;
+    if c.version == 1 {
+        let terms = count(Some(c.field("terms")?), "terms", 1..=MAX_TERMS)?;
+        return Ok(vec![(0, rows, terms)]);
+    }
+    let list = c
+        .field("groups")?
+        .as_array()
+        .filter(|l| !l.is_empty() && l.len() <= rows)
+        .ok_or_else(|| c.error(format!("groups must be a list of 1..={rows} groups")))?;
+    let mut layout = Vec::with_capacity(list.len());
+    let mut next_row = 0;
+    for (i, g) in list.iter().enumerate() {
+        let first = count(
+            g.get("first_row"),
+            &format!("groups[{i}].first_row"),
+            0..=rows,
+        )?;
+        if first != next_row {
+            return Err(c.error(format!(
+                "groups[{i}] starts at row {first}, not at row {next_row} where the previous group ends"
+            )));
+        }
+        let n = count(
+            g.get("rows"),
+            &format!("groups[{i}].rows"),
+            1..=rows - first,
+        )?;
+        let terms = count(g.get("terms"), &format!("groups[{i}].terms"), 1..=MAX_TERMS)?;
+        layout.push((first, n, terms));
+        next_row = first + n;
+    }
+    if next_row != rows {
+        return Err(c.error(format!(
+            "groups cover rows 0..{next_row} of the sky map's {rows}"
+        )));
+    }
+    Ok(layout)
 }
 
 /// The blocks of truncated-SVD factors s `[rows…][term]` and t `[term][columns…]` (names

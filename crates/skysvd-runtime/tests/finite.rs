@@ -11,7 +11,7 @@ use skysvd_runtime::display::{
     display_code, exposure_from_ev100, sky_percentile, EXPOSURE_PERCENTILE,
 };
 use skysvd_runtime::lighting::sh9_irradiance;
-use skysvd_runtime::model::{Precision, SkyModel, Transform};
+use skysvd_runtime::model::{FactorGroup, Precision, SkyModel, Transform};
 use skysvd_runtime::render::{
     render_display_into, render_linear, Camera, DisplayCurve, Kernel, Projection, Scene,
 };
@@ -78,19 +78,21 @@ fn model(scale: f32, transform: Transform) -> SkyModel {
     let m = SkyModel {
         axes: a,
         top_radius_m: 6_420_000.0,
-        terms,
         precision: Precision::F32,
         transform,
         atmosphere_name: "test".into(),
         atmosphere_hash: 1,
         row_scale: (0..rows).map(|r| scale * (1.0 + r as f32 * 0.1)).collect(),
-        s: (0..rows * terms)
-            .map(|i| (1.0 + (i % 7) as f32) / (1 + i % terms) as f32)
-            .collect(),
-        t: (0..terms * cols)
-            .map(|i| 0.4 + 0.3 * ((i as f32) * 0.61).sin())
-            .collect(),
-        quantisers: vec![],
+        groups: vec![FactorGroup::whole_map(
+            &a,
+            terms,
+            (0..rows * terms)
+                .map(|i| (1.0 + (i % 7) as f32) / (1 + i % terms) as f32)
+                .collect(),
+            (0..terms * cols)
+                .map(|i| 0.4 + 0.3 * ((i as f32) * 0.61).sin())
+                .collect(),
+        )],
         column_scale: (0..cols).map(|c| 0.5 + (c % 3) as f32).collect(),
         sun_transmittance: (0..rows * 3).map(|i| (i % 5) as f32 / 4.0).collect(),
         toa_irradiance_rgb: [1e6, 5e5, 0.0],
