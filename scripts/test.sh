@@ -26,7 +26,9 @@ out=target/test-model
 mkdir -p "$out"
 if [ ! -f "$out/small.skysvd" ]; then
   ./target/release/skysvd bake -q --altitudes 8 --sun-elevations 24 --sky-map 32x32 -o "$out/small.skytable"
-  ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd"
+  # A single basis (format version 1): the web, GPU and desktop tests cut their own version-2
+  # models from it (packages/skysvd-web/test/fixture.mjs `regroup`).
+  ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd" --column-groups one
 fi
 # Rewritten every run (milliseconds): the vectors are this runtime's answers for the model.
 ./target/release/skysvd conformance "$out/small.skysvd" -o "$out/small.conformance"

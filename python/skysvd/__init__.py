@@ -279,8 +279,14 @@ class Model:
 
     @property
     def terms(self) -> int:
-        """Number of SVD terms L."""
+        """Number of SVD terms L, over all column groups."""
         return self._m.terms
+
+    @property
+    def column_groups(self) -> List[Tuple[int, int, int]]:
+        """The column groups (bands of sky-map elevation rows, each its own SVD):
+        (first row, rows, terms) per band; one band for a single-basis (version-1) model."""
+        return list(self._m.column_groups)
 
     @property
     def precision(self) -> str:
@@ -888,12 +894,16 @@ def compress(
     aerial: bool = True,
     aerial_terms: Optional[int] = None,
     aerial_max_bytes: int = AERIAL_MODEL_BYTES,
+    column_groups: str = "default",
 ) -> Dict[str, Any]:
     """Compresses an RGB ``.skytable`` into a ``.skysvd`` model, as ``skysvd compress``.
 
     ``max_error_codes``: target fixed-exposure error in 8-bit codes (the CLI's ``1/255`` is
-    1.0); the smallest L meeting it is chosen, else the most terms that fit ``max_bytes``
-    (``None`` or 0: no limit). ``terms``: keep exactly this many instead. ``precision``:
+    1.0); the smallest model meeting it (and the adaptive targets, 2 codes max and 0.5 at
+    the 99.9th percentile) is chosen, else the best that fits ``max_bytes`` (``None`` or 0:
+    no limit). ``column_groups``: the bands of sky-map rows factored separately,
+    ``'default'``, ``'one'`` (a single basis) or ``'0-27,28-31,...'`` (as the CLI's
+    ``--column-groups``). ``terms``: keep exactly this many in every group instead. ``precision``:
     ``'q8'``, ``'f16'`` or ``'f32'``; ``transform``: ``'gamma'``, ``'log'`` or ``'linear'``;
     ``row_weights``: the reweighted second SVD that evens out the worst errors across skies.
     ``offgrid_skies`` × ``offgrid_directions`` random off-grid samples are compared with the
@@ -902,15 +912,16 @@ def compress(
     ``--no-aerial``), with exactly ``aerial_terms`` terms or the most that fit
     ``aerial_max_bytes`` bytes of aerial data.
 
-    Returns the report: path, terms, precision, transform, bytes, errors (of the chosen L:
-    fixed_max_code_error, adaptive_max_code_error, adaptive_p999_code_error,
-    relative_rms_error, model_bytes), curve (the same for every L tried), met_target,
+    Returns the report: path, terms (over all groups), precision, transform, bytes, errors
+    (of the chosen model: terms, group_terms, fixed_max_code_error, adaptive_max_code_error,
+    adaptive_p999_code_error, relative_rms_error, model_bytes), curves (per group, the same
+    with that group at each measured term count), met_target,
     capped_by_bytes, offgrid (or None), aerial (None, or terms, bytes, grid_max_code_error,
     grid_p999_code_error and reference: None or the segments against the physical path:
     segments, inscatter_max_code_error, inscatter_p999_code_error,
     transmittance_max_abs_error, transmittance_max_tolerance_ratio) and seconds.
     """
-    for name, v in (("precision", precision), ("transform", transform)):
+    for name, v in (("precision", precision), ("transform", transform), ("column_groups", column_groups)):
         if not isinstance(v, str):
             raise ValueError(f"{name} must be a string, got {type(v).__name__}")
     return _skysvd.compress(
@@ -927,4 +938,5 @@ def compress(
         bool(aerial),
         None if aerial_terms is None else _count("aerial_terms", aerial_terms),
         _count("aerial_max_bytes", aerial_max_bytes),
+        column_groups,
     )

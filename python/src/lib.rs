@@ -219,7 +219,16 @@ impl Model {
 
     #[getter]
     fn terms(&self) -> usize {
-        self.inner.terms
+        self.inner.terms()
+    }
+    /// The column groups: (first elevation row, rows, terms) per band.
+    #[getter]
+    fn column_groups(&self) -> Vec<(usize, usize, usize)> {
+        self.inner
+            .groups
+            .iter()
+            .map(|g| (g.first_row, g.rows, g.terms))
+            .collect()
     }
     #[getter]
     fn precision(&self) -> &'static str {
@@ -968,6 +977,7 @@ fn bake<'py>(
 fn term_errors<'py>(py: Python<'py>, e: &skysvd::eval::TermErrors) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("terms", e.terms)?;
+    d.set_item("group_terms", e.group_terms.clone())?;
     d.set_item("model_bytes", e.model_bytes)?;
     d.set_item("fixed_max_code_error", e.fixed_max_code_error)?;
     d.set_item("adaptive_max_code_error", e.adaptive_max_code_error)?;
@@ -980,7 +990,7 @@ fn term_errors<'py>(py: Python<'py>, e: &skysvd::eval::TermErrors) -> PyResult<B
 #[pyfunction]
 #[pyo3(signature = (table_path, output_path, max_error_codes, terms, precision, max_bytes,
     transform, row_weights, offgrid_skies, offgrid_directions, aerial, aerial_terms,
-    aerial_max_bytes))]
+    aerial_max_bytes, column_groups))]
 #[allow(clippy::too_many_arguments)]
 fn compress<'py>(
     py: Python<'py>,
@@ -997,6 +1007,7 @@ fn compress<'py>(
     aerial: bool,
     aerial_terms: Option<usize>,
     aerial_max_bytes: usize,
+    column_groups: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     use skysvd::aerial_compress::AerialSettings;
     use skysvd::compress::CompressSettings;
@@ -1007,7 +1018,7 @@ fn compress<'py>(
     if aerial_terms == Some(0) {
         return Err(value_error("aerial_terms must be at least 1"));
     }
-    let settings = CompressSettings {
+    let mut settings = CompressSettings {
         max_code_error: max_error_codes,
         terms,
         precision: Precision::parse(precision).map_err(py_err)?,
@@ -1025,6 +1036,8 @@ fn compress<'py>(
         .detach(|| -> skysvd::Result<_> {
             let start = Instant::now();
             let table = skysvd::table::SkyTable::load(&table_path)?;
+            settings.column_groups =
+                skysvd::compress::parse_column_groups(column_groups, table.axes.elevation_count)?;
             let (model, report) = skysvd::compress::compress(&table, &settings, &Silent)?;
             model.save(&output_path)?;
             let seconds = start.elapsed().as_secs_f64();
@@ -1057,22 +1070,24 @@ fn compress<'py>(
         .map_err(py_err)?;
     let d = PyDict::new(py);
     d.set_item("path", output_path.display().to_string())?;
-    d.set_item("terms", model.terms)?;
+    d.set_item("terms", model.terms())?;
     d.set_item("precision", model.precision.name())?;
     d.set_item("transform", model.transform.name())?;
     d.set_item(
         "bytes",
         std::fs::metadata(&output_path).map_or(0, |m| m.len()),
     )?;
-    if let Some(chosen) = report.curve.get(model.terms - 1) {
-        d.set_item("errors", term_errors(py, chosen)?)?;
-    }
-    let curve = report
-        .curve
+    d.set_item("errors", term_errors(py, &report.errors)?)?;
+    let curves = report
+        .curves
         .iter()
-        .map(|e| term_errors(py, e))
+        .map(|c| {
+            c.iter()
+                .map(|e| term_errors(py, e))
+                .collect::<PyResult<Vec<_>>>()
+        })
         .collect::<PyResult<Vec<_>>>()?;
-    d.set_item("curve", curve)?;
+    d.set_item("curves", curves)?;
     d.set_item("met_target", report.met_target)?;
     d.set_item("capped_by_bytes", report.capped_by_bytes)?;
     let aerial_reference = match &offgrid {

@@ -53,9 +53,16 @@ def test_compress_report(baked):
     assert report["terms"] == model.terms >= 1
     assert report["bytes"] == os.path.getsize(d / "tiny.skysvd")
     assert report["precision"] == "q8" and report["transform"] == "gamma"
-    assert len(report["curve"]) >= model.terms
-    assert report["errors"] == report["curve"][model.terms - 1]
-    assert report["met_target"] == (report["errors"]["fixed_max_code_error"] < 1.0)
+    # One curve per column group; the chosen model is the point of each at its own terms.
+    groups = model.column_groups
+    assert len(report["curves"]) == len(groups) and sum(g[2] for g in groups) == model.terms
+    assert report["errors"]["group_terms"] == [g[2] for g in groups]
+    for g, curve in enumerate(report["curves"]):
+        at_choice = [e for e in curve if e["group_terms"][g] == groups[g][2]]
+        assert at_choice and at_choice[-1]["fixed_max_code_error"] == report["errors"]["fixed_max_code_error"]
+    e = report["errors"]
+    met = e["fixed_max_code_error"] < 1.0 and e["adaptive_max_code_error"] < 2.0 and e["adaptive_p999_code_error"] < 0.5
+    assert report["met_target"] == met
     off = report["offgrid"]
     assert off["skies"] == 2 and off["directions_per_sky"] == 8 and off["relative_rms_error"] >= 0
     a = report["aerial"]

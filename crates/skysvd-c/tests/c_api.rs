@@ -5,9 +5,11 @@
 //! scripts/test.sh), the error cases in C, and the same entry points called from Rust.
 
 use skysvd::*;
-use skysvd_runtime::aerial::{AerialAxes, AerialModel};
+use skysvd_runtime::aerial::{
+    xyz_to_rgb_transmittance, AerialAxes, AerialModel, TransmittanceAxes, TransmittanceModel,
+};
 use skysvd_runtime::axes::TableAxes;
-use skysvd_runtime::model::{Precision, Transform};
+use skysvd_runtime::model::{FactorGroup, Precision, Transform};
 use skysvd_runtime::render::{self, DisplayCurve, Kernel};
 use skysvd_runtime::sun::SunDisc;
 use skysvd_runtime::SkyModel;
@@ -41,9 +43,20 @@ fn synthetic_aerial(sky: &TableAxes) -> AerialModel {
         column_scale: (0..cols)
             .map(|i| 0.5 + 0.4 * ((i / 3) % 4) as f32 / 3.0)
             .collect(),
-        optical_depth: (0..sky.altitude_count * axes.elevation_count * axes.stored_nodes() * 3)
-            .map(|i| 0.05 * (i % 12) as f32)
-            .collect(),
+        transmittance: {
+            let axes = TransmittanceAxes {
+                altitude_count: 3,
+                row_count: 6,
+                distance_count: 5,
+            };
+            TransmittanceModel {
+                axes,
+                xyz_to_rgb: xyz_to_rgb_transmittance([0.95, 1.0, 1.05]),
+                depth: (0..axes.shape().iter().product())
+                    .map(|i| 0.05 * (i % 12) as f32)
+                    .collect(),
+            }
+        },
         sky_sh: (0..rows * 27)
             .map(|i| {
                 if i % 27 < 3 {
@@ -81,15 +94,12 @@ fn synthetic_model_bytes(variant: f32, terms: usize, aerial: bool) -> Vec<u8> {
     SkyModel {
         axes,
         top_radius_m: 6420e3,
-        terms,
         precision: Precision::F32,
         transform: Transform::Gamma,
         atmosphere_name: "synthetic".into(),
         atmosphere_hash: 0x5ca1ab1e,
         row_scale: (0..rows).map(|i| 1.0 + 0.1 * i as f32).collect(),
-        s,
-        t,
-        quantisers: vec![],
+        groups: vec![FactorGroup::whole_map(&axes, terms, s, t)],
         column_scale: (0..directions * 3)
             .map(|i| 1.0 + 0.01 * (i % 7) as f32)
             .collect(),
@@ -623,7 +633,7 @@ fn rust_calls_match_the_runtime() {
     let m = load(&bytes);
     let mut info = skysvd_model_info_t::default();
     assert_eq!(unsafe { skysvd_model_info(m.0, &mut info) }, SKYSVD_OK);
-    assert_eq!(info.terms, runtime.terms);
+    assert_eq!(info.terms, runtime.terms());
     assert_eq!(info.azimuth_count, runtime.axes.azimuth_count);
     assert_eq!(info.elevation_count, runtime.axes.elevation_count);
     assert_eq!(

@@ -23,9 +23,23 @@ pub struct CompressArgs {
     /// Target fixed-exposure error in 8-bit display values: a number of codes (1) or a fraction (1/255).
     #[arg(long, default_value = "1/255")]
     max_error: String,
-    /// Keep exactly this many terms instead of choosing the smallest meeting --max-error.
+    /// Target adaptive-exposure maximum error, codes (each sky exposed by its own L98).
+    #[arg(long, default_value_t = skysvd::compress::LOSSLESS_TARGETS.adaptive_max)]
+    max_adaptive_error: f64,
+    /// Target adaptive-exposure 99.9th-percentile error, codes.
+    #[arg(long, default_value_t = skysvd::compress::LOSSLESS_TARGETS.adaptive_p999)]
+    max_adaptive_p999: f64,
+    /// Keep exactly this many terms in every column group instead of choosing the smallest
+    /// model meeting the targets.
     #[arg(long)]
     terms: Option<usize>,
+    /// Most terms any column group may keep.
+    #[arg(long, default_value_t = CompressSettings::default().max_terms)]
+    max_terms: usize,
+    /// Bands of sky-map elevation rows factored separately: "default" (the horizon rows in
+    /// bands of 2, docs/error.md), "one" (a single basis, format version 1), or "0-27,28-31,…".
+    #[arg(long, default_value = "default")]
+    column_groups: String,
     /// Storage precision of the factors: q8 (leading terms f16, the rest 8-bit), f16 or f32.
     #[arg(long, default_value = "q8")]
     precision: String,
@@ -109,13 +123,19 @@ pub fn run(args: CompressArgs) -> Result<()> {
     check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
     let settings = CompressSettings {
         max_code_error,
+        max_adaptive_code_error: args.max_adaptive_error,
+        max_adaptive_p999_code_error: args.max_adaptive_p999,
+        column_groups: skysvd::compress::parse_column_groups(
+            &args.column_groups,
+            table.axes.elevation_count,
+        )?,
         terms: args.terms,
+        max_terms: args.max_terms.max(1),
         precision: Precision::parse(&args.precision)?,
         transform: Transform::parse(&args.transform)?,
         max_bytes: (args.max_bytes > 0).then_some(args.max_bytes),
         equalise_rows: !args.no_row_weights,
         aerial: args.aerial.settings()?,
-        ..CompressSettings::default()
     };
     if args.terms == Some(0) {
         bail!("--terms must be at least 1");
@@ -123,12 +143,12 @@ pub fn run(args: CompressArgs) -> Result<()> {
     let bars = Bars::new(args.quiet);
     let (model, report) = compress(&table, &settings, &bars)?;
     model.save(&args.output)?;
-    let chosen = &report.curve[model.terms - 1];
+    let chosen = &report.errors;
     eprintln!(
         "compressed {} -> {}: L = {} terms, {} bytes ({:.1} KB), {:.1} s",
         args.table.display(),
         args.output.display(),
-        model.terms,
+        model.terms_label(),
         chosen.model_bytes,
         chosen.model_bytes as f64 / 1024.0,
         start.elapsed().as_secs_f64()
@@ -169,8 +189,8 @@ pub fn run(args: CompressArgs) -> Result<()> {
             String::new()
         };
         eprintln!(
-            "warning: {} terms{limit} do not meet --max-error {}",
-            model.terms, args.max_error
+            "warning: {} terms{limit} do not meet the targets (--max-error {}, --max-adaptive-error {}, --max-adaptive-p999 {})",
+            model.terms_label(), args.max_error, args.max_adaptive_error, args.max_adaptive_p999
         );
     }
     Ok(())
@@ -221,8 +241,9 @@ fn offgrid(
 
 fn aerial_line(e: &AerialErrors) -> String {
     format!(
-        "aerial perspective vs reference ({} segments): in-scatter adaptive max {:.3} codes, p99.9 {:.3}; transmittance max |dT| {:.2e}, max |dT| / max(1 % T, 0.002) {:.3}",
-        e.segments, e.inscatter_max_code_error, e.inscatter_p999_code_error, e.transmittance_max_abs_error, e.transmittance_max_tolerance_ratio
+        "aerial perspective vs reference ({} segments): in-scatter adaptive max {:.3} codes, p99.9 {:.3}; transmittance (reference clamped to [0, 1]) max |dT| {:.2e}, max |dT| / max(1 % T, 0.002) {:.3}, {:.2} % outside; unclamped reference: max |dT| {:.2e}, ratio {:.3}",
+        e.segments, e.inscatter_max_code_error, e.inscatter_p999_code_error, e.transmittance_max_abs_error, e.transmittance_max_tolerance_ratio,
+        100.0 * e.transmittance_outside_fraction, e.transmittance_raw_max_abs_error, e.transmittance_raw_max_tolerance_ratio
     )
 }
 
@@ -258,6 +279,10 @@ pub struct EvalArgs {
     /// Write the per-direction term map and singular-value plot PNGs with this path prefix.
     #[arg(long)]
     plots: Option<PathBuf>,
+    /// Also check the table itself (uncompressed, interpolated as a model) at the same off-grid
+    /// samples: the floor every model of this table shares.
+    #[arg(long)]
+    floor: bool,
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -269,8 +294,11 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     let model = SkyModel::load(&args.model)?;
     check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
     skysvd::budget::check(
-        &format!("evaluating {} terms", model.terms),
-        skysvd::budget::evaluate_bytes(&table.axes, model.terms),
+        &format!("evaluating {} terms", model.terms_label()),
+        skysvd::budget::evaluate_bytes(
+            &table.axes,
+            model.groups.iter().map(|g| g.terms).max().unwrap_or(1),
+        ),
     )?;
     if model.axes != table.axes || model.atmosphere_hash != table.atmosphere_hash {
         bail!(
@@ -281,8 +309,7 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     }
     let bars = Bars::new(args.quiet);
     let exposures = eval::exposures(&table);
-    let (curve, term_map) = eval::errors_by_terms(&table, &model, &exposures, 1.0);
-    let errors = curve[model.terms - 1].clone();
+    let (errors, curves, term_map) = eval::model_errors(&table, &model, &exposures, 1.0);
     let model_bytes = std::fs::metadata(&args.model)?.len() as usize;
     let (offgrid, aerial) = match offgrid(
         &table,
@@ -295,10 +322,24 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         None => (None, None),
     };
     if let Some(prefix) = &args.plots {
-        write_plots(prefix, &model, &curve, &term_map)?;
+        write_plots(prefix, &model, &curves, &term_map)?;
     }
+    let floor = match args.floor {
+        // (`self::`: the local `offgrid` above holds the model's figures.)
+        true => self::offgrid(
+            &table,
+            &eval::table_as_model(&table),
+            args.offgrid_skies,
+            args.offgrid_directions,
+            &bars,
+        )?
+        .map(|o| o.0),
+        false => None,
+    };
     let report = serde_json::json!({
-        "terms": model.terms,
+        "terms": model.terms(),
+        "group_terms": errors.group_terms,
+        "column_groups": model.groups.iter().map(|g| [g.first_row, g.first_row + g.rows - 1]).collect::<Vec<_>>(),
         "model_bytes": model_bytes,
         "precision": model.precision.name(),
         "fixed_max_code_error": errors.fixed_max_code_error,
@@ -309,19 +350,20 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         "offgrid_adaptive_p999_code_error": offgrid.as_ref().map(|o| o.offgrid_adaptive_p999_code_error),
         "offgrid_relative_rms_error": offgrid.as_ref().map(|o| o.offgrid_relative_rms_error),
         "offgrid_samples": offgrid.as_ref().map(|o| o.skies * o.directions_per_sky),
+        "offgrid_floor": floor,
         "aerial": model.aerial.as_ref().map(|m| serde_json::json!({
             "terms": m.terms,
             "bytes": skysvd::aerial_compress::aerial_bytes(m, &model.axes, model.precision),
             "reference": aerial,
         })),
-        "curve": curve,
+        "curve": curves,
     });
     if args.json {
         println!("{report}");
     } else {
         println!(
             "terms {} ({} bytes, {})",
-            model.terms,
+            model.terms_label(),
             model_bytes,
             model.precision.name()
         );
@@ -329,20 +371,31 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         if let Some(o) = &offgrid {
             println!("{}", offgrid_line(o));
         }
+        if let Some(o) = &floor {
+            println!("floor (the table itself): {}", offgrid_line(o));
+        }
         if let Some(a) = &aerial {
             println!("{}", aerial_line(a));
         }
-        println!("terms  bytes    fixed_max  adaptive_max  adaptive_p999  relative_rms");
-        for e in &curve {
+        for (g, curve) in curves.iter().enumerate() {
+            let group = &model.groups[g];
             println!(
-                "{:>5}  {:>7}  {:>9.3}  {:>12.3}  {:>13.3}  {:>12.2e}",
-                e.terms,
-                e.model_bytes,
-                e.fixed_max_code_error,
-                e.adaptive_max_code_error,
-                e.adaptive_p999_code_error,
-                e.relative_rms_error
+                "column group {g} (rows {}-{}): the model with this group at each measured count",
+                group.first_row,
+                group.first_row + group.rows - 1
             );
+            println!("terms  bytes    fixed_max  adaptive_max  adaptive_p999  relative_rms");
+            for e in curve {
+                println!(
+                    "{:>5}  {:>7}  {:>9.3}  {:>12.3}  {:>13.3}  {:>12.2e}",
+                    e.group_terms[g],
+                    e.model_bytes,
+                    e.fixed_max_code_error,
+                    e.adaptive_max_code_error,
+                    e.adaptive_p999_code_error,
+                    e.relative_rms_error
+                );
+            }
         }
     }
     Ok(())
@@ -351,7 +404,7 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
 fn write_plots(
     prefix: &Path,
     model: &SkyModel,
-    curve: &[TermErrors],
+    curves: &[Vec<TermErrors>],
     term_map: &[Option<usize>],
 ) -> Result<()> {
     let with = |suffix: &str| {
@@ -359,25 +412,32 @@ fn write_plots(
         p.push(suffix);
         PathBuf::from(p)
     };
-    skysvd::plot::term_map_png(&with("-term-map.png"), &model.axes, term_map, model.terms)?;
-    skysvd::plot::curve_png(&with("-error-curve.png"), curve)?;
-    // Term sizes ‖s_k‖ · ‖t_k‖ in the normalised matrix: its singular values when the rows are
-    // unweighted (orthogonal factors), the weighted SVD's divided back otherwise.
-    let cols = model.axes.directions() * 3;
-    let sigma: Vec<f64> = (0..model.terms)
-        .map(|k| {
-            let s: f64 = model
-                .s
-                .iter()
-                .skip(k)
-                .step_by(model.terms)
-                .map(|v| (*v as f64).powi(2))
-                .sum();
-            let t: f64 = model.t[k * cols..(k + 1) * cols]
-                .iter()
-                .map(|v| (*v as f64).powi(2))
-                .sum();
-            (s * t).sqrt()
+    let most = model.groups.iter().map(|g| g.terms).max().unwrap_or(1);
+    skysvd::plot::term_map_png(&with("-term-map.png"), &model.axes, term_map, most)?;
+    // The curve of the group that varies most (a one-group model's only one).
+    if let Some(curve) = curves.iter().max_by_key(|c| c.len()) {
+        skysvd::plot::curve_png(&with("-error-curve.png"), curve)?;
+    }
+    // Term sizes ‖s_k‖ · ‖t_k‖ in the normalised matrix, group after group: its singular values
+    // when the rows are unweighted (orthogonal factors), the weighted SVD's divided back otherwise.
+    let sigma: Vec<f64> = model
+        .groups
+        .iter()
+        .flat_map(|g| {
+            let cols = g.t.len() / g.terms;
+            (0..g.terms).map(move |k| {
+                let s: f64 =
+                    g.s.iter()
+                        .skip(k)
+                        .step_by(g.terms)
+                        .map(|v| (*v as f64).powi(2))
+                        .sum();
+                let t: f64 = g.t[k * cols..(k + 1) * cols]
+                    .iter()
+                    .map(|v| (*v as f64).powi(2))
+                    .sum();
+                (s * t).sqrt()
+            })
         })
         .collect();
     skysvd::plot::singular_values_png(&with("-singular-values.png"), &sigma)?;

@@ -615,7 +615,7 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     let frame = median(frame_ms);
     println!(
         "skysvd bench ({} terms, {}, {} threads)",
-        model.terms,
+        model.terms_label(),
         model.precision.name(),
         rayon::current_num_threads()
     );
@@ -623,7 +623,7 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         "sky-map reconstruction ({}x{}x3, L = {}): {:.1} us (median of 300)",
         model.axes.azimuth_count,
         model.axes.elevation_count,
-        model.terms,
+        model.terms_label(),
         median(reconstruct)
     );
     println!(

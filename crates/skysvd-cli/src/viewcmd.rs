@@ -24,8 +24,9 @@ pub struct ViewArgs {
 }
 
 /// Changes whenever the bake or compression changes what they make (2: q8 factors within
-/// 800 KB; 3: the asinh sun axis), so a cached model from an older build is not reused.
-const MODEL_REVISION: u32 = 3;
+/// 800 KB; 3: the asinh sun axis; 4: column groups and the aerial perspective's own
+/// transmittance grid), so a cached model from an older build is not reused.
+const MODEL_REVISION: u32 = 4;
 
 /// Where the built-in model is cached: `$XDG_CACHE_HOME/skysvd` (or the platform's cache
 /// directory; `SKYSVD_CACHE_DIR` overrides it).
@@ -74,19 +75,14 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     };
     let bars = Bars::new(false);
     let (table, _, _) = bake_table(&args, &bars)?;
-    // The compress defaults (gamma, q8) with as many terms as fit the paper's 800 KB; the
-    // error curve is for `skysvd eval`, not needed here.
-    let settings = CompressSettings {
-        measure_errors: false,
-        ..CompressSettings::default()
-    };
-    let (model, _) = compress(&table, &settings, &bars)?;
+    // The compress defaults: the recommended model (docs/error.md).
+    let (model, _) = compress(&table, &CompressSettings::default(), &bars)?;
     bars.finish();
     model.save(&path)?;
     eprintln!(
         "cached {} ({} terms, {} bytes)",
         path.display(),
-        model.terms,
+        model.terms_label(),
         model.to_bytes().len()
     );
     Ok(model.to_bytes())

@@ -5,7 +5,7 @@
 
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::axes::TableAxes;
-use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::model::{FactorGroup, Precision, SkyModel, Transform};
 use skysvd::sun::SunDisc;
 use skysvd::table::{ChannelSet, SkyTable};
 use std::io::Write;
@@ -115,19 +115,21 @@ fn model(precision: Precision) -> SkyModel {
     SkyModel {
         axes: a,
         top_radius_m: 6_420_000.0,
-        terms,
         precision,
         transform: Transform::Gamma,
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: AtmosphereConfig::preset("rayleigh").unwrap().hash(),
         row_scale: (0..rows).map(|r| 1.0 + r as f32 * 0.1).collect(),
-        s: (0..rows * terms)
-            .map(|i| 1.0 / (1.0 + (i % terms) as f32) * (1.0 + 0.01 * (i / terms) as f32))
-            .collect(),
-        t: (0..terms * cols)
-            .map(|i| 0.5 + 0.3 * ((i as f32) * 0.37).sin() / (1 + i / cols) as f32)
-            .collect(),
-        quantisers: vec![],
+        groups: vec![FactorGroup::whole_map(
+            &a,
+            terms,
+            (0..rows * terms)
+                .map(|i| 1.0 / (1.0 + (i % terms) as f32) * (1.0 + 0.01 * (i / terms) as f32))
+                .collect(),
+            (0..terms * cols)
+                .map(|i| 0.5 + 0.3 * ((i as f32) * 0.37).sin() / (1 + i / cols) as f32)
+                .collect(),
+        )],
         column_scale: (0..cols).map(|c| 1.0 + 0.5 * (c % 3) as f32).collect(),
         sun_transmittance: (0..rows * 3)
             .map(|i| 0.2 + 0.7 * (i % 5) as f32 / 5.0)
@@ -141,8 +143,7 @@ fn model(precision: Precision) -> SkyModel {
 /// The model's bytes as the writer makes them (q8 requantises the later terms).
 fn model_bytes(precision: Precision) -> Vec<u8> {
     let mut m = model(precision);
-    let t = m.terms;
-    m.quantisers = precision.round_factors(&mut m.s, &mut m.t, t);
+    m.groups[0].round(precision);
     m.to_bytes()
 }
 
@@ -574,6 +575,25 @@ fn huge_offgrid_checks_are_refused_up_front() {
         b"",
         "--offgrid-skies 4294967295",
     );
+    // Column groups that do not cover the map's rows in order, or are not rows at all.
+    for (groups, needle) in [
+        ("0-3,5-7", "must start at row 4"),
+        ("0-3", "not at the last row"),
+        ("0-99", "below row"),
+        ("rows", "is not FIRST-LAST"),
+        ("0-x", "'x' is not a row number"),
+    ] {
+        let args = [
+            "compress",
+            "-q",
+            &s(&t),
+            "-o",
+            &s(&out),
+            "--column-groups",
+            groups,
+        ];
+        fails(&args, b"", needle);
+    }
     assert!(!out.exists(), "a refused compression writes nothing");
     std::fs::remove_dir_all(&d).unwrap();
 }

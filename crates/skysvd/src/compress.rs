@@ -200,6 +200,41 @@ mod tests {
     use super::*;
 
     #[test]
+    fn default_column_groups_cover_every_row_with_nonempty_bands() {
+        let mut axes = crate::axes::TableAxes {
+            altitude_count: 32,
+            altitude_min_m: 0.0,
+            altitude_max_m: 20_000.0,
+            sun_elevation_count: 128,
+            sun_elevation_min_rad: -0.2,
+            sun_elevation_max_rad: 1.5,
+            azimuth_count: 64,
+            elevation_count: 64,
+            bottom_radius_m: 6.36e6,
+        };
+        for rows in [2, 8, 16, 30, 32, 34, 48, 64, 256] {
+            axes.elevation_count = rows;
+            for budget in [None, Some(100_000), Some(800_000), Some(3_000_000)] {
+                let bands = default_column_groups(&axes, budget);
+                let mut next = 0;
+                for (first, n) in &bands {
+                    assert!(
+                        *first == next && *n > 0,
+                        "{rows} rows, {budget:?}: {bands:?}"
+                    );
+                    next += n;
+                }
+                assert_eq!(next, rows, "{bands:?}");
+            }
+        }
+        axes.elevation_count = 64;
+        assert_eq!(default_column_groups(&axes, Some(600_000)).len(), 1);
+        assert_eq!(default_column_groups(&axes, Some(800_000)).len(), 6);
+        assert_eq!(default_column_groups(&axes, Some(3_000_000)).len(), 8);
+        assert_eq!(default_column_groups(&axes, None).len(), 8);
+    }
+
+    #[test]
     fn randomized_matches_exact_on_a_decaying_spectrum() {
         // A 120 × 300 matrix with singular values 2^-i: the top 10 agree to 1e-8 relative.
         let (m, n) = (120, 300);
@@ -228,25 +263,106 @@ mod tests {
 /// The paper's model size, bytes (~800 KB): the default budget of a model file.
 pub const PAPER_MODEL_BYTES: usize = 800_000;
 
+/// The error targets of a visually lossless model (docs/error.md): under one code with the
+/// fixed exposure, two with each sky's own, and half a code for 99.9 % of the entries.
+pub const LOSSLESS_TARGETS: crate::allocate::Targets = crate::allocate::Targets {
+    fixed_max: 1.0,
+    adaptive_max: 2.0,
+    adaptive_p999: 0.5,
+};
+
+/// Bands of sky-map elevation rows, (first row, rows), each factored on its own.
+pub type RowBands = Vec<(usize, usize)>;
+
+/// The default column groups of a table for a budget of `budget` bytes (`None`: no limit),
+/// in units of what one single-basis term costs (q8: one byte per sky row and per column):
+/// - under 40 terms' worth, one group (a single basis: each group's s costs as much as a
+///   single-basis term's s, and small budgets cannot pay for several);
+/// - under 120, six bands: the rows below the horizon but its last 4, the 4 rows on each side
+///   of the horizon in bands of 2, the rows above;
+/// - from 120 (and unlimited), eight: the upper band split again at 4 and 12 rows above those.
+///
+/// Measured on the default table (docs/error.md, "Column groups": the error-versus-bytes
+/// curves of the three); a map of fewer than 16 rows is one group, of fewer than 48 at most six.
+pub fn default_column_groups(axes: &crate::axes::TableAxes, budget: Option<usize>) -> RowBands {
+    let rows = axes.elevation_count;
+    let term_bytes = axes.rows() + axes.directions() * 3;
+    let terms_worth = budget.map_or(f64::INFINITY, |b| b as f64 / term_bytes as f64);
+    if rows < 16 || terms_worth < 40.0 {
+        return vec![(0, rows)];
+    }
+    let h = rows / 2;
+    let mut bands = vec![(0, h - 4)];
+    bands.extend((0..4).map(|i| (h - 4 + 2 * i, 2)));
+    if rows < 48 || terms_worth < 120.0 {
+        bands.push((h + 4, rows - h - 4));
+    } else {
+        bands.extend([(h + 4, 4), (h + 8, 8), (h + 16, rows - h - 16)]);
+    }
+    bands
+}
+
+/// Parses `--column-groups`: "one" (a single basis, format version 1), "default" (`None`:
+/// [`default_column_groups`] for the budget), or bands of elevation rows "0-27,28-31,32-63"
+/// covering 0..rows in order.
+pub fn parse_column_groups(text: &str, rows: usize) -> Result<Option<RowBands>> {
+    let bad = |why: String| Error::invalid("column groups", format!("'{text}': {why}"));
+    match text.trim() {
+        "one" => return Ok(Some(vec![(0, rows)])),
+        "default" => return Ok(None),
+        _ => {}
+    }
+    let mut bands = vec![];
+    let mut next = 0;
+    for part in text.split(',') {
+        let (a, b) = part
+            .trim()
+            .split_once('-')
+            .ok_or_else(|| bad(format!("'{part}' is not FIRST-LAST")))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<usize>()
+                .map_err(|_| bad(format!("'{v}' is not a row number")))
+        };
+        let (first, last) = (parse(a)?, parse(b)?);
+        if first != next || last < first || last >= rows {
+            return Err(bad(format!(
+                "band {first}-{last} must start at row {next} and end at or after it, below row {rows}"
+            )));
+        }
+        bands.push((first, last - first + 1));
+        next = last + 1;
+    }
+    if next != rows {
+        return Err(bad(format!(
+            "the bands end at row {}, not at the last row {}",
+            next - 1,
+            rows - 1
+        )));
+    }
+    Ok(Some(bands))
+}
+
 /// How to compress.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct CompressSettings {
     /// Target fixed-exposure error, 8-bit codes (the paper's 1/255 is 1.0).
     pub max_code_error: f64,
-    /// Use exactly this many terms instead of choosing.
+    /// Target adaptive-exposure maximum and 99.9th percentile, codes.
+    pub max_adaptive_code_error: f64,
+    pub max_adaptive_p999_code_error: f64,
+    /// Use exactly this many terms in every group instead of choosing.
     pub terms: Option<usize>,
     pub precision: crate::model::Precision,
     pub transform: Transform,
-    /// Most terms considered when choosing.
+    /// Most terms a group may keep.
     pub max_terms: usize,
     /// Largest model file considered when choosing, bytes, without the aerial perspective (its
     /// budget is [`crate::aerial_compress::AerialSettings::max_bytes`]); `None`: no limit.
     pub max_bytes: Option<usize>,
-    /// Measure the error of every term count (the slow part). Off, the report's curve and
-    /// term map are empty and L is `terms`, else the most that fit `max_bytes`.
-    pub measure_errors: bool,
-    /// Reweight the rows once toward even worst-case errors at the target L (`terms`, else the
-    /// most that fit `max_bytes`).
+    /// The column groups (`None`: [`default_column_groups`]).
+    pub column_groups: Option<RowBands>,
+    /// Reweight the rows once per group toward even worst-case errors at its chosen terms.
     pub equalise_rows: bool,
     /// How to compress the table's aerial perspective (`None`: leave it out of the model).
     pub aerial: Option<crate::aerial_compress::AerialSettings>,
@@ -255,15 +371,27 @@ pub struct CompressSettings {
 impl Default for CompressSettings {
     fn default() -> Self {
         CompressSettings {
-            max_code_error: 1.0,
+            max_code_error: LOSSLESS_TARGETS.fixed_max,
+            max_adaptive_code_error: LOSSLESS_TARGETS.adaptive_max,
+            max_adaptive_p999_code_error: LOSSLESS_TARGETS.adaptive_p999,
             terms: None,
             precision: crate::model::Precision::Q8,
             transform: Transform::Gamma,
-            max_terms: 64,
+            max_terms: 96,
             max_bytes: Some(PAPER_MODEL_BYTES),
-            measure_errors: true,
+            column_groups: None,
             equalise_rows: true,
             aerial: Some(crate::aerial_compress::AerialSettings::default()),
+        }
+    }
+}
+
+impl CompressSettings {
+    pub fn targets(&self) -> crate::allocate::Targets {
+        crate::allocate::Targets {
+            fixed_max: self.max_code_error,
+            adaptive_max: self.max_adaptive_code_error,
+            adaptive_p999: self.max_adaptive_p999_code_error,
         }
     }
 }
@@ -271,58 +399,68 @@ impl Default for CompressSettings {
 /// What `compress` found.
 #[derive(Debug, Clone)]
 pub struct CompressReport {
-    /// Errors for every term count tried (1..=max).
-    pub curve: Vec<crate::eval::TermErrors>,
-    /// Per sky-map direction, the smallest term count meeting the target (fixed exposure).
+    /// The chosen model's errors against the table.
+    pub errors: crate::eval::TermErrors,
+    /// Per group, the model's errors with that group at each measured term count and the
+    /// others at their chosen counts (a one-group model: its error curve).
+    pub curves: Vec<Vec<crate::eval::TermErrors>>,
+    /// Per sky-map direction, the smallest measured term count of its group meeting the
+    /// fixed-exposure target.
     pub term_map: Vec<Option<usize>>,
-    /// Whether the chosen model meets `max_code_error`.
+    /// Whether the chosen model meets every target.
     pub met_target: bool,
-    /// Whether the byte budget (not the term limit) capped the terms tried.
+    /// Whether the byte budget (not the term limit) capped the terms.
     pub capped_by_bytes: bool,
     /// The aerial perspective's compression, if the model carries one.
     pub aerial: Option<crate::aerial_compress::AerialReport>,
 }
 
-/// The model of a factorisation (of the normalised matrix with rows multiplied by `weights`,
-/// which the s factors divide out), rounded to its storage precision.
-fn model_from_factors(
-    table: &SkyTable,
-    normalised: &Normalised,
+/// The factor group of a band from its factorisation (of the normalised columns, rows
+/// multiplied by `weights`, which the s factors divide out), rounded to its storage precision.
+fn group_from_factors(
+    band: (usize, usize),
     factors: &Factors,
     weights: Option<&[f64]>,
+    precision: crate::model::Precision,
+) -> crate::model::FactorGroup {
+    let (rows, cols) = (factors.s.nrows(), factors.t.ncols());
+    // Scale the factors so t ~ O(1) and both sit well inside f16's range.
+    let balance = (cols as f64).sqrt();
+    let k = factors.singular_values.len();
+    let s = (0..rows * k)
+        .map(|i| (factors.s[(i / k, i % k)] / (balance * weights.map_or(1.0, |w| w[i / k]))) as f32)
+        .collect();
+    let t = (0..k * cols)
+        .map(|i| (factors.t[(i / cols, i % cols)] * balance) as f32)
+        .collect();
+    let mut group = crate::model::FactorGroup {
+        first_row: band.0,
+        rows: band.1,
+        terms: k,
+        s,
+        t,
+        quantisers: vec![],
+    };
+    group.round(precision);
+    group
+}
+
+/// A model of the table with no factor groups yet: scales, transmittance, sun.
+pub(crate) fn model_shell(
+    table: &SkyTable,
+    normalised: &Normalised,
     settings: &CompressSettings,
 ) -> crate::model::SkyModel {
-    // Scale the factors so t ~ O(1) and both sit well inside f16's range.
-    let balance = (normalised.cols as f64).sqrt();
     let p = settings.precision;
-    let cols = normalised.cols;
-    let k = factors.singular_values.len();
-    let mut s = vec![0.0f32; normalised.rows * k];
-    for r in 0..normalised.rows {
-        let w = weights.map_or(1.0, |w| w[r]);
-        for j in 0..k {
-            s[r * k + j] = (factors.s[(r, j)] / (balance * w)) as f32;
-        }
-    }
-    let mut t = vec![0.0f32; k * cols];
-    for j in 0..k {
-        for c in 0..cols {
-            t[j * cols + c] = (factors.t[(j, c)] * balance) as f32;
-        }
-    }
-    let quantisers = p.round_factors(&mut s, &mut t, k);
     crate::model::SkyModel {
         axes: table.axes,
         top_radius_m: table.top_radius_m,
-        terms: k,
         precision: p,
         transform: settings.transform,
         atmosphere_name: table.atmosphere_name.clone(),
         atmosphere_hash: table.atmosphere_hash,
         row_scale: normalised.row_scale.iter().map(|v| *v as f32).collect(),
-        s,
-        t,
-        quantisers,
+        groups: vec![],
         column_scale: normalised
             .column_scale
             .iter()
@@ -378,11 +516,41 @@ fn check_table(table: &SkyTable, settings: &CompressSettings) -> Result<()> {
             "compress needs an rgb table (bake with --channels rgb)",
         ));
     }
-    if !(settings.max_code_error.is_finite() && settings.max_code_error > 0.0) {
-        return Err(Error::invalid(
-            "max error",
-            format!("{} codes must be positive", settings.max_code_error),
-        ));
+    for (what, v) in [
+        ("max error", settings.max_code_error),
+        ("max adaptive error", settings.max_adaptive_code_error),
+        (
+            "max adaptive p99.9 error",
+            settings.max_adaptive_p999_code_error,
+        ),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::invalid(what, format!("{v} codes must be positive")));
+        }
+    }
+    // The bands asked for, or the default ones (checked alike).
+    let bands = settings
+        .column_groups
+        .clone()
+        .unwrap_or_else(|| default_column_groups(&table.axes, settings.max_bytes));
+    {
+        let rows = table.axes.elevation_count;
+        let mut next = 0;
+        for &(first, n) in &bands {
+            if first != next || n == 0 {
+                return Err(Error::invalid(
+                    "column groups",
+                    format!("band ({first}, {n}) does not follow row {next}"),
+                ));
+            }
+            next += n;
+        }
+        if next != rows {
+            return Err(Error::invalid(
+                "column groups",
+                format!("the bands cover {next} of {rows} rows"),
+            ));
+        }
     }
     let wanted_terms = settings.terms.unwrap_or(settings.max_terms).max(1);
     crate::budget::check(
@@ -394,6 +562,89 @@ fn check_table(table: &SkyTable, settings: &CompressSettings) -> Result<()> {
     )
 }
 
+/// The normalised matrix's columns of a band, rows multiplied by `weights`.
+fn band_matrix(
+    normalised: &Normalised,
+    columns: std::ops::Range<usize>,
+    weights: Option<&[f64]>,
+) -> Mat<f64> {
+    Mat::from_fn(normalised.rows, columns.len(), |r, c| {
+        normalised.matrix[(r, columns.start + c)] * weights.map_or(1.0, |w| w[r])
+    })
+}
+
+/// Row weights toward even worst-case errors across skies (docs/error.md): √(score / median
+/// score), score = fixed + ½ adaptive of each sky's worst code errors, clamped to [0.05, 20].
+fn row_weights(row_max: &[(f32, f32)]) -> Vec<f64> {
+    let score: Vec<f64> = row_max
+        .iter()
+        .map(|(f, a)| *f as f64 + 0.5 * *a as f64)
+        .collect();
+    let mut sorted = score.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2].max(1e-6);
+    score
+        .iter()
+        .map(|e| (e / median).sqrt().clamp(0.05, 20.0))
+        .collect()
+}
+
+/// Bytes of a group's factor blocks in a file, data plus each block's alignment and header
+/// entry (an estimate within a few bytes; the chosen model's exact size is checked).
+pub fn group_bytes(
+    axes: &crate::axes::TableAxes,
+    p: crate::model::Precision,
+    rows: usize,
+    terms: usize,
+) -> usize {
+    let float_bytes = if p == crate::model::Precision::F32 {
+        4
+    } else {
+        2
+    };
+    let (f, q) = (p.float_terms(terms), terms - p.float_terms(terms));
+    let (sky_rows, cols) = (axes.rows(), rows * axes.azimuth_count * 3);
+    let data = (sky_rows + cols) * (f * float_bytes + q) + q * 16;
+    let blocks = if q > 0 { 5 } else { 2 };
+    data + blocks * (16 + 110)
+}
+
+/// The bytes of a model file besides its groups' factors (scales, transmittance, header), for
+/// `model`'s settings and the bands `bands`.
+pub fn shared_bytes(model: &crate::model::SkyModel, bands: &[(usize, usize)]) -> usize {
+    let a = &model.axes;
+    let mut one = model.clone();
+    one.aerial = None;
+    one.groups = bands
+        .iter()
+        .map(|&(first, rows)| crate::model::FactorGroup {
+            first_row: first,
+            rows,
+            terms: 1,
+            s: vec![0.0; a.rows()],
+            t: vec![0.0; rows * a.azimuth_count * 3],
+            quantisers: vec![],
+        })
+        .collect();
+    let groups: usize = bands
+        .iter()
+        .map(|b| group_bytes(a, model.precision, b.1, 1))
+        .sum();
+    one.to_bytes().len().saturating_sub(groups)
+}
+
+/// The file bytes of `model` with its groups cut to `terms` (without the aerial perspective),
+/// `shared` = [`shared_bytes`] of its bands.
+pub fn model_bytes(model: &crate::model::SkyModel, shared: usize, terms: &[usize]) -> usize {
+    shared
+        + model
+            .groups
+            .iter()
+            .zip(terms)
+            .map(|(g, &l)| group_bytes(&model.axes, model.precision, g.rows, l))
+            .sum::<usize>()
+}
+
 /// The sky part of [`compress`].
 fn compress_sky(
     table: &SkyTable,
@@ -401,92 +652,123 @@ fn compress_sky(
     exposures: &crate::eval::Exposures,
     progress: &dyn crate::progress::Progress,
 ) -> Result<(crate::model::SkyModel, CompressReport)> {
-    let mut normalised = normalise(table, settings.transform, exposures);
-    let rank = normalised.rows.min(normalised.cols);
-    let max_terms = settings
-        .terms
-        .unwrap_or(settings.max_terms)
-        .max(1)
-        .min(rank);
-    progress.phase("svd", 1);
-    let factors = randomized_svd(&normalised.matrix, max_terms, 16, 3)?;
-    progress.advance(1);
-    let full = model_from_factors(table, &normalised, &factors, None, settings);
-    let k = full.terms;
-    // Without --terms, only term counts whose file fits the budget are candidates (sizes
-    // follow from the shapes alone, before any error is measured).
-    let fitting = match (settings.terms, settings.max_bytes) {
-        (None, Some(budget)) => (1..=k)
-            .take_while(|l| crate::eval::truncated(&full, *l).to_bytes().len() <= budget)
-            .last()
-            .ok_or_else(|| {
-                Error::invalid(
-                    "max bytes",
-                    format!("{budget} bytes cannot hold even a 1-term model of this table"),
-                )
-            })?,
-        _ => k,
+    let a = &table.axes;
+    let normalised = normalise(table, settings.transform, exposures);
+    let bands = settings
+        .column_groups
+        .clone()
+        .unwrap_or_else(|| default_column_groups(a, settings.max_bytes));
+    let shell = model_shell(table, &normalised, settings);
+    let p = settings.precision;
+    let bytes = |g: usize, terms: usize| group_bytes(a, p, bands[g].1, terms);
+    let shared = shared_bytes(&shell, &bands);
+    let budget = settings.max_bytes.map(|b| b.saturating_sub(shared));
+    // Each group's most terms: the setting, its rank, and what the whole budget could hold.
+    let unlimited: Vec<usize> = bands
+        .iter()
+        .map(|&(_, rows)| {
+            let rank = a.rows().min(rows * a.azimuth_count * 3);
+            settings.terms.unwrap_or(settings.max_terms).clamp(1, rank)
+        })
+        .collect();
+    let caps: Vec<usize> = unlimited
+        .iter()
+        .enumerate()
+        .map(|(g, &most)| match budget {
+            Some(b) => (1..=most)
+                .take_while(|&l| bytes(g, l) <= b)
+                .last()
+                .unwrap_or(1),
+            None => most,
+        })
+        .collect();
+    // Without row weights one fine pass; with them, a survey for the weights, then the fine one.
+    let counts = |survey: bool| -> Vec<Vec<usize>> {
+        caps.iter()
+            .map(|&cap| match (settings.terms, survey) {
+                (Some(_), _) => vec![cap],
+                (None, true) => crate::curve::survey_counts(cap),
+                (None, false) => crate::curve::measured_counts(cap),
+            })
+            .collect()
     };
-    let target = settings.terms.map_or(fitting, |l| l.min(fitting));
-    let full = if settings.equalise_rows && target < rank {
-        // One reweighted SVD toward even worst-case errors across skies (docs/error.md): rows
-        // whose worst code error at the target L is above the median weigh more.
-        progress.phase("row weights", 1);
-        let errors =
-            crate::eval::row_max_errors(table, &crate::eval::truncated(&full, target), exposures);
-        let score: Vec<f64> = errors.iter().map(|(f, a)| f + 0.5 * a).collect();
-        let mut sorted = score.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[sorted.len() / 2].max(1e-6);
-        let weights: Vec<f64> = score
+    let factor = |weights: &[Option<Vec<f64>>]| -> Result<Vec<crate::model::FactorGroup>> {
+        progress.phase("svd", bands.len() as u64);
+        bands
             .iter()
-            .map(|e| (e / median).sqrt().clamp(0.05, 20.0))
+            .enumerate()
+            .map(|(g, &band)| {
+                let columns =
+                    (band.0 * a.azimuth_count * 3)..((band.0 + band.1) * a.azimuth_count * 3);
+                let w = weights[g].as_deref();
+                let f = randomized_svd(&band_matrix(&normalised, columns, w), caps[g], 16, 3)?;
+                progress.advance(1);
+                Ok(group_from_factors(band, &f, w, p))
+            })
+            .collect()
+    };
+    let mut groups = factor(&vec![None; bands.len()])?;
+    let targets = settings.targets();
+    let measure = |groups: &[crate::model::FactorGroup], survey: bool| {
+        progress.phase("errors by terms", groups.len() as u64);
+        let mut model = shell.clone();
+        model.groups = vec![];
+        groups
+            .iter()
+            .zip(&counts(survey))
+            .map(|(g, counts)| {
+                let c = crate::curve::group_curve(table, &model, g, exposures, counts);
+                progress.advance(1);
+                c
+            })
+            .collect::<Vec<_>>()
+    };
+    let choose = |curves: &[crate::curve::GroupCurve]| {
+        crate::allocate::allocate(curves, &bytes, &targets, budget).ok_or_else(|| {
+            Error::invalid(
+                "max bytes",
+                format!(
+                    "{} bytes cannot hold even one term per column group of this table",
+                    settings.max_bytes.unwrap_or(0)
+                ),
+            )
+        })
+    };
+    let mut curves = measure(&groups, settings.equalise_rows);
+    let mut allocation = choose(&curves)?;
+    if settings.equalise_rows {
+        // One reweighted SVD per group toward even worst-case errors across skies at its
+        // chosen terms (docs/error.md): rows above the median weigh more.
+        let weights: Vec<Option<Vec<f64>>> = curves
+            .iter()
+            .zip(&allocation.choice)
+            .map(|(c, &i)| Some(row_weights(&c.points[i].row_max)))
             .collect();
-        // In place: the unweighted matrix is not needed again (saves a 400 MB copy).
-        for c in 0..normalised.cols {
-            for (r, w) in weights.iter().enumerate() {
-                normalised.matrix[(r, c)] *= w;
-            }
-        }
-        let factors = randomized_svd(&normalised.matrix, max_terms, 16, 3)?;
-        progress.advance(1);
-        model_from_factors(table, &normalised, &factors, Some(&weights), settings)
-    } else {
-        full
-    };
-    let full = crate::eval::truncated(&full, fitting);
-    if !settings.measure_errors {
-        return Ok((
-            crate::eval::truncated(&full, target),
-            CompressReport {
-                curve: vec![],
-                term_map: vec![],
-                met_target: false,
-                capped_by_bytes: fitting < k,
-                aerial: None,
-            },
-        ));
+        groups = factor(&weights)?;
+        curves = measure(&groups, false);
+        allocation = choose(&curves)?;
     }
-    progress.phase("errors by terms", 1);
-    let (curve, term_map) =
-        crate::eval::errors_by_terms(table, &full, exposures, settings.max_code_error);
-    progress.advance(1);
-    let chosen = match settings.terms {
-        Some(l) => l.min(fitting),
-        None => curve
-            .iter()
-            .find(|e| e.fixed_max_code_error < settings.max_code_error)
-            .map_or(fitting, |e| e.terms),
-    };
-    let met_target = curve[chosen - 1].fixed_max_code_error < settings.max_code_error;
-    let model = crate::eval::truncated(&full, chosen);
+    let chosen_terms: Vec<usize> = curves
+        .iter()
+        .zip(&allocation.choice)
+        .map(|(c, &i)| c.points[i].terms)
+        .collect();
+    let mut model = shell;
+    model.groups = groups;
+    let file_bytes = |terms: &[usize]| model_bytes(&model, shared, terms);
+    let (errors, report_curves) =
+        crate::curve::report(table, &curves, &allocation.choice, &file_bytes);
+    let term_map = crate::curve::term_map(a, &model.groups, &curves, settings.max_code_error);
+    let model = model.truncated(&chosen_terms);
     Ok((
         model,
         CompressReport {
-            curve,
+            errors,
+            curves: report_curves,
             term_map,
-            met_target,
-            capped_by_bytes: fitting < k,
+            met_target: allocation.met_targets,
+            capped_by_bytes: !allocation.met_targets
+                && (allocation.capped_by_bytes || caps != unlimited),
             aerial: None,
         },
     ))

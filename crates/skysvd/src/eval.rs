@@ -47,10 +47,13 @@ pub fn exposures(table: &SkyTable) -> Exposures {
     }
 }
 
-/// Errors of the model truncated to `terms` terms.
+/// Errors of a model (docs/error.md's grid metrics; `crate::curve` measures them).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct TermErrors {
+    /// Terms over all groups.
     pub terms: usize,
+    /// Terms of each column group.
+    pub group_terms: Vec<usize>,
     pub model_bytes: usize,
     pub fixed_max_code_error: f64,
     pub adaptive_max_code_error: f64,
@@ -58,174 +61,61 @@ pub struct TermErrors {
     pub relative_rms_error: f64,
 }
 
-/// Histogram resolution of code errors: 1/50 code over the full 0–255 range.
-const BINS: usize = 12750;
-const BIN_WIDTH: f64 = 0.02;
-
-struct Accum {
-    fixed: Vec<f64>,
-    adaptive: Vec<f64>,
-    histogram: Vec<u32>,
-    relative_sq: Vec<f64>,
-    direction_fixed: Vec<f32>,
-}
-
-impl Accum {
-    fn new(terms: usize, directions: usize) -> Self {
-        Accum {
-            fixed: vec![0.0; terms],
-            adaptive: vec![0.0; terms],
-            histogram: vec![0; terms * BINS],
-            relative_sq: vec![0.0; terms],
-            direction_fixed: vec![0.0; terms * directions],
-        }
-    }
-    fn merge(mut self, o: Accum) -> Accum {
-        for (a, b) in self.fixed.iter_mut().zip(&o.fixed) {
-            *a = a.max(*b);
-        }
-        for (a, b) in self.adaptive.iter_mut().zip(&o.adaptive) {
-            *a = a.max(*b);
-        }
-        for (a, b) in self.histogram.iter_mut().zip(&o.histogram) {
-            *a += *b;
-        }
-        for (a, b) in self.relative_sq.iter_mut().zip(&o.relative_sq) {
-            *a += b;
-        }
-        for (a, b) in self.direction_fixed.iter_mut().zip(&o.direction_fixed) {
-            *a = a.max(*b);
-        }
-        self
-    }
-}
-
-/// Table-vs-model errors for every prefix 1..=model.terms of the model's terms, and per
-/// sky-map direction the smallest term count whose fixed-exposure error stays below
-/// `threshold_codes` over all rows (`None` if even all terms do not).
-pub fn errors_by_terms(
+/// A model's grid errors against its table (each group at its own terms), per group the errors
+/// with that group at each measured count ([`crate::curve::measured_counts`]) and the others at
+/// theirs, and the term map for `threshold_codes` (fixed exposure).
+pub fn model_errors(
     table: &SkyTable,
     model: &SkyModel,
     exposures: &Exposures,
     threshold_codes: f64,
-) -> (Vec<TermErrors>, Vec<Option<usize>>) {
-    let a = &table.axes;
-    let l = model.terms;
-    let cols = a.directions() * 3;
-    let dirs = a.directions();
-    let codes = SrgbCodes::new();
-    let acc = (0..a.rows())
-        .into_par_iter()
-        // Few, long jobs: each accumulator holds a histogram per term count.
-        .with_min_len(a.rows().div_ceil(4 * rayon::current_num_threads()).max(1))
-        .fold(
-            || Accum::new(l, dirs),
-            |mut acc, row| {
-                let original = &table.radiance[row * cols..(row + 1) * cols];
-                let scale = model.row_scale[row];
-                let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
-                let norm: f64 = original
-                    .iter()
-                    .map(|v| (*v as f64).powi(2))
-                    .sum::<f64>()
-                    .max(1e-300);
-                let mut sum = vec![0.0f32; cols];
-                let s = &model.s[row * l..(row + 1) * l];
-                for k in 0..l {
-                    let t = &model.t[k * cols..(k + 1) * cols];
-                    let (mut fixed, mut adaptive, mut sq) = (0.0f32, 0.0f32, 0.0f64);
-                    for c in 0..cols {
-                        sum[c] += s[k] * t[c];
-                        let v = model.transform.apply(sum[c], scale * model.column_scale[c]);
-                        let o = original[c];
-                        let fe = (codes.code(kf * o) - codes.code(kf * v)).abs();
-                        let ae = (codes.code(ka * o) - codes.code(ka * v)).abs();
-                        fixed = fixed.max(fe);
-                        adaptive = adaptive.max(ae);
-                        let d = &mut acc.direction_fixed[k * dirs + c / 3];
-                        *d = d.max(fe);
-                        acc.histogram
-                            [k * BINS + ((ae as f64 / BIN_WIDTH) as usize).min(BINS - 1)] += 1;
-                        sq += ((o - v) as f64).powi(2);
-                    }
-                    acc.fixed[k] = acc.fixed[k].max(fixed as f64);
-                    acc.adaptive[k] = acc.adaptive[k].max(adaptive as f64);
-                    acc.relative_sq[k] += sq / norm;
-                }
-                acc
-            },
-        )
-        .reduce(|| Accum::new(l, dirs), Accum::merge);
-    let total = (a.rows() * cols) as u64;
-    let curve = (0..l)
-        .map(|k| {
-            let hist = &acc.histogram[k * BINS..(k + 1) * BINS];
-            let mut seen = 0u64;
-            let target = (total as f64 * 0.999).ceil() as u64;
-            let p999 = hist
-                .iter()
-                .position(|n| {
-                    seen += *n as u64;
-                    seen >= target
-                })
-                .map_or(BINS as f64 * BIN_WIDTH, |b| (b + 1) as f64 * BIN_WIDTH);
-            TermErrors {
-                terms: k + 1,
-                model_bytes: truncated(model, k + 1).to_bytes().len(),
-                fixed_max_code_error: acc.fixed[k],
-                adaptive_max_code_error: acc.adaptive[k],
-                adaptive_p999_code_error: p999,
-                relative_rms_error: (acc.relative_sq[k] / a.rows() as f64).sqrt(),
-            }
+) -> (TermErrors, Vec<Vec<TermErrors>>, Vec<Option<usize>>) {
+    let curves: Vec<crate::curve::GroupCurve> = model
+        .groups
+        .iter()
+        .map(|g| {
+            let counts = crate::curve::measured_counts(g.terms);
+            crate::curve::group_curve(table, model, g, exposures, &counts)
         })
         .collect();
-    let term_map = (0..dirs)
-        .map(|d| {
-            (0..l)
-                .find(|k| acc.direction_fixed[k * dirs + d] < threshold_codes as f32)
-                .map(|k| k + 1)
+    let chosen: Vec<usize> = curves.iter().map(|c| c.points.len() - 1).collect();
+    let bands: Vec<(usize, usize)> = model.groups.iter().map(|g| (g.first_row, g.rows)).collect();
+    let shared = crate::compress::shared_bytes(model, &bands);
+    let bytes = |terms: &[usize]| crate::compress::model_bytes(model, shared, terms);
+    let (errors, per_group) = crate::curve::report(table, &curves, &chosen, &bytes);
+    let term_map = crate::curve::term_map(&model.axes, &model.groups, &curves, threshold_codes);
+    (errors, per_group, term_map)
+}
+
+/// The table itself as a model, f32, nothing truncated: one group per sky-map elevation row
+/// whose s holds the table's normalised rows and whose t is the identity, so the runtime
+/// interpolates it exactly as it interpolates any model of the table. Its off-grid error
+/// against the reference is the floor every model of the table shares: what the grid's
+/// sampling of altitude, sun elevation and direction costs (docs/error.md).
+pub fn table_as_model(table: &SkyTable) -> SkyModel {
+    let settings = crate::compress::CompressSettings {
+        precision: crate::model::Precision::F32,
+        ..Default::default()
+    };
+    let normalised = crate::compress::normalise(table, settings.transform, &exposures(table));
+    let mut model = crate::compress::model_shell(table, &normalised, &settings);
+    let a = table.axes;
+    let per_row = a.azimuth_count * 3;
+    model.groups = (0..a.elevation_count)
+        .map(|y| crate::model::FactorGroup {
+            first_row: y,
+            rows: 1,
+            terms: per_row,
+            s: (0..a.rows() * per_row)
+                .map(|i| normalised.matrix[(i / per_row, y * per_row + i % per_row)] as f32)
+                .collect(),
+            t: (0..per_row * per_row)
+                .map(|i| if i / per_row == i % per_row { 1.0 } else { 0.0 })
+                .collect(),
+            quantisers: vec![],
         })
         .collect();
-    (curve, term_map)
-}
-
-/// Per table row (sky), the model's worst fixed- and adaptive-exposure code errors.
-pub fn row_max_errors(
-    table: &SkyTable,
-    model: &SkyModel,
-    exposures: &Exposures,
-) -> Vec<(f64, f64)> {
-    let a = &table.axes;
-    let codes = SrgbCodes::new();
-    (0..a.rows())
-        .into_par_iter()
-        .map(|row| {
-            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
-            let map = model.sky_map(a.altitude_m(ai), a.sun_elevation_rad(si));
-            let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
-            map.values.iter().zip(table.sky_map(ai, si)).fold(
-                (0.0f64, 0.0f64),
-                |(f, ad), (v, o)| {
-                    let fe = (codes.code(kf * o) - codes.code(kf * v)).abs() as f64;
-                    let ae = (codes.code(ka * o) - codes.code(ka * v)).abs() as f64;
-                    (f.max(fe), ad.max(ae))
-                },
-            )
-        })
-        .collect()
-}
-
-/// The model keeping only its first `terms` terms.
-pub fn truncated(model: &SkyModel, terms: usize) -> SkyModel {
-    let (s, t, quantisers) =
-        crate::model::truncated_factors(&model.s, &model.t, &model.quantisers, model.terms, terms);
-    SkyModel {
-        terms: terms.clamp(1, model.terms),
-        s,
-        t,
-        quantisers,
-        ..model.clone()
-    }
+    model
 }
 
 /// A deterministic uniform generator on [0, 1) (xorshift64, 53-bit mantissa): the same random
@@ -347,10 +237,18 @@ pub struct AerialErrors {
     /// In-scattered radiance, adaptive exposure of each sky (the model's own L98), codes.
     pub inscatter_max_code_error: f64,
     pub inscatter_p999_code_error: f64,
-    /// Largest |T_model − T_reference| over channels.
+    /// Largest |T_model − T_reference| over channels, the reference clamped to [0, 1] (the
+    /// model's T is: a renderer needs T ≥ 0, and the reference's linear-sRGB T dips below 0 on
+    /// long grazing rays, docs/aerial-perspective.md).
     pub transmittance_max_abs_error: f64,
-    /// Largest |ΔT| / max(0.01 · T_reference, 0.002): ≤ 1 meets "1 % or 0.002 absolute".
+    /// Largest |ΔT| / max(0.01 · T_reference, 0.002), the reference clamped: ≤ 1 meets "1 % or
+    /// 0.002 absolute".
     pub transmittance_max_tolerance_ratio: f64,
+    /// Share of channel values whose ratio exceeds 1 (reference clamped).
+    pub transmittance_outside_fraction: f64,
+    /// The same two maxima against the reference as it is (negative values included).
+    pub transmittance_raw_max_abs_error: f64,
+    pub transmittance_raw_max_tolerance_ratio: f64,
 }
 
 /// Samples `skies` random (altitude, sun) points (uniform in index coordinates, as
@@ -403,7 +301,8 @@ pub fn aerial_errors(
         cases.push((h, sun, segments));
     }
     let codes = SrgbCodes::new();
-    type Sky = (Vec<f32>, f64, f64);
+    /// (code errors, [clamped |ΔT|, ratio, values outside, raw |ΔT|, raw ratio]).
+    type Sky = (Vec<f32>, [f64; 5]);
     let results: Vec<Sky> = cases
         .par_iter()
         .map_init(
@@ -412,7 +311,7 @@ pub fn aerial_errors(
                 let map = model.sky_map(*h, *sun);
                 let volume = model.aerial_volume(*h, *sun).expect("checked above");
                 let k = (1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE)) as f32;
-                let (mut errors, mut t_abs, mut t_ratio) = (vec![], 0f64, 0f64);
+                let (mut errors, mut t) = (vec![], [0f64; 5]);
                 for &(az, el, d) in segments {
                     let view = View {
                         altitude_m: *h,
@@ -427,22 +326,37 @@ pub fn aerial_errors(
                     for c in 0..3 {
                         let (r, g) = (reference[c] as f32, got.inscatter[c]);
                         errors.push((codes.code(k * r) - codes.code(k * g)).abs());
-                        let dt = (got.transmittance[c] as f64 - t_ref[c]).abs();
-                        t_abs = t_abs.max(dt);
-                        t_ratio = t_ratio.max(dt / (0.01 * t_ref[c]).max(0.002));
+                        let model_t = got.transmittance[c] as f64;
+                        let error = |want: f64| {
+                            let dt = (model_t - want).abs();
+                            (dt, dt / (0.01 * want).max(0.002))
+                        };
+                        let (dt, ratio) = error(t_ref[c].clamp(0.0, 1.0));
+                        let (raw_dt, raw_ratio) = error(t_ref[c]);
+                        t[0] = t[0].max(dt);
+                        t[1] = t[1].max(ratio);
+                        t[2] += f64::from(u8::from(ratio > 1.0));
+                        t[3] = t[3].max(raw_dt);
+                        t[4] = t[4].max(raw_ratio);
                     }
                 }
-                Ok((errors, t_abs, t_ratio))
+                Ok((errors, t))
             },
         )
         .collect::<crate::Result<_>>()?;
     let all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
     let (p999, max) = p999_and_max(all);
+    let worst = |i: usize| results.iter().fold(0.0, |m: f64, r| m.max(r.1[i]));
+    let outside: f64 = results.iter().map(|r| r.1[2]).sum();
+    let segments = skies * segments_per_sky;
     Ok(AerialErrors {
-        segments: skies * segments_per_sky,
+        segments,
         inscatter_max_code_error: max as f64,
         inscatter_p999_code_error: p999 as f64,
-        transmittance_max_abs_error: results.iter().fold(0.0, |m, r| m.max(r.1)),
-        transmittance_max_tolerance_ratio: results.iter().fold(0.0, |m, r| m.max(r.2)),
+        transmittance_max_abs_error: worst(0),
+        transmittance_max_tolerance_ratio: worst(1),
+        transmittance_outside_fraction: outside / (3 * segments).max(1) as f64,
+        transmittance_raw_max_abs_error: worst(3),
+        transmittance_raw_max_tolerance_ratio: worst(4),
     })
 }

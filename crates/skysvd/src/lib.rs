@@ -21,9 +21,11 @@ pub use skysvd_runtime::{
 pub use skysvd_runtime::{Error, Result};
 
 pub mod aerial_compress;
+pub mod allocate;
 pub mod bake;
 pub mod budget;
 pub mod compress;
+pub mod curve;
 pub mod eval;
 pub mod multiple;
 pub mod plot;

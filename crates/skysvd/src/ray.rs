@@ -26,9 +26,6 @@ pub struct RaySamples {
     /// Samples before each boundary: the points of the ray's first `boundary_samples[b]`
     /// samples lie in [0, boundary_m[b]].
     pub boundary_samples: Vec<usize>,
-    /// `boundary_columns_m[b * n_constituents + i]`: column of constituent i from the start to
-    /// boundary b (the quadrature of whole panels, so exact sums of the samples' panels).
-    pub boundary_columns_m: Vec<f64>,
     breaks: Vec<f64>,
     density: Vec<f64>,
 }
@@ -71,8 +68,6 @@ impl RaySamples {
         self.boundary_m.push(0.0);
         self.boundary_samples.clear();
         self.boundary_samples.push(0);
-        self.boundary_columns_m.clear();
-        self.boundary_columns_m.resize(constituents, 0.0);
     }
 
     /// Fills the samples for the ray from radius r with zenith cosine μ over [0, length].
@@ -143,7 +138,6 @@ impl RaySamples {
                 }
                 self.boundary_m.push(b);
                 self.boundary_samples.push(self.distance_m.len());
-                self.boundary_columns_m.extend_from_slice(&column);
             }
         }
         self.total_columns_m.copy_from_slice(&column);
@@ -158,12 +152,6 @@ impl RaySamples {
             (Some(lo), None) => lo,
             _ => b,
         }
-    }
-
-    /// Columns of every constituent from the start to boundary b, m.
-    pub fn boundary_columns(&self, b: usize) -> &[f64] {
-        let nc = self.total_columns_m.len();
-        &self.boundary_columns_m[b * nc..(b + 1) * nc]
     }
 
     pub fn len(&self) -> usize {

@@ -132,7 +132,8 @@ fn full_rank_linear_model_reproduces_the_table() {
     let t = table();
     let rank = t.axes.rows();
     let m = model(Some(rank), Precision::F32, Transform::Linear);
-    assert_eq!(m.terms, rank);
+    // Every column group at full rank (its columns outnumber the rows).
+    assert!(m.groups.len() > 1 && m.groups.iter().all(|g| g.terms == rank));
     let a = t.axes;
     let max = t.radiance.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     for ai in 0..a.altitude_count {
@@ -150,26 +151,32 @@ fn full_rank_linear_model_reproduces_the_table() {
 
 #[test]
 fn error_decreases_with_terms_and_models_round_trip() {
+    // A single basis measured at every count to 16, then every second (curve::measured_counts).
     let (full, report) = compress(
         table(),
         &CompressSettings {
-            terms: Some(20),
+            max_terms: 20,
+            max_bytes: None,
+            column_groups: Some(vec![(0, table().axes.elevation_count)]),
             ..CompressSettings::default()
         },
         &Silent,
     )
     .unwrap();
-    let c = &report.curve;
-    for e in c.iter().take(20) {
+    assert_eq!(report.curves.len(), 1);
+    let c = &report.curves[0];
+    for e in c {
         eprintln!(
             "{} terms: adaptive max {:.3} rms {:.3e}",
             e.terms, e.adaptive_max_code_error, e.relative_rms_error
         );
     }
-    assert!(c.len() >= 20);
-    assert!(c[19].adaptive_max_code_error < c[0].adaptive_max_code_error);
+    let counts: Vec<usize> = c.iter().map(|e| e.terms).collect();
+    assert_eq!(counts, skysvd::curve::measured_counts(20));
+    let last = c.len() - 1;
+    assert!(c[last].adaptive_max_code_error < c[0].adaptive_max_code_error);
     assert!(
-        c[19].relative_rms_error < 0.5 * c[0].relative_rms_error,
+        c[last].relative_rms_error < 0.5 * c[0].relative_rms_error,
         "{:?}",
         c
     );
@@ -187,7 +194,7 @@ fn error_decreases_with_terms_and_models_round_trip() {
     bad[bytes.len() - 50] ^= 4;
     assert!(err(bad).contains("checksum"));
     let mut bad = bytes.clone();
-    bad[8] = 2;
+    bad[8] = 3;
     assert!(err(bad).contains("version"));
     assert!(err(table().to_bytes()).contains("magic"));
 }
@@ -229,11 +236,13 @@ fn runtime_clamps_and_never_returns_nan() {
 
 #[test]
 fn q8_matches_f16_at_half_the_bytes_per_term() {
+    let one = Some(vec![(0, table().axes.elevation_count)]);
     let (f16, f16_report) = compress(
         table(),
         &CompressSettings {
             terms: Some(16),
             precision: Precision::F16,
+            column_groups: one.clone(),
             ..CompressSettings::default()
         },
         &Silent,
@@ -243,13 +252,14 @@ fn q8_matches_f16_at_half_the_bytes_per_term() {
         table(),
         &CompressSettings {
             terms: Some(16),
+            column_groups: one,
             ..CompressSettings::default()
         },
         &Silent,
     )
     .unwrap();
     assert_eq!(q8.precision, Precision::Q8);
-    let (e16, e8) = (&f16_report.curve[15], &q8_report.curve[15]);
+    let (e16, e8) = (&f16_report.errors, &q8_report.errors);
     eprintln!("16 terms: f16 {e16:?}\n          q8 {e8:?}");
     // The 8-bit rounding of terms 5..16 adds little to their truncation error.
     assert!(e8.relative_rms_error < 1.1 * e16.relative_rms_error);
@@ -257,8 +267,7 @@ fn q8_matches_f16_at_half_the_bytes_per_term() {
     assert!(e8.fixed_max_code_error < e16.fixed_max_code_error + 0.5);
     // Per 8-bit term: one byte per value instead of two.
     let per_term = |m: &SkyModel| {
-        (skysvd::eval::truncated(m, 16).to_bytes().len()
-            - skysvd::eval::truncated(m, 15).to_bytes().len()) as f64
+        (m.truncated(&[16]).to_bytes().len() - m.truncated(&[15]).to_bytes().len()) as f64
     };
     let ratio = per_term(&q8) / per_term(&f16);
     assert!((0.45..0.55).contains(&ratio), "{ratio}");
@@ -272,6 +281,7 @@ fn byte_budget_caps_the_terms() {
     let settings = CompressSettings {
         max_bytes: Some(budget),
         aerial: None,
+        column_groups: Some(vec![(0, table().axes.elevation_count)]),
         ..CompressSettings::default()
     };
     let (m, report) = compress(table(), &settings, &Silent).unwrap();
@@ -281,15 +291,22 @@ fn byte_budget_caps_the_terms() {
     let (more, _) = compress(
         table(),
         &CompressSettings {
-            terms: Some(m.terms + 1),
+            terms: Some(m.terms() + 1),
             max_bytes: None,
-            measure_errors: false,
-            ..settings
+            ..settings.clone()
         },
         &Silent,
     )
     .unwrap();
-    assert!(more.to_bytes().len() > budget, "{} terms", m.terms);
+    assert!(more.to_bytes().len() > budget, "{} terms", m.terms());
+    // The same with column groups (the unlimited default's; this budget's default is one): the
+    // file stays in the budget.
+    let grouped = CompressSettings {
+        column_groups: Some(skysvd::compress::default_column_groups(&table().axes, None)),
+        ..settings.clone()
+    };
+    let (g, report) = compress(table(), &grouped, &Silent).unwrap();
+    assert!(g.groups.len() > 1 && report.capped_by_bytes && g.to_bytes().len() <= budget);
     let tiny = CompressSettings {
         max_bytes: Some(100),
         ..settings
@@ -306,7 +323,7 @@ fn row_weights_lower_the_worst_error() {
             equalise_rows,
             ..CompressSettings::default()
         };
-        compress(table(), &settings, &Silent).unwrap().1.curve[7].clone()
+        compress(table(), &settings, &Silent).unwrap().1.errors
     };
     let (plain, weighted) = (run(false), run(true));
     eprintln!("8 terms: plain {plain:?}\n weighted {weighted:?}");
@@ -362,11 +379,73 @@ fn conformance_vectors_survive_the_file_and_catch_a_change() {
     let checked = skysvd::conformance::check(&loaded, &text).unwrap();
     assert!(checked > 5000, "{checked} values");
     // A model with one term fewer is caught.
-    let fewer = skysvd::eval::truncated(&loaded, loaded.terms - 1);
+    let fewer = loaded.truncated(&[loaded.groups[0].terms - 1]);
     assert!(skysvd::conformance::check(&fewer, &text).is_err());
     // So is a damaged record.
     let l98 = text.lines().find(|l| l.starts_with("l98 ")).unwrap();
     let value: f64 = l98[4..].parse().unwrap();
     let damaged = text.replacen(l98, &format!("l98 {}", value * 1.01), 1);
     assert!(skysvd::conformance::check(&loaded, &damaged).is_err());
+}
+
+#[test]
+fn grouped_errors_match_a_direct_measurement() {
+    // The reference: every grid sky reconstructed by the runtime and compared entry by entry
+    // with the linear sRGB codes of docs/error.md, the percentile by sorting.
+    let t = table();
+    let a = t.axes;
+    let (m, report) = compress(
+        t,
+        &CompressSettings {
+            terms: Some(6),
+            ..CompressSettings::default()
+        },
+        &Silent,
+    )
+    .unwrap();
+    assert!(m.groups.len() > 1);
+    let exposures = skysvd::eval::exposures(t);
+    let codes = skysvd::display::SrgbCodes::new();
+    let (mut fixed, mut adaptive, mut all, mut relative) = (0f32, 0f32, vec![], 0f64);
+    for row in 0..a.rows() {
+        let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+        let map = m.sky_map(a.altitude_m(ai), a.sun_elevation_rad(si));
+        let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
+        let (mut num, mut den) = (0f64, 0f64);
+        for (v, o) in map.values.iter().zip(t.sky_map(ai, si)) {
+            fixed = fixed.max((codes.code(kf * o) - codes.code(kf * v)).abs());
+            let e = (codes.code(ka * o) - codes.code(ka * v)).abs();
+            adaptive = adaptive.max(e);
+            all.push(e);
+            num += ((o - v) as f64).powi(2);
+            den += (*o as f64).powi(2);
+        }
+        relative += num / den.max(1e-300);
+    }
+    all.sort_by(f32::total_cmp);
+    let p999 = all[(all.len() as f64 * 0.999).ceil() as usize - 1] as f64;
+    let rms = (relative / a.rows() as f64).sqrt();
+    let e = &report.errors;
+    eprintln!("direct: fixed {fixed} adaptive {adaptive} p99.9 {p999} rms {rms:.4e}; curve {e:?}");
+    assert!(
+        (e.fixed_max_code_error - fixed as f64).abs() < 0.02,
+        "{e:?}"
+    );
+    assert!(
+        (e.adaptive_max_code_error - adaptive as f64).abs() < 0.02,
+        "{e:?}"
+    );
+    // The histogram reports the upper edge of the percentile's bin (0.02 codes wide below
+    // 25.6 codes, 1 code above).
+    let bin = if p999 < skysvd::curve::FINE_LIMIT_CODES {
+        0.02
+    } else {
+        1.0
+    };
+    assert!(
+        (0.0..2.0 * bin).contains(&(e.adaptive_p999_code_error - p999)),
+        "{e:?}"
+    );
+    assert!((e.relative_rms_error / rms - 1.0).abs() < 1e-3, "{e:?}");
+    assert_eq!(e.group_terms, vec![6; m.groups.len()]);
 }
