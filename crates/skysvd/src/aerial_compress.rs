@@ -1,23 +1,31 @@
 //! Compression of the baked aerial perspective (docs/aerial-perspective.md): the fraction
 //! table f(row; θ, e, d_j, c) factored like the sky, f ≈ column_scale · Σ_k s'_k t'_k, with
-//! the sky's rows; the optical depths and the per-row sky SH stored as they are.
+//! the sky's rows; the per-row sky SH stored as it is; and the transmittance on its own grid,
+//! computed here from the table's atmosphere (columns only, no scattering: [`transmittance_grid`]).
 //!
 //! The in-scatter a pixel shows is f · L_sky, so an error δf costs δf · L_sky · k_row on the
 //! display (k_row its sky's adaptive exposure). Before the SVD each column is multiplied by
 //! w_c = RMS over rows of (L_sky · k_row) at its direction and channel, so the factorisation
 //! spends its terms where they show; column_scale = 1 / w_c undoes it.
 
+use crate::atmosphere::{AtmosphereConfig, Medium};
+use crate::axes::TableAxes;
 use crate::colour::linear_srgb_to_xyz;
 use crate::compress::randomized_svd;
 use crate::display::SrgbCodes;
 use crate::error::{Error, Result};
 use crate::eval::Exposures;
+use crate::geometry::view_ray_length_m;
 use crate::model::{truncated_factors, Precision, SkyMap};
+use crate::ray::{RaySamples, Rules};
 use crate::table::{AerialTable, SkyTable};
 use faer::Mat;
 use rayon::prelude::*;
 use serde::Serialize;
-use skysvd_runtime::aerial::{AerialAxes, AerialModel, AerialVolume};
+use skysvd_runtime::aerial::{
+    xyz_to_rgb_transmittance, AerialAxes, AerialModel, AerialVolume, RowGeometry,
+    TransmittanceAxes, TransmittanceModel,
+};
 
 /// Default budget of the aerial perspective's share of a model file, bytes (issue #11: ≤ 1 MB).
 pub const AERIAL_MODEL_BYTES: usize = 1_000_000;
@@ -151,6 +159,69 @@ fn sky_sh(table: &SkyTable) -> Vec<f32> {
         .collect()
 }
 
+/// The transmittance grid of `axes` over the sky's altitude range: at each altitude h, row j
+/// (μ_j = [`TransmittanceAxes::row_mu`]) and node q the segment [0, d_q] of the view ray,
+/// d_q = x_q D_j (D_j the row's ray length), gives per CIE XYZ channel k
+/// T_k = Σ_λ w_k E T / Σ_λ w_k E with T(λ) = exp(−Σ_i β_i^e(λ) C_i), C_i the segment's column
+/// of constituent i (m; the same quadrature as the reference path's
+/// `Scratch::segment_transmittance`), w_k the CIE weights and E the solar spectrum;
+/// τ_k = ln(1 / T_k), T_k clamped to [10⁻⁶, 1], made non-decreasing along the nodes and
+/// rounded to the model's precision. A = [`xyz_to_rgb_transmittance`] of E's XYZ.
+pub fn transmittance_grid(
+    medium: &Medium,
+    sky: &TableAxes,
+    axes: TransmittanceAxes,
+    p: Precision,
+) -> TransmittanceModel {
+    let m = medium;
+    let points = m.config.sampling.ray_points_per_panel;
+    let rules = Rules::new(points);
+    let altitudes = axes.altitudes(sky);
+    let (nd, stored) = (axes.distance_count, axes.stored_nodes());
+    let slab = axes.row_count * stored * 3;
+    let weights = &m.colour.xyz_weights;
+    let mut depth = vec![0.0f32; axes.altitude_count * slab];
+    depth.par_chunks_mut(slab).enumerate().for_each_init(
+        RaySamples::default,
+        |samples, (ia, out)| {
+            let h = altitudes.altitude_m(ia);
+            let g = RowGeometry::new(m.bottom_radius_m, m.top_radius_m, h);
+            for (j, row) in out.chunks_exact_mut(stored * 3).enumerate() {
+                let mu = axes.row_mu(j, &g);
+                let (length, _) = view_ray_length_m(m.bottom_radius_m, m.top_radius_m, g.r, mu);
+                let mut previous = [0.0f32; 3];
+                for (q, tau) in (1..nd).zip(row.chunks_exact_mut(3)) {
+                    let d = axes.node_fraction(axes.meets_ground(j), q) * length;
+                    samples.fill(m, &rules, g.r, mu, d, &[], points);
+                    let t: Vec<f64> = (0..m.wavelength_count())
+                        .map(|l| (-m.optical_depth(&samples.total_columns_m, l)).exp())
+                        .collect();
+                    let tk =
+                        crate::spectrum::channel_transmittance(weights, &m.solar_irradiance, &t);
+                    for c in 0..3 {
+                        // ln(1 / T) rather than −ln T: +0 (not −0) for a clear segment.
+                        let v = (tk[c].clamp(1e-6, 1.0).recip().ln() as f32).max(previous[c]);
+                        tau[c] = p.round(v).max(previous[c]);
+                    }
+                    previous.copy_from_slice(tau);
+                }
+            }
+        },
+    );
+    let sun_xyz = [0, 1, 2].map(|k| {
+        weights[k]
+            .iter()
+            .zip(&m.solar_irradiance)
+            .map(|(w, e)| w * e)
+            .sum::<f64>()
+    });
+    TransmittanceModel {
+        axes,
+        xyz_to_rgb: xyz_to_rgb_transmittance(sun_xyz),
+        depth,
+    }
+}
+
 /// Compresses a table's aerial perspective for a model of precision `p`; `None` if the table
 /// has none. `exposures` are the table's (`eval::exposures`).
 pub fn compress_aerial(
@@ -170,7 +241,10 @@ pub fn compress_aerial(
         // The f64 matrix, the range finder's copies and the f32 factors.
         rows as f64 * cols as f64 * 16.0,
     )?;
-    progress.phase("aerial perspective", 3);
+    progress.phase("aerial perspective", 4);
+    let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+    let transmittance = transmittance_grid(&Medium::new(config)?, a, TransmittanceAxes::earth(), p);
+    progress.advance(1);
     let exposed = exposed_sky(table, &ap.axes, exposures);
     let w = column_weights(&exposed, &ap.axes, rows);
     let matrix = Mat::from_fn(rows, cols, |r, c| ap.fraction[r * cols + c] as f64 * w[c]);
@@ -178,7 +252,50 @@ pub fn compress_aerial(
         .terms
         .unwrap_or(settings.max_terms)
         .clamp(1, rows.min(cols));
-    let factors = randomized_svd(&matrix, max_terms, 16, 3)?;
+    let sky_sh: Vec<f32> = sky_sh(table).iter().map(|v| p.round(*v)).collect();
+    // The terms that fit the budget follow from the shapes alone (zero factors of the same
+    // shapes), so the SVD computes only those (the range finder's cost grows with them).
+    let shapes = AerialModel {
+        axes: ap.axes,
+        terms: max_terms,
+        s: vec![0.0; rows * max_terms],
+        t: vec![0.0; max_terms * cols],
+        quantisers: vec![
+            crate::model::TermQuantisers {
+                s: crate::model::Quantiser {
+                    offset: 0.0,
+                    step: 1.0
+                },
+                t: crate::model::Quantiser {
+                    offset: 0.0,
+                    step: 1.0
+                },
+            };
+            max_terms - p.float_terms(max_terms)
+        ],
+        column_scale: vec![1.0; cols],
+        transmittance: transmittance.clone(),
+        sky_sh: sky_sh.clone(),
+    };
+    let terms = match settings.terms {
+        Some(l) => l.min(max_terms),
+        None => (1..=max_terms)
+            .take_while(|l| {
+                aerial_bytes(&truncated_aerial(&shapes, *l), a, p) <= settings.max_bytes
+            })
+            .last()
+            .ok_or_else(|| {
+                Error::invalid(
+                    "aerial max bytes",
+                    format!(
+                        "{} bytes cannot hold even a 1-term aerial perspective",
+                        settings.max_bytes
+                    ),
+                )
+            })?,
+    };
+    drop(shapes);
+    let factors = randomized_svd(&matrix, terms, 16, 3)?;
     drop(matrix);
     progress.advance(1);
     let k = factors.singular_values.len();
@@ -198,26 +315,11 @@ pub fn compress_aerial(
         t,
         quantisers,
         column_scale: w.iter().map(|v| p.round((1.0 / v) as f32)).collect(),
-        optical_depth: ap.optical_depth.iter().map(|v| p.round(*v)).collect(),
-        sky_sh: sky_sh(table).iter().map(|v| p.round(*v)).collect(),
+        transmittance,
+        sky_sh,
     };
     progress.advance(1);
-    let terms = match settings.terms {
-        Some(l) => l.min(k),
-        None => (1..=k)
-            .take_while(|l| aerial_bytes(&truncated_aerial(&full, *l), a, p) <= settings.max_bytes)
-            .last()
-            .ok_or_else(|| {
-                Error::invalid(
-                    "aerial max bytes",
-                    format!(
-                        "{} bytes cannot hold even a 1-term aerial perspective",
-                        settings.max_bytes
-                    ),
-                )
-            })?,
-    };
-    let model = truncated_aerial(&full, terms);
+    let model = full;
     let (grid_max, grid_p999) = grid_errors(table, ap, &model, &exposed);
     progress.advance(1);
     let bytes = aerial_bytes(&model, a, p);

@@ -135,8 +135,6 @@ struct ViewRay {
     /// Node q's segment [0, d_q] holds the samples 0..node_ends[q] (the nodes are panel
     /// boundaries, so its sums are the segment's own quadrature); the last node is the ray's end.
     node_ends: Vec<usize>,
-    /// Column of each constituent from the eye to each node, m: [q][constituent].
-    node_columns_m: Vec<f64>,
 }
 
 impl ViewRay {
@@ -235,10 +233,6 @@ impl Baker<'_> {
             node_ends: boundaries
                 .iter()
                 .map(|b| samples.boundary_samples[*b])
-                .collect(),
-            node_columns_m: boundaries
-                .iter()
-                .flat_map(|b| samples.boundary_columns(*b).to_vec())
                 .collect(),
         };
         let mut density = vec![0.0; nc];
@@ -476,13 +470,13 @@ impl Baker<'_> {
     }
 
     /// One altitude of the aerial perspective: `fraction` [sun][row][column][node][XYZ channel]
-    /// ([`aerial_fractions`] of the traced in-scatter) and `optical_depth` [row][node][channel].
+    /// ([`aerial_fractions`] of the traced in-scatter). (The transmittance is not baked:
+    /// `compress` computes it from the atmosphere, `aerial_compress::transmittance_grid`.)
     fn aerial_slab(
         &self,
         aerial: &AerialAxes,
         altitude_index: usize,
         fraction: &mut [f32],
-        optical_depth: &mut [f32],
         progress: &dyn Progress,
     ) {
         let a = &self.settings.axes;
@@ -515,67 +509,25 @@ impl Baker<'_> {
         {
             aerial_fractions(values, nch, &nodes, f);
         }
-        let h = d.altitude_m(altitude_index);
-        let r = self.engine.medium.bottom_radius_m + h;
-        let mut samples = RaySamples::default();
-        for (row, tau) in optical_depth
-            .chunks_exact_mut(nodes.len() * nch)
-            .enumerate()
-        {
-            let mu = d.elevation_rad(row, h).sin();
-            let ray = self.view_ray(r, mu, &nodes, self.settings.points_per_panel, &mut samples);
-            self.optical_depths(&ray, tau);
-        }
-    }
-
-    /// Optical depth from the eye to each node per channel, `out` [node][channel]:
-    /// τ_c = −ln T_c, T_c = [`crate::spectrum::channel_transmittance`] of
-    /// T(λ) = exp(−Σ_i β_i^e(λ) C_i) (C_i the node's column of constituent i, m), T_c clamped
-    /// to [10⁻⁶, 1] and τ made non-decreasing along the nodes.
-    fn optical_depths(&self, ray: &ViewRay, out: &mut [f32]) {
-        let m = &self.engine.medium;
-        let nc = m.constituents.len();
-        let nch = self.weights.len();
-        let mut previous = vec![0.0f32; nch];
-        for (columns, tau) in ray
-            .node_columns_m
-            .chunks_exact(nc)
-            .zip(out.chunks_exact_mut(nch))
-        {
-            let t: Vec<f64> = (0..m.wavelength_count())
-                .map(|l| (-m.optical_depth(columns, l)).exp())
-                .collect();
-            let tc = crate::spectrum::channel_transmittance(&self.weights, &m.solar_irradiance, &t);
-            for c in 0..nch {
-                // ln(1 / T) rather than −ln T: +0 (not −0) for a clear segment.
-                tau[c] = (tc[c].clamp(1e-6, 1.0).recip().ln() as f32).max(previous[c]);
-            }
-            previous.copy_from_slice(tau);
-        }
     }
 
     /// The aerial perspective of every altitude (progress phase "aerial perspective", one item
     /// per altitude and elevation row).
     fn aerial(&self, aerial: &AerialAxes, progress: &dyn Progress) -> AerialTable {
         let a = &self.settings.axes;
-        let nch = self.weights.len();
         progress.phase(
             "aerial perspective",
             (a.altitude_count * aerial.elevation_count) as u64,
         );
         let fraction_len = a.sun_elevation_count * aerial.columns();
-        let depth_len = aerial.elevation_count * aerial.stored_nodes() * nch;
         let mut fraction = vec![0.0f32; a.altitude_count * fraction_len];
-        let mut optical_depth = vec![0.0f32; a.altitude_count * depth_len];
         fraction
             .par_chunks_mut(fraction_len)
-            .zip(optical_depth.par_chunks_mut(depth_len))
             .enumerate()
-            .for_each(|(i, (f, tau))| self.aerial_slab(aerial, i, f, tau, progress));
+            .for_each(|(i, f)| self.aerial_slab(aerial, i, f, progress));
         AerialTable {
             axes: *aerial,
             fraction,
-            optical_depth,
         }
     }
 }

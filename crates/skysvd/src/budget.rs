@@ -171,13 +171,12 @@ pub fn bake_bytes(axes: &TableAxes, channels: usize, aerial: Option<&AerialAxes>
     let sky = entries * 12.0 + threads() * slab * 8.0;
     sky + aerial.map_or(0.0, |x| {
         let f = |v: usize| v as f64;
-        let depths = f(axes.altitude_count) * f(x.elevation_count) * f(x.stored_nodes()) * 3.0;
         let slab = f(axes.sun_elevation_count)
             * f(x.elevation_count)
             * f(x.azimuth_count)
             * f(x.distance_count)
             * 3.0;
-        (aerial_entries(axes, x) + depths) * 12.0 + threads() * slab * 8.0
+        aerial_entries(axes, x) * 12.0 + threads() * slab * 8.0
     })
 }
 

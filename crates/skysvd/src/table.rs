@@ -85,7 +85,8 @@ pub struct SkyTable {
 /// The aerial perspective of a table (docs/aerial-perspective.md) on the sky's (altitude, sun)
 /// rows, the directions of [`AerialAxes::directions`] and the distance nodes
 /// d_q = D · (q / (n − 1))², q = 1 … n − 1 (node 0, the eye, is zero by definition and not
-/// stored): fractions per CIE XYZ channel, optical depths per linear-sRGB channel.
+/// stored): fractions per CIE XYZ channel. (The transmittance is computed by `compress` from the
+/// table's atmosphere, not baked; an older table's `aerial_optical_depth` block is ignored.)
 #[derive(Debug, Clone, PartialEq)]
 pub struct AerialTable {
     pub axes: AerialAxes,
@@ -94,9 +95,6 @@ pub struct AerialTable {
     /// non-decreasing along q: `[altitude][sun][elevation j][azimuth i][node q][channel]`
     /// (rows × [`AerialAxes::columns`]).
     pub fraction: Vec<f32>,
-    /// τ_c = −ln T_c(0..d_q) ≥ 0 per linear-sRGB channel c (T_c as the sun transmittance's),
-    /// non-decreasing along q: `[altitude][elevation j][node q][channel]`.
-    pub optical_depth: Vec<f32>,
 }
 
 impl AerialTable {
@@ -117,13 +115,6 @@ impl AerialTable {
             + (node - 1) * 3
     }
 
-    /// Index in `optical_depth` of node q (1 ≤ q < n), channel 0.
-    #[inline]
-    pub fn optical_depth_index(&self, altitude: usize, row: usize, node: usize) -> usize {
-        let x = &self.axes;
-        ((altitude * x.elevation_count + row) * x.stored_nodes() + node - 1) * 3
-    }
-
     fn fraction_shape(&self, sky: &TableAxes) -> Vec<usize> {
         let x = &self.axes;
         vec![
@@ -136,11 +127,6 @@ impl AerialTable {
         ]
     }
 
-    fn optical_depth_shape(&self, sky: &TableAxes) -> Vec<usize> {
-        let x = &self.axes;
-        vec![sky.altitude_count, x.elevation_count, x.stored_nodes(), 3]
-    }
-
     fn header(&self) -> Value {
         let x = &self.axes;
         json!({
@@ -151,56 +137,32 @@ impl AerialTable {
         })
     }
 
-    fn blocks(&self, sky: &TableAxes) -> [Block<'static>; 2] {
-        [
-            Block {
-                name: "aerial_fraction".into(),
-                dtype: "f32",
-                shape: self.fraction_shape(sky),
-                bytes: container::f32_bytes(&self.fraction),
-            },
-            Block {
-                name: "aerial_optical_depth".into(),
-                dtype: "f32",
-                shape: self.optical_depth_shape(sky),
-                bytes: container::f32_bytes(&self.optical_depth),
-            },
-        ]
+    fn blocks(&self, sky: &TableAxes) -> [Block<'static>; 1] {
+        [Block {
+            name: "aerial_fraction".into(),
+            dtype: "f32",
+            shape: self.fraction_shape(sky),
+            bytes: container::f32_bytes(&self.fraction),
+        }]
     }
 
-    /// What a reader accepts: the axes valid, each block as long as its shape, fractions in
-    /// [0, 1] and optical depths ≥ 0 (both finite). The message names the block.
+    /// What a reader accepts: the axes valid, the block as long as its shape, fractions in
+    /// [0, 1]. The message names the block.
     pub fn check(&self, sky: &TableAxes) -> std::result::Result<(), String> {
         self.axes.validate().map_err(|e| e.to_string())?;
-        for (name, values, shape, range) in [
-            (
-                "aerial_fraction",
-                &self.fraction,
-                self.fraction_shape(sky),
-                0.0..=1.0,
-            ),
-            (
-                "aerial_optical_depth",
-                &self.optical_depth,
-                self.optical_depth_shape(sky),
-                0.0..=f32::MAX,
-            ),
-        ] {
-            let len: usize = shape.iter().product();
-            if values.len() != len {
-                return Err(format!(
-                    "block '{name}' holds {} values, its shape {shape:?} needs {len}",
-                    values.len()
-                ));
-            }
-            if let Some(i) = values.iter().position(|v| !range.contains(v)) {
-                return Err(format!(
-                    "block '{name}' entry {i} is {} (outside {}..={})",
-                    values[i],
-                    range.start(),
-                    range.end()
-                ));
-            }
+        let (shape, values) = (self.fraction_shape(sky), &self.fraction);
+        let len: usize = shape.iter().product();
+        if values.len() != len {
+            return Err(format!(
+                "block 'aerial_fraction' holds {} values, its shape {shape:?} needs {len}",
+                values.len()
+            ));
+        }
+        if let Some(i) = values.iter().position(|v| !(0.0..=1.0).contains(v)) {
+            return Err(format!(
+                "block 'aerial_fraction' entry {i} is {} (outside 0..=1)",
+                values[i]
+            ));
         }
         Ok(())
     }
@@ -241,11 +203,8 @@ impl AerialTable {
         let mut table = AerialTable {
             axes,
             fraction: vec![],
-            optical_depth: vec![],
         };
         table.fraction = c.f32_block("aerial_fraction", &table.fraction_shape(sky))?;
-        table.optical_depth =
-            c.f32_block("aerial_optical_depth", &table.optical_depth_shape(sky))?;
         table.check(sky).map_err(|e| c.error(e))?;
         Ok(Some(table))
     }

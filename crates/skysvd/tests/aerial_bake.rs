@@ -207,47 +207,11 @@ fn default_grid_fractions_match_the_reference() {
 }
 
 #[test]
-fn optical_depths_match_the_reference_transmittance() {
-    // exp(−τ_c(q)) against the reference segment's linear-sRGB transmittance, within 1e-3.
-    let (e, t) = (engine(), table());
-    let aerial = t.aerial.as_ref().unwrap();
-    let x = aerial.axes;
-    let mut scratch = Scratch::default();
-    let (mut worst, mut worst_at) = (0.0f64, String::new());
-    for ai in 0..t.axes.altitude_count {
-        for row in 0..x.elevation_count {
-            let v = view(t, ai, 0, row, 0);
-            let (length, _) = ray_length(e, &v);
-            for q in 1..x.distance_count {
-                let d = length * x.node_fraction(q);
-                let (_, spectral) = e.spectral_segment(&v, d, &mut scratch).unwrap();
-                let reference = e.rgb_transmittance(&spectral);
-                let at = aerial.optical_depth_index(ai, row, q);
-                for c in 0..3 {
-                    let got = (-(aerial.optical_depth[at + c] as f64)).exp();
-                    let err = (got - reference[c].clamp(1e-6, 1.0)).abs();
-                    if err > worst {
-                        worst = err;
-                        worst_at = format!(
-                            "alt {} m el {:.2}° node {q} ({d:.0} m) ch {c}: {got:.6} vs {:.6}",
-                            v.altitude_m,
-                            v.view_elevation_rad.to_degrees(),
-                            reference[c]
-                        );
-                    }
-                }
-            }
-        }
-    }
-    eprintln!("aerial transmittance vs reference: worst {worst:.2e} ({worst_at})");
-    assert!(worst <= 1e-3, "{worst_at}");
-}
-
-#[test]
-fn fractions_and_depths_keep_their_limits() {
+fn fractions_keep_their_limits() {
     // In [0, 1] and non-decreasing along the nodes (node 0, not stored, is 0); a sky ray's
     // last node exactly 1, the nadir's well below 1 (a grazing ground ray's rounds to 1: its
-    // ground is seen through hundreds of km of air); τ ≥ 0 and non-decreasing.
+    // ground is seen through hundreds of km of air). (The transmittance is not baked: its grid
+    // is tested in tests/aerial.rs.)
     let t = table();
     let aerial = t.aerial.as_ref().unwrap();
     let x = aerial.axes;
@@ -271,17 +235,6 @@ fn fractions_and_depths_keep_their_limits() {
                         } else if !x.meets_ground(row) {
                             assert_eq!(f(last), 1.0, "sky row {row}");
                         }
-                    }
-                }
-            }
-            for row in 0..x.elevation_count {
-                let mut previous = [0.0f32; 3];
-                for q in 1..=last {
-                    let at = aerial.optical_depth_index(ai, row, q);
-                    for c in 0..3 {
-                        let tau = aerial.optical_depth[at + c];
-                        assert!(tau >= previous[c], "τ falls at node {q}");
-                        previous[c] = tau;
                     }
                 }
             }
@@ -328,14 +281,6 @@ fn aerial_tables_round_trip_and_refuse_damage() {
     }
     refused(&|t| aerial(t).fraction[7] = 1.5, "aerial_fraction");
     refused(&|t| aerial(t).fraction[7] = f32::NAN, "aerial_fraction");
-    refused(
-        &|t| aerial(t).optical_depth[3] = -0.5,
-        "aerial_optical_depth",
-    );
-    refused(
-        &|t| aerial(t).optical_depth[3] = f32::INFINITY,
-        "aerial_optical_depth",
-    );
     refused(&|t| aerial(t).axes.elevation_count = 15, "elevation count");
     refused(
         &|t| aerial(t).fraction.pop().map(|_| ()).unwrap(),

@@ -5,10 +5,14 @@
 //! channel c (X, Y, Z of a physical spectrum are never negative, so each partial sum grows
 //! monotonically to the whole; linear-sRGB channels can be negative in a red sunset, where
 //! their ratios are ill-conditioned), factored like the sky, f ≈ column_scale · Σ_k s'_k(h, φ_sun) t'_k(θ, e, j, c) (its own terms, the sky's rows);
-//! the optical depth τ_c(h, e, d_j) = −ln T_c, which has no sun dependence; and the sky's
-//! order-2 SH per row, for the sky light on a surface at its own altitude.
+//! the transmittance on its own grid (`super::transmittance`: optical depths per XYZ channel,
+//! no sun dependence); and the sky's order-2 SH per row, for the sky light on a surface at its
+//! own altitude.
 
 use super::axes::{AerialAxes, DISTANCE_MAPPING};
+use super::transmittance::{
+    TransmittanceAxes, TransmittanceModel, TransmittanceVolume, NODE_MAPPING, ROW_MAPPING,
+};
 use crate::axes::{cell, clamp_altitude, TableAxes};
 use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
 use crate::container::{Block, Container};
@@ -16,9 +20,6 @@ use crate::error::Result;
 use crate::geometry::view_ray_length_m;
 use crate::model::{factor_blocks, read_factors, read_float_block, Precision, TermQuantisers};
 use serde_json::{json, Value};
-
-/// Largest optical depth a file may hold: e^−50 is far below any f32 display value.
-pub const MAX_OPTICAL_DEPTH: f32 = 50.0;
 
 /// The aerial perspective of a model.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,15 +34,15 @@ pub struct AerialModel {
     pub quantisers: Vec<TermQuantisers>,
     /// `[elevation][azimuth][node 1..n−1][channel]`: f = column_scale · Σ_k s_k t_k.
     pub column_scale: Vec<f32>,
-    /// τ per channel, `[altitude][elevation][node 1..n−1][channel]`.
-    pub optical_depth: Vec<f32>,
+    /// The transmittance on its own grid.
+    pub transmittance: TransmittanceModel,
     /// The sky's order-2 SH per row with the sun at bearing 0 (`SkyMap::sh9(0.0)`),
     /// `[altitude][sun][coefficient][channel]`, W·m⁻²·sr⁻¹·sr.
     pub sky_sh: Vec<f32>,
 }
 
 /// One frame's aerial perspective: the fraction volume at a viewpoint and sun, and the
-/// optical depths at the viewpoint's altitude. Reuse it for every pixel of the frame.
+/// transmittance volume at the viewpoint's altitude. Reuse it for every pixel of the frame.
 #[derive(Debug, Clone, Default)]
 pub struct AerialVolume {
     pub axes: Option<AerialAxes>,
@@ -53,8 +54,8 @@ pub struct AerialVolume {
     pub top_radius_m: f64,
     /// `[elevation][azimuth][node 0..n−1][channel]`, in [0, 1], non-decreasing along nodes.
     pub fraction: Vec<f32>,
-    /// `[elevation][node 0..n−1][channel]` at the viewpoint altitude, non-decreasing.
-    pub optical_depth: Vec<f32>,
+    /// The transmittance at the viewpoint altitude.
+    pub transmittance: TransmittanceVolume,
     /// Length of each elevation row's view ray from the viewpoint, m.
     pub row_length_m: Vec<f64>,
 }
@@ -74,14 +75,9 @@ impl AerialModel {
         let a = &self.axes;
         [a.elevation_count, a.azimuth_count, a.stored_nodes(), 3]
     }
-    fn depth_shape(&self, sky: &TableAxes) -> [usize; 4] {
-        let a = &self.axes;
-        [sky.altitude_count, a.elevation_count, a.stored_nodes(), 3]
-    }
-
     /// The header's "aerial" field.
     pub fn header(&self, precision: Precision) -> Value {
-        let a = &self.axes;
+        let (a, t) = (&self.axes, &self.transmittance);
         json!({
             "azimuth_count": a.azimuth_count,
             "elevation_count": a.elevation_count,
@@ -89,6 +85,14 @@ impl AerialModel {
             "distance_mapping": DISTANCE_MAPPING,
             "terms": self.terms,
             "float_terms": precision.float_terms(self.terms),
+            "transmittance": {
+                "altitude_count": t.axes.altitude_count,
+                "row_count": t.axes.row_count,
+                "distance_count": t.axes.distance_count,
+                "row_mapping": ROW_MAPPING,
+                "distance_mapping": NODE_MAPPING,
+                "xyz_to_rgb": t.xyz_to_rgb,
+            },
         })
     }
 
@@ -117,9 +121,9 @@ impl AerialModel {
                 &self.column_scale,
             ),
             float(
-                "aerial_optical_depth",
-                &self.depth_shape(sky),
-                &self.optical_depth,
+                "aerial_transmittance_depth",
+                &self.transmittance.axes.shape(),
+                &self.transmittance.depth,
             ),
             float("aerial_sky_sh", &Self::sh_shape(sky), &self.sky_sh),
         ]);
@@ -154,6 +158,7 @@ impl AerialModel {
         if terms == 0 {
             return Err(c.error("aerial.terms must be a count in 1..=4096"));
         }
+        let transmittance_axes = read_transmittance_header(c, h)?;
         let mut model = AerialModel {
             axes,
             terms,
@@ -161,7 +166,7 @@ impl AerialModel {
             t: vec![],
             quantisers: vec![],
             column_scale: vec![],
-            optical_depth: vec![],
+            transmittance: transmittance_axes,
             sky_sh: vec![],
         };
         let rows = [sky.altitude_count, sky.sun_elevation_count];
@@ -169,20 +174,15 @@ impl AerialModel {
             read_factors(c, "aerial_", precision, terms, &rows, &model.column_shape())?;
         let float = |name: &str, shape: &[usize]| read_float_block(c, precision, name, shape);
         model.column_scale = float("aerial_column_scale", &model.column_shape())?;
-        model.optical_depth = float("aerial_optical_depth", &model.depth_shape(sky))?;
+        model.transmittance.depth = float(
+            "aerial_transmittance_depth",
+            &model.transmittance.axes.shape(),
+        )?;
         model.sky_sh = float("aerial_sky_sh", &Self::sh_shape(sky))?;
         if model.column_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("aerial_column_scale holds negative values"));
         }
-        if model
-            .optical_depth
-            .iter()
-            .any(|v| !(0.0..=MAX_OPTICAL_DEPTH).contains(v))
-        {
-            return Err(c.error(format!(
-                "aerial_optical_depth holds values outside 0..={MAX_OPTICAL_DEPTH}"
-            )));
-        }
+        model.transmittance.check().map_err(|e| c.error(e))?;
         // The SH feed irradiance sums and SH renderers: bounded as reconstructed radiance is.
         if model
             .sky_sh
@@ -230,7 +230,7 @@ impl AerialModel {
             sums.chunks_exact(stored * 3)
                 .zip(self.column_scale.chunks_exact(stored * 3)),
         ) {
-            monotone_nodes(d, src, Some(scale), 1.0);
+            monotone_nodes(d, src, scale);
         }
         for j in (0..a.elevation_count).filter(|j| !a.meets_ground(*j)) {
             for i in 0..a.azimuth_count {
@@ -238,26 +238,9 @@ impl AerialModel {
                 v.fraction[end..end + 3].fill(1.0);
             }
         }
-        // Optical depth at the viewpoint: linear in the altitude coordinate.
         let h = clamp_altitude(sky, altitude_m);
-        let (ia, fa) = cell(sky.altitude_coord(h), sky.altitude_count);
-        let slab = a.elevation_count * stored * 3;
-        let lower = &self.optical_depth[ia * slab..(ia + 1) * slab];
-        let upper = &self.optical_depth[(ia + 1).min(sky.altitude_count - 1) * slab..][..slab];
-        let blended: Vec<f32> = lower
-            .iter()
-            .zip(upper)
-            .map(|(x, y)| x + fa as f32 * (y - x))
-            .collect();
-        v.optical_depth.clear();
-        v.optical_depth.resize(a.elevation_count * nd * 3, 0.0);
-        for (d, src) in v
-            .optical_depth
-            .chunks_exact_mut(nd * 3)
-            .zip(blended.chunks_exact(stored * 3))
-        {
-            monotone_nodes(d, src, None, MAX_OPTICAL_DEPTH);
-        }
+        self.transmittance
+            .volume_into(sky, bottom_radius_m, top_radius_m, h, &mut v.transmittance);
         let directions = a.directions(sky);
         let r = bottom_radius_m + h;
         v.row_length_m.clear();
@@ -278,17 +261,77 @@ impl AerialModel {
     }
 }
 
-/// One direction's nodes 0..n−1 per channel from its stored nodes 1..n−1 (times `scale` if
-/// given): node 0 is 0, values clamp to [0, `max`] and never decrease along the nodes.
-fn monotone_nodes(out: &mut [f32], stored: &[f32], scale: Option<&[f32]>, max: f32) {
+/// The header's "aerial.transmittance": the grid's counts and mappings and the matrix A (its
+/// optical depths still to read). A model compressed before the grid existed has none.
+fn read_transmittance_header(c: &Container, h: &Value) -> Result<TransmittanceModel> {
+    let Some(t) = h.get("transmittance") else {
+        return Err(c.error(
+            "aerial.transmittance is missing: the model's aerial perspective predates the \
+             transmittance grid (its aerial_optical_depth block is no longer read); compress \
+             its table again",
+        ));
+    };
+    let count = |key: &str| {
+        t.get(key)
+            .and_then(Value::as_u64)
+            .filter(|n| *n <= 4096)
+            .map(|n| n as usize)
+            .ok_or_else(|| {
+                c.error(format!(
+                    "aerial.transmittance.{key} must be a count in 0..=4096"
+                ))
+            })
+    };
+    let axes = TransmittanceAxes {
+        altitude_count: count("altitude_count")?,
+        row_count: count("row_count")?,
+        distance_count: count("distance_count")?,
+    };
+    axes.validate().map_err(|e| c.error(e.to_string()))?;
+    for (key, want) in [
+        ("row_mapping", ROW_MAPPING),
+        ("distance_mapping", NODE_MAPPING),
+    ] {
+        let got = t.get(key).and_then(Value::as_str);
+        if got != Some(want) {
+            return Err(c.error(format!(
+                "aerial.transmittance.{key} {got:?} is not \"{want}\""
+            )));
+        }
+    }
+    let bad = || c.error("aerial.transmittance.xyz_to_rgb must be 3 rows of 3 numbers");
+    let rows = t
+        .get("xyz_to_rgb")
+        .and_then(Value::as_array)
+        .ok_or_else(bad)?;
+    if rows.len() != 3 {
+        return Err(bad());
+    }
+    let mut xyz_to_rgb = [[0.0; 3]; 3];
+    for (out, row) in xyz_to_rgb.iter_mut().zip(rows) {
+        let row = row.as_array().filter(|r| r.len() == 3).ok_or_else(bad)?;
+        for (o, v) in out.iter_mut().zip(row) {
+            *o = v.as_f64().ok_or_else(bad)?;
+        }
+    }
+    Ok(TransmittanceModel {
+        axes,
+        xyz_to_rgb,
+        depth: vec![],
+    })
+}
+
+/// One direction's nodes 0..n−1 per channel from its stored nodes 1..n−1 times `scale`: node 0
+/// is 0, values clamp to [0, 1] and never decrease along the nodes.
+fn monotone_nodes(out: &mut [f32], stored: &[f32], scale: &[f32]) {
     out[..3].fill(0.0);
     for c in 0..3 {
         let mut running = 0.0f32;
         for (j, o) in out.chunks_exact_mut(3).skip(1).enumerate() {
             let k = j * 3 + c;
-            let x = stored[k] * scale.map_or(1.0, |s| s[k]);
+            let x = stored[k] * scale[k];
             // NaN-safe: max/min return the number.
-            running = running.max(x.min(max));
+            running = running.max(x.min(1.0));
             o[c] = running;
         }
     }
@@ -300,9 +343,10 @@ impl AerialVolume {
     /// `distance_m` of the view ray (relative azimuth and elevation, rad). Bilinear over the
     /// direction grid; within each elevation row j the distance is read at that row's own
     /// node cell (node_coord(d / D_j), D_j its ray length), linear in distance between nodes;
-    /// T = exp(−τ). A distance of at least the pixel's own ray length D(e) is the whole ray
-    /// (fraction exactly 1); a zero distance is the eye. Distance NaN or ≤ 0 → 0; NaN angles → 0; an empty volume → the
-    /// eye (fraction 0, T = 1).
+    /// T from the transmittance grid ([`TransmittanceVolume::transmittance`]). A distance of at
+    /// least the pixel's own ray length D(e) is the whole ray (fraction exactly 1); a zero
+    /// distance is the eye. Distance NaN or ≤ 0 → 0; NaN angles → 0; an empty volume → the eye
+    /// (fraction 0, T = 1).
     pub fn segment(
         &self,
         azimuth_rad: f64,
@@ -327,7 +371,6 @@ impl AerialVolume {
         let (j, fj) = cell(dirs.elevation_coord(el, self.altitude_m), a.elevation_count);
         let nd = a.distance_count;
         let mut fraction = [0.0f32; 3];
-        let mut depth = [0.0f32; 3];
         for (row, wr) in [(j, 1.0 - fj), (j + 1, fj)] {
             let length = self.row_length_m[row];
             let u = match (d > 0.0, length > 0.0) {
@@ -336,9 +379,9 @@ impl AerialVolume {
                 (true, false) => (nd - 1) as f64,
             };
             let (k, _) = cell(u, nd);
-            // Linear in distance between the two nodes (in-scatter and optical depth grow in
-            // proportion to d over a short segment; linear in the node coordinate ∝ √d would
-            // overestimate the first cell by up to 2×).
+            // Linear in distance between the two nodes (in-scatter grows in proportion to d
+            // over a short segment; linear in the node coordinate ∝ √d would overestimate the
+            // first cell by up to 2×).
             let (lo, hi) = (a.node_fraction(k), a.node_fraction(k + 1));
             let fk = if d > 0.0 && length > 0.0 {
                 ((d / length - lo) / (hi - lo)).clamp(0.0, 1.0)
@@ -356,8 +399,6 @@ impl AerialVolume {
                 };
                 let f = (1.0 - fi) * along(i) + fi * along(i + 1);
                 fraction[c] += (wr * f) as f32;
-                let at = |k: usize| self.optical_depth[(row * nd + k) * 3 + c] as f64;
-                depth[c] += (wr * (at(k) + fk * (at(k + 1) - at(k)))) as f32;
             }
         }
         let r = self.bottom_radius_m + self.altitude_m;
@@ -366,7 +407,7 @@ impl AerialVolume {
         if d > 0.0 && d >= whole {
             fraction = [1.0; 3];
         }
-        (fraction, depth.map(|t| (-t).exp()))
+        (fraction, self.transmittance.transmittance(el, d))
     }
 
     /// The aerial perspective of a segment, with `map` the sky map of the same viewpoint and
@@ -439,9 +480,7 @@ mod tests {
             t: (0..terms * cols).map(|_| 1.5 * next() - 0.3).collect(),
             quantisers: vec![],
             column_scale: (0..cols).map(|_| next()).collect(),
-            optical_depth: (0..sky.altitude_count * axes.elevation_count * axes.stored_nodes() * 3)
-                .map(|_| 3.0 * next())
-                .collect(),
+            transmittance: super::super::transmittance::tests::synthetic(),
             sky_sh: vec![0.0; sky.rows() * 27],
         }
     }
@@ -477,7 +516,9 @@ mod tests {
                         let (mut last_f, mut last_t) = ([0.0f32; 3], [1.0f32; 3]);
                         for k in 0..200 {
                             let d = 10.0 * 1.08f64.powi(k);
-                            let (f, t) = v.segment(az, el, d);
+                            let (f, _) = v.segment(az, el, d);
+                            // (The transmittance's limits: transmittance.rs's tests.)
+                            let t = v.transmittance.transmittance_xyz(el, d).map(|t| t as f32);
                             for c in 0..3 {
                                 assert!((0.0..=1.0).contains(&f[c]), "{f:?}");
                                 assert!(f[c] >= last_f[c] && t[c] <= last_t[c], "d {d}");
