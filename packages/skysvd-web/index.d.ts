@@ -7,7 +7,8 @@ export type RGB = [number, number, number];
 export type Vec3 = [number, number, number];
 
 export declare const MAGIC: 'SKYSVDMD';
-export declare const FORMAT_VERSION: 1;
+/** The newest format version the reader reads (it reads every version from 1). */
+export declare const FORMAT_VERSION: 2;
 export declare const SRGB_LUMINANCE_WEIGHTS: readonly [number, number, number];
 export declare const EXPOSURE_PERCENTILE: 0.98;
 export declare const LUMINOUS_EFFICACY_LM_PER_W: 683;
@@ -22,9 +23,21 @@ export declare class RendererError extends Error {
   name: 'RendererError';
 }
 
+/** A factor group: a contiguous band of elevation rows with its own SVD terms (format version 2). */
+export interface FactorGroupInfo {
+  readonly first_row: number;
+  readonly rows: number;
+  readonly terms: number;
+}
+
 export interface ModelInfo {
   readonly bytes: number;
+  /** The file's format version: 1 (one group of every row) or 2 (column groups). */
+  readonly version: 1 | 2;
+  /** Terms of every group together. */
   readonly terms: number;
+  /** The factor groups, in row order, covering every elevation row (one for a version-1 file). */
+  readonly groups: readonly FactorGroupInfo[];
   readonly precision: 'q8' | 'f16' | 'f32';
   readonly transform: 'linear' | 'log' | 'gamma';
   readonly atmosphere: { readonly name: string; readonly hash: string };
@@ -65,6 +78,10 @@ export interface AerialInfo {
   readonly elevation_count: number;
   /** Nodes along each view ray, d_j = D (j / (n - 1))^2 (D the ray's length), eye and end included. */
   readonly distance_count: number;
+  /** The transmittance grid: altitudes x rows x distance nodes. */
+  readonly transmittance_altitude_count: number;
+  readonly transmittance_row_count: number;
+  readonly transmittance_distance_count: number;
   readonly terms: number;
 }
 
@@ -74,6 +91,22 @@ export interface AerialPerspective {
   transmittance: RGB;
 }
 
+/** One frame's transmittance (aerial.js TransmittanceVolume); angles in radians. */
+export interface TransmittanceVolume {
+  /** [row][node 0..n-1][X, Y, Z]: optical depths, non-decreasing along the nodes, node 0 = 0. */
+  readonly depth: Float32Array;
+  /** [row][node][X, Y, Z]: the monotone cubic's slopes dτ/dx (x the fraction of the row's ray). */
+  readonly slope: Float32Array;
+  /** Each row's view-ray length, m. */
+  readonly rowLength_m: Float64Array;
+  /** A of T_rgb = clamp(A T_xyz, 0, 1), rows. */
+  readonly xyzToRgb: number[][];
+  /** τ per XYZ channel of the first distance_m of the ray. */
+  depthXyz(elevation_rad: number, distance_m: number): [number, number, number];
+  /** T per linear-sRGB channel, clamp(A exp(-τ_xyz), 0, 1). */
+  transmittance(elevation_rad: number, distance_m: number): RGB;
+}
+
 /** One frame's aerial perspective at a viewpoint (SkyModel.aerialVolume); angles in radians. */
 export interface AerialVolume {
   /** The viewpoint, clamped to the model's axes. */
@@ -81,8 +114,8 @@ export interface AerialVolume {
   readonly sun_rad: number;
   /** [elevation][azimuth][node 0..n-1][X, Y, Z] in [0, 1]: the fraction of the sky's radiance scattered in, per CIE XYZ channel. */
   readonly fraction: Float32Array;
-  /** [elevation][node 0..n-1][rgb] at the viewpoint altitude. */
-  readonly opticalDepth: Float32Array;
+  /** The transmittance at the viewpoint altitude, on its own grid (rows on the ray-length mapping, XYZ optical depths). */
+  readonly transmittance: TransmittanceVolume;
   /** Each elevation row's view-ray length, m. */
   readonly rowLength_m: Float64Array;
   /** [fraction (XYZ), transmittance (rgb)] of the first distance_m of the ray (relative azimuth, elevation in rad). */
@@ -105,7 +138,7 @@ export interface SurfaceLight {
 }
 
 export interface Coefficients {
-  /** s_k at the viewpoint. */
+  /** s_k at the viewpoint: each group's s_g,k one after the other, in info.groups' order. */
   s: Float32Array;
   rowScale: number;
   altitude_m: number;
@@ -207,7 +240,7 @@ export interface ViewState {
   rowScale: number;
   horizon_rad: number;
   /** The viewpoint's aerial volume and ray geometry (u_aerialGeometry) once aerialUniforms() made them, else null. */
-  aerial: { volume: AerialVolume; geometry: [number, number, number] } | null;
+  aerial: { volume: AerialVolume; geometry: [number, number, number]; rows: [number, number, number, number]; xyzToRgb: number[]; fractionNodes: number } | null;
   l98(): number;
 }
 

@@ -5,7 +5,7 @@
 //   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → register(b0)
 //   set 0 binding 3: texture u_aerialFraction_texture → register(t1)
 //   set 0 binding 5: texture u_aerialDepth_texture → register(t2)
-//   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialGeometry @0} (std140 byte offsets, 16 bytes) → register(b1)
+//   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialFractionNodes @0, u_aerialGeometry @16, u_aerialRows @32, u_aerialXyzToRgb @48} (std140 byte offsets, 96 bytes) → register(b1)
 //   set 0 binding 8: texture u_segments_texture → register(t3)
 //   set 0 binding 10: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → register(b2)
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
@@ -16,7 +16,14 @@ struct skysvd_lookup_uniforms {
 };
 
 struct skysvd_aerial_uniforms {
+    float u_aerialFractionNodes;
+    int _pad1_0;
+    int _pad1_1;
+    int _pad1_2;
     float3 u_aerialGeometry;
+    int _pad2_0;
+    float4 u_aerialRows;
+    row_major float3x3 u_aerialXyzToRgb;
     int _end_pad_0;
 };
 
@@ -272,36 +279,339 @@ float skysvd_aerial_ray_length(float mu_2)
     return _e39;
 }
 
+float skysvd_aerial_node_fraction(bool ground_1, float q_1, float n)
+{
+    bool ground_2 = (bool)0;
+    float q_2 = (float)0;
+    float n_1 = (float)0;
+    float u = (float)0;
+    float local_4 = (float)0;
+
+    ground_2 = ground_1;
+    q_2 = q_1;
+    n_1 = n;
+    float _e6 = q_2;
+    float _e7 = n_1;
+    u = (_e6 / (_e7 - 1.0));
+    bool _e12 = ground_2;
+    if (_e12) {
+        float _e15 = u;
+        local_4 = (1.0 - pow((1.0 - _e15), 1.5));
+    } else {
+        float _e20 = u;
+        local_4 = pow(_e20, 1.5);
+    }
+    float _e24 = local_4;
+    return _e24;
+}
+
 int naga_f2i32(float value) {
     return int(clamp(value, -2147483600.0, 2147483500.0));
 }
 
-void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_4, float distance_m, inout float3 fraction, inout float3 transmittance)
+float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
 {
-    float relative_azimuth_rad_5 = (float)0;
     float elevation_rad_5 = (float)0;
     float distance_m_1 = (float)0;
-    float2 depthSize = (float2)0;
-    float nodes = (float)0;
-    float2 grid = (float2)0;
-    float local_4 = (float)0;
+    float2 size_3 = (float2)0;
+    float n_2 = (float)0;
+    float rows = (float)0;
+    float mu_4 = (float)0;
+    bool groundPixel = (bool)0;
+    float pixel = (float)0;
+    float local_5 = (float)0;
     float d = (float)0;
-    float2 coord_3 = (float2)0;
-    float4 c_2 = (float4)0;
-    int n = (int)0;
-    float3 depth = (0.0).xxx;
+    float local_6 = (float)0;
+    float dMin = (float)0;
+    float local_7 = (float)0;
+    float dMax = (float)0;
+    float local_8 = (float)0;
+    float x = (float)0;
+    float s = (float)0;
+    float local_9 = (float)0;
+    float coord_3 = (float)0;
+    float j = (float)0;
+    float3 tau = (0.0).xxx;
     int side = int(0);
     int row = (int)0;
-    float local_5 = (float)0;
+    float local_10 = (float)0;
     float weight = (float)0;
+    bool groundRow = (bool)0;
     float rowLength = (float)0;
-    float local_6 = (float)0;
-    float local_7 = (float)0;
-    float u = (float)0;
+    float local_11 = (float)0;
+    float local_12 = (float)0;
+    float local_13 = (float)0;
+    float xr = (float)0;
+    float local_14 = (float)0;
+    float u_1 = (float)0;
     float k = (float)0;
+    float x0_ = (float)0;
+    float x1_ = (float)0;
+    float h = (float)0;
+    float t = (float)0;
+    int q_3 = (int)0;
+    float3 y0_ = (float3)0;
+    float3 m0_ = (float3)0;
+    float3 y1_ = (float3)0;
+    float3 m1_ = (float3)0;
+    float t2_ = (float)0;
+    float t3_ = (float)0;
+
+    elevation_rad_5 = elevation_rad_4;
+    distance_m_1 = distance_m;
+    size_3 = float2(int2(NagaMipDimensions2D(u_aerialDepth_texture, int(0))));
+    float2 _e17 = size_3;
+    n_2 = (0.5 * _e17.x);
+    float2 _e21 = size_3;
+    rows = _e21.y;
+    float _e24 = elevation_rad_5;
+    mu_4 = sin(_e24);
+    float _e27 = mu_4;
+    const float _e28 = skysvd_aerial_ground_distance(_e27);
+    groundPixel = (_e28 >= 0.0);
+    float _e32 = mu_4;
+    const float _e33 = skysvd_aerial_ray_length(_e32);
+    pixel = _e33;
+    float _e35 = distance_m_1;
+    if ((_e35 > 0.0)) {
+        float _e38 = distance_m_1;
+        float _e39 = pixel;
+        local_5 = min(_e38, _e39);
+    } else {
+        local_5 = 0.0;
+    }
+    float _e43 = local_5;
+    d = _e43;
+    float _e45 = d;
+    if (!((_e45 > 0.0))) {
+        return (1.0).xxx;
+    }
+    bool _e51 = groundPixel;
+    if (_e51) {
+        float4 _e52 = global_1.u_aerialRows;
+        local_6 = _e52.w;
+    } else {
+        float4 _e54 = global_1.u_aerialRows;
+        local_6 = _e54.z;
+    }
+    float _e57 = local_6;
+    dMin = _e57;
+    bool _e59 = groundPixel;
+    if (_e59) {
+        float4 _e60 = global_1.u_aerialRows;
+        local_7 = _e60.x;
+    } else {
+        float4 _e62 = global_1.u_aerialRows;
+        float4 _e64 = global_1.u_aerialRows;
+        local_7 = (_e62.x + _e64.y);
+    }
+    float _e68 = local_7;
+    dMax = _e68;
+    bool _e70 = groundPixel;
+    float _e71 = dMax;
+    float _e72 = dMin;
+    if ((_e70 && ((_e71 - _e72) < 1.0))) {
+        float _e77 = global.u_horizon;
+        float _e78 = mu_4;
+        float _e84 = global.u_horizon;
+        local_8 = ((_e77 - asin(clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963));
+    } else {
+        float _e88 = dMax;
+        float _e89 = pixel;
+        float _e91 = dMax;
+        float _e92 = dMin;
+        local_8 = ((_e88 - _e89) / (_e91 - _e92));
+    }
+    float _e96 = local_8;
+    x = _e96;
+    float _e99 = x;
+    s = (0.5 * pow(clamp(_e99, 0.0, 1.0), 0.6666667));
+    bool _e107 = groundPixel;
+    if (_e107) {
+        float _e109 = s;
+        local_9 = (0.5 - _e109);
+    } else {
+        float _e112 = s;
+        local_9 = (0.5 + _e112);
+    }
+    float _e115 = local_9;
+    float _e119 = rows;
+    coord_3 = (clamp(_e115, 0.0, 1.0) * (_e119 - 1.0));
+    float _e124 = coord_3;
+    float _e126 = rows;
+    j = min(floor(_e124), (_e126 - 2.0));
+    uint2 loop_bound = uint2(4294967295u, 4294967295u);
+    bool loop_init = true;
+    while(true) {
+        if (all(loop_bound == uint2(0u, 0u))) { break; }
+        loop_bound -= uint2(loop_bound.y == 0u, 1u);
+        if (!loop_init) {
+            int _e140 = side;
+            side = asint(asuint(_e140) + asuint(int(1)));
+        }
+        loop_init = false;
+        int _e136 = side;
+        if (!((_e136 < int(2)))) {
+            break;
+        }
+        {
+            float _e143 = j;
+            int _e145 = side;
+            row = asint(asuint(naga_f2i32(_e143)) + asuint(_e145));
+            int _e148 = side;
+            if ((_e148 == int(0))) {
+                float _e152 = coord_3;
+                float _e153 = j;
+                local_10 = (1.0 - (_e152 - _e153));
+            } else {
+                float _e156 = coord_3;
+                float _e157 = j;
+                local_10 = (_e156 - _e157);
+            }
+            float _e160 = local_10;
+            weight = _e160;
+            int _e162 = row;
+            float _e165 = rows;
+            groundRow = (float(_e162) < (0.5 * _e165));
+            int _e170 = row;
+            float4 _e173 = u_aerialDepth_texture.Load(int3(int2(int(0), _e170), int(0)));
+            rowLength = _e173.w;
+            bool _e176 = groundRow;
+            bool _e177 = groundPixel;
+            if ((_e176 && _e177)) {
+                float _e179 = pixel;
+                if ((_e179 > 0.0)) {
+                    float _e182 = d;
+                    float _e183 = pixel;
+                    local_11 = min((_e182 / _e183), 1.0);
+                } else {
+                    local_11 = 1.0;
+                }
+                float _e189 = local_11;
+                local_13 = _e189;
+            } else {
+                float _e190 = rowLength;
+                if ((_e190 > 0.0)) {
+                    float _e193 = d;
+                    float _e194 = rowLength;
+                    local_12 = min((_e193 / _e194), 1.0);
+                } else {
+                    local_12 = 1.0;
+                }
+                float _e200 = local_12;
+                local_13 = _e200;
+            }
+            float _e202 = local_13;
+            xr = _e202;
+            bool _e204 = groundRow;
+            if (_e204) {
+                float _e207 = xr;
+                local_14 = (1.0 - pow((1.0 - _e207), 0.6666667));
+            } else {
+                float _e212 = xr;
+                local_14 = pow(_e212, 0.6666667);
+            }
+            float _e216 = local_14;
+            u_1 = _e216;
+            float _e218 = u_1;
+            float _e219 = n_2;
+            float _e224 = n_2;
+            k = min(floor((_e218 * (_e219 - 1.0))), (_e224 - 2.0));
+            bool _e229 = groundRow;
+            float _e230 = k;
+            float _e231 = n_2;
+            const float _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
+            x0_ = _e232;
+            bool _e234 = groundRow;
+            float _e235 = k;
+            float _e238 = n_2;
+            const float _e239 = skysvd_aerial_node_fraction(_e234, (_e235 + 1.0), _e238);
+            x1_ = _e239;
+            float _e241 = x1_;
+            float _e242 = x0_;
+            h = (_e241 - _e242);
+            float _e245 = xr;
+            float _e246 = x0_;
+            float _e248 = h;
+            t = clamp(((_e245 - _e246) / _e248), 0.0, 1.0);
+            float _e255 = k;
+            q_3 = asint(asuint(int(2)) * asuint(naga_f2i32(_e255)));
+            int _e259 = q_3;
+            int _e260 = row;
+            float4 _e263 = u_aerialDepth_texture.Load(int3(int2(_e259, _e260), int(0)));
+            y0_ = _e263.xyz;
+            int _e266 = q_3;
+            int _e269 = row;
+            float4 _e272 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e266) + asuint(int(1))), _e269), int(0)));
+            m0_ = _e272.xyz;
+            int _e275 = q_3;
+            int _e278 = row;
+            float4 _e281 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e275) + asuint(int(2))), _e278), int(0)));
+            y1_ = _e281.xyz;
+            int _e284 = q_3;
+            int _e287 = row;
+            float4 _e290 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e284) + asuint(int(3))), _e287), int(0)));
+            m1_ = _e290.xyz;
+            float _e293 = t;
+            float _e294 = t;
+            t2_ = (_e293 * _e294);
+            float _e297 = t2_;
+            float _e298 = t;
+            t3_ = (_e297 * _e298);
+            float3 _e301 = tau;
+            float _e302 = weight;
+            float _e304 = t3_;
+            float _e307 = t2_;
+            float3 _e312 = y0_;
+            float _e314 = t3_;
+            float _e316 = t2_;
+            float _e319 = t;
+            float _e321 = h;
+            float3 _e323 = m0_;
+            float _e327 = t3_;
+            float _e330 = t2_;
+            float3 _e333 = y1_;
+            float _e336 = t3_;
+            float _e337 = t2_;
+            float _e339 = h;
+            float3 _e341 = m1_;
+            tau = (_e301 + (_e302 * (((((((2.0 * _e304) - (3.0 * _e307)) + 1.0) * _e312) + ((((_e314 - (2.0 * _e316)) + _e319) * _e321) * _e323)) + (((-2.0 * _e327) + (3.0 * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341))));
+        }
+    }
+    float3 _e346 = tau;
+    if (all((_e346 == (0.0).xxx))) {
+        return (1.0).xxx;
+    }
+    float3x3 _e353 = global_1.u_aerialXyzToRgb;
+    float3 _e354 = tau;
+    return clamp(mul(exp(-(_e354)), _e353), (0.0).xxx, (1.0).xxx);
+}
+
+void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, float distance_m_2, inout float3 fraction, inout float3 transmittance)
+{
+    float relative_azimuth_rad_5 = (float)0;
+    float elevation_rad_7 = (float)0;
+    float distance_m_3 = (float)0;
+    float2 fractionSize = (float2)0;
+    float nodes = (float)0;
+    float2 grid = (float2)0;
+    float local_15 = (float)0;
+    float d_1 = (float)0;
+    float2 coord_4 = (float2)0;
+    float4 c_2 = (float4)0;
+    int n_3 = (int)0;
+    int side_1 = int(0);
+    int row_1 = (int)0;
+    float local_16 = (float)0;
+    float weight_1 = (float)0;
+    float rowLength_1 = (float)0;
+    float local_17 = (float)0;
+    float local_18 = (float)0;
+    float u_2 = (float)0;
+    float k_1 = (float)0;
     float lo = (float)0;
     float hi = (float)0;
-    float local_8 = (float)0;
+    float local_19 = (float)0;
     float fk = (float)0;
     int2 p_3 = (int2)0;
     int2 next = (int2)0;
@@ -309,200 +619,193 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_4, 
     float3 far = (float3)0;
 
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
-    elevation_rad_5 = elevation_rad_4;
-    distance_m_1 = distance_m;
-    depthSize = float2(int2(NagaMipDimensions2D(u_aerialDepth_texture, int(0))));
-    float2 _e17 = depthSize;
-    nodes = _e17.x;
-    float _e25 = nodes;
-    float2 _e27 = depthSize;
-    grid = float2((float(int2(NagaMipDimensions2D(u_aerialFraction_texture, int(0))).x) / _e25), _e27.y);
-    float _e31 = distance_m_1;
-    if ((_e31 > 0.0)) {
-        float _e34 = distance_m_1;
-        local_4 = _e34;
+    elevation_rad_7 = elevation_rad_6;
+    distance_m_3 = distance_m_2;
+    fractionSize = float2(int2(NagaMipDimensions2D(u_aerialFraction_texture, int(0))));
+    float _e18 = global_1.u_aerialFractionNodes;
+    nodes = _e18;
+    float2 _e20 = fractionSize;
+    float _e22 = nodes;
+    float2 _e24 = fractionSize;
+    grid = float2((_e20.x / _e22), _e24.y);
+    float _e28 = distance_m_3;
+    if ((_e28 > 0.0)) {
+        float _e31 = distance_m_3;
+        local_15 = _e31;
     } else {
-        local_4 = 0.0;
+        local_15 = 0.0;
     }
-    float _e37 = local_4;
-    d = _e37;
-    float _e39 = relative_azimuth_rad_5;
-    float2 _e40 = grid;
-    const float _e42 = skysvd_azimuth_coord(_e39, _e40.x);
-    float _e43 = elevation_rad_5;
-    float _e44 = global.u_horizon;
-    float2 _e45 = grid;
-    const float _e47 = skysvd_elevation_coord(_e43, _e44, _e45.y);
-    coord_3 = float2(_e42, _e47);
-    float2 _e50 = coord_3;
-    float2 _e51 = grid;
-    const float4 _e52 = skysvd_bilinear_cell(_e50, _e51);
-    c_2 = _e52;
-    float _e54 = nodes;
-    n = naga_f2i32(_e54);
+    float _e34 = local_15;
+    d_1 = _e34;
+    float _e36 = relative_azimuth_rad_5;
+    float2 _e37 = grid;
+    const float _e39 = skysvd_azimuth_coord(_e36, _e37.x);
+    float _e40 = elevation_rad_7;
+    float _e41 = global.u_horizon;
+    float2 _e42 = grid;
+    const float _e44 = skysvd_elevation_coord(_e40, _e41, _e42.y);
+    coord_4 = float2(_e39, _e44);
+    float2 _e47 = coord_4;
+    float2 _e48 = grid;
+    const float4 _e49 = skysvd_bilinear_cell(_e47, _e48);
+    c_2 = _e49;
+    float _e51 = nodes;
+    n_3 = naga_f2i32(_e51);
     fraction = (0.0).xxx;
-    uint2 loop_bound = uint2(4294967295u, 4294967295u);
-    bool loop_init = true;
+    uint2 loop_bound_1 = uint2(4294967295u, 4294967295u);
+    bool loop_init_1 = true;
     while(true) {
-        if (all(loop_bound == uint2(0u, 0u))) { break; }
-        loop_bound -= uint2(loop_bound.y == 0u, 1u);
-        if (!loop_init) {
-            int _e68 = side;
-            side = asint(asuint(_e68) + asuint(int(1)));
+        if (all(loop_bound_1 == uint2(0u, 0u))) { break; }
+        loop_bound_1 -= uint2(loop_bound_1.y == 0u, 1u);
+        if (!loop_init_1) {
+            int _e62 = side_1;
+            side_1 = asint(asuint(_e62) + asuint(int(1)));
         }
-        loop_init = false;
-        int _e64 = side;
-        if (!((_e64 < int(2)))) {
+        loop_init_1 = false;
+        int _e58 = side_1;
+        if (!((_e58 < int(2)))) {
             break;
         }
         {
-            float4 _e71 = c_2;
-            int _e74 = side;
-            row = asint(asuint(naga_f2i32(_e71.y)) + asuint(_e74));
-            int _e77 = side;
-            if ((_e77 == int(0))) {
-                float4 _e81 = c_2;
-                local_5 = (1.0 - _e81.w);
+            float4 _e65 = c_2;
+            int _e68 = side_1;
+            row_1 = asint(asuint(naga_f2i32(_e65.y)) + asuint(_e68));
+            int _e71 = side_1;
+            if ((_e71 == int(0))) {
+                float4 _e75 = c_2;
+                local_16 = (1.0 - _e75.w);
             } else {
-                float4 _e84 = c_2;
-                local_5 = _e84.w;
+                float4 _e78 = c_2;
+                local_16 = _e78.w;
             }
-            float _e87 = local_5;
-            weight = _e87;
-            int _e90 = row;
-            float4 _e93 = u_aerialDepth_texture.Load(int3(int2(int(0), _e90), int(0)));
-            rowLength = _e93.w;
-            float _e96 = d;
-            if ((_e96 > 0.0)) {
-                float _e99 = rowLength;
-                if ((_e99 > 0.0)) {
-                    float _e102 = d;
-                    float _e103 = rowLength;
-                    float _e109 = nodes;
-                    local_6 = (sqrt(clamp((_e102 / _e103), 0.0, 1.0)) * (_e109 - 1.0));
+            float _e81 = local_16;
+            weight_1 = _e81;
+            int _e84 = row_1;
+            float4 _e87 = u_aerialFraction_texture.Load(int3(int2(int(0), _e84), int(0)));
+            rowLength_1 = _e87.w;
+            float _e90 = d_1;
+            if ((_e90 > 0.0)) {
+                float _e93 = rowLength_1;
+                if ((_e93 > 0.0)) {
+                    float _e96 = d_1;
+                    float _e97 = rowLength_1;
+                    float _e103 = nodes;
+                    local_17 = (sqrt(clamp((_e96 / _e97), 0.0, 1.0)) * (_e103 - 1.0));
                 } else {
-                    float _e113 = nodes;
-                    local_6 = (_e113 - 1.0);
+                    float _e107 = nodes;
+                    local_17 = (_e107 - 1.0);
                 }
-                float _e117 = local_6;
-                local_7 = _e117;
+                float _e111 = local_17;
+                local_18 = _e111;
             } else {
-                local_7 = 0.0;
+                local_18 = 0.0;
             }
-            float _e120 = local_7;
-            u = _e120;
-            float _e122 = u;
+            float _e114 = local_18;
+            u_2 = _e114;
+            float _e116 = u_2;
+            float _e118 = nodes;
+            k_1 = min(floor(_e116), (_e118 - 2.0));
+            float _e123 = k_1;
             float _e124 = nodes;
-            k = min(floor(_e122), (_e124 - 2.0));
-            float _e129 = k;
-            float _e130 = nodes;
-            lo = (_e129 / (_e130 - 1.0));
-            float _e135 = k;
-            float _e138 = nodes;
-            hi = ((_e135 + 1.0) / (_e138 - 1.0));
-            float _e143 = lo;
-            float _e144 = lo;
-            lo = (_e143 * _e144);
-            float _e146 = hi;
-            float _e147 = hi;
-            hi = (_e146 * _e147);
-            float _e149 = d;
-            float _e152 = rowLength;
-            if (((_e149 > 0.0) && (_e152 > 0.0))) {
-                float _e156 = d;
-                float _e157 = rowLength;
-                float _e159 = lo;
-                float _e161 = hi;
-                float _e162 = lo;
-                local_8 = clamp((((_e156 / _e157) - _e159) / (_e161 - _e162)), 0.0, 1.0);
+            lo = (_e123 / (_e124 - 1.0));
+            float _e129 = k_1;
+            float _e132 = nodes;
+            hi = ((_e129 + 1.0) / (_e132 - 1.0));
+            float _e137 = lo;
+            float _e138 = lo;
+            lo = (_e137 * _e138);
+            float _e140 = hi;
+            float _e141 = hi;
+            hi = (_e140 * _e141);
+            float _e143 = d_1;
+            float _e146 = rowLength_1;
+            if (((_e143 > 0.0) && (_e146 > 0.0))) {
+                float _e150 = d_1;
+                float _e151 = rowLength_1;
+                float _e153 = lo;
+                float _e155 = hi;
+                float _e156 = lo;
+                local_19 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0.0, 1.0);
             } else {
-                float _e168 = u;
-                float _e169 = k;
-                local_8 = (_e168 - _e169);
+                float _e162 = u_2;
+                float _e163 = k_1;
+                local_19 = (_e162 - _e163);
             }
-            float _e172 = local_8;
-            fk = _e172;
-            float4 _e174 = c_2;
-            int _e177 = n;
-            float _e179 = k;
-            int _e182 = row;
-            p_3 = int2(asint(asuint(asint(asuint(naga_f2i32(_e174.x)) * asuint(_e177))) + asuint(naga_f2i32(_e179))), _e182);
-            int _e185 = n;
-            next = int2(_e185, int(0));
-            int2 _e189 = p_3;
-            float4 _e191 = u_aerialFraction_texture.Load(int3(_e189, int(0)));
-            int2 _e193 = p_3;
-            float4 _e199 = u_aerialFraction_texture.Load(int3(asint(asuint(_e193) + asuint(int2(int(1), int(0)))), int(0)));
-            float _e201 = fk;
-            near = lerp(_e191.xyz, _e199.xyz, (_e201).xxx);
+            float _e166 = local_19;
+            fk = _e166;
+            float4 _e168 = c_2;
+            int _e171 = n_3;
+            float _e173 = k_1;
+            int _e176 = row_1;
+            p_3 = int2(asint(asuint(asint(asuint(naga_f2i32(_e168.x)) * asuint(_e171))) + asuint(naga_f2i32(_e173))), _e176);
+            int _e179 = n_3;
+            next = int2(_e179, int(0));
+            int2 _e183 = p_3;
+            float4 _e185 = u_aerialFraction_texture.Load(int3(_e183, int(0)));
+            int2 _e187 = p_3;
+            float4 _e193 = u_aerialFraction_texture.Load(int3(asint(asuint(_e187) + asuint(int2(int(1), int(0)))), int(0)));
+            float _e195 = fk;
+            near = lerp(_e185.xyz, _e193.xyz, (_e195).xxx);
+            int2 _e199 = p_3;
+            int2 _e200 = next;
+            float4 _e203 = u_aerialFraction_texture.Load(int3(asint(asuint(_e199) + asuint(_e200)), int(0)));
             int2 _e205 = p_3;
             int2 _e206 = next;
-            float4 _e209 = u_aerialFraction_texture.Load(int3(asint(asuint(_e205) + asuint(_e206)), int(0)));
-            int2 _e211 = p_3;
-            int2 _e212 = next;
-            float4 _e219 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e211) + asuint(_e212))) + asuint(int2(int(1), int(0)))), int(0)));
-            float _e221 = fk;
-            far = lerp(_e209.xyz, _e219.xyz, (_e221).xxx);
-            float3 _e225 = fraction;
-            float _e226 = weight;
-            float3 _e227 = near;
-            float3 _e228 = far;
-            float4 _e229 = c_2;
-            fraction = (_e225 + (_e226 * lerp(_e227, _e228, (_e229.z).xxx)));
-            float3 _e235 = depth;
-            float _e236 = weight;
-            float _e237 = k;
-            int _e239 = row;
-            float4 _e242 = u_aerialDepth_texture.Load(int3(int2(naga_f2i32(_e237), _e239), int(0)));
-            float _e244 = k;
-            int _e248 = row;
-            float4 _e251 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(naga_f2i32(_e244)) + asuint(int(1))), _e248), int(0)));
-            float _e253 = fk;
-            depth = (_e235 + (_e236 * lerp(_e242.xyz, _e251.xyz, (_e253).xxx)));
+            float4 _e213 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e205) + asuint(_e206))) + asuint(int2(int(1), int(0)))), int(0)));
+            float _e215 = fk;
+            far = lerp(_e203.xyz, _e213.xyz, (_e215).xxx);
+            float3 _e219 = fraction;
+            float _e220 = weight_1;
+            float3 _e221 = near;
+            float3 _e222 = far;
+            float4 _e223 = c_2;
+            fraction = (_e219 + (_e220 * lerp(_e221, _e222, (_e223.z).xxx)));
         }
     }
-    float _e258 = d;
-    float _e261 = d;
-    float _e262 = elevation_rad_5;
-    const float _e264 = skysvd_aerial_ray_length(sin(_e262));
-    if (((_e258 > 0.0) && (_e261 >= _e264))) {
+    float _e229 = d_1;
+    float _e232 = d_1;
+    float _e233 = elevation_rad_7;
+    const float _e235 = skysvd_aerial_ray_length(sin(_e233));
+    if (((_e229 > 0.0) && (_e232 >= _e235))) {
         fraction = (1.0).xxx;
     }
-    float3 _e269 = depth;
-    transmittance = exp(-(_e269));
+    float _e240 = elevation_rad_7;
+    float _e241 = d_1;
+    const float3 _e242 = skysvd_aerial_transmittance(_e240, _e241);
+    transmittance = _e242;
     return;
 }
 
-void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad_6, float distance_m_2, inout float3 inscatter, inout float3 transmittance_1)
+void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad_8, float distance_m_4, inout float3 inscatter, inout float3 transmittance_1)
 {
     float relative_azimuth_rad_7 = (float)0;
-    float elevation_rad_7 = (float)0;
-    float distance_m_3 = (float)0;
+    float elevation_rad_9 = (float)0;
+    float distance_m_5 = (float)0;
     float3 f_2 = (float3)0;
     float3 sky = (float3)0;
-    float3 local_9 = (float3)0;
+    float3 local_20 = (float3)0;
 
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
-    elevation_rad_7 = elevation_rad_6;
-    distance_m_3 = distance_m_2;
+    elevation_rad_9 = elevation_rad_8;
+    distance_m_5 = distance_m_4;
     float _e11 = relative_azimuth_rad_7;
-    float _e12 = elevation_rad_7;
-    float _e13 = distance_m_3;
+    float _e12 = elevation_rad_9;
+    float _e13 = distance_m_5;
     skysvd_aerial_segment(_e11, _e12, _e13, f_2, transmittance_1);
     float _e14 = relative_azimuth_rad_7;
-    float _e15 = elevation_rad_7;
+    float _e15 = elevation_rad_9;
     const float3 _e16 = skysvd_sky_radiance(_e14, _e15);
     sky = _e16;
     float3 _e18 = f_2;
     if (all((_e18 >= (1.0).xxx))) {
         float3 _e23 = sky;
-        local_9 = _e23;
+        local_20 = _e23;
     } else {
         float3 _e24 = f_2;
         float3 _e25 = sky;
-        local_9 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
+        local_20 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
     }
-    float3 _e30 = local_9;
+    float3 _e30 = local_20;
     inscatter = _e30;
     return;
 }
@@ -512,7 +815,7 @@ void main_1()
     float3 segment = (float3)0;
     float3 inscatter_1 = (float3)0;
     float3 transmittance_2 = (float3)0;
-    float3 local_10 = (float3)0;
+    float3 local_21 = (float3)0;
 
     float4 _e5 = gl_FragCoord_1;
     float4 _e9 = u_segments_texture.Load(int3(naga_f2i32(_e5.xy), int(0)));
@@ -524,12 +827,12 @@ void main_1()
     int _e20 = global_2.u_output;
     if ((_e20 == int(0))) {
         float3 _e23 = inscatter_1;
-        local_10 = _e23;
+        local_21 = _e23;
     } else {
         float3 _e24 = transmittance_2;
-        local_10 = _e24;
+        local_21 = _e24;
     }
-    float3 _e26 = local_10;
+    float3 _e26 = local_21;
     o_color = float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

@@ -5,7 +5,7 @@
 //   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → [[buffer(0)]]
 //   set 0 binding 3: texture u_aerialFraction_texture → [[texture(1)]]
 //   set 0 binding 5: texture u_aerialDepth_texture → [[texture(2)]]
-//   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialGeometry @0} (std140 byte offsets, 16 bytes) → [[buffer(1)]]
+//   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialFractionNodes @0, u_aerialGeometry @16, u_aerialRows @32, u_aerialXyzToRgb @48} (std140 byte offsets, 96 bytes) → [[buffer(1)]]
 //   set 0 binding 8: texture u_segments_texture → [[texture(3)]]
 //   set 0 binding 10: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → [[buffer(2)]]
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
@@ -21,7 +21,11 @@ struct skysvd_lookup_uniforms {
     float u_horizon;
 };
 struct skysvd_aerial_uniforms {
+    float u_aerialFractionNodes;
+    char _pad1[12];
     metal::float3 u_aerialGeometry;
+    metal::float4 u_aerialRows;
+    metal::float3x3 u_aerialXyzToRgb;
 };
 struct aerial_probe_frag_uniforms {
     int u_output;
@@ -262,14 +266,324 @@ float skysvd_aerial_ray_length(
     return _e39;
 }
 
+float skysvd_aerial_node_fraction(
+    bool ground_1,
+    float q_1,
+    float n
+) {
+    bool ground_2 = {};
+    float q_2 = {};
+    float n_1 = {};
+    float u = {};
+    float local_4 = {};
+    ground_2 = ground_1;
+    q_2 = q_1;
+    n_1 = n;
+    float _e6 = q_2;
+    float _e7 = n_1;
+    u = _e6 / (_e7 - 1.0);
+    bool _e12 = ground_2;
+    if (_e12) {
+        float _e15 = u;
+        local_4 = 1.0 - metal::pow(1.0 - _e15, 1.5);
+    } else {
+        float _e20 = u;
+        local_4 = metal::pow(_e20, 1.5);
+    }
+    float _e24 = local_4;
+    return _e24;
+}
+
 int naga_f2i32(float value) {
     return static_cast<int>(metal::clamp(value, -2147483600.0, 2147483500.0));
 }
 
-void skysvd_aerial_segment(
-    float relative_azimuth_rad_4,
+metal::float3 skysvd_aerial_transmittance(
     float elevation_rad_4,
     float distance_m,
+    constant skysvd_lookup_uniforms& global,
+    metal::texture2d<float, metal::access::sample> u_aerialDepth_texture,
+    constant skysvd_aerial_uniforms& global_1
+) {
+    float elevation_rad_5 = {};
+    float distance_m_1 = {};
+    metal::float2 size_3 = {};
+    float n_2 = {};
+    float rows = {};
+    float mu_4 = {};
+    bool groundPixel = {};
+    float pixel = {};
+    float local_5 = {};
+    float d = {};
+    float local_6 = {};
+    float dMin = {};
+    float local_7 = {};
+    float dMax = {};
+    float local_8 = {};
+    float x = {};
+    float s = {};
+    float local_9 = {};
+    float coord_3 = {};
+    float j = {};
+    metal::float3 tau = metal::float3(0.0);
+    int side = 0;
+    int row = {};
+    float local_10 = {};
+    float weight = {};
+    bool groundRow = {};
+    float rowLength = {};
+    float local_11 = {};
+    float local_12 = {};
+    float local_13 = {};
+    float xr = {};
+    float local_14 = {};
+    float u_1 = {};
+    float k = {};
+    float x0_ = {};
+    float x1_ = {};
+    float h = {};
+    float t = {};
+    int q_3 = {};
+    metal::float3 y0_ = {};
+    metal::float3 m0_ = {};
+    metal::float3 y1_ = {};
+    metal::float3 m1_ = {};
+    float t2_ = {};
+    float t3_ = {};
+    elevation_rad_5 = elevation_rad_4;
+    distance_m_1 = distance_m;
+    size_3 = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialDepth_texture.get_width(0), u_aerialDepth_texture.get_height(0))));
+    metal::float2 _e17 = size_3;
+    n_2 = 0.5 * _e17.x;
+    metal::float2 _e21 = size_3;
+    rows = _e21.y;
+    float _e24 = elevation_rad_5;
+    mu_4 = metal::sin(_e24);
+    float _e27 = mu_4;
+    float _e28 = skysvd_aerial_ground_distance(_e27, global_1);
+    groundPixel = _e28 >= 0.0;
+    float _e32 = mu_4;
+    float _e33 = skysvd_aerial_ray_length(_e32, global_1);
+    pixel = _e33;
+    float _e35 = distance_m_1;
+    if (_e35 > 0.0) {
+        float _e38 = distance_m_1;
+        float _e39 = pixel;
+        local_5 = metal::min(_e38, _e39);
+    } else {
+        local_5 = 0.0;
+    }
+    float _e43 = local_5;
+    d = _e43;
+    float _e45 = d;
+    if (!((_e45 > 0.0))) {
+        return metal::float3(1.0);
+    }
+    bool _e51 = groundPixel;
+    if (_e51) {
+        metal::float4 _e52 = global_1.u_aerialRows;
+        local_6 = _e52.w;
+    } else {
+        metal::float4 _e54 = global_1.u_aerialRows;
+        local_6 = _e54.z;
+    }
+    float _e57 = local_6;
+    dMin = _e57;
+    bool _e59 = groundPixel;
+    if (_e59) {
+        metal::float4 _e60 = global_1.u_aerialRows;
+        local_7 = _e60.x;
+    } else {
+        metal::float4 _e62 = global_1.u_aerialRows;
+        metal::float4 _e64 = global_1.u_aerialRows;
+        local_7 = _e62.x + _e64.y;
+    }
+    float _e68 = local_7;
+    dMax = _e68;
+    bool _e70 = groundPixel;
+    float _e71 = dMax;
+    float _e72 = dMin;
+    if (_e70 && ((_e71 - _e72) < 1.0)) {
+        float _e77 = global.u_horizon;
+        float _e78 = mu_4;
+        float _e84 = global.u_horizon;
+        local_8 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
+    } else {
+        float _e88 = dMax;
+        float _e89 = pixel;
+        float _e91 = dMax;
+        float _e92 = dMin;
+        local_8 = (_e88 - _e89) / (_e91 - _e92);
+    }
+    float _e96 = local_8;
+    x = _e96;
+    float _e99 = x;
+    s = 0.5 * metal::pow(metal::clamp(_e99, 0.0, 1.0), 0.6666667);
+    bool _e107 = groundPixel;
+    if (_e107) {
+        float _e109 = s;
+        local_9 = 0.5 - _e109;
+    } else {
+        float _e112 = s;
+        local_9 = 0.5 + _e112;
+    }
+    float _e115 = local_9;
+    float _e119 = rows;
+    coord_3 = metal::clamp(_e115, 0.0, 1.0) * (_e119 - 1.0);
+    float _e124 = coord_3;
+    float _e126 = rows;
+    j = metal::min(metal::floor(_e124), _e126 - 2.0);
+    uint2 loop_bound = uint2(4294967295u);
+    bool loop_init = true;
+    while(true) {
+        if (metal::all(loop_bound == uint2(0u))) { break; }
+        loop_bound -= uint2(loop_bound.y == 0u, 1u);
+        if (!loop_init) {
+            int _e140 = side;
+            side = as_type<int>(as_type<uint>(_e140) + as_type<uint>(1));
+        }
+        loop_init = false;
+        int _e136 = side;
+        if (!((_e136 < 2))) {
+            break;
+        }
+        {
+            float _e143 = j;
+            int _e145 = side;
+            row = as_type<int>(as_type<uint>(naga_f2i32(_e143)) + as_type<uint>(_e145));
+            int _e148 = side;
+            if (_e148 == 0) {
+                float _e152 = coord_3;
+                float _e153 = j;
+                local_10 = 1.0 - (_e152 - _e153);
+            } else {
+                float _e156 = coord_3;
+                float _e157 = j;
+                local_10 = _e156 - _e157;
+            }
+            float _e160 = local_10;
+            weight = _e160;
+            int _e162 = row;
+            float _e165 = rows;
+            groundRow = static_cast<float>(_e162) < (0.5 * _e165);
+            int _e170 = row;
+            metal::float4 _e173 = u_aerialDepth_texture.read(metal::uint2(metal::int2(0, _e170)), 0);
+            rowLength = _e173.w;
+            bool _e176 = groundRow;
+            bool _e177 = groundPixel;
+            if (_e176 && _e177) {
+                float _e179 = pixel;
+                if (_e179 > 0.0) {
+                    float _e182 = d;
+                    float _e183 = pixel;
+                    local_11 = metal::min(_e182 / _e183, 1.0);
+                } else {
+                    local_11 = 1.0;
+                }
+                float _e189 = local_11;
+                local_13 = _e189;
+            } else {
+                float _e190 = rowLength;
+                if (_e190 > 0.0) {
+                    float _e193 = d;
+                    float _e194 = rowLength;
+                    local_12 = metal::min(_e193 / _e194, 1.0);
+                } else {
+                    local_12 = 1.0;
+                }
+                float _e200 = local_12;
+                local_13 = _e200;
+            }
+            float _e202 = local_13;
+            xr = _e202;
+            bool _e204 = groundRow;
+            if (_e204) {
+                float _e207 = xr;
+                local_14 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
+            } else {
+                float _e212 = xr;
+                local_14 = metal::pow(_e212, 0.6666667);
+            }
+            float _e216 = local_14;
+            u_1 = _e216;
+            float _e218 = u_1;
+            float _e219 = n_2;
+            float _e224 = n_2;
+            k = metal::min(metal::floor(_e218 * (_e219 - 1.0)), _e224 - 2.0);
+            bool _e229 = groundRow;
+            float _e230 = k;
+            float _e231 = n_2;
+            float _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
+            x0_ = _e232;
+            bool _e234 = groundRow;
+            float _e235 = k;
+            float _e238 = n_2;
+            float _e239 = skysvd_aerial_node_fraction(_e234, _e235 + 1.0, _e238);
+            x1_ = _e239;
+            float _e241 = x1_;
+            float _e242 = x0_;
+            h = _e241 - _e242;
+            float _e245 = xr;
+            float _e246 = x0_;
+            float _e248 = h;
+            t = metal::clamp((_e245 - _e246) / _e248, 0.0, 1.0);
+            float _e255 = k;
+            q_3 = as_type<int>(as_type<uint>(2) * as_type<uint>(naga_f2i32(_e255)));
+            int _e259 = q_3;
+            int _e260 = row;
+            metal::float4 _e263 = u_aerialDepth_texture.read(metal::uint2(metal::int2(_e259, _e260)), 0);
+            y0_ = _e263.xyz;
+            int _e266 = q_3;
+            int _e269 = row;
+            metal::float4 _e272 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e266) + as_type<uint>(1)), _e269)), 0);
+            m0_ = _e272.xyz;
+            int _e275 = q_3;
+            int _e278 = row;
+            metal::float4 _e281 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e275) + as_type<uint>(2)), _e278)), 0);
+            y1_ = _e281.xyz;
+            int _e284 = q_3;
+            int _e287 = row;
+            metal::float4 _e290 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e284) + as_type<uint>(3)), _e287)), 0);
+            m1_ = _e290.xyz;
+            float _e293 = t;
+            float _e294 = t;
+            t2_ = _e293 * _e294;
+            float _e297 = t2_;
+            float _e298 = t;
+            t3_ = _e297 * _e298;
+            metal::float3 _e301 = tau;
+            float _e302 = weight;
+            float _e304 = t3_;
+            float _e307 = t2_;
+            metal::float3 _e312 = y0_;
+            float _e314 = t3_;
+            float _e316 = t2_;
+            float _e319 = t;
+            float _e321 = h;
+            metal::float3 _e323 = m0_;
+            float _e327 = t3_;
+            float _e330 = t2_;
+            metal::float3 _e333 = y1_;
+            float _e336 = t3_;
+            float _e337 = t2_;
+            float _e339 = h;
+            metal::float3 _e341 = m1_;
+            tau = _e301 + (_e302 * (((((((2.0 * _e304) - (3.0 * _e307)) + 1.0) * _e312) + ((((_e314 - (2.0 * _e316)) + _e319) * _e321) * _e323)) + (((-2.0 * _e327) + (3.0 * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341)));
+        }
+    }
+    metal::float3 _e346 = tau;
+    if (metal::all(_e346 == metal::float3(0.0))) {
+        return metal::float3(1.0);
+    }
+    metal::float3x3 _e353 = global_1.u_aerialXyzToRgb;
+    metal::float3 _e354 = tau;
+    return metal::clamp(_e353 * metal::exp(-(_e354)), metal::float3(0.0), metal::float3(1.0));
+}
+
+void skysvd_aerial_segment(
+    float relative_azimuth_rad_4,
+    float elevation_rad_6,
+    float distance_m_2,
     thread metal::float3& fraction,
     thread metal::float3& transmittance,
     constant skysvd_lookup_uniforms& global,
@@ -278,203 +592,195 @@ void skysvd_aerial_segment(
     constant skysvd_aerial_uniforms& global_1
 ) {
     float relative_azimuth_rad_5 = {};
-    float elevation_rad_5 = {};
-    float distance_m_1 = {};
-    metal::float2 depthSize = {};
+    float elevation_rad_7 = {};
+    float distance_m_3 = {};
+    metal::float2 fractionSize = {};
     float nodes = {};
     metal::float2 grid = {};
-    float local_4 = {};
-    float d = {};
-    metal::float2 coord_3 = {};
+    float local_15 = {};
+    float d_1 = {};
+    metal::float2 coord_4 = {};
     metal::float4 c_2 = {};
-    int n = {};
-    metal::float3 depth = metal::float3(0.0);
-    int side = 0;
-    int row = {};
-    float local_5 = {};
-    float weight = {};
-    float rowLength = {};
-    float local_6 = {};
-    float local_7 = {};
-    float u = {};
-    float k = {};
+    int n_3 = {};
+    int side_1 = 0;
+    int row_1 = {};
+    float local_16 = {};
+    float weight_1 = {};
+    float rowLength_1 = {};
+    float local_17 = {};
+    float local_18 = {};
+    float u_2 = {};
+    float k_1 = {};
     float lo = {};
     float hi = {};
-    float local_8 = {};
+    float local_19 = {};
     float fk = {};
     metal::int2 p_3 = {};
     metal::int2 next = {};
     metal::float3 near = {};
     metal::float3 far = {};
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
-    elevation_rad_5 = elevation_rad_4;
-    distance_m_1 = distance_m;
-    depthSize = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialDepth_texture.get_width(0), u_aerialDepth_texture.get_height(0))));
-    metal::float2 _e17 = depthSize;
-    nodes = _e17.x;
-    float _e25 = nodes;
-    metal::float2 _e27 = depthSize;
-    grid = metal::float2(static_cast<float>(static_cast<metal::int2>(metal::uint2(u_aerialFraction_texture.get_width(0), u_aerialFraction_texture.get_height(0))).x) / _e25, _e27.y);
-    float _e31 = distance_m_1;
-    if (_e31 > 0.0) {
-        float _e34 = distance_m_1;
-        local_4 = _e34;
+    elevation_rad_7 = elevation_rad_6;
+    distance_m_3 = distance_m_2;
+    fractionSize = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialFraction_texture.get_width(0), u_aerialFraction_texture.get_height(0))));
+    float _e18 = global_1.u_aerialFractionNodes;
+    nodes = _e18;
+    metal::float2 _e20 = fractionSize;
+    float _e22 = nodes;
+    metal::float2 _e24 = fractionSize;
+    grid = metal::float2(_e20.x / _e22, _e24.y);
+    float _e28 = distance_m_3;
+    if (_e28 > 0.0) {
+        float _e31 = distance_m_3;
+        local_15 = _e31;
     } else {
-        local_4 = 0.0;
+        local_15 = 0.0;
     }
-    float _e37 = local_4;
-    d = _e37;
-    float _e39 = relative_azimuth_rad_5;
-    metal::float2 _e40 = grid;
-    float _e42 = skysvd_azimuth_coord(_e39, _e40.x);
-    float _e43 = elevation_rad_5;
-    float _e44 = global.u_horizon;
-    metal::float2 _e45 = grid;
-    float _e47 = skysvd_elevation_coord(_e43, _e44, _e45.y);
-    coord_3 = metal::float2(_e42, _e47);
-    metal::float2 _e50 = coord_3;
-    metal::float2 _e51 = grid;
-    metal::float4 _e52 = skysvd_bilinear_cell(_e50, _e51);
-    c_2 = _e52;
-    float _e54 = nodes;
-    n = naga_f2i32(_e54);
+    float _e34 = local_15;
+    d_1 = _e34;
+    float _e36 = relative_azimuth_rad_5;
+    metal::float2 _e37 = grid;
+    float _e39 = skysvd_azimuth_coord(_e36, _e37.x);
+    float _e40 = elevation_rad_7;
+    float _e41 = global.u_horizon;
+    metal::float2 _e42 = grid;
+    float _e44 = skysvd_elevation_coord(_e40, _e41, _e42.y);
+    coord_4 = metal::float2(_e39, _e44);
+    metal::float2 _e47 = coord_4;
+    metal::float2 _e48 = grid;
+    metal::float4 _e49 = skysvd_bilinear_cell(_e47, _e48);
+    c_2 = _e49;
+    float _e51 = nodes;
+    n_3 = naga_f2i32(_e51);
     fraction = metal::float3(0.0);
-    uint2 loop_bound = uint2(4294967295u);
-    bool loop_init = true;
+    uint2 loop_bound_1 = uint2(4294967295u);
+    bool loop_init_1 = true;
     while(true) {
-        if (metal::all(loop_bound == uint2(0u))) { break; }
-        loop_bound -= uint2(loop_bound.y == 0u, 1u);
-        if (!loop_init) {
-            int _e68 = side;
-            side = as_type<int>(as_type<uint>(_e68) + as_type<uint>(1));
+        if (metal::all(loop_bound_1 == uint2(0u))) { break; }
+        loop_bound_1 -= uint2(loop_bound_1.y == 0u, 1u);
+        if (!loop_init_1) {
+            int _e62 = side_1;
+            side_1 = as_type<int>(as_type<uint>(_e62) + as_type<uint>(1));
         }
-        loop_init = false;
-        int _e64 = side;
-        if (!((_e64 < 2))) {
+        loop_init_1 = false;
+        int _e58 = side_1;
+        if (!((_e58 < 2))) {
             break;
         }
         {
-            metal::float4 _e71 = c_2;
-            int _e74 = side;
-            row = as_type<int>(as_type<uint>(naga_f2i32(_e71.y)) + as_type<uint>(_e74));
-            int _e77 = side;
-            if (_e77 == 0) {
-                metal::float4 _e81 = c_2;
-                local_5 = 1.0 - _e81.w;
+            metal::float4 _e65 = c_2;
+            int _e68 = side_1;
+            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e65.y)) + as_type<uint>(_e68));
+            int _e71 = side_1;
+            if (_e71 == 0) {
+                metal::float4 _e75 = c_2;
+                local_16 = 1.0 - _e75.w;
             } else {
-                metal::float4 _e84 = c_2;
-                local_5 = _e84.w;
+                metal::float4 _e78 = c_2;
+                local_16 = _e78.w;
             }
-            float _e87 = local_5;
-            weight = _e87;
-            int _e90 = row;
-            metal::float4 _e93 = u_aerialDepth_texture.read(metal::uint2(metal::int2(0, _e90)), 0);
-            rowLength = _e93.w;
-            float _e96 = d;
-            if (_e96 > 0.0) {
-                float _e99 = rowLength;
-                if (_e99 > 0.0) {
-                    float _e102 = d;
-                    float _e103 = rowLength;
-                    float _e109 = nodes;
-                    local_6 = metal::sqrt(metal::clamp(_e102 / _e103, 0.0, 1.0)) * (_e109 - 1.0);
+            float _e81 = local_16;
+            weight_1 = _e81;
+            int _e84 = row_1;
+            metal::float4 _e87 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e84)), 0);
+            rowLength_1 = _e87.w;
+            float _e90 = d_1;
+            if (_e90 > 0.0) {
+                float _e93 = rowLength_1;
+                if (_e93 > 0.0) {
+                    float _e96 = d_1;
+                    float _e97 = rowLength_1;
+                    float _e103 = nodes;
+                    local_17 = metal::sqrt(metal::clamp(_e96 / _e97, 0.0, 1.0)) * (_e103 - 1.0);
                 } else {
-                    float _e113 = nodes;
-                    local_6 = _e113 - 1.0;
+                    float _e107 = nodes;
+                    local_17 = _e107 - 1.0;
                 }
-                float _e117 = local_6;
-                local_7 = _e117;
+                float _e111 = local_17;
+                local_18 = _e111;
             } else {
-                local_7 = 0.0;
+                local_18 = 0.0;
             }
-            float _e120 = local_7;
-            u = _e120;
-            float _e122 = u;
+            float _e114 = local_18;
+            u_2 = _e114;
+            float _e116 = u_2;
+            float _e118 = nodes;
+            k_1 = metal::min(metal::floor(_e116), _e118 - 2.0);
+            float _e123 = k_1;
             float _e124 = nodes;
-            k = metal::min(metal::floor(_e122), _e124 - 2.0);
-            float _e129 = k;
-            float _e130 = nodes;
-            lo = _e129 / (_e130 - 1.0);
-            float _e135 = k;
-            float _e138 = nodes;
-            hi = (_e135 + 1.0) / (_e138 - 1.0);
-            float _e143 = lo;
-            float _e144 = lo;
-            lo = _e143 * _e144;
-            float _e146 = hi;
-            float _e147 = hi;
-            hi = _e146 * _e147;
-            float _e149 = d;
-            float _e152 = rowLength;
-            if ((_e149 > 0.0) && (_e152 > 0.0)) {
-                float _e156 = d;
-                float _e157 = rowLength;
-                float _e159 = lo;
-                float _e161 = hi;
-                float _e162 = lo;
-                local_8 = metal::clamp(((_e156 / _e157) - _e159) / (_e161 - _e162), 0.0, 1.0);
+            lo = _e123 / (_e124 - 1.0);
+            float _e129 = k_1;
+            float _e132 = nodes;
+            hi = (_e129 + 1.0) / (_e132 - 1.0);
+            float _e137 = lo;
+            float _e138 = lo;
+            lo = _e137 * _e138;
+            float _e140 = hi;
+            float _e141 = hi;
+            hi = _e140 * _e141;
+            float _e143 = d_1;
+            float _e146 = rowLength_1;
+            if ((_e143 > 0.0) && (_e146 > 0.0)) {
+                float _e150 = d_1;
+                float _e151 = rowLength_1;
+                float _e153 = lo;
+                float _e155 = hi;
+                float _e156 = lo;
+                local_19 = metal::clamp(((_e150 / _e151) - _e153) / (_e155 - _e156), 0.0, 1.0);
             } else {
-                float _e168 = u;
-                float _e169 = k;
-                local_8 = _e168 - _e169;
+                float _e162 = u_2;
+                float _e163 = k_1;
+                local_19 = _e162 - _e163;
             }
-            float _e172 = local_8;
-            fk = _e172;
-            metal::float4 _e174 = c_2;
-            int _e177 = n;
-            float _e179 = k;
-            int _e182 = row;
-            p_3 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e174.x)) * as_type<uint>(_e177))) + as_type<uint>(naga_f2i32(_e179))), _e182);
-            int _e185 = n;
-            next = metal::int2(_e185, 0);
-            metal::int2 _e189 = p_3;
-            metal::float4 _e191 = u_aerialFraction_texture.read(metal::uint2(_e189), 0);
-            metal::int2 _e193 = p_3;
-            metal::float4 _e199 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e193) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e201 = fk;
-            near = metal::mix(_e191.xyz, _e199.xyz, metal::float3(_e201));
+            float _e166 = local_19;
+            fk = _e166;
+            metal::float4 _e168 = c_2;
+            int _e171 = n_3;
+            float _e173 = k_1;
+            int _e176 = row_1;
+            p_3 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e168.x)) * as_type<uint>(_e171))) + as_type<uint>(naga_f2i32(_e173))), _e176);
+            int _e179 = n_3;
+            next = metal::int2(_e179, 0);
+            metal::int2 _e183 = p_3;
+            metal::float4 _e185 = u_aerialFraction_texture.read(metal::uint2(_e183), 0);
+            metal::int2 _e187 = p_3;
+            metal::float4 _e193 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e187) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e195 = fk;
+            near = metal::mix(_e185.xyz, _e193.xyz, metal::float3(_e195));
+            metal::int2 _e199 = p_3;
+            metal::int2 _e200 = next;
+            metal::float4 _e203 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e199) + as_type<metal::uint2>(_e200))), 0);
             metal::int2 _e205 = p_3;
             metal::int2 _e206 = next;
-            metal::float4 _e209 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e205) + as_type<metal::uint2>(_e206))), 0);
-            metal::int2 _e211 = p_3;
-            metal::int2 _e212 = next;
-            metal::float4 _e219 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e211) + as_type<metal::uint2>(_e212))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e221 = fk;
-            far = metal::mix(_e209.xyz, _e219.xyz, metal::float3(_e221));
-            metal::float3 _e225 = fraction;
-            float _e226 = weight;
-            metal::float3 _e227 = near;
-            metal::float3 _e228 = far;
-            metal::float4 _e229 = c_2;
-            fraction = _e225 + (_e226 * metal::mix(_e227, _e228, metal::float3(_e229.z)));
-            metal::float3 _e235 = depth;
-            float _e236 = weight;
-            float _e237 = k;
-            int _e239 = row;
-            metal::float4 _e242 = u_aerialDepth_texture.read(metal::uint2(metal::int2(naga_f2i32(_e237), _e239)), 0);
-            float _e244 = k;
-            int _e248 = row;
-            metal::float4 _e251 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(naga_f2i32(_e244)) + as_type<uint>(1)), _e248)), 0);
-            float _e253 = fk;
-            depth = _e235 + (_e236 * metal::mix(_e242.xyz, _e251.xyz, metal::float3(_e253)));
+            metal::float4 _e213 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e205) + as_type<metal::uint2>(_e206))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e215 = fk;
+            far = metal::mix(_e203.xyz, _e213.xyz, metal::float3(_e215));
+            metal::float3 _e219 = fraction;
+            float _e220 = weight_1;
+            metal::float3 _e221 = near;
+            metal::float3 _e222 = far;
+            metal::float4 _e223 = c_2;
+            fraction = _e219 + (_e220 * metal::mix(_e221, _e222, metal::float3(_e223.z)));
         }
     }
-    float _e258 = d;
-    float _e261 = d;
-    float _e262 = elevation_rad_5;
-    float _e264 = skysvd_aerial_ray_length(metal::sin(_e262), global_1);
-    if ((_e258 > 0.0) && (_e261 >= _e264)) {
+    float _e229 = d_1;
+    float _e232 = d_1;
+    float _e233 = elevation_rad_7;
+    float _e235 = skysvd_aerial_ray_length(metal::sin(_e233), global_1);
+    if ((_e229 > 0.0) && (_e232 >= _e235)) {
         fraction = metal::float3(1.0);
     }
-    metal::float3 _e269 = depth;
-    transmittance = metal::exp(-(_e269));
+    float _e240 = elevation_rad_7;
+    float _e241 = d_1;
+    metal::float3 _e242 = skysvd_aerial_transmittance(_e240, _e241, global, u_aerialDepth_texture, global_1);
+    transmittance = _e242;
     return;
 }
 
 void skysvd_aerial_perspective(
     float relative_azimuth_rad_6,
-    float elevation_rad_6,
-    float distance_m_2,
+    float elevation_rad_8,
+    float distance_m_4,
     thread metal::float3& inscatter,
     thread metal::float3& transmittance_1,
     metal::texture2d<float, metal::access::sample> u_skyMap_texture,
@@ -484,32 +790,32 @@ void skysvd_aerial_perspective(
     constant skysvd_aerial_uniforms& global_1
 ) {
     float relative_azimuth_rad_7 = {};
-    float elevation_rad_7 = {};
-    float distance_m_3 = {};
+    float elevation_rad_9 = {};
+    float distance_m_5 = {};
     metal::float3 f_2 = {};
     metal::float3 sky = {};
-    metal::float3 local_9 = {};
+    metal::float3 local_20 = {};
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
-    elevation_rad_7 = elevation_rad_6;
-    distance_m_3 = distance_m_2;
+    elevation_rad_9 = elevation_rad_8;
+    distance_m_5 = distance_m_4;
     float _e11 = relative_azimuth_rad_7;
-    float _e12 = elevation_rad_7;
-    float _e13 = distance_m_3;
+    float _e12 = elevation_rad_9;
+    float _e13 = distance_m_5;
     skysvd_aerial_segment(_e11, _e12, _e13, f_2, transmittance_1, global, u_aerialFraction_texture, u_aerialDepth_texture, global_1);
     float _e14 = relative_azimuth_rad_7;
-    float _e15 = elevation_rad_7;
+    float _e15 = elevation_rad_9;
     metal::float3 _e16 = skysvd_sky_radiance(_e14, _e15, u_skyMap_texture, global);
     sky = _e16;
     metal::float3 _e18 = f_2;
     if (metal::all(_e18 >= metal::float3(1.0))) {
         metal::float3 _e23 = sky;
-        local_9 = _e23;
+        local_20 = _e23;
     } else {
         metal::float3 _e24 = f_2;
         metal::float3 _e25 = sky;
-        local_9 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
+        local_20 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
     }
-    metal::float3 _e30 = local_9;
+    metal::float3 _e30 = local_20;
     inscatter = _e30;
     return;
 }
@@ -528,7 +834,7 @@ void main_1(
     metal::float3 segment = {};
     metal::float3 inscatter_1 = {};
     metal::float3 transmittance_2 = {};
-    metal::float3 local_10 = {};
+    metal::float3 local_21 = {};
     metal::float4 _e5 = gl_FragCoord_1;
     metal::float4 _e9 = u_segments_texture.read(metal::uint2(naga_f2i32(_e5.xy)), 0);
     segment = _e9.xyz;
@@ -539,12 +845,12 @@ void main_1(
     int _e20 = global_2.u_output;
     if (_e20 == 0) {
         metal::float3 _e23 = inscatter_1;
-        local_10 = _e23;
+        local_21 = _e23;
     } else {
         metal::float3 _e24 = transmittance_2;
-        local_10 = _e24;
+        local_21 = _e24;
     }
-    metal::float3 _e26 = local_10;
+    metal::float3 _e26 = local_21;
     o_color = metal::float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

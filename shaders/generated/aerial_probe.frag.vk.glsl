@@ -151,21 +151,28 @@ vec3 skysvd_sky_radiance(float relative_azimuth_rad, float elevation_rad) {
 // skysvd_common.glsl and skysvd_lookup.glsl before it): the runtime's AerialVolume::segment and
 // aerial_perspective (crates/skysvd-runtime/src/aerial/model.rs), exact texel fetches mixed in
 // f32. A surface at distance d along a view ray is seen as
-//   L_seen = L_surface T + L_in,  L_in = M (f * M^-1 L_sky(theta, e)),  T = exp(-tau),
+//   L_seen = L_surface T + L_in,  L_in = M (f * M^-1 L_sky(theta, e)),  T = clamp(A exp(-tau), 0, 1),
 // f the fraction (per CIE XYZ channel) of the sky's radiance in that direction scattered
 // toward the eye over the first d metres (reconstructed once per frame, like the sky map), M
-// the XYZ -> linear sRGB matrix, tau the optical depth (per linear-sRGB channel) at the
-// viewpoint's altitude.
+// the XYZ -> linear sRGB matrix, tau the optical depth per CIE XYZ channel at the viewpoint's
+// altitude on its own grid (aerial/transmittance.rs), A its fixed XYZ -> rgb transmittance
+// matrix (rows sum to 1).
 //
 // Layouts (texel centres at integers; the renderer uploads both once per viewpoint):
 //   u_aerialFraction: (azimuth column i * distance_count + node k) x elevation row j, XYZ f
-//     in [0, 1], non-decreasing along k, node 0 = 0;
-//   u_aerialDepth: node k x elevation row j, rgb tau; alpha = the length D_j (m) of row j's
-//     view ray from the viewpoint (to the ground or the top of the atmosphere).
-// The directions are the sky map's mappings with the aerial grid's counts; within row j the
-// distance coordinate is u_j = sqrt(clamp(d / D_j, 0, 1)) (distance_count - 1) (nodes at
-// d = D_j (k / (n - 1))^2), its cell read linearly in distance between the two nodes;
-// bilinear over (column, row).
+//     in [0, 1], non-decreasing along k, node 0 = 0; alpha = the length D_j (m) of row j's
+//     view ray from the viewpoint; u_aerialFractionNodes = distance_count;
+//   u_aerialDepth: (2 node q) x transmittance row j: XYZ tau, alpha = the length D_j (m) of
+//     row j's view ray from the viewpoint (to the ground or the top of the atmosphere);
+//     (2 q + 1) x j: the monotone cubic's slopes d tau / dx at the node.
+// The fraction's directions are the sky map's mappings with the aerial grid's counts; within
+// row j the distance coordinate is u_j = sqrt(clamp(d / D_j, 0, 1)) (distance_count - 1)
+// (nodes at d = D_j (k / (n - 1))^2), its cell read linearly in distance between the two
+// nodes; bilinear over (column, row). The transmittance's rows are on Bruneton's ray-length
+// mapping, f = 1/2 +- x^(1/1.5) / 2 with x = (d_max - D) / (d_max - d_min) (u_aerialRows), its
+// nodes at the fractions x_q = u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground rows) of the row's
+// ray, read with the cubic Hermite between nodes; a ground row seen from a ground pixel at the
+// fraction d / D of the pixel's ray, any other row at d / D_j; linear over the two rows.
 
 // CIE 1931 XYZ <-> linear sRGB (IEC 61966-2-1, D65; colour.rs), column-major.
 const mat3 SKYSVD_XYZ_TO_LINEAR_SRGB = mat3(3.2404542, -0.9692660, 0.0556434,
@@ -180,7 +187,10 @@ layout(set = 0, binding = 3) uniform texture2D u_aerialFraction_texture; layout(
 layout(set = 0, binding = 5) uniform texture2D u_aerialDepth_texture; layout(set = 0, binding = 6) uniform sampler u_aerialDepth_sampler;
 #define u_aerialDepth sampler2D(u_aerialDepth_texture, u_aerialDepth_sampler)
 layout(std140, set = 0, binding = 7) uniform skysvd_aerial_uniforms {
+  float u_aerialFractionNodes;
   vec3 u_aerialGeometry;  // r = bottom + h (m), r^2 - bottom^2 = h (2 bottom + h), top^2 - r^2 (m^2)
+  vec4 u_aerialRows;      // rho = sqrt(r^2 - bottom^2), H = sqrt(top^2 - bottom^2), top - r, r - bottom (m)
+  mat3 u_aerialXyzToRgb;  // A: T_rgb = clamp(A T_xyz, 0, 1)
 };
 
 // Length (m) of the view ray from the viewpoint with direction cosine mu to the zenith: to the
@@ -203,25 +213,78 @@ float skysvd_aerial_ray_length(float mu) {
   return mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu;
 }
 
+// Fraction of the ray at transmittance node q of n: u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground).
+float skysvd_aerial_node_fraction(bool ground, float q, float n) {
+  float u = q / (n - 1.0);
+  return ground ? 1.0 - pow(1.0 - u, 1.5) : pow(u, 1.5);
+}
+
+// Transmittance (linear sRGB) of the first distance_m of the view ray at elevation_rad:
+// aerial/transmittance.rs TransmittanceVolume::transmittance, 8 texel fetches.
+vec3 skysvd_aerial_transmittance(float elevation_rad, float distance_m) {
+  vec2 size = vec2(textureSize(u_aerialDepth, 0));
+  float n = 0.5 * size.x;
+  float rows = size.y;
+  float mu = sin(elevation_rad);
+  bool groundPixel = skysvd_aerial_ground_distance(mu) >= 0.0;
+  float pixel = skysvd_aerial_ray_length(mu);
+  float d = distance_m > 0.0 ? min(distance_m, pixel) : 0.0;
+  if (!(d > 0.0)) return vec3(1.0);
+  // The pixel's row coordinate (TransmittanceAxes::row_coord).
+  float dMin = groundPixel ? u_aerialRows.w : u_aerialRows.z;
+  float dMax = groundPixel ? u_aerialRows.x : u_aerialRows.x + u_aerialRows.y;
+  float x = (groundPixel && dMax - dMin < 1.0)
+      ? (u_horizon - asin(clamp(mu, -1.0, 1.0))) / (u_horizon + 1.5707963)
+      : (dMax - pixel) / (dMax - dMin);
+  float s = 0.5 * pow(clamp(x, 0.0, 1.0), 1.0 / 1.5);
+  float coord = clamp(groundPixel ? 0.5 - s : 0.5 + s, 0.0, 1.0) * (rows - 1.0);
+  float j = min(floor(coord), rows - 2.0);
+  vec3 tau = vec3(0.0);
+  for (int side = 0; side < 2; ++side) {
+    int row = int(j) + side;
+    float weight = side == 0 ? 1.0 - (coord - j) : coord - j;
+    bool groundRow = float(row) < 0.5 * rows;
+    float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
+    float xr = (groundRow && groundPixel) ? (pixel > 0.0 ? min(d / pixel, 1.0) : 1.0)
+                                          : (rowLength > 0.0 ? min(d / rowLength, 1.0) : 1.0);
+    float u = groundRow ? 1.0 - pow(1.0 - xr, 1.0 / 1.5) : pow(xr, 1.0 / 1.5);
+    float k = min(floor(u * (n - 1.0)), n - 2.0);
+    float x0 = skysvd_aerial_node_fraction(groundRow, k, n);
+    float x1 = skysvd_aerial_node_fraction(groundRow, k + 1.0, n);
+    float h = x1 - x0;
+    float t = clamp((xr - x0) / h, 0.0, 1.0);
+    int q = 2 * int(k);
+    vec3 y0 = texelFetch(u_aerialDepth, ivec2(q, row), 0).rgb;
+    vec3 m0 = texelFetch(u_aerialDepth, ivec2(q + 1, row), 0).rgb;
+    vec3 y1 = texelFetch(u_aerialDepth, ivec2(q + 2, row), 0).rgb;
+    vec3 m1 = texelFetch(u_aerialDepth, ivec2(q + 3, row), 0).rgb;
+    float t2 = t * t;
+    float t3 = t2 * t;
+    tau += weight * ((2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * h * m0
+                     + (-2.0 * t3 + 3.0 * t2) * y1 + (t3 - t2) * h * m1);
+  }
+  if (all(equal(tau, vec3(0.0)))) return vec3(1.0);
+  return clamp(u_aerialXyzToRgb * exp(-tau), 0.0, 1.0);
+}
+
 // The fraction of the sky's radiance scattered in (XYZ) and the transmittance (rgb) of the
 // first distance_m of the view ray at a relative azimuth and an elevation (rad): the fraction
 // is 1 (the whole ray) when a positive distance_m reaches the ray's own length; 0 m is the eye.
 void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, float distance_m,
                            out vec3 fraction, out vec3 transmittance) {
-  vec2 depthSize = vec2(textureSize(u_aerialDepth, 0));
-  float nodes = depthSize.x;
-  vec2 grid = vec2(float(textureSize(u_aerialFraction, 0).x) / nodes, depthSize.y);
+  vec2 fractionSize = vec2(textureSize(u_aerialFraction, 0));
+  float nodes = u_aerialFractionNodes;
+  vec2 grid = vec2(fractionSize.x / nodes, fractionSize.y);
   float d = distance_m > 0.0 ? distance_m : 0.0;
   vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, grid.x),
                     skysvd_elevation_coord(elevation_rad, u_horizon, grid.y));
   vec4 c = skysvd_bilinear_cell(coord, grid);
   int n = int(nodes);
   fraction = vec3(0.0);
-  vec3 depth = vec3(0.0);
   for (int side = 0; side < 2; ++side) {
     int row = int(c.y) + side;
     float weight = side == 0 ? 1.0 - c.w : c.w;
-    float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
+    float rowLength = texelFetch(u_aerialFraction, ivec2(0, row), 0).a;
     float u = d > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(d / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
     float k = min(floor(u), nodes - 2.0);
     // Linear in distance between the cell's two nodes at d = D_j (k / (n - 1))^2.
@@ -235,10 +298,9 @@ void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, floa
     vec3 near = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb, fk);
     vec3 far = mix(texelFetch(u_aerialFraction, p + next, 0).rgb, texelFetch(u_aerialFraction, p + next + ivec2(1, 0), 0).rgb, fk);
     fraction += weight * mix(near, far, c.z);
-    depth += weight * mix(texelFetch(u_aerialDepth, ivec2(int(k), row), 0).rgb, texelFetch(u_aerialDepth, ivec2(int(k) + 1, row), 0).rgb, fk);
   }
   if (d > 0.0 && d >= skysvd_aerial_ray_length(sin(elevation_rad))) fraction = vec3(1.0);
-  transmittance = exp(-depth);
+  transmittance = skysvd_aerial_transmittance(elevation_rad, d);
 }
 
 // In-scatter (W m^-2 sr^-1, linear sRGB) and transmittance of the first distance_m of the view

@@ -5,7 +5,7 @@
 //   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → the same @group/@binding
 //   set 0 binding 3: texture u_aerialFraction_texture → the same @group/@binding
 //   set 0 binding 5: texture u_aerialDepth_texture → the same @group/@binding
-//   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialGeometry @0} (std140 byte offsets, 16 bytes) → the same @group/@binding
+//   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialFractionNodes @0, u_aerialGeometry @16, u_aerialRows @32, u_aerialXyzToRgb @48} (std140 byte offsets, 96 bytes) → the same @group/@binding
 //   set 0 binding 8: texture u_segments_texture → the same @group/@binding
 //   set 0 binding 10: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → the same @group/@binding
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
@@ -16,7 +16,10 @@ struct skysvd_lookup_uniforms {
 }
 
 struct skysvd_aerial_uniforms {
+    u_aerialFractionNodes: f32,
     u_aerialGeometry: vec3<f32>,
+    u_aerialRows: vec4<f32>,
+    u_aerialXyzToRgb: mat3x3<f32>,
 }
 
 struct aerial_probe_frag_uniforms {
@@ -257,31 +260,328 @@ fn skysvd_aerial_ray_length(mu_2: f32) -> f32 {
     return _e39;
 }
 
-fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_4: f32, distance_m: f32, fraction: ptr<function, vec3<f32>>, transmittance: ptr<function, vec3<f32>>) {
-    var relative_azimuth_rad_5: f32;
+fn skysvd_aerial_node_fraction(ground_1: bool, q_1: f32, n: f32) -> f32 {
+    var ground_2: bool;
+    var q_2: f32;
+    var n_1: f32;
+    var u: f32;
+    var local_4: f32;
+
+    ground_2 = ground_1;
+    q_2 = q_1;
+    n_1 = n;
+    let _e6 = q_2;
+    let _e7 = n_1;
+    u = (_e6 / (_e7 - 1f));
+    let _e12 = ground_2;
+    if _e12 {
+        let _e15 = u;
+        local_4 = (1f - pow((1f - _e15), 1.5f));
+    } else {
+        let _e20 = u;
+        local_4 = pow(_e20, 1.5f);
+    }
+    let _e24 = local_4;
+    return _e24;
+}
+
+fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f32> {
     var elevation_rad_5: f32;
     var distance_m_1: f32;
-    var depthSize: vec2<f32>;
-    var nodes: f32;
-    var grid: vec2<f32>;
-    var local_4: f32;
+    var size_3: vec2<f32>;
+    var n_2: f32;
+    var rows: f32;
+    var mu_4: f32;
+    var groundPixel: bool;
+    var pixel: f32;
+    var local_5: f32;
     var d: f32;
-    var coord_3: vec2<f32>;
-    var c_2: vec4<f32>;
-    var n: i32;
-    var depth: vec3<f32> = vec3(0f);
+    var local_6: f32;
+    var dMin: f32;
+    var local_7: f32;
+    var dMax: f32;
+    var local_8: f32;
+    var x: f32;
+    var s: f32;
+    var local_9: f32;
+    var coord_3: f32;
+    var j: f32;
+    var tau: vec3<f32> = vec3(0f);
     var side: i32 = 0i;
     var row: i32;
-    var local_5: f32;
+    var local_10: f32;
     var weight: f32;
+    var groundRow: bool;
     var rowLength: f32;
-    var local_6: f32;
-    var local_7: f32;
-    var u: f32;
+    var local_11: f32;
+    var local_12: f32;
+    var local_13: f32;
+    var xr: f32;
+    var local_14: f32;
+    var u_1: f32;
     var k: f32;
+    var x0_: f32;
+    var x1_: f32;
+    var h: f32;
+    var t: f32;
+    var q_3: i32;
+    var y0_: vec3<f32>;
+    var m0_: vec3<f32>;
+    var y1_: vec3<f32>;
+    var m1_: vec3<f32>;
+    var t2_: f32;
+    var t3_: f32;
+
+    elevation_rad_5 = elevation_rad_4;
+    distance_m_1 = distance_m;
+    let _e12 = textureDimensions(u_aerialDepth_texture, 0i);
+    size_3 = vec2<f32>(vec2<i32>(_e12));
+    let _e17 = size_3;
+    n_2 = (0.5f * _e17.x);
+    let _e21 = size_3;
+    rows = _e21.y;
+    let _e24 = elevation_rad_5;
+    mu_4 = sin(_e24);
+    let _e27 = mu_4;
+    let _e28 = skysvd_aerial_ground_distance(_e27);
+    groundPixel = (_e28 >= 0f);
+    let _e32 = mu_4;
+    let _e33 = skysvd_aerial_ray_length(_e32);
+    pixel = _e33;
+    let _e35 = distance_m_1;
+    if (_e35 > 0f) {
+        let _e38 = distance_m_1;
+        let _e39 = pixel;
+        local_5 = min(_e38, _e39);
+    } else {
+        local_5 = 0f;
+    }
+    let _e43 = local_5;
+    d = _e43;
+    let _e45 = d;
+    if !((_e45 > 0f)) {
+        return vec3(1f);
+    }
+    let _e51 = groundPixel;
+    if _e51 {
+        let _e52 = global_1.u_aerialRows;
+        local_6 = _e52.w;
+    } else {
+        let _e54 = global_1.u_aerialRows;
+        local_6 = _e54.z;
+    }
+    let _e57 = local_6;
+    dMin = _e57;
+    let _e59 = groundPixel;
+    if _e59 {
+        let _e60 = global_1.u_aerialRows;
+        local_7 = _e60.x;
+    } else {
+        let _e62 = global_1.u_aerialRows;
+        let _e64 = global_1.u_aerialRows;
+        local_7 = (_e62.x + _e64.y);
+    }
+    let _e68 = local_7;
+    dMax = _e68;
+    let _e70 = groundPixel;
+    let _e71 = dMax;
+    let _e72 = dMin;
+    if (_e70 && ((_e71 - _e72) < 1f)) {
+        let _e77 = global.u_horizon;
+        let _e78 = mu_4;
+        let _e84 = global.u_horizon;
+        local_8 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
+    } else {
+        let _e88 = dMax;
+        let _e89 = pixel;
+        let _e91 = dMax;
+        let _e92 = dMin;
+        local_8 = ((_e88 - _e89) / (_e91 - _e92));
+    }
+    let _e96 = local_8;
+    x = _e96;
+    let _e99 = x;
+    s = (0.5f * pow(clamp(_e99, 0f, 1f), 0.6666667f));
+    let _e107 = groundPixel;
+    if _e107 {
+        let _e109 = s;
+        local_9 = (0.5f - _e109);
+    } else {
+        let _e112 = s;
+        local_9 = (0.5f + _e112);
+    }
+    let _e115 = local_9;
+    let _e119 = rows;
+    coord_3 = (clamp(_e115, 0f, 1f) * (_e119 - 1f));
+    let _e124 = coord_3;
+    let _e126 = rows;
+    j = min(floor(_e124), (_e126 - 2f));
+    loop {
+        let _e136 = side;
+        if !((_e136 < 2i)) {
+            break;
+        }
+        {
+            let _e143 = j;
+            let _e145 = side;
+            row = (i32(_e143) + _e145);
+            let _e148 = side;
+            if (_e148 == 0i) {
+                let _e152 = coord_3;
+                let _e153 = j;
+                local_10 = (1f - (_e152 - _e153));
+            } else {
+                let _e156 = coord_3;
+                let _e157 = j;
+                local_10 = (_e156 - _e157);
+            }
+            let _e160 = local_10;
+            weight = _e160;
+            let _e162 = row;
+            let _e165 = rows;
+            groundRow = (f32(_e162) < (0.5f * _e165));
+            let _e170 = row;
+            let _e173 = textureLoad(u_aerialDepth_texture, vec2<i32>(0i, _e170), 0i);
+            rowLength = _e173.w;
+            let _e176 = groundRow;
+            let _e177 = groundPixel;
+            if (_e176 && _e177) {
+                let _e179 = pixel;
+                if (_e179 > 0f) {
+                    let _e182 = d;
+                    let _e183 = pixel;
+                    local_11 = min((_e182 / _e183), 1f);
+                } else {
+                    local_11 = 1f;
+                }
+                let _e189 = local_11;
+                local_13 = _e189;
+            } else {
+                let _e190 = rowLength;
+                if (_e190 > 0f) {
+                    let _e193 = d;
+                    let _e194 = rowLength;
+                    local_12 = min((_e193 / _e194), 1f);
+                } else {
+                    local_12 = 1f;
+                }
+                let _e200 = local_12;
+                local_13 = _e200;
+            }
+            let _e202 = local_13;
+            xr = _e202;
+            let _e204 = groundRow;
+            if _e204 {
+                let _e207 = xr;
+                local_14 = (1f - pow((1f - _e207), 0.6666667f));
+            } else {
+                let _e212 = xr;
+                local_14 = pow(_e212, 0.6666667f);
+            }
+            let _e216 = local_14;
+            u_1 = _e216;
+            let _e218 = u_1;
+            let _e219 = n_2;
+            let _e224 = n_2;
+            k = min(floor((_e218 * (_e219 - 1f))), (_e224 - 2f));
+            let _e229 = groundRow;
+            let _e230 = k;
+            let _e231 = n_2;
+            let _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
+            x0_ = _e232;
+            let _e234 = groundRow;
+            let _e235 = k;
+            let _e238 = n_2;
+            let _e239 = skysvd_aerial_node_fraction(_e234, (_e235 + 1f), _e238);
+            x1_ = _e239;
+            let _e241 = x1_;
+            let _e242 = x0_;
+            h = (_e241 - _e242);
+            let _e245 = xr;
+            let _e246 = x0_;
+            let _e248 = h;
+            t = clamp(((_e245 - _e246) / _e248), 0f, 1f);
+            let _e255 = k;
+            q_3 = (2i * i32(_e255));
+            let _e259 = q_3;
+            let _e260 = row;
+            let _e263 = textureLoad(u_aerialDepth_texture, vec2<i32>(_e259, _e260), 0i);
+            y0_ = _e263.xyz;
+            let _e266 = q_3;
+            let _e269 = row;
+            let _e272 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e266 + 1i), _e269), 0i);
+            m0_ = _e272.xyz;
+            let _e275 = q_3;
+            let _e278 = row;
+            let _e281 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e275 + 2i), _e278), 0i);
+            y1_ = _e281.xyz;
+            let _e284 = q_3;
+            let _e287 = row;
+            let _e290 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e284 + 3i), _e287), 0i);
+            m1_ = _e290.xyz;
+            let _e293 = t;
+            let _e294 = t;
+            t2_ = (_e293 * _e294);
+            let _e297 = t2_;
+            let _e298 = t;
+            t3_ = (_e297 * _e298);
+            let _e301 = tau;
+            let _e302 = weight;
+            let _e304 = t3_;
+            let _e307 = t2_;
+            let _e312 = y0_;
+            let _e314 = t3_;
+            let _e316 = t2_;
+            let _e319 = t;
+            let _e321 = h;
+            let _e323 = m0_;
+            let _e327 = t3_;
+            let _e330 = t2_;
+            let _e333 = y1_;
+            let _e336 = t3_;
+            let _e337 = t2_;
+            let _e339 = h;
+            let _e341 = m1_;
+            tau = (_e301 + (_e302 * (((((((2f * _e304) - (3f * _e307)) + 1f) * _e312) + ((((_e314 - (2f * _e316)) + _e319) * _e321) * _e323)) + (((-2f * _e327) + (3f * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341))));
+        }
+        continuing {
+            let _e140 = side;
+            side = (_e140 + 1i);
+        }
+    }
+    let _e346 = tau;
+    if all((_e346 == vec3(0f))) {
+        return vec3(1f);
+    }
+    let _e353 = global_1.u_aerialXyzToRgb;
+    let _e354 = tau;
+    return clamp((_e353 * exp(-(_e354))), vec3(0f), vec3(1f));
+}
+
+fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, distance_m_2: f32, fraction: ptr<function, vec3<f32>>, transmittance: ptr<function, vec3<f32>>) {
+    var relative_azimuth_rad_5: f32;
+    var elevation_rad_7: f32;
+    var distance_m_3: f32;
+    var fractionSize: vec2<f32>;
+    var nodes: f32;
+    var grid: vec2<f32>;
+    var local_15: f32;
+    var d_1: f32;
+    var coord_4: vec2<f32>;
+    var c_2: vec4<f32>;
+    var n_3: i32;
+    var side_1: i32 = 0i;
+    var row_1: i32;
+    var local_16: f32;
+    var weight_1: f32;
+    var rowLength_1: f32;
+    var local_17: f32;
+    var local_18: f32;
+    var u_2: f32;
+    var k_1: f32;
     var lo: f32;
     var hi: f32;
-    var local_8: f32;
+    var local_19: f32;
     var fk: f32;
     var p_3: vec2<i32>;
     var next: vec2<i32>;
@@ -289,196 +589,188 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_4: f32, dist
     var far: vec3<f32>;
 
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
-    elevation_rad_5 = elevation_rad_4;
-    distance_m_1 = distance_m;
-    let _e13 = textureDimensions(u_aerialDepth_texture, 0i);
-    depthSize = vec2<f32>(vec2<i32>(_e13));
-    let _e17 = depthSize;
-    nodes = _e17.x;
-    let _e21 = textureDimensions(u_aerialFraction_texture, 0i);
-    let _e25 = nodes;
-    let _e27 = depthSize;
-    grid = vec2<f32>((f32(vec2<i32>(_e21).x) / _e25), _e27.y);
-    let _e31 = distance_m_1;
-    if (_e31 > 0f) {
-        let _e34 = distance_m_1;
-        local_4 = _e34;
+    elevation_rad_7 = elevation_rad_6;
+    distance_m_3 = distance_m_2;
+    let _e14 = textureDimensions(u_aerialFraction_texture, 0i);
+    fractionSize = vec2<f32>(vec2<i32>(_e14));
+    let _e18 = global_1.u_aerialFractionNodes;
+    nodes = _e18;
+    let _e20 = fractionSize;
+    let _e22 = nodes;
+    let _e24 = fractionSize;
+    grid = vec2<f32>((_e20.x / _e22), _e24.y);
+    let _e28 = distance_m_3;
+    if (_e28 > 0f) {
+        let _e31 = distance_m_3;
+        local_15 = _e31;
     } else {
-        local_4 = 0f;
+        local_15 = 0f;
     }
-    let _e37 = local_4;
-    d = _e37;
-    let _e39 = relative_azimuth_rad_5;
-    let _e40 = grid;
-    let _e42 = skysvd_azimuth_coord(_e39, _e40.x);
-    let _e43 = elevation_rad_5;
-    let _e44 = global.u_horizon;
-    let _e45 = grid;
-    let _e47 = skysvd_elevation_coord(_e43, _e44, _e45.y);
-    coord_3 = vec2<f32>(_e42, _e47);
-    let _e50 = coord_3;
-    let _e51 = grid;
-    let _e52 = skysvd_bilinear_cell(_e50, _e51);
-    c_2 = _e52;
-    let _e54 = nodes;
-    n = i32(_e54);
+    let _e34 = local_15;
+    d_1 = _e34;
+    let _e36 = relative_azimuth_rad_5;
+    let _e37 = grid;
+    let _e39 = skysvd_azimuth_coord(_e36, _e37.x);
+    let _e40 = elevation_rad_7;
+    let _e41 = global.u_horizon;
+    let _e42 = grid;
+    let _e44 = skysvd_elevation_coord(_e40, _e41, _e42.y);
+    coord_4 = vec2<f32>(_e39, _e44);
+    let _e47 = coord_4;
+    let _e48 = grid;
+    let _e49 = skysvd_bilinear_cell(_e47, _e48);
+    c_2 = _e49;
+    let _e51 = nodes;
+    n_3 = i32(_e51);
     (*fraction) = vec3(0f);
     loop {
-        let _e64 = side;
-        if !((_e64 < 2i)) {
+        let _e58 = side_1;
+        if !((_e58 < 2i)) {
             break;
         }
         {
-            let _e71 = c_2;
-            let _e74 = side;
-            row = (i32(_e71.y) + _e74);
-            let _e77 = side;
-            if (_e77 == 0i) {
-                let _e81 = c_2;
-                local_5 = (1f - _e81.w);
+            let _e65 = c_2;
+            let _e68 = side_1;
+            row_1 = (i32(_e65.y) + _e68);
+            let _e71 = side_1;
+            if (_e71 == 0i) {
+                let _e75 = c_2;
+                local_16 = (1f - _e75.w);
             } else {
-                let _e84 = c_2;
-                local_5 = _e84.w;
+                let _e78 = c_2;
+                local_16 = _e78.w;
             }
-            let _e87 = local_5;
-            weight = _e87;
-            let _e90 = row;
-            let _e93 = textureLoad(u_aerialDepth_texture, vec2<i32>(0i, _e90), 0i);
-            rowLength = _e93.w;
-            let _e96 = d;
-            if (_e96 > 0f) {
-                let _e99 = rowLength;
-                if (_e99 > 0f) {
-                    let _e102 = d;
-                    let _e103 = rowLength;
-                    let _e109 = nodes;
-                    local_6 = (sqrt(clamp((_e102 / _e103), 0f, 1f)) * (_e109 - 1f));
+            let _e81 = local_16;
+            weight_1 = _e81;
+            let _e84 = row_1;
+            let _e87 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e84), 0i);
+            rowLength_1 = _e87.w;
+            let _e90 = d_1;
+            if (_e90 > 0f) {
+                let _e93 = rowLength_1;
+                if (_e93 > 0f) {
+                    let _e96 = d_1;
+                    let _e97 = rowLength_1;
+                    let _e103 = nodes;
+                    local_17 = (sqrt(clamp((_e96 / _e97), 0f, 1f)) * (_e103 - 1f));
                 } else {
-                    let _e113 = nodes;
-                    local_6 = (_e113 - 1f);
+                    let _e107 = nodes;
+                    local_17 = (_e107 - 1f);
                 }
-                let _e117 = local_6;
-                local_7 = _e117;
+                let _e111 = local_17;
+                local_18 = _e111;
             } else {
-                local_7 = 0f;
+                local_18 = 0f;
             }
-            let _e120 = local_7;
-            u = _e120;
-            let _e122 = u;
+            let _e114 = local_18;
+            u_2 = _e114;
+            let _e116 = u_2;
+            let _e118 = nodes;
+            k_1 = min(floor(_e116), (_e118 - 2f));
+            let _e123 = k_1;
             let _e124 = nodes;
-            k = min(floor(_e122), (_e124 - 2f));
-            let _e129 = k;
-            let _e130 = nodes;
-            lo = (_e129 / (_e130 - 1f));
-            let _e135 = k;
-            let _e138 = nodes;
-            hi = ((_e135 + 1f) / (_e138 - 1f));
-            let _e143 = lo;
-            let _e144 = lo;
-            lo = (_e143 * _e144);
-            let _e146 = hi;
-            let _e147 = hi;
-            hi = (_e146 * _e147);
-            let _e149 = d;
-            let _e152 = rowLength;
-            if ((_e149 > 0f) && (_e152 > 0f)) {
-                let _e156 = d;
-                let _e157 = rowLength;
-                let _e159 = lo;
-                let _e161 = hi;
-                let _e162 = lo;
-                local_8 = clamp((((_e156 / _e157) - _e159) / (_e161 - _e162)), 0f, 1f);
+            lo = (_e123 / (_e124 - 1f));
+            let _e129 = k_1;
+            let _e132 = nodes;
+            hi = ((_e129 + 1f) / (_e132 - 1f));
+            let _e137 = lo;
+            let _e138 = lo;
+            lo = (_e137 * _e138);
+            let _e140 = hi;
+            let _e141 = hi;
+            hi = (_e140 * _e141);
+            let _e143 = d_1;
+            let _e146 = rowLength_1;
+            if ((_e143 > 0f) && (_e146 > 0f)) {
+                let _e150 = d_1;
+                let _e151 = rowLength_1;
+                let _e153 = lo;
+                let _e155 = hi;
+                let _e156 = lo;
+                local_19 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0f, 1f);
             } else {
-                let _e168 = u;
-                let _e169 = k;
-                local_8 = (_e168 - _e169);
+                let _e162 = u_2;
+                let _e163 = k_1;
+                local_19 = (_e162 - _e163);
             }
-            let _e172 = local_8;
-            fk = _e172;
-            let _e174 = c_2;
-            let _e177 = n;
-            let _e179 = k;
-            let _e182 = row;
-            p_3 = vec2<i32>(((i32(_e174.x) * _e177) + i32(_e179)), _e182);
-            let _e185 = n;
-            next = vec2<i32>(_e185, 0i);
-            let _e189 = p_3;
-            let _e191 = textureLoad(u_aerialFraction_texture, _e189, 0i);
-            let _e193 = p_3;
-            let _e199 = textureLoad(u_aerialFraction_texture, (_e193 + vec2<i32>(1i, 0i)), 0i);
-            let _e201 = fk;
-            near = mix(_e191.xyz, _e199.xyz, vec3(_e201));
+            let _e166 = local_19;
+            fk = _e166;
+            let _e168 = c_2;
+            let _e171 = n_3;
+            let _e173 = k_1;
+            let _e176 = row_1;
+            p_3 = vec2<i32>(((i32(_e168.x) * _e171) + i32(_e173)), _e176);
+            let _e179 = n_3;
+            next = vec2<i32>(_e179, 0i);
+            let _e183 = p_3;
+            let _e185 = textureLoad(u_aerialFraction_texture, _e183, 0i);
+            let _e187 = p_3;
+            let _e193 = textureLoad(u_aerialFraction_texture, (_e187 + vec2<i32>(1i, 0i)), 0i);
+            let _e195 = fk;
+            near = mix(_e185.xyz, _e193.xyz, vec3(_e195));
+            let _e199 = p_3;
+            let _e200 = next;
+            let _e203 = textureLoad(u_aerialFraction_texture, (_e199 + _e200), 0i);
             let _e205 = p_3;
             let _e206 = next;
-            let _e209 = textureLoad(u_aerialFraction_texture, (_e205 + _e206), 0i);
-            let _e211 = p_3;
-            let _e212 = next;
-            let _e219 = textureLoad(u_aerialFraction_texture, ((_e211 + _e212) + vec2<i32>(1i, 0i)), 0i);
-            let _e221 = fk;
-            far = mix(_e209.xyz, _e219.xyz, vec3(_e221));
-            let _e225 = (*fraction);
-            let _e226 = weight;
-            let _e227 = near;
-            let _e228 = far;
-            let _e229 = c_2;
-            (*fraction) = (_e225 + (_e226 * mix(_e227, _e228, vec3(_e229.z))));
-            let _e235 = depth;
-            let _e236 = weight;
-            let _e237 = k;
-            let _e239 = row;
-            let _e242 = textureLoad(u_aerialDepth_texture, vec2<i32>(i32(_e237), _e239), 0i);
-            let _e244 = k;
-            let _e248 = row;
-            let _e251 = textureLoad(u_aerialDepth_texture, vec2<i32>((i32(_e244) + 1i), _e248), 0i);
-            let _e253 = fk;
-            depth = (_e235 + (_e236 * mix(_e242.xyz, _e251.xyz, vec3(_e253))));
+            let _e213 = textureLoad(u_aerialFraction_texture, ((_e205 + _e206) + vec2<i32>(1i, 0i)), 0i);
+            let _e215 = fk;
+            far = mix(_e203.xyz, _e213.xyz, vec3(_e215));
+            let _e219 = (*fraction);
+            let _e220 = weight_1;
+            let _e221 = near;
+            let _e222 = far;
+            let _e223 = c_2;
+            (*fraction) = (_e219 + (_e220 * mix(_e221, _e222, vec3(_e223.z))));
         }
         continuing {
-            let _e68 = side;
-            side = (_e68 + 1i);
+            let _e62 = side_1;
+            side_1 = (_e62 + 1i);
         }
     }
-    let _e258 = d;
-    let _e261 = d;
-    let _e262 = elevation_rad_5;
-    let _e264 = skysvd_aerial_ray_length(sin(_e262));
-    if ((_e258 > 0f) && (_e261 >= _e264)) {
+    let _e229 = d_1;
+    let _e232 = d_1;
+    let _e233 = elevation_rad_7;
+    let _e235 = skysvd_aerial_ray_length(sin(_e233));
+    if ((_e229 > 0f) && (_e232 >= _e235)) {
         (*fraction) = vec3(1f);
     }
-    let _e269 = depth;
-    (*transmittance) = exp(-(_e269));
+    let _e240 = elevation_rad_7;
+    let _e241 = d_1;
+    let _e242 = skysvd_aerial_transmittance(_e240, _e241);
+    (*transmittance) = _e242;
     return;
 }
 
-fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_6: f32, distance_m_2: f32, inscatter: ptr<function, vec3<f32>>, transmittance_1: ptr<function, vec3<f32>>) {
+fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_8: f32, distance_m_4: f32, inscatter: ptr<function, vec3<f32>>, transmittance_1: ptr<function, vec3<f32>>) {
     var relative_azimuth_rad_7: f32;
-    var elevation_rad_7: f32;
-    var distance_m_3: f32;
+    var elevation_rad_9: f32;
+    var distance_m_5: f32;
     var f_2: vec3<f32>;
     var sky: vec3<f32>;
-    var local_9: vec3<f32>;
+    var local_20: vec3<f32>;
 
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
-    elevation_rad_7 = elevation_rad_6;
-    distance_m_3 = distance_m_2;
+    elevation_rad_9 = elevation_rad_8;
+    distance_m_5 = distance_m_4;
     let _e11 = relative_azimuth_rad_7;
-    let _e12 = elevation_rad_7;
-    let _e13 = distance_m_3;
+    let _e12 = elevation_rad_9;
+    let _e13 = distance_m_5;
     skysvd_aerial_segment(_e11, _e12, _e13, (&f_2), transmittance_1);
     let _e14 = relative_azimuth_rad_7;
-    let _e15 = elevation_rad_7;
+    let _e15 = elevation_rad_9;
     let _e16 = skysvd_sky_radiance(_e14, _e15);
     sky = _e16;
     let _e18 = f_2;
     if all((_e18 >= vec3(1f))) {
         let _e23 = sky;
-        local_9 = _e23;
+        local_20 = _e23;
     } else {
         let _e24 = f_2;
         let _e25 = sky;
-        local_9 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
+        local_20 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
     }
-    let _e30 = local_9;
+    let _e30 = local_20;
     (*inscatter) = _e30;
     return;
 }
@@ -487,7 +779,7 @@ fn main_1() {
     var segment: vec3<f32>;
     var inscatter_1: vec3<f32>;
     var transmittance_2: vec3<f32>;
-    var local_10: vec3<f32>;
+    var local_21: vec3<f32>;
 
     let _e5 = gl_FragCoord_1;
     let _e9 = textureLoad(u_segments_texture, vec2<i32>(_e5.xy), 0i);
@@ -499,12 +791,12 @@ fn main_1() {
     let _e20 = global_2.u_output;
     if (_e20 == 0i) {
         let _e23 = inscatter_1;
-        local_10 = _e23;
+        local_21 = _e23;
     } else {
         let _e24 = transmittance_2;
-        local_10 = _e24;
+        local_21 = _e24;
     }
-    let _e26 = local_10;
+    let _e26 = local_21;
     o_color = vec4<f32>(_e26.x, _e26.y, _e26.z, 1f);
     return;
 }

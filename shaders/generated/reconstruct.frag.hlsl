@@ -3,15 +3,12 @@
 // HLSL shader model 5.0, fragment stage, entry point `main`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_terms_texture → register(t0)
 //   set 0 binding 2: texture u_columnScale_texture → register(t1)
-//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s @0, u_transform @16} (std140 byte offsets, 32 bytes) → register(b0)
+//   set 0 binding 4: texture u_s_texture → register(t2)
+//   set 0 binding 6: uniform block skysvd_reconstruct_uniforms {u_transform @0} (std140 byte offsets, 4 bytes) → register(b0)
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_reconstruct_uniforms {
-    float4 u_s[1];
     int u_transform;
-    int _end_pad_0;
-    int _end_pad_1;
-    int _end_pad_2;
 };
 
 struct FragmentOutput {
@@ -26,6 +23,7 @@ static const int SKYSVD_TRANSFORM_GAMMA = int(2);
 
 Texture2DArray<float4> u_terms_texture : register(t0);
 Texture2D<float4> u_columnScale_texture : register(t1);
+Texture2D<float4> u_s_texture : register(t2);
 cbuffer global : register(b0) { skysvd_reconstruct_uniforms global; }
 static float4 o_color = (float4)0;
 static float4 gl_FragCoord_1 = (float4)0;
@@ -69,54 +67,55 @@ float3 skysvd_reconstruct(int2 texel)
         if (all(loop_bound == uint2(0u, 0u))) { break; }
         loop_bound -= uint2(loop_bound.y == 0u, 1u);
         if (!loop_init) {
-            int _e17 = j;
-            j = asint(asuint(_e17) + asuint(int(1)));
+            int _e16 = j;
+            j = asint(asuint(_e16) + asuint(int(1)));
         }
         loop_init = false;
-        int _e13 = j;
-        if (!((_e13 < int(1)))) {
+        int _e12 = j;
+        if (!((_e12 < int(1)))) {
             break;
         }
         {
-            int _e20 = j;
-            float4 _e22 = global.u_s[_e20];
-            w = _e22;
-            float3 _e24 = acc;
-            float4 _e25 = w;
-            int2 _e27 = texel_1;
-            int _e29 = j;
-            int3 _e33 = int3(_e27.x, _e27.y, asint(asuint(int(4)) * asuint(_e29)));
-            float4 _e37 = u_terms_texture.Load(int4(_e33.xy, _e33.z, int(0)));
-            acc = (_e24 + (_e25.x * _e37.xyz));
-            float3 _e41 = acc;
-            float4 _e42 = w;
-            int2 _e44 = texel_1;
-            int _e46 = j;
-            int3 _e52 = int3(_e44.x, _e44.y, asint(asuint(asint(asuint(int(4)) * asuint(_e46))) + asuint(int(1))));
-            float4 _e56 = u_terms_texture.Load(int4(_e52.xy, _e52.z, int(0)));
-            acc = (_e41 + (_e42.y * _e56.xyz));
-            float3 _e60 = acc;
-            float4 _e61 = w;
-            int2 _e63 = texel_1;
-            int _e65 = j;
-            int3 _e71 = int3(_e63.x, _e63.y, asint(asuint(asint(asuint(int(4)) * asuint(_e65))) + asuint(int(2))));
-            float4 _e75 = u_terms_texture.Load(int4(_e71.xy, _e71.z, int(0)));
-            acc = (_e60 + (_e61.z * _e75.xyz));
-            float3 _e79 = acc;
-            float4 _e80 = w;
-            int2 _e82 = texel_1;
-            int _e84 = j;
-            int3 _e90 = int3(_e82.x, _e82.y, asint(asuint(asint(asuint(int(4)) * asuint(_e84))) + asuint(int(3))));
-            float4 _e94 = u_terms_texture.Load(int4(_e90.xy, _e90.z, int(0)));
-            acc = (_e79 + (_e80.w * _e94.xyz));
+            int _e19 = j;
+            int2 _e20 = texel_1;
+            float4 _e24 = u_s_texture.Load(int3(int2(_e19, _e20.y), int(0)));
+            w = _e24;
+            float3 _e26 = acc;
+            float4 _e27 = w;
+            int2 _e29 = texel_1;
+            int _e31 = j;
+            int3 _e35 = int3(_e29.x, _e29.y, asint(asuint(int(4)) * asuint(_e31)));
+            float4 _e39 = u_terms_texture.Load(int4(_e35.xy, _e35.z, int(0)));
+            acc = (_e26 + (_e27.x * _e39.xyz));
+            float3 _e43 = acc;
+            float4 _e44 = w;
+            int2 _e46 = texel_1;
+            int _e48 = j;
+            int3 _e54 = int3(_e46.x, _e46.y, asint(asuint(asint(asuint(int(4)) * asuint(_e48))) + asuint(int(1))));
+            float4 _e58 = u_terms_texture.Load(int4(_e54.xy, _e54.z, int(0)));
+            acc = (_e43 + (_e44.y * _e58.xyz));
+            float3 _e62 = acc;
+            float4 _e63 = w;
+            int2 _e65 = texel_1;
+            int _e67 = j;
+            int3 _e73 = int3(_e65.x, _e65.y, asint(asuint(asint(asuint(int(4)) * asuint(_e67))) + asuint(int(2))));
+            float4 _e77 = u_terms_texture.Load(int4(_e73.xy, _e73.z, int(0)));
+            acc = (_e62 + (_e63.z * _e77.xyz));
+            float3 _e81 = acc;
+            float4 _e82 = w;
+            int2 _e84 = texel_1;
+            int _e86 = j;
+            int3 _e92 = int3(_e84.x, _e84.y, asint(asuint(asint(asuint(int(4)) * asuint(_e86))) + asuint(int(3))));
+            float4 _e96 = u_terms_texture.Load(int4(_e92.xy, _e92.z, int(0)));
+            acc = (_e81 + (_e82.w * _e96.xyz));
         }
     }
-    float3 _e98 = acc;
-    int _e99 = global.u_transform;
-    const float3 _e100 = skysvd_apply_transform(_e98, _e99);
-    int2 _e101 = texel_1;
-    float4 _e103 = u_columnScale_texture.Load(int3(_e101, int(0)));
-    return (_e100 * _e103.xyz);
+    float3 _e100 = acc;
+    int _e101 = global.u_transform;
+    const float3 _e102 = skysvd_apply_transform(_e100, _e101);
+    int2 _e103 = texel_1;
+    float4 _e105 = u_columnScale_texture.Load(int3(_e103, int(0)));
+    return (_e102 * _e105.xyz);
 }
 
 int2 naga_f2i32(float2 value) {

@@ -3,7 +3,8 @@
 // Metal Shading Language 2.0, fragment stage, entry point `main_`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_terms_texture → [[texture(0)]]
 //   set 0 binding 2: texture u_columnScale_texture → [[texture(1)]]
-//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s @0, u_transform @16} (std140 byte offsets, 32 bytes) → [[buffer(0)]]
+//   set 0 binding 4: texture u_s_texture → [[texture(2)]]
+//   set 0 binding 6: uniform block skysvd_reconstruct_uniforms {u_transform @0} (std140 byte offsets, 4 bytes) → [[buffer(0)]]
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 // language: metal2.0
@@ -12,13 +13,8 @@
 
 using metal::uint;
 
-struct type_8 {
-    metal::float4 inner[1];
-};
 struct skysvd_reconstruct_uniforms {
-    type_8 u_s;
     int u_transform;
-    char _pad2[12];
 };
 struct FragmentOutput {
     metal::float4 o_color;
@@ -55,6 +51,7 @@ metal::float3 skysvd_reconstruct(
     metal::int2 texel,
     metal::texture2d_array<float, metal::access::sample> u_terms_texture,
     metal::texture2d<float, metal::access::sample> u_columnScale_texture,
+    metal::texture2d<float, metal::access::sample> u_s_texture,
     constant skysvd_reconstruct_uniforms& global
 ) {
     metal::int2 texel_1 = {};
@@ -68,54 +65,55 @@ metal::float3 skysvd_reconstruct(
         if (metal::all(loop_bound == uint2(0u))) { break; }
         loop_bound -= uint2(loop_bound.y == 0u, 1u);
         if (!loop_init) {
-            int _e17 = j;
-            j = as_type<int>(as_type<uint>(_e17) + as_type<uint>(1));
+            int _e16 = j;
+            j = as_type<int>(as_type<uint>(_e16) + as_type<uint>(1));
         }
         loop_init = false;
-        int _e13 = j;
-        if (!((_e13 < 1))) {
+        int _e12 = j;
+        if (!((_e12 < 1))) {
             break;
         }
         {
-            int _e20 = j;
-            metal::float4 _e22 = global.u_s.inner[_e20];
-            w = _e22;
-            metal::float3 _e24 = acc;
-            metal::float4 _e25 = w;
-            metal::int2 _e27 = texel_1;
-            int _e29 = j;
-            metal::int3 _e33 = metal::int3(_e27.x, _e27.y, as_type<int>(as_type<uint>(4) * as_type<uint>(_e29)));
-            metal::float4 _e37 = u_terms_texture.read(metal::uint2(_e33.xy), _e33.z, 0);
-            acc = _e24 + (_e25.x * _e37.xyz);
-            metal::float3 _e41 = acc;
-            metal::float4 _e42 = w;
-            metal::int2 _e44 = texel_1;
-            int _e46 = j;
-            metal::int3 _e52 = metal::int3(_e44.x, _e44.y, as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(4) * as_type<uint>(_e46))) + as_type<uint>(1)));
-            metal::float4 _e56 = u_terms_texture.read(metal::uint2(_e52.xy), _e52.z, 0);
-            acc = _e41 + (_e42.y * _e56.xyz);
-            metal::float3 _e60 = acc;
-            metal::float4 _e61 = w;
-            metal::int2 _e63 = texel_1;
-            int _e65 = j;
-            metal::int3 _e71 = metal::int3(_e63.x, _e63.y, as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(4) * as_type<uint>(_e65))) + as_type<uint>(2)));
-            metal::float4 _e75 = u_terms_texture.read(metal::uint2(_e71.xy), _e71.z, 0);
-            acc = _e60 + (_e61.z * _e75.xyz);
-            metal::float3 _e79 = acc;
-            metal::float4 _e80 = w;
-            metal::int2 _e82 = texel_1;
-            int _e84 = j;
-            metal::int3 _e90 = metal::int3(_e82.x, _e82.y, as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(4) * as_type<uint>(_e84))) + as_type<uint>(3)));
-            metal::float4 _e94 = u_terms_texture.read(metal::uint2(_e90.xy), _e90.z, 0);
-            acc = _e79 + (_e80.w * _e94.xyz);
+            int _e19 = j;
+            metal::int2 _e20 = texel_1;
+            metal::float4 _e24 = u_s_texture.read(metal::uint2(metal::int2(_e19, _e20.y)), 0);
+            w = _e24;
+            metal::float3 _e26 = acc;
+            metal::float4 _e27 = w;
+            metal::int2 _e29 = texel_1;
+            int _e31 = j;
+            metal::int3 _e35 = metal::int3(_e29.x, _e29.y, as_type<int>(as_type<uint>(4) * as_type<uint>(_e31)));
+            metal::float4 _e39 = u_terms_texture.read(metal::uint2(_e35.xy), _e35.z, 0);
+            acc = _e26 + (_e27.x * _e39.xyz);
+            metal::float3 _e43 = acc;
+            metal::float4 _e44 = w;
+            metal::int2 _e46 = texel_1;
+            int _e48 = j;
+            metal::int3 _e54 = metal::int3(_e46.x, _e46.y, as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(4) * as_type<uint>(_e48))) + as_type<uint>(1)));
+            metal::float4 _e58 = u_terms_texture.read(metal::uint2(_e54.xy), _e54.z, 0);
+            acc = _e43 + (_e44.y * _e58.xyz);
+            metal::float3 _e62 = acc;
+            metal::float4 _e63 = w;
+            metal::int2 _e65 = texel_1;
+            int _e67 = j;
+            metal::int3 _e73 = metal::int3(_e65.x, _e65.y, as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(4) * as_type<uint>(_e67))) + as_type<uint>(2)));
+            metal::float4 _e77 = u_terms_texture.read(metal::uint2(_e73.xy), _e73.z, 0);
+            acc = _e62 + (_e63.z * _e77.xyz);
+            metal::float3 _e81 = acc;
+            metal::float4 _e82 = w;
+            metal::int2 _e84 = texel_1;
+            int _e86 = j;
+            metal::int3 _e92 = metal::int3(_e84.x, _e84.y, as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(4) * as_type<uint>(_e86))) + as_type<uint>(3)));
+            metal::float4 _e96 = u_terms_texture.read(metal::uint2(_e92.xy), _e92.z, 0);
+            acc = _e81 + (_e82.w * _e96.xyz);
         }
     }
-    metal::float3 _e98 = acc;
-    int _e99 = global.u_transform;
-    metal::float3 _e100 = skysvd_apply_transform(_e98, _e99);
-    metal::int2 _e101 = texel_1;
-    metal::float4 _e103 = u_columnScale_texture.read(metal::uint2(_e101), 0);
-    return _e100 * _e103.xyz;
+    metal::float3 _e100 = acc;
+    int _e101 = global.u_transform;
+    metal::float3 _e102 = skysvd_apply_transform(_e100, _e101);
+    metal::int2 _e103 = texel_1;
+    metal::float4 _e105 = u_columnScale_texture.read(metal::uint2(_e103), 0);
+    return _e102 * _e105.xyz;
 }
 
 metal::int2 naga_f2i32(metal::float2 value) {
@@ -125,12 +123,13 @@ metal::int2 naga_f2i32(metal::float2 value) {
 void main_1(
     metal::texture2d_array<float, metal::access::sample> u_terms_texture,
     metal::texture2d<float, metal::access::sample> u_columnScale_texture,
+    metal::texture2d<float, metal::access::sample> u_s_texture,
     constant skysvd_reconstruct_uniforms& global,
     thread metal::float4& o_color,
     thread metal::float4& gl_FragCoord_1
 ) {
     metal::float4 _e2 = gl_FragCoord_1;
-    metal::float3 _e5 = skysvd_reconstruct(naga_f2i32(_e2.xy), u_terms_texture, u_columnScale_texture, global);
+    metal::float3 _e5 = skysvd_reconstruct(naga_f2i32(_e2.xy), u_terms_texture, u_columnScale_texture, u_s_texture, global);
     o_color = metal::float4(_e5.x, _e5.y, _e5.z, 1.0);
     return;
 }
@@ -144,12 +143,13 @@ fragment main_Output main_(
   metal::float4 gl_FragCoord [[position]]
 , metal::texture2d_array<float, metal::access::sample> u_terms_texture [[texture(0)]]
 , metal::texture2d<float, metal::access::sample> u_columnScale_texture [[texture(1)]]
+, metal::texture2d<float, metal::access::sample> u_s_texture [[texture(2)]]
 , constant skysvd_reconstruct_uniforms& global [[buffer(0)]]
 ) {
     metal::float4 o_color = {};
     metal::float4 gl_FragCoord_1 = {};
     gl_FragCoord_1 = gl_FragCoord;
-    main_1(u_terms_texture, u_columnScale_texture, global, o_color, gl_FragCoord_1);
+    main_1(u_terms_texture, u_columnScale_texture, u_s_texture, global, o_color, gl_FragCoord_1);
     metal::float4 _e3 = o_color;
     const auto _tmp = FragmentOutput {_e3};
     return main_Output { _tmp.o_color };

@@ -3,11 +3,11 @@
 // WGSL, fragment stage, entry point `main`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_terms_texture → the same @group/@binding
 //   set 0 binding 2: texture u_columnScale_texture → the same @group/@binding
-//   set 0 binding 4: uniform block skysvd_reconstruct_uniforms {u_s @0, u_transform @16} (std140 byte offsets, 32 bytes) → the same @group/@binding
+//   set 0 binding 4: texture u_s_texture → the same @group/@binding
+//   set 0 binding 6: uniform block skysvd_reconstruct_uniforms {u_transform @0} (std140 byte offsets, 4 bytes) → the same @group/@binding
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_reconstruct_uniforms {
-    u_s: array<vec4<f32>, 1>,
     u_transform: i32,
 }
 
@@ -26,6 +26,8 @@ var u_terms_texture: texture_2d_array<f32>;
 @group(0) @binding(2)
 var u_columnScale_texture: texture_2d<f32>;
 @group(0) @binding(4)
+var u_s_texture: texture_2d<f32>;
+@group(0) @binding(6)
 var<uniform> global: skysvd_reconstruct_uniforms;
 var<private> o_color: vec4<f32>;
 var<private> gl_FragCoord_1: vec4<f32>;
@@ -58,54 +60,55 @@ fn skysvd_reconstruct(texel: vec2<i32>) -> vec3<f32> {
 
     texel_1 = texel;
     loop {
-        let _e13 = j;
-        if !((_e13 < 1i)) {
+        let _e12 = j;
+        if !((_e12 < 1i)) {
             break;
         }
         {
-            let _e20 = j;
-            let _e22 = global.u_s[_e20];
-            w = _e22;
-            let _e24 = acc;
-            let _e25 = w;
-            let _e27 = texel_1;
-            let _e29 = j;
-            let _e33 = vec3<i32>(_e27.x, _e27.y, (4i * _e29));
-            let _e37 = textureLoad(u_terms_texture, _e33.xy, _e33.z, 0i);
-            acc = (_e24 + (_e25.x * _e37.xyz));
-            let _e41 = acc;
-            let _e42 = w;
-            let _e44 = texel_1;
-            let _e46 = j;
-            let _e52 = vec3<i32>(_e44.x, _e44.y, ((4i * _e46) + 1i));
-            let _e56 = textureLoad(u_terms_texture, _e52.xy, _e52.z, 0i);
-            acc = (_e41 + (_e42.y * _e56.xyz));
-            let _e60 = acc;
-            let _e61 = w;
-            let _e63 = texel_1;
-            let _e65 = j;
-            let _e71 = vec3<i32>(_e63.x, _e63.y, ((4i * _e65) + 2i));
-            let _e75 = textureLoad(u_terms_texture, _e71.xy, _e71.z, 0i);
-            acc = (_e60 + (_e61.z * _e75.xyz));
-            let _e79 = acc;
-            let _e80 = w;
-            let _e82 = texel_1;
-            let _e84 = j;
-            let _e90 = vec3<i32>(_e82.x, _e82.y, ((4i * _e84) + 3i));
-            let _e94 = textureLoad(u_terms_texture, _e90.xy, _e90.z, 0i);
-            acc = (_e79 + (_e80.w * _e94.xyz));
+            let _e19 = j;
+            let _e20 = texel_1;
+            let _e24 = textureLoad(u_s_texture, vec2<i32>(_e19, _e20.y), 0i);
+            w = _e24;
+            let _e26 = acc;
+            let _e27 = w;
+            let _e29 = texel_1;
+            let _e31 = j;
+            let _e35 = vec3<i32>(_e29.x, _e29.y, (4i * _e31));
+            let _e39 = textureLoad(u_terms_texture, _e35.xy, _e35.z, 0i);
+            acc = (_e26 + (_e27.x * _e39.xyz));
+            let _e43 = acc;
+            let _e44 = w;
+            let _e46 = texel_1;
+            let _e48 = j;
+            let _e54 = vec3<i32>(_e46.x, _e46.y, ((4i * _e48) + 1i));
+            let _e58 = textureLoad(u_terms_texture, _e54.xy, _e54.z, 0i);
+            acc = (_e43 + (_e44.y * _e58.xyz));
+            let _e62 = acc;
+            let _e63 = w;
+            let _e65 = texel_1;
+            let _e67 = j;
+            let _e73 = vec3<i32>(_e65.x, _e65.y, ((4i * _e67) + 2i));
+            let _e77 = textureLoad(u_terms_texture, _e73.xy, _e73.z, 0i);
+            acc = (_e62 + (_e63.z * _e77.xyz));
+            let _e81 = acc;
+            let _e82 = w;
+            let _e84 = texel_1;
+            let _e86 = j;
+            let _e92 = vec3<i32>(_e84.x, _e84.y, ((4i * _e86) + 3i));
+            let _e96 = textureLoad(u_terms_texture, _e92.xy, _e92.z, 0i);
+            acc = (_e81 + (_e82.w * _e96.xyz));
         }
         continuing {
-            let _e17 = j;
-            j = (_e17 + 1i);
+            let _e16 = j;
+            j = (_e16 + 1i);
         }
     }
-    let _e98 = acc;
-    let _e99 = global.u_transform;
-    let _e100 = skysvd_apply_transform(_e98, _e99);
-    let _e101 = texel_1;
-    let _e103 = textureLoad(u_columnScale_texture, _e101, 0i);
-    return (_e100 * _e103.xyz);
+    let _e100 = acc;
+    let _e101 = global.u_transform;
+    let _e102 = skysvd_apply_transform(_e100, _e101);
+    let _e103 = texel_1;
+    let _e105 = textureLoad(u_columnScale_texture, _e103, 0i);
+    return (_e102 * _e105.xyz);
 }
 
 fn main_1() {

@@ -3,10 +3,13 @@
 // SwiftShader: it loads without console errors, draws a picture, the noon sky is bluer at the
 // zenith than at the horizon, the sun lights the side of an object facing it, and its sky
 // (SkySVD, a ShaderMaterial on the package's GLSL, three's tone mapping set to skysvd's curve)
-// is the SkyRenderer's picture for the same camera — a mirrored sky fails the same bounds.
+// is the SkyRenderer's picture for the same camera — a mirrored sky fails the same bounds —
+// for the test model and for a version-2 model (column groups) cut from it.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
 import { launchBrowser, startServer, openViewer, modelPath } from './helpers.mjs';
+import { groupedTestModel } from '../../packages/skysvd-web/test/fixture.mjs';
 
 let server;
 let browser;
@@ -24,7 +27,13 @@ after(async () => {
   if (server) await server.close();
 });
 
-const example = (query) => openViewer(browser, `${server.url}three/`, { width: W, height: H, query: `?aa=0&shadows=0&${query}` });
+/** The example page; `model` (bytes) replaces the served model when given. */
+const example = (query, model = null) => openViewer(browser, `${server.url}three/`, {
+  width: W,
+  height: H,
+  query: `?aa=0&shadows=0&${query}`,
+  route: model && ((route) => route.fulfill({ body: Buffer.from(model), contentType: 'application/octet-stream' })),
+});
 
 /** Mean sRGB code of a region [x0, y0, x1, y1] in canvas fractions from the top left, after setState. */
 function region(page, state, box) {
@@ -118,8 +127,8 @@ const VIEW = { altitude_m: 1000, sun_elevation_deg: 15, sun_azimuth_deg: 65, yaw
 const MEAN_BOUND = 0.5;
 const P99_BOUND = 2;
 
-test('SkySVD in three.js draws the SkyRenderer\'s picture for the same camera; a mirrored sky fails', async () => {
-  const { page, context, errors } = await example('tone=skysvd');
+for (const [label, model] of [['the test model', null], ['a version-2 model (column groups)', 'grouped']]) test(`SkySVD in three.js draws the SkyRenderer's picture for the same camera; a mirrored sky fails (${label})`, async () => {
+  const { page, context, errors } = await example('tone=skysvd', model && groupedTestModel(new Uint8Array(readFileSync(modelPath()))));
   try {
     const result = await page.evaluate(async (v) => {
       const t = window.skysvdThree;
@@ -176,8 +185,10 @@ test('SkySVD in three.js draws the SkyRenderer\'s picture for the same camera; a
         mirrored: compare(three.pixels, ref, true),
         gpu: compare(gpu, three.pixels, false),
         exposure: t.renderer.toneMappingExposure,
+        groups: t.model.info.groups.length,
       };
     }, VIEW);
+    if (model) assert.ok(result.groups > 1, `${result.groups} group(s)`);
     console.log(`# three.js vs SkyRenderer: ${JSON.stringify(result)}`);
     assert.ok(result.direct.mean <= MEAN_BOUND && result.direct.p99 <= P99_BOUND, `three.js vs SkyRenderer ${JSON.stringify(result.direct)}`);
     assert.ok(result.gpu.mean <= MEAN_BOUND && result.gpu.p99 <= P99_BOUND, `GPU vs CPU reconstruction ${JSON.stringify(result.gpu)}`);

@@ -217,8 +217,9 @@ fn defines_reach_the_translation() {
         .translated
         .text()
         .contains("\n#define SKYSVD_TERM_VECTORS 5\n"));
+    // The define bounds the loop over term vectors (the s values come from a texture).
     let (hlsl, _) = c.hlsl().unwrap();
-    assert!(hlsl.contains("float4 u_s[5];"), "{hlsl}");
+    assert!(hlsl.contains("< int(5))"), "{hlsl}");
 }
 
 fn tool(name: &str) -> Option<PathBuf> {

@@ -6,10 +6,12 @@
 //
 // L_in = M (f ⊙ M⁻¹ L_sky(θ, e)): f the fraction, per CIE XYZ channel, of the sky's radiance in
 // that direction that the first d metres scatter toward the eye (stored factored like the sky:
-// f ≈ column_scale Σ_k s'_k t'_k, the sky's rows), M the XYZ → linear sRGB matrix; T = exp(−τ)
-// with τ the optical depth per linear-sRGB channel (altitude, elevation, distance; no sun
-// dependence). Distance axis "quadratic": node j of n at d_j = D (j / (n − 1))², D the length of
-// the view ray to the ground or the top of the atmosphere (docs/aerial-perspective.md).
+// f ≈ column_scale Σ_k s'_k t'_k, the sky's rows), M the XYZ → linear sRGB matrix;
+// T_rgb = clamp(A exp(−τ_xyz), 0, 1) with τ the optical depth per CIE XYZ channel on its own
+// grid (aerial/transmittance.rs: altitude × view row on Bruneton's ray-length mapping ×
+// distance node, no sun dependence, a monotone cubic between nodes). Fraction distance axis
+// "quadratic": node j of n at d_j = D (j / (n − 1))², D the length of the view ray to the
+// ground or the top of the atmosphere (docs/aerial-perspective.md).
 // Pure ES module (Node and browsers). Radians inside, as the Rust runtime.
 
 import { cell } from './axes.js';
@@ -19,8 +21,14 @@ const f32 = Math.fround;
 
 /** The one distance mapping a file may name (aerial/axes.rs `DISTANCE_MAPPING`). */
 export const DISTANCE_MAPPING = 'quadratic';
-/** Largest optical depth a file may hold (aerial/model.rs `MAX_OPTICAL_DEPTH`): e^-50 is far below any display value. */
+/** Largest optical depth a file may hold (aerial/transmittance.rs `MAX_OPTICAL_DEPTH`): e^-50 is far below any display value. */
 export const MAX_OPTICAL_DEPTH = 50;
+/** The one transmittance row mapping a file may name (aerial/transmittance.rs `ROW_MAPPING`). */
+export const ROW_MAPPING = 'ray-length-1.5';
+/** The one transmittance distance-node mapping a file may name (aerial/transmittance.rs `NODE_MAPPING`). */
+export const NODE_MAPPING = 'power-1.5';
+/** The power of both transmittance mappings. */
+const POWER = 1.5;
 
 // ---------------------------------------------------------------------------
 // Colour spaces (colour.rs): CIE 1931 XYZ and linear sRGB (IEC 61966-2-1, D65), radiance units
@@ -166,15 +174,15 @@ export function readAerial(header, sky, readFactors, floatBlock, makeError) {
   const columnShape = [axes.elevationCount, axes.azimuthCount, axes.storedNodes, 3];
   const { s, t } = readFactors('aerial_', [sky.altitudeCount, sky.sunCount], columnShape, terms);
   const columnScale = floatBlock('aerial_column_scale', columnShape);
-  const opticalDepth = floatBlock('aerial_optical_depth', [sky.altitudeCount, axes.elevationCount, axes.storedNodes, 3]);
+  const transmittance = readTransmittanceHeader(h, makeError);
+  transmittance.depth = floatBlock('aerial_transmittance_depth', transmittance.axes.shape);
   const skySh = floatBlock('aerial_sky_sh', [sky.altitudeCount, sky.sunCount, 9, 3]);
   if (columnScale.some((v) => v < 0)) throw makeError('aerial_column_scale holds negative values');
-  if (opticalDepth.some((v) => !(v >= 0 && v <= MAX_OPTICAL_DEPTH))) {
-    throw makeError(`aerial_optical_depth holds values outside 0..=${MAX_OPTICAL_DEPTH}`);
-  }
+  const why2 = transmittance.check();
+  if (why2) throw makeError(why2);
   // The SH feed irradiance sums and SH renderers: bounded as reconstructed radiance is (1e30).
   if (skySh.some((v) => Math.abs(v) > 1e30)) throw makeError('aerial_sky_sh holds values beyond the radiance bound');
-  return new AerialModel(axes, terms, s, t, columnScale, opticalDepth, skySh);
+  return new AerialModel(axes, terms, s, t, columnScale, transmittance, skySh);
 }
 
 // ---------------------------------------------------------------------------
@@ -185,26 +193,26 @@ const nanMax = (a, b) => (Number.isNaN(a) ? b : Number.isNaN(b) ? a : Math.max(a
 const nanMin = (a, b) => (Number.isNaN(a) ? b : Number.isNaN(b) ? a : Math.min(a, b));
 
 /**
- * One direction's nodes 0..n-1 per channel from its stored nodes 1..n-1 (times `scale` if
- * given), into out[o..o + 3n): node 0 is 0, values clamp to [0, max] and never decrease along
- * the nodes (aerial/model.rs `monotone_nodes`, f32).
+ * One direction's nodes 0..n-1 per channel from its stored nodes 1..n-1 times `scale`, into
+ * out[o..o + 3n): node 0 is 0, values clamp to [0, 1] and never decrease along the nodes
+ * (aerial/model.rs `monotone_nodes`, f32).
  */
-function monotoneNodes(out, o, stored, so, scale, max, n) {
+function monotoneNodes(out, o, stored, so, scale, n) {
   out[o] = out[o + 1] = out[o + 2] = 0;
   for (let c = 0; c < 3; c++) {
     let running = 0;
     for (let j = 0; j < n - 1; j++) {
       const k = so + j * 3 + c;
-      const x = scale ? f32(stored[k] * scale[k]) : stored[k];
-      running = nanMax(running, nanMin(x, max));
+      const x = f32(stored[k] * scale[k]);
+      running = nanMax(running, nanMin(x, 1));
       out[o + (j + 1) * 3 + c] = running;
     }
   }
 }
 
-/** The aerial perspective of a model: its grid, factors, optical depths and per-row sky SH. */
+/** The aerial perspective of a model: its grid, factors, transmittance grid and per-row sky SH. */
 export class AerialModel {
-  constructor(axes, terms, s, t, columnScale, opticalDepth, skySh) {
+  constructor(axes, terms, s, t, columnScale, transmittance, skySh) {
     this.axes = axes;
     this.terms = terms;
     /** [altitude][sun][term], f32 (q8 terms decoded). */
@@ -213,8 +221,8 @@ export class AerialModel {
     this.t = t;
     /** [elevation][azimuth][node 1..n-1][channel]: f = column_scale Σ_k s_k t_k. */
     this.columnScale = columnScale;
-    /** τ per channel, [altitude][elevation][node 1..n-1][channel]. */
-    this.opticalDepth = opticalDepth;
+    /** The transmittance on its own grid (TransmittanceModel). */
+    this.transmittance = transmittance;
     /** The sky's order-2 SH per row with the sun at bearing 0, [altitude][sun][coefficient][channel]. */
     this.skySh = skySh;
   }
@@ -222,9 +230,8 @@ export class AerialModel {
   /**
    * One frame's volume at a viewpoint (aerial/model.rs `volume_into`): f = clamp(column_scale
    * Σ_k s_k t_k, 0, 1) with s_k bilinear over the sky's rows (f32), node 0 = 0, a running
-   * maximum along the nodes and 1 at the last node of rays that do not meet the ground; τ at
-   * the viewpoint altitude, linear in the altitude coordinate, non-decreasing; each elevation
-   * row's ray length. `sky` the model's Axes, radii in m, sun elevation in rad.
+   * maximum along the nodes and 1 at the last node of rays that do not meet the ground; the
+   * transmittance volume at the viewpoint altitude; each elevation row's ray length. `sky` the model's Axes, radii in m, sun elevation in rad.
    */
   volume(sky, bottom_m, top_m, altitude_m, sun_rad) {
     const a = this.axes;
@@ -245,25 +252,13 @@ export class AerialModel {
     const stored = a.storedNodes;
     const directionsCount = a.elevationCount * a.azimuthCount;
     const fraction = new Float32Array(directionsCount * nd * 3);
-    for (let d = 0; d < directionsCount; d++) monotoneNodes(fraction, d * nd * 3, sums, d * stored * 3, this.columnScale, 1, nd);
+    for (let d = 0; d < directionsCount; d++) monotoneNodes(fraction, d * nd * 3, sums, d * stored * 3, this.columnScale, nd);
     for (let j = 0; j < a.elevationCount; j++) {
       if (a.meetsGround(j)) continue;
       for (let i = 0; i < a.azimuthCount; i++) fraction.fill(1, ((j * a.azimuthCount + i) * nd + nd - 1) * 3, ((j * a.azimuthCount + i) * nd + nd) * 3);
     }
-    // Optical depth at the viewpoint: linear in the altitude coordinate.
     const h = sky.clampAltitude(altitude_m);
-    const [ia, fa] = cell(sky.altitudeCoord(h), sky.altitudeCount);
-    const slab = a.elevationCount * stored * 3;
-    const lower = ia * slab;
-    const upper = Math.min(ia + 1, sky.altitudeCount - 1) * slab;
-    const fa32 = f32(fa);
-    const blended = new Float32Array(slab);
-    for (let k = 0; k < slab; k++) {
-      const x = this.opticalDepth[lower + k];
-      blended[k] = f32(x + f32(fa32 * f32(this.opticalDepth[upper + k] - x)));
-    }
-    const opticalDepth = new Float32Array(a.elevationCount * nd * 3);
-    for (let j = 0; j < a.elevationCount; j++) monotoneNodes(opticalDepth, j * nd * 3, blended, j * stored * 3, null, MAX_OPTICAL_DEPTH, nd);
+    const transmittance = this.transmittance.volume(sky, bottom_m, top_m, h);
     const directions = a.directions(sky);
     const r = bottom_m + h;
     const rowLength_m = new Float64Array(a.elevationCount);
@@ -271,7 +266,7 @@ export class AerialModel {
       rowLength_m[j] = viewRayLength_m(bottom_m, top_m, r, Math.sin(directions.elevation_rad(j, h)))[0];
     }
     const sun = Number.isNaN(sun_rad) ? sky.sunMin_rad : Math.min(Math.max(sun_rad, sky.sunMin_rad), sky.sunMax_rad);
-    return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, opticalDepth, rowLength_m });
+    return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, transmittance, rowLength_m });
   }
 
   /**
@@ -291,12 +286,12 @@ export class AerialModel {
 
 /**
  * One frame's aerial perspective (aerial/model.rs `AerialVolume`): the fraction volume
- * [elevation][azimuth][node 0..n-1][channel] in [0, 1], the optical depth
- * [elevation][node 0..n-1][channel] at the viewpoint altitude, each elevation row's ray length.
- * Reuse it for every query of the frame.
+ * [elevation][azimuth][node 0..n-1][channel] in [0, 1], the transmittance volume at the
+ * viewpoint altitude (TransmittanceVolume), each elevation row's ray length. Reuse it for
+ * every query of the frame.
  */
 export class AerialVolume {
-  constructor({ axes, directions, altitude_m, sun_rad, bottom_m, top_m, fraction, opticalDepth, rowLength_m }) {
+  constructor({ axes, directions, altitude_m, sun_rad, bottom_m, top_m, fraction, transmittance, rowLength_m }) {
     this.axes = axes;
     /** The direction axes (the sky's mappings with the aerial grid's counts). */
     this.directions = directions;
@@ -306,7 +301,7 @@ export class AerialVolume {
     this.bottom_m = bottom_m;
     this.top_m = top_m;
     this.fraction = fraction;
-    this.opticalDepth = opticalDepth;
+    this.transmittance = transmittance;
     this.rowLength_m = rowLength_m;
   }
 
@@ -315,7 +310,7 @@ export class AerialVolume {
    * linear-sRGB channel), over the first `distance_m` of the view ray at a relative azimuth
    * and elevation (rad): bilinear over the direction grid; within each elevation row j the
    * distance is read in that row's own node cell (node_coord(d / D_j)), linear in distance
-   * between its nodes; T = exp(-τ). A positive distance of at least the pixel's own ray length D(e) is the
+   * between its nodes; T from the transmittance volume. A positive distance of at least the pixel's own ray length D(e) is the
    * whole ray (fraction exactly 1); 0 is the eye. Distance NaN or <= 0 -> 0; NaN angles -> 0
    * (aerial/model.rs `segment`). Returns [fraction, transmittance].
    */
@@ -329,7 +324,6 @@ export class AerialVolume {
     const [j, fj] = cell(dirs.elevationCoord(el, this.altitude_m), a.elevationCount);
     const nd = a.distanceCount;
     const fraction = [0, 0, 0];
-    const depth = [0, 0, 0];
     for (const [row, wr] of [[j, 1 - fj], [j + 1, fj]]) {
       const length = this.rowLength_m[row];
       const u = !(d > 0) ? 0 : length > 0 ? a.nodeCoord(d / length) : nd - 1;
@@ -347,14 +341,12 @@ export class AerialVolume {
         };
         const f = (1 - fi) * along(i) + fi * along(i + 1);
         fraction[c] = f32(fraction[c] + f32(wr * f));
-        const at = (n) => this.opticalDepth[(row * nd + n) * 3 + c];
-        depth[c] = f32(depth[c] + f32(wr * (at(k) + fk * (at(k + 1) - at(k)))));
       }
     }
     const r = this.bottom_m + this.altitude_m;
     const [whole] = viewRayLength_m(this.bottom_m, this.top_m, r, Math.sin(el));
     // (A zero-length segment is the eye even on the ground, where the ray's length is 0.)
-    return [d > 0 && d >= whole ? [1, 1, 1] : fraction, depth.map((t) => f32(Math.exp(-t)))];
+    return [d > 0 && d >= whole ? [1, 1, 1] : fraction, this.transmittance.transmittance(el, d)];
   }
 
   /**
@@ -369,6 +361,270 @@ export class AerialVolume {
     if (f.every((v) => v >= 1)) return { inscatter: sky, transmittance };
     const xyz = applyMatrix(LINEAR_SRGB_TO_XYZ, sky);
     return { inscatter: applyMatrix(XYZ_TO_LINEAR_SRGB, xyz.map((v, c) => f[c] * v)).map(f32), transmittance };
+  }
+}
+
+// ---------------------------------------------------------------------------
+// The transmittance on its own grid (aerial/transmittance.rs)
+
+/** Counts of the transmittance grid (its altitudes the sky's mapping and range). */
+export class TransmittanceAxes {
+  constructor({ altitudeCount, rowCount, distanceCount }) {
+    this.altitudeCount = altitudeCount;
+    this.rowCount = rowCount;
+    this.distanceCount = distanceCount;
+  }
+
+  /** Checks counts; an error reason or null. */
+  validate() {
+    for (const [name, n] of [
+      ['transmittance altitude count', this.altitudeCount],
+      ['transmittance row count', this.rowCount],
+      ['transmittance distance count', this.distanceCount],
+    ]) {
+      if (!(n >= 2 && n <= 256)) return `invalid ${name}: ${n} is outside 2..=256`;
+    }
+    if (this.rowCount % 2 !== 0) {
+      return `invalid transmittance row count: ${this.rowCount} must be even (the horizon lies between the two middle rows)`;
+    }
+    return null;
+  }
+
+  /** The sky's axes with this grid's altitude count (its altitudeCoord is the grid's). */
+  altitudes(sky) {
+    return Object.assign(Object.create(Object.getPrototypeOf(sky)), sky, { altitudeCount: this.altitudeCount });
+  }
+
+  /** Whether row j looks below the horizon. */
+  meetsGround(j) {
+    return j < this.rowCount / 2;
+  }
+
+  get storedNodes() {
+    return this.distanceCount - 1;
+  }
+
+  /** Shape of the stored optical depths: [altitude][row][node 1..n-1][channel]. */
+  get shape() {
+    return [this.altitudeCount, this.rowCount, this.storedNodes, 3];
+  }
+
+  /** Fraction of the row's ray at node q: u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground rows). */
+  nodeFraction(ground, q) {
+    const u = q / (this.distanceCount - 1);
+    return ground ? 1 - (1 - u) ** POWER : u ** POWER;
+  }
+
+  /** Fractional node coordinate of the fraction x of the row's ray (x clamped to [0, 1], NaN -> 0). */
+  nodeCoord(ground, x) {
+    const v = Number.isNaN(x) ? 0 : Math.min(Math.max(x, 0), 1);
+    return (ground ? 1 - (1 - v) ** (1 / POWER) : v ** (1 / POWER)) * (this.distanceCount - 1);
+  }
+
+  /** Direction cosine of row j seen from the viewpoint of `g` (rowGeometry): the ray-length mapping. */
+  rowMu(j, g) {
+    const f = j / (this.rowCount - 1);
+    const ground = f < 0.5;
+    const x = Math.abs(2 * f - 1) ** POWER;
+    const [dMin, dMax] = rowRange(g, ground);
+    if (ground && dMax - dMin < 1) return Math.sin(g.horizon_rad - (g.horizon_rad + Math.PI / 2) * x);
+    const d = dMax - x * (dMax - dMin);
+    if (d <= 0) return ground ? -1 : 1;
+    const mu = ground ? -(g.rho * g.rho + d * d) / (2 * g.r * d) : (g.bigH * g.bigH - g.rho * g.rho - d * d) / (2 * g.r * d);
+    return Math.min(Math.max(mu, -1), 1);
+  }
+
+  /** Fractional row coordinate of a view direction of cosine mu (the inverse of rowMu). */
+  rowCoord(mu, g) {
+    const [length, ground] = viewRayLength_m(g.bottom_m, g.top_m, g.r, mu);
+    const [dMin, dMax] = rowRange(g, ground);
+    const x = ground && dMax - dMin < 1
+      ? (g.horizon_rad - Math.asin(Math.min(Math.max(mu, -1), 1))) / (g.horizon_rad + Math.PI / 2)
+      : (dMax - length) / (dMax - dMin);
+    const s = 0.5 * Math.min(Math.max(x, 0), 1) ** (1 / POWER);
+    const f = ground ? 0.5 - s : 0.5 + s;
+    return Math.min(Math.max(f, 0), 1) * (this.rowCount - 1);
+  }
+}
+
+/** The viewpoint's geometry for the row mapping (aerial/transmittance.rs `RowGeometry`). */
+export function rowGeometry(bottom_m, top_m, altitude_m) {
+  const r = bottom_m + Math.max(altitude_m, 0);
+  return {
+    bottom_m,
+    top_m,
+    r,
+    rho: Math.sqrt(Math.max(r * r - bottom_m * bottom_m, 0)),
+    bigH: Math.sqrt(Math.max(top_m * top_m - bottom_m * bottom_m, 0)),
+    horizon_rad: -Math.acos(Math.min(bottom_m / r, 1)),
+  };
+}
+
+/** (d_min, d_max) of the ray lengths of ground rows or sky rows. */
+function rowRange(g, ground) {
+  return ground ? [g.r - g.bottom_m, g.rho] : [g.top_m - g.r, g.rho + g.bigH];
+}
+
+/** The monotone cubic's slope at node i (Fritsch & Butland; aerial/transmittance.rs `butland_slope`). */
+function butlandSlope(x, y, i) {
+  const n = x.length;
+  const secant = (k) => {
+    const h = x[k + 1] - x[k];
+    return h > 0 ? (y[k + 1] - y[k]) / h : 0;
+  };
+  if (i === 0) return secant(0);
+  if (i === n - 1) return secant(n - 2);
+  const [d0, d1] = [secant(i - 1), secant(i)];
+  if (d0 * d1 <= 0) return 0;
+  const [h0, h1] = [x[i] - x[i - 1], x[i + 1] - x[i]];
+  return (3 * (h0 + h1)) / ((2 * h1 + h0) / d0 + (h1 + 2 * h0) / d1);
+}
+
+/** The cubic Hermite interpolant on [x0, x0 + h] at t in [0, 1]. */
+function hermite(y0, y1, m0, m1, h, t) {
+  const [t2, t3] = [t * t, t * t * t];
+  return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1;
+}
+
+/** The fraction of a row's ray at which a segment of length d (<= the pixel's ray) is read (aerial/transmittance.rs `row_fraction`). */
+function rowFraction(groundRow, groundPixel, d, pixel_m, row_m) {
+  if (groundRow && groundPixel) return pixel_m > 0 ? Math.min(d / pixel_m, 1) : 1;
+  return row_m > 0 ? Math.min(d / row_m, 1) : 1;
+}
+
+/** The header's "aerial.transmittance" (aerial/model.rs `read_transmittance_header`); its depth still to read. */
+function readTransmittanceHeader(h, makeError) {
+  const t = isObject(h) ? h.transmittance : undefined;
+  if (t === undefined) {
+    throw makeError("aerial.transmittance is missing: the model's aerial perspective predates the transmittance grid (its aerial_optical_depth block is no longer read); compress its table again");
+  }
+  const count = (key) => {
+    const v = isObject(t) ? t[key] : undefined;
+    if (!(Number.isInteger(v) && v >= 0 && v <= 4096)) throw makeError(`aerial.transmittance.${key} must be a count in 0..=4096`);
+    return v;
+  };
+  const axes = new TransmittanceAxes({ altitudeCount: count('altitude_count'), rowCount: count('row_count'), distanceCount: count('distance_count') });
+  const why = axes.validate();
+  if (why) throw makeError(why);
+  for (const [key, want] of [['row_mapping', ROW_MAPPING], ['distance_mapping', NODE_MAPPING]]) {
+    const got = typeof t[key] === 'string' ? t[key] : null;
+    if (got !== want) throw makeError(`aerial.transmittance.${key} ${got === null ? 'None' : `Some(${JSON.stringify(got)})`} is not "${want}"`);
+  }
+  const rows = t.xyz_to_rgb;
+  const ok = Array.isArray(rows) && rows.length === 3 && rows.every((r) => Array.isArray(r) && r.length === 3 && r.every((v) => typeof v === 'number'));
+  if (!ok) throw makeError('aerial.transmittance.xyz_to_rgb must be 3 rows of 3 numbers');
+  return new TransmittanceModel(axes, rows.map((r) => [...r]), null);
+}
+
+/** The stored transmittance (aerial/transmittance.rs `TransmittanceModel`). */
+export class TransmittanceModel {
+  constructor(axes, xyzToRgb, depth) {
+    this.axes = axes;
+    /** A of T_rgb = clamp(A T_xyz, 0, 1), rows. */
+    this.xyzToRgb = xyzToRgb;
+    /** τ per XYZ channel, [altitude][row][node 1..n-1][channel]. */
+    this.depth = depth;
+  }
+
+  /** What a reader refuses (aerial/transmittance.rs `check`): an error reason or null. */
+  check() {
+    const len = this.axes.shape.reduce((a, b) => a * b, 1);
+    if (this.depth.length !== len) return `aerial_transmittance_depth holds ${this.depth.length} values, its shape needs ${len}`;
+    const i = this.depth.findIndex((v) => !(v >= 0 && v <= MAX_OPTICAL_DEPTH));
+    if (i >= 0) return `aerial_transmittance_depth entry ${i} is ${this.depth[i]} (outside 0..=${MAX_OPTICAL_DEPTH})`;
+    for (let c = 0; c < 3; c++) {
+      const row = this.xyzToRgb[c];
+      if (row.some((v) => !Number.isFinite(v) || Math.abs(v) > 16)) return `aerial.transmittance.xyz_to_rgb row ${c} holds a value that is not finite or beyond ±16`;
+      const sum = row[0] + row[1] + row[2];
+      if (Math.abs(sum - 1) > 1e-6) return `aerial.transmittance.xyz_to_rgb row ${c} sums to ${sum}, not 1 (a clear segment must transmit everything)`;
+    }
+    return null;
+  }
+
+  /**
+   * One frame's volume (aerial/transmittance.rs `volume_into`): per row the nodes linear in the
+   * altitude coordinate (f32), node 0 = 0, clamped with a running maximum, their slopes, and
+   * the rows' lengths. `altitude_m` already clamped to the sky's axes.
+   */
+  volume(sky, bottom_m, top_m, altitude_m) {
+    const a = this.axes;
+    const [nd, stored] = [a.distanceCount, a.storedNodes];
+    const h = sky.clampAltitude(altitude_m);
+    const [ia, fa] = cell(a.altitudes(sky).altitudeCoord(h), a.altitudeCount);
+    const fa32 = f32(fa);
+    const slab = a.rowCount * stored * 3;
+    const [lower, upper] = [ia * slab, (ia + 1) * slab];
+    const g = rowGeometry(bottom_m, top_m, h);
+    const depth = new Float32Array(a.rowCount * nd * 3);
+    const slope = new Float32Array(a.rowCount * nd * 3);
+    const rowLength_m = new Float64Array(a.rowCount);
+    const x = new Float64Array(nd);
+    const y = new Float64Array(nd);
+    for (let j = 0; j < a.rowCount; j++) {
+      const ground = a.meetsGround(j);
+      for (let q = 0; q < nd; q++) x[q] = a.nodeFraction(ground, q);
+      for (let c = 0; c < 3; c++) {
+        let running = 0;
+        for (let q = 1; q < nd; q++) {
+          const k = (j * stored + q - 1) * 3 + c;
+          const lo = this.depth[lower + k];
+          const blended = f32(lo + f32(fa32 * f32(this.depth[upper + k] - lo)));
+          running = nanMax(running, nanMin(blended, MAX_OPTICAL_DEPTH));
+          depth[(j * nd + q) * 3 + c] = running;
+        }
+        for (let q = 0; q < nd; q++) y[q] = depth[(j * nd + q) * 3 + c];
+        for (let q = 0; q < nd; q++) slope[(j * nd + q) * 3 + c] = butlandSlope(x, y, q);
+      }
+      rowLength_m[j] = viewRayLength_m(bottom_m, top_m, g.r, a.rowMu(j, g))[0];
+    }
+    return new TransmittanceVolume({ axes: a, xyzToRgb: this.xyzToRgb, geometry: g, depth, slope, rowLength_m });
+  }
+}
+
+/** One frame's transmittance (aerial/transmittance.rs `TransmittanceVolume`). */
+export class TransmittanceVolume {
+  constructor({ axes, xyzToRgb, geometry, depth, slope, rowLength_m }) {
+    this.axes = axes;
+    this.xyzToRgb = xyzToRgb;
+    this.geometry = geometry;
+    /** [row][node 0..n-1][channel], non-decreasing, node 0 = 0. */
+    this.depth = depth;
+    /** [row][node][channel]: dτ/dx at the node. */
+    this.slope = slope;
+    this.rowLength_m = rowLength_m;
+  }
+
+  /** τ per XYZ channel of the first distance_m of the view ray at elevation_rad (aerial/transmittance.rs `depth_xyz`). */
+  depthXyz(elevation_rad, distance_m) {
+    const a = this.axes;
+    const g = this.geometry;
+    const mu = Math.sin(elevation_rad);
+    const [pixel_m, groundPixel] = viewRayLength_m(g.bottom_m, g.top_m, g.r, mu);
+    const d = distance_m > 0 ? Math.min(distance_m, pixel_m) : 0;
+    const out = [0, 0, 0];
+    if (!(d > 0)) return out;
+    const nd = a.distanceCount;
+    const [j, fj] = cell(a.rowCoord(mu, g), a.rowCount);
+    for (const [row, wr] of [[j, 1 - fj], [j + 1, fj]]) {
+      const ground = a.meetsGround(row);
+      const x = rowFraction(ground, groundPixel, d, pixel_m, this.rowLength_m[row]);
+      const [k] = cell(a.nodeCoord(ground, x), nd);
+      const [x0, x1] = [a.nodeFraction(ground, k), a.nodeFraction(ground, k + 1)];
+      const t = Math.min(Math.max((x - x0) / (x1 - x0), 0), 1);
+      for (let c = 0; c < 3; c++) {
+        const [i0, i1] = [(row * nd + k) * 3 + c, (row * nd + k + 1) * 3 + c];
+        out[c] += wr * hermite(this.depth[i0], this.depth[i1], this.slope[i0], this.slope[i1], x1 - x0, t);
+      }
+    }
+    return out;
+  }
+
+  /** T_rgb = clamp(A exp(-τ_xyz), 0, 1), f32; exactly 1 for an empty segment (aerial/transmittance.rs `transmittance`). */
+  transmittance(elevation_rad, distance_m) {
+    const tau = this.depthXyz(elevation_rad, distance_m);
+    if (tau.every((v) => v === 0)) return [1, 1, 1];
+    const t = tau.map((v) => Math.exp(-v));
+    return this.xyzToRgb.map((row) => f32(Math.min(Math.max(row[0] * t[0] + row[1] * t[1] + row[2] * t[2], 0), 1)));
   }
 }
 

@@ -4,11 +4,15 @@
 // Pure ES module without DOM access (runs in Node and in browsers).
 //
 // File layout (little-endian, docs/formats.md):
-//   0..8    magic "SKYSVDMD"          8..12  u32 version (1)
+//   0..8    magic "SKYSVDMD"          8..12  u32 version (1, or 2: column groups)
 //   12..16  u32 header length H        16..16+H  UTF-8 JSON header, space padded
 //   ...     data blocks at the offsets the header lists
 //   n-4..n  u32 CRC-32 (IEEE, as zlib) of bytes [0, n-4)
 //
+// Version 2 splits the sky map's elevation rows into contiguous bands ("groups", header
+// "groups": [{first_row, rows, terms}]), each with its own factors g{i}_s, g{i}_t, ... over its
+// rows; version 1 is one group of every row with the unprefixed blocks s, t, ... Both are read
+// into the same groups, so everything after the reader has one code path.
 // The optional aerial perspective (header "aerial", blocks aerial_*) is read by aerial.js.
 //
 // Public angles are degrees (the names say so); inside, radians as in the Rust runtime.
@@ -19,7 +23,8 @@ import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
 import { readAerial, SurfaceLight } from './aerial.js';
 
 export const MAGIC = 'SKYSVDMD';
-export const FORMAT_VERSION = 1;
+/** The newest format version this reader reads (it reads every version from 1). */
+export const FORMAT_VERSION = 2;
 /** Terms a q8 model keeps as f16 floats (model.rs `Q8_LEAD_TERMS`). */
 export const Q8_LEAD_TERMS = 4;
 
@@ -143,8 +148,8 @@ class Container {
     }
     const view = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
     const version = view.getUint32(8, true);
-    if (version !== FORMAT_VERSION) {
-      throw new ModelError(`unknown version ${version} (this reader reads version ${FORMAT_VERSION})`);
+    if (!(version >= 1 && version <= FORMAT_VERSION)) {
+      throw new ModelError(`unknown version ${version} (this reader reads versions 1 to ${FORMAT_VERSION})`);
     }
     const headerLen = view.getUint32(12, true);
     if (headerLen % 16 !== 0) {
@@ -183,6 +188,7 @@ class Container {
     }
     this.bytes = bytes;
     this.view = view;
+    this.version = version;
     this.header = header;
   }
 
@@ -289,10 +295,10 @@ const MIN_SUN_ANGULAR_RADIUS_RAD = 1e-5;
 const MAX_RECONSTRUCTED_RADIANCE = 1e30;
 
 /**
- * model.rs `check_reconstruction_bound`: the largest value any viewpoint can reconstruct,
- * bounded column by column from max_row |s_k| |t_k|, f(u) and the scales, stays finite:
- * u = sum_k max|s_k| |t_k[c]| within the transform's range (linear 1e30, gamma 1e15, log 80)
- * and f(u) column_scale[c] max(row_scale) <= 1e30.
+ * model.rs `check_reconstruction_bound` for one factor group: the largest value any viewpoint
+ * can reconstruct, bounded column by column (the group's columns) from max_row |s_k| |t_k|,
+ * f(u) and the scales, stays finite: u = sum_k max|s_k| |t_k[c]| within the transform's range
+ * (linear 1e30, gamma 1e15, log 80) and f(u) column_scale[c] max(row_scale) <= 1e30.
  */
 function checkReconstructionBound(terms, transform, s, t, rowScale, columnScale) {
   for (const v of [rowScale, columnScale]) {
@@ -360,6 +366,40 @@ function readFactors(c, block, prefix, precision, terms, rowShape, columnShape) 
   return { s: sFull, t: tFull };
 }
 
+/** Most terms one SVD (a group, the aerial perspective) may have. */
+const MAX_TERMS = 4096;
+
+/**
+ * The factor groups a file declares (model.rs `read_groups`): version 1 is one group of every
+ * elevation row with the header's `terms` and the unprefixed blocks; version 2 lists
+ * `groups: [{first_row, rows, terms}]`, contiguous from row 0 and covering every elevation
+ * row, each with rows >= 1 and terms in 1..=4096, blocks prefixed `g{i}_`. Returns
+ * [{firstRow, rows, terms, prefix}].
+ */
+function readGroups(c, elevationCount) {
+  const count = (v, what, min, max) => {
+    const n = asU64(v);
+    if (!(n >= min && n <= max)) throw new ModelError(`${what} must be a count in ${min}..=${max}`);
+    return n;
+  };
+  const rows = elevationCount;
+  if (c.version === 1) return [{ firstRow: 0, rows, terms: count(c.field('terms'), 'terms', 1, MAX_TERMS), prefix: '' }];
+  const list = c.field('groups');
+  if (!(Array.isArray(list) && list.length >= 1 && list.length <= rows)) throw new ModelError(`groups must be a list of 1..=${rows} groups`);
+  let next = 0;
+  const groups = list.map((g, i) => {
+    const field = (key) => (isObject(g) ? g[key] : undefined);
+    const firstRow = count(field('first_row'), `groups[${i}].first_row`, 0, rows);
+    if (firstRow !== next) throw new ModelError(`groups[${i}] starts at row ${firstRow}, not at row ${next} where the previous group ends`);
+    const n = count(field('rows'), `groups[${i}].rows`, 1, rows - firstRow);
+    const terms = count(field('terms'), `groups[${i}].terms`, 1, MAX_TERMS);
+    next = firstRow + n;
+    return { firstRow, rows: n, terms, prefix: `g${i}_` };
+  });
+  if (next !== rows) throw new ModelError(`groups cover rows 0..${next} of the sky map's ${rows}`);
+  return groups;
+}
+
 /** Reads every rule of model.rs `from_container`; returns the fields of a SkyModel. */
 function readModel(bytes) {
   const c = new Container(bytes);
@@ -368,8 +408,7 @@ function readModel(bytes) {
   if (!(Array.isArray(channels) && channels.length === 3 && channels[0] === 'r' && channels[1] === 'g' && channels[2] === 'b')) {
     throw new ModelError(`channels ${JSON.stringify(channels)} are not ["r","g","b"]`);
   }
-  const terms = asU64(c.field('terms'));
-  if (!(terms >= 1 && terms <= 4096)) throw new ModelError('terms must be a count in 1..=4096');
+  const declared = readGroups(c, axes.elevationCount);
   const precisionText = c.field('precision');
   const precision = typeof precisionText === 'string' ? precisionText : '';
   if (!PRECISIONS.includes(precision)) {
@@ -415,10 +454,30 @@ function readModel(bytes) {
   }
   const block = (name, shape) => (precision === 'f32' ? c.f32Block(name, shape) : c.f16Block(name, shape));
   const factors = (prefix, rowShape, columnShape, L) => readFactors(c, block, prefix, precision, L, rowShape, columnShape);
-  const { s, t } = factors('', [na, ns], [ne, nz, 3], terms);
   const columnScale = block('column_scale', [ne, nz, 3]);
   const sunTransmittance = block('sun_transmittance', [na, ns, 3]);
-  checkReconstructionBound(terms, transform, s, t, rowScale, columnScale);
+  // Each group's factors over its own rows: s [altitude][sun][term], t [term][row][azimuth][rgb].
+  let offset = 0;
+  const rowColumns = nz * 3;
+  const groups = declared.map(({ firstRow, rows, terms, prefix }, i) => {
+    const { s, t } = factors(prefix, [na, ns], [rows, nz, 3], terms);
+    const scale = columnScale.subarray(firstRow * rowColumns, (firstRow + rows) * rowColumns);
+    try {
+      checkReconstructionBound(terms, transform, s, t, rowScale, scale);
+    } catch (e) {
+      throw e instanceof ModelError ? new ModelError(`group ${i}: ${e.message}`) : e;
+    }
+    const group = { firstRow, rows, terms, offset, s, t };
+    offset += terms;
+    return group;
+  });
+  const terms = offset;
+  // Every group's s_k side by side, [altitude][sun][group g's terms from its offset]: the
+  // interpolation over the (altitude, sun) rows is then the same for one group or many.
+  const s = new Float32Array(na * ns * terms);
+  for (const g of groups) {
+    for (let r = 0; r < na * ns; r++) s.set(g.s.subarray(r * g.terms, (r + 1) * g.terms), r * terms + g.offset);
+  }
   // A transmittance as a linear-sRGB channel sees it: slightly outside [0, 1] is possible.
   for (let i = 0; i < sunTransmittance.length; i++) {
     const v = sunTransmittance[i];
@@ -426,7 +485,7 @@ function readModel(bytes) {
   }
   const aerial = readAerial(c.header, axes, factors, block, (why) => new ModelError(why));
   return {
-    axes, top, terms, precision, transform, rowScale, s, t, columnScale, sunTransmittance, aerial,
+    version: c.version, axes, top, terms, groups, precision, transform, rowScale, s, columnScale, sunTransmittance, aerial,
     toa, angularRadius_rad, limbU, header: c.header,
     atmosphere: { name: isObject(atmosphere) && typeof atmosphere.name === 'string' ? atmosphere.name : '', hash: hashText },
   };
@@ -547,7 +606,12 @@ export class SkyModel {
     /** Everything a renderer or a UI needs to know about the model. */
     this.info = Object.freeze({
       bytes: bytes.length,
+      /** The format version of the file (1: one group, 2: column groups). */
+      version: m.version,
+      /** Terms of every group together (a version-1 model's L). */
       terms: m.terms,
+      /** The factor groups: contiguous bands of elevation rows, each with its own terms. */
+      groups: Object.freeze(m.groups.map((g) => Object.freeze({ first_row: g.firstRow, rows: g.rows, terms: g.terms }))),
       precision: m.precision,
       transform: m.transform,
       atmosphere: Object.freeze({ ...m.atmosphere }),
@@ -563,6 +627,10 @@ export class SkyModel {
         elevation_count: m.aerial.axes.elevationCount,
         distance_count: m.aerial.axes.distanceCount,
         terms: m.aerial.terms,
+        /** The transmittance grid's counts (altitudes x rows x distance nodes). */
+        transmittance_altitude_count: m.aerial.transmittance.axes.altitudeCount,
+        transmittance_row_count: m.aerial.transmittance.axes.rowCount,
+        transmittance_distance_count: m.aerial.transmittance.axes.distanceCount,
       }),
       header: m.header,
     });
@@ -571,7 +639,9 @@ export class SkyModel {
   /**
    * The interpolated coefficients at a viewpoint: s_k linear and row_scale geometric
    * (bilinear in log), over the four (altitude, sun) rows around it (f32 s_k, as the runtime).
-   * Returns {s: Float32Array(L), rowScale, altitude_m, sun_rad} (viewpoint clamped to the axes).
+   * Returns {s: Float32Array(terms), rowScale, altitude_m, sun_rad} (viewpoint clamped to the
+   * axes); s holds the groups' s_g,k one after the other (group g's from the sum of the
+   * earlier groups' terms, info.groups' order).
    */
   coefficients(altitude_m, sun_elevation_deg) {
     const m = this._m;
@@ -589,20 +659,26 @@ export class SkyModel {
   }
 
   /**
-   * Reconstructs the sky map at a viewpoint (the paper's display step):
-   * radiance[row][col][c] = row_scale * column_scale[row][col][c] * f(sum_k s_k t_k[row][col][c]),
-   * f the model's transform (linear: x, log: e^x, gamma: max(x, 0)^2.4). f32 as the runtime.
+   * Reconstructs the sky map at a viewpoint (the paper's display step): for an elevation row
+   * of group g, radiance[row][col][c] = row_scale * column_scale[row][col][c] *
+   * f(sum_{k < L_g} s_g,k t_g,k[row - first_row_g][col][c]), f the model's transform (linear:
+   * x, log: e^x, gamma: max(x, 0)^2.4). f32 as the runtime.
    */
   skyMap(altitude_m, sun_elevation_deg) {
     const m = this._m;
     const { s, rowScale, altitude_m: h, sun_rad } = this.coefficients(altitude_m, sun_elevation_deg);
     const cols = this._axes.directions * 3;
+    const rowColumns = this._axes.azimuthCount * 3;
     const acc = new Float32Array(cols);
-    const t = m.t;
-    for (let k = 0; k < m.terms; k++) {
-      const c = s[k];
-      const base = k * cols;
-      for (let j = 0; j < cols; j++) acc[j] = f32(acc[j] + f32(c * t[base + j]));
+    for (const g of m.groups) {
+      // The group's rows are one contiguous run of the map: [first row, first row + rows).
+      const sum = acc.subarray(g.firstRow * rowColumns, (g.firstRow + g.rows) * rowColumns);
+      const n = sum.length;
+      for (let k = 0; k < g.terms; k++) {
+        const c = s[g.offset + k];
+        const base = k * n;
+        for (let j = 0; j < n; j++) sum[j] = f32(sum[j] + f32(c * g.t[base + j]));
+      }
     }
     const cs = m.columnScale;
     const out = acc;
@@ -723,10 +799,49 @@ export class SkyModel {
     return new SurfaceLight(this.sunTransmittance(altitude_m, sun_elevation_deg), this.sunIrradiance(altitude_m, sun_elevation_deg), sh);
   }
 
-  /** What a GPU reconstruction needs: t_k, column scale, axes, transform (see renderer.js). */
+  /**
+   * What a GPU reconstruction needs (renderer.js, three.js; layouts in shaders/README.md):
+   * {terms, groups (info.groups), layers, termVectors (SKYSVD_TERM_VECTORS = layers / 4),
+   * t, columnScale, transform, transformCode, axes, termWeights(s, out)}.
+   *   t: the texels of u_terms, RGBA [layer][row][column] (alpha 0): layer k holds, in the
+   *     rows of each group g, t_g,k, and zeros where k >= L_g; layers = 4 ceil(max_g L_g / 4).
+   *   columnScale: RGB [row][column].
+   *   termWeights(s, out?): the texels of u_s for coefficients(...).s, RGBA [row][vector j]
+   *     (termVectors x rows): row y's group's s_g,4j .. s_g,4j+3, zeros past L_g.
+   */
   gpuData() {
     const m = this._m;
-    return { terms: m.terms, t: m.t, columnScale: m.columnScale, transform: m.transform, transformCode: TRANSFORM_CODE[m.transform], axes: this._axes };
+    const a = this._axes;
+    const rowTexels = a.azimuthCount;
+    const E = a.elevationCount;
+    const maxTerms = Math.max(...m.groups.map((g) => g.terms));
+    const termVectors = Math.ceil(maxTerms / 4);
+    const layers = 4 * termVectors;
+    const t = new Float32Array(layers * E * rowTexels * 4);
+    for (const g of m.groups) {
+      const n = g.rows * rowTexels;
+      for (let k = 0; k < g.terms; k++) {
+        const to = (k * E + g.firstRow) * rowTexels * 4;
+        for (let i = 0; i < n; i++) {
+          const from = (k * n + i) * 3;
+          t[to + 4 * i] = g.t[from];
+          t[to + 4 * i + 1] = g.t[from + 1];
+          t[to + 4 * i + 2] = g.t[from + 2];
+        }
+      }
+    }
+    const termWeights = (s, out = new Float32Array(E * layers)) => {
+      out.fill(0);
+      for (const g of m.groups) {
+        const coefficients = s.subarray(g.offset, g.offset + g.terms);
+        for (let y = g.firstRow; y < g.firstRow + g.rows; y++) out.set(coefficients, y * layers);
+      }
+      return out;
+    };
+    return {
+      terms: m.terms, groups: this.info.groups, layers, termVectors, t, termWeights,
+      columnScale: m.columnScale, transform: m.transform, transformCode: TRANSFORM_CODE[m.transform], axes: a,
+    };
   }
 }
 

@@ -6,8 +6,10 @@
 //                yaw_deg: 150, pitch_deg: 5, fov_deg: 70, exposure: 'auto' });
 //
 // Pass 1 (reconstruct.frag.glsl) writes the sky map at the viewpoint into a float texture of
-// columns x rows (relative azimuth x elevation): column_scale * f(sum_k s_k t_k), t_k one
-// layer each of an RGBA32F TEXTURE_2D_ARRAY, s_k interpolated on the CPU (uniforms). Pass 2
+// columns x rows (relative azimuth x elevation): column_scale * f(sum_k s_g,k t_g,k) over the
+// terms of the row's factor group g, t_g,k in layer k of an RGBA32F TEXTURE_2D_ARRAY (each
+// group in its own rows), s_g,k interpolated on the CPU into a small RGBA32F texture, one row
+// per sky-map row (layouts: shaders/README.md). Pass 2
 // (sky.frag.glsl) draws the sky through a camera: direction -> sky-map coordinates (the
 // model's inverse mappings), bilinear lookup by exact texel fetches, x row_scale, the
 // limb-darkened sun disc above the horizon, exposure, 1 - e^-x, sRGB. Pass 1 runs only when
@@ -111,6 +113,7 @@ export class Program {
       case gl.FLOAT_VEC2: gl.uniform2fv(loc, value); break;
       case gl.FLOAT_VEC3: gl.uniform3fv(loc, value); break;
       case gl.FLOAT_VEC4: gl.uniform4fv(loc, value); break;
+      case gl.FLOAT_MAT3: gl.uniformMatrix3fv(loc, false, value); break;
       case gl.INT: gl.uniform1i(loc, value); break;
       case gl.UNSIGNED_INT: gl.uniform1ui(loc, value); break;
       case gl.UNSIGNED_INT_VEC2: gl.uniform2uiv(loc, value); break;
@@ -154,28 +157,65 @@ function rgba(rgb) {
 /**
  * The texels of skysvd_aerial.glsl for a viewpoint (model.aerialVolume: the runtime's
  * reconstruction, on the CPU): {volume, fraction: RGBA [row][column][node] (texel x = column *
- * nodes + node, y = row), fractionSize [w, h], depth: RGBA [row][node] (the optical depths,
- * each row's view-ray length in m in alpha), depthSize, geometry: u_aerialGeometry [r,
- * r^2 - bottom^2, top^2 - r^2]} (m, m^2; the differences formed exactly, not by subtracting
- * squares).
+ * nodes + node, y = row; the row's view-ray length in m in alpha), fractionSize [w, h],
+ * fractionNodes, depth: RGBA [transmittance row][node][τ, slope]
+ * (texel x = 2 node: the XYZ optical depths, the row's view-ray length in m in alpha; x =
+ * 2 node + 1: their monotone-cubic slopes), depthSize, geometry: u_aerialGeometry [r,
+ * r^2 - bottom^2, top^2 - r^2] (m, m^2; the differences formed exactly, not by subtracting
+ * squares), rows: u_aerialRows [ρ, H, top - r, r - bottom] (m), xyzToRgb: u_aerialXyzToRgb (A,
+ * column-major)}.
  */
 export function aerialTexels(model, altitude_m, sun_elevation_deg) {
   const volume = model.aerialVolume(altitude_m, sun_elevation_deg);
   const rows = volume.rowLength_m.length;
   const nodes = volume.axes.distanceCount;
-  const depth = rgba(volume.opticalDepth);
-  for (let j = 0; j < rows; j++) for (let k = 0; k < nodes; k++) depth[4 * (j * nodes + k) + 3] = volume.rowLength_m[j];
+  const tr = volume.transmittance;
+  const [tRows, tNodes] = [tr.axes.rowCount, tr.axes.distanceCount];
+  const depth = new Float32Array(tRows * tNodes * 8);
+  for (let j = 0; j < tRows; j++) {
+    for (let k = 0; k < tNodes; k++) {
+      const [o, i] = [8 * (j * tNodes + k), 3 * (j * tNodes + k)];
+      depth.set(tr.depth.subarray(i, i + 3), o);
+      depth[o + 3] = tr.rowLength_m[j];
+      depth.set(tr.slope.subarray(i, i + 3), o + 4);
+    }
+  }
+  const fraction = rgba(volume.fraction);
+  const perRow = volume.axes.azimuthCount * nodes;
+  for (let j = 0; j < rows; j++) for (let i = 0; i < perRow; i++) fraction[4 * (j * perRow + i) + 3] = volume.rowLength_m[j];
   const { bottom_radius_m: bottom, top_radius_m: top } = model.info;
   const h = volume.altitude_m;
   const r = bottom + h;
   return {
     volume,
-    fraction: rgba(volume.fraction),
-    fractionSize: [volume.axes.azimuthCount * nodes, rows],
+    fraction,
+    fractionSize: [perRow, rows],
+    fractionNodes: nodes,
     depth,
-    depthSize: [nodes, rows],
+    depthSize: [2 * tNodes, tRows],
     geometry: [r, h * (2 * bottom + h), (top - r) * (top + r)],
+    rows: [tr.geometry.rho, tr.geometry.bigH, top - r, h],
+    xyzToRgb: [0, 1, 2].flatMap((k) => tr.xyzToRgb.map((row) => row[k])),
   };
+}
+
+/**
+ * Whether a GPU can hold pass 1's textures of `data` (model.gpuData()): u_terms' layers (one a
+ * term of the largest group; WebGL2 guarantees 256) and the sky map and u_s within the texture
+ * size (2048 guaranteed). Returns the limits {layers, size}; a RendererError naming what is
+ * too large otherwise.
+ */
+export function checkReconstructionLimits(gl, data) {
+  const limits = { layers: gl.getParameter(gl.MAX_ARRAY_TEXTURE_LAYERS), size: gl.getParameter(gl.MAX_TEXTURE_SIZE) };
+  const { groups, layers, termVectors, axes } = data;
+  if (layers > limits.layers) {
+    const largest = Math.max(...groups.map((g) => g.terms));
+    const which = groups.length > 1 ? `its largest factor group has ${largest} terms` : `the model has ${largest} terms`;
+    throw new RendererError(`${which}, ${layers} texture layers (one a term, 4 at a time), but this GPU allows only ${limits.layers}: compress with fewer terms per group`);
+  }
+  const [Z, E] = [axes.azimuthCount, axes.elevationCount];
+  if (Math.max(Z, E, termVectors) > limits.size) throw new RendererError(`sky map ${Z}x${E} (${termVectors} term vectors) exceeds the GPU's texture size limit ${limits.size}`);
+  return limits;
 }
 
 /** The ways of drawing pass 2 (see the top of this file). */
@@ -281,39 +321,35 @@ export class SkyRenderer {
     return { texture, framebuffer, w, h };
   }
 
-  /** Uploads a SkyModel: t_k as layers of an RGBA32F TEXTURE_2D_ARRAY, the column scale as RGBA32F. */
+  /**
+   * Uploads a SkyModel (model.gpuData()): u_terms, an RGBA32F TEXTURE_2D_ARRAY of max_g L_g
+   * layers (rounded up to 4), the column scale as RGBA32F and u_s (termVectors x rows). A
+   * RendererError when the GPU's limits are too small: the layers (WebGL2 guarantees 256, so
+   * 256 terms in the largest group) or the texture size (2048: sky maps up to 2048 a side).
+   */
   setModel(model) {
     const gl = this.gl;
-    const { terms, t, columnScale, transformCode, axes } = model.gpuData();
+    const data = model.gpuData();
+    const { layers, termVectors, t, columnScale, transformCode, axes } = data;
     const Z = axes.azimuthCount;
     const E = axes.elevationCount;
-    const vectors = Math.ceil(terms / 4);
-    const layers = 4 * vectors;
-    const limits = {
-      layers: gl.getParameter(gl.MAX_ARRAY_TEXTURE_LAYERS),
-      size: gl.getParameter(gl.MAX_TEXTURE_SIZE),
-      uniforms: gl.getParameter(gl.MAX_FRAGMENT_UNIFORM_VECTORS),
-    };
-    if (layers > limits.layers) throw new RendererError(`the model has ${terms} terms but this GPU allows only ${limits.layers} texture layers`);
-    if (Z > limits.size || E > limits.size) throw new RendererError(`sky map ${Z}x${E} exceeds the GPU's texture size limit ${limits.size}`);
-    if (vectors + 8 > limits.uniforms) throw new RendererError(`the model has ${terms} terms, ${vectors} uniform vectors; this GPU allows ${limits.uniforms} per fragment shader`);
+    const limits = checkReconstructionLimits(gl, data);
     this.disposeModel();
-    const program = new Program(gl, SH.FULLSCREEN_VERT, withDefines(SH.RECONSTRUCT_FRAG, { SKYSVD_TERM_VECTORS: vectors }), 'reconstruct');
-    const data = new Float32Array(layers * E * Z * 4);
-    data.set(rgba(t));
+    const program = new Program(gl, SH.FULLSCREEN_VERT, withDefines(SH.RECONSTRUCT_FRAG, { SKYSVD_TERM_VECTORS: termVectors }), 'reconstruct');
     const terms3d = gl.createTexture();
     gl.bindTexture(gl.TEXTURE_2D_ARRAY, terms3d);
     gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
-    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, Z, E, layers, 0, gl.RGBA, gl.FLOAT, data);
+    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, Z, E, layers, 0, gl.RGBA, gl.FLOAT, t);
     for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D_ARRAY, p, gl.NEAREST);
+    const weights = data.termWeights(new Float32Array(model.info.terms));
     this.gpu = {
       program,
-      vectors,
       transformCode,
+      termWeights: data.termWeights,
       terms: terms3d,
       columnScale: texture2D(gl, gl.RGBA32F, Z, E, gl.RGBA, gl.FLOAT, rgba(columnScale)),
       skyMap: this._targetTexture(Z, E, this.target),
-      s: new Float32Array(layers),
+      s: { texture: texture2D(gl, gl.RGBA32F, termVectors, E, gl.RGBA, gl.FLOAT, weights), data: weights, w: termVectors, h: E },
       aerial: model.info.aerial && this._aerialTextures(model.info.aerial, limits.size),
     };
     this.model = model;
@@ -330,6 +366,7 @@ export class SkyRenderer {
     gl.deleteProgram(this.gpu.program.program);
     gl.deleteTexture(this.gpu.terms);
     gl.deleteTexture(this.gpu.columnScale);
+    gl.deleteTexture(this.gpu.s.texture);
     gl.deleteTexture(this.gpu.skyMap.texture);
     gl.deleteFramebuffer(this.gpu.skyMap.framebuffer);
     if (this.gpu.aerial) {
@@ -365,15 +402,16 @@ export class SkyRenderer {
 
   /**
    * The textures of skysvd_aerial.glsl for a model's aerial grid (RGBA32F, exact fetches):
-   * fraction (azimuth column x distance node) x elevation row, optical depth node x row.
+   * fraction (azimuth column x distance node) x elevation row, optical depth (2 x node: τ and
+   * slope) x transmittance row.
    */
   _aerialTextures(grid, maxSize) {
     const gl = this.gl;
-    const { azimuth_count: nz, elevation_count: ne, distance_count: nd } = grid;
-    if (nz * nd > maxSize || ne > maxSize) throw new RendererError(`aerial grid ${nz}x${nd} x ${ne} exceeds the GPU's texture size limit ${maxSize}`);
+    const { azimuth_count: nz, elevation_count: ne, distance_count: nd, transmittance_row_count: tr, transmittance_distance_count: tn } = grid;
+    if (nz * nd > maxSize || ne > maxSize || 2 * tn > maxSize || tr > maxSize) throw new RendererError(`aerial grid ${nz}x${nd} x ${ne} (transmittance ${tn} x ${tr}) exceeds the GPU's texture size limit ${maxSize}`);
     return {
       fraction: texture2D(gl, gl.RGBA32F, nz * nd, ne, gl.RGBA, gl.FLOAT, null),
-      depth: texture2D(gl, gl.RGBA32F, nd, ne, gl.RGBA, gl.FLOAT, null),
+      depth: texture2D(gl, gl.RGBA32F, 2 * tn, tr, gl.RGBA, gl.FLOAT, null),
     };
   }
 
@@ -387,7 +425,7 @@ export class SkyRenderer {
     gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, t.fractionSize[0], t.fractionSize[1], gl.RGBA, gl.FLOAT, t.fraction);
     gl.bindTexture(gl.TEXTURE_2D, a.depth);
     gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, t.depthSize[0], t.depthSize[1], gl.RGBA, gl.FLOAT, t.depth);
-    return { volume: t.volume, geometry: t.geometry };
+    return { volume: t.volume, geometry: t.geometry, rows: t.rows, xyzToRgb: t.xyzToRgb, fractionNodes: t.fractionNodes };
   }
 
   /**
@@ -405,7 +443,10 @@ export class SkyRenderer {
     return {
       u_aerialFraction: { texture: this.gpu.aerial.fraction, target: gl.TEXTURE_2D, unit: 2 },
       u_aerialDepth: { texture: this.gpu.aerial.depth, target: gl.TEXTURE_2D, unit: 3 },
+      u_aerialFractionNodes: this.view.aerial.fractionNodes,
       u_aerialGeometry: this.view.aerial.geometry,
+      u_aerialRows: this.view.aerial.rows,
+      u_aerialXyzToRgb: this.view.aerial.xyzToRgb,
     };
   }
 
@@ -420,7 +461,7 @@ export class SkyRenderer {
   }
 
   /**
-   * Pass 1 at a viewpoint, if it changed: interpolated s_k on the CPU, the sum on the GPU.
+   * Pass 1 at a viewpoint, if it changed: interpolated s_g,k on the CPU (into u_s), the sum on the GPU.
    * Returns {altitude_m, sun_elevation_deg (both clamped to the model's axes), rowScale,
    * horizon_rad, l98()}: what the sky pass (or a ShaderMaterial) needs besides the texture.
    */
@@ -431,8 +472,10 @@ export class SkyRenderer {
     const model = this.model;
     const c = model.coefficients(altitude_m, sun_elevation_deg);
     const g = this.gpu;
-    g.s.fill(0);
-    g.s.set(c.s);
+    g.termWeights(c.s, g.s.data);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    gl.bindTexture(gl.TEXTURE_2D, g.s.texture);
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, g.s.w, g.s.h, gl.RGBA, gl.FLOAT, g.s.data);
     const prev = {
       framebuffer: gl.getParameter(gl.FRAMEBUFFER_BINDING),
       viewport: gl.getParameter(gl.VIEWPORT),
@@ -449,7 +492,7 @@ export class SkyRenderer {
     g.program.use().setAll({
       u_terms: { texture: g.terms, target: gl.TEXTURE_2D_ARRAY, unit: 0 },
       u_columnScale: { texture: g.columnScale, target: gl.TEXTURE_2D, unit: 1 },
-      u_s: g.s,
+      u_s: { texture: g.s.texture, target: gl.TEXTURE_2D, unit: 2 },
       u_transform: g.transformCode,
     });
     gl.drawArrays(gl.TRIANGLES, 0, 3);

@@ -39,7 +39,7 @@ import * as THREE from 'three';
 import {
   SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT, SKYSVD_AERIAL,
 } from './shaders.generated.js';
-import { RendererError, aerialTexels } from './renderer.js';
+import { RendererError, aerialTexels, checkReconstructionLimits } from './renderer.js';
 
 const DEG = Math.PI / 180;
 
@@ -276,13 +276,12 @@ export class SkySVD extends THREE.Mesh {
     }
   }
 
+  /** The textures and pass of skysvd_reconstruct.glsl (model.gpuData(); shaders/README.md). */
   _setupGpu(rows, cols) {
-    const { terms, t, columnScale, transformCode } = this.model.gpuData();
-    const vectors = Math.ceil(terms / 4);
-    const layers = 4 * vectors;
-    const termData = new Float32Array(layers * rows * cols * 4);
-    toRgba(t, termData);
-    const termTexture = new THREE.DataArrayTexture(termData, cols, rows, layers);
+    const data = this.model.gpuData();
+    checkReconstructionLimits(this.renderer.getContext(), data);
+    const { layers, termVectors, t, columnScale, transformCode } = data;
+    const termTexture = new THREE.DataArrayTexture(t, cols, rows, layers);
     termTexture.format = THREE.RGBAFormat;
     termTexture.type = THREE.FloatType;
     termTexture.minFilter = THREE.NearestFilter;
@@ -299,14 +298,15 @@ export class SkySVD extends THREE.Mesh {
       generateMipmaps: false,
     });
     target.texture.name = 'SkySVD sky map';
-    const s = new Float32Array(layers);
+    // u_s: row y's group's s_g,k, four a texel (termVectors x rows), refilled at each viewpoint.
+    const weights = dataTexture(data.termWeights(new Float32Array(this.model.info.terms)), termVectors, rows);
     const quadMaterial = new THREE.ShaderMaterial({
       name: 'SkySVD reconstruct',
-      defines: { SKYSVD_TERM_VECTORS: vectors },
+      defines: { SKYSVD_TERM_VECTORS: termVectors },
       uniforms: {
         u_terms: { value: termTexture },
         u_columnScale: { value: columnTexture },
-        u_s: { value: s },
+        u_s: { value: weights },
         u_transform: { value: transformCode },
       },
       vertexShader: QUAD_VERTEX,
@@ -319,7 +319,7 @@ export class SkySVD extends THREE.Mesh {
     quad.frustumCulled = false;
     const scene = new THREE.Scene();
     scene.add(quad);
-    this._gpu = { termTexture, columnTexture, target, s, quad, scene, camera: new THREE.OrthographicCamera() };
+    this._gpu = { termTexture, columnTexture, weights, termWeights: data.termWeights, target, quad, scene, camera: new THREE.OrthographicCamera() };
     this.material.uniforms.u_skyMap.value = target.texture;
   }
 
@@ -362,11 +362,14 @@ export class SkySVD extends THREE.Mesh {
    */
   _aerialUniforms() {
     if (!this._aerial) {
-      const { azimuth_count: nz, elevation_count: ne, distance_count: nd } = this.model.info.aerial;
+      const { azimuth_count: nz, elevation_count: ne, distance_count: nd, transmittance_row_count: tr, transmittance_distance_count: tn } = this.model.info.aerial;
       this._aerial = {
         u_aerialFraction: { value: dataTexture(new Float32Array(nz * nd * ne * 4), nz * nd, ne) },
-        u_aerialDepth: { value: dataTexture(new Float32Array(nd * ne * 4), nd, ne) },
+        u_aerialDepth: { value: dataTexture(new Float32Array(2 * tn * tr * 4), 2 * tn, tr) },
+        u_aerialFractionNodes: { value: nd },
         u_aerialGeometry: { value: new THREE.Vector3() },
+        u_aerialRows: { value: new THREE.Vector4() },
+        u_aerialXyzToRgb: { value: new THREE.Matrix3() },
       };
       if (this._view) this._updateAerial();
     }
@@ -382,6 +385,9 @@ export class SkySVD extends THREE.Mesh {
     a.u_aerialFraction.value.needsUpdate = true;
     a.u_aerialDepth.value.needsUpdate = true;
     a.u_aerialGeometry.value.fromArray(t.geometry);
+    a.u_aerialRows.value.fromArray(t.rows);
+    // (Matrix3.fromArray reads column-major, as t.xyzToRgb is.)
+    a.u_aerialXyzToRgb.value.fromArray(t.xyzToRgb);
   }
 
   /** The reconstructed sky map (a THREE.Texture, columns x rows, radiance / u_rowScale). */
@@ -467,8 +473,8 @@ export class SkySVD extends THREE.Mesh {
   _reconstructGpu(s) {
     const g = this._gpu;
     const r = this.renderer;
-    g.s.fill(0);
-    g.s.set(s);
+    g.termWeights(s, g.weights.image.data);
+    g.weights.needsUpdate = true;
     const prevTarget = r.getRenderTarget();
     const prevXr = r.xr.enabled;
     r.xr.enabled = false;
@@ -536,6 +542,7 @@ export class SkySVD extends THREE.Mesh {
       const g = this._gpu;
       g.termTexture.dispose();
       g.columnTexture.dispose();
+      g.weights.dispose();
       g.target.dispose();
       g.quad.geometry.dispose();
       g.quad.material.dispose();

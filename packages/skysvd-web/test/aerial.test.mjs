@@ -6,8 +6,8 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { loadModel, ModelError, rotateSh9AboutUp, viewRayLength_m, sh9Irradiance } from '../src/index.js';
 import { Axes } from '../src/axes.js';
-import { AerialAxes } from '../src/aerial.js';
-import { makeFixtureModel, analyticFraction, analyticOpticalDepth } from './fixture.mjs';
+import { AerialAxes, rowGeometry } from '../src/aerial.js';
+import { makeFixtureModel, analyticFraction, analyticOpticalDepth, FIXTURE_TRANSMITTANCE } from './fixture.mjs';
 
 const DEG = Math.PI / 180;
 const GRID = { A: 4, S: 12, E: 16, Z: 12, terms: 8 };
@@ -28,7 +28,7 @@ test('models without an aerial perspective still load and say so', () => {
   assert.equal(plain.aerialVolume(1000, 10), null);
   assert.throws(() => plain.aerialPerspective(1000, 10, 0, -1, 1000), ModelError);
   assert.throws(() => plain.surfaceLight(1000, 10), /no aerial perspective/);
-  assert.deepEqual(model.info.aerial, { azimuth_count: 8, elevation_count: 16, distance_count: 8, terms: 12 });
+  assert.deepEqual(model.info.aerial, { azimuth_count: 8, elevation_count: 16, distance_count: 8, terms: 12, transmittance_altitude_count: 6, transmittance_row_count: 16, transmittance_distance_count: 8 });
 });
 
 test('axes: nodes invert, rows below the middle meet the ground', () => {
@@ -48,6 +48,21 @@ test('axes: nodes invert, rows below the middle meet the ground', () => {
 test('the volume at a grid row holds the analytic fraction and optical depth at every node', () => {
   let worstF = 0;
   let worstTau = 0;
+  const ta = FIXTURE_TRANSMITTANCE;
+  for (const a of [0, 2, 5]) {
+    const h = ta.altitudes(sky).altitude_m(a);
+    const t = model.aerialVolume(h, 5).transmittance;
+    const g = rowGeometry(R, TOP, h);
+    for (let j = 0; j < ta.rowCount; j++) {
+      const mu = ta.rowMu(j, g);
+      const [D] = viewRayLength_m(R, TOP, R + h, mu);
+      assert.ok(Math.abs(t.rowLength_m[j] - D) < 1e-6);
+      for (let k = 1; k < ta.distanceCount; k++) {
+        const tau = analyticOpticalDepth(h, Math.asin(mu), D * ta.nodeFraction(ta.meetsGround(j), k));
+        for (let c = 0; c < 3; c++) worstTau = Math.max(worstTau, Math.abs(t.depth[(j * ta.distanceCount + k) * 3 + c] - tau[c]) / (tau[c] + 1e-3));
+      }
+    }
+  }
   for (const [a, s] of [[1, 3], [2, 8], [3, 11]]) {
     const h = sky.altitude_m(a);
     const sunDeg = sky.sun_rad(s) / DEG;
@@ -58,8 +73,6 @@ test('the volume at a grid row holds the analytic fraction and optical depth at 
       const D = v.rowLength_m[j];
       assert.ok(Math.abs(D - viewRayLength_m(R, TOP, R + h, Math.sin(el))[0]) < 1e-6);
       for (let k = 1; k < nd; k++) {
-        const tau = analyticOpticalDepth(h, el, D * ap.nodeFraction(k));
-        for (let c = 0; c < 3; c++) worstTau = Math.max(worstTau, Math.abs(v.opticalDepth[(j * nd + k) * 3 + c] - tau[c]) / (tau[c] + 1e-3));
         for (let i = 0; i < ap.azimuthCount; i++) {
           const want = analyticFraction(h, sunDeg, directions.azimuth_rad(i), el, D * ap.nodeFraction(k));
           for (let c = 0; c < 3; c++) {
@@ -90,16 +103,22 @@ test('segment rules: the eye, the whole ray, monotone in distance, bounded, NaN-
       }
       let prevF = [0, 0, 0];
       let prevT = [1, 1, 1];
+      let prevXyz = [0, 0, 0];
       for (let i = 1; i <= 60; i++) {
         const d = D * (i / 61) ** 2;
         const [f, t] = v.segment(az, el, d);
+        const tau = v.transmittance.depthXyz(el, d);
         for (let c = 0; c < 3; c++) {
-          assert.ok(f[c] >= 0 && f[c] <= 1 && t[c] > 0 && t[c] <= 1, `bounds at ${d} m`);
+          assert.ok(f[c] >= 0 && f[c] <= 1 && t[c] >= 0 && t[c] <= 1, `bounds at ${d} m`);
           assert.ok(f[c] >= prevF[c] - 1e-6, `fraction never decreases (h ${h} el ${el} d ${d})`);
-          assert.ok(t[c] <= prevT[c] + 1e-6, 'transmittance never increases');
+          // τ_xyz never decreases (to the cubic's rounding); T_rgb = A T_xyz only within 1e-4
+          // (A has negative entries; docs/aerial-perspective.md).
+          assert.ok(tau[c] >= prevXyz[c] - 1e-12 * (1 + tau[c]), `optical depth never decreases (h ${h} el ${el} d ${d})`);
+          assert.ok(t[c] <= prevT[c] + 1e-4, 'transmittance never increases (1e-4)');
         }
         prevF = f;
         prevT = t;
+        prevXyz = tau;
       }
     }
     assert.deepEqual(v.segment(NaN, NaN, NaN), v.segment(0, 0, 0));

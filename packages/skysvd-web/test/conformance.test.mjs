@@ -4,12 +4,18 @@
 //   SKYSVD_TEST_VECTORS=target/test-model/small.conformance node --test packages/skysvd-web/test/
 //
 // Every record of the file (format: crates/skysvd-runtime/src/conformance.rs) is checked
-// through the package's public API, within the file's own tolerances.
+// through the package's public API, within the file's own tolerances. With SKYSVD_BIN also a
+// version-2 model cut from the test model (column groups of different terms, fixture.mjs
+// regroup) against the vectors the binary writes for it.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { readFileSync } from 'node:fs';
+import { readFileSync, writeFileSync, mkdtempSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { spawnSync } from 'node:child_process';
 import { loadModel, crc32 } from '../src/index.js';
 import { parseConformance } from './conformance_file.mjs';
+import { groupedTestModel } from './fixture.mjs';
 
 const MODEL = process.env.SKYSVD_TEST_MODEL;
 const VECTORS = process.env.SKYSVD_TEST_VECTORS;
@@ -17,8 +23,23 @@ const skip = !(MODEL && VECTORS) && 'set SKYSVD_TEST_MODEL and SKYSVD_TEST_VECTO
 const DEG = 180 / Math.PI;
 
 test('every conformance record matches within the file\'s tolerances', { skip }, () => {
-  const bytes = new Uint8Array(readFileSync(MODEL));
-  const file = parseConformance(readFileSync(VECTORS, 'utf8'));
+  checkVectors(new Uint8Array(readFileSync(MODEL)), readFileSync(VECTORS, 'utf8'));
+});
+
+test('a version-2 model (column groups) matches its conformance vectors', { skip: skip || (!process.env.SKYSVD_BIN && 'set SKYSVD_BIN to make the vectors') }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'skysvd-v2-'));
+  const bytes = groupedTestModel(new Uint8Array(readFileSync(MODEL)));
+  writeFileSync(join(dir, 'v2.skysvd'), bytes);
+  const r = spawnSync(process.env.SKYSVD_BIN, ['conformance', join(dir, 'v2.skysvd'), '-o', join(dir, 'v2.conformance')], { encoding: 'utf8' });
+  assert.equal(r.status, 0, `skysvd conformance refused the version-2 model: ${r.stderr}`);
+  const model = checkVectors(bytes, readFileSync(join(dir, 'v2.conformance'), 'utf8'));
+  assert.equal(model.info.version, 2);
+  assert.ok(model.info.groups.length > 1);
+});
+
+/** Checks every record of the vectors `text` made from the model file `bytes`; returns the model. */
+function checkVectors(bytes, text) {
+  const file = parseConformance(text);
   assert.equal(file.model.bytes, bytes.length, 'the vectors were made from another model file');
   assert.equal(file.model.crc, crc32(bytes, 0, bytes.length - 4).toString(16).padStart(8, '0'), 'the vectors were made from another model file');
   const model = loadModel(bytes);
@@ -103,4 +124,5 @@ test('every conformance record matches within the file\'s tolerances', { skip },
   }
   console.log(`# ${file.cases.length} cases, records ${JSON.stringify(counts)}, worst |diff| / (|expected| + absolute) ${worstRelative.toExponential(2)}`);
   assert.deepEqual(failures.slice(0, 20), [], `${failures.length} values out of tolerance`);
-});
+  return model;
+}

@@ -11,8 +11,8 @@
 
 import { writeFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
-import { crc32, floatToHalf, loadModel } from '../src/model.js';
-import { AerialAxes, viewRayLength_m, applyMatrix, LINEAR_SRGB_TO_XYZ } from '../src/aerial.js';
+import { crc32, floatToHalf, loadModel, Q8_LEAD_TERMS } from '../src/model.js';
+import { AerialAxes, TransmittanceAxes, rowGeometry, viewRayLength_m, applyMatrix, LINEAR_SRGB_TO_XYZ } from '../src/aerial.js';
 import { Axes } from '../src/axes.js';
 
 const DEG = Math.PI / 180;
@@ -179,71 +179,26 @@ function scaleColumns(M, rows, cols) {
   return scale;
 }
 
+const ELEMENT_BYTES = { u8: 1, f16: 2, f32: 4 };
+
 /**
- * Serialise a model. blocks: {row_scale, s, t, column_scale, sun_transmittance} as
- * Float32Arrays; aerial (optional): {axes: {azimuth, elevation, distance}, terms, blocks:
- * {aerial_s, aerial_t, aerial_column_scale, aerial_optical_depth, aerial_sky_sh}}, float
- * blocks in the model's precision (docs/formats.md).
+ * Serialise a container (docs/formats.md): `header` (its `blocks` replaced) and `blocks`
+ * [[name, dtype, shape, bytes (Uint8Array)]] in that order, each at a 16-byte boundary after
+ * the header; `version` at bytes 8..12; the CRC-32 at the end.
  */
-export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash = '5eed5eed5eed5eed', planet, headerPadding = 0, aerial = null }) {
-  const { A, S, E, Z } = axes;
-  const L = terms;
-  const specs = [
-    ['row_scale', 'f32', [A, S]],
-    ['s', precision, [A, S, L]],
-    ['t', precision, [L, E, Z, 3]],
-    ['column_scale', precision, [E, Z, 3]],
-    ['sun_transmittance', precision, [A, S, 3]],
-  ];
-  if (aerial) {
-    const { elevation: ae, azimuth: az, distance: ad } = aerial.axes;
-    const columns = [ae, az, ad - 1, 3];
-    specs.push(
-      ['aerial_s', precision, [A, S, aerial.terms]],
-      ['aerial_t', precision, [aerial.terms, ...columns]],
-      ['aerial_column_scale', precision, columns],
-      ['aerial_optical_depth', precision, [A, ae, ad - 1, 3]],
-      ['aerial_sky_sh', precision, [A, S, 9, 3]],
-    );
-    blocks = { ...blocks, ...aerial.blocks };
-  }
-  const header = {
-    format: 'skysvd-model',
-    version: 1,
-    atmosphere: { name: 'fixture-analytic', hash },
-    channels: ['r', 'g', 'b'],
-    radiance_unit: 'W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))',
-    planet: planet || { bottom_radius_m: R_BOTTOM, top_radius_m: R_TOP },
-    altitude: { count: A, min_m: axes.altitude.min_m, max_m: axes.altitude.max_m, mapping: 'quadratic' },
-    sun_elevation: { count: S, min_deg: axes.sun.min_deg, max_deg: axes.sun.max_deg, mapping: 'asinh' },
-    sky_map: { azimuth_count: Z, elevation_count: E, azimuth_mapping: 'quadratic', elevation_mapping: 'horizon-sqrt' },
-    sun,
-    terms: L,
-    precision,
-    transform: 'linear',
-    blocks: {},
-  };
-  if (aerial) {
-    header.aerial = {
-      azimuth_count: aerial.axes.azimuth,
-      elevation_count: aerial.axes.elevation,
-      distance_count: aerial.axes.distance,
-      distance_mapping: 'quadratic',
-      terms: aerial.terms,
-      float_terms: aerial.terms,
-    };
-  }
+export function writeContainer(header, blocks, { version = 1, headerPadding = 0 } = {}) {
+  header = { ...header, blocks: {} };
   // The offsets depend on the header length and vice versa: grow the header until it fits.
   let hb = 0;
   let headerText = '';
   let dataEnd = 0;
   for (let iter = 0; iter < 16; iter++) {
     let off = 16 + hb;
-    for (const [name, dtype, shape] of specs) {
+    for (const [name, dtype, shape, bytes] of blocks) {
       const n = shape.reduce((x, y) => x * y, 1);
-      const bytes = n * (dtype === 'f16' ? 2 : 4);
-      header.blocks[name] = { dtype, shape, offset: off, bytes };
-      off += Math.ceil(bytes / 16) * 16;
+      if (bytes.length !== n * ELEMENT_BYTES[dtype]) throw new Error(`block ${name}: ${bytes.length} bytes for shape [${shape}] of ${dtype}`);
+      header.blocks[name] = { dtype, shape, offset: off, bytes: bytes.length };
+      off += Math.ceil(bytes.length / 16) * 16;
     }
     dataEnd = off;
     const text = JSON.stringify(header);
@@ -259,20 +214,191 @@ export function writeModel({ axes, terms, precision = 'f16', blocks, sun, hash =
   const out = new Uint8Array(total);
   const dv = new DataView(out.buffer);
   for (let i = 0; i < 8; i++) out[i] = 'SKYSVDMD'.charCodeAt(i);
-  dv.setUint32(8, 1, true);
+  dv.setUint32(8, version, true);
   const hbytes = Buffer.from(headerText, 'utf8');
   dv.setUint32(12, hbytes.length, true);
   out.set(hbytes, 16);
-  for (const [name, dtype] of specs) {
-    const b = header.blocks[name];
-    const data = blocks[name];
-    for (let i = 0; i < data.length; i++) {
-      if (dtype === 'f16') dv.setUint16(b.offset + 2 * i, floatToHalf(data[i]), true);
-      else dv.setFloat32(b.offset + 4 * i, data[i], true);
-    }
-  }
+  for (const [name, , , bytes] of blocks) out.set(bytes, header.blocks[name].offset);
   dv.setUint32(total - 4, crc32(out, 0, total - 4), true);
   return out;
+}
+
+/** Little-endian bytes of float values in dtype 'f16' or 'f32'. */
+function floatBytes(data, dtype) {
+  const out = new Uint8Array(data.length * ELEMENT_BYTES[dtype]);
+  const dv = new DataView(out.buffer);
+  for (let i = 0; i < data.length; i++) {
+    if (dtype === 'f16') dv.setUint16(2 * i, floatToHalf(data[i]), true);
+    else dv.setFloat32(4 * i, data[i], true);
+  }
+  return out;
+}
+
+/**
+ * Serialise a model. blocks: {row_scale, s, t, column_scale, sun_transmittance} as
+ * Float32Arrays; groups (optional, format version 2 when given): [{rows, terms, s, t}] in row
+ * order, s [altitude][sun][term] and t [term][row in group][azimuth][rgb], replacing `terms`
+ * and blocks s, t; aerial (optional): {axes: {azimuth, elevation, distance}, terms,
+ * transmittance: {axes: {altitude, row, distance}, xyzToRgb}, blocks: {aerial_s, aerial_t,
+ * aerial_column_scale, aerial_transmittance_depth, aerial_sky_sh}}, float blocks in the
+ * model's precision (f16 or f32; docs/formats.md).
+ */
+export function writeModel({ axes, terms, precision = 'f16', blocks, groups = null, sun, hash = '5eed5eed5eed5eed', planet, headerPadding = 0, aerial = null }) {
+  const { A, S, E, Z } = axes;
+  const factorSpecs = groups
+    ? groups.flatMap((g, i) => [[`g${i}_s`, precision, [A, S, g.terms], g.s], [`g${i}_t`, precision, [g.terms, g.rows, Z, 3], g.t]])
+    : [['s', precision, [A, S, terms], blocks.s], ['t', precision, [terms, E, Z, 3], blocks.t]];
+  const specs = [
+    ['row_scale', 'f32', [A, S], blocks.row_scale],
+    ...factorSpecs,
+    ['column_scale', precision, [E, Z, 3], blocks.column_scale],
+    ['sun_transmittance', precision, [A, S, 3], blocks.sun_transmittance],
+  ];
+  if (aerial) {
+    const { elevation: ae, azimuth: az, distance: ad } = aerial.axes;
+    const columns = [ae, az, ad - 1, 3];
+    const b = aerial.blocks;
+    const ta = aerial.transmittance.axes;
+    specs.push(
+      ['aerial_s', precision, [A, S, aerial.terms], b.aerial_s],
+      ['aerial_t', precision, [aerial.terms, ...columns], b.aerial_t],
+      ['aerial_column_scale', precision, columns, b.aerial_column_scale],
+      ['aerial_transmittance_depth', precision, [ta.altitude, ta.row, ta.distance - 1, 3], b.aerial_transmittance_depth],
+      ['aerial_sky_sh', precision, [A, S, 9, 3], b.aerial_sky_sh],
+    );
+  }
+  let firstRow = 0;
+  const header = {
+    format: 'skysvd-model',
+    version: groups ? 2 : 1,
+    atmosphere: { name: 'fixture-analytic', hash },
+    channels: ['r', 'g', 'b'],
+    radiance_unit: 'W m^-2 sr^-1 (CIE 1931-weighted linear sRGB; luminance cd/m^2 = 683 * (0.2126 r + 0.7152 g + 0.0722 b))',
+    planet: planet || { bottom_radius_m: R_BOTTOM, top_radius_m: R_TOP },
+    altitude: { count: A, min_m: axes.altitude.min_m, max_m: axes.altitude.max_m, mapping: 'quadratic' },
+    sun_elevation: { count: S, min_deg: axes.sun.min_deg, max_deg: axes.sun.max_deg, mapping: 'asinh' },
+    sky_map: { azimuth_count: Z, elevation_count: E, azimuth_mapping: 'quadratic', elevation_mapping: 'horizon-sqrt' },
+    sun,
+    terms: groups ? groups.reduce((n, g) => n + g.terms, 0) : terms,
+    ...(groups && { groups: groups.map((g) => ({ first_row: (firstRow += g.rows) - g.rows, rows: g.rows, terms: g.terms })) }),
+    precision,
+    transform: 'linear',
+  };
+  if (aerial) {
+    header.aerial = {
+      azimuth_count: aerial.axes.azimuth,
+      elevation_count: aerial.axes.elevation,
+      distance_count: aerial.axes.distance,
+      distance_mapping: 'quadratic',
+      terms: aerial.terms,
+      float_terms: aerial.terms,
+      transmittance: {
+        altitude_count: aerial.transmittance.axes.altitude,
+        row_count: aerial.transmittance.axes.row,
+        distance_count: aerial.transmittance.axes.distance,
+        row_mapping: 'ray-length-1.5',
+        distance_mapping: 'power-1.5',
+        xyz_to_rgb: aerial.transmittance.xyzToRgb,
+      },
+    };
+  }
+  const bytes = specs.map(([name, dtype, shape, data]) => [name, dtype, shape, floatBytes(data, dtype)]);
+  return writeContainer(header, bytes, { version: header.version, headerPadding });
+}
+
+/**
+ * A model with column groups made from a version-1 file (any precision, q8 included): group
+ * i of `groups` ([{rows, terms}], in row order, covering every elevation row) keeps the first
+ * `terms` (<= the file's) terms of the file's SVD over its rows: g{i}_s, g{i}_t and the q8
+ * blocks g{i}_s_q8, g{i}_t_q8, g{i}_q8_codes cut from s, t, s_q8, t_q8, q8_codes (F_i = min(4,
+ * L_i) float terms for q8, L_i otherwise); the other blocks as they are. With every group at
+ * the file's terms it reconstructs exactly what the file does. One group gives a version-1
+ * file (as the writer: version 2 only for several groups).
+ */
+export function regroup(bytes, groups, { headerPadding = 0 } = {}) {
+  const dv = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+  if (dv.getUint32(8, true) !== 1) throw new Error('regroup reads a version-1 file');
+  const header = JSON.parse(Buffer.from(bytes.subarray(16, 16 + dv.getUint32(12, true))).toString('utf8'));
+  const L = header.terms;
+  const q8 = header.precision === 'q8';
+  const lead = q8 ? Math.min(L, Q8_LEAD_TERMS) : L;
+  const { altitude: { count: A }, sun_elevation: { count: S }, sky_map: { elevation_count: E, azimuth_count: Z } } = header;
+  const raw = (name) => {
+    const b = header.blocks[name];
+    return bytes.subarray(b.offset, b.offset + b.bytes);
+  };
+  const elementBytes = (name) => ELEMENT_BYTES[header.blocks[name].dtype];
+  /** Of a block [rows..., K] (K values per row): the first k of each row. */
+  const leading = (name, K, k) => {
+    const src = raw(name);
+    const e = elementBytes(name);
+    const rows = src.length / (K * e);
+    const out = new Uint8Array(rows * k * e);
+    for (let r = 0; r < rows; r++) out.set(src.subarray(r * K * e, (r * K + k) * e), r * k * e);
+    return out;
+  };
+  /** Of a block [K, E, Z, 3]: terms 0..k over elevation rows [first, first + rows). */
+  const band = (name, k, first, rows) => {
+    const src = raw(name);
+    const row = Z * 3 * elementBytes(name);
+    const out = new Uint8Array(k * rows * row);
+    for (let j = 0; j < k; j++) out.set(src.subarray((j * E + first) * row, (j * E + first + rows) * row), j * rows * row);
+    return out;
+  };
+  if (groups.reduce((n, g) => n + g.rows, 0) !== E) throw new Error(`the groups must cover the ${E} elevation rows`);
+  const dtype = (name) => header.blocks[name].dtype;
+  const factorNames = new Set(['s', 't', 's_q8', 't_q8', 'q8_codes']);
+  const factorBlocks = [];
+  let first = 0;
+  groups.forEach(({ rows, terms }, i) => {
+    if (!(terms >= 1 && terms <= L)) throw new Error(`group ${i}: ${terms} terms, the file has ${L}`);
+    const p = groups.length === 1 ? '' : `g${i}_`;
+    const f = q8 ? Math.min(terms, Q8_LEAD_TERMS) : terms;
+    const q = terms - f;
+    factorBlocks.push([`${p}s`, dtype('s'), [A, S, f], leading('s', lead, f)], [`${p}t`, dtype('t'), [f, rows, Z, 3], band('t', f, first, rows)]);
+    if (q > 0) {
+      factorBlocks.push(
+        [`${p}s_q8`, 'u8', [A, S, q], leading('s_q8', L - lead, q)],
+        [`${p}t_q8`, 'u8', [q, rows, Z, 3], band('t_q8', q, first, rows)],
+        [`${p}q8_codes`, 'f32', [q, 4], raw('q8_codes').subarray(0, q * 16)],
+      );
+    }
+    first += rows;
+  });
+  const copy = (n) => [n, header.blocks[n].dtype, header.blocks[n].shape, raw(n)];
+  const others = Object.keys(header.blocks).filter((n) => !factorNames.has(n) && n !== 'row_scale')
+    .sort((a, b) => header.blocks[a].offset - header.blocks[b].offset);
+  // Block order as the compressor writes it: row_scale, the factors, then the rest.
+  const blocks = [copy('row_scale'), ...factorBlocks, ...others.map(copy)];
+  const version = groups.length === 1 ? 1 : 2;
+  const out = { ...header, version, terms: groups.reduce((n, g) => n + g.terms, 0) };
+  delete out.float_terms;
+  if (version === 1) {
+    if (q8 || 'float_terms' in header) out.float_terms = q8 ? Math.min(groups[0].terms, Q8_LEAD_TERMS) : groups[0].terms;
+  } else {
+    first = 0;
+    out.groups = groups.map(({ rows, terms }) => ({ first_row: (first += rows) - rows, rows, terms }));
+  }
+  return writeContainer(out, blocks, { version, headerPadding });
+}
+
+/**
+ * The version-2 test model of the conformance tests (Node, browser, desktop): `bytes` (a
+ * version-1 file) cut into three column groups — the rows below the horizon's two, those two,
+ * the rows above — of different terms (all of them at the horizon, where the sky changes
+ * fastest; fewer elsewhere), so each group's factors and term count matter. A file that is
+ * already version 2 (a test model compressed with column groups) is returned as it is.
+ */
+export function groupedTestModel(bytes) {
+  const m = loadModel(bytes);
+  if (m.info.version === 2) return bytes;
+  const { rows: E } = m.info.sky_map;
+  const L = m.info.terms;
+  return regroup(bytes, [
+    { rows: E / 2 - 1, terms: Math.max(1, Math.ceil(L / 3)) },
+    { rows: 2, terms: L },
+    { rows: E / 2 - 1, terms: Math.max(1, Math.ceil(L / 2)) },
+  ]);
 }
 
 const SCALE_HEIGHT_M = 8000;
@@ -315,10 +441,46 @@ function fractionOfParts({ inscatter, ground }, h, el, d) {
   return xyz.map((v, c) => (all[c] > 0 ? Math.min(Math.max(v / all[c], 0), 1) : 1));
 }
 
+/** The fixture's transmittance grid: 6 altitudes x 16 rows x 8 nodes. */
+export const FIXTURE_TRANSMITTANCE = new TransmittanceAxes({ altitudeCount: 6, rowCount: 16, distanceCount: 8 });
+/**
+ * The fixture's A of T_rgb = A T_xyz: rows summing to 1 (a clear segment transmits everything)
+ * with no negative entries, so the analytic τ (not a physical spectrum's XYZ averages) give a
+ * monotone T_rgb; a real model's A (negative entries) is checked against the reference in Rust.
+ */
+export const FIXTURE_XYZ_TO_RGB = [
+  [0.8, 0.15, 0.05],
+  [0.1, 0.8, 0.1],
+  [0.05, 0.15, 0.8],
+];
+
+/**
+ * The analytic optical depths (taken as the XYZ channels') on the transmittance grid of
+ * `tAxes` over `grid`'s altitude range: [altitude][row][node 1..n-1][channel].
+ */
+function transmittanceFixture(grid, tAxes) {
+  const depth = new Float32Array(tAxes.shape.reduce((a, b) => a * b, 1));
+  const altitudes = tAxes.altitudes(grid);
+  const stored = tAxes.storedNodes;
+  for (let a = 0; a < tAxes.altitudeCount; a++) {
+    const h = altitudes.altitude_m(a);
+    const g = rowGeometry(R_BOTTOM, R_TOP, h);
+    for (let j = 0; j < tAxes.rowCount; j++) {
+      const mu = tAxes.rowMu(j, g);
+      const [D] = viewRayLength_m(R_BOTTOM, R_TOP, g.r, mu);
+      for (let q = 1; q < tAxes.distanceCount; q++) {
+        depth.set(analyticOpticalDepth(h, Math.asin(mu), D * tAxes.nodeFraction(tAxes.meetsGround(j), q)), ((a * tAxes.rowCount + j) * stored + q - 1) * 3);
+      }
+    }
+  }
+  return depth;
+}
+
 /**
  * The analytic aerial perspective on the fixture's grid (the rows of `grid`, directions of
  * `aerialAxes`), at the nodes d_k = D (k / (n - 1))^2 of each ray, compressed by the same
- * truncated SVD (column scaling only), with the sky SH of `skyModel` per row.
+ * truncated SVD (column scaling only), with the sky SH of `skyModel` per row; the analytic
+ * optical depths on FIXTURE_TRANSMITTANCE.
  */
 function aerialFixture(grid, aerialAxes, terms, skyModel) {
   const { azimuth: NZ, elevation: NE, distance: ND } = aerialAxes;
@@ -329,15 +491,10 @@ function aerialFixture(grid, aerialAxes, terms, skyModel) {
   const stored = ND - 1;
   const cols = NE * NZ * stored * 3;
   const M = new Float64Array(rows * cols);
-  const depth = new Float32Array(A * NE * stored * 3);
   const sh = new Float32Array(rows * 27);
   const length = (h, el) => viewRayLength_m(R_BOTTOM, R_TOP, R_BOTTOM + h, Math.sin(el))[0];
   for (let a = 0; a < A; a++) {
     const h = grid.altitude_m(a);
-    for (let e = 0; e < NE; e++) {
-      const el = directions.elevation_rad(e, h);
-      for (let k = 1; k < ND; k++) depth.set(analyticOpticalDepth(h, el, length(h, el) * ap.nodeFraction(k)), ((a * NE + e) * stored + k - 1) * 3);
-    }
     for (let s = 0; s < S; s++) {
       const se = grid.sun_rad(s) / DEG;
       const r = a * S + s;
@@ -356,7 +513,11 @@ function aerialFixture(grid, aerialAxes, terms, skyModel) {
   return {
     axes: aerialAxes,
     terms: svd.terms,
-    blocks: { aerial_s: svd.s, aerial_t: svd.t, aerial_column_scale: columnScale, aerial_optical_depth: depth, aerial_sky_sh: sh },
+    transmittance: {
+      axes: { altitude: FIXTURE_TRANSMITTANCE.altitudeCount, row: FIXTURE_TRANSMITTANCE.rowCount, distance: FIXTURE_TRANSMITTANCE.distanceCount },
+      xyzToRgb: FIXTURE_XYZ_TO_RGB,
+    },
+    blocks: { aerial_s: svd.s, aerial_t: svd.t, aerial_column_scale: columnScale, aerial_transmittance_depth: transmittanceFixture(grid, FIXTURE_TRANSMITTANCE), aerial_sky_sh: sh },
   };
 }
 

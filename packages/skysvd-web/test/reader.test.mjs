@@ -11,11 +11,13 @@ import { spawnSync } from 'node:child_process';
 import { loadModel, ModelError, crc32 } from '../src/index.js';
 import { halfToFloat, floatToHalf } from '../src/model.js';
 import { Axes } from '../src/axes.js';
-import { makeFixtureModel, analyticSky } from './fixture.mjs';
+import { makeFixtureModel, analyticSky, regroup } from './fixture.mjs';
 
 const DEG = Math.PI / 180;
 const SMALL = { A: 3, S: 5, E: 8, Z: 6, terms: 3, headerPadding: 256 };
 const small = makeFixtureModel(SMALL);
+/** `small` as a version-2 file of three column groups (rows 0..3, 3..4, 4..8). */
+const grouped = regroup(small, [{ rows: 3, terms: 3 }, { rows: 1, terms: 2 }, { rows: 4, terms: 1 }], { headerPadding: 256 });
 
 const withCrc = (bytes) => {
   const b = Uint8Array.from(bytes);
@@ -98,7 +100,8 @@ test('the fixture reconstructs its analytic sky', () => {
 const VARIANTS = [
   ['too short', () => new Uint8Array(10), /truncated: 10 bytes/],
   ['wrong magic', () => withCrc(Uint8Array.from(Buffer.from('NOTAMODEL_______________________'))), /wrong magic/],
-  ['version 2', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 2, true); return withCrc(b); }, /unknown version 2/],
+  ['version 3', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 3, true); return withCrc(b); }, /unknown version 3 \(this reader reads versions 1 to 2\)/],
+  ['version 0', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 0, true); return withCrc(b); }, /unknown version 0/],
   ['cut short', () => small.subarray(0, small.length - 100), /truncated/],
   ['a flipped byte', () => { const b = Uint8Array.from(small); b[b.length - 50] ^= 0xff; return b; }, /checksum mismatch/],
   ['header longer than the file', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(12, 1 << 30, true); return b; }, /truncated: header/],
@@ -151,8 +154,42 @@ const VARIANTS = [
   ['aerial_t of the wrong shape', () => patchHeader(small, (h) => { h.blocks.aerial_t.shape[1] = 4; }), /block 'aerial_t' has shape/],
   ['aerial_s in u8', () => patchHeader(small, (h) => { h.blocks.aerial_s.dtype = 'u8'; }), /block 'aerial_s' has dtype 'u8', expected 'f16'/],
   ['negative aerial column scale', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_column_scale.offset, floatToHalf(-1), true); return withCrc(b); }, /aerial_column_scale holds negative values/],
-  ['optical depth above 50', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_optical_depth.offset + 2, floatToHalf(60), true); return withCrc(b); }, /aerial_optical_depth holds values outside 0..=50/],
-  ['negative optical depth', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_optical_depth.offset, floatToHalf(-0.5), true); return withCrc(b); }, /aerial_optical_depth holds values outside/],
+  ['optical depth above 50', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_transmittance_depth.offset + 2, floatToHalf(60), true); return withCrc(b); }, /aerial_transmittance_depth entry 1 is 60 \(outside 0..=50\)/],
+  ['negative optical depth', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_transmittance_depth.offset, floatToHalf(-0.5), true); return withCrc(b); }, /aerial_transmittance_depth entry 0 is -0.5/],
+  ['a model from before the transmittance grid', () => patchHeader(small, (h) => { delete h.aerial.transmittance; }), /aerial.transmittance is missing: .* compress its table again/],
+  ['transmittance rows odd', () => patchHeader(small, (h) => { h.aerial.transmittance.row_count = 15; }), /transmittance row count: 15 must be even/],
+  ['transmittance row mapping other', () => patchHeader(small, (h) => { h.aerial.transmittance.row_mapping = 'horizon-sqrt'; }), /aerial.transmittance.row_mapping .*horizon-sqrt.* is not "ray-length-1.5"/],
+  ['transmittance matrix not 3 x 3', () => patchHeader(small, (h) => { h.aerial.transmittance.xyz_to_rgb.pop(); }), /xyz_to_rgb must be 3 rows of 3 numbers/],
+  ['transmittance matrix row not summing to 1', () => patchHeader(small, (h) => { h.aerial.transmittance.xyz_to_rgb[1][0] += 0.01; }), /xyz_to_rgb row 1 sums to .*, not 1/],
+  ['aerial_transmittance_depth of the wrong shape', () => patchHeader(small, (h) => { h.aerial.transmittance.row_count = 14; }), /block 'aerial_transmittance_depth' has shape/],
+  // Version 2: column groups (model.rs `read_group_layout`), each group's blocks g{i}_*.
+  ['version 2 with three groups', () => grouped, null],
+  ['version 1 with a groups field (ignored)', () => patchHeader(small, (h) => { h.groups = [{ first_row: 5, rows: 1, terms: 1 }]; }), null],
+  ['version-1 blocks called version 2', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 2, true); return withCrc(b); }, /header lacks 'groups'/],
+  ['groups not a list', () => patchHeader(grouped, (h) => { h.groups = { first_row: 0 }; }), /groups must be a list of 1..=8 groups/],
+  ['no groups', () => patchHeader(grouped, (h) => { h.groups = []; }), /groups must be a list of 1..=8 groups/],
+  ['a gap between groups', () => patchHeader(grouped, (h) => { h.groups[1].first_row = 4; }), /groups\[1\] starts at row 4, not at row 3 where the previous group ends/],
+  ['overlapping groups', () => patchHeader(grouped, (h) => { h.groups[1].first_row = 2; }), /groups\[1\] starts at row 2, not at row 3/],
+  ['groups not from row 0', () => patchHeader(grouped, (h) => { h.groups[0].first_row = 1; }), /groups\[0\] starts at row 1, not at row 0/],
+  ['groups out of order', () => patchHeader(grouped, (h) => { h.groups.reverse(); }), /groups\[0\] starts at row 4, not at row 0/],
+  ['groups short of the last row', () => patchHeader(grouped, (h) => { h.groups[2].rows = 3; }), /groups cover rows 0..7 of the sky map's 8/],
+  ['a group past the last row', () => patchHeader(grouped, (h) => { h.groups[2].rows = 5; }), /groups\[2\].rows must be a count in 1..=4/],
+  ['a group of no rows', () => patchHeader(grouped, (h) => { h.groups[1].rows = 0; }), /groups\[1\].rows must be a count in 1..=5/],
+  ['a group without terms', () => patchHeader(grouped, (h) => { delete h.groups[2].terms; }), /groups\[2\].terms must be a count in 1..=4096/],
+  ['a group of 0 terms', () => patchHeader(grouped, (h) => { h.groups[0].terms = 0; }), /groups\[0\].terms must be a count in 1..=4096/],
+  ['a group of too many terms', () => patchHeader(grouped, (h) => { h.groups[0].terms = 5000; }), /groups\[0\].terms must be a count in 1..=4096/],
+  ['a group not an object', () => patchHeader(grouped, (h) => { h.groups[1] = 3; }), /groups\[1\].first_row must be a count/],
+  ['a group block missing', () => patchHeader(grouped, (h) => { delete h.blocks.g1_t; }), /missing block 'g1_t'/],
+  ['unprefixed blocks in version 2', () => patchHeader(grouped, (h) => { h.blocks.s = h.blocks.g0_s; delete h.blocks.g0_s; }), /missing block 'g0_s'/],
+  ["a group's t over every row", () => patchHeader(grouped, (h) => { h.blocks.g1_t.shape = [2, 8, 6, 3]; }), /block 'g1_t' has shape \[2, 8, 6, 3\], the header's axes need \[2, 1, 6, 3\]/],
+  ["a group's s with the wrong terms", () => patchHeader(grouped, (h) => { h.groups[1].terms = 3; }), /block 'g1_s' has shape \[3, 5, 2\], the header's axes need \[3, 5, 3\]/],
+  ['a group past the file', () => patchHeader(grouped, (h) => { h.groups[0].terms = 4; }), /block 'g0_s' has shape/],
+  ['NaN in g2_t', () => { const b = Uint8Array.from(grouped); new DataView(b.buffer).setUint16(headerOf(grouped).blocks.g2_t.offset + 4, 0x7e00, true); return withCrc(b); }, /block 'g2_t' holds non-finite values/],
+  ['a sum beyond 1e30 in group 1', () => {
+    const b = regroup(makeFixtureModel({ ...SMALL, precision: 'f32' }), [{ rows: 3, terms: 3 }, { rows: 5, terms: 3 }]);
+    new DataView(b.buffer).setFloat32(headerOf(b).blocks.g1_t.offset + 8, 1e36, true);
+    return withCrc(b);
+  }, /group 1: its factors can sum to .* in column 2,/],
   ['NaN in aerial_t', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint16(headerOf(small).blocks.aerial_t.offset + 10, 0x7e00, true); return withCrc(b); }, /block 'aerial_t' holds non-finite values/],
 ];
 

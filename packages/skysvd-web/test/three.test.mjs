@@ -158,10 +158,12 @@ test('SkySVD.fog: the aerial perspective hook on a built-in material (shaders, u
   const fraction = shader.uniforms.u_aerialFraction.value.image;
   assert.equal(fraction.data[4 * 7], v.fraction[3 * 7]);
   const depth = shader.uniforms.u_aerialDepth.value.image;
-  assert.equal(depth.data[3], Math.fround(v.rowLength_m[0]));
+  assert.equal(depth.data[3], Math.fround(v.transmittance.rowLength_m[0]));
+  assert.equal(depth.data[4], v.transmittance.slope[0]);
+  assert.equal(shader.uniforms.u_aerialXyzToRgb.value.elements[1], v.transmittance.xyzToRgb[1][0]);
   // A new viewpoint refills them.
   sky.update({ altitude_m: 9000 });
-  assert.equal(shader.uniforms.u_aerialDepth.value.image.data[3], Math.fround(sky.model.aerialVolume(9000, 5).rowLength_m[0]));
+  assert.equal(shader.uniforms.u_aerialDepth.value.image.data[3], Math.fround(sky.model.aerialVolume(9000, 5).transmittance.rowLength_m[0]));
   assert.equal(shader.uniforms.u_aerialGeometry.value.x, sky.model.info.bottom_radius_m + 9000);
   // Bad input.
   assert.throws(() => sky.fog({}), /needs a THREE.Material/);
