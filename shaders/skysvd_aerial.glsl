@@ -63,7 +63,10 @@ float skysvd_aerial_ray_length(float mu) {
 // Fraction of the ray at transmittance node q of n: u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground).
 float skysvd_aerial_node_fraction(bool ground, float q, float n) {
   float u = q / (n - 1.0);
-  return ground ? 1.0 - pow(1.0 - u, 1.5) : pow(u, 1.5);
+  // v^1.5 as v sqrt(v): a square root costs far less than pow on many GPUs (per vertex).
+  float v = ground ? 1.0 - u : u;
+  float p = v * sqrt(v);
+  return ground ? 1.0 - p : p;
 }
 
 // Transmittance (linear sRGB) of the first distance_m of the view ray at elevation_rad:

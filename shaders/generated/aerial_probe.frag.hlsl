@@ -286,6 +286,9 @@ float skysvd_aerial_node_fraction(bool ground_1, float q_1, float n)
     float n_1 = (float)0;
     float u = (float)0;
     float local_4 = (float)0;
+    float v = (float)0;
+    float p_3 = (float)0;
+    float local_5 = (float)0;
 
     ground_2 = ground_1;
     q_2 = q_1;
@@ -295,14 +298,27 @@ float skysvd_aerial_node_fraction(bool ground_1, float q_1, float n)
     u = (_e6 / (_e7 - 1.0));
     bool _e12 = ground_2;
     if (_e12) {
-        float _e15 = u;
-        local_4 = (1.0 - pow((1.0 - _e15), 1.5));
+        float _e14 = u;
+        local_4 = (1.0 - _e14);
     } else {
-        float _e20 = u;
-        local_4 = pow(_e20, 1.5);
+        float _e16 = u;
+        local_4 = _e16;
     }
-    float _e24 = local_4;
-    return _e24;
+    float _e18 = local_4;
+    v = _e18;
+    float _e20 = v;
+    float _e21 = v;
+    p_3 = (_e20 * sqrt(_e21));
+    bool _e25 = ground_2;
+    if (_e25) {
+        float _e27 = p_3;
+        local_5 = (1.0 - _e27);
+    } else {
+        float _e29 = p_3;
+        local_5 = _e29;
+    }
+    float _e31 = local_5;
+    return _e31;
 }
 
 int naga_f2i32(float value) {
@@ -319,30 +335,30 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
     float mu_4 = (float)0;
     bool groundPixel = (bool)0;
     float pixel = (float)0;
-    float local_5 = (float)0;
-    float d = (float)0;
     float local_6 = (float)0;
-    float dMin = (float)0;
+    float d = (float)0;
     float local_7 = (float)0;
-    float dMax = (float)0;
+    float dMin = (float)0;
     float local_8 = (float)0;
+    float dMax = (float)0;
+    float local_9 = (float)0;
     float x = (float)0;
     float s = (float)0;
-    float local_9 = (float)0;
+    float local_10 = (float)0;
     float coord_3 = (float)0;
     float j = (float)0;
     float3 tau = (0.0).xxx;
     int side = int(0);
     int row = (int)0;
-    float local_10 = (float)0;
+    float local_11 = (float)0;
     float weight = (float)0;
     bool groundRow = (bool)0;
     float rowLength = (float)0;
-    float local_11 = (float)0;
     float local_12 = (float)0;
     float local_13 = (float)0;
-    float xr = (float)0;
     float local_14 = (float)0;
+    float xr = (float)0;
+    float local_15 = (float)0;
     float u_1 = (float)0;
     float k = (float)0;
     float x0_ = (float)0;
@@ -376,11 +392,11 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
     if ((_e35 > 0.0)) {
         float _e38 = distance_m_1;
         float _e39 = pixel;
-        local_5 = min(_e38, _e39);
+        local_6 = min(_e38, _e39);
     } else {
-        local_5 = 0.0;
+        local_6 = 0.0;
     }
-    float _e43 = local_5;
+    float _e43 = local_6;
     d = _e43;
     float _e45 = d;
     if (!((_e45 > 0.0))) {
@@ -389,23 +405,23 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
     bool _e51 = groundPixel;
     if (_e51) {
         float4 _e52 = global_1.u_aerialRows;
-        local_6 = _e52.w;
+        local_7 = _e52.w;
     } else {
         float4 _e54 = global_1.u_aerialRows;
-        local_6 = _e54.z;
+        local_7 = _e54.z;
     }
-    float _e57 = local_6;
+    float _e57 = local_7;
     dMin = _e57;
     bool _e59 = groundPixel;
     if (_e59) {
         float4 _e60 = global_1.u_aerialRows;
-        local_7 = _e60.x;
+        local_8 = _e60.x;
     } else {
         float4 _e62 = global_1.u_aerialRows;
         float4 _e64 = global_1.u_aerialRows;
-        local_7 = (_e62.x + _e64.y);
+        local_8 = (_e62.x + _e64.y);
     }
-    float _e68 = local_7;
+    float _e68 = local_8;
     dMax = _e68;
     bool _e70 = groundPixel;
     float _e71 = dMax;
@@ -414,27 +430,27 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
         float _e77 = global.u_horizon;
         float _e78 = mu_4;
         float _e84 = global.u_horizon;
-        local_8 = ((_e77 - asin(clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963));
+        local_9 = ((_e77 - asin(clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963));
     } else {
         float _e88 = dMax;
         float _e89 = pixel;
         float _e91 = dMax;
         float _e92 = dMin;
-        local_8 = ((_e88 - _e89) / (_e91 - _e92));
+        local_9 = ((_e88 - _e89) / (_e91 - _e92));
     }
-    float _e96 = local_8;
+    float _e96 = local_9;
     x = _e96;
     float _e99 = x;
     s = (0.5 * pow(clamp(_e99, 0.0, 1.0), 0.6666667));
     bool _e107 = groundPixel;
     if (_e107) {
         float _e109 = s;
-        local_9 = (0.5 - _e109);
+        local_10 = (0.5 - _e109);
     } else {
         float _e112 = s;
-        local_9 = (0.5 + _e112);
+        local_10 = (0.5 + _e112);
     }
-    float _e115 = local_9;
+    float _e115 = local_10;
     float _e119 = rows;
     coord_3 = (clamp(_e115, 0.0, 1.0) * (_e119 - 1.0));
     float _e124 = coord_3;
@@ -462,13 +478,13 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
             if ((_e148 == int(0))) {
                 float _e152 = coord_3;
                 float _e153 = j;
-                local_10 = (1.0 - (_e152 - _e153));
+                local_11 = (1.0 - (_e152 - _e153));
             } else {
                 float _e156 = coord_3;
                 float _e157 = j;
-                local_10 = (_e156 - _e157);
+                local_11 = (_e156 - _e157);
             }
-            float _e160 = local_10;
+            float _e160 = local_11;
             weight = _e160;
             int _e162 = row;
             float _e165 = rows;
@@ -483,35 +499,35 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
                 if ((_e179 > 0.0)) {
                     float _e182 = d;
                     float _e183 = pixel;
-                    local_11 = min((_e182 / _e183), 1.0);
+                    local_12 = min((_e182 / _e183), 1.0);
                 } else {
-                    local_11 = 1.0;
+                    local_12 = 1.0;
                 }
-                float _e189 = local_11;
-                local_13 = _e189;
+                float _e189 = local_12;
+                local_14 = _e189;
             } else {
                 float _e190 = rowLength;
                 if ((_e190 > 0.0)) {
                     float _e193 = d;
                     float _e194 = rowLength;
-                    local_12 = min((_e193 / _e194), 1.0);
+                    local_13 = min((_e193 / _e194), 1.0);
                 } else {
-                    local_12 = 1.0;
+                    local_13 = 1.0;
                 }
-                float _e200 = local_12;
-                local_13 = _e200;
+                float _e200 = local_13;
+                local_14 = _e200;
             }
-            float _e202 = local_13;
+            float _e202 = local_14;
             xr = _e202;
             bool _e204 = groundRow;
             if (_e204) {
                 float _e207 = xr;
-                local_14 = (1.0 - pow((1.0 - _e207), 0.6666667));
+                local_15 = (1.0 - pow((1.0 - _e207), 0.6666667));
             } else {
                 float _e212 = xr;
-                local_14 = pow(_e212, 0.6666667);
+                local_15 = pow(_e212, 0.6666667);
             }
-            float _e216 = local_14;
+            float _e216 = local_15;
             u_1 = _e216;
             float _e218 = u_1;
             float _e219 = n_2;
@@ -595,25 +611,25 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, 
     float2 fractionSize = (float2)0;
     float nodes = (float)0;
     float2 grid = (float2)0;
-    float local_15 = (float)0;
+    float local_16 = (float)0;
     float d_1 = (float)0;
     float2 coord_4 = (float2)0;
     float4 c_2 = (float4)0;
     int n_3 = (int)0;
     int side_1 = int(0);
     int row_1 = (int)0;
-    float local_16 = (float)0;
+    float local_17 = (float)0;
     float weight_1 = (float)0;
     float rowLength_1 = (float)0;
-    float local_17 = (float)0;
     float local_18 = (float)0;
+    float local_19 = (float)0;
     float u_2 = (float)0;
     float k_1 = (float)0;
     float lo = (float)0;
     float hi = (float)0;
-    float local_19 = (float)0;
+    float local_20 = (float)0;
     float fk = (float)0;
-    int2 p_3 = (int2)0;
+    int2 p_4 = (int2)0;
     int2 next = (int2)0;
     float3 near = (float3)0;
     float3 far = (float3)0;
@@ -631,11 +647,11 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, 
     float _e28 = distance_m_3;
     if ((_e28 > 0.0)) {
         float _e31 = distance_m_3;
-        local_15 = _e31;
+        local_16 = _e31;
     } else {
-        local_15 = 0.0;
+        local_16 = 0.0;
     }
-    float _e34 = local_15;
+    float _e34 = local_16;
     d_1 = _e34;
     float _e36 = relative_azimuth_rad_5;
     float2 _e37 = grid;
@@ -673,12 +689,12 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, 
             int _e71 = side_1;
             if ((_e71 == int(0))) {
                 float4 _e75 = c_2;
-                local_16 = (1.0 - _e75.w);
+                local_17 = (1.0 - _e75.w);
             } else {
                 float4 _e78 = c_2;
-                local_16 = _e78.w;
+                local_17 = _e78.w;
             }
-            float _e81 = local_16;
+            float _e81 = local_17;
             weight_1 = _e81;
             int _e84 = row_1;
             float4 _e87 = u_aerialFraction_texture.Load(int3(int2(int(0), _e84), int(0)));
@@ -690,17 +706,17 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, 
                     float _e96 = d_1;
                     float _e97 = rowLength_1;
                     float _e103 = nodes;
-                    local_17 = (sqrt(clamp((_e96 / _e97), 0.0, 1.0)) * (_e103 - 1.0));
+                    local_18 = (sqrt(clamp((_e96 / _e97), 0.0, 1.0)) * (_e103 - 1.0));
                 } else {
                     float _e107 = nodes;
-                    local_17 = (_e107 - 1.0);
+                    local_18 = (_e107 - 1.0);
                 }
-                float _e111 = local_17;
-                local_18 = _e111;
+                float _e111 = local_18;
+                local_19 = _e111;
             } else {
-                local_18 = 0.0;
+                local_19 = 0.0;
             }
-            float _e114 = local_18;
+            float _e114 = local_19;
             u_2 = _e114;
             float _e116 = u_2;
             float _e118 = nodes;
@@ -725,31 +741,31 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, 
                 float _e153 = lo;
                 float _e155 = hi;
                 float _e156 = lo;
-                local_19 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0.0, 1.0);
+                local_20 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0.0, 1.0);
             } else {
                 float _e162 = u_2;
                 float _e163 = k_1;
-                local_19 = (_e162 - _e163);
+                local_20 = (_e162 - _e163);
             }
-            float _e166 = local_19;
+            float _e166 = local_20;
             fk = _e166;
             float4 _e168 = c_2;
             int _e171 = n_3;
             float _e173 = k_1;
             int _e176 = row_1;
-            p_3 = int2(asint(asuint(asint(asuint(naga_f2i32(_e168.x)) * asuint(_e171))) + asuint(naga_f2i32(_e173))), _e176);
+            p_4 = int2(asint(asuint(asint(asuint(naga_f2i32(_e168.x)) * asuint(_e171))) + asuint(naga_f2i32(_e173))), _e176);
             int _e179 = n_3;
             next = int2(_e179, int(0));
-            int2 _e183 = p_3;
+            int2 _e183 = p_4;
             float4 _e185 = u_aerialFraction_texture.Load(int3(_e183, int(0)));
-            int2 _e187 = p_3;
+            int2 _e187 = p_4;
             float4 _e193 = u_aerialFraction_texture.Load(int3(asint(asuint(_e187) + asuint(int2(int(1), int(0)))), int(0)));
             float _e195 = fk;
             near = lerp(_e185.xyz, _e193.xyz, (_e195).xxx);
-            int2 _e199 = p_3;
+            int2 _e199 = p_4;
             int2 _e200 = next;
             float4 _e203 = u_aerialFraction_texture.Load(int3(asint(asuint(_e199) + asuint(_e200)), int(0)));
-            int2 _e205 = p_3;
+            int2 _e205 = p_4;
             int2 _e206 = next;
             float4 _e213 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e205) + asuint(_e206))) + asuint(int2(int(1), int(0)))), int(0)));
             float _e215 = fk;
@@ -783,7 +799,7 @@ void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad
     float distance_m_5 = (float)0;
     float3 f_2 = (float3)0;
     float3 sky = (float3)0;
-    float3 local_20 = (float3)0;
+    float3 local_21 = (float3)0;
 
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
@@ -799,13 +815,13 @@ void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad
     float3 _e18 = f_2;
     if (all((_e18 >= (1.0).xxx))) {
         float3 _e23 = sky;
-        local_20 = _e23;
+        local_21 = _e23;
     } else {
         float3 _e24 = f_2;
         float3 _e25 = sky;
-        local_20 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
+        local_21 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
     }
-    float3 _e30 = local_20;
+    float3 _e30 = local_21;
     inscatter = _e30;
     return;
 }
@@ -815,7 +831,7 @@ void main_1()
     float3 segment = (float3)0;
     float3 inscatter_1 = (float3)0;
     float3 transmittance_2 = (float3)0;
-    float3 local_21 = (float3)0;
+    float3 local_22 = (float3)0;
 
     float4 _e5 = gl_FragCoord_1;
     float4 _e9 = u_segments_texture.Load(int3(naga_f2i32(_e5.xy), int(0)));
@@ -827,12 +843,12 @@ void main_1()
     int _e20 = global_2.u_output;
     if ((_e20 == int(0))) {
         float3 _e23 = inscatter_1;
-        local_21 = _e23;
+        local_22 = _e23;
     } else {
         float3 _e24 = transmittance_2;
-        local_21 = _e24;
+        local_22 = _e24;
     }
-    float3 _e26 = local_21;
+    float3 _e26 = local_22;
     o_color = float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

@@ -276,6 +276,9 @@ float skysvd_aerial_node_fraction(
     float n_1 = {};
     float u = {};
     float local_4 = {};
+    float v = {};
+    float p_3 = {};
+    float local_5 = {};
     ground_2 = ground_1;
     q_2 = q_1;
     n_1 = n;
@@ -284,14 +287,27 @@ float skysvd_aerial_node_fraction(
     u = _e6 / (_e7 - 1.0);
     bool _e12 = ground_2;
     if (_e12) {
-        float _e15 = u;
-        local_4 = 1.0 - metal::pow(1.0 - _e15, 1.5);
+        float _e14 = u;
+        local_4 = 1.0 - _e14;
     } else {
-        float _e20 = u;
-        local_4 = metal::pow(_e20, 1.5);
+        float _e16 = u;
+        local_4 = _e16;
     }
-    float _e24 = local_4;
-    return _e24;
+    float _e18 = local_4;
+    v = _e18;
+    float _e20 = v;
+    float _e21 = v;
+    p_3 = _e20 * metal::sqrt(_e21);
+    bool _e25 = ground_2;
+    if (_e25) {
+        float _e27 = p_3;
+        local_5 = 1.0 - _e27;
+    } else {
+        float _e29 = p_3;
+        local_5 = _e29;
+    }
+    float _e31 = local_5;
+    return _e31;
 }
 
 int naga_f2i32(float value) {
@@ -313,30 +329,30 @@ metal::float3 skysvd_aerial_transmittance(
     float mu_4 = {};
     bool groundPixel = {};
     float pixel = {};
-    float local_5 = {};
-    float d = {};
     float local_6 = {};
-    float dMin = {};
+    float d = {};
     float local_7 = {};
-    float dMax = {};
+    float dMin = {};
     float local_8 = {};
+    float dMax = {};
+    float local_9 = {};
     float x = {};
     float s = {};
-    float local_9 = {};
+    float local_10 = {};
     float coord_3 = {};
     float j = {};
     metal::float3 tau = metal::float3(0.0);
     int side = 0;
     int row = {};
-    float local_10 = {};
+    float local_11 = {};
     float weight = {};
     bool groundRow = {};
     float rowLength = {};
-    float local_11 = {};
     float local_12 = {};
     float local_13 = {};
-    float xr = {};
     float local_14 = {};
+    float xr = {};
+    float local_15 = {};
     float u_1 = {};
     float k = {};
     float x0_ = {};
@@ -369,11 +385,11 @@ metal::float3 skysvd_aerial_transmittance(
     if (_e35 > 0.0) {
         float _e38 = distance_m_1;
         float _e39 = pixel;
-        local_5 = metal::min(_e38, _e39);
+        local_6 = metal::min(_e38, _e39);
     } else {
-        local_5 = 0.0;
+        local_6 = 0.0;
     }
-    float _e43 = local_5;
+    float _e43 = local_6;
     d = _e43;
     float _e45 = d;
     if (!((_e45 > 0.0))) {
@@ -382,23 +398,23 @@ metal::float3 skysvd_aerial_transmittance(
     bool _e51 = groundPixel;
     if (_e51) {
         metal::float4 _e52 = global_1.u_aerialRows;
-        local_6 = _e52.w;
+        local_7 = _e52.w;
     } else {
         metal::float4 _e54 = global_1.u_aerialRows;
-        local_6 = _e54.z;
+        local_7 = _e54.z;
     }
-    float _e57 = local_6;
+    float _e57 = local_7;
     dMin = _e57;
     bool _e59 = groundPixel;
     if (_e59) {
         metal::float4 _e60 = global_1.u_aerialRows;
-        local_7 = _e60.x;
+        local_8 = _e60.x;
     } else {
         metal::float4 _e62 = global_1.u_aerialRows;
         metal::float4 _e64 = global_1.u_aerialRows;
-        local_7 = _e62.x + _e64.y;
+        local_8 = _e62.x + _e64.y;
     }
-    float _e68 = local_7;
+    float _e68 = local_8;
     dMax = _e68;
     bool _e70 = groundPixel;
     float _e71 = dMax;
@@ -407,27 +423,27 @@ metal::float3 skysvd_aerial_transmittance(
         float _e77 = global.u_horizon;
         float _e78 = mu_4;
         float _e84 = global.u_horizon;
-        local_8 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
+        local_9 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
     } else {
         float _e88 = dMax;
         float _e89 = pixel;
         float _e91 = dMax;
         float _e92 = dMin;
-        local_8 = (_e88 - _e89) / (_e91 - _e92);
+        local_9 = (_e88 - _e89) / (_e91 - _e92);
     }
-    float _e96 = local_8;
+    float _e96 = local_9;
     x = _e96;
     float _e99 = x;
     s = 0.5 * metal::pow(metal::clamp(_e99, 0.0, 1.0), 0.6666667);
     bool _e107 = groundPixel;
     if (_e107) {
         float _e109 = s;
-        local_9 = 0.5 - _e109;
+        local_10 = 0.5 - _e109;
     } else {
         float _e112 = s;
-        local_9 = 0.5 + _e112;
+        local_10 = 0.5 + _e112;
     }
-    float _e115 = local_9;
+    float _e115 = local_10;
     float _e119 = rows;
     coord_3 = metal::clamp(_e115, 0.0, 1.0) * (_e119 - 1.0);
     float _e124 = coord_3;
@@ -455,13 +471,13 @@ metal::float3 skysvd_aerial_transmittance(
             if (_e148 == 0) {
                 float _e152 = coord_3;
                 float _e153 = j;
-                local_10 = 1.0 - (_e152 - _e153);
+                local_11 = 1.0 - (_e152 - _e153);
             } else {
                 float _e156 = coord_3;
                 float _e157 = j;
-                local_10 = _e156 - _e157;
+                local_11 = _e156 - _e157;
             }
-            float _e160 = local_10;
+            float _e160 = local_11;
             weight = _e160;
             int _e162 = row;
             float _e165 = rows;
@@ -476,35 +492,35 @@ metal::float3 skysvd_aerial_transmittance(
                 if (_e179 > 0.0) {
                     float _e182 = d;
                     float _e183 = pixel;
-                    local_11 = metal::min(_e182 / _e183, 1.0);
+                    local_12 = metal::min(_e182 / _e183, 1.0);
                 } else {
-                    local_11 = 1.0;
+                    local_12 = 1.0;
                 }
-                float _e189 = local_11;
-                local_13 = _e189;
+                float _e189 = local_12;
+                local_14 = _e189;
             } else {
                 float _e190 = rowLength;
                 if (_e190 > 0.0) {
                     float _e193 = d;
                     float _e194 = rowLength;
-                    local_12 = metal::min(_e193 / _e194, 1.0);
+                    local_13 = metal::min(_e193 / _e194, 1.0);
                 } else {
-                    local_12 = 1.0;
+                    local_13 = 1.0;
                 }
-                float _e200 = local_12;
-                local_13 = _e200;
+                float _e200 = local_13;
+                local_14 = _e200;
             }
-            float _e202 = local_13;
+            float _e202 = local_14;
             xr = _e202;
             bool _e204 = groundRow;
             if (_e204) {
                 float _e207 = xr;
-                local_14 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
+                local_15 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
             } else {
                 float _e212 = xr;
-                local_14 = metal::pow(_e212, 0.6666667);
+                local_15 = metal::pow(_e212, 0.6666667);
             }
-            float _e216 = local_14;
+            float _e216 = local_15;
             u_1 = _e216;
             float _e218 = u_1;
             float _e219 = n_2;
@@ -597,25 +613,25 @@ void skysvd_aerial_segment(
     metal::float2 fractionSize = {};
     float nodes = {};
     metal::float2 grid = {};
-    float local_15 = {};
+    float local_16 = {};
     float d_1 = {};
     metal::float2 coord_4 = {};
     metal::float4 c_2 = {};
     int n_3 = {};
     int side_1 = 0;
     int row_1 = {};
-    float local_16 = {};
+    float local_17 = {};
     float weight_1 = {};
     float rowLength_1 = {};
-    float local_17 = {};
     float local_18 = {};
+    float local_19 = {};
     float u_2 = {};
     float k_1 = {};
     float lo = {};
     float hi = {};
-    float local_19 = {};
+    float local_20 = {};
     float fk = {};
-    metal::int2 p_3 = {};
+    metal::int2 p_4 = {};
     metal::int2 next = {};
     metal::float3 near = {};
     metal::float3 far = {};
@@ -632,11 +648,11 @@ void skysvd_aerial_segment(
     float _e28 = distance_m_3;
     if (_e28 > 0.0) {
         float _e31 = distance_m_3;
-        local_15 = _e31;
+        local_16 = _e31;
     } else {
-        local_15 = 0.0;
+        local_16 = 0.0;
     }
-    float _e34 = local_15;
+    float _e34 = local_16;
     d_1 = _e34;
     float _e36 = relative_azimuth_rad_5;
     metal::float2 _e37 = grid;
@@ -674,12 +690,12 @@ void skysvd_aerial_segment(
             int _e71 = side_1;
             if (_e71 == 0) {
                 metal::float4 _e75 = c_2;
-                local_16 = 1.0 - _e75.w;
+                local_17 = 1.0 - _e75.w;
             } else {
                 metal::float4 _e78 = c_2;
-                local_16 = _e78.w;
+                local_17 = _e78.w;
             }
-            float _e81 = local_16;
+            float _e81 = local_17;
             weight_1 = _e81;
             int _e84 = row_1;
             metal::float4 _e87 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e84)), 0);
@@ -691,17 +707,17 @@ void skysvd_aerial_segment(
                     float _e96 = d_1;
                     float _e97 = rowLength_1;
                     float _e103 = nodes;
-                    local_17 = metal::sqrt(metal::clamp(_e96 / _e97, 0.0, 1.0)) * (_e103 - 1.0);
+                    local_18 = metal::sqrt(metal::clamp(_e96 / _e97, 0.0, 1.0)) * (_e103 - 1.0);
                 } else {
                     float _e107 = nodes;
-                    local_17 = _e107 - 1.0;
+                    local_18 = _e107 - 1.0;
                 }
-                float _e111 = local_17;
-                local_18 = _e111;
+                float _e111 = local_18;
+                local_19 = _e111;
             } else {
-                local_18 = 0.0;
+                local_19 = 0.0;
             }
-            float _e114 = local_18;
+            float _e114 = local_19;
             u_2 = _e114;
             float _e116 = u_2;
             float _e118 = nodes;
@@ -726,31 +742,31 @@ void skysvd_aerial_segment(
                 float _e153 = lo;
                 float _e155 = hi;
                 float _e156 = lo;
-                local_19 = metal::clamp(((_e150 / _e151) - _e153) / (_e155 - _e156), 0.0, 1.0);
+                local_20 = metal::clamp(((_e150 / _e151) - _e153) / (_e155 - _e156), 0.0, 1.0);
             } else {
                 float _e162 = u_2;
                 float _e163 = k_1;
-                local_19 = _e162 - _e163;
+                local_20 = _e162 - _e163;
             }
-            float _e166 = local_19;
+            float _e166 = local_20;
             fk = _e166;
             metal::float4 _e168 = c_2;
             int _e171 = n_3;
             float _e173 = k_1;
             int _e176 = row_1;
-            p_3 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e168.x)) * as_type<uint>(_e171))) + as_type<uint>(naga_f2i32(_e173))), _e176);
+            p_4 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e168.x)) * as_type<uint>(_e171))) + as_type<uint>(naga_f2i32(_e173))), _e176);
             int _e179 = n_3;
             next = metal::int2(_e179, 0);
-            metal::int2 _e183 = p_3;
+            metal::int2 _e183 = p_4;
             metal::float4 _e185 = u_aerialFraction_texture.read(metal::uint2(_e183), 0);
-            metal::int2 _e187 = p_3;
+            metal::int2 _e187 = p_4;
             metal::float4 _e193 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e187) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
             float _e195 = fk;
             near = metal::mix(_e185.xyz, _e193.xyz, metal::float3(_e195));
-            metal::int2 _e199 = p_3;
+            metal::int2 _e199 = p_4;
             metal::int2 _e200 = next;
             metal::float4 _e203 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e199) + as_type<metal::uint2>(_e200))), 0);
-            metal::int2 _e205 = p_3;
+            metal::int2 _e205 = p_4;
             metal::int2 _e206 = next;
             metal::float4 _e213 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e205) + as_type<metal::uint2>(_e206))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
             float _e215 = fk;
@@ -794,7 +810,7 @@ void skysvd_aerial_perspective(
     float distance_m_5 = {};
     metal::float3 f_2 = {};
     metal::float3 sky = {};
-    metal::float3 local_20 = {};
+    metal::float3 local_21 = {};
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
     distance_m_5 = distance_m_4;
@@ -809,13 +825,13 @@ void skysvd_aerial_perspective(
     metal::float3 _e18 = f_2;
     if (metal::all(_e18 >= metal::float3(1.0))) {
         metal::float3 _e23 = sky;
-        local_20 = _e23;
+        local_21 = _e23;
     } else {
         metal::float3 _e24 = f_2;
         metal::float3 _e25 = sky;
-        local_20 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
+        local_21 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
     }
-    metal::float3 _e30 = local_20;
+    metal::float3 _e30 = local_21;
     inscatter = _e30;
     return;
 }
@@ -834,7 +850,7 @@ void main_1(
     metal::float3 segment = {};
     metal::float3 inscatter_1 = {};
     metal::float3 transmittance_2 = {};
-    metal::float3 local_21 = {};
+    metal::float3 local_22 = {};
     metal::float4 _e5 = gl_FragCoord_1;
     metal::float4 _e9 = u_segments_texture.read(metal::uint2(naga_f2i32(_e5.xy)), 0);
     segment = _e9.xyz;
@@ -845,12 +861,12 @@ void main_1(
     int _e20 = global_2.u_output;
     if (_e20 == 0) {
         metal::float3 _e23 = inscatter_1;
-        local_21 = _e23;
+        local_22 = _e23;
     } else {
         metal::float3 _e24 = transmittance_2;
-        local_21 = _e24;
+        local_22 = _e24;
     }
-    metal::float3 _e26 = local_21;
+    metal::float3 _e26 = local_22;
     o_color = metal::float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

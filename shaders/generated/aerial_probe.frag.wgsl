@@ -266,6 +266,9 @@ fn skysvd_aerial_node_fraction(ground_1: bool, q_1: f32, n: f32) -> f32 {
     var n_1: f32;
     var u: f32;
     var local_4: f32;
+    var v: f32;
+    var p_3: f32;
+    var local_5: f32;
 
     ground_2 = ground_1;
     q_2 = q_1;
@@ -275,14 +278,27 @@ fn skysvd_aerial_node_fraction(ground_1: bool, q_1: f32, n: f32) -> f32 {
     u = (_e6 / (_e7 - 1f));
     let _e12 = ground_2;
     if _e12 {
-        let _e15 = u;
-        local_4 = (1f - pow((1f - _e15), 1.5f));
+        let _e14 = u;
+        local_4 = (1f - _e14);
     } else {
-        let _e20 = u;
-        local_4 = pow(_e20, 1.5f);
+        let _e16 = u;
+        local_4 = _e16;
     }
-    let _e24 = local_4;
-    return _e24;
+    let _e18 = local_4;
+    v = _e18;
+    let _e20 = v;
+    let _e21 = v;
+    p_3 = (_e20 * sqrt(_e21));
+    let _e25 = ground_2;
+    if _e25 {
+        let _e27 = p_3;
+        local_5 = (1f - _e27);
+    } else {
+        let _e29 = p_3;
+        local_5 = _e29;
+    }
+    let _e31 = local_5;
+    return _e31;
 }
 
 fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f32> {
@@ -294,30 +310,30 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     var mu_4: f32;
     var groundPixel: bool;
     var pixel: f32;
-    var local_5: f32;
-    var d: f32;
     var local_6: f32;
-    var dMin: f32;
+    var d: f32;
     var local_7: f32;
-    var dMax: f32;
+    var dMin: f32;
     var local_8: f32;
+    var dMax: f32;
+    var local_9: f32;
     var x: f32;
     var s: f32;
-    var local_9: f32;
+    var local_10: f32;
     var coord_3: f32;
     var j: f32;
     var tau: vec3<f32> = vec3(0f);
     var side: i32 = 0i;
     var row: i32;
-    var local_10: f32;
+    var local_11: f32;
     var weight: f32;
     var groundRow: bool;
     var rowLength: f32;
-    var local_11: f32;
     var local_12: f32;
     var local_13: f32;
-    var xr: f32;
     var local_14: f32;
+    var xr: f32;
+    var local_15: f32;
     var u_1: f32;
     var k: f32;
     var x0_: f32;
@@ -352,11 +368,11 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     if (_e35 > 0f) {
         let _e38 = distance_m_1;
         let _e39 = pixel;
-        local_5 = min(_e38, _e39);
+        local_6 = min(_e38, _e39);
     } else {
-        local_5 = 0f;
+        local_6 = 0f;
     }
-    let _e43 = local_5;
+    let _e43 = local_6;
     d = _e43;
     let _e45 = d;
     if !((_e45 > 0f)) {
@@ -365,23 +381,23 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     let _e51 = groundPixel;
     if _e51 {
         let _e52 = global_1.u_aerialRows;
-        local_6 = _e52.w;
+        local_7 = _e52.w;
     } else {
         let _e54 = global_1.u_aerialRows;
-        local_6 = _e54.z;
+        local_7 = _e54.z;
     }
-    let _e57 = local_6;
+    let _e57 = local_7;
     dMin = _e57;
     let _e59 = groundPixel;
     if _e59 {
         let _e60 = global_1.u_aerialRows;
-        local_7 = _e60.x;
+        local_8 = _e60.x;
     } else {
         let _e62 = global_1.u_aerialRows;
         let _e64 = global_1.u_aerialRows;
-        local_7 = (_e62.x + _e64.y);
+        local_8 = (_e62.x + _e64.y);
     }
-    let _e68 = local_7;
+    let _e68 = local_8;
     dMax = _e68;
     let _e70 = groundPixel;
     let _e71 = dMax;
@@ -390,27 +406,27 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
         let _e77 = global.u_horizon;
         let _e78 = mu_4;
         let _e84 = global.u_horizon;
-        local_8 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
+        local_9 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
     } else {
         let _e88 = dMax;
         let _e89 = pixel;
         let _e91 = dMax;
         let _e92 = dMin;
-        local_8 = ((_e88 - _e89) / (_e91 - _e92));
+        local_9 = ((_e88 - _e89) / (_e91 - _e92));
     }
-    let _e96 = local_8;
+    let _e96 = local_9;
     x = _e96;
     let _e99 = x;
     s = (0.5f * pow(clamp(_e99, 0f, 1f), 0.6666667f));
     let _e107 = groundPixel;
     if _e107 {
         let _e109 = s;
-        local_9 = (0.5f - _e109);
+        local_10 = (0.5f - _e109);
     } else {
         let _e112 = s;
-        local_9 = (0.5f + _e112);
+        local_10 = (0.5f + _e112);
     }
-    let _e115 = local_9;
+    let _e115 = local_10;
     let _e119 = rows;
     coord_3 = (clamp(_e115, 0f, 1f) * (_e119 - 1f));
     let _e124 = coord_3;
@@ -429,13 +445,13 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
             if (_e148 == 0i) {
                 let _e152 = coord_3;
                 let _e153 = j;
-                local_10 = (1f - (_e152 - _e153));
+                local_11 = (1f - (_e152 - _e153));
             } else {
                 let _e156 = coord_3;
                 let _e157 = j;
-                local_10 = (_e156 - _e157);
+                local_11 = (_e156 - _e157);
             }
-            let _e160 = local_10;
+            let _e160 = local_11;
             weight = _e160;
             let _e162 = row;
             let _e165 = rows;
@@ -450,35 +466,35 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
                 if (_e179 > 0f) {
                     let _e182 = d;
                     let _e183 = pixel;
-                    local_11 = min((_e182 / _e183), 1f);
+                    local_12 = min((_e182 / _e183), 1f);
                 } else {
-                    local_11 = 1f;
+                    local_12 = 1f;
                 }
-                let _e189 = local_11;
-                local_13 = _e189;
+                let _e189 = local_12;
+                local_14 = _e189;
             } else {
                 let _e190 = rowLength;
                 if (_e190 > 0f) {
                     let _e193 = d;
                     let _e194 = rowLength;
-                    local_12 = min((_e193 / _e194), 1f);
+                    local_13 = min((_e193 / _e194), 1f);
                 } else {
-                    local_12 = 1f;
+                    local_13 = 1f;
                 }
-                let _e200 = local_12;
-                local_13 = _e200;
+                let _e200 = local_13;
+                local_14 = _e200;
             }
-            let _e202 = local_13;
+            let _e202 = local_14;
             xr = _e202;
             let _e204 = groundRow;
             if _e204 {
                 let _e207 = xr;
-                local_14 = (1f - pow((1f - _e207), 0.6666667f));
+                local_15 = (1f - pow((1f - _e207), 0.6666667f));
             } else {
                 let _e212 = xr;
-                local_14 = pow(_e212, 0.6666667f);
+                local_15 = pow(_e212, 0.6666667f);
             }
-            let _e216 = local_14;
+            let _e216 = local_15;
             u_1 = _e216;
             let _e218 = u_1;
             let _e219 = n_2;
@@ -565,25 +581,25 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, dist
     var fractionSize: vec2<f32>;
     var nodes: f32;
     var grid: vec2<f32>;
-    var local_15: f32;
+    var local_16: f32;
     var d_1: f32;
     var coord_4: vec2<f32>;
     var c_2: vec4<f32>;
     var n_3: i32;
     var side_1: i32 = 0i;
     var row_1: i32;
-    var local_16: f32;
+    var local_17: f32;
     var weight_1: f32;
     var rowLength_1: f32;
-    var local_17: f32;
     var local_18: f32;
+    var local_19: f32;
     var u_2: f32;
     var k_1: f32;
     var lo: f32;
     var hi: f32;
-    var local_19: f32;
+    var local_20: f32;
     var fk: f32;
-    var p_3: vec2<i32>;
+    var p_4: vec2<i32>;
     var next: vec2<i32>;
     var near: vec3<f32>;
     var far: vec3<f32>;
@@ -602,11 +618,11 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, dist
     let _e28 = distance_m_3;
     if (_e28 > 0f) {
         let _e31 = distance_m_3;
-        local_15 = _e31;
+        local_16 = _e31;
     } else {
-        local_15 = 0f;
+        local_16 = 0f;
     }
-    let _e34 = local_15;
+    let _e34 = local_16;
     d_1 = _e34;
     let _e36 = relative_azimuth_rad_5;
     let _e37 = grid;
@@ -635,12 +651,12 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, dist
             let _e71 = side_1;
             if (_e71 == 0i) {
                 let _e75 = c_2;
-                local_16 = (1f - _e75.w);
+                local_17 = (1f - _e75.w);
             } else {
                 let _e78 = c_2;
-                local_16 = _e78.w;
+                local_17 = _e78.w;
             }
-            let _e81 = local_16;
+            let _e81 = local_17;
             weight_1 = _e81;
             let _e84 = row_1;
             let _e87 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e84), 0i);
@@ -652,17 +668,17 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, dist
                     let _e96 = d_1;
                     let _e97 = rowLength_1;
                     let _e103 = nodes;
-                    local_17 = (sqrt(clamp((_e96 / _e97), 0f, 1f)) * (_e103 - 1f));
+                    local_18 = (sqrt(clamp((_e96 / _e97), 0f, 1f)) * (_e103 - 1f));
                 } else {
                     let _e107 = nodes;
-                    local_17 = (_e107 - 1f);
+                    local_18 = (_e107 - 1f);
                 }
-                let _e111 = local_17;
-                local_18 = _e111;
+                let _e111 = local_18;
+                local_19 = _e111;
             } else {
-                local_18 = 0f;
+                local_19 = 0f;
             }
-            let _e114 = local_18;
+            let _e114 = local_19;
             u_2 = _e114;
             let _e116 = u_2;
             let _e118 = nodes;
@@ -687,31 +703,31 @@ fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, dist
                 let _e153 = lo;
                 let _e155 = hi;
                 let _e156 = lo;
-                local_19 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0f, 1f);
+                local_20 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0f, 1f);
             } else {
                 let _e162 = u_2;
                 let _e163 = k_1;
-                local_19 = (_e162 - _e163);
+                local_20 = (_e162 - _e163);
             }
-            let _e166 = local_19;
+            let _e166 = local_20;
             fk = _e166;
             let _e168 = c_2;
             let _e171 = n_3;
             let _e173 = k_1;
             let _e176 = row_1;
-            p_3 = vec2<i32>(((i32(_e168.x) * _e171) + i32(_e173)), _e176);
+            p_4 = vec2<i32>(((i32(_e168.x) * _e171) + i32(_e173)), _e176);
             let _e179 = n_3;
             next = vec2<i32>(_e179, 0i);
-            let _e183 = p_3;
+            let _e183 = p_4;
             let _e185 = textureLoad(u_aerialFraction_texture, _e183, 0i);
-            let _e187 = p_3;
+            let _e187 = p_4;
             let _e193 = textureLoad(u_aerialFraction_texture, (_e187 + vec2<i32>(1i, 0i)), 0i);
             let _e195 = fk;
             near = mix(_e185.xyz, _e193.xyz, vec3(_e195));
-            let _e199 = p_3;
+            let _e199 = p_4;
             let _e200 = next;
             let _e203 = textureLoad(u_aerialFraction_texture, (_e199 + _e200), 0i);
-            let _e205 = p_3;
+            let _e205 = p_4;
             let _e206 = next;
             let _e213 = textureLoad(u_aerialFraction_texture, ((_e205 + _e206) + vec2<i32>(1i, 0i)), 0i);
             let _e215 = fk;
@@ -748,7 +764,7 @@ fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_8: f32, 
     var distance_m_5: f32;
     var f_2: vec3<f32>;
     var sky: vec3<f32>;
-    var local_20: vec3<f32>;
+    var local_21: vec3<f32>;
 
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
@@ -764,13 +780,13 @@ fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_8: f32, 
     let _e18 = f_2;
     if all((_e18 >= vec3(1f))) {
         let _e23 = sky;
-        local_20 = _e23;
+        local_21 = _e23;
     } else {
         let _e24 = f_2;
         let _e25 = sky;
-        local_20 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
+        local_21 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
     }
-    let _e30 = local_20;
+    let _e30 = local_21;
     (*inscatter) = _e30;
     return;
 }
@@ -779,7 +795,7 @@ fn main_1() {
     var segment: vec3<f32>;
     var inscatter_1: vec3<f32>;
     var transmittance_2: vec3<f32>;
-    var local_21: vec3<f32>;
+    var local_22: vec3<f32>;
 
     let _e5 = gl_FragCoord_1;
     let _e9 = textureLoad(u_segments_texture, vec2<i32>(_e5.xy), 0i);
@@ -791,12 +807,12 @@ fn main_1() {
     let _e20 = global_2.u_output;
     if (_e20 == 0i) {
         let _e23 = inscatter_1;
-        local_21 = _e23;
+        local_22 = _e23;
     } else {
         let _e24 = transmittance_2;
-        local_21 = _e24;
+        local_22 = _e24;
     }
-    let _e26 = local_21;
+    let _e26 = local_22;
     o_color = vec4<f32>(_e26.x, _e26.y, _e26.z, 1f);
     return;
 }
