@@ -86,7 +86,7 @@ typedef struct skysvd_aerial_volume skysvd_aerial_volume;
 
 /* The model's axes and sun disc (skysvd_model_info). */
 typedef struct skysvd_model_info_t {
-    size_t terms;                 /* SVD terms L */
+    size_t terms;                 /* SVD terms L, over all column groups */
     size_t altitude_count;        /* altitude samples, over [altitude_min_m, altitude_max_m] */
     double altitude_min_m;
     double altitude_max_m;

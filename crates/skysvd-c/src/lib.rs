@@ -68,7 +68,7 @@ pub struct skysvd_model {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct skysvd_model_info_t {
-    /// SVD terms L of I ≈ Σ_k s_k t_k.
+    /// SVD terms L of I ≈ Σ_k s_k t_k, over all column groups (format version 2).
     pub terms: usize,
     pub altitude_count: usize,
     pub altitude_min_m: f64,
