@@ -683,8 +683,8 @@ fn compress_sky(
         })
         .collect();
     // Without row weights one fine pass; with them, a survey for the weights, then the fine one.
-    let counts = |survey: bool| -> Vec<Vec<usize>> {
-        caps.iter()
+    let counts = |survey: bool, most: &[usize]| -> Vec<Vec<usize>> {
+        most.iter()
             .map(|&cap| match (settings.terms, survey) {
                 (Some(_), _) => vec![cap],
                 (None, true) => crate::curve::survey_counts(cap),
@@ -692,30 +692,32 @@ fn compress_sky(
             })
             .collect()
     };
-    let factor = |weights: &[Option<Vec<f64>>]| -> Result<Vec<crate::model::FactorGroup>> {
-        progress.phase("svd", bands.len() as u64);
-        bands
-            .iter()
-            .enumerate()
-            .map(|(g, &band)| {
-                let columns =
-                    (band.0 * a.azimuth_count * 3)..((band.0 + band.1) * a.azimuth_count * 3);
-                let w = weights[g].as_deref();
-                let f = randomized_svd(&band_matrix(&normalised, columns, w), caps[g], 16, 3)?;
-                progress.advance(1);
-                Ok(group_from_factors(band, &f, w, p))
-            })
-            .collect()
-    };
-    let mut groups = factor(&vec![None; bands.len()])?;
+    // Each group factored to `most[g]` terms (rows of the normalised matrix times `weights[g]`).
+    let factor =
+        |weights: &[Option<Vec<f64>>], most: &[usize]| -> Result<Vec<crate::model::FactorGroup>> {
+            progress.phase("svd", bands.len() as u64);
+            bands
+                .iter()
+                .enumerate()
+                .map(|(g, &band)| {
+                    let columns =
+                        (band.0 * a.azimuth_count * 3)..((band.0 + band.1) * a.azimuth_count * 3);
+                    let w = weights[g].as_deref();
+                    let f = randomized_svd(&band_matrix(&normalised, columns, w), most[g], 16, 3)?;
+                    progress.advance(1);
+                    Ok(group_from_factors(band, &f, w, p))
+                })
+                .collect()
+        };
+    let mut groups = factor(&vec![None; bands.len()], &caps)?;
     let targets = settings.targets();
-    let measure = |groups: &[crate::model::FactorGroup], survey: bool| {
+    let measure = |groups: &[crate::model::FactorGroup], survey: bool, most: &[usize]| {
         progress.phase("errors by terms", groups.len() as u64);
         let mut model = shell.clone();
         model.groups = vec![];
         groups
             .iter()
-            .zip(&counts(survey))
+            .zip(&counts(survey, most))
             .map(|(g, counts)| {
                 let c = crate::curve::group_curve(table, &model, g, exposures, counts);
                 progress.advance(1);
@@ -734,7 +736,7 @@ fn compress_sky(
             )
         })
     };
-    let mut curves = measure(&groups, settings.equalise_rows);
+    let mut curves = measure(&groups, settings.equalise_rows, &caps);
     let mut allocation = choose(&curves)?;
     if settings.equalise_rows {
         // One reweighted SVD per group toward even worst-case errors across skies at its
@@ -744,8 +746,17 @@ fn compress_sky(
             .zip(&allocation.choice)
             .map(|(c, &i)| Some(row_weights(&c.points[i].row_max)))
             .collect();
-        groups = factor(&weights)?;
-        curves = measure(&groups, false);
+        // The reweighted pass factors and measures each group up to twice its surveyed choice
+        // (plus 8): the weights move the choice a little, not by factors, and the SVD's and the
+        // curve's cost grow with the terms.
+        let window: Vec<usize> = curves
+            .iter()
+            .zip(&allocation.choice)
+            .zip(&caps)
+            .map(|((c, &i), &cap)| cap.min(2 * c.points[i].terms + 8))
+            .collect();
+        groups = factor(&weights, &window)?;
+        curves = measure(&groups, false, &window);
         allocation = choose(&curves)?;
     }
     let chosen_terms: Vec<usize> = curves
