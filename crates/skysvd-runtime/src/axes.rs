@@ -167,7 +167,13 @@ impl TableAxes {
     }
 
     pub fn sun_elevation_rad(&self, i: usize) -> f64 {
-        let f = Self::fraction(i, self.sun_elevation_count);
+        self.sun_elevation_at_coord(i as f64)
+    }
+
+    /// The sun elevation at a fractional index coordinate (the inverse of
+    /// [`Self::sun_elevation_coord`]), rad.
+    pub fn sun_elevation_at_coord(&self, coord: f64) -> f64 {
+        let f = coord / (self.sun_elevation_count - 1) as f64;
         let (a, b) = (
             sun_mapping(self.sun_elevation_min_rad),
             sun_mapping(self.sun_elevation_max_rad),

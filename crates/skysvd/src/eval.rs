@@ -173,8 +173,7 @@ pub fn offgrid_errors(
         let fs = uniform() * (a.sun_elevation_count - 1) as f64;
         let h = a.altitude_min_m
             + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
-        let (lo, hi) = (a.sun_elevation_min_rad.sin(), a.sun_elevation_max_rad.sin());
-        let sun = (lo + (hi - lo) * fs / (a.sun_elevation_count - 1) as f64).asin();
+        let sun = a.sun_elevation_at_coord(fs);
         let dirs: Vec<(f64, f64)> = (0..directions)
             .map(|_| {
                 (
