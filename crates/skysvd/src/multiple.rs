@@ -11,7 +11,7 @@
 use crate::atmosphere::Medium;
 use crate::geometry::horizon_cos_zenith;
 use crate::progress::Progress;
-use crate::quadrature::gauss_legendre_on;
+use crate::quadrature::{gauss_legendre_on, gauss_legendre_toward_end};
 use crate::scattering::{GroundIrradiance, Integrator, Scratch, SourceGrid, SourceTable, Terms};
 use crate::transmittance::TransmittanceTable;
 use rayon::prelude::*;
@@ -50,10 +50,15 @@ struct Sphere {
 
 impl Sphere {
     fn new(bottom: f64, r: f64, sky: usize, ground: usize, azimuths: usize) -> Self {
-        // Panels split at the horizon, where radiance jumps from sky to ground.
+        // Panels split at the horizon, where radiance jumps from sky to ground. Below it, the
+        // rays that end on the ground far away, at grazing incidence, cross the most air: the
+        // radiance rises to the horizon like a function of √(horizon − e) (the path to the
+        // ground), so those nodes are crowded toward it (x = b − (b − a)u²). With plain
+        // Gauss–Legendre there, 6 nodes left order 2 1.1 % low at 680 nm
+        // (tests/physics.rs `order_two_matches_brute_force`; 0.2 % now).
         let horizon = horizon_cos_zenith(bottom, r).asin();
         let (es, ws) = gauss_legendre_on(sky, horizon, FRAC_PI_2);
-        let (eg, wg) = gauss_legendre_on(ground, -FRAC_PI_2, horizon);
+        let (eg, wg) = gauss_legendre_toward_end(ground, -FRAC_PI_2, horizon);
         let (az, wa) = gauss_legendre_on(azimuths, 0.0, PI);
         let mut s = Sphere {
             elevation: vec![],

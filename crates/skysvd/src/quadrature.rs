@@ -48,6 +48,18 @@ pub fn gauss_legendre_on(n: usize, a: f64, b: f64) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
+/// The rule on [a, b] with its nodes crowded toward b by the substitution x = b − (b − a) u²,
+/// u ∈ [0, 1]: ∫_a^b f dx = ∫₀¹ f(b − (b − a) u²) 2 (b − a) u du. A function that behaves like
+/// g(√(b − x)) near b (a square-root cusp) becomes smooth in u, so the rule converges fast.
+pub fn gauss_legendre_toward_end(n: usize, a: f64, b: f64) -> (Vec<f64>, Vec<f64>) {
+    let (u, w) = gauss_legendre_on(n, 0.0, 1.0);
+    let span = b - a;
+    (
+        u.iter().map(|u| b - span * u * u).collect(),
+        u.iter().zip(&w).map(|(u, w)| 2.0 * span * u * w).collect(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,6 +81,36 @@ mod tests {
                 };
                 assert!((integral - exact).abs() < 1e-12, "n={n} degree={degree}");
             }
+        }
+    }
+
+    #[test]
+    fn crowded_rule_resolves_a_square_root_cusp() {
+        // Polynomials of degree < n are exact (they become degree < 2n in u), and so is
+        // ∫_a^b √(b − x) dx = (2/3)(b − a)^{3/2}, which the plain rule only approaches.
+        let (a, b) = (-1.5, 0.25);
+        for n in 2..10 {
+            let (x, w) = gauss_legendre_toward_end(n, a, b);
+            for degree in 0..n {
+                let integral: f64 = x
+                    .iter()
+                    .zip(&w)
+                    .map(|(x, w)| w * x.powi(degree as i32))
+                    .sum();
+                let d = degree as i32 + 1;
+                let exact = (b.powi(d) - a.powi(d)) / d as f64;
+                assert!((integral - exact).abs() < 1e-12, "n={n} degree={degree}");
+            }
+            let cusp = |x: &[f64], w: &[f64]| -> f64 {
+                x.iter()
+                    .zip(w)
+                    .map(|(x, w)| w * (b - x).max(0.0).sqrt())
+                    .sum()
+            };
+            let exact = 2.0 / 3.0 * (b - a).powf(1.5);
+            let (xp, wp) = gauss_legendre_on(n, a, b);
+            assert!((cusp(&x, &w) - exact).abs() < 1e-12, "n={n}");
+            assert!((cusp(&xp, &wp) - exact).abs() > 1e-5, "n={n}");
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Physics checks of the reference path (`SkyEngine::spectral_radiance`): closed forms in the
 //! optically thin limit, symmetry, linearity, conservation of energy, convergence under
-//! refinement, the order-2 truncation deficit and agreement with DISORT.
+//! refinement, the order-2 truncation deficit, order 2 against a brute-force integral and
+//! agreement with DISORT (on the Earth and in the plane-parallel limit).
 //!
 //! Configurations are coarse and use 1–3 wavelengths so the file runs in well under a minute.
 //! Figures are printed with `eprintln!` (see them with `cargo test --test physics -- --nocapture`);
@@ -452,10 +453,61 @@ fn paper_orders_fall_short_of_full_solution() {
     }
 }
 
-/// Agreement with plane-parallel DISORT (validation/disort/generate.py).
+/// Signed relative errors against the DISORT reference rows of `case`, by view elevation (°),
+/// with the planet's radii multiplied by `planet_scale` (the atmosphere's thickness kept), and
+/// the worst row's description.
+fn disort_errors(
+    rows: &[Vec<String>],
+    case: &str,
+    planet_scale: f64,
+) -> (std::collections::BTreeMap<i64, Vec<f64>>, (f64, String)) {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let mut c = AtmosphereConfig::load(&format!("{root}/validation/disort/{case}.toml")).unwrap();
+    c.sampling.wavelengths_nm = vec![440.0, 550.0, 680.0];
+    let depth = c.top_radius_m - c.bottom_radius_m;
+    c.bottom_radius_m *= planet_scale;
+    c.top_radius_m = c.bottom_radius_m + depth;
+    let e = engine(c);
+    let mut by_elevation: std::collections::BTreeMap<i64, Vec<f64>> = Default::default();
+    let mut worst = (0.0, String::new());
+    let mut scratch = Scratch::default();
+    for row in rows.iter().filter(|r| r[0] == case) {
+        let x: Vec<f64> = row[1..].iter().map(|s| s.parse().unwrap()).collect();
+        let l = e
+            .medium
+            .wavelengths_nm
+            .iter()
+            .position(|w| *w == x[0])
+            .expect("wavelength");
+        let v = view(x[1], x[2], x[3], x[4]);
+        let got = e.spectral_radiance(&v, &mut scratch).unwrap()[l] / e.medium.solar_irradiance[l];
+        let err = got / x[5] - 1.0;
+        if err.abs() > worst.0 {
+            worst = (
+                err.abs(),
+                format!(
+                    "{} nm, alt {} m, sun {}°, az {}°, el {}°: {got:.5e} vs {:.5e}",
+                    x[0], x[1], x[2], x[3], x[4], x[5]
+                ),
+            );
+        }
+        by_elevation.entry(x[4] as i64).or_default().push(err);
+    }
+    assert!(!by_elevation.is_empty(), "no rows for case {case}");
+    (by_elevation, worst)
+}
+
+/// Agreement with plane-parallel DISORT (validation/disort/generate.py), on the Earth and, as the
+/// plane-parallel limit, on a planet 100× larger with the same atmosphere.
+///
+/// On the Earth skysvd is below DISORT at every elevation (signed median −0.5 % at the zenith,
+/// −1.1 to −1.4 % at 30°, −4 % at 10°). That is the sphere, not an error: the spherical view
+/// column is shorter at low elevations, and the multiple scattering is smaller because grazing
+/// paths are finite (order 2 in a plane-parallel slab is 5–10 % above the spherical one at
+/// 680 nm, `order_two_matches_brute_force`). On the 100× planet the same solver agrees with
+/// DISORT to a signed median within ±0.1 % at every elevation, 10° included.
 #[test]
 fn matches_disort_reference() {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
     let csv = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/data/disort_reference.csv"
@@ -479,88 +531,32 @@ fn matches_disort_reference() {
         .collect();
     let mut failures = vec![];
     for case in ["rayleigh", "rayleigh_hg"] {
-        let mut c =
-            AtmosphereConfig::load(&format!("{root}/validation/disort/{case}.toml")).unwrap();
-        c.sampling.wavelengths_nm = vec![440.0, 550.0, 680.0];
-        let e = engine(c);
-        // Rows at view elevation >= 30°, where the plane-parallel reference applies (the
-        // spherical view column is within 0.4 % of the plane-parallel one), and rows below
-        // (at 10° the spherical column is 3.6 % shorter, so the sky is dimmer than DISORT's).
-        let mut all = vec![];
-        let mut by_elevation: std::collections::BTreeMap<i64, Vec<f64>> = Default::default();
-        let mut worst_high = (0.0, String::new());
-        let mut worst_low = (0.0, String::new());
-        let mut scratch = Scratch::default();
-        for row in rows.iter().filter(|r| r[0] == case) {
-            let x: Vec<f64> = row[1..].iter().map(|s| s.parse().unwrap()).collect();
-            let l = e
-                .medium
-                .wavelengths_nm
-                .iter()
-                .position(|w| *w == x[0])
-                .expect("wavelength");
-            let v = view(x[1], x[2], x[3], x[4]);
-            let got =
-                e.spectral_radiance(&v, &mut scratch).unwrap()[l] / e.medium.solar_irradiance[l];
-            let err = rel(got, x[5]);
-            let worst = if x[4] >= 30.0 {
-                &mut worst_high
-            } else {
-                &mut worst_low
-            };
-            if err > worst.0 {
-                *worst = (
-                    err,
-                    format!(
-                        "{} nm, alt {} m, sun {}°, az {}°, el {}°: {got:.5e} vs {:.5e}",
-                        x[0], x[1], x[2], x[3], x[4], x[5]
-                    ),
-                );
-            }
-            all.push(err);
-            by_elevation.entry(x[4] as i64).or_default().push(err);
-        }
-        assert!(!all.is_empty(), "no rows for case {case}");
-        let n = all.len();
-        let mean = all.iter().sum::<f64>() / n as f64;
-        let med = median(all);
-        eprintln!(
-            "DISORT {case}: {n} rows, median {:.2} %, mean {:.2} %",
-            100.0 * med,
-            100.0 * mean
-        );
-        eprintln!(
-            "  worst at elevation >= 30°: {:.2} % ({})",
-            100.0 * worst_high.0,
-            worst_high.1
-        );
-        eprintln!(
-            "  worst at elevation < 30°: {:.2} % ({})",
-            100.0 * worst_low.0,
-            worst_low.1
-        );
-        for (el, errs) in by_elevation {
-            let m = errs.iter().cloned().fold(0.0, f64::max);
+        // (planet scale, |signed median| limit and worst limit at 30–90°, the same at 10°).
+        for (scale, high, low) in [
+            (1.0, (0.015, 0.035), (0.045, 0.07)),
+            (100.0, (0.002, 0.004), (0.002, 0.004)),
+        ] {
+            let (by_elevation, worst) = disort_errors(&rows, case, scale);
             eprintln!(
-                "  view elevation {el:>4}°: median {:.2} %, worst {:.2} %",
-                100.0 * median(errs),
-                100.0 * m
+                "DISORT {case}, planet ×{scale}: worst {:.2} % ({})",
+                100.0 * worst.0,
+                worst.1
             );
-        }
-        if med > 0.02 {
-            failures.push(format!("{case}: median relative error {med}"));
-        }
-        if worst_high.0 > 0.05 {
-            failures.push(format!(
-                "{case}: worst relative error {} at {}",
-                worst_high.0, worst_high.1
-            ));
-        }
-        if worst_low.0 > 0.08 {
-            failures.push(format!(
-                "{case}: worst relative error {} at {}",
-                worst_low.0, worst_low.1
-            ));
+            for (el, errs) in by_elevation {
+                let (median_limit, worst_limit) = if el >= 30 { high } else { low };
+                let m = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+                let med = median(errs);
+                eprintln!(
+                    "  view elevation {el:>4}°: signed median {:+.2} %, worst {:.2} %",
+                    100.0 * med,
+                    100.0 * m
+                );
+                if med.abs() > median_limit || m > worst_limit {
+                    failures.push(format!(
+                        "{case} ×{scale}, elevation {el}°: signed median {med}, worst {m}"
+                    ));
+                }
+            }
         }
     }
     assert!(failures.is_empty(), "{failures:?}");
@@ -651,4 +647,247 @@ fn segments_add_up_and_meet_their_limits() {
     assert!(e
         .spectral_segment(&view(0.0, 30.0, 0.0, 0.0), f64::NAN, &mut scratch)
         .is_err());
+}
+
+/// Brute-force order 2 for one exponential Rayleigh layer, sun at the zenith of the observer,
+/// zenith view, black ground: nothing shared with the solver but the constants and the
+/// Gauss–Legendre rule. On the
+/// observer's vertical (the sun's axis) the sky is symmetric about the vertical, so
+///
+///   L₂(h) = ∫_h^Z T(h, z) β(z) K(z) dz,   K(z) = 2π ∫ p(sin e) L₁(z, e) cos e de,
+///   L₁(z, e) = p(sin e) ∫₀ᵈ β(x_t) T(x, x_t) T_sun(x_t) dt   (E_sun = 1),
+///
+/// β(z) = β₀ e^{−z/H}, p = 3/(16π)(1 + cos²Θ) and cos Θ = sin e. `spherical` traces L₁ along
+/// straight rays in the spherical shell (to the ground or the top); otherwise along rays in a
+/// plane-parallel slab of the same vertical profile (T = e^{−Δτ/|μ|}), which is what a
+/// plane-parallel (or pseudo-spherical, whose diffuse field is plane-parallel) solver does.
+/// Returns L₂ at each observer altitude in `altitudes_m` (sr⁻¹, per unit solar irradiance).
+fn brute_force_order_two(
+    beta0: f64,
+    spherical: bool,
+    refine: usize,
+    altitudes_m: &[f64],
+) -> Vec<f64> {
+    let k_ref = refine as f64;
+    let (rg, rt, h) = (6_360_000.0f64, 6_420_000.0f64, 8000.0f64);
+    let top = rt - rg;
+    let phase = |c: f64| 3.0 / (16.0 * PI) * (1.0 + c * c);
+    let density = |r: f64| (-(r - rg) / h).exp();
+    // Vertical optical depth between altitudes a < b.
+    let tau = |a: f64, b: f64| beta0 * h * ((-a / h).exp() - (-b / h).exp());
+    let (gx, gw) = gauss_legendre_on(6, 0.0, 1.0);
+    // Column from radius r straight up along a line at distance b from the centre's vertical
+    // (x = e^{−(r'−r)/H} substitution: C = H ρ(r) ∫ r'/√(r'² − b²) dx).
+    let sun_column = |r: f64, b: f64| -> f64 {
+        let x_top = (-(rt - r) / h).exp();
+        let (x, w) = gauss_legendre_on(10, x_top, 1.0);
+        h * density(r)
+            * x.iter()
+                .zip(&w)
+                .map(|(x, w)| {
+                    let rp = r - h * x.ln();
+                    w * rp / (rp * rp - b * b).sqrt()
+                })
+                .sum::<f64>()
+    };
+    // L₁ at radius r looking at elevation e (sun at this point's zenith).
+    let l1 = |r: f64, e: f64| -> f64 {
+        let (mu, s) = (e.sin(), e.cos());
+        if !spherical {
+            let z = r - rg;
+            let (a, b) = if mu > 0.0 { (z, top) } else { (0.0, z) };
+            // ∫ over the slab between a and b in 200 m panels (÷ refine), 6 points each.
+            let n = ((b - a) * k_ref / 200.0).ceil().max(1.0) as usize;
+            let mut sum = 0.0;
+            for p in 0..n {
+                let (z0, z1) = (
+                    a + (b - a) * p as f64 / n as f64,
+                    a + (b - a) * (p + 1) as f64 / n as f64,
+                );
+                for (x, w) in gx.iter().zip(&gw) {
+                    let zp = z0 + (z1 - z0) * x;
+                    let view_tau = if mu > 0.0 { tau(z, zp) } else { tau(zp, z) } / mu.abs();
+                    sum += w * (z1 - z0) / mu.abs()
+                        * beta0
+                        * (-zp / h).exp()
+                        * (-view_tau - tau(zp, top)).exp();
+                }
+            }
+            return phase(mu) * sum;
+        }
+        // Squared distance of the ray's line from the planet's centre.
+        let b2 = r * r * (1.0 - mu * mu);
+        let disc_g = rg * rg - b2;
+        let d = if mu < 0.0 && disc_g >= 0.0 {
+            -r * mu - disc_g.sqrt()
+        } else {
+            -r * mu + (rt * rt - b2).sqrt()
+        };
+        // Panels: the crossings of altitude levels every 500 m, the lowest point, ≤ 10 km long
+        // (both ÷ refine).
+        let mut cuts = vec![0.0, d];
+        let t_low = (-r * mu).clamp(0.0, d);
+        cuts.push(t_low);
+        let r_low = b2.sqrt().max(rg);
+        let mut level = rg;
+        while level < rt {
+            if level > r_low {
+                let q = (level * level - b2).max(0.0).sqrt();
+                for t in [-r * mu - q, -r * mu + q] {
+                    if t > 0.0 && t < d {
+                        cuts.push(t);
+                    }
+                }
+            }
+            level += 500.0 / k_ref;
+        }
+        cuts.sort_by(f64::total_cmp);
+        let mut fine = vec![0.0];
+        for w in cuts.windows(2) {
+            let n = ((w[1] - w[0]) * k_ref / 10_000.0).ceil().max(1.0) as usize;
+            for k in 1..=n {
+                fine.push(w[0] + (w[1] - w[0]) * k as f64 / n as f64);
+            }
+        }
+        let radius = |t: f64| (r * r + 2.0 * r * mu * t + t * t).sqrt();
+        let mut column = 0.0;
+        let mut sum = 0.0;
+        for w in fine.windows(2) {
+            let (t0, t1) = (w[0], w[1]);
+            if t1 <= t0 {
+                continue;
+            }
+            for (x, wx) in gx.iter().zip(&gw) {
+                let t = t0 + (t1 - t0) * x;
+                let rt_ = radius(t);
+                // View column to t: the panel start plus the part of the panel before t.
+                let part: f64 = gx
+                    .iter()
+                    .zip(&gw)
+                    .map(|(y, wy)| wy * (t - t0) * density(radius(t0 + (t - t0) * y)))
+                    .sum();
+                let off_axis = t * s;
+                let sun = sun_column(rt_, off_axis);
+                sum +=
+                    wx * (t1 - t0) * beta0 * density(rt_) * (-beta0 * (column + part + sun)).exp();
+            }
+            column += gx
+                .iter()
+                .zip(&gw)
+                .map(|(y, wy)| wy * (t1 - t0) * density(radius(t0 + (t1 - t0) * y)))
+                .sum::<f64>();
+        }
+        phase(mu) * sum
+    };
+    // Elevations: panels graded geometrically toward the horizon from both sides.
+    let k_of = |z: f64| -> f64 {
+        let r = rg + z;
+        let horizon = if spherical {
+            -(rg / r).min(1.0).acos()
+        } else {
+            0.0
+        };
+        let mut cuts = vec![-FRAC_PI_2, horizon, FRAC_PI_2];
+        for k in 1..(12 * refine as i32) {
+            let g = 0.5f64.powi(k);
+            cuts.push(horizon + (FRAC_PI_2 - horizon) * g);
+            cuts.push(horizon - (horizon + FRAC_PI_2) * g);
+        }
+        cuts.sort_by(f64::total_cmp);
+        let mut sum = 0.0;
+        for w in cuts.windows(2) {
+            let (e, we) = gauss_legendre_on(6, w[0], w[1]);
+            for (e, we) in e.iter().zip(&we) {
+                sum += 2.0 * PI * we * e.cos() * phase(e.sin()) * l1(r, *e);
+            }
+        }
+        sum
+    };
+    // The observer's vertical in 3 km panels ÷ refine (observer altitudes on panel ends).
+    let mut k_nodes = vec![];
+    let dz = 3000.0 / k_ref;
+    for p in 0..(top / dz).round() as usize {
+        let (z0, z1) = (dz * p as f64, dz * (p + 1) as f64);
+        let (z, w) = gauss_legendre_on(4, z0, z1);
+        for (z, w) in z.iter().zip(&w) {
+            k_nodes.push((*z, *w, k_of(*z)));
+        }
+    }
+    altitudes_m
+        .iter()
+        .map(|&a| {
+            k_nodes
+                .iter()
+                .filter(|(z, _, _)| *z > a)
+                .map(|(z, w, k)| w * beta0 * (-z / h).exp() * (-tau(a, *z)).exp() * k)
+                .sum()
+        })
+        .collect()
+}
+
+/// skysvd's order 2 (orders ≤ 2 minus order 1, default sampling) against
+/// [`brute_force_order_two`] in the spherical shell, zenith sun and view, at 0 and 12 km, 680 nm
+/// (where order 2 is most of the multiple scattering and the near-horizon light matters most).
+/// The solver's quadrature below the horizon once missed the bright grazing paths that end on
+/// the ground (order 2 was 1.1 % low here); it now agrees to 0.2 %. The same integral in a
+/// plane-parallel slab is 5 % (ground) and 10 % (12 km) higher: a plane-parallel or
+/// pseudo-spherical reference sees more multiple scattering than a spherical atmosphere has.
+/// `SKYSVD_SLOW_CHECKS=1` adds 440 and 550 nm and refines the brute force ×2 (≈ 5 min).
+#[test]
+fn order_two_matches_brute_force() {
+    let slow = std::env::var_os("SKYSVD_SLOW_CHECKS").is_some();
+    let wavelengths = if slow {
+        vec![440.0, 550.0, 680.0]
+    } else {
+        vec![680.0]
+    };
+    let altitudes = [0.0, 12000.0];
+    let mut c = config(RAYLEIGH_TOML);
+    c.sampling.wavelengths_nm = wavelengths.clone();
+    let mut c1 = c.clone();
+    c1.sampling.max_scattering_order = 1;
+    c.sampling.max_scattering_order = 2;
+    let (e1, e2) = (engine(c1), engine(c));
+    for (l, wl) in wavelengths.iter().enumerate() {
+        let beta0 = 1.24062e-6 * (1000.0 / wl).powi(4);
+        let spherical = brute_force_order_two(beta0, true, 1, &altitudes);
+        let flat = brute_force_order_two(beta0, false, 1, &altitudes);
+        if slow {
+            for (label, k, coarse) in [
+                ("spherical", true, &spherical),
+                ("plane-parallel", false, &flat),
+            ] {
+                let fine = brute_force_order_two(beta0, k, 2, &altitudes);
+                let change = coarse
+                    .iter()
+                    .zip(&fine)
+                    .map(|(a, b)| rel(*a, *b))
+                    .fold(0.0, f64::max);
+                eprintln!(
+                    "brute force {label} {wl} nm refined x2: largest relative change {change:.1e}"
+                );
+            }
+        }
+        for (i, a) in altitudes.iter().enumerate() {
+            let v = view(*a, 90.0, 0.0, 90.0);
+            let single = radiance(&e1, &v)[l];
+            let got = radiance(&e2, &v)[l] - single;
+            let err = got / spherical[i] - 1.0;
+            let excess = flat[i] / spherical[i] - 1.0;
+            eprintln!(
+                "order 2, {wl} nm, {a} m: skysvd {got:.5e}, spherical {:.5e} ({:+.2} %), plane-parallel {:.5e} ({:+.2} % above spherical); order 1 {single:.5e}",
+                spherical[i],
+                100.0 * err,
+                flat[i],
+                100.0 * excess
+            );
+            assert!(err.abs() < 5e-3, "{wl} nm, {a} m: order 2 off by {err}");
+            if *wl == 680.0 {
+                assert!(
+                    excess > 0.03,
+                    "{wl} nm, {a} m: plane-parallel excess {excess}"
+                );
+            }
+        }
+    }
 }
