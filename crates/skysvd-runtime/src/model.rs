@@ -367,14 +367,12 @@ impl SkyModel {
             .enumerate()
             .map(|(g, group)| group.truncated(terms.get(g).copied().unwrap_or(group.terms)))
             .collect();
-        SkyModel {
-            groups,
-            ..self.clone_without_factors()
-        }
+        self.with_groups(groups)
     }
 
-    /// Everything but the factors (cheap: the factors are most of a model's memory).
-    fn clone_without_factors(&self) -> SkyModel {
+    /// This model with other factor groups: everything else cloned, not the present factors
+    /// (most of a model's memory).
+    pub fn with_groups(&self, groups: Vec<FactorGroup>) -> SkyModel {
         SkyModel {
             axes: self.axes,
             top_radius_m: self.top_radius_m,
@@ -383,7 +381,7 @@ impl SkyModel {
             atmosphere_name: self.atmosphere_name.clone(),
             atmosphere_hash: self.atmosphere_hash,
             row_scale: self.row_scale.clone(),
-            groups: vec![],
+            groups,
             column_scale: self.column_scale.clone(),
             sun_transmittance: self.sun_transmittance.clone(),
             toa_irradiance_rgb: self.toa_irradiance_rgb,

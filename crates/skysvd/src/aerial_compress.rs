@@ -121,12 +121,16 @@ fn column_weights(exposed: &[f32], axes: &AerialAxes, rows: usize) -> Vec<f64> {
 pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
     let (s, t, quantisers) =
         truncated_factors(&model.s, &model.t, &model.quantisers, model.terms, terms);
+    // (Field by field: `..model.clone()` would copy the full factors only to drop them.)
     AerialModel {
+        axes: model.axes,
         terms: terms.clamp(1, model.terms),
         s,
         t,
         quantisers,
-        ..model.clone()
+        column_scale: model.column_scale.clone(),
+        transmittance: model.transmittance.clone(),
+        sky_sh: model.sky_sh.clone(),
     }
 }
 

@@ -613,19 +613,20 @@ pub fn group_bytes(
 /// `model`'s settings and the bands `bands`.
 pub fn shared_bytes(model: &crate::model::SkyModel, bands: &[(usize, usize)]) -> usize {
     let a = &model.axes;
-    let mut one = model.clone();
+    let mut one = model.with_groups(
+        bands
+            .iter()
+            .map(|&(first, rows)| crate::model::FactorGroup {
+                first_row: first,
+                rows,
+                terms: 1,
+                s: vec![0.0; a.rows()],
+                t: vec![0.0; rows * a.azimuth_count * 3],
+                quantisers: vec![],
+            })
+            .collect(),
+    );
     one.aerial = None;
-    one.groups = bands
-        .iter()
-        .map(|&(first, rows)| crate::model::FactorGroup {
-            first_row: first,
-            rows,
-            terms: 1,
-            s: vec![0.0; a.rows()],
-            t: vec![0.0; rows * a.azimuth_count * 3],
-            quantisers: vec![],
-        })
-        .collect();
     let groups: usize = bands
         .iter()
         .map(|b| group_bytes(a, model.precision, b.1, 1))
@@ -713,13 +714,12 @@ fn compress_sky(
     let targets = settings.targets();
     let measure = |groups: &[crate::model::FactorGroup], survey: bool, most: &[usize]| {
         progress.phase("errors by terms", groups.len() as u64);
-        let mut model = shell.clone();
-        model.groups = vec![];
+        // (The shell's scales and transform are all a curve reads of the model.)
         groups
             .iter()
             .zip(&counts(survey, most))
             .map(|(g, counts)| {
-                let c = crate::curve::group_curve(table, &model, g, exposures, counts);
+                let c = crate::curve::group_curve(table, &shell, g, exposures, counts);
                 progress.advance(1);
                 c
             })

@@ -421,11 +421,7 @@ impl TransmittanceModel {
         let g = RowGeometry::new(bottom_m, top_m, h);
         let mu = elevation_rad.sin();
         let (pixel_m, ground_pixel) = view_ray_length_m(bottom_m, top_m, g.r, mu);
-        let d = if distance_m > 0.0 {
-            distance_m.min(pixel_m)
-        } else {
-            0.0
-        };
+        let d = segment_length_m(distance_m, pixel_m);
         let mut out = [0.0; 3];
         if d <= 0.0 {
             return out;
@@ -463,6 +459,17 @@ impl TransmittanceModel {
     }
 }
 
+/// The length of a segment of `distance_m` along a ray of `ray_m`: the distance clamped to the
+/// ray (a longer segment is the whole ray); NaN or ≤ 0 is 0 (f64::min would give NaN the ray's
+/// length).
+fn segment_length_m(distance_m: f64, ray_m: f64) -> f64 {
+    if distance_m > 0.0 {
+        distance_m.min(ray_m)
+    } else {
+        0.0
+    }
+}
+
 impl TransmittanceVolume {
     /// τ_k per XYZ channel of the first `distance_m` of the view ray at `elevation_rad`: the
     /// distance clamped to the pixel's own ray length D (a longer segment is the whole ray),
@@ -475,12 +482,7 @@ impl TransmittanceVolume {
         };
         let mu = elevation_rad.sin();
         let (pixel_m, ground_pixel) = view_ray_length_m(g.bottom_m, g.top_m, g.r, mu);
-        // (NaN → 0: f64::min would return the ray's length.)
-        let d = if distance_m > 0.0 {
-            distance_m.min(pixel_m)
-        } else {
-            0.0
-        };
+        let d = segment_length_m(distance_m, pixel_m);
         let mut out = [0.0; 3];
         if d <= 0.0 {
             return out;
