@@ -41,16 +41,20 @@ pub struct BakeSettings {
     pub points_per_panel: usize,
     /// Gauss–Legendre points per ray panel for orders ≥ 2.
     pub multiple_points_per_panel: usize,
-    /// Orders ≥ 2 are integrated on every `multiple_step`-th sun elevation and sky-map column
-    /// (every row: near the horizon they change too fast in elevation to interpolate).
-    pub multiple_step: usize,
+    /// Orders ≥ 2 are integrated on every `multiple_column_step`-th sky-map column, interpolated
+    /// between (every row and every sun elevation: near the horizon they change too fast in
+    /// elevation to interpolate, and near the sun too fast with the sun's elevation — at every
+    /// second sun elevation the table differed from the reference path at its own nodes by up
+    /// to 25.9 codes, 14.3 at the 99.9th percentile, in the aureole of a high sun and the
+    /// twilight horizon; at every one by 4.6 and 0.62, docs/error.md).
+    pub multiple_column_step: usize,
     /// The aerial perspective's grid (`None`: none). Baked for rgb tables only.
     pub aerial: Option<AerialAxes>,
-    /// As `multiple_step`, for the aerial perspective. 1 by default: at every second sun and
-    /// column, the interpolated orders ≥ 2 of its segments are off by up to 20 % of an XYZ
+    /// As `multiple_column_step`, for the aerial perspective. 1 by default: at every second sun
+    /// and column (the former rule), the interpolated orders ≥ 2 of its segments are off by up to 20 % of an XYZ
     /// channel in deep twilight (sun −9.5°; 0.3 % at every sun and column), measured by
     /// `tests/aerial_bake.rs` `default_grid_fractions_match_the_reference`.
-    pub aerial_multiple_step: usize,
+    pub aerial_multiple_column_step: usize,
 }
 
 impl BakeSettings {
@@ -73,9 +77,9 @@ impl BakeSettings {
             channels: ChannelSet::Rgb,
             points_per_panel: 3,
             multiple_points_per_panel: 2,
-            multiple_step: 2,
+            multiple_column_step: 2,
             aerial: Some(AerialAxes::earth()),
-            aerial_multiple_step: 1,
+            aerial_multiple_column_step: 1,
         }
     }
 }
@@ -177,8 +181,9 @@ struct Rays<'g> {
     /// Keep every node's value and the whole ray's (aerial perspective), or the whole ray's
     /// only (sky).
     keep_nodes: bool,
-    /// Orders ≥ 2 are integrated on every `multiple_step`-th sun elevation and column.
-    multiple_step: usize,
+    /// Orders ≥ 2 are integrated on every `multiple_column_step`-th column (every sun
+    /// elevation).
+    multiple_column_step: usize,
 }
 
 impl Rays<'_> {
@@ -388,8 +393,8 @@ impl Baker<'_> {
 
     /// Radiance of one altitude over a ray grid: `out[sun][row][column][value][channel]`, the
     /// values those of [`Rays::values`]. Single scattering and the ground's reflection of the
-    /// direct sun at every entry; orders ≥ 2 on every row, every [`Rays::multiple_step`]-th sun
-    /// elevation and column, interpolated ([`add_interpolated`]). Advances `progress` by one
+    /// direct sun at every entry; orders ≥ 2 on every row and sun elevation, every
+    /// [`Rays::multiple_column_step`]-th column, interpolated ([`add_interpolated`]). Advances `progress` by one
     /// per row.
     fn trace(&self, altitude_index: usize, rays: &Rays, out: &mut [f32], progress: &dyn Progress) {
         let a = &rays.directions;
@@ -398,9 +403,7 @@ impl Baker<'_> {
         let width = rays.values() * self.weights.len();
         let h = a.altitude_m(altitude_index);
         let r = m.bottom_radius_m + h;
-        let step = rays.multiple_step;
-        let sub_sun = subsample(0, a.sun_elevation_count, step);
-        let sub_col = subsample(0, a.azimuth_count, step);
+        let sub_col = subsample(0, a.azimuth_count, rays.multiple_column_step);
         let mut samples = RaySamples::default();
         let (mut spectra, mut sun_t, mut k_buf) = (
             vec![0.0; (rays.node_fractions.len() + 1) * nl],
@@ -414,9 +417,11 @@ impl Baker<'_> {
         let cos_az: Vec<f64> = (0..a.azimuth_count)
             .map(|i| a.azimuth_rad(i).cos())
             .collect();
-        // Orders ≥ 2 on every row (near the horizon they change too fast in elevation to
-        // interpolate), every `step`-th sun elevation and column: [sun'][row][column'][width].
-        let mut multiple = vec![0.0f32; sub_sun.len() * a.elevation_count * sub_col.len() * width];
+        // Orders ≥ 2 on every row and sun elevation (near the horizon they change too fast in
+        // elevation, near the sun with the sun's elevation, to interpolate), every
+        // `multiple_column_step`-th column: [sun][row][column'][width].
+        let mut multiple =
+            vec![0.0f32; a.sun_elevation_count * a.elevation_count * sub_col.len() * width];
         for row in 0..a.elevation_count {
             let (se, ce) = a.elevation_rad(row, h).sin_cos();
             let nodes = rays.node_fractions;
@@ -430,20 +435,17 @@ impl Baker<'_> {
                 &mut samples,
             );
             for (s, &(ss, cs)) in sun.iter().enumerate() {
-                let sub_sun_pos = sub_sun.iter().position(|&x| x == s);
                 for (i, &ca) in cos_az.iter().enumerate() {
                     let nu = (ce * cs * ca + se * ss).clamp(-1.0, 1.0);
                     self.single(&ray, r, ss, nu, &mut sun_t, &mut spectra);
                     self.project_values(rays, &spectra, &mut pixel);
                     let at = ((s * a.elevation_count + row) * a.azimuth_count + i) * width;
                     out[at..at + width].copy_from_slice(&pixel);
-                    if let Some(sp) = sub_sun_pos {
-                        if let Some(cp) = sub_col.iter().position(|&x| x == i) {
-                            self.multiple(&ms_ray, r, ss, nu, &mut k_buf, &mut spectra);
-                            self.project_values(rays, &spectra, &mut pixel);
-                            let at = ((sp * a.elevation_count + row) * sub_col.len() + cp) * width;
-                            multiple[at..at + width].copy_from_slice(&pixel);
-                        }
+                    if let Some(cp) = sub_col.iter().position(|&x| x == i) {
+                        self.multiple(&ms_ray, r, ss, nu, &mut k_buf, &mut spectra);
+                        self.project_values(rays, &spectra, &mut pixel);
+                        let at = ((s * a.elevation_count + row) * sub_col.len() + cp) * width;
+                        multiple[at..at + width].copy_from_slice(&pixel);
                     }
                 }
             }
@@ -455,7 +457,7 @@ impl Baker<'_> {
             a.azimuth_count,
             width,
         ];
-        add_interpolated(&multiple, &sub_sun, &sub_col, grid, out);
+        add_interpolated(&multiple, &sub_col, grid, out);
     }
 
     /// One altitude's sky slab: [sun][row][column][channel].
@@ -464,7 +466,7 @@ impl Baker<'_> {
             directions: self.settings.axes,
             node_fractions: &[1.0],
             keep_nodes: false,
-            multiple_step: self.settings.multiple_step,
+            multiple_column_step: self.settings.multiple_column_step,
         };
         self.trace(altitude_index, &rays, slab, progress);
     }
@@ -487,7 +489,7 @@ impl Baker<'_> {
             directions: aerial.directions(a),
             node_fractions: &nodes,
             keep_nodes: true,
-            multiple_step: self.settings.aerial_multiple_step,
+            multiple_column_step: self.settings.aerial_multiple_column_step,
         };
         let nch = self.weights.len();
         let width = rays.values() * nch;
@@ -532,38 +534,18 @@ impl Baker<'_> {
     }
 }
 
-/// Adds orders ≥ 2 integrated at the sub-sampled suns and columns (`multiple`
-/// [sun'][row][column'][width]) to every entry of `out` [sun][row][column][width], `grid` =
-/// [suns, rows, columns, width]: linear across columns, geometric across sun elevations where
-/// both neighbours are positive (twilight light falls off exponentially with the sun's depth),
-/// linear elsewhere.
-fn add_interpolated(
-    multiple: &[f32],
-    sub_sun: &[usize],
-    sub_col: &[usize],
-    grid: [usize; 4],
-    out: &mut [f32],
-) {
+/// Adds the orders ≥ 2 computed at the columns `sub_col` ([sun][row][column'][width]) to every
+/// column of `out` ([sun][row][column][width]), linear in the column index between them.
+fn add_interpolated(multiple: &[f32], sub_col: &[usize], grid: [usize; 4], out: &mut [f32]) {
     let [suns, rows, columns, width] = grid;
-    let sun_map = interpolation_map(sub_sun, 0, 0, suns);
     let col_map = interpolation_map(sub_col, 0, 0, columns);
     let nq = sub_col.len();
-    let at = |s: usize, r: usize, c: usize| ((s * rows + r) * nq + c) * width;
-    for (s, &(s0, s1, ws)) in sun_map.iter().enumerate() {
-        for row in 0..rows {
-            for (i, &(c0, c1, wc)) in col_map.iter().enumerate() {
-                let dst = ((s * rows + row) * columns + i) * width;
-                for ch in 0..width {
-                    let v = |s, c| multiple[at(s, row, c) + ch] as f64;
-                    let lerp_c = |s| (1.0 - wc) * v(s, c0) + wc * v(s, c1);
-                    let (v0, v1) = (lerp_c(s0), lerp_c(s1));
-                    let v = if v0 > 0.0 && v1 > 0.0 {
-                        v0.powf(1.0 - ws) * v1.powf(ws)
-                    } else {
-                        (1.0 - ws) * v0 + ws * v1
-                    };
-                    out[dst + ch] += v as f32;
-                }
+    for sr in 0..suns * rows {
+        for (i, &(c0, c1, wc)) in col_map.iter().enumerate() {
+            let dst = (sr * columns + i) * width;
+            for ch in 0..width {
+                let v = |c: usize| multiple[(sr * nq + c) * width + ch] as f64;
+                out[dst + ch] += ((1.0 - wc) * v(c0) + wc * v(c1)) as f32;
             }
         }
     }

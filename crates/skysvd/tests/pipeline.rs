@@ -37,7 +37,10 @@ fn table() -> &'static SkyTable {
 #[test]
 fn bake_matches_the_reference_path() {
     // Every entry of a sampled subset against `skysvd query`'s path: within 1 % relative or
-    // 1e-4 of the table's maximum, whichever is larger (issue #3).
+    // 1e-4 of the table's maximum, whichever is larger (issue #3). Every sun elevation (the
+    // columns thinned instead, offset per sun): a bake that integrated orders ≥ 2 on every
+    // second sun only and interpolated between was exact on the even rows this test once
+    // sampled alone, and up to 17 % off near the sun on the odd ones.
     let (e, t) = (engine(), table());
     let a = t.axes;
     let max = t.radiance.iter().fold(0.0f32, |m, v| m.max(v.abs())) as f64;
@@ -45,9 +48,9 @@ fn bake_matches_the_reference_path() {
     let (mut worst, mut worst_at) = (0.0f64, String::new());
     let mut n = 0;
     for ai in 0..a.altitude_count {
-        for si in (0..a.sun_elevation_count).step_by(2) {
+        for si in 0..a.sun_elevation_count {
             for row in (0..a.elevation_count).step_by(3) {
-                for col in (0..a.azimuth_count).step_by(5) {
+                for col in (5 * (si % 2)..a.azimuth_count).step_by(10) {
                     let h = a.altitude_m(ai);
                     let view = View {
                         altitude_m: h,
