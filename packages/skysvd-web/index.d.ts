@@ -83,6 +83,8 @@ export interface AerialInfo {
   readonly transmittance_row_count: number;
   readonly transmittance_distance_count: number;
   readonly terms: number;
+  /** g of the fraction f = column_scale g(sum): 'gamma' (max(sum, 0)^2.4) or 'linear' (files written before it). */
+  readonly transform: 'gamma' | 'linear';
 }
 
 /** In-scatter (W m^-2 sr^-1) and transmittance of a view segment: L_seen = L_surface * transmittance + inscatter. */

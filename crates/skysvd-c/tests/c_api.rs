@@ -43,6 +43,7 @@ fn synthetic_aerial(sky: &TableAxes) -> AerialModel {
         column_scale: (0..cols)
             .map(|i| 0.5 + 0.4 * ((i / 3) % 4) as f32 / 3.0)
             .collect(),
+        transform: Transform::Gamma,
         transmittance: {
             let axes = TransmittanceAxes {
                 altitude_count: 3,

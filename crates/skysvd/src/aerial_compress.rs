@@ -1,12 +1,16 @@
 //! Compression of the baked aerial perspective (docs/aerial-perspective.md): the fraction
-//! table f(row; θ, e, d_j, c) factored like the sky, f ≈ column_scale · Σ_k s'_k t'_k, with
-//! the sky's rows; the per-row sky SH stored as it is; and the transmittance on its own grid,
-//! computed here from the table's atmosphere (columns only, no scattering: [`transmittance_grid`]).
+//! table f(row; θ, e, d_j, c) factored like the sky's gamma radiance,
+//! f ≈ column_scale · max(Σ_k s'_k t'_k, 0)^2.4, with the sky's rows; the per-row sky SH stored
+//! as it is; and the transmittance on its own grid, computed here from the table's atmosphere
+//! (columns only, no scattering: [`transmittance_grid`]).
 //!
-//! The in-scatter a pixel shows is f · L_sky, so an error δf costs δf · L_sky · k_row on the
-//! display (k_row its sky's adaptive exposure). Before the SVD each column is multiplied by
-//! w_c = RMS over rows of (L_sky · k_row) at its direction and channel, so the factorisation
-//! spends its terms where they show; column_scale = 1 / w_c undoes it.
+//! The in-scatter a pixel shows is f · L_sky, and its display code is ≈ 255 (f · L_sky ·
+//! k_row)^(1/2.4) (k_row its sky's adaptive exposure), so an error δG of G = f^(1/2.4) costs
+//! 255 · δG · (L_sky · k_row)^(1/2.4) codes, the same at a short segment's small fraction as at
+//! a long one's. The SVD factors G with each column multiplied by w_c = RMS over rows of
+//! (L_sky · k_row)^(1/2.4) at its direction and channel, so it spends its terms where they
+//! show; column_scale = w_c^−2.4 undoes it. (Factoring f itself: 15.6 codes at the grid's
+//! 99.9th percentile and 236 at its maximum for the default table's 19 terms; G: 8.7 and 62.)
 
 use crate::atmosphere::{AtmosphereConfig, Medium};
 use crate::axes::TableAxes;
@@ -16,7 +20,7 @@ use crate::display::SrgbCodes;
 use crate::error::{Error, Result};
 use crate::eval::Exposures;
 use crate::geometry::view_ray_length_m;
-use crate::model::{truncated_factors, Precision, SkyMap};
+use crate::model::{truncated_factors, Precision, SkyMap, Transform, GAMMA};
 use crate::ray::{RaySamples, Rules};
 use crate::table::{AerialTable, SkyTable};
 use faer::Mat;
@@ -94,18 +98,20 @@ fn exposed_sky(table: &SkyTable, axes: &AerialAxes, exposures: &Exposures) -> Ve
     out
 }
 
-/// Column weights w_c = RMS over rows of the exposed sky at the column's direction and channel,
-/// floored at 10⁻³ of the largest (a direction no sky lights still keeps its terms finite).
+/// Column weights w_c = RMS over rows of the exposed sky's gamma value (L_sky · k_row)^(1/2.4)
+/// at the column's direction and channel, floored at (10⁻³)^(1/2.4) of the largest (10⁻³ of it
+/// in radiance: a direction no sky lights still keeps its terms finite, and w_c^−2.4 within f16).
 fn column_weights(exposed: &[f32], axes: &AerialAxes, rows: usize) -> Vec<f64> {
     let per_row = exposed.len() / rows;
     let mut sq = vec![0.0f64; per_row];
     for row in exposed.chunks_exact(per_row) {
         for (s, v) in sq.iter_mut().zip(row) {
-            *s += (*v as f64).powi(2);
+            *s += (v.max(0.0) as f64).powf(2.0 / GAMMA as f64);
         }
     }
     let rms: Vec<f64> = sq.iter().map(|s| (s / rows as f64).sqrt()).collect();
-    let floor = 1e-3 * rms.iter().fold(0f64, |m, v| m.max(*v)).max(1e-30);
+    let floor =
+        1e-3f64.powf(1.0 / GAMMA as f64) * rms.iter().fold(0f64, |m, v| m.max(*v)).max(1e-30);
     // Expand over the nodes: columns are [elevation][azimuth][node][channel].
     let nodes = axes.stored_nodes();
     let mut w = Vec::with_capacity(axes.columns());
@@ -129,6 +135,7 @@ pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
         t,
         quantisers,
         column_scale: model.column_scale.clone(),
+        transform: model.transform,
         transmittance: model.transmittance.clone(),
         sky_sh: model.sky_sh.clone(),
     }
@@ -251,7 +258,14 @@ pub fn compress_aerial(
     progress.advance(1);
     let exposed = exposed_sky(table, &ap.axes, exposures);
     let w = column_weights(&exposed, &ap.axes, rows);
-    let matrix = Mat::from_fn(rows, cols, |r, c| ap.fraction[r * cols + c] as f64 * w[c]);
+    // G = f^(1/2.4) in parallel first (the matrix fills one column at a time).
+    let g: Vec<f32> = ap
+        .fraction
+        .par_iter()
+        .map(|f| f.max(0.0).powf(1.0 / GAMMA))
+        .collect();
+    let matrix = Mat::from_fn(rows, cols, |r, c| g[r * cols + c] as f64 * w[c]);
+    drop(g);
     let max_terms = settings
         .terms
         .unwrap_or(settings.max_terms)
@@ -278,6 +292,7 @@ pub fn compress_aerial(
             max_terms - p.float_terms(max_terms)
         ],
         column_scale: vec![1.0; cols],
+        transform: Transform::Gamma,
         transmittance: transmittance.clone(),
         sky_sh: sky_sh.clone(),
     };
@@ -318,7 +333,11 @@ pub fn compress_aerial(
         s,
         t,
         quantisers,
-        column_scale: w.iter().map(|v| p.round((1.0 / v) as f32)).collect(),
+        column_scale: w
+            .iter()
+            .map(|v| p.round(v.powf(-GAMMA as f64) as f32))
+            .collect(),
+        transform: Transform::Gamma,
         transmittance,
         sky_sh,
     };

@@ -16,6 +16,7 @@
 
 import { cell } from './axes.js';
 import { sh9Irradiance } from './lighting.js';
+import { applyTransform } from './transform.js';
 
 const f32 = Math.fround;
 
@@ -171,6 +172,11 @@ export function readAerial(header, sky, readFactors, floatBlock, makeError) {
   }
   const terms = count('terms');
   if (terms === 0) throw makeError('aerial.terms must be a count in 1..=4096');
+  // Absent: a file from before the gamma fraction (aerial/model.rs `read_transform`).
+  const transform = isObject(h) && 'transform' in h ? h.transform : 'linear';
+  if (transform !== 'gamma' && transform !== 'linear') {
+    throw makeError(`aerial.transform ${JSON.stringify(transform)} is not "gamma" or "linear"`);
+  }
   const columnShape = [axes.elevationCount, axes.azimuthCount, axes.storedNodes, 3];
   const { s, t } = readFactors('aerial_', [sky.altitudeCount, sky.sunCount], columnShape, terms);
   const columnScale = floatBlock('aerial_column_scale', columnShape);
@@ -182,7 +188,7 @@ export function readAerial(header, sky, readFactors, floatBlock, makeError) {
   if (why2) throw makeError(why2);
   // The SH feed irradiance sums and SH renderers: bounded as reconstructed radiance is (1e30).
   if (skySh.some((v) => Math.abs(v) > 1e30)) throw makeError('aerial_sky_sh holds values beyond the radiance bound');
-  return new AerialModel(axes, terms, s, t, columnScale, transmittance, skySh);
+  return new AerialModel(axes, terms, s, t, columnScale, transform, transmittance, skySh);
 }
 
 // ---------------------------------------------------------------------------
@@ -193,17 +199,17 @@ const nanMax = (a, b) => (Number.isNaN(a) ? b : Number.isNaN(b) ? a : Math.max(a
 const nanMin = (a, b) => (Number.isNaN(a) ? b : Number.isNaN(b) ? a : Math.min(a, b));
 
 /**
- * One direction's nodes 0..n-1 per channel from its stored nodes 1..n-1 times `scale`, into
- * out[o..o + 3n): node 0 is 0, values clamp to [0, 1] and never decrease along the nodes
- * (aerial/model.rs `monotone_nodes`, f32).
+ * One direction's nodes 0..n-1 per channel from its stored term sums at nodes 1..n-1,
+ * f = scale g(sum), into out[o..o + 3n): node 0 is 0, values clamp to [0, 1] and never
+ * decrease along the nodes (aerial/model.rs `monotone_nodes`, f32).
  */
-function monotoneNodes(out, o, stored, so, scale, n) {
+function monotoneNodes(out, o, stored, so, scale, n, transform) {
   out[o] = out[o + 1] = out[o + 2] = 0;
   for (let c = 0; c < 3; c++) {
     let running = 0;
     for (let j = 0; j < n - 1; j++) {
       const k = so + j * 3 + c;
-      const x = f32(stored[k] * scale[k]);
+      const x = applyTransform(transform, stored[k], scale[k]);
       running = nanMax(running, nanMin(x, 1));
       out[o + (j + 1) * 3 + c] = running;
     }
@@ -212,15 +218,17 @@ function monotoneNodes(out, o, stored, so, scale, n) {
 
 /** The aerial perspective of a model: its grid, factors, transmittance grid and per-row sky SH. */
 export class AerialModel {
-  constructor(axes, terms, s, t, columnScale, transmittance, skySh) {
+  constructor(axes, terms, s, t, columnScale, transform, transmittance, skySh) {
     this.axes = axes;
     this.terms = terms;
     /** [altitude][sun][term], f32 (q8 terms decoded). */
     this.s = s;
     /** [term][elevation][azimuth][node 1..n-1][channel]. */
     this.t = t;
-    /** [elevation][azimuth][node 1..n-1][channel]: f = column_scale Σ_k s_k t_k. */
+    /** [elevation][azimuth][node 1..n-1][channel]: f = column_scale g(Σ_k s_k t_k). */
     this.columnScale = columnScale;
+    /** g of f = column_scale g(sum): 'gamma' (max(sum, 0)^2.4) or 'linear'. */
+    this.transform = transform;
     /** The transmittance on its own grid (TransmittanceModel). */
     this.transmittance = transmittance;
     /** The sky's order-2 SH per row with the sun at bearing 0, [altitude][sun][coefficient][channel]. */
@@ -229,7 +237,7 @@ export class AerialModel {
 
   /**
    * One frame's volume at a viewpoint (aerial/model.rs `volume_into`): f = clamp(column_scale
-   * Σ_k s_k t_k, 0, 1) with s_k bilinear over the sky's rows (f32), node 0 = 0, a running
+   * g(Σ_k s_k t_k), 0, 1) (g this.transform) with s_k bilinear over the sky's rows (f32), node 0 = 0, a running
    * maximum along the nodes and 1 at the last node of rays that do not meet the ground; the
    * transmittance volume at the viewpoint altitude; each elevation row's ray length. `sky` the model's Axes, radii in m, sun elevation in rad.
    */
@@ -252,7 +260,7 @@ export class AerialModel {
     const stored = a.storedNodes;
     const directionsCount = a.elevationCount * a.azimuthCount;
     const fraction = new Float32Array(directionsCount * nd * 3);
-    for (let d = 0; d < directionsCount; d++) monotoneNodes(fraction, d * nd * 3, sums, d * stored * 3, this.columnScale, nd);
+    for (let d = 0; d < directionsCount; d++) monotoneNodes(fraction, d * nd * 3, sums, d * stored * 3, this.columnScale, nd, this.transform);
     for (let j = 0; j < a.elevationCount; j++) {
       if (a.meetsGround(j)) continue;
       for (let i = 0; i < a.azimuthCount; i++) fraction.fill(1, ((j * a.azimuthCount + i) * nd + nd - 1) * 3, ((j * a.azimuthCount + i) * nd + nd) * 3);

@@ -21,6 +21,7 @@ import { Axes, cell } from './axes.js';
 import { displayCode, exposureFromEv100, skyPercentile, EXPOSURE_PERCENTILE } from './display.js';
 import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
 import { readAerial, SurfaceLight } from './aerial.js';
+import { pow24 } from './transform.js';
 
 export const MAGIC = 'SKYSVDMD';
 /** The newest format version this reader reads (it reads every version from 1). */
@@ -498,33 +499,6 @@ function readModel(bytes) {
 // operation (Math.fround after each one), so that its maps match the reference to the last
 // bit or so and quantities that cancel (SH coefficients of a symmetric sky) agree too.
 const f32 = Math.fround;
-const F32_0_4 = f32(0.4);
-const F32_0_8 = f32(0.8);
-const F32_0_2 = f32(0.2);
-const F32_ONE_BITS = 0x3f800000;
-const bitsF32 = new Float32Array(1);
-const bitsU32 = new Uint32Array(bitsF32.buffer);
-
-const F32_1E_18 = f32(1e-18);
-
-/**
- * max(x, 0)^2.4 as model.rs `pow_2_4`: x^2 y with y = x^0.4 solving y^5 = x^2, from a
- * bit-level first guess refined by three Newton steps (all in f32); 0 for x <= 1e-18 and NaN.
- */
-export function pow24(x) {
-  if (!(x > F32_1E_18)) return 0;
-  const x2 = f32(x * x);
-  bitsF32[0] = x;
-  const guess = f32(f32(F32_0_4 * f32(f32(bitsU32[0]) - F32_ONE_BITS)) + F32_ONE_BITS);
-  bitsU32[0] = guess > 0 ? Math.min(Math.trunc(guess), 0xffffffff) : 0;
-  let y = bitsF32[0];
-  for (let i = 0; i < 3; i++) {
-    const y2 = f32(y * y);
-    y = f32(f32(F32_0_8 * y) + f32(f32(F32_0_2 * x2) / f32(y2 * y2)));
-  }
-  return f32(x2 * y);
-}
-
 /** One reconstructed sky map: linear sRGB radiance [row][column][rgb], W m^-2 sr^-1. */
 export class SkyMap {
   constructor(axes, altitude_m, sun_rad, values) {
@@ -627,6 +601,8 @@ export class SkyModel {
         elevation_count: m.aerial.axes.elevationCount,
         distance_count: m.aerial.axes.distanceCount,
         terms: m.aerial.terms,
+        /** g of the fraction f = column_scale g(sum): 'gamma' or 'linear' (older files). */
+        transform: m.aerial.transform,
         /** The transmittance grid's counts (altitudes x rows x distance nodes). */
         transmittance_altitude_count: m.aerial.transmittance.axes.altitudeCount,
         transmittance_row_count: m.aerial.transmittance.axes.rowCount,

@@ -28,7 +28,7 @@ test('models without an aerial perspective still load and say so', () => {
   assert.equal(plain.aerialVolume(1000, 10), null);
   assert.throws(() => plain.aerialPerspective(1000, 10, 0, -1, 1000), ModelError);
   assert.throws(() => plain.surfaceLight(1000, 10), /no aerial perspective/);
-  assert.deepEqual(model.info.aerial, { azimuth_count: 8, elevation_count: 16, distance_count: 8, terms: 12, transmittance_altitude_count: 6, transmittance_row_count: 16, transmittance_distance_count: 8 });
+  assert.deepEqual(model.info.aerial, { azimuth_count: 8, elevation_count: 16, distance_count: 8, terms: 12, transform: 'linear', transmittance_altitude_count: 6, transmittance_row_count: 16, transmittance_distance_count: 8 });
 });
 
 test('axes: nodes invert, rows below the middle meet the ground', () => {

@@ -4,7 +4,10 @@
 //! radiance that the first d_j metres of the view ray scatter toward the eye, per CIE XYZ
 //! channel c (X, Y, Z of a physical spectrum are never negative, so each partial sum grows
 //! monotonically to the whole; linear-sRGB channels can be negative in a red sunset, where
-//! their ratios are ill-conditioned), factored like the sky, f ≈ column_scale · Σ_k s'_k(h, φ_sun) t'_k(θ, e, j, c) (its own terms, the sky's rows);
+//! their ratios are ill-conditioned), factored like the sky,
+//! f ≈ column_scale · g(Σ_k s'_k(h, φ_sun) t'_k(θ, e, j, c)) with g the sky's transform (gamma
+//! since the fraction's codes are what a display shows; linear in files written before it),
+//! its own terms, the sky's rows;
 //! the transmittance on its own grid (`super::transmittance`: optical depths per XYZ channel,
 //! no sun dependence); and the sky's order-2 SH per row, for the sky light on a surface at its
 //! own altitude.
@@ -18,7 +21,9 @@ use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
 use crate::container::{Block, Container};
 use crate::error::Result;
 use crate::geometry::view_ray_length_m;
-use crate::model::{factor_blocks, read_factors, read_float_block, Precision, TermQuantisers};
+use crate::model::{
+    factor_blocks, read_factors, read_float_block, Precision, TermQuantisers, Transform,
+};
 use serde_json::{json, Value};
 
 /// The aerial perspective of a model.
@@ -32,8 +37,12 @@ pub struct AerialModel {
     pub t: Vec<f32>,
     /// A q8 model's codes of terms `Q8_LEAD_TERMS..terms` (s and t hold their decoded values).
     pub quantisers: Vec<TermQuantisers>,
-    /// `[elevation][azimuth][node 1..n−1][channel]`: f = column_scale · Σ_k s_k t_k.
+    /// `[elevation][azimuth][node 1..n−1][channel]`: f = column_scale · g(Σ_k s_k t_k).
     pub column_scale: Vec<f32>,
+    /// g: [`Transform::Gamma`] (f^(1/2.4) factored, as the sky's radiance: equal errors of it
+    /// are equal display codes of the in-scatter f · L_sky) or [`Transform::Linear`] (files
+    /// without the header's "aerial.transform").
+    pub transform: Transform,
     /// The transmittance on its own grid.
     pub transmittance: TransmittanceModel,
     /// The sky's order-2 SH per row with the sun at bearing 0 (`SkyMap::sh9(0.0)`),
@@ -85,6 +94,7 @@ impl AerialModel {
             "distance_mapping": DISTANCE_MAPPING,
             "terms": self.terms,
             "float_terms": precision.float_terms(self.terms),
+            "transform": self.transform.name(),
             "transmittance": {
                 "altitude_count": t.axes.altitude_count,
                 "row_count": t.axes.row_count,
@@ -158,6 +168,7 @@ impl AerialModel {
         if terms == 0 {
             return Err(c.error("aerial.terms must be a count in 1..=4096"));
         }
+        let transform = read_transform(c, h)?;
         let transmittance_axes = read_transmittance_header(c, h)?;
         let mut model = AerialModel {
             axes,
@@ -166,6 +177,7 @@ impl AerialModel {
             t: vec![],
             quantisers: vec![],
             column_scale: vec![],
+            transform,
             transmittance: transmittance_axes,
             sky_sh: vec![],
         };
@@ -195,7 +207,7 @@ impl AerialModel {
     }
 
     /// Reconstructs one frame's volume into `v` (no allocation once sized):
-    /// f = clamp(column_scale · Σ_k s_k t_k, 0, 1) with s_k bilinear over the rows, node 0 = 0,
+    /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k bilinear over the rows, node 0 = 0,
     /// a running maximum along the nodes (in-scatter never decreases with distance) and 1 at
     /// the last node of rays that do not meet the ground (their whole ray is the sky).
     pub fn volume_into(
@@ -230,7 +242,7 @@ impl AerialModel {
             sums.chunks_exact(stored * 3)
                 .zip(self.column_scale.chunks_exact(stored * 3)),
         ) {
-            monotone_nodes(d, src, scale);
+            monotone_nodes(d, src, scale, self.transform);
         }
         for j in (0..a.elevation_count).filter(|j| !a.meets_ground(*j)) {
             for i in 0..a.azimuth_count {
@@ -258,6 +270,21 @@ impl AerialModel {
         };
         v.bottom_radius_m = bottom_radius_m;
         v.top_radius_m = top_radius_m;
+    }
+}
+
+/// The header's "aerial.transform": "gamma" or "linear"; absent (files written before the
+/// gamma fraction) is linear. The log transform has no zero, which node 0 needs.
+fn read_transform(c: &Container, h: &Value) -> Result<Transform> {
+    match h.get("transform") {
+        None => Ok(Transform::Linear),
+        Some(v) => match v.as_str() {
+            Some("gamma") => Ok(Transform::Gamma),
+            Some("linear") => Ok(Transform::Linear),
+            _ => Err(c.error(format!(
+                "aerial.transform {v} is not \"gamma\" or \"linear\""
+            ))),
+        },
     }
 }
 
@@ -321,15 +348,16 @@ fn read_transmittance_header(c: &Container, h: &Value) -> Result<TransmittanceMo
     })
 }
 
-/// One direction's nodes 0..n−1 per channel from its stored nodes 1..n−1 times `scale`: node 0
-/// is 0, values clamp to [0, 1] and never decrease along the nodes.
-fn monotone_nodes(out: &mut [f32], stored: &[f32], scale: &[f32]) {
+/// One direction's nodes 0..n−1 per channel from its stored term sums at nodes 1..n−1,
+/// f = scale · g(sum): node 0 is 0, values clamp to [0, 1] and never decrease along the nodes
+/// (g is monotone, so the clamps hold whatever the factorisation's error).
+fn monotone_nodes(out: &mut [f32], stored: &[f32], scale: &[f32], g: Transform) {
     out[..3].fill(0.0);
     for c in 0..3 {
         let mut running = 0.0f32;
         for (j, o) in out.chunks_exact_mut(3).skip(1).enumerate() {
             let k = j * 3 + c;
-            let x = stored[k] * scale[k];
+            let x = g.apply(stored[k], scale[k]);
             // NaN-safe: max/min return the number.
             running = running.max(x.min(1.0));
             o[c] = running;
@@ -459,7 +487,7 @@ mod tests {
 
     /// A model whose factors are arbitrary (some negative, some above 1): the runtime's rules,
     /// not the data, must give the limits.
-    fn synthetic() -> AerialModel {
+    fn synthetic(transform: Transform) -> AerialModel {
         let sky = sky_axes();
         let axes = AerialAxes {
             azimuth_count: 4,
@@ -480,6 +508,7 @@ mod tests {
             t: (0..terms * cols).map(|_| 1.5 * next() - 0.3).collect(),
             quantisers: vec![],
             column_scale: (0..cols).map(|_| next()).collect(),
+            transform,
             transmittance: super::super::transmittance::tests::synthetic(),
             sky_sh: vec![0.0; sky.rows() * 27],
         }
@@ -499,10 +528,12 @@ mod tests {
     #[test]
     fn limits_hold_by_construction() {
         let sky = sky_axes();
-        let model = synthetic();
         let (bottom, top) = (sky.bottom_radius_m, sky.bottom_radius_m + 100e3);
         let mut v = AerialVolume::default();
-        for h in [0.0, 1500.0, 12e3, 20e3, f64::NAN, 1e9] {
+        for (model, h) in [Transform::Gamma, Transform::Linear]
+            .into_iter()
+            .flat_map(|g| [0.0, 1500.0, 12e3, 20e3, f64::NAN, 1e9].map(|h| (synthetic(g), h)))
+        {
             for sun in [-0.3, -0.05, 0.2, 1.5, f64::NAN] {
                 model.volume_into(&sky, bottom, top, h, sun, &mut v);
                 let m = map(&sky, v.altitude_m);
