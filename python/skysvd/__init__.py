@@ -918,8 +918,9 @@ def compress(
     with that group at each measured term count), met_target,
     capped_by_bytes, offgrid (or None), aerial (None, or terms, bytes, grid_max_code_error,
     grid_p999_code_error and reference: None or the segments against the physical path:
-    segments, inscatter_max_code_error, inscatter_p999_code_error,
-    transmittance_max_abs_error, transmittance_max_tolerance_ratio) and seconds.
+    segments, inscatter_max_code_error, inscatter_p999_code_error, fraction_max_code_error and
+    fraction_p999_code_error (the same with the reference's own sky radiance: the aerial data's
+    error alone), transmittance_max_abs_error, transmittance_max_tolerance_ratio) and seconds.
     """
     for name, v in (("precision", precision), ("transform", transform), ("column_groups", column_groups)):
         if not isinstance(v, str):

@@ -1096,6 +1096,8 @@ fn compress<'py>(
             r.set_item("segments", e.segments)?;
             r.set_item("inscatter_max_code_error", e.inscatter_max_code_error)?;
             r.set_item("inscatter_p999_code_error", e.inscatter_p999_code_error)?;
+            r.set_item("fraction_max_code_error", e.fraction_max_code_error)?;
+            r.set_item("fraction_p999_code_error", e.fraction_p999_code_error)?;
             r.set_item("transmittance_max_abs_error", e.transmittance_max_abs_error)?;
             r.set_item(
                 "transmittance_max_tolerance_ratio",

@@ -241,8 +241,8 @@ fn offgrid(
 
 fn aerial_line(e: &AerialErrors) -> String {
     format!(
-        "aerial perspective vs reference ({} segments): in-scatter adaptive max {:.3} codes, p99.9 {:.3}; transmittance (reference clamped to [0, 1]) max |dT| {:.2e}, max |dT| / max(1 % T, 0.002) {:.3}, {:.2} % outside; unclamped reference: max |dT| {:.2e}, ratio {:.3}",
-        e.segments, e.inscatter_max_code_error, e.inscatter_p999_code_error, e.transmittance_max_abs_error, e.transmittance_max_tolerance_ratio,
+        "aerial perspective vs reference ({} segments): in-scatter adaptive max {:.3} codes, p99.9 {:.3} (with the reference's sky: max {:.3}, p99.9 {:.3}); transmittance (reference clamped to [0, 1]) max |dT| {:.2e}, max |dT| / max(1 % T, 0.002) {:.3}, {:.2} % outside; unclamped reference: max |dT| {:.2e}, ratio {:.3}",
+        e.segments, e.inscatter_max_code_error, e.inscatter_p999_code_error, e.fraction_max_code_error, e.fraction_p999_code_error, e.transmittance_max_abs_error, e.transmittance_max_tolerance_ratio,
         100.0 * e.transmittance_outside_fraction, e.transmittance_raw_max_abs_error, e.transmittance_raw_max_tolerance_ratio
     )
 }

@@ -11,6 +11,7 @@
 //!
 //! L98 is the solid-angle-weighted 98th percentile of luminance above the horizon.
 
+use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
 use crate::display::{sky_percentile, SrgbCodes, EXPOSURE_PERCENTILE};
 use crate::model::SkyModel;
 use crate::scattering::Scratch;
@@ -236,6 +237,11 @@ pub struct AerialErrors {
     /// In-scattered radiance, adaptive exposure of each sky (the model's own L98), codes.
     pub inscatter_max_code_error: f64,
     pub inscatter_p999_code_error: f64,
+    /// The same with the reference's own whole-ray radiance in place of the model's sky map
+    /// (L_in = M (f ⊙ M⁻¹ L_ref)): the error of the aerial data alone, without the sky
+    /// model's (the whole ray is then exact).
+    pub fraction_max_code_error: f64,
+    pub fraction_p999_code_error: f64,
     /// Largest |T_model − T_reference| over channels, the reference clamped to [0, 1] (the
     /// model's T is: a renderer needs T ≥ 0, and the reference's linear-sRGB T dips below 0 on
     /// long grazing rays, docs/aerial-perspective.md).
@@ -273,11 +279,10 @@ pub fn aerial_errors(
     let mut cases = vec![];
     for _ in 0..skies {
         let fa = uniform() * (a.altitude_count - 1) as f64;
-        let fs = uniform();
+        let fs = uniform() * (a.sun_elevation_count - 1) as f64;
         let h = a.altitude_min_m
             + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
-        let sun =
-            a.sun_elevation_min_rad + (a.sun_elevation_max_rad - a.sun_elevation_min_rad) * fs;
+        let sun = a.sun_elevation_at_coord(fs);
         let segments: Vec<(f64, f64, f64)> = (0..segments_per_sky)
             .map(|i| {
                 let az = std::f64::consts::PI * uniform();
@@ -300,8 +305,9 @@ pub fn aerial_errors(
         cases.push((h, sun, segments));
     }
     let codes = SrgbCodes::new();
-    /// (code errors, [clamped |ΔT|, ratio, values outside, raw |ΔT|, raw ratio]).
-    type Sky = (Vec<f32>, [f64; 5]);
+    /// (code errors, the aerial data's alone, [clamped |ΔT|, ratio, values outside, raw |ΔT|,
+    /// raw ratio]).
+    type Sky = (Vec<f32>, Vec<f32>, [f64; 5]);
     let results: Vec<Sky> = cases
         .par_iter()
         .map_init(
@@ -310,7 +316,7 @@ pub fn aerial_errors(
                 let map = model.sky_map(*h, *sun);
                 let volume = model.aerial_volume(*h, *sun).expect("checked above");
                 let k = (1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE)) as f32;
-                let (mut errors, mut t) = (vec![], [0f64; 5]);
+                let (mut errors, mut alone, mut t) = (vec![], vec![], [0f64; 5]);
                 for &(az, el, d) in segments {
                     let view = View {
                         altitude_m: *h,
@@ -322,9 +328,15 @@ pub fn aerial_errors(
                     let reference = engine.colour(&inscatter).linear_srgb;
                     let t_ref = engine.rgb_transmittance(&transmittance);
                     let got = volume.aerial_perspective(&map, az, el, d);
+                    let (whole, _) = engine.spectral_segment(&view, f64::INFINITY, scratch)?;
+                    let whole = engine.colour(&whole).linear_srgb;
+                    let (f, _) = volume.segment(az, el, d);
+                    let whole_xyz = linear_srgb_to_xyz(whole);
+                    let own = xyz_to_linear_srgb([0, 1, 2].map(|c| f[c] as f64 * whole_xyz[c]));
                     for c in 0..3 {
                         let (r, g) = (reference[c] as f32, got.inscatter[c]);
                         errors.push((codes.code(k * r) - codes.code(k * g)).abs());
+                        alone.push((codes.code(k * r) - codes.code(k * own[c] as f32)).abs());
                         let model_t = got.transmittance[c] as f64;
                         let error = |want: f64| {
                             let dt = (model_t - want).abs();
@@ -339,19 +351,23 @@ pub fn aerial_errors(
                         t[4] = t[4].max(raw_ratio);
                     }
                 }
-                Ok((errors, t))
+                Ok((errors, alone, t))
             },
         )
         .collect::<crate::Result<_>>()?;
     let all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
     let (p999, max) = p999_and_max(all);
-    let worst = |i: usize| results.iter().fold(0.0, |m: f64, r| m.max(r.1[i]));
-    let outside: f64 = results.iter().map(|r| r.1[2]).sum();
+    let alone: Vec<f32> = results.iter().flat_map(|r| r.1.iter().copied()).collect();
+    let (alone_p999, alone_max) = p999_and_max(alone);
+    let worst = |i: usize| results.iter().fold(0.0, |m: f64, r| m.max(r.2[i]));
+    let outside: f64 = results.iter().map(|r| r.2[2]).sum();
     let segments = skies * segments_per_sky;
     Ok(AerialErrors {
         segments,
         inscatter_max_code_error: max as f64,
         inscatter_p999_code_error: p999 as f64,
+        fraction_max_code_error: alone_max as f64,
+        fraction_p999_code_error: alone_p999 as f64,
         transmittance_max_abs_error: worst(0),
         transmittance_max_tolerance_ratio: worst(1),
         transmittance_outside_fraction: outside / (3 * segments).max(1) as f64,
