@@ -40,9 +40,7 @@ uniform vec3 u_aerialGeometry;  // r = bottom + h (m), r^2 - bottom^2 = h (2 bot
 uniform vec4 u_aerialRows;      // rho = sqrt(r^2 - bottom^2), H = sqrt(top^2 - bottom^2), top - r, r - bottom (m)
 uniform mat3 u_aerialXyzToRgb;  // A: T_rgb = clamp(A T_xyz, 0, 1)
 
-// Length (m) of the view ray from the viewpoint with direction cosine mu to the zenith: to the
-// ground if it meets it, else to the top of the atmosphere (geometry.rs view_ray_length_m).
-// Both roots in the form that does not cancel in f32: the near root of
+// Both roots below in the form that does not cancel in f32: the near root of
 // t^2 + 2 r mu t + (r^2 - R^2) = 0 is c / (-r mu + sqrt(disc)) (product of the roots).
 // Distance (m) to the ground along the view ray with direction cosine mu, or -1 if the ray
 // misses it (geometry.rs distance_to_ground).
@@ -52,12 +50,25 @@ float skysvd_aerial_ground_distance(float mu) {
   return mu < 0.0 && disc >= 0.0 ? u_aerialGeometry.y / (sqrt(disc) - rmu) : -1.0;
 }
 
-float skysvd_aerial_ray_length(float mu) {
-  float ground = skysvd_aerial_ground_distance(mu);
-  if (ground >= 0.0) return ground;
-  float rmu = u_aerialGeometry.x * mu;
+// A view ray's geometry, computed once per lookup and shared by the fraction and the
+// transmittance (per vertex, the lookups would otherwise repeat it four times): its direction
+// cosine mu, the distance to the ground (-1 if it misses it) and its length (to the ground or
+// the top of the atmosphere; geometry.rs view_ray_length_m), mu the cosine of its angle to
+// the viewpoint's zenith.
+struct SkysvdAerialRay {
+  float mu;
+  float ground;
+  float length;
+};
+
+SkysvdAerialRay skysvd_aerial_ray(float elevation_rad) {
+  SkysvdAerialRay ray;
+  ray.mu = sin(elevation_rad);
+  ray.ground = skysvd_aerial_ground_distance(ray.mu);
+  float rmu = u_aerialGeometry.x * ray.mu;
   float q = sqrt(max(rmu * rmu + u_aerialGeometry.z, 0.0));
-  return mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu;
+  ray.length = ray.ground >= 0.0 ? ray.ground : (ray.mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu);
+  return ray;
 }
 
 // Fraction of the ray at transmittance node q of n: u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground).
@@ -69,15 +80,15 @@ float skysvd_aerial_node_fraction(bool ground, float q, float n) {
   return ground ? 1.0 - p : p;
 }
 
-// Transmittance (linear sRGB) of the first distance_m of the view ray at elevation_rad:
+// Transmittance (linear sRGB) of the first distance_m of a view ray:
 // aerial/transmittance.rs TransmittanceVolume::transmittance, 8 texel fetches.
-vec3 skysvd_aerial_transmittance(float elevation_rad, float distance_m) {
+vec3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray, float distance_m) {
   vec2 size = vec2(textureSize(u_aerialDepth, 0));
   float n = 0.5 * size.x;
   float rows = size.y;
-  float mu = sin(elevation_rad);
-  bool groundPixel = skysvd_aerial_ground_distance(mu) >= 0.0;
-  float pixel = skysvd_aerial_ray_length(mu);
+  float mu = ray.mu;
+  bool groundPixel = ray.ground >= 0.0;
+  float pixel = ray.length;
   float d = distance_m > 0.0 ? min(distance_m, pixel) : 0.0;
   if (!(d > 0.0)) return vec3(1.0);
   // The pixel's row coordinate (TransmittanceAxes::row_coord).
@@ -117,11 +128,16 @@ vec3 skysvd_aerial_transmittance(float elevation_rad, float distance_m) {
   return clamp(u_aerialXyzToRgb * exp(-tau), 0.0, 1.0);
 }
 
+// The same for the view ray at elevation_rad.
+vec3 skysvd_aerial_transmittance(float elevation_rad, float distance_m) {
+  return skysvd_aerial_ray_transmittance(skysvd_aerial_ray(elevation_rad), distance_m);
+}
+
 // The fraction of the sky's radiance scattered in (XYZ) and the transmittance (rgb) of the
 // first distance_m of the view ray at a relative azimuth and an elevation (rad): the fraction
 // is 1 (the whole ray) when a positive distance_m reaches the ray's own length; 0 m is the eye.
-void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, float distance_m,
-                           out vec3 fraction, out vec3 transmittance) {
+void skysvd_aerial_ray_segment(SkysvdAerialRay ray, float relative_azimuth_rad, float elevation_rad,
+                               float distance_m, out vec3 fraction, out vec3 transmittance) {
   vec2 fractionSize = vec2(textureSize(u_aerialFraction, 0));
   float nodes = u_aerialFractionNodes;
   vec2 grid = vec2(fractionSize.x / nodes, fractionSize.y);
@@ -149,19 +165,31 @@ void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, floa
     vec3 far = mix(texelFetch(u_aerialFraction, p + next, 0).rgb, texelFetch(u_aerialFraction, p + next + ivec2(1, 0), 0).rgb, fk);
     fraction += weight * mix(near, far, c.z);
   }
-  if (d > 0.0 && d >= skysvd_aerial_ray_length(sin(elevation_rad))) fraction = vec3(1.0);
-  transmittance = skysvd_aerial_transmittance(elevation_rad, d);
+  if (d > 0.0 && d >= ray.length) fraction = vec3(1.0);
+  transmittance = skysvd_aerial_ray_transmittance(ray, d);
+}
+
+void skysvd_aerial_segment(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                           out vec3 fraction, out vec3 transmittance) {
+  skysvd_aerial_ray_segment(skysvd_aerial_ray(elevation_rad), relative_azimuth_rad, elevation_rad,
+                            distance_m, fraction, transmittance);
 }
 
 // In-scatter (W m^-2 sr^-1, linear sRGB) and transmittance of the first distance_m of the view
 // ray: L_in = M (f * M^-1 L_sky(theta, e)), the sky map's radiance itself where f = 1 in every
 // channel (the whole ray).
-void skysvd_aerial_perspective(float relative_azimuth_rad, float elevation_rad, float distance_m,
-                               out vec3 inscatter, out vec3 transmittance) {
+void skysvd_aerial_ray_perspective(SkysvdAerialRay ray, float relative_azimuth_rad, float elevation_rad,
+                                   float distance_m, out vec3 inscatter, out vec3 transmittance) {
   vec3 f;
-  skysvd_aerial_segment(relative_azimuth_rad, elevation_rad, distance_m, f, transmittance);
+  skysvd_aerial_ray_segment(ray, relative_azimuth_rad, elevation_rad, distance_m, f, transmittance);
   vec3 sky = skysvd_sky_radiance(relative_azimuth_rad, elevation_rad);
   inscatter = all(greaterThanEqual(f, vec3(1.0))) ? sky : SKYSVD_XYZ_TO_LINEAR_SRGB * (f * (SKYSVD_LINEAR_SRGB_TO_XYZ * sky));
+}
+
+void skysvd_aerial_perspective(float relative_azimuth_rad, float elevation_rad, float distance_m,
+                               out vec3 inscatter, out vec3 transmittance) {
+  skysvd_aerial_ray_perspective(skysvd_aerial_ray(elevation_rad), relative_azimuth_rad, elevation_rad,
+                                distance_m, inscatter, transmittance);
 }
 
 // In-scatter and transmittance in front of a surface at distance_m along the view ray: as
@@ -171,9 +199,9 @@ void skysvd_aerial_perspective(float relative_azimuth_rad, float elevation_rad, 
 // ground as well.
 void skysvd_aerial_surface(float relative_azimuth_rad, float elevation_rad, float distance_m,
                            out vec3 inscatter, out vec3 transmittance) {
-  float ground = skysvd_aerial_ground_distance(sin(elevation_rad));
-  float d = ground >= 0.0 ? min(distance_m, ground * (1.0 - 1e-6)) : distance_m;
-  skysvd_aerial_perspective(relative_azimuth_rad, elevation_rad, d, inscatter, transmittance);
+  SkysvdAerialRay ray = skysvd_aerial_ray(elevation_rad);
+  float d = ray.ground >= 0.0 ? min(distance_m, ray.ground * (1.0 - 1e-6)) : distance_m;
+  skysvd_aerial_ray_perspective(ray, relative_azimuth_rad, elevation_rad, d, inscatter, transmittance);
 }
 
 // A surface of radiance `surface` at eye_to_point_m (the world vector from the eye to it, m;

@@ -27,6 +27,12 @@ struct skysvd_aerial_uniforms {
     int _end_pad_0;
 };
 
+struct SkysvdAerialRay {
+    float mu;
+    float ground;
+    float length_;
+};
+
 struct aerial_probe_frag_uniforms {
     int u_output;
 };
@@ -240,84 +246,93 @@ float skysvd_aerial_ground_distance(float mu)
     return _e32;
 }
 
-float skysvd_aerial_ray_length(float mu_2)
+SkysvdAerialRay skysvd_aerial_ray(float elevation_rad_4)
 {
-    float mu_3 = (float)0;
-    float ground = (float)0;
+    float elevation_rad_5 = (float)0;
+    SkysvdAerialRay ray = (SkysvdAerialRay)0;
     float rmu_1 = (float)0;
     float q = (float)0;
     float local_3 = (float)0;
+    float local_4 = (float)0;
 
-    mu_3 = mu_2;
-    float _e4 = mu_3;
-    const float _e5 = skysvd_aerial_ground_distance(_e4);
-    ground = _e5;
-    float _e7 = ground;
-    if ((_e7 >= 0.0)) {
-        float _e10 = ground;
-        return _e10;
-    }
-    float3 _e11 = global_1.u_aerialGeometry;
-    float _e13 = mu_3;
-    rmu_1 = (_e11.x * _e13);
-    float _e16 = rmu_1;
-    float _e17 = rmu_1;
-    float3 _e19 = global_1.u_aerialGeometry;
-    q = sqrt(max(((_e16 * _e17) + _e19.z), 0.0));
-    float _e26 = mu_3;
-    if ((_e26 > 0.0)) {
-        float3 _e29 = global_1.u_aerialGeometry;
-        float _e31 = q;
-        float _e32 = rmu_1;
-        local_3 = (_e29.z / (_e31 + _e32));
+    elevation_rad_5 = elevation_rad_4;
+    float _e6 = elevation_rad_5;
+    ray.mu = sin(_e6);
+    SkysvdAerialRay _e9 = ray;
+    const float _e11 = skysvd_aerial_ground_distance(_e9.mu);
+    ray.ground = _e11;
+    float3 _e12 = global_1.u_aerialGeometry;
+    SkysvdAerialRay _e14 = ray;
+    rmu_1 = (_e12.x * _e14.mu);
+    float _e18 = rmu_1;
+    float _e19 = rmu_1;
+    float3 _e21 = global_1.u_aerialGeometry;
+    q = sqrt(max(((_e18 * _e19) + _e21.z), 0.0));
+    SkysvdAerialRay _e29 = ray;
+    if ((_e29.ground >= 0.0)) {
+        SkysvdAerialRay _e33 = ray;
+        local_4 = _e33.ground;
     } else {
-        float _e35 = q;
-        float _e36 = rmu_1;
-        local_3 = (_e35 - _e36);
+        SkysvdAerialRay _e35 = ray;
+        if ((_e35.mu > 0.0)) {
+            float3 _e39 = global_1.u_aerialGeometry;
+            float _e41 = q;
+            float _e42 = rmu_1;
+            local_3 = (_e39.z / (_e41 + _e42));
+        } else {
+            float _e45 = q;
+            float _e46 = rmu_1;
+            local_3 = (_e45 - _e46);
+        }
+        float _e49 = local_3;
+        local_4 = _e49;
     }
-    float _e39 = local_3;
-    return _e39;
+    float _e51 = local_4;
+    ray.length_ = _e51;
+    SkysvdAerialRay _e52 = ray;
+    const SkysvdAerialRay skysvdaerialray = _e52;
+    return skysvdaerialray;
 }
 
-float skysvd_aerial_node_fraction(bool ground_1, float q_1, float n)
+float skysvd_aerial_node_fraction(bool ground, float q_1, float n)
 {
-    bool ground_2 = (bool)0;
+    bool ground_1 = (bool)0;
     float q_2 = (float)0;
     float n_1 = (float)0;
     float u = (float)0;
-    float local_4 = (float)0;
+    float local_5 = (float)0;
     float v = (float)0;
     float p_3 = (float)0;
-    float local_5 = (float)0;
+    float local_6 = (float)0;
 
-    ground_2 = ground_1;
+    ground_1 = ground;
     q_2 = q_1;
     n_1 = n;
     float _e6 = q_2;
     float _e7 = n_1;
     u = (_e6 / (_e7 - 1.0));
-    bool _e12 = ground_2;
+    bool _e12 = ground_1;
     if (_e12) {
         float _e14 = u;
-        local_4 = (1.0 - _e14);
+        local_5 = (1.0 - _e14);
     } else {
         float _e16 = u;
-        local_4 = _e16;
+        local_5 = _e16;
     }
-    float _e18 = local_4;
+    float _e18 = local_5;
     v = _e18;
     float _e20 = v;
     float _e21 = v;
     p_3 = (_e20 * sqrt(_e21));
-    bool _e25 = ground_2;
+    bool _e25 = ground_1;
     if (_e25) {
         float _e27 = p_3;
-        local_5 = (1.0 - _e27);
+        local_6 = (1.0 - _e27);
     } else {
         float _e29 = p_3;
-        local_5 = _e29;
+        local_6 = _e29;
     }
-    float _e31 = local_5;
+    float _e31 = local_6;
     return _e31;
 }
 
@@ -325,40 +340,40 @@ int naga_f2i32(float value) {
     return int(clamp(value, -2147483600.0, 2147483500.0));
 }
 
-float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
+float3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray_1, float distance_m)
 {
-    float elevation_rad_5 = (float)0;
+    SkysvdAerialRay ray_2 = (SkysvdAerialRay)0;
     float distance_m_1 = (float)0;
     float2 size_3 = (float2)0;
     float n_2 = (float)0;
     float rows = (float)0;
-    float mu_4 = (float)0;
+    float mu_2 = (float)0;
     bool groundPixel = (bool)0;
     float pixel = (float)0;
-    float local_6 = (float)0;
-    float d = (float)0;
     float local_7 = (float)0;
-    float dMin = (float)0;
+    float d = (float)0;
     float local_8 = (float)0;
-    float dMax = (float)0;
+    float dMin = (float)0;
     float local_9 = (float)0;
+    float dMax = (float)0;
+    float local_10 = (float)0;
     float x = (float)0;
     float s = (float)0;
-    float local_10 = (float)0;
+    float local_11 = (float)0;
     float coord_3 = (float)0;
     float j = (float)0;
     float3 tau = (0.0).xxx;
     int side = int(0);
     int row = (int)0;
-    float local_11 = (float)0;
+    float local_12 = (float)0;
     float weight = (float)0;
     bool groundRow = (bool)0;
     float rowLength = (float)0;
-    float local_12 = (float)0;
     float local_13 = (float)0;
     float local_14 = (float)0;
-    float xr = (float)0;
     float local_15 = (float)0;
+    float xr = (float)0;
+    float local_16 = (float)0;
     float u_1 = (float)0;
     float k = (float)0;
     float x0_ = (float)0;
@@ -373,30 +388,28 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
     float t2_ = (float)0;
     float t3_ = (float)0;
 
-    elevation_rad_5 = elevation_rad_4;
+    ray_2 = ray_1;
     distance_m_1 = distance_m;
     size_3 = float2(int2(NagaMipDimensions2D(u_aerialDepth_texture, int(0))));
     float2 _e17 = size_3;
     n_2 = (0.5 * _e17.x);
     float2 _e21 = size_3;
     rows = _e21.y;
-    float _e24 = elevation_rad_5;
-    mu_4 = sin(_e24);
-    float _e27 = mu_4;
-    const float _e28 = skysvd_aerial_ground_distance(_e27);
-    groundPixel = (_e28 >= 0.0);
-    float _e32 = mu_4;
-    const float _e33 = skysvd_aerial_ray_length(_e32);
-    pixel = _e33;
+    SkysvdAerialRay _e24 = ray_2;
+    mu_2 = _e24.mu;
+    SkysvdAerialRay _e27 = ray_2;
+    groundPixel = (_e27.ground >= 0.0);
+    SkysvdAerialRay _e32 = ray_2;
+    pixel = _e32.length_;
     float _e35 = distance_m_1;
     if ((_e35 > 0.0)) {
         float _e38 = distance_m_1;
         float _e39 = pixel;
-        local_6 = min(_e38, _e39);
+        local_7 = min(_e38, _e39);
     } else {
-        local_6 = 0.0;
+        local_7 = 0.0;
     }
-    float _e43 = local_6;
+    float _e43 = local_7;
     d = _e43;
     float _e45 = d;
     if (!((_e45 > 0.0))) {
@@ -405,52 +418,52 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
     bool _e51 = groundPixel;
     if (_e51) {
         float4 _e52 = global_1.u_aerialRows;
-        local_7 = _e52.w;
+        local_8 = _e52.w;
     } else {
         float4 _e54 = global_1.u_aerialRows;
-        local_7 = _e54.z;
+        local_8 = _e54.z;
     }
-    float _e57 = local_7;
+    float _e57 = local_8;
     dMin = _e57;
     bool _e59 = groundPixel;
     if (_e59) {
         float4 _e60 = global_1.u_aerialRows;
-        local_8 = _e60.x;
+        local_9 = _e60.x;
     } else {
         float4 _e62 = global_1.u_aerialRows;
         float4 _e64 = global_1.u_aerialRows;
-        local_8 = (_e62.x + _e64.y);
+        local_9 = (_e62.x + _e64.y);
     }
-    float _e68 = local_8;
+    float _e68 = local_9;
     dMax = _e68;
     bool _e70 = groundPixel;
     float _e71 = dMax;
     float _e72 = dMin;
     if ((_e70 && ((_e71 - _e72) < 1.0))) {
         float _e77 = global.u_horizon;
-        float _e78 = mu_4;
+        float _e78 = mu_2;
         float _e84 = global.u_horizon;
-        local_9 = ((_e77 - asin(clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963));
+        local_10 = ((_e77 - asin(clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963));
     } else {
         float _e88 = dMax;
         float _e89 = pixel;
         float _e91 = dMax;
         float _e92 = dMin;
-        local_9 = ((_e88 - _e89) / (_e91 - _e92));
+        local_10 = ((_e88 - _e89) / (_e91 - _e92));
     }
-    float _e96 = local_9;
+    float _e96 = local_10;
     x = _e96;
     float _e99 = x;
     s = (0.5 * pow(clamp(_e99, 0.0, 1.0), 0.6666667));
     bool _e107 = groundPixel;
     if (_e107) {
         float _e109 = s;
-        local_10 = (0.5 - _e109);
+        local_11 = (0.5 - _e109);
     } else {
         float _e112 = s;
-        local_10 = (0.5 + _e112);
+        local_11 = (0.5 + _e112);
     }
-    float _e115 = local_10;
+    float _e115 = local_11;
     float _e119 = rows;
     coord_3 = (clamp(_e115, 0.0, 1.0) * (_e119 - 1.0));
     float _e124 = coord_3;
@@ -478,13 +491,13 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
             if ((_e148 == int(0))) {
                 float _e152 = coord_3;
                 float _e153 = j;
-                local_11 = (1.0 - (_e152 - _e153));
+                local_12 = (1.0 - (_e152 - _e153));
             } else {
                 float _e156 = coord_3;
                 float _e157 = j;
-                local_11 = (_e156 - _e157);
+                local_12 = (_e156 - _e157);
             }
-            float _e160 = local_11;
+            float _e160 = local_12;
             weight = _e160;
             int _e162 = row;
             float _e165 = rows;
@@ -499,35 +512,35 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
                 if ((_e179 > 0.0)) {
                     float _e182 = d;
                     float _e183 = pixel;
-                    local_12 = min((_e182 / _e183), 1.0);
+                    local_13 = min((_e182 / _e183), 1.0);
                 } else {
-                    local_12 = 1.0;
+                    local_13 = 1.0;
                 }
-                float _e189 = local_12;
-                local_14 = _e189;
+                float _e189 = local_13;
+                local_15 = _e189;
             } else {
                 float _e190 = rowLength;
                 if ((_e190 > 0.0)) {
                     float _e193 = d;
                     float _e194 = rowLength;
-                    local_13 = min((_e193 / _e194), 1.0);
+                    local_14 = min((_e193 / _e194), 1.0);
                 } else {
-                    local_13 = 1.0;
+                    local_14 = 1.0;
                 }
-                float _e200 = local_13;
-                local_14 = _e200;
+                float _e200 = local_14;
+                local_15 = _e200;
             }
-            float _e202 = local_14;
+            float _e202 = local_15;
             xr = _e202;
             bool _e204 = groundRow;
             if (_e204) {
                 float _e207 = xr;
-                local_15 = (1.0 - pow((1.0 - _e207), 0.6666667));
+                local_16 = (1.0 - pow((1.0 - _e207), 0.6666667));
             } else {
                 float _e212 = xr;
-                local_15 = pow(_e212, 0.6666667);
+                local_16 = pow(_e212, 0.6666667);
             }
-            float _e216 = local_15;
+            float _e216 = local_16;
             u_1 = _e216;
             float _e218 = u_1;
             float _e219 = n_2;
@@ -603,70 +616,72 @@ float3 skysvd_aerial_transmittance(float elevation_rad_4, float distance_m)
     return clamp(mul(exp(-(_e354)), _e353), (0.0).xxx, (1.0).xxx);
 }
 
-void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, float distance_m_2, inout float3 fraction, inout float3 transmittance)
+void skysvd_aerial_ray_segment(SkysvdAerialRay ray_3, float relative_azimuth_rad_4, float elevation_rad_6, float distance_m_2, inout float3 fraction, inout float3 transmittance)
 {
+    SkysvdAerialRay ray_4 = (SkysvdAerialRay)0;
     float relative_azimuth_rad_5 = (float)0;
     float elevation_rad_7 = (float)0;
     float distance_m_3 = (float)0;
     float2 fractionSize = (float2)0;
     float nodes = (float)0;
     float2 grid = (float2)0;
-    float local_16 = (float)0;
+    float local_17 = (float)0;
     float d_1 = (float)0;
     float2 coord_4 = (float2)0;
     float4 c_2 = (float4)0;
     int n_3 = (int)0;
     int side_1 = int(0);
     int row_1 = (int)0;
-    float local_17 = (float)0;
+    float local_18 = (float)0;
     float weight_1 = (float)0;
     float rowLength_1 = (float)0;
-    float local_18 = (float)0;
     float local_19 = (float)0;
+    float local_20 = (float)0;
     float u_2 = (float)0;
     float k_1 = (float)0;
     float lo = (float)0;
     float hi = (float)0;
-    float local_20 = (float)0;
+    float local_21 = (float)0;
     float fk = (float)0;
     int2 p_4 = (int2)0;
     int2 next = (int2)0;
     float3 near = (float3)0;
     float3 far = (float3)0;
 
+    ray_4 = ray_3;
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
     elevation_rad_7 = elevation_rad_6;
     distance_m_3 = distance_m_2;
     fractionSize = float2(int2(NagaMipDimensions2D(u_aerialFraction_texture, int(0))));
-    float _e18 = global_1.u_aerialFractionNodes;
-    nodes = _e18;
-    float2 _e20 = fractionSize;
-    float _e22 = nodes;
-    float2 _e24 = fractionSize;
-    grid = float2((_e20.x / _e22), _e24.y);
-    float _e28 = distance_m_3;
-    if ((_e28 > 0.0)) {
-        float _e31 = distance_m_3;
-        local_16 = _e31;
+    float _e20 = global_1.u_aerialFractionNodes;
+    nodes = _e20;
+    float2 _e22 = fractionSize;
+    float _e24 = nodes;
+    float2 _e26 = fractionSize;
+    grid = float2((_e22.x / _e24), _e26.y);
+    float _e30 = distance_m_3;
+    if ((_e30 > 0.0)) {
+        float _e33 = distance_m_3;
+        local_17 = _e33;
     } else {
-        local_16 = 0.0;
+        local_17 = 0.0;
     }
-    float _e34 = local_16;
-    d_1 = _e34;
-    float _e36 = relative_azimuth_rad_5;
-    float2 _e37 = grid;
-    const float _e39 = skysvd_azimuth_coord(_e36, _e37.x);
-    float _e40 = elevation_rad_7;
-    float _e41 = global.u_horizon;
-    float2 _e42 = grid;
-    const float _e44 = skysvd_elevation_coord(_e40, _e41, _e42.y);
-    coord_4 = float2(_e39, _e44);
-    float2 _e47 = coord_4;
-    float2 _e48 = grid;
-    const float4 _e49 = skysvd_bilinear_cell(_e47, _e48);
-    c_2 = _e49;
-    float _e51 = nodes;
-    n_3 = naga_f2i32(_e51);
+    float _e36 = local_17;
+    d_1 = _e36;
+    float _e38 = relative_azimuth_rad_5;
+    float2 _e39 = grid;
+    const float _e41 = skysvd_azimuth_coord(_e38, _e39.x);
+    float _e42 = elevation_rad_7;
+    float _e43 = global.u_horizon;
+    float2 _e44 = grid;
+    const float _e46 = skysvd_elevation_coord(_e42, _e43, _e44.y);
+    coord_4 = float2(_e41, _e46);
+    float2 _e49 = coord_4;
+    float2 _e50 = grid;
+    const float4 _e51 = skysvd_bilinear_cell(_e49, _e50);
+    c_2 = _e51;
+    float _e53 = nodes;
+    n_3 = naga_f2i32(_e53);
     fraction = (0.0).xxx;
     uint2 loop_bound_1 = uint2(4294967295u, 4294967295u);
     bool loop_init_1 = true;
@@ -674,164 +689,184 @@ void skysvd_aerial_segment(float relative_azimuth_rad_4, float elevation_rad_6, 
         if (all(loop_bound_1 == uint2(0u, 0u))) { break; }
         loop_bound_1 -= uint2(loop_bound_1.y == 0u, 1u);
         if (!loop_init_1) {
-            int _e62 = side_1;
-            side_1 = asint(asuint(_e62) + asuint(int(1)));
+            int _e64 = side_1;
+            side_1 = asint(asuint(_e64) + asuint(int(1)));
         }
         loop_init_1 = false;
-        int _e58 = side_1;
-        if (!((_e58 < int(2)))) {
+        int _e60 = side_1;
+        if (!((_e60 < int(2)))) {
             break;
         }
         {
-            float4 _e65 = c_2;
-            int _e68 = side_1;
-            row_1 = asint(asuint(naga_f2i32(_e65.y)) + asuint(_e68));
-            int _e71 = side_1;
-            if ((_e71 == int(0))) {
-                float4 _e75 = c_2;
-                local_17 = (1.0 - _e75.w);
+            float4 _e67 = c_2;
+            int _e70 = side_1;
+            row_1 = asint(asuint(naga_f2i32(_e67.y)) + asuint(_e70));
+            int _e73 = side_1;
+            if ((_e73 == int(0))) {
+                float4 _e77 = c_2;
+                local_18 = (1.0 - _e77.w);
             } else {
-                float4 _e78 = c_2;
-                local_17 = _e78.w;
+                float4 _e80 = c_2;
+                local_18 = _e80.w;
             }
-            float _e81 = local_17;
-            weight_1 = _e81;
-            int _e84 = row_1;
-            float4 _e87 = u_aerialFraction_texture.Load(int3(int2(int(0), _e84), int(0)));
-            rowLength_1 = _e87.w;
-            float _e90 = d_1;
-            if ((_e90 > 0.0)) {
-                float _e93 = rowLength_1;
-                if ((_e93 > 0.0)) {
-                    float _e96 = d_1;
-                    float _e97 = rowLength_1;
-                    float _e103 = nodes;
-                    local_18 = (sqrt(clamp((_e96 / _e97), 0.0, 1.0)) * (_e103 - 1.0));
+            float _e83 = local_18;
+            weight_1 = _e83;
+            int _e86 = row_1;
+            float4 _e89 = u_aerialFraction_texture.Load(int3(int2(int(0), _e86), int(0)));
+            rowLength_1 = _e89.w;
+            float _e92 = d_1;
+            if ((_e92 > 0.0)) {
+                float _e95 = rowLength_1;
+                if ((_e95 > 0.0)) {
+                    float _e98 = d_1;
+                    float _e99 = rowLength_1;
+                    float _e105 = nodes;
+                    local_19 = (sqrt(clamp((_e98 / _e99), 0.0, 1.0)) * (_e105 - 1.0));
                 } else {
-                    float _e107 = nodes;
-                    local_18 = (_e107 - 1.0);
+                    float _e109 = nodes;
+                    local_19 = (_e109 - 1.0);
                 }
-                float _e111 = local_18;
-                local_19 = _e111;
+                float _e113 = local_19;
+                local_20 = _e113;
             } else {
-                local_19 = 0.0;
+                local_20 = 0.0;
             }
-            float _e114 = local_19;
-            u_2 = _e114;
-            float _e116 = u_2;
-            float _e118 = nodes;
-            k_1 = min(floor(_e116), (_e118 - 2.0));
-            float _e123 = k_1;
-            float _e124 = nodes;
-            lo = (_e123 / (_e124 - 1.0));
-            float _e129 = k_1;
-            float _e132 = nodes;
-            hi = ((_e129 + 1.0) / (_e132 - 1.0));
-            float _e137 = lo;
-            float _e138 = lo;
-            lo = (_e137 * _e138);
-            float _e140 = hi;
-            float _e141 = hi;
-            hi = (_e140 * _e141);
-            float _e143 = d_1;
-            float _e146 = rowLength_1;
-            if (((_e143 > 0.0) && (_e146 > 0.0))) {
-                float _e150 = d_1;
-                float _e151 = rowLength_1;
-                float _e153 = lo;
-                float _e155 = hi;
-                float _e156 = lo;
-                local_20 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0.0, 1.0);
+            float _e116 = local_20;
+            u_2 = _e116;
+            float _e118 = u_2;
+            float _e120 = nodes;
+            k_1 = min(floor(_e118), (_e120 - 2.0));
+            float _e125 = k_1;
+            float _e126 = nodes;
+            lo = (_e125 / (_e126 - 1.0));
+            float _e131 = k_1;
+            float _e134 = nodes;
+            hi = ((_e131 + 1.0) / (_e134 - 1.0));
+            float _e139 = lo;
+            float _e140 = lo;
+            lo = (_e139 * _e140);
+            float _e142 = hi;
+            float _e143 = hi;
+            hi = (_e142 * _e143);
+            float _e145 = d_1;
+            float _e148 = rowLength_1;
+            if (((_e145 > 0.0) && (_e148 > 0.0))) {
+                float _e152 = d_1;
+                float _e153 = rowLength_1;
+                float _e155 = lo;
+                float _e157 = hi;
+                float _e158 = lo;
+                local_21 = clamp((((_e152 / _e153) - _e155) / (_e157 - _e158)), 0.0, 1.0);
             } else {
-                float _e162 = u_2;
-                float _e163 = k_1;
-                local_20 = (_e162 - _e163);
+                float _e164 = u_2;
+                float _e165 = k_1;
+                local_21 = (_e164 - _e165);
             }
-            float _e166 = local_20;
-            fk = _e166;
-            float4 _e168 = c_2;
-            int _e171 = n_3;
-            float _e173 = k_1;
-            int _e176 = row_1;
-            p_4 = int2(asint(asuint(asint(asuint(naga_f2i32(_e168.x)) * asuint(_e171))) + asuint(naga_f2i32(_e173))), _e176);
-            int _e179 = n_3;
-            next = int2(_e179, int(0));
-            int2 _e183 = p_4;
-            float4 _e185 = u_aerialFraction_texture.Load(int3(_e183, int(0)));
-            int2 _e187 = p_4;
-            float4 _e193 = u_aerialFraction_texture.Load(int3(asint(asuint(_e187) + asuint(int2(int(1), int(0)))), int(0)));
-            float _e195 = fk;
-            near = lerp(_e185.xyz, _e193.xyz, (_e195).xxx);
-            int2 _e199 = p_4;
-            int2 _e200 = next;
-            float4 _e203 = u_aerialFraction_texture.Load(int3(asint(asuint(_e199) + asuint(_e200)), int(0)));
-            int2 _e205 = p_4;
-            int2 _e206 = next;
-            float4 _e213 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e205) + asuint(_e206))) + asuint(int2(int(1), int(0)))), int(0)));
-            float _e215 = fk;
-            far = lerp(_e203.xyz, _e213.xyz, (_e215).xxx);
-            float3 _e219 = fraction;
-            float _e220 = weight_1;
-            float3 _e221 = near;
-            float3 _e222 = far;
-            float4 _e223 = c_2;
-            fraction = (_e219 + (_e220 * lerp(_e221, _e222, (_e223.z).xxx)));
+            float _e168 = local_21;
+            fk = _e168;
+            float4 _e170 = c_2;
+            int _e173 = n_3;
+            float _e175 = k_1;
+            int _e178 = row_1;
+            p_4 = int2(asint(asuint(asint(asuint(naga_f2i32(_e170.x)) * asuint(_e173))) + asuint(naga_f2i32(_e175))), _e178);
+            int _e181 = n_3;
+            next = int2(_e181, int(0));
+            int2 _e185 = p_4;
+            float4 _e187 = u_aerialFraction_texture.Load(int3(_e185, int(0)));
+            int2 _e189 = p_4;
+            float4 _e195 = u_aerialFraction_texture.Load(int3(asint(asuint(_e189) + asuint(int2(int(1), int(0)))), int(0)));
+            float _e197 = fk;
+            near = lerp(_e187.xyz, _e195.xyz, (_e197).xxx);
+            int2 _e201 = p_4;
+            int2 _e202 = next;
+            float4 _e205 = u_aerialFraction_texture.Load(int3(asint(asuint(_e201) + asuint(_e202)), int(0)));
+            int2 _e207 = p_4;
+            int2 _e208 = next;
+            float4 _e215 = u_aerialFraction_texture.Load(int3(asint(asuint(asint(asuint(_e207) + asuint(_e208))) + asuint(int2(int(1), int(0)))), int(0)));
+            float _e217 = fk;
+            far = lerp(_e205.xyz, _e215.xyz, (_e217).xxx);
+            float3 _e221 = fraction;
+            float _e222 = weight_1;
+            float3 _e223 = near;
+            float3 _e224 = far;
+            float4 _e225 = c_2;
+            fraction = (_e221 + (_e222 * lerp(_e223, _e224, (_e225.z).xxx)));
         }
     }
-    float _e229 = d_1;
-    float _e232 = d_1;
-    float _e233 = elevation_rad_7;
-    const float _e235 = skysvd_aerial_ray_length(sin(_e233));
-    if (((_e229 > 0.0) && (_e232 >= _e235))) {
+    float _e231 = d_1;
+    float _e234 = d_1;
+    SkysvdAerialRay _e235 = ray_4;
+    if (((_e231 > 0.0) && (_e234 >= _e235.length_))) {
         fraction = (1.0).xxx;
     }
-    float _e240 = elevation_rad_7;
-    float _e241 = d_1;
-    const float3 _e242 = skysvd_aerial_transmittance(_e240, _e241);
-    transmittance = _e242;
+    SkysvdAerialRay _e241 = ray_4;
+    float _e242 = d_1;
+    const float3 _e243 = skysvd_aerial_ray_transmittance(_e241, _e242);
+    transmittance = _e243;
     return;
 }
 
-void skysvd_aerial_perspective(float relative_azimuth_rad_6, float elevation_rad_8, float distance_m_4, inout float3 inscatter, inout float3 transmittance_1)
+void skysvd_aerial_ray_perspective(SkysvdAerialRay ray_5, float relative_azimuth_rad_6, float elevation_rad_8, float distance_m_4, inout float3 inscatter, inout float3 transmittance_1)
 {
+    SkysvdAerialRay ray_6 = (SkysvdAerialRay)0;
     float relative_azimuth_rad_7 = (float)0;
     float elevation_rad_9 = (float)0;
     float distance_m_5 = (float)0;
     float3 f_2 = (float3)0;
     float3 sky = (float3)0;
-    float3 local_21 = (float3)0;
+    float3 local_22 = (float3)0;
 
+    ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
     distance_m_5 = distance_m_4;
-    float _e11 = relative_azimuth_rad_7;
-    float _e12 = elevation_rad_9;
-    float _e13 = distance_m_5;
-    skysvd_aerial_segment(_e11, _e12, _e13, f_2, transmittance_1);
+    SkysvdAerialRay _e13 = ray_6;
     float _e14 = relative_azimuth_rad_7;
     float _e15 = elevation_rad_9;
-    const float3 _e16 = skysvd_sky_radiance(_e14, _e15);
-    sky = _e16;
-    float3 _e18 = f_2;
-    if (all((_e18 >= (1.0).xxx))) {
-        float3 _e23 = sky;
-        local_21 = _e23;
+    float _e16 = distance_m_5;
+    skysvd_aerial_ray_segment(_e13, _e14, _e15, _e16, f_2, transmittance_1);
+    float _e17 = relative_azimuth_rad_7;
+    float _e18 = elevation_rad_9;
+    const float3 _e19 = skysvd_sky_radiance(_e17, _e18);
+    sky = _e19;
+    float3 _e21 = f_2;
+    if (all((_e21 >= (1.0).xxx))) {
+        float3 _e26 = sky;
+        local_22 = _e26;
     } else {
-        float3 _e24 = f_2;
-        float3 _e25 = sky;
-        local_21 = mul((_e24 * mul(_e25, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
+        float3 _e27 = f_2;
+        float3 _e28 = sky;
+        local_22 = mul((_e27 * mul(_e28, SKYSVD_LINEAR_SRGB_TO_XYZ)), SKYSVD_XYZ_TO_LINEAR_SRGB);
     }
-    float3 _e30 = local_21;
-    inscatter = _e30;
+    float3 _e33 = local_22;
+    inscatter = _e33;
+    return;
+}
+
+void skysvd_aerial_perspective(float relative_azimuth_rad_8, float elevation_rad_10, float distance_m_6, inout float3 inscatter_1, inout float3 transmittance_2)
+{
+    float relative_azimuth_rad_9 = (float)0;
+    float elevation_rad_11 = (float)0;
+    float distance_m_7 = (float)0;
+
+    relative_azimuth_rad_9 = relative_azimuth_rad_8;
+    elevation_rad_11 = elevation_rad_10;
+    distance_m_7 = distance_m_6;
+    float _e8 = elevation_rad_11;
+    const SkysvdAerialRay _e9 = skysvd_aerial_ray(_e8);
+    float _e10 = relative_azimuth_rad_9;
+    float _e11 = elevation_rad_11;
+    float _e12 = distance_m_7;
+    skysvd_aerial_ray_perspective(_e9, _e10, _e11, _e12, inscatter_1, transmittance_2);
     return;
 }
 
 void main_1()
 {
     float3 segment = (float3)0;
-    float3 inscatter_1 = (float3)0;
-    float3 transmittance_2 = (float3)0;
-    float3 local_22 = (float3)0;
+    float3 inscatter_2 = (float3)0;
+    float3 transmittance_3 = (float3)0;
+    float3 local_23 = (float3)0;
 
     float4 _e5 = gl_FragCoord_1;
     float4 _e9 = u_segments_texture.Load(int3(naga_f2i32(_e5.xy), int(0)));
@@ -839,16 +874,16 @@ void main_1()
     float3 _e14 = segment;
     float3 _e16 = segment;
     float3 _e18 = segment;
-    skysvd_aerial_perspective(_e14.x, _e16.y, _e18.z, inscatter_1, transmittance_2);
+    skysvd_aerial_perspective(_e14.x, _e16.y, _e18.z, inscatter_2, transmittance_3);
     int _e20 = global_2.u_output;
     if ((_e20 == int(0))) {
-        float3 _e23 = inscatter_1;
-        local_22 = _e23;
+        float3 _e23 = inscatter_2;
+        local_23 = _e23;
     } else {
-        float3 _e24 = transmittance_2;
-        local_22 = _e24;
+        float3 _e24 = transmittance_3;
+        local_23 = _e24;
     }
-    float3 _e26 = local_22;
+    float3 _e26 = local_23;
     o_color = float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

@@ -27,6 +27,11 @@ struct skysvd_aerial_uniforms {
     metal::float4 u_aerialRows;
     metal::float3x3 u_aerialXyzToRgb;
 };
+struct SkysvdAerialRay {
+    float mu;
+    float ground;
+    float length;
+};
 struct aerial_probe_frag_uniforms {
     int u_output;
 };
@@ -226,87 +231,95 @@ float skysvd_aerial_ground_distance(
     return _e32;
 }
 
-float skysvd_aerial_ray_length(
-    float mu_2,
+SkysvdAerialRay skysvd_aerial_ray(
+    float elevation_rad_4,
     constant skysvd_aerial_uniforms& global_1
 ) {
-    float mu_3 = {};
-    float ground = {};
+    float elevation_rad_5 = {};
+    SkysvdAerialRay ray = {};
     float rmu_1 = {};
     float q = {};
     float local_3 = {};
-    mu_3 = mu_2;
-    float _e4 = mu_3;
-    float _e5 = skysvd_aerial_ground_distance(_e4, global_1);
-    ground = _e5;
-    float _e7 = ground;
-    if (_e7 >= 0.0) {
-        float _e10 = ground;
-        return _e10;
-    }
-    metal::float3 _e11 = global_1.u_aerialGeometry;
-    float _e13 = mu_3;
-    rmu_1 = _e11.x * _e13;
-    float _e16 = rmu_1;
-    float _e17 = rmu_1;
-    metal::float3 _e19 = global_1.u_aerialGeometry;
-    q = metal::sqrt(metal::max((_e16 * _e17) + _e19.z, 0.0));
-    float _e26 = mu_3;
-    if (_e26 > 0.0) {
-        metal::float3 _e29 = global_1.u_aerialGeometry;
-        float _e31 = q;
-        float _e32 = rmu_1;
-        local_3 = _e29.z / (_e31 + _e32);
+    float local_4 = {};
+    elevation_rad_5 = elevation_rad_4;
+    float _e6 = elevation_rad_5;
+    ray.mu = metal::sin(_e6);
+    SkysvdAerialRay _e9 = ray;
+    float _e11 = skysvd_aerial_ground_distance(_e9.mu, global_1);
+    ray.ground = _e11;
+    metal::float3 _e12 = global_1.u_aerialGeometry;
+    SkysvdAerialRay _e14 = ray;
+    rmu_1 = _e12.x * _e14.mu;
+    float _e18 = rmu_1;
+    float _e19 = rmu_1;
+    metal::float3 _e21 = global_1.u_aerialGeometry;
+    q = metal::sqrt(metal::max((_e18 * _e19) + _e21.z, 0.0));
+    SkysvdAerialRay _e29 = ray;
+    if (_e29.ground >= 0.0) {
+        SkysvdAerialRay _e33 = ray;
+        local_4 = _e33.ground;
     } else {
-        float _e35 = q;
-        float _e36 = rmu_1;
-        local_3 = _e35 - _e36;
+        SkysvdAerialRay _e35 = ray;
+        if (_e35.mu > 0.0) {
+            metal::float3 _e39 = global_1.u_aerialGeometry;
+            float _e41 = q;
+            float _e42 = rmu_1;
+            local_3 = _e39.z / (_e41 + _e42);
+        } else {
+            float _e45 = q;
+            float _e46 = rmu_1;
+            local_3 = _e45 - _e46;
+        }
+        float _e49 = local_3;
+        local_4 = _e49;
     }
-    float _e39 = local_3;
-    return _e39;
+    float _e51 = local_4;
+    ray.length = _e51;
+    SkysvdAerialRay _e52 = ray;
+    return _e52;
 }
 
 float skysvd_aerial_node_fraction(
-    bool ground_1,
+    bool ground,
     float q_1,
     float n
 ) {
-    bool ground_2 = {};
+    bool ground_1 = {};
     float q_2 = {};
     float n_1 = {};
     float u = {};
-    float local_4 = {};
+    float local_5 = {};
     float v = {};
     float p_3 = {};
-    float local_5 = {};
-    ground_2 = ground_1;
+    float local_6 = {};
+    ground_1 = ground;
     q_2 = q_1;
     n_1 = n;
     float _e6 = q_2;
     float _e7 = n_1;
     u = _e6 / (_e7 - 1.0);
-    bool _e12 = ground_2;
+    bool _e12 = ground_1;
     if (_e12) {
         float _e14 = u;
-        local_4 = 1.0 - _e14;
+        local_5 = 1.0 - _e14;
     } else {
         float _e16 = u;
-        local_4 = _e16;
+        local_5 = _e16;
     }
-    float _e18 = local_4;
+    float _e18 = local_5;
     v = _e18;
     float _e20 = v;
     float _e21 = v;
     p_3 = _e20 * metal::sqrt(_e21);
-    bool _e25 = ground_2;
+    bool _e25 = ground_1;
     if (_e25) {
         float _e27 = p_3;
-        local_5 = 1.0 - _e27;
+        local_6 = 1.0 - _e27;
     } else {
         float _e29 = p_3;
-        local_5 = _e29;
+        local_6 = _e29;
     }
-    float _e31 = local_5;
+    float _e31 = local_6;
     return _e31;
 }
 
@@ -314,45 +327,45 @@ int naga_f2i32(float value) {
     return static_cast<int>(metal::clamp(value, -2147483600.0, 2147483500.0));
 }
 
-metal::float3 skysvd_aerial_transmittance(
-    float elevation_rad_4,
+metal::float3 skysvd_aerial_ray_transmittance(
+    SkysvdAerialRay ray_1,
     float distance_m,
     constant skysvd_lookup_uniforms& global,
     metal::texture2d<float, metal::access::sample> u_aerialDepth_texture,
     constant skysvd_aerial_uniforms& global_1
 ) {
-    float elevation_rad_5 = {};
+    SkysvdAerialRay ray_2 = {};
     float distance_m_1 = {};
     metal::float2 size_3 = {};
     float n_2 = {};
     float rows = {};
-    float mu_4 = {};
+    float mu_2 = {};
     bool groundPixel = {};
     float pixel = {};
-    float local_6 = {};
-    float d = {};
     float local_7 = {};
-    float dMin = {};
+    float d = {};
     float local_8 = {};
-    float dMax = {};
+    float dMin = {};
     float local_9 = {};
+    float dMax = {};
+    float local_10 = {};
     float x = {};
     float s = {};
-    float local_10 = {};
+    float local_11 = {};
     float coord_3 = {};
     float j = {};
     metal::float3 tau = metal::float3(0.0);
     int side = 0;
     int row = {};
-    float local_11 = {};
+    float local_12 = {};
     float weight = {};
     bool groundRow = {};
     float rowLength = {};
-    float local_12 = {};
     float local_13 = {};
     float local_14 = {};
-    float xr = {};
     float local_15 = {};
+    float xr = {};
+    float local_16 = {};
     float u_1 = {};
     float k = {};
     float x0_ = {};
@@ -366,30 +379,28 @@ metal::float3 skysvd_aerial_transmittance(
     metal::float3 m1_ = {};
     float t2_ = {};
     float t3_ = {};
-    elevation_rad_5 = elevation_rad_4;
+    ray_2 = ray_1;
     distance_m_1 = distance_m;
     size_3 = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialDepth_texture.get_width(0), u_aerialDepth_texture.get_height(0))));
     metal::float2 _e17 = size_3;
     n_2 = 0.5 * _e17.x;
     metal::float2 _e21 = size_3;
     rows = _e21.y;
-    float _e24 = elevation_rad_5;
-    mu_4 = metal::sin(_e24);
-    float _e27 = mu_4;
-    float _e28 = skysvd_aerial_ground_distance(_e27, global_1);
-    groundPixel = _e28 >= 0.0;
-    float _e32 = mu_4;
-    float _e33 = skysvd_aerial_ray_length(_e32, global_1);
-    pixel = _e33;
+    SkysvdAerialRay _e24 = ray_2;
+    mu_2 = _e24.mu;
+    SkysvdAerialRay _e27 = ray_2;
+    groundPixel = _e27.ground >= 0.0;
+    SkysvdAerialRay _e32 = ray_2;
+    pixel = _e32.length;
     float _e35 = distance_m_1;
     if (_e35 > 0.0) {
         float _e38 = distance_m_1;
         float _e39 = pixel;
-        local_6 = metal::min(_e38, _e39);
+        local_7 = metal::min(_e38, _e39);
     } else {
-        local_6 = 0.0;
+        local_7 = 0.0;
     }
-    float _e43 = local_6;
+    float _e43 = local_7;
     d = _e43;
     float _e45 = d;
     if (!((_e45 > 0.0))) {
@@ -398,52 +409,52 @@ metal::float3 skysvd_aerial_transmittance(
     bool _e51 = groundPixel;
     if (_e51) {
         metal::float4 _e52 = global_1.u_aerialRows;
-        local_7 = _e52.w;
+        local_8 = _e52.w;
     } else {
         metal::float4 _e54 = global_1.u_aerialRows;
-        local_7 = _e54.z;
+        local_8 = _e54.z;
     }
-    float _e57 = local_7;
+    float _e57 = local_8;
     dMin = _e57;
     bool _e59 = groundPixel;
     if (_e59) {
         metal::float4 _e60 = global_1.u_aerialRows;
-        local_8 = _e60.x;
+        local_9 = _e60.x;
     } else {
         metal::float4 _e62 = global_1.u_aerialRows;
         metal::float4 _e64 = global_1.u_aerialRows;
-        local_8 = _e62.x + _e64.y;
+        local_9 = _e62.x + _e64.y;
     }
-    float _e68 = local_8;
+    float _e68 = local_9;
     dMax = _e68;
     bool _e70 = groundPixel;
     float _e71 = dMax;
     float _e72 = dMin;
     if (_e70 && ((_e71 - _e72) < 1.0)) {
         float _e77 = global.u_horizon;
-        float _e78 = mu_4;
+        float _e78 = mu_2;
         float _e84 = global.u_horizon;
-        local_9 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
+        local_10 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
     } else {
         float _e88 = dMax;
         float _e89 = pixel;
         float _e91 = dMax;
         float _e92 = dMin;
-        local_9 = (_e88 - _e89) / (_e91 - _e92);
+        local_10 = (_e88 - _e89) / (_e91 - _e92);
     }
-    float _e96 = local_9;
+    float _e96 = local_10;
     x = _e96;
     float _e99 = x;
     s = 0.5 * metal::pow(metal::clamp(_e99, 0.0, 1.0), 0.6666667);
     bool _e107 = groundPixel;
     if (_e107) {
         float _e109 = s;
-        local_10 = 0.5 - _e109;
+        local_11 = 0.5 - _e109;
     } else {
         float _e112 = s;
-        local_10 = 0.5 + _e112;
+        local_11 = 0.5 + _e112;
     }
-    float _e115 = local_10;
+    float _e115 = local_11;
     float _e119 = rows;
     coord_3 = metal::clamp(_e115, 0.0, 1.0) * (_e119 - 1.0);
     float _e124 = coord_3;
@@ -471,13 +482,13 @@ metal::float3 skysvd_aerial_transmittance(
             if (_e148 == 0) {
                 float _e152 = coord_3;
                 float _e153 = j;
-                local_11 = 1.0 - (_e152 - _e153);
+                local_12 = 1.0 - (_e152 - _e153);
             } else {
                 float _e156 = coord_3;
                 float _e157 = j;
-                local_11 = _e156 - _e157;
+                local_12 = _e156 - _e157;
             }
-            float _e160 = local_11;
+            float _e160 = local_12;
             weight = _e160;
             int _e162 = row;
             float _e165 = rows;
@@ -492,35 +503,35 @@ metal::float3 skysvd_aerial_transmittance(
                 if (_e179 > 0.0) {
                     float _e182 = d;
                     float _e183 = pixel;
-                    local_12 = metal::min(_e182 / _e183, 1.0);
+                    local_13 = metal::min(_e182 / _e183, 1.0);
                 } else {
-                    local_12 = 1.0;
+                    local_13 = 1.0;
                 }
-                float _e189 = local_12;
-                local_14 = _e189;
+                float _e189 = local_13;
+                local_15 = _e189;
             } else {
                 float _e190 = rowLength;
                 if (_e190 > 0.0) {
                     float _e193 = d;
                     float _e194 = rowLength;
-                    local_13 = metal::min(_e193 / _e194, 1.0);
+                    local_14 = metal::min(_e193 / _e194, 1.0);
                 } else {
-                    local_13 = 1.0;
+                    local_14 = 1.0;
                 }
-                float _e200 = local_13;
-                local_14 = _e200;
+                float _e200 = local_14;
+                local_15 = _e200;
             }
-            float _e202 = local_14;
+            float _e202 = local_15;
             xr = _e202;
             bool _e204 = groundRow;
             if (_e204) {
                 float _e207 = xr;
-                local_15 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
+                local_16 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
             } else {
                 float _e212 = xr;
-                local_15 = metal::pow(_e212, 0.6666667);
+                local_16 = metal::pow(_e212, 0.6666667);
             }
-            float _e216 = local_15;
+            float _e216 = local_16;
             u_1 = _e216;
             float _e218 = u_1;
             float _e219 = n_2;
@@ -596,7 +607,8 @@ metal::float3 skysvd_aerial_transmittance(
     return metal::clamp(_e353 * metal::exp(-(_e354)), metal::float3(0.0), metal::float3(1.0));
 }
 
-void skysvd_aerial_segment(
+void skysvd_aerial_ray_segment(
+    SkysvdAerialRay ray_3,
     float relative_azimuth_rad_4,
     float elevation_rad_6,
     float distance_m_2,
@@ -607,67 +619,69 @@ void skysvd_aerial_segment(
     metal::texture2d<float, metal::access::sample> u_aerialDepth_texture,
     constant skysvd_aerial_uniforms& global_1
 ) {
+    SkysvdAerialRay ray_4 = {};
     float relative_azimuth_rad_5 = {};
     float elevation_rad_7 = {};
     float distance_m_3 = {};
     metal::float2 fractionSize = {};
     float nodes = {};
     metal::float2 grid = {};
-    float local_16 = {};
+    float local_17 = {};
     float d_1 = {};
     metal::float2 coord_4 = {};
     metal::float4 c_2 = {};
     int n_3 = {};
     int side_1 = 0;
     int row_1 = {};
-    float local_17 = {};
+    float local_18 = {};
     float weight_1 = {};
     float rowLength_1 = {};
-    float local_18 = {};
     float local_19 = {};
+    float local_20 = {};
     float u_2 = {};
     float k_1 = {};
     float lo = {};
     float hi = {};
-    float local_20 = {};
+    float local_21 = {};
     float fk = {};
     metal::int2 p_4 = {};
     metal::int2 next = {};
     metal::float3 near = {};
     metal::float3 far = {};
+    ray_4 = ray_3;
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
     elevation_rad_7 = elevation_rad_6;
     distance_m_3 = distance_m_2;
     fractionSize = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialFraction_texture.get_width(0), u_aerialFraction_texture.get_height(0))));
-    float _e18 = global_1.u_aerialFractionNodes;
-    nodes = _e18;
-    metal::float2 _e20 = fractionSize;
-    float _e22 = nodes;
-    metal::float2 _e24 = fractionSize;
-    grid = metal::float2(_e20.x / _e22, _e24.y);
-    float _e28 = distance_m_3;
-    if (_e28 > 0.0) {
-        float _e31 = distance_m_3;
-        local_16 = _e31;
+    float _e20 = global_1.u_aerialFractionNodes;
+    nodes = _e20;
+    metal::float2 _e22 = fractionSize;
+    float _e24 = nodes;
+    metal::float2 _e26 = fractionSize;
+    grid = metal::float2(_e22.x / _e24, _e26.y);
+    float _e30 = distance_m_3;
+    if (_e30 > 0.0) {
+        float _e33 = distance_m_3;
+        local_17 = _e33;
     } else {
-        local_16 = 0.0;
+        local_17 = 0.0;
     }
-    float _e34 = local_16;
-    d_1 = _e34;
-    float _e36 = relative_azimuth_rad_5;
-    metal::float2 _e37 = grid;
-    float _e39 = skysvd_azimuth_coord(_e36, _e37.x);
-    float _e40 = elevation_rad_7;
-    float _e41 = global.u_horizon;
-    metal::float2 _e42 = grid;
-    float _e44 = skysvd_elevation_coord(_e40, _e41, _e42.y);
-    coord_4 = metal::float2(_e39, _e44);
-    metal::float2 _e47 = coord_4;
-    metal::float2 _e48 = grid;
-    metal::float4 _e49 = skysvd_bilinear_cell(_e47, _e48);
-    c_2 = _e49;
-    float _e51 = nodes;
-    n_3 = naga_f2i32(_e51);
+    float _e36 = local_17;
+    d_1 = _e36;
+    float _e38 = relative_azimuth_rad_5;
+    metal::float2 _e39 = grid;
+    float _e41 = skysvd_azimuth_coord(_e38, _e39.x);
+    float _e42 = elevation_rad_7;
+    float _e43 = global.u_horizon;
+    metal::float2 _e44 = grid;
+    float _e46 = skysvd_elevation_coord(_e42, _e43, _e44.y);
+    coord_4 = metal::float2(_e41, _e46);
+    metal::float2 _e49 = coord_4;
+    metal::float2 _e50 = grid;
+    metal::float4 _e51 = skysvd_bilinear_cell(_e49, _e50);
+    c_2 = _e51;
+    float _e53 = nodes;
+    n_3 = naga_f2i32(_e53);
     fraction = metal::float3(0.0);
     uint2 loop_bound_1 = uint2(4294967295u);
     bool loop_init_1 = true;
@@ -675,125 +689,125 @@ void skysvd_aerial_segment(
         if (metal::all(loop_bound_1 == uint2(0u))) { break; }
         loop_bound_1 -= uint2(loop_bound_1.y == 0u, 1u);
         if (!loop_init_1) {
-            int _e62 = side_1;
-            side_1 = as_type<int>(as_type<uint>(_e62) + as_type<uint>(1));
+            int _e64 = side_1;
+            side_1 = as_type<int>(as_type<uint>(_e64) + as_type<uint>(1));
         }
         loop_init_1 = false;
-        int _e58 = side_1;
-        if (!((_e58 < 2))) {
+        int _e60 = side_1;
+        if (!((_e60 < 2))) {
             break;
         }
         {
-            metal::float4 _e65 = c_2;
-            int _e68 = side_1;
-            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e65.y)) + as_type<uint>(_e68));
-            int _e71 = side_1;
-            if (_e71 == 0) {
-                metal::float4 _e75 = c_2;
-                local_17 = 1.0 - _e75.w;
+            metal::float4 _e67 = c_2;
+            int _e70 = side_1;
+            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e67.y)) + as_type<uint>(_e70));
+            int _e73 = side_1;
+            if (_e73 == 0) {
+                metal::float4 _e77 = c_2;
+                local_18 = 1.0 - _e77.w;
             } else {
-                metal::float4 _e78 = c_2;
-                local_17 = _e78.w;
+                metal::float4 _e80 = c_2;
+                local_18 = _e80.w;
             }
-            float _e81 = local_17;
-            weight_1 = _e81;
-            int _e84 = row_1;
-            metal::float4 _e87 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e84)), 0);
-            rowLength_1 = _e87.w;
-            float _e90 = d_1;
-            if (_e90 > 0.0) {
-                float _e93 = rowLength_1;
-                if (_e93 > 0.0) {
-                    float _e96 = d_1;
-                    float _e97 = rowLength_1;
-                    float _e103 = nodes;
-                    local_18 = metal::sqrt(metal::clamp(_e96 / _e97, 0.0, 1.0)) * (_e103 - 1.0);
+            float _e83 = local_18;
+            weight_1 = _e83;
+            int _e86 = row_1;
+            metal::float4 _e89 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e86)), 0);
+            rowLength_1 = _e89.w;
+            float _e92 = d_1;
+            if (_e92 > 0.0) {
+                float _e95 = rowLength_1;
+                if (_e95 > 0.0) {
+                    float _e98 = d_1;
+                    float _e99 = rowLength_1;
+                    float _e105 = nodes;
+                    local_19 = metal::sqrt(metal::clamp(_e98 / _e99, 0.0, 1.0)) * (_e105 - 1.0);
                 } else {
-                    float _e107 = nodes;
-                    local_18 = _e107 - 1.0;
+                    float _e109 = nodes;
+                    local_19 = _e109 - 1.0;
                 }
-                float _e111 = local_18;
-                local_19 = _e111;
+                float _e113 = local_19;
+                local_20 = _e113;
             } else {
-                local_19 = 0.0;
+                local_20 = 0.0;
             }
-            float _e114 = local_19;
-            u_2 = _e114;
-            float _e116 = u_2;
-            float _e118 = nodes;
-            k_1 = metal::min(metal::floor(_e116), _e118 - 2.0);
-            float _e123 = k_1;
-            float _e124 = nodes;
-            lo = _e123 / (_e124 - 1.0);
-            float _e129 = k_1;
-            float _e132 = nodes;
-            hi = (_e129 + 1.0) / (_e132 - 1.0);
-            float _e137 = lo;
-            float _e138 = lo;
-            lo = _e137 * _e138;
-            float _e140 = hi;
-            float _e141 = hi;
-            hi = _e140 * _e141;
-            float _e143 = d_1;
-            float _e146 = rowLength_1;
-            if ((_e143 > 0.0) && (_e146 > 0.0)) {
-                float _e150 = d_1;
-                float _e151 = rowLength_1;
-                float _e153 = lo;
-                float _e155 = hi;
-                float _e156 = lo;
-                local_20 = metal::clamp(((_e150 / _e151) - _e153) / (_e155 - _e156), 0.0, 1.0);
+            float _e116 = local_20;
+            u_2 = _e116;
+            float _e118 = u_2;
+            float _e120 = nodes;
+            k_1 = metal::min(metal::floor(_e118), _e120 - 2.0);
+            float _e125 = k_1;
+            float _e126 = nodes;
+            lo = _e125 / (_e126 - 1.0);
+            float _e131 = k_1;
+            float _e134 = nodes;
+            hi = (_e131 + 1.0) / (_e134 - 1.0);
+            float _e139 = lo;
+            float _e140 = lo;
+            lo = _e139 * _e140;
+            float _e142 = hi;
+            float _e143 = hi;
+            hi = _e142 * _e143;
+            float _e145 = d_1;
+            float _e148 = rowLength_1;
+            if ((_e145 > 0.0) && (_e148 > 0.0)) {
+                float _e152 = d_1;
+                float _e153 = rowLength_1;
+                float _e155 = lo;
+                float _e157 = hi;
+                float _e158 = lo;
+                local_21 = metal::clamp(((_e152 / _e153) - _e155) / (_e157 - _e158), 0.0, 1.0);
             } else {
-                float _e162 = u_2;
-                float _e163 = k_1;
-                local_20 = _e162 - _e163;
+                float _e164 = u_2;
+                float _e165 = k_1;
+                local_21 = _e164 - _e165;
             }
-            float _e166 = local_20;
-            fk = _e166;
-            metal::float4 _e168 = c_2;
-            int _e171 = n_3;
-            float _e173 = k_1;
-            int _e176 = row_1;
-            p_4 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e168.x)) * as_type<uint>(_e171))) + as_type<uint>(naga_f2i32(_e173))), _e176);
-            int _e179 = n_3;
-            next = metal::int2(_e179, 0);
-            metal::int2 _e183 = p_4;
-            metal::float4 _e185 = u_aerialFraction_texture.read(metal::uint2(_e183), 0);
-            metal::int2 _e187 = p_4;
-            metal::float4 _e193 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e187) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e195 = fk;
-            near = metal::mix(_e185.xyz, _e193.xyz, metal::float3(_e195));
-            metal::int2 _e199 = p_4;
-            metal::int2 _e200 = next;
-            metal::float4 _e203 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e199) + as_type<metal::uint2>(_e200))), 0);
-            metal::int2 _e205 = p_4;
-            metal::int2 _e206 = next;
-            metal::float4 _e213 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e205) + as_type<metal::uint2>(_e206))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e215 = fk;
-            far = metal::mix(_e203.xyz, _e213.xyz, metal::float3(_e215));
-            metal::float3 _e219 = fraction;
-            float _e220 = weight_1;
-            metal::float3 _e221 = near;
-            metal::float3 _e222 = far;
-            metal::float4 _e223 = c_2;
-            fraction = _e219 + (_e220 * metal::mix(_e221, _e222, metal::float3(_e223.z)));
+            float _e168 = local_21;
+            fk = _e168;
+            metal::float4 _e170 = c_2;
+            int _e173 = n_3;
+            float _e175 = k_1;
+            int _e178 = row_1;
+            p_4 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e170.x)) * as_type<uint>(_e173))) + as_type<uint>(naga_f2i32(_e175))), _e178);
+            int _e181 = n_3;
+            next = metal::int2(_e181, 0);
+            metal::int2 _e185 = p_4;
+            metal::float4 _e187 = u_aerialFraction_texture.read(metal::uint2(_e185), 0);
+            metal::int2 _e189 = p_4;
+            metal::float4 _e195 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e189) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e197 = fk;
+            near = metal::mix(_e187.xyz, _e195.xyz, metal::float3(_e197));
+            metal::int2 _e201 = p_4;
+            metal::int2 _e202 = next;
+            metal::float4 _e205 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e201) + as_type<metal::uint2>(_e202))), 0);
+            metal::int2 _e207 = p_4;
+            metal::int2 _e208 = next;
+            metal::float4 _e215 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e207) + as_type<metal::uint2>(_e208))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e217 = fk;
+            far = metal::mix(_e205.xyz, _e215.xyz, metal::float3(_e217));
+            metal::float3 _e221 = fraction;
+            float _e222 = weight_1;
+            metal::float3 _e223 = near;
+            metal::float3 _e224 = far;
+            metal::float4 _e225 = c_2;
+            fraction = _e221 + (_e222 * metal::mix(_e223, _e224, metal::float3(_e225.z)));
         }
     }
-    float _e229 = d_1;
-    float _e232 = d_1;
-    float _e233 = elevation_rad_7;
-    float _e235 = skysvd_aerial_ray_length(metal::sin(_e233), global_1);
-    if ((_e229 > 0.0) && (_e232 >= _e235)) {
+    float _e231 = d_1;
+    float _e234 = d_1;
+    SkysvdAerialRay _e235 = ray_4;
+    if ((_e231 > 0.0) && (_e234 >= _e235.length)) {
         fraction = metal::float3(1.0);
     }
-    float _e240 = elevation_rad_7;
-    float _e241 = d_1;
-    metal::float3 _e242 = skysvd_aerial_transmittance(_e240, _e241, global, u_aerialDepth_texture, global_1);
-    transmittance = _e242;
+    SkysvdAerialRay _e241 = ray_4;
+    float _e242 = d_1;
+    metal::float3 _e243 = skysvd_aerial_ray_transmittance(_e241, _e242, global, u_aerialDepth_texture, global_1);
+    transmittance = _e243;
     return;
 }
 
-void skysvd_aerial_perspective(
+void skysvd_aerial_ray_perspective(
+    SkysvdAerialRay ray_5,
     float relative_azimuth_rad_6,
     float elevation_rad_8,
     float distance_m_4,
@@ -805,34 +819,64 @@ void skysvd_aerial_perspective(
     metal::texture2d<float, metal::access::sample> u_aerialDepth_texture,
     constant skysvd_aerial_uniforms& global_1
 ) {
+    SkysvdAerialRay ray_6 = {};
     float relative_azimuth_rad_7 = {};
     float elevation_rad_9 = {};
     float distance_m_5 = {};
     metal::float3 f_2 = {};
     metal::float3 sky = {};
-    metal::float3 local_21 = {};
+    metal::float3 local_22 = {};
+    ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
     distance_m_5 = distance_m_4;
-    float _e11 = relative_azimuth_rad_7;
-    float _e12 = elevation_rad_9;
-    float _e13 = distance_m_5;
-    skysvd_aerial_segment(_e11, _e12, _e13, f_2, transmittance_1, global, u_aerialFraction_texture, u_aerialDepth_texture, global_1);
+    SkysvdAerialRay _e13 = ray_6;
     float _e14 = relative_azimuth_rad_7;
     float _e15 = elevation_rad_9;
-    metal::float3 _e16 = skysvd_sky_radiance(_e14, _e15, u_skyMap_texture, global);
-    sky = _e16;
-    metal::float3 _e18 = f_2;
-    if (metal::all(_e18 >= metal::float3(1.0))) {
-        metal::float3 _e23 = sky;
-        local_21 = _e23;
+    float _e16 = distance_m_5;
+    skysvd_aerial_ray_segment(_e13, _e14, _e15, _e16, f_2, transmittance_1, global, u_aerialFraction_texture, u_aerialDepth_texture, global_1);
+    float _e17 = relative_azimuth_rad_7;
+    float _e18 = elevation_rad_9;
+    metal::float3 _e19 = skysvd_sky_radiance(_e17, _e18, u_skyMap_texture, global);
+    sky = _e19;
+    metal::float3 _e21 = f_2;
+    if (metal::all(_e21 >= metal::float3(1.0))) {
+        metal::float3 _e26 = sky;
+        local_22 = _e26;
     } else {
-        metal::float3 _e24 = f_2;
-        metal::float3 _e25 = sky;
-        local_21 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25));
+        metal::float3 _e27 = f_2;
+        metal::float3 _e28 = sky;
+        local_22 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28));
     }
-    metal::float3 _e30 = local_21;
-    inscatter = _e30;
+    metal::float3 _e33 = local_22;
+    inscatter = _e33;
+    return;
+}
+
+void skysvd_aerial_perspective(
+    float relative_azimuth_rad_8,
+    float elevation_rad_10,
+    float distance_m_6,
+    thread metal::float3& inscatter_1,
+    thread metal::float3& transmittance_2,
+    metal::texture2d<float, metal::access::sample> u_skyMap_texture,
+    constant skysvd_lookup_uniforms& global,
+    metal::texture2d<float, metal::access::sample> u_aerialFraction_texture,
+    metal::texture2d<float, metal::access::sample> u_aerialDepth_texture,
+    constant skysvd_aerial_uniforms& global_1
+) {
+    float relative_azimuth_rad_9 = {};
+    float elevation_rad_11 = {};
+    float distance_m_7 = {};
+    relative_azimuth_rad_9 = relative_azimuth_rad_8;
+    elevation_rad_11 = elevation_rad_10;
+    distance_m_7 = distance_m_6;
+    float _e8 = elevation_rad_11;
+    SkysvdAerialRay _e9 = skysvd_aerial_ray(_e8, global_1);
+    float _e10 = relative_azimuth_rad_9;
+    float _e11 = elevation_rad_11;
+    float _e12 = distance_m_7;
+    skysvd_aerial_ray_perspective(_e9, _e10, _e11, _e12, inscatter_1, transmittance_2, u_skyMap_texture, global, u_aerialFraction_texture, u_aerialDepth_texture, global_1);
     return;
 }
 
@@ -848,25 +892,25 @@ void main_1(
     thread metal::float4& gl_FragCoord_1
 ) {
     metal::float3 segment = {};
-    metal::float3 inscatter_1 = {};
-    metal::float3 transmittance_2 = {};
-    metal::float3 local_22 = {};
+    metal::float3 inscatter_2 = {};
+    metal::float3 transmittance_3 = {};
+    metal::float3 local_23 = {};
     metal::float4 _e5 = gl_FragCoord_1;
     metal::float4 _e9 = u_segments_texture.read(metal::uint2(naga_f2i32(_e5.xy)), 0);
     segment = _e9.xyz;
     metal::float3 _e14 = segment;
     metal::float3 _e16 = segment;
     metal::float3 _e18 = segment;
-    skysvd_aerial_perspective(_e14.x, _e16.y, _e18.z, inscatter_1, transmittance_2, u_skyMap_texture, global, u_aerialFraction_texture, u_aerialDepth_texture, global_1);
+    skysvd_aerial_perspective(_e14.x, _e16.y, _e18.z, inscatter_2, transmittance_3, u_skyMap_texture, global, u_aerialFraction_texture, u_aerialDepth_texture, global_1);
     int _e20 = global_2.u_output;
     if (_e20 == 0) {
-        metal::float3 _e23 = inscatter_1;
-        local_22 = _e23;
+        metal::float3 _e23 = inscatter_2;
+        local_23 = _e23;
     } else {
-        metal::float3 _e24 = transmittance_2;
-        local_22 = _e24;
+        metal::float3 _e24 = transmittance_3;
+        local_23 = _e24;
     }
-    metal::float3 _e26 = local_22;
+    metal::float3 _e26 = local_23;
     o_color = metal::float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

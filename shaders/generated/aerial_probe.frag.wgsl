@@ -22,6 +22,12 @@ struct skysvd_aerial_uniforms {
     u_aerialXyzToRgb: mat3x3<f32>,
 }
 
+struct SkysvdAerialRay {
+    mu: f32,
+    ground: f32,
+    length: f32,
+}
+
 struct aerial_probe_frag_uniforms {
     u_output: i32,
 }
@@ -222,118 +228,126 @@ fn skysvd_aerial_ground_distance(mu: f32) -> f32 {
     return _e32;
 }
 
-fn skysvd_aerial_ray_length(mu_2: f32) -> f32 {
-    var mu_3: f32;
-    var ground: f32;
+fn skysvd_aerial_ray(elevation_rad_4: f32) -> SkysvdAerialRay {
+    var elevation_rad_5: f32;
+    var ray: SkysvdAerialRay;
     var rmu_1: f32;
     var q: f32;
     var local_3: f32;
+    var local_4: f32;
 
-    mu_3 = mu_2;
-    let _e4 = mu_3;
-    let _e5 = skysvd_aerial_ground_distance(_e4);
-    ground = _e5;
-    let _e7 = ground;
-    if (_e7 >= 0f) {
-        let _e10 = ground;
-        return _e10;
-    }
-    let _e11 = global_1.u_aerialGeometry;
-    let _e13 = mu_3;
-    rmu_1 = (_e11.x * _e13);
-    let _e16 = rmu_1;
-    let _e17 = rmu_1;
-    let _e19 = global_1.u_aerialGeometry;
-    q = sqrt(max(((_e16 * _e17) + _e19.z), 0f));
-    let _e26 = mu_3;
-    if (_e26 > 0f) {
-        let _e29 = global_1.u_aerialGeometry;
-        let _e31 = q;
-        let _e32 = rmu_1;
-        local_3 = (_e29.z / (_e31 + _e32));
+    elevation_rad_5 = elevation_rad_4;
+    let _e6 = elevation_rad_5;
+    ray.mu = sin(_e6);
+    let _e9 = ray;
+    let _e11 = skysvd_aerial_ground_distance(_e9.mu);
+    ray.ground = _e11;
+    let _e12 = global_1.u_aerialGeometry;
+    let _e14 = ray;
+    rmu_1 = (_e12.x * _e14.mu);
+    let _e18 = rmu_1;
+    let _e19 = rmu_1;
+    let _e21 = global_1.u_aerialGeometry;
+    q = sqrt(max(((_e18 * _e19) + _e21.z), 0f));
+    let _e29 = ray;
+    if (_e29.ground >= 0f) {
+        let _e33 = ray;
+        local_4 = _e33.ground;
     } else {
-        let _e35 = q;
-        let _e36 = rmu_1;
-        local_3 = (_e35 - _e36);
+        let _e35 = ray;
+        if (_e35.mu > 0f) {
+            let _e39 = global_1.u_aerialGeometry;
+            let _e41 = q;
+            let _e42 = rmu_1;
+            local_3 = (_e39.z / (_e41 + _e42));
+        } else {
+            let _e45 = q;
+            let _e46 = rmu_1;
+            local_3 = (_e45 - _e46);
+        }
+        let _e49 = local_3;
+        local_4 = _e49;
     }
-    let _e39 = local_3;
-    return _e39;
+    let _e51 = local_4;
+    ray.length = _e51;
+    let _e52 = ray;
+    return _e52;
 }
 
-fn skysvd_aerial_node_fraction(ground_1: bool, q_1: f32, n: f32) -> f32 {
-    var ground_2: bool;
+fn skysvd_aerial_node_fraction(ground: bool, q_1: f32, n: f32) -> f32 {
+    var ground_1: bool;
     var q_2: f32;
     var n_1: f32;
     var u: f32;
-    var local_4: f32;
+    var local_5: f32;
     var v: f32;
     var p_3: f32;
-    var local_5: f32;
+    var local_6: f32;
 
-    ground_2 = ground_1;
+    ground_1 = ground;
     q_2 = q_1;
     n_1 = n;
     let _e6 = q_2;
     let _e7 = n_1;
     u = (_e6 / (_e7 - 1f));
-    let _e12 = ground_2;
+    let _e12 = ground_1;
     if _e12 {
         let _e14 = u;
-        local_4 = (1f - _e14);
+        local_5 = (1f - _e14);
     } else {
         let _e16 = u;
-        local_4 = _e16;
+        local_5 = _e16;
     }
-    let _e18 = local_4;
+    let _e18 = local_5;
     v = _e18;
     let _e20 = v;
     let _e21 = v;
     p_3 = (_e20 * sqrt(_e21));
-    let _e25 = ground_2;
+    let _e25 = ground_1;
     if _e25 {
         let _e27 = p_3;
-        local_5 = (1f - _e27);
+        local_6 = (1f - _e27);
     } else {
         let _e29 = p_3;
-        local_5 = _e29;
+        local_6 = _e29;
     }
-    let _e31 = local_5;
+    let _e31 = local_6;
     return _e31;
 }
 
-fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f32> {
-    var elevation_rad_5: f32;
+fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> vec3<f32> {
+    var ray_2: SkysvdAerialRay;
     var distance_m_1: f32;
     var size_3: vec2<f32>;
     var n_2: f32;
     var rows: f32;
-    var mu_4: f32;
+    var mu_2: f32;
     var groundPixel: bool;
     var pixel: f32;
-    var local_6: f32;
-    var d: f32;
     var local_7: f32;
-    var dMin: f32;
+    var d: f32;
     var local_8: f32;
-    var dMax: f32;
+    var dMin: f32;
     var local_9: f32;
+    var dMax: f32;
+    var local_10: f32;
     var x: f32;
     var s: f32;
-    var local_10: f32;
+    var local_11: f32;
     var coord_3: f32;
     var j: f32;
     var tau: vec3<f32> = vec3(0f);
     var side: i32 = 0i;
     var row: i32;
-    var local_11: f32;
+    var local_12: f32;
     var weight: f32;
     var groundRow: bool;
     var rowLength: f32;
-    var local_12: f32;
     var local_13: f32;
     var local_14: f32;
-    var xr: f32;
     var local_15: f32;
+    var xr: f32;
+    var local_16: f32;
     var u_1: f32;
     var k: f32;
     var x0_: f32;
@@ -348,7 +362,7 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     var t2_: f32;
     var t3_: f32;
 
-    elevation_rad_5 = elevation_rad_4;
+    ray_2 = ray_1;
     distance_m_1 = distance_m;
     let _e12 = textureDimensions(u_aerialDepth_texture, 0i);
     size_3 = vec2<f32>(vec2<i32>(_e12));
@@ -356,23 +370,21 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     n_2 = (0.5f * _e17.x);
     let _e21 = size_3;
     rows = _e21.y;
-    let _e24 = elevation_rad_5;
-    mu_4 = sin(_e24);
-    let _e27 = mu_4;
-    let _e28 = skysvd_aerial_ground_distance(_e27);
-    groundPixel = (_e28 >= 0f);
-    let _e32 = mu_4;
-    let _e33 = skysvd_aerial_ray_length(_e32);
-    pixel = _e33;
+    let _e24 = ray_2;
+    mu_2 = _e24.mu;
+    let _e27 = ray_2;
+    groundPixel = (_e27.ground >= 0f);
+    let _e32 = ray_2;
+    pixel = _e32.length;
     let _e35 = distance_m_1;
     if (_e35 > 0f) {
         let _e38 = distance_m_1;
         let _e39 = pixel;
-        local_6 = min(_e38, _e39);
+        local_7 = min(_e38, _e39);
     } else {
-        local_6 = 0f;
+        local_7 = 0f;
     }
-    let _e43 = local_6;
+    let _e43 = local_7;
     d = _e43;
     let _e45 = d;
     if !((_e45 > 0f)) {
@@ -381,52 +393,52 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     let _e51 = groundPixel;
     if _e51 {
         let _e52 = global_1.u_aerialRows;
-        local_7 = _e52.w;
+        local_8 = _e52.w;
     } else {
         let _e54 = global_1.u_aerialRows;
-        local_7 = _e54.z;
+        local_8 = _e54.z;
     }
-    let _e57 = local_7;
+    let _e57 = local_8;
     dMin = _e57;
     let _e59 = groundPixel;
     if _e59 {
         let _e60 = global_1.u_aerialRows;
-        local_8 = _e60.x;
+        local_9 = _e60.x;
     } else {
         let _e62 = global_1.u_aerialRows;
         let _e64 = global_1.u_aerialRows;
-        local_8 = (_e62.x + _e64.y);
+        local_9 = (_e62.x + _e64.y);
     }
-    let _e68 = local_8;
+    let _e68 = local_9;
     dMax = _e68;
     let _e70 = groundPixel;
     let _e71 = dMax;
     let _e72 = dMin;
     if (_e70 && ((_e71 - _e72) < 1f)) {
         let _e77 = global.u_horizon;
-        let _e78 = mu_4;
+        let _e78 = mu_2;
         let _e84 = global.u_horizon;
-        local_9 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
+        local_10 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
     } else {
         let _e88 = dMax;
         let _e89 = pixel;
         let _e91 = dMax;
         let _e92 = dMin;
-        local_9 = ((_e88 - _e89) / (_e91 - _e92));
+        local_10 = ((_e88 - _e89) / (_e91 - _e92));
     }
-    let _e96 = local_9;
+    let _e96 = local_10;
     x = _e96;
     let _e99 = x;
     s = (0.5f * pow(clamp(_e99, 0f, 1f), 0.6666667f));
     let _e107 = groundPixel;
     if _e107 {
         let _e109 = s;
-        local_10 = (0.5f - _e109);
+        local_11 = (0.5f - _e109);
     } else {
         let _e112 = s;
-        local_10 = (0.5f + _e112);
+        local_11 = (0.5f + _e112);
     }
-    let _e115 = local_10;
+    let _e115 = local_11;
     let _e119 = rows;
     coord_3 = (clamp(_e115, 0f, 1f) * (_e119 - 1f));
     let _e124 = coord_3;
@@ -445,13 +457,13 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
             if (_e148 == 0i) {
                 let _e152 = coord_3;
                 let _e153 = j;
-                local_11 = (1f - (_e152 - _e153));
+                local_12 = (1f - (_e152 - _e153));
             } else {
                 let _e156 = coord_3;
                 let _e157 = j;
-                local_11 = (_e156 - _e157);
+                local_12 = (_e156 - _e157);
             }
-            let _e160 = local_11;
+            let _e160 = local_12;
             weight = _e160;
             let _e162 = row;
             let _e165 = rows;
@@ -466,35 +478,35 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
                 if (_e179 > 0f) {
                     let _e182 = d;
                     let _e183 = pixel;
-                    local_12 = min((_e182 / _e183), 1f);
+                    local_13 = min((_e182 / _e183), 1f);
                 } else {
-                    local_12 = 1f;
+                    local_13 = 1f;
                 }
-                let _e189 = local_12;
-                local_14 = _e189;
+                let _e189 = local_13;
+                local_15 = _e189;
             } else {
                 let _e190 = rowLength;
                 if (_e190 > 0f) {
                     let _e193 = d;
                     let _e194 = rowLength;
-                    local_13 = min((_e193 / _e194), 1f);
+                    local_14 = min((_e193 / _e194), 1f);
                 } else {
-                    local_13 = 1f;
+                    local_14 = 1f;
                 }
-                let _e200 = local_13;
-                local_14 = _e200;
+                let _e200 = local_14;
+                local_15 = _e200;
             }
-            let _e202 = local_14;
+            let _e202 = local_15;
             xr = _e202;
             let _e204 = groundRow;
             if _e204 {
                 let _e207 = xr;
-                local_15 = (1f - pow((1f - _e207), 0.6666667f));
+                local_16 = (1f - pow((1f - _e207), 0.6666667f));
             } else {
                 let _e212 = xr;
-                local_15 = pow(_e212, 0.6666667f);
+                local_16 = pow(_e212, 0.6666667f);
             }
-            let _e216 = local_15;
+            let _e216 = local_16;
             u_1 = _e216;
             let _e218 = u_1;
             let _e219 = n_2;
@@ -574,228 +586,249 @@ fn skysvd_aerial_transmittance(elevation_rad_4: f32, distance_m: f32) -> vec3<f3
     return clamp((_e353 * exp(-(_e354))), vec3(0f), vec3(1f));
 }
 
-fn skysvd_aerial_segment(relative_azimuth_rad_4: f32, elevation_rad_6: f32, distance_m_2: f32, fraction: ptr<function, vec3<f32>>, transmittance: ptr<function, vec3<f32>>) {
+fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32, elevation_rad_6: f32, distance_m_2: f32, fraction: ptr<function, vec3<f32>>, transmittance: ptr<function, vec3<f32>>) {
+    var ray_4: SkysvdAerialRay;
     var relative_azimuth_rad_5: f32;
     var elevation_rad_7: f32;
     var distance_m_3: f32;
     var fractionSize: vec2<f32>;
     var nodes: f32;
     var grid: vec2<f32>;
-    var local_16: f32;
+    var local_17: f32;
     var d_1: f32;
     var coord_4: vec2<f32>;
     var c_2: vec4<f32>;
     var n_3: i32;
     var side_1: i32 = 0i;
     var row_1: i32;
-    var local_17: f32;
+    var local_18: f32;
     var weight_1: f32;
     var rowLength_1: f32;
-    var local_18: f32;
     var local_19: f32;
+    var local_20: f32;
     var u_2: f32;
     var k_1: f32;
     var lo: f32;
     var hi: f32;
-    var local_20: f32;
+    var local_21: f32;
     var fk: f32;
     var p_4: vec2<i32>;
     var next: vec2<i32>;
     var near: vec3<f32>;
     var far: vec3<f32>;
 
+    ray_4 = ray_3;
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
     elevation_rad_7 = elevation_rad_6;
     distance_m_3 = distance_m_2;
-    let _e14 = textureDimensions(u_aerialFraction_texture, 0i);
-    fractionSize = vec2<f32>(vec2<i32>(_e14));
-    let _e18 = global_1.u_aerialFractionNodes;
-    nodes = _e18;
-    let _e20 = fractionSize;
-    let _e22 = nodes;
-    let _e24 = fractionSize;
-    grid = vec2<f32>((_e20.x / _e22), _e24.y);
-    let _e28 = distance_m_3;
-    if (_e28 > 0f) {
-        let _e31 = distance_m_3;
-        local_16 = _e31;
+    let _e16 = textureDimensions(u_aerialFraction_texture, 0i);
+    fractionSize = vec2<f32>(vec2<i32>(_e16));
+    let _e20 = global_1.u_aerialFractionNodes;
+    nodes = _e20;
+    let _e22 = fractionSize;
+    let _e24 = nodes;
+    let _e26 = fractionSize;
+    grid = vec2<f32>((_e22.x / _e24), _e26.y);
+    let _e30 = distance_m_3;
+    if (_e30 > 0f) {
+        let _e33 = distance_m_3;
+        local_17 = _e33;
     } else {
-        local_16 = 0f;
+        local_17 = 0f;
     }
-    let _e34 = local_16;
-    d_1 = _e34;
-    let _e36 = relative_azimuth_rad_5;
-    let _e37 = grid;
-    let _e39 = skysvd_azimuth_coord(_e36, _e37.x);
-    let _e40 = elevation_rad_7;
-    let _e41 = global.u_horizon;
-    let _e42 = grid;
-    let _e44 = skysvd_elevation_coord(_e40, _e41, _e42.y);
-    coord_4 = vec2<f32>(_e39, _e44);
-    let _e47 = coord_4;
-    let _e48 = grid;
-    let _e49 = skysvd_bilinear_cell(_e47, _e48);
-    c_2 = _e49;
-    let _e51 = nodes;
-    n_3 = i32(_e51);
+    let _e36 = local_17;
+    d_1 = _e36;
+    let _e38 = relative_azimuth_rad_5;
+    let _e39 = grid;
+    let _e41 = skysvd_azimuth_coord(_e38, _e39.x);
+    let _e42 = elevation_rad_7;
+    let _e43 = global.u_horizon;
+    let _e44 = grid;
+    let _e46 = skysvd_elevation_coord(_e42, _e43, _e44.y);
+    coord_4 = vec2<f32>(_e41, _e46);
+    let _e49 = coord_4;
+    let _e50 = grid;
+    let _e51 = skysvd_bilinear_cell(_e49, _e50);
+    c_2 = _e51;
+    let _e53 = nodes;
+    n_3 = i32(_e53);
     (*fraction) = vec3(0f);
     loop {
-        let _e58 = side_1;
-        if !((_e58 < 2i)) {
+        let _e60 = side_1;
+        if !((_e60 < 2i)) {
             break;
         }
         {
-            let _e65 = c_2;
-            let _e68 = side_1;
-            row_1 = (i32(_e65.y) + _e68);
-            let _e71 = side_1;
-            if (_e71 == 0i) {
-                let _e75 = c_2;
-                local_17 = (1f - _e75.w);
+            let _e67 = c_2;
+            let _e70 = side_1;
+            row_1 = (i32(_e67.y) + _e70);
+            let _e73 = side_1;
+            if (_e73 == 0i) {
+                let _e77 = c_2;
+                local_18 = (1f - _e77.w);
             } else {
-                let _e78 = c_2;
-                local_17 = _e78.w;
+                let _e80 = c_2;
+                local_18 = _e80.w;
             }
-            let _e81 = local_17;
-            weight_1 = _e81;
-            let _e84 = row_1;
-            let _e87 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e84), 0i);
-            rowLength_1 = _e87.w;
-            let _e90 = d_1;
-            if (_e90 > 0f) {
-                let _e93 = rowLength_1;
-                if (_e93 > 0f) {
-                    let _e96 = d_1;
-                    let _e97 = rowLength_1;
-                    let _e103 = nodes;
-                    local_18 = (sqrt(clamp((_e96 / _e97), 0f, 1f)) * (_e103 - 1f));
+            let _e83 = local_18;
+            weight_1 = _e83;
+            let _e86 = row_1;
+            let _e89 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e86), 0i);
+            rowLength_1 = _e89.w;
+            let _e92 = d_1;
+            if (_e92 > 0f) {
+                let _e95 = rowLength_1;
+                if (_e95 > 0f) {
+                    let _e98 = d_1;
+                    let _e99 = rowLength_1;
+                    let _e105 = nodes;
+                    local_19 = (sqrt(clamp((_e98 / _e99), 0f, 1f)) * (_e105 - 1f));
                 } else {
-                    let _e107 = nodes;
-                    local_18 = (_e107 - 1f);
+                    let _e109 = nodes;
+                    local_19 = (_e109 - 1f);
                 }
-                let _e111 = local_18;
-                local_19 = _e111;
+                let _e113 = local_19;
+                local_20 = _e113;
             } else {
-                local_19 = 0f;
+                local_20 = 0f;
             }
-            let _e114 = local_19;
-            u_2 = _e114;
-            let _e116 = u_2;
-            let _e118 = nodes;
-            k_1 = min(floor(_e116), (_e118 - 2f));
-            let _e123 = k_1;
-            let _e124 = nodes;
-            lo = (_e123 / (_e124 - 1f));
-            let _e129 = k_1;
-            let _e132 = nodes;
-            hi = ((_e129 + 1f) / (_e132 - 1f));
-            let _e137 = lo;
-            let _e138 = lo;
-            lo = (_e137 * _e138);
-            let _e140 = hi;
-            let _e141 = hi;
-            hi = (_e140 * _e141);
-            let _e143 = d_1;
-            let _e146 = rowLength_1;
-            if ((_e143 > 0f) && (_e146 > 0f)) {
-                let _e150 = d_1;
-                let _e151 = rowLength_1;
-                let _e153 = lo;
-                let _e155 = hi;
-                let _e156 = lo;
-                local_20 = clamp((((_e150 / _e151) - _e153) / (_e155 - _e156)), 0f, 1f);
+            let _e116 = local_20;
+            u_2 = _e116;
+            let _e118 = u_2;
+            let _e120 = nodes;
+            k_1 = min(floor(_e118), (_e120 - 2f));
+            let _e125 = k_1;
+            let _e126 = nodes;
+            lo = (_e125 / (_e126 - 1f));
+            let _e131 = k_1;
+            let _e134 = nodes;
+            hi = ((_e131 + 1f) / (_e134 - 1f));
+            let _e139 = lo;
+            let _e140 = lo;
+            lo = (_e139 * _e140);
+            let _e142 = hi;
+            let _e143 = hi;
+            hi = (_e142 * _e143);
+            let _e145 = d_1;
+            let _e148 = rowLength_1;
+            if ((_e145 > 0f) && (_e148 > 0f)) {
+                let _e152 = d_1;
+                let _e153 = rowLength_1;
+                let _e155 = lo;
+                let _e157 = hi;
+                let _e158 = lo;
+                local_21 = clamp((((_e152 / _e153) - _e155) / (_e157 - _e158)), 0f, 1f);
             } else {
-                let _e162 = u_2;
-                let _e163 = k_1;
-                local_20 = (_e162 - _e163);
+                let _e164 = u_2;
+                let _e165 = k_1;
+                local_21 = (_e164 - _e165);
             }
-            let _e166 = local_20;
-            fk = _e166;
-            let _e168 = c_2;
-            let _e171 = n_3;
-            let _e173 = k_1;
-            let _e176 = row_1;
-            p_4 = vec2<i32>(((i32(_e168.x) * _e171) + i32(_e173)), _e176);
-            let _e179 = n_3;
-            next = vec2<i32>(_e179, 0i);
-            let _e183 = p_4;
-            let _e185 = textureLoad(u_aerialFraction_texture, _e183, 0i);
-            let _e187 = p_4;
-            let _e193 = textureLoad(u_aerialFraction_texture, (_e187 + vec2<i32>(1i, 0i)), 0i);
-            let _e195 = fk;
-            near = mix(_e185.xyz, _e193.xyz, vec3(_e195));
-            let _e199 = p_4;
-            let _e200 = next;
-            let _e203 = textureLoad(u_aerialFraction_texture, (_e199 + _e200), 0i);
-            let _e205 = p_4;
-            let _e206 = next;
-            let _e213 = textureLoad(u_aerialFraction_texture, ((_e205 + _e206) + vec2<i32>(1i, 0i)), 0i);
-            let _e215 = fk;
-            far = mix(_e203.xyz, _e213.xyz, vec3(_e215));
-            let _e219 = (*fraction);
-            let _e220 = weight_1;
-            let _e221 = near;
-            let _e222 = far;
-            let _e223 = c_2;
-            (*fraction) = (_e219 + (_e220 * mix(_e221, _e222, vec3(_e223.z))));
+            let _e168 = local_21;
+            fk = _e168;
+            let _e170 = c_2;
+            let _e173 = n_3;
+            let _e175 = k_1;
+            let _e178 = row_1;
+            p_4 = vec2<i32>(((i32(_e170.x) * _e173) + i32(_e175)), _e178);
+            let _e181 = n_3;
+            next = vec2<i32>(_e181, 0i);
+            let _e185 = p_4;
+            let _e187 = textureLoad(u_aerialFraction_texture, _e185, 0i);
+            let _e189 = p_4;
+            let _e195 = textureLoad(u_aerialFraction_texture, (_e189 + vec2<i32>(1i, 0i)), 0i);
+            let _e197 = fk;
+            near = mix(_e187.xyz, _e195.xyz, vec3(_e197));
+            let _e201 = p_4;
+            let _e202 = next;
+            let _e205 = textureLoad(u_aerialFraction_texture, (_e201 + _e202), 0i);
+            let _e207 = p_4;
+            let _e208 = next;
+            let _e215 = textureLoad(u_aerialFraction_texture, ((_e207 + _e208) + vec2<i32>(1i, 0i)), 0i);
+            let _e217 = fk;
+            far = mix(_e205.xyz, _e215.xyz, vec3(_e217));
+            let _e221 = (*fraction);
+            let _e222 = weight_1;
+            let _e223 = near;
+            let _e224 = far;
+            let _e225 = c_2;
+            (*fraction) = (_e221 + (_e222 * mix(_e223, _e224, vec3(_e225.z))));
         }
         continuing {
-            let _e62 = side_1;
-            side_1 = (_e62 + 1i);
+            let _e64 = side_1;
+            side_1 = (_e64 + 1i);
         }
     }
-    let _e229 = d_1;
-    let _e232 = d_1;
-    let _e233 = elevation_rad_7;
-    let _e235 = skysvd_aerial_ray_length(sin(_e233));
-    if ((_e229 > 0f) && (_e232 >= _e235)) {
+    let _e231 = d_1;
+    let _e234 = d_1;
+    let _e235 = ray_4;
+    if ((_e231 > 0f) && (_e234 >= _e235.length)) {
         (*fraction) = vec3(1f);
     }
-    let _e240 = elevation_rad_7;
-    let _e241 = d_1;
-    let _e242 = skysvd_aerial_transmittance(_e240, _e241);
-    (*transmittance) = _e242;
+    let _e241 = ray_4;
+    let _e242 = d_1;
+    let _e243 = skysvd_aerial_ray_transmittance(_e241, _e242);
+    (*transmittance) = _e243;
     return;
 }
 
-fn skysvd_aerial_perspective(relative_azimuth_rad_6: f32, elevation_rad_8: f32, distance_m_4: f32, inscatter: ptr<function, vec3<f32>>, transmittance_1: ptr<function, vec3<f32>>) {
+fn skysvd_aerial_ray_perspective(ray_5: SkysvdAerialRay, relative_azimuth_rad_6: f32, elevation_rad_8: f32, distance_m_4: f32, inscatter: ptr<function, vec3<f32>>, transmittance_1: ptr<function, vec3<f32>>) {
+    var ray_6: SkysvdAerialRay;
     var relative_azimuth_rad_7: f32;
     var elevation_rad_9: f32;
     var distance_m_5: f32;
     var f_2: vec3<f32>;
     var sky: vec3<f32>;
-    var local_21: vec3<f32>;
+    var local_22: vec3<f32>;
 
+    ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
     distance_m_5 = distance_m_4;
-    let _e11 = relative_azimuth_rad_7;
-    let _e12 = elevation_rad_9;
-    let _e13 = distance_m_5;
-    skysvd_aerial_segment(_e11, _e12, _e13, (&f_2), transmittance_1);
+    let _e13 = ray_6;
     let _e14 = relative_azimuth_rad_7;
     let _e15 = elevation_rad_9;
-    let _e16 = skysvd_sky_radiance(_e14, _e15);
-    sky = _e16;
-    let _e18 = f_2;
-    if all((_e18 >= vec3(1f))) {
-        let _e23 = sky;
-        local_21 = _e23;
+    let _e16 = distance_m_5;
+    skysvd_aerial_ray_segment(_e13, _e14, _e15, _e16, (&f_2), transmittance_1);
+    let _e17 = relative_azimuth_rad_7;
+    let _e18 = elevation_rad_9;
+    let _e19 = skysvd_sky_radiance(_e17, _e18);
+    sky = _e19;
+    let _e21 = f_2;
+    if all((_e21 >= vec3(1f))) {
+        let _e26 = sky;
+        local_22 = _e26;
     } else {
-        let _e24 = f_2;
-        let _e25 = sky;
-        local_21 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e24 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e25)));
+        let _e27 = f_2;
+        let _e28 = sky;
+        local_22 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28)));
     }
-    let _e30 = local_21;
-    (*inscatter) = _e30;
+    let _e33 = local_22;
+    (*inscatter) = _e33;
+    return;
+}
+
+fn skysvd_aerial_perspective(relative_azimuth_rad_8: f32, elevation_rad_10: f32, distance_m_6: f32, inscatter_1: ptr<function, vec3<f32>>, transmittance_2: ptr<function, vec3<f32>>) {
+    var relative_azimuth_rad_9: f32;
+    var elevation_rad_11: f32;
+    var distance_m_7: f32;
+
+    relative_azimuth_rad_9 = relative_azimuth_rad_8;
+    elevation_rad_11 = elevation_rad_10;
+    distance_m_7 = distance_m_6;
+    let _e8 = elevation_rad_11;
+    let _e9 = skysvd_aerial_ray(_e8);
+    let _e10 = relative_azimuth_rad_9;
+    let _e11 = elevation_rad_11;
+    let _e12 = distance_m_7;
+    skysvd_aerial_ray_perspective(_e9, _e10, _e11, _e12, inscatter_1, transmittance_2);
     return;
 }
 
 fn main_1() {
     var segment: vec3<f32>;
-    var inscatter_1: vec3<f32>;
-    var transmittance_2: vec3<f32>;
-    var local_22: vec3<f32>;
+    var inscatter_2: vec3<f32>;
+    var transmittance_3: vec3<f32>;
+    var local_23: vec3<f32>;
 
     let _e5 = gl_FragCoord_1;
     let _e9 = textureLoad(u_segments_texture, vec2<i32>(_e5.xy), 0i);
@@ -803,16 +836,16 @@ fn main_1() {
     let _e14 = segment;
     let _e16 = segment;
     let _e18 = segment;
-    skysvd_aerial_perspective(_e14.x, _e16.y, _e18.z, (&inscatter_1), (&transmittance_2));
+    skysvd_aerial_perspective(_e14.x, _e16.y, _e18.z, (&inscatter_2), (&transmittance_3));
     let _e20 = global_2.u_output;
     if (_e20 == 0i) {
-        let _e23 = inscatter_1;
-        local_22 = _e23;
+        let _e23 = inscatter_2;
+        local_23 = _e23;
     } else {
-        let _e24 = transmittance_2;
-        local_22 = _e24;
+        let _e24 = transmittance_3;
+        local_23 = _e24;
     }
-    let _e26 = local_22;
+    let _e26 = local_23;
     o_color = vec4<f32>(_e26.x, _e26.y, _e26.z, 1f);
     return;
 }
