@@ -169,15 +169,18 @@ pub fn run(args: CompressArgs) -> Result<()> {
     } else {
         eprintln!("aerial perspective: none (the table was baked with --no-aerial)");
     }
-    if let Some(o) = offgrid(
-        &table,
-        &model,
-        args.offgrid_skies,
-        args.offgrid_directions,
-        &bars,
-    )? {
-        eprintln!("{}", offgrid_line(&o.0));
-        if let Some(a) = &o.1 {
+    // (After the compression, not beside it: run together, the solve and the SVD's threads
+    // slowed each other down, 29.7 -> 43.4 s wall.)
+    if let Some(engine) = &reference_engine(&table, args.offgrid_skies, &bars)? {
+        let (o, a) = offgrid(
+            &model,
+            engine,
+            args.offgrid_skies,
+            args.offgrid_directions,
+            &bars,
+        )?;
+        eprintln!("{}", offgrid_line(&o));
+        if let Some(a) = &a {
             eprintln!("{}", aerial_line(a));
         }
     }
@@ -210,33 +213,43 @@ fn check_offgrid_solve(table: &SkyTable, skies: usize, directions: usize) -> Res
     Ok(())
 }
 
-/// The off-grid check against the table's atmosphere (`None` for 0 skies).
-fn offgrid(
+/// The physical reference of a table's atmosphere, solved (`None` for 0 off-grid skies: no
+/// check, no solve).
+fn reference_engine(
     table: &SkyTable,
-    model: &SkyModel,
     skies: usize,
-    directions: usize,
-    bars: &Bars,
-) -> Result<Option<(OffGridErrors, Option<AerialErrors>)>> {
+    progress: &dyn Progress,
+) -> Result<Option<SkyEngine>> {
     if skies == 0 {
         return Ok(None);
     }
     let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
-    let engine = SkyEngine::new(config, bars)?;
+    Ok(Some(SkyEngine::new(config, progress)?))
+}
+
+/// The off-grid check of a model against the reference `engine` (and of its aerial
+/// perspective, if it has one).
+fn offgrid(
+    model: &SkyModel,
+    engine: &SkyEngine,
+    skies: usize,
+    directions: usize,
+    bars: &Bars,
+) -> Result<(OffGridErrors, Option<AerialErrors>)> {
     bars.phase("off-grid check", 1);
-    let errors = offgrid_errors(model, &engine, skies, directions)?;
+    let errors = offgrid_errors(model, engine, skies, directions)?;
     bars.advance(1);
     let aerial = match model.aerial {
         Some(_) => {
             bars.phase("aerial perspective check", 1);
-            let e = aerial_errors(model, &engine, skies, directions)?;
+            let e = aerial_errors(model, engine, skies, directions)?;
             bars.advance(1);
             Some(e)
         }
         None => None,
     };
     bars.finish();
-    Ok(Some((errors, aerial)))
+    Ok((errors, aerial))
 }
 
 fn aerial_line(e: &AerialErrors) -> String {
@@ -311,30 +324,37 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     let exposures = eval::exposures(&table);
     let (errors, curves, term_map) = eval::model_errors(&table, &model, &exposures, 1.0);
     let model_bytes = std::fs::metadata(&args.model)?.len() as usize;
-    let (offgrid, aerial) = match offgrid(
-        &table,
-        &model,
-        args.offgrid_skies,
-        args.offgrid_directions,
-        &bars,
-    )? {
-        Some((o, a)) => (Some(o), a),
+    // One solve for the model's check and the floor's.
+    let engine = reference_engine(&table, args.offgrid_skies, &bars)?;
+    let (offgrid, aerial) = match &engine {
+        Some(engine) => {
+            let (o, a) = offgrid(
+                &model,
+                engine,
+                args.offgrid_skies,
+                args.offgrid_directions,
+                &bars,
+            )?;
+            (Some(o), a)
+        }
         None => (None, None),
     };
     if let Some(prefix) = &args.plots {
         write_plots(prefix, &model, &curves, &term_map)?;
     }
-    let floor = match args.floor {
+    let floor = match (&engine, args.floor) {
         // (`self::`: the local `offgrid` above holds the model's figures.)
-        true => self::offgrid(
-            &table,
-            &eval::table_as_model(&table),
-            args.offgrid_skies,
-            args.offgrid_directions,
-            &bars,
-        )?
-        .map(|o| o.0),
-        false => None,
+        (Some(engine), true) => Some(
+            self::offgrid(
+                &eval::table_as_model(&table),
+                engine,
+                args.offgrid_skies,
+                args.offgrid_directions,
+                &bars,
+            )?
+            .0,
+        ),
+        _ => None,
     };
     let report = serde_json::json!({
         "terms": model.terms(),
