@@ -25,7 +25,8 @@ pub struct ViewArgs {
 
 /// Changes whenever the bake or compression changes what they make (2: q8 factors within
 /// 800 KB; 3: the asinh sun axis; 4: column groups and the aerial perspective's own
-/// transmittance grid; 5: orders ≥ 2 baked at every sun elevation, the gamma aerial fraction),
+/// transmittance grid; 5: orders ≥ 2 baked at every sun elevation, the gamma aerial fraction,
+/// the 8-bit sky SH),
 /// so a cached model from an older build is not reused.
 const MODEL_REVISION: u32 = 5;
 

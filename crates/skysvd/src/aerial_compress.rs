@@ -270,7 +270,7 @@ pub fn compress_aerial(
         .terms
         .unwrap_or(settings.max_terms)
         .clamp(1, rows.min(cols));
-    let sky_sh: Vec<f32> = sky_sh(table).iter().map(|v| p.round(*v)).collect();
+    let sky_sh = AerialModel::round_sky_sh(p, &sky_sh(table));
     // The terms that fit the budget follow from the shapes alone (zero factors of the same
     // shapes), so the SVD computes only those (the range finder's cost grows with them).
     let shapes = AerialModel {

@@ -151,7 +151,7 @@ const isObject = (v) => v !== null && typeof v === 'object' && !Array.isArray(v)
  * columnShape, terms)` and `floatBlock(name, shape)` the model's own block readers (q8 terms
  * decoded exactly as the sky's). Throws `makeError(message)` for a damaged file.
  */
-export function readAerial(header, sky, readFactors, floatBlock, makeError) {
+export function readAerial(header, sky, readFactors, floatBlock, makeError, { q8 = false, u8Block = null } = {}) {
   if (!('aerial' in header)) return null;
   const h = header.aerial;
   const count = (key) => {
@@ -182,13 +182,37 @@ export function readAerial(header, sky, readFactors, floatBlock, makeError) {
   const columnScale = floatBlock('aerial_column_scale', columnShape);
   const transmittance = readTransmittanceHeader(h, makeError);
   transmittance.depth = floatBlock('aerial_transmittance_depth', transmittance.axes.shape);
-  const skySh = floatBlock('aerial_sky_sh', [sky.altitudeCount, sky.sunCount, 9, 3]);
+  const shShape = [sky.altitudeCount, sky.sunCount, 9, 3];
+  // A q8 file written before the 8-bit SH holds them as floats (aerial/model.rs `read`).
+  const blocks = isObject(header.blocks) ? header.blocks : {};
+  let skySh;
+  if (q8 && u8Block && 'aerial_sky_sh_q8' in blocks) {
+    const codes = u8Block('aerial_sky_sh_q8', shShape);
+    const scales = floatBlock('aerial_sky_sh_scale', [sky.altitudeCount, sky.sunCount, 3]);
+    if (scales.some((v) => !(Number.isFinite(v) && v >= 0))) throw makeError('aerial_sky_sh_scale holds values that are not finite and >= 0');
+    skySh = skyShFromQ8(codes, scales);
+  } else {
+    skySh = floatBlock('aerial_sky_sh', shShape);
+  }
   if (columnScale.some((v) => v < 0)) throw makeError('aerial_column_scale holds negative values');
   const why2 = transmittance.check();
   if (why2) throw makeError(why2);
   // The SH feed irradiance sums and SH renderers: bounded as reconstructed radiance is (1e30).
   if (skySh.some((v) => Math.abs(v) > 1e30)) throw makeError('aerial_sky_sh holds values beyond the radiance bound');
   return new AerialModel(axes, terms, s, t, columnScale, transform, transmittance, skySh);
+}
+
+/**
+ * The values of a q8 model's 8-bit sky SH (aerial/model.rs `sky_sh_from_q8`, f32): per row and
+ * channel v = (code - 128) / 127 * scale, codes [row][coefficient][channel], scales [row][channel].
+ */
+function skyShFromQ8(codes, scales) {
+  const out = new Float32Array(codes.length);
+  for (let i = 0; i < codes.length; i++) {
+    const row = Math.floor(i / 27);
+    out[i] = f32(f32(f32(codes[i] - 128) / 127) * scales[row * 3 + (i % 3)]);
+  }
+  return out;
 }
 
 // ---------------------------------------------------------------------------

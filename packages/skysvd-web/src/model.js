@@ -484,7 +484,10 @@ function readModel(bytes) {
     const v = sunTransmittance[i];
     if (!(v >= -0.05 && v <= 1.05)) throw new ModelError('sun_transmittance holds values outside -0.05..=1.05');
   }
-  const aerial = readAerial(c.header, axes, factors, block, (why) => new ModelError(why));
+  const aerial = readAerial(c.header, axes, factors, block, (why) => new ModelError(why), {
+    q8: precision === 'q8',
+    u8Block: (name, shape) => c.u8Block(name, shape),
+  });
   return {
     version: c.version, axes, top, terms, groups, precision, transform, rowScale, s, columnScale, sunTransmittance, aerial,
     toa, angularRadius_rad, limbU, header: c.header,

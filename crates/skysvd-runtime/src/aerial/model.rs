@@ -135,9 +135,35 @@ impl AerialModel {
                 &self.transmittance.axes.shape(),
                 &self.transmittance.depth,
             ),
-            float("aerial_sky_sh", &Self::sh_shape(sky), &self.sky_sh),
         ]);
+        if p == Precision::Q8 {
+            let (codes, scales) = sky_sh_q8(&self.sky_sh);
+            blocks.push(Block {
+                name: "aerial_sky_sh_q8".into(),
+                dtype: "u8",
+                shape: Self::sh_shape(sky).to_vec(),
+                bytes: codes,
+            });
+            blocks.push(float(
+                "aerial_sky_sh_scale",
+                &[sky.altitude_count, sky.sun_elevation_count, 3],
+                &scales,
+            ));
+        } else {
+            blocks.push(float("aerial_sky_sh", &Self::sh_shape(sky), &self.sky_sh));
+        }
         blocks
+    }
+
+    /// The sky SH as a file of precision `p` holds them (q8: [`sky_sh_q8`]'s codes, decoded).
+    pub fn round_sky_sh(p: Precision, sky_sh: &[f32]) -> Vec<f32> {
+        match p {
+            Precision::Q8 => {
+                let (codes, scales) = sky_sh_q8(sky_sh);
+                sky_sh_from_q8(&codes, &scales)
+            }
+            _ => sky_sh.iter().map(|v| p.round(*v)).collect(),
+        }
     }
 
     /// Reads the aerial perspective of a model file: `None` if the header has no "aerial".
@@ -190,7 +216,23 @@ impl AerialModel {
             "aerial_transmittance_depth",
             &model.transmittance.axes.shape(),
         )?;
-        model.sky_sh = float("aerial_sky_sh", &Self::sh_shape(sky))?;
+        let has = |name: &str| c.header.get("blocks").and_then(|b| b.get(name)).is_some();
+        // A q8 file written before the 8-bit SH holds them as floats.
+        model.sky_sh = if precision == Precision::Q8 && has("aerial_sky_sh_q8") {
+            let codes = c.block("aerial_sky_sh_q8", "u8", &Self::sh_shape(sky))?;
+            let scales = float(
+                "aerial_sky_sh_scale",
+                &[sky.altitude_count, sky.sun_elevation_count, 3],
+            )?;
+            if scales.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(
+                    c.error("aerial_sky_sh_scale holds values that are not finite and >= 0")
+                );
+            }
+            sky_sh_from_q8(codes, &scales)
+        } else {
+            float("aerial_sky_sh", &Self::sh_shape(sky))?
+        };
         if model.column_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("aerial_column_scale holds negative values"));
         }
@@ -271,6 +313,49 @@ impl AerialModel {
         v.bottom_radius_m = bottom_radius_m;
         v.top_radius_m = top_radius_m;
     }
+}
+
+/// Coefficients of the sky SH per row of a q8 model: each row's 9 values of a channel as 8-bit
+/// codes of ± their largest magnitude, v = (code − 128) / 127 · scale (scale per row and
+/// channel in f16, rounded up so no value clips): within scale / 254 of the value;
+/// 4096 × (27 + 6) bytes for the default table instead of 4096 × 54 in f16 (docs/formats.md).
+/// Returns (codes `[row][coefficient][channel]`, scales `[row][channel]`).
+pub fn sky_sh_q8(sky_sh: &[f32]) -> (Vec<u8>, Vec<f32>) {
+    let mut codes = vec![0u8; sky_sh.len()];
+    let mut scales = Vec::with_capacity(sky_sh.len() / 9);
+    for (row, out) in sky_sh.chunks_exact(27).zip(codes.chunks_exact_mut(27)) {
+        for c in 0..3 {
+            // (Beyond f16's range, as the float block would be, the values clip at its largest.)
+            let largest = (0..9)
+                .fold(0f32, |m, k| m.max(row[k * 3 + c].abs()))
+                .min(half::f16::MAX.to_f32());
+            let mut scale = half::f16::from_f32(largest);
+            if scale.to_f32() < largest {
+                scale = half::f16::from_bits(scale.to_bits() + 1);
+            }
+            let scale = scale.to_f32();
+            let inverse = if scale > 0.0 { 127.0 / scale } else { 0.0 };
+            for k in 0..9 {
+                let v = row[k * 3 + c];
+                out[k * 3 + c] = ((v * inverse).round() + 128.0).clamp(1.0, 255.0) as u8;
+            }
+            scales.push(scale);
+        }
+    }
+    (codes, scales)
+}
+
+/// The values of [`sky_sh_q8`]'s codes.
+pub fn sky_sh_from_q8(codes: &[u8], scales: &[f32]) -> Vec<f32> {
+    codes
+        .chunks_exact(27)
+        .zip(scales.chunks_exact(3))
+        .flat_map(|(row, scale)| {
+            row.iter()
+                .enumerate()
+                .map(move |(i, code)| (*code as f32 - 128.0) / 127.0 * scale[i % 3])
+        })
+        .collect()
 }
 
 /// The header's "aerial.transform": "gamma" or "linear"; absent (files written before the
@@ -565,6 +650,38 @@ mod tests {
                 assert_eq!(negative, ([0.0; 3], [1.0; 3]));
             }
         }
+    }
+
+    #[test]
+    fn sky_sh_codes_round_trip_within_their_step() {
+        // Rows of very different channel scales, a zero channel, a value beyond f16's range.
+        let mut sh = vec![];
+        for r in 0..6 {
+            for k in 0..9 {
+                let x = ((r * 9 + k) as f32 * 0.731).sin();
+                sh.extend([
+                    x * 10f32.powi(r - 3),
+                    0.0,
+                    x * 0.01 + 0.02 * (k == 0) as u8 as f32,
+                ]);
+            }
+        }
+        sh[5 * 27] = 1e6;
+        let (codes, scales) = sky_sh_q8(&sh);
+        assert_eq!((codes.len(), scales.len()), (sh.len(), sh.len() / 9));
+        let back = sky_sh_from_q8(&codes, &scales);
+        for (i, (v, b)) in sh.iter().zip(&back).enumerate() {
+            let scale = scales[(i / 27) * 3 + i % 3];
+            let want = v.clamp(-65504.0, 65504.0);
+            assert!(
+                (want - b).abs() <= scale / 254.0 * 1.0001,
+                "{i}: {v} -> {b}"
+            );
+            assert!(scale.is_finite());
+        }
+        // What a file holds encodes to itself (the model keeps the decoded values).
+        assert_eq!(sky_sh_q8(&back), (codes, scales));
+        assert_eq!(AerialModel::round_sky_sh(Precision::Q8, &sh), back);
     }
 
     #[test]
