@@ -46,11 +46,15 @@ pub struct TransmittanceAxes {
 }
 
 impl TransmittanceAxes {
-    /// The default grid: 16 altitudes × 64 rows × 16 nodes (92 160 bytes of f16).
+    /// The default grid: 16 altitudes × 72 rows × 16 nodes (103 680 bytes of f16). 72 rows, not
+    /// 64: the worst segments at 64 were mid-elevation sky rays (40–47°) whose segment ends in
+    /// the ozone layer, 1.04× the tolerance (1 % or 0.002) in the red channel at 6144 segments;
+    /// 72 rows 0.86×, 96 rows 0.79×; 32 altitudes or 24 nodes changed nothing
+    /// (docs/aerial-perspective.md).
     pub fn earth() -> Self {
         TransmittanceAxes {
             altitude_count: 16,
-            row_count: 64,
+            row_count: 72,
             distance_count: 16,
         }
     }
