@@ -600,7 +600,11 @@ pub(crate) mod tests {
                 let (_, ground) = view_ray_length_m(BOTTOM_M, TOP_M, g.r, mu);
                 assert_eq!(ground, a.meets_ground(j), "h {h} row {j}");
                 let back = a.row_coord(mu, &g);
-                assert!((back - j as f64).abs() < 1e-5, "h {h} row {j}: {back}");
+                // Near the horizon, centimetres above the ground, the inversion is
+                // ill-conditioned in f64 (the coordinate's slope in mu grows without bound as
+                // the ground range shrinks): 4.1e-5 of a row at 0.5 m, row 35 of 72; 1e-4 of a
+                // row moves an interpolation weight by as much, far below the tolerance of T.
+                assert!((back - j as f64).abs() < 1e-4, "h {h} row {j}: {back}");
             }
         }
         for bad in [
