@@ -11,7 +11,6 @@
 //!
 //! L98 is the solid-angle-weighted 98th percentile of luminance above the horizon.
 
-use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
 use crate::display::{sky_percentile, SrgbCodes, EXPOSURE_PERCENTILE};
 use crate::model::SkyModel;
 use crate::scattering::Scratch;
@@ -331,12 +330,11 @@ pub fn aerial_errors(
                     let (whole, _) = engine.spectral_segment(&view, f64::INFINITY, scratch)?;
                     let whole = engine.colour(&whole).linear_srgb;
                     let (f, _) = volume.segment(az, el, d);
-                    let whole_xyz = linear_srgb_to_xyz(whole);
-                    let own = xyz_to_linear_srgb([0, 1, 2].map(|c| f[c] as f64 * whole_xyz[c]));
+                    let own = skysvd_runtime::aerial::inscatter(f, whole.map(|v| v as f32));
                     for c in 0..3 {
                         let (r, g) = (reference[c] as f32, got.inscatter[c]);
                         errors.push((codes.code(k * r) - codes.code(k * g)).abs());
-                        alone.push((codes.code(k * r) - codes.code(k * own[c] as f32)).abs());
+                        alone.push((codes.code(k * r) - codes.code(k * own[c])).abs());
                         let model_t = got.transmittance[c] as f64;
                         let error = |want: f64| {
                             let dt = (model_t - want).abs();

@@ -535,20 +535,22 @@ impl AerialVolume {
         distance_m: f64,
     ) -> AerialPerspective {
         let (f, transmittance) = self.segment(azimuth_rad, elevation_rad, distance_m);
-        let sky = map.radiance(azimuth_rad, elevation_rad);
-        if f.iter().all(|v| *v >= 1.0) {
-            return AerialPerspective {
-                inscatter: sky,
-                transmittance,
-            };
-        }
-        let xyz = linear_srgb_to_xyz(sky.map(f64::from));
-        let rgb = xyz_to_linear_srgb([0, 1, 2].map(|c| f[c] as f64 * xyz[c]));
         AerialPerspective {
-            inscatter: rgb.map(|v| v as f32),
+            inscatter: inscatter(f, map.radiance(azimuth_rad, elevation_rad)),
             transmittance,
         }
     }
+}
+
+/// In-scattered radiance (linear sRGB) of a segment from its fraction `f` (per CIE XYZ
+/// channel) of the whole ray's radiance `sky` (linear sRGB): L_in = M (f ⊙ M⁻¹ L_sky), M the
+/// XYZ → linear-sRGB matrix; exactly `sky` where f = 1 in every channel (the whole ray).
+pub fn inscatter(f: [f32; 3], sky: [f32; 3]) -> [f32; 3] {
+    if f.iter().all(|v| *v >= 1.0) {
+        return sky;
+    }
+    let xyz = linear_srgb_to_xyz(sky.map(f64::from));
+    xyz_to_linear_srgb([0, 1, 2].map(|c| f[c] as f64 * xyz[c])).map(|v| v as f32)
 }
 
 #[cfg(test)]
