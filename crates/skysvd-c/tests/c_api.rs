@@ -99,6 +99,7 @@ fn synthetic_model_bytes(variant: f32, terms: usize, aerial: bool) -> Vec<u8> {
         transform: Transform::Gamma,
         atmosphere_name: "synthetic".into(),
         atmosphere_hash: 0x5ca1ab1e,
+        conditions: Default::default(),
         row_scale: (0..rows).map(|i| 1.0 + 0.1 * i as f32).collect(),
         groups: vec![FactorGroup::whole_map(&axes, terms, s, t)],
         column_scale: (0..directions * 3)

@@ -5,6 +5,7 @@ use anyhow::{bail, Context, Result};
 use skysvd::aerial::AerialAxes;
 use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::bake::{bake, baked_aerial, BakeSettings};
+use skysvd::conditions::Conditions;
 use skysvd::sky::SkyEngine;
 use skysvd::table::{ChannelSet, SkyTable};
 use std::path::PathBuf;
@@ -18,6 +19,8 @@ pub struct BakeArgs {
     /// Highest scattering order (default: the atmosphere's setting; 0 = until converged).
     #[arg(long)]
     pub orders: Option<u32>,
+    #[command(flatten)]
+    pub conditions: ConditionArgs,
     /// Number of viewpoint altitudes.
     #[arg(long, default_value_t = 32)]
     pub altitudes: usize,
@@ -54,6 +57,47 @@ pub struct BakeArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// Conditions applied to the atmosphere (docs/atmosphere.md "Conditions"); unset: its own.
+#[derive(clap::Args, Clone, Default)]
+pub struct ConditionArgs {
+    /// Meteorological visibility at the ground, km (Koschmieder, 550 nm): scales the aerosols.
+    #[arg(long)]
+    pub visibility_km: Option<f64>,
+    /// Total ozone column, Dobson units: scales the ozone.
+    #[arg(long)]
+    pub ozone_du: Option<f64>,
+    /// Ground albedo, 0..1 (spectrally flat).
+    #[arg(long)]
+    pub ground_albedo: Option<f64>,
+}
+
+impl ConditionArgs {
+    pub fn conditions(&self) -> Conditions {
+        Conditions {
+            visibility_km: self.visibility_km,
+            ozone_du: self.ozone_du,
+            ground_albedo: self.ground_albedo,
+        }
+    }
+}
+
+/// The atmosphere of a preset or TOML file, limited to `orders` scattering orders, under
+/// `conditions` (the one loader of `bake`, `query` and `render --reference`).
+pub fn load_atmosphere(
+    name: &str,
+    orders: Option<u32>,
+    conditions: &Conditions,
+) -> Result<AtmosphereConfig> {
+    let mut config = AtmosphereConfig::load(name)?;
+    if let Some(orders) = orders {
+        if orders > 200 {
+            bail!("--orders {orders}: at most 200 orders (0 = until converged)");
+        }
+        config.sampling.max_scattering_order = orders;
+    }
+    Ok(skysvd::conditions::apply(conditions, &config, name)?)
 }
 
 pub fn parse_sky_map(s: &str) -> Result<(usize, usize)> {
@@ -94,13 +138,7 @@ pub fn bake_table(
     args: &BakeArgs,
     bars: &Bars,
 ) -> Result<(SkyTable, std::time::Duration, std::time::Duration)> {
-    let mut config = AtmosphereConfig::load(&args.atmosphere)?;
-    if let Some(orders) = args.orders {
-        if orders > 200 {
-            bail!("--orders {orders}: at most 200 orders (0 = until converged)");
-        }
-        config.sampling.max_scattering_order = orders;
-    }
+    let config = load_atmosphere(&args.atmosphere, args.orders, &args.conditions.conditions())?;
     let (azimuths, elevations) = parse_sky_map(&args.sky_map)?;
     use skysvd::numbers::num;
     for (name, v) in [

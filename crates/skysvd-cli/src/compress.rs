@@ -3,7 +3,6 @@
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
 use skysvd::aerial_compress::AerialSettings;
-use skysvd::atmosphere::AtmosphereConfig;
 use skysvd::compress::{compress, CompressSettings};
 use skysvd::eval::{self, aerial_errors, offgrid_errors, AerialErrors, OffGridErrors, TermErrors};
 use skysvd::model::{Precision, SkyModel, Transform};
@@ -205,7 +204,7 @@ fn check_offgrid_solve(table: &SkyTable, skies: usize, directions: usize) -> Res
         return Ok(());
     }
     // The table reader validated the embedded atmosphere and its hash.
-    let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+    let config = table.atmosphere()?;
     skysvd::budget::check(
         &skysvd::sky::solve_description(&config),
         skysvd::budget::solve_bytes(&config) + skysvd::budget::offgrid_bytes(skies, directions),
@@ -223,7 +222,7 @@ fn reference_engine(
     if skies == 0 {
         return Ok(None);
     }
-    let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+    let config = table.atmosphere()?;
     Ok(Some(SkyEngine::new(config, progress)?))
 }
 

@@ -276,6 +276,7 @@ fn model_seed(precision: Precision, transform: Transform) -> Vec<u8> {
         transform,
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: 7,
+        conditions: Default::default(),
         row_scale: (0..rows).map(|r| 1.0 + r as f32 * 0.1).collect(),
         groups: vec![FactorGroup::whole_map(
             &a,

@@ -3,15 +3,16 @@
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
-use skysvd::atmosphere::AtmosphereConfig;
+use skysvd::conditions::{Conditions, NAMES};
 use skysvd::scattering::Scratch;
 use skysvd::sky::{SkyEngine, View};
 use std::io::{BufRead, Write};
 
 #[derive(clap::Args)]
 pub struct QueryArgs {
-    /// Input CSV (header altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg, and
-    /// optionally ,distance_m for aerial perspective); `-` or none reads stdin.
+    /// Input CSV (header altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg, then
+    /// optionally, in any order, distance_m for aerial perspective and the conditions
+    /// visibility_km, ozone_du, ground_albedo); `-` or none reads stdin.
     input: Option<String>,
     /// A preset (earth, paper, rayleigh) or an atmosphere TOML file.
     #[arg(long, default_value = "earth")]
@@ -33,9 +34,17 @@ pub struct QueryArgs {
 
 const HEADER: &str = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg";
 
-/// The optional fifth column: the length of the view-ray segment, m (aerial perspective); an
+/// The optional column of the length of the view-ray segment, m (aerial perspective); an
 /// empty field is the whole ray.
 const DISTANCE_COLUMN: &str = "distance_m";
+
+/// Distinct conditions one reference query may solve (each solves the atmosphere, ~10 s for
+/// the earth preset): a bound on time, stated before it is spent.
+pub const MAX_CONDITION_SOLVES: usize = 64;
+
+fn too_many_conditions() -> String {
+    format!("more than {MAX_CONDITION_SOLVES} distinct conditions in one query (each solves the atmosphere); split the input")
+}
 
 /// Longest input line, bytes: a longer one (or a stream without newlines, /dev/zero) is an
 /// error, so memory stays bounded whatever the input.
@@ -44,59 +53,115 @@ pub const MAX_LINE_BYTES: usize = 4096;
 /// Rows read, solved and written at a time: memory is bounded by one chunk, not the input.
 const CHUNK_ROWS: usize = 4096;
 
+/// An optional input column after the four.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Extra {
+    Distance,
+    /// A condition, by its index in `conditions::NAMES`.
+    Condition(usize),
+}
+
+impl Extra {
+    fn name(self) -> &'static str {
+        match self {
+            Extra::Distance => DISTANCE_COLUMN,
+            Extra::Condition(i) => NAMES[i].0,
+        }
+    }
+
+    fn all() -> impl Iterator<Item = Extra> {
+        std::iter::once(Extra::Distance).chain((0..NAMES.len()).map(Extra::Condition))
+    }
+}
+
+/// The optional columns of an input, in their order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Layout {
+    pub extras: Vec<Extra>,
+}
+
+impl Layout {
+    /// Whether rows are segments (the distance column is present).
+    pub fn with_distance(&self) -> bool {
+        self.extras.contains(&Extra::Distance)
+    }
+
+    fn header(&self) -> String {
+        std::iter::once(HEADER)
+            .chain(self.extras.iter().map(|e| e.name()))
+            .collect::<Vec<_>>()
+            .join(",")
+    }
+}
+
 /// One input row: its line number, its fields as written (echoed to the output), the view
-/// they describe and, with a distance column, the segment's length (`None`: the whole ray).
+/// they describe, with a distance column the segment's length (`None`: the whole ray), and the
+/// conditions it asks for (unset: the atmosphere's own).
 pub struct Row {
     pub line: usize,
     pub fields: Vec<String>,
     pub view: View,
     pub distance_m: Option<f64>,
+    pub conditions: Conditions,
 }
 
-/// Parses one data line (1-based `line` for messages) of a file with or without the distance
-/// column; `None` for a blank line.
-pub fn parse_line(line: usize, text: &str, with_distance: bool) -> Result<Option<Row>> {
+/// A finite number in column `column` of line `line`.
+fn number(line: usize, column: &str, field: &str) -> Result<f64> {
+    let shown: String = field.chars().take(40).collect();
+    let x = field
+        .parse::<f64>()
+        .ok()
+        .with_context(|| format!("line {line}: column {column} ('{shown}') is not a number"))?;
+    if !x.is_finite() {
+        bail!("line {line}: column {column} ('{shown}') is not a finite number");
+    }
+    Ok(x)
+}
+
+/// Parses one data line (1-based `line` for messages) of a file with the optional columns of
+/// `layout`; `None` for a blank line. An empty optional field is unset.
+pub fn parse_line(line: usize, text: &str, layout: &Layout) -> Result<Option<Row>> {
     if text.trim().is_empty() {
         return Ok(None);
     }
     let fields: Vec<&str> = text.split(',').map(str::trim).collect();
-    let expected = 4 + usize::from(with_distance);
+    let expected = 4 + layout.extras.len();
     if fields.len() != expected {
         bail!(
             "line {line}: expected {expected} comma-separated values, found {}",
             fields.len()
         );
     }
-    let distance_m = match fields.get(4) {
-        None | Some(&"") => None,
-        Some(f) => {
-            let shown: String = f.chars().take(40).collect();
-            let d = f.parse::<f64>().ok().with_context(|| {
-                format!("line {line}: column {DISTANCE_COLUMN} ('{shown}') is not a number")
-            })?;
-            if !(d.is_finite() && d >= 0.0) {
-                bail!("line {line}: column {DISTANCE_COLUMN} ('{shown}') must be a finite distance >= 0 m (empty: the whole ray)");
-            }
-            Some(d)
-        }
-    };
     let mut v = [0.0; 4];
     for (k, f) in fields.iter().take(4).enumerate() {
-        let column = HEADER.split(',').nth(k).unwrap_or("?");
-        let shown: String = f.chars().take(40).collect();
-        let x = f
-            .parse::<f64>()
-            .ok()
-            .with_context(|| format!("line {line}: column {column} ('{shown}') is not a number"))?;
-        if !x.is_finite() {
-            bail!("line {line}: column {column} ('{shown}') is not a finite number");
-        }
-        v[k] = x;
+        v[k] = number(line, HEADER.split(',').nth(k).unwrap_or("?"), f)?;
     }
+    let mut distance_m = None;
+    let mut conditions = [None; 3];
+    for (extra, f) in layout.extras.iter().zip(&fields[4..]) {
+        if f.is_empty() {
+            continue;
+        }
+        let x = number(line, extra.name(), f)?;
+        match extra {
+            Extra::Distance => {
+                if x < 0.0 {
+                    bail!("line {line}: column {DISTANCE_COLUMN} ('{f}') must be a finite distance >= 0 m (empty: the whole ray)");
+                }
+                distance_m = Some(x);
+            }
+            Extra::Condition(i) => conditions[*i] = Some(x),
+        }
+    }
+    let conditions = Conditions::from_values(conditions);
+    conditions
+        .validate()
+        .with_context(|| format!("line {line}"))?;
     Ok(Some(Row {
         line,
         fields: fields.iter().map(|f| f.to_string()).collect(),
         distance_m,
+        conditions,
         view: View {
             altitude_m: v[0],
             sun_elevation_rad: v[1].to_radians(),
@@ -107,21 +172,42 @@ pub fn parse_line(line: usize, text: &str, with_distance: bool) -> Result<Option
     }))
 }
 
-/// Checks a header line (a UTF-8 byte-order mark and spaces are allowed): whether it has the
-/// distance column.
-pub fn check_header(line: usize, text: &str) -> Result<bool> {
+/// Checks a header line (a UTF-8 byte-order mark and spaces are allowed): the four columns,
+/// then each optional column at most once, in any order.
+pub fn check_header(line: usize, text: &str) -> Result<Layout> {
     let h = text.trim_start_matches('\u{feff}').trim().replace(' ', "");
-    if h == HEADER {
-        return Ok(false);
-    }
-    if h == format!("{HEADER},{DISTANCE_COLUMN}") {
-        return Ok(true);
-    }
     let shown: String = text.chars().take(80).collect();
-    bail!(
-        "line {line}: expected the header '{HEADER}' (optionally ',{DISTANCE_COLUMN}'), found '{}'",
-        shown.trim()
-    );
+    let optional: Vec<&str> = Extra::all().map(Extra::name).collect();
+    let Some(rest) = h.strip_prefix(HEADER) else {
+        bail!(
+            "line {line}: expected the header '{HEADER}' (then optionally any of {}), found '{}'",
+            optional.join(", "),
+            shown.trim()
+        );
+    };
+    let mut layout = Layout::default();
+    if rest.is_empty() {
+        return Ok(layout);
+    }
+    let Some(rest) = rest.strip_prefix(',') else {
+        bail!(
+            "line {line}: the header '{}' does not start with '{HEADER}'",
+            shown.trim()
+        );
+    };
+    for name in rest.split(',') {
+        let Some(extra) = Extra::all().find(|e| e.name() == name) else {
+            bail!(
+                "line {line}: unknown column '{name}' (the optional columns are {})",
+                optional.join(", ")
+            );
+        };
+        if layout.extras.contains(&extra) {
+            bail!("line {line}: column '{name}' appears twice");
+        }
+        layout.extras.push(extra);
+    }
+    Ok(layout)
 }
 
 /// A CSV input read line by line in bounded memory.
@@ -129,8 +215,8 @@ pub struct CsvReader<R: BufRead> {
     input: R,
     line: usize,
     buf: Vec<u8>,
-    /// Whether the header has the distance column.
-    pub with_distance: bool,
+    /// The header's optional columns.
+    pub layout: Layout,
 }
 
 impl<R: BufRead> CsvReader<R> {
@@ -140,14 +226,14 @@ impl<R: BufRead> CsvReader<R> {
             input,
             line: 0,
             buf: Vec::new(),
-            with_distance: false,
+            layout: Layout::default(),
         };
         loop {
             match r.next_line()? {
                 None => bail!("the input is empty: expected the header '{HEADER}'"),
                 Some(t) if t.trim().trim_start_matches('\u{feff}').is_empty() => continue,
                 Some(t) => {
-                    r.with_distance = check_header(r.line, &t)?;
+                    r.layout = check_header(r.line, &t)?;
                     return Ok(r);
                 }
             }
@@ -201,7 +287,7 @@ impl<R: BufRead> CsvReader<R> {
         let mut rows = Vec::with_capacity(max.min(CHUNK_ROWS));
         while rows.len() < max {
             let Some(text) = self.next_line()? else { break };
-            if let Some(row) = parse_line(self.line, &text, self.with_distance)? {
+            if let Some(row) = parse_line(self.line, &text, &self.layout)? {
                 rows.push(row);
             }
         }
@@ -230,14 +316,14 @@ fn is_regular_file(input: Option<&str>) -> bool {
 }
 
 /// Checks every row of a regular file in bounded memory (one chunk at a time).
-fn prevalidate(input: Option<&str>, check: &dyn Fn(&Row) -> Result<()>) -> Result<()> {
+fn prevalidate(input: Option<&str>, check: &mut dyn FnMut(&Row) -> Result<()>) -> Result<()> {
     let mut reader = CsvReader::new(open_input(input)?)?;
     loop {
         let rows = reader.chunk(CHUNK_ROWS)?;
         if rows.is_empty() {
             return Ok(());
         }
-        rows.iter().try_for_each(check)?;
+        rows.iter().try_for_each(&mut *check)?;
     }
 }
 
@@ -245,37 +331,18 @@ pub fn run(args: QueryArgs) -> Result<()> {
     let input = args.input.as_deref();
     if let Some(path) = &args.model {
         let model = skysvd::model::SkyModel::load(path)?;
+        let check = |row: &Row| check_model_conditions(&model, path, row);
         if is_regular_file(input) {
-            prevalidate(input, &|_| Ok(()))?;
+            prevalidate(input, &mut |row| check(row))?;
         }
         let mut reader = CsvReader::new(open_input(input)?)?;
-        if reader.with_distance && model.aerial.is_none() {
+        if reader.layout.with_distance() && model.aerial.is_none() {
             bail!("the input has a {DISTANCE_COLUMN} column but {} holds no aerial perspective (bake without --no-aerial and compress again, or drop --model for the physical reference)", path.display());
         }
-        return query_model(&model, &mut reader);
+        return query_model(&model, &mut reader, &check);
     }
-    let mut config = AtmosphereConfig::load(&args.atmosphere)?;
-    if let Some(orders) = args.orders {
-        if orders > 200 {
-            bail!("--orders {orders}: at most 200 orders (0 = until converged)");
-        }
-        config.sampling.max_scattering_order = orders;
-    }
-    let top = config.top_radius_m - config.bottom_radius_m;
-    let check = |row: &Row| -> Result<()> {
-        row.view
-            .validate(top)
-            .with_context(|| format!("line {}", row.line))?;
-        Ok(())
-    };
-    // Validate rows before the (slower) solve, so a bad row fails fast: every row of a file,
-    // the first chunk of a stream.
-    if is_regular_file(input) {
-        prevalidate(input, &check)?;
-    }
-    let mut reader = CsvReader::new(open_input(input)?)?;
-    let first = reader.chunk(CHUNK_ROWS)?;
-    first.iter().try_for_each(check)?;
+    let mut config =
+        crate::bake::load_atmosphere(&args.atmosphere, args.orders, &Conditions::default())?;
     let mut wavelength_index = vec![];
     if let Some(wl) = &args.wavelengths {
         for w in wl {
@@ -303,66 +370,188 @@ pub fn run(args: QueryArgs) -> Result<()> {
             })
             .collect();
     }
-    let bars = Bars::new(args.quiet);
-    let engine = SkyEngine::new(config, &bars)?;
-    bars.finish();
+    let top = config.top_radius_m - config.bottom_radius_m;
+    let mut solver = Solver::new(config, args.atmosphere.clone(), args.quiet);
+    // Validate rows before the (slower) solves, so a bad row fails fast: every row of a file
+    // (and the count of distinct conditions it asks for), the first chunk of a stream.
+    if is_regular_file(input) {
+        let mut distinct = std::collections::HashSet::new();
+        prevalidate(input, &mut |row: &Row| {
+            solver.check(row, top)?;
+            distinct.insert(condition_key(&row.conditions));
+            if distinct.len() > MAX_CONDITION_SOLVES {
+                bail!("line {}: {}", row.line, too_many_conditions());
+            }
+            Ok(())
+        })?;
+    }
+    let mut reader = CsvReader::new(open_input(input)?)?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    let segments = reader.with_distance;
-    writeln!(
-        out,
-        "{}",
-        output_header(segments, args.wavelengths.as_deref())
-    )?;
-    let mut rows = first;
-    while !rows.is_empty() {
-        rows.iter().try_for_each(check)?;
-        // (spectral radiance, spectral transmittance of the segment; empty without distances).
-        let results: Vec<(Vec<f64>, Vec<f64>)> = rows
-            .par_iter()
-            .map_init(Scratch::default, |scratch, row| {
-                if segments {
-                    let d = row.distance_m.unwrap_or(f64::INFINITY);
-                    engine.spectral_segment(&row.view, d, scratch)
-                } else {
-                    Ok((engine.spectral_radiance(&row.view, scratch)?, vec![]))
-                }
-            })
-            .collect::<skysvd::Result<_>>()?;
-        for (row, (spectrum, transmittance)) in rows.iter().zip(&results) {
-            let mut values: Vec<f64> = if args.wavelengths.is_some() {
-                wavelength_index.iter().map(|&i| spectrum[i]).collect()
-            } else {
-                let c = engine.colour(spectrum);
-                vec![
-                    c.linear_srgb[0],
-                    c.linear_srgb[1],
-                    c.linear_srgb[2],
-                    c.luminance_cd_m2,
-                ]
-            };
-            if segments {
-                if args.wavelengths.is_some() {
-                    values.extend(wavelength_index.iter().map(|&i| transmittance[i]));
-                } else {
-                    values.extend(engine.rgb_transmittance(transmittance));
-                }
-            }
-            write_row(&mut out, row, &values)?;
+    let layout = reader.layout.clone();
+    let segments = layout.with_distance();
+    let mut header_written = false;
+    loop {
+        let rows = reader.chunk(CHUNK_ROWS)?;
+        rows.iter().try_for_each(|row| solver.check(row, top))?;
+        if !header_written {
+            writeln!(
+                out,
+                "{}",
+                output_header(&layout, args.wavelengths.as_deref())
+            )?;
+            header_written = true;
         }
-        rows = reader.chunk(CHUNK_ROWS)?;
+        if rows.is_empty() {
+            break;
+        }
+        let mut values: Vec<Vec<f64>> = vec![vec![]; rows.len()];
+        for (conditions, members) in by_conditions(&rows) {
+            let engine = solver.engine(&conditions)?;
+            // (spectral radiance, spectral transmittance of the segment; empty without distances).
+            let results: Vec<(Vec<f64>, Vec<f64>)> = members
+                .par_iter()
+                .map_init(Scratch::default, |scratch, &i| {
+                    let row = &rows[i];
+                    if segments {
+                        let d = row.distance_m.unwrap_or(f64::INFINITY);
+                        engine.spectral_segment(&row.view, d, scratch)
+                    } else {
+                        Ok((engine.spectral_radiance(&row.view, scratch)?, vec![]))
+                    }
+                })
+                .collect::<skysvd::Result<_>>()?;
+            for (&i, (spectrum, transmittance)) in members.iter().zip(&results) {
+                let mut v: Vec<f64> = if args.wavelengths.is_some() {
+                    wavelength_index.iter().map(|&i| spectrum[i]).collect()
+                } else {
+                    let c = engine.colour(spectrum);
+                    vec![
+                        c.linear_srgb[0],
+                        c.linear_srgb[1],
+                        c.linear_srgb[2],
+                        c.luminance_cd_m2,
+                    ]
+                };
+                if segments {
+                    if args.wavelengths.is_some() {
+                        v.extend(wavelength_index.iter().map(|&i| transmittance[i]));
+                    } else {
+                        v.extend(engine.rgb_transmittance(transmittance));
+                    }
+                }
+                values[i] = v;
+            }
+        }
+        for (row, v) in rows.iter().zip(&values) {
+            write_row(&mut out, row, v)?;
+        }
     }
     out.flush()?;
     Ok(())
 }
 
+/// The bits of a row's conditions, as a map key (unset and set values differ).
+fn condition_key(c: &Conditions) -> [Option<u64>; 3] {
+    c.values().map(|v| v.map(f64::to_bits))
+}
+
+/// A chunk's row indices grouped by the conditions they ask for, in order of first appearance.
+fn by_conditions(rows: &[Row]) -> Vec<(Conditions, Vec<usize>)> {
+    let mut groups: Vec<(Conditions, Vec<usize>)> = vec![];
+    let mut index = std::collections::HashMap::new();
+    for (i, row) in rows.iter().enumerate() {
+        let g = *index
+            .entry(condition_key(&row.conditions))
+            .or_insert_with(|| {
+                groups.push((row.conditions, vec![]));
+                groups.len() - 1
+            });
+        groups[g].1.push(i);
+    }
+    groups
+}
+
+/// The reference atmosphere under the conditions rows ask for: solved on first use, the last
+/// few kept (rows usually come grouped by condition).
+struct Solver {
+    config: skysvd::atmosphere::AtmosphereConfig,
+    source: String,
+    quiet: bool,
+    engines: Vec<([Option<u64>; 3], std::sync::Arc<SkyEngine>)>,
+    solves: usize,
+}
+
+/// Solved atmospheres kept at a time (each holds its source tables).
+const KEPT_ENGINES: usize = 2;
+
+impl Solver {
+    fn new(config: skysvd::atmosphere::AtmosphereConfig, source: String, quiet: bool) -> Self {
+        Solver {
+            config,
+            source,
+            quiet,
+            engines: vec![],
+            solves: 0,
+        }
+    }
+
+    /// The atmosphere a row asks for, checked (its view and its conditions), not solved.
+    fn check(&self, row: &Row, top_m: f64) -> Result<()> {
+        row.view
+            .validate(top_m)
+            .with_context(|| format!("line {}", row.line))?;
+        if !row.conditions.is_empty() {
+            skysvd::conditions::apply(&row.conditions, &self.config, &self.source)
+                .with_context(|| format!("line {}", row.line))?;
+        }
+        Ok(())
+    }
+
+    fn engine(&mut self, conditions: &Conditions) -> Result<std::sync::Arc<SkyEngine>> {
+        let key = condition_key(conditions);
+        if let Some(i) = self.engines.iter().position(|(k, _)| *k == key) {
+            return Ok(self.engines[i].1.clone());
+        }
+        self.solves += 1;
+        if self.solves > MAX_CONDITION_SOLVES {
+            bail!(too_many_conditions());
+        }
+        let config = skysvd::conditions::apply(conditions, &self.config, &self.source)?;
+        let bars = Bars::new(self.quiet);
+        let engine = std::sync::Arc::new(SkyEngine::new(config, &bars)?);
+        bars.finish();
+        if self.engines.len() == KEPT_ENGINES {
+            self.engines.remove(0);
+        }
+        self.engines.push((key, engine.clone()));
+        Ok(engine)
+    }
+}
+
+/// A model answers only the conditions it was compressed from.
+fn check_model_conditions(
+    model: &skysvd::model::SkyModel,
+    path: &std::path::Path,
+    row: &Row,
+) -> Result<()> {
+    if !model.conditions.satisfies(&row.conditions, 1e-6) {
+        bail!(
+            "line {}: asks for {}, but {} was compressed from one atmosphere ({}); drop --model to solve the reference, or bake a table with those conditions (skysvd bake --visibility-km ... --ozone-du ... --ground-albedo ...) and compress it",
+            row.line,
+            row.conditions.describe(),
+            path.display(),
+            model.conditions.describe()
+        );
+    }
+    Ok(())
+}
+
 /// The output's header: the input columns, then radiance (colour or per wavelength), then with
 /// segments their transmittance (per channel or per wavelength).
-fn output_header(segments: bool, wavelengths: Option<&[f64]>) -> String {
-    let mut cols = vec![HEADER.to_string()];
-    if segments {
-        cols.push(DISTANCE_COLUMN.into());
-    }
+fn output_header(layout: &Layout, wavelengths: Option<&[f64]>) -> String {
+    let segments = layout.with_distance();
+    let mut cols = vec![layout.header()];
     match wavelengths {
         Some(wl) => {
             cols.extend(wl.iter().map(|w| format!("radiance_{}", format_nm(*w))));
@@ -411,17 +600,20 @@ struct ModelFrame {
 fn query_model<R: BufRead>(
     model: &skysvd::model::SkyModel,
     reader: &mut CsvReader<R>,
+    check: &dyn Fn(&Row) -> Result<()>,
 ) -> Result<()> {
     use skysvd::display::luminance_weight;
     use skysvd::spectrum::LUMINOUS_EFFICACY_LM_PER_W;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    let segments = reader.with_distance;
+    let layout = reader.layout.clone();
+    let segments = layout.with_distance();
     let mut header_written = false;
     loop {
         let rows = reader.chunk(CHUNK_ROWS)?;
+        rows.iter().try_for_each(check)?;
         if !header_written {
-            writeln!(out, "{}", output_header(segments, None))?;
+            writeln!(out, "{}", output_header(&layout, None))?;
             header_written = true;
         }
         if rows.is_empty() {

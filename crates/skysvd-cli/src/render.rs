@@ -1,6 +1,7 @@
 //! `skysvd render` and `skysvd bench`: CPU renders of a model (or table, or the physical
 //! reference) to PNG/EXR, and the display-speed benchmark.
 
+use crate::bake::load_atmosphere;
 use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
 use skysvd::aerial::AerialVolume;
@@ -30,6 +31,9 @@ pub struct RenderArgs {
     /// Render by the physical reference path (slow) for the atmosphere named by SOURCE.
     #[arg(long)]
     reference: bool,
+    /// With --reference: conditions applied to the atmosphere.
+    #[command(flatten)]
+    conditions: crate::bake::ConditionArgs,
     /// Viewpoint altitude, m.
     #[arg(long, default_value_t = 0.0)]
     altitude: f64,
@@ -268,8 +272,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let sun_el = args.sun_elevation.to_radians();
     let mut needed = skysvd::budget::render_bytes(camera.width, camera.height);
     let mut what = format!("a {}x{} render", camera.width, camera.height);
+    let conditions = args.conditions.conditions();
+    if !args.reference && !conditions.is_empty() {
+        bail!("--visibility-km, --ozone-du and --ground-albedo apply to --reference (a model or table holds the atmosphere it was baked from)");
+    }
     if args.reference {
-        let config = AtmosphereConfig::load(&args.source)?;
+        let config = load_atmosphere(&args.source, None, &conditions)?;
         needed += skysvd::budget::solve_bytes(&config);
         what = format!("{what} by {}", skysvd::sky::solve_description(&config));
     }
@@ -289,7 +297,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     // for the reference path, the one that is drawn.
     let (source, map) = if args.reference {
         let bars = Bars::new(args.quiet);
-        let engine = SkyEngine::new(AtmosphereConfig::load(&args.source)?, &bars)?;
+        let engine = SkyEngine::new(load_atmosphere(&args.source, None, &conditions)?, &bars)?;
         bars.finish();
         if !args.no_sun {
             let c = engine

@@ -1,7 +1,7 @@
 //! `skysvd view`: serve the WebGL2 viewer for a model; with no model, the built-in `earth`
 //! model, baked and compressed on first run and cached in the user's cache directory.
 
-use crate::bake::{bake_table, BakeArgs};
+use crate::bake::{bake_table, BakeArgs, ConditionArgs};
 use crate::progress::Bars;
 use anyhow::{Context, Result};
 use skysvd::compress::{compress, CompressSettings};
@@ -62,6 +62,7 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
     let args = BakeArgs {
         atmosphere: "earth".into(),
         orders: None,
+        conditions: ConditionArgs::default(),
         altitudes: 32,
         altitude_min: 0.0,
         altitude_max: 20000.0,

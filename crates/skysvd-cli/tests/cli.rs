@@ -167,6 +167,8 @@ fn tiny_pipeline_end_to_end() {
         "6",
         "--sky-map",
         "16x16",
+        "--ground-albedo",
+        "0.4",
         "-o",
         &p(&table),
     ]);
@@ -237,6 +239,51 @@ fn tiny_pipeline_end_to_end() {
         "{text}"
     );
     assert!(zenith[6] > zenith[4], "zenith bluer than red: {text}");
+    // The model answers the conditions it was baked under, and names them when asked others.
+    let albedo = |a: &str| {
+        format!("altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,ground_albedo\n0,60,0,89,{a}\n")
+    };
+    let same = skysvd(&["query", "-q", "--model", &p(&model)], &albedo("0.4"));
+    assert!(
+        same.status.success(),
+        "{}",
+        String::from_utf8_lossy(&same.stderr)
+    );
+    let same = String::from_utf8_lossy(&same.stdout).to_string();
+    assert_eq!(
+        same.lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .skip(5)
+            .collect::<Vec<_>>(),
+        lines[1].split(',').skip(4).collect::<Vec<_>>()
+    );
+    fails_with(
+        &["query", "--model", &p(&model)],
+        &albedo("0.1"),
+        "asks for ground albedo 0.1, but",
+    );
+    fails_with(
+        &["query", "--model", &p(&model)],
+        &albedo("0.1"),
+        "(ground albedo 0.4)",
+    );
+    fails_with(
+        &[
+            "bake",
+            "-q",
+            "--atmosphere",
+            "rayleigh",
+            "--visibility-km",
+            "20",
+            "-o",
+            &p(&dir.join("x.skytable")),
+        ],
+        "",
+        "no aerosol",
+    );
+    assert!(!dir.join("x.skytable").exists());
     fails_with(
         &["query", "--model", &p(&model), "--wavelengths", "440"],
         &rows,
@@ -309,4 +356,91 @@ fn query_answers_segments_with_their_transmittance() {
         &format!("{header}0,30,0,10\n"),
         "expected 5",
     );
+}
+
+/// Parses a query's output rows into the values after the input columns.
+fn answers(out: &Output, inputs: usize) -> Vec<Vec<f64>> {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .skip(inputs)
+                .map(|v| v.parse().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn query_answers_each_row_under_its_own_conditions() {
+    // Interleaved conditions come back in input order, each as if asked alone; empty fields
+    // are the atmosphere's own; the columns may come in any order.
+    let header =
+        "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,ozone_du,visibility_km\n";
+    let rows = [
+        "0,10,0,2,,20",
+        "0,-3,0,90,450,",
+        "0,10,0,2,,",
+        "0,10,0,2,,20",
+    ];
+    let earth = ["query", "-q", "--orders", "1"];
+    let mixed = answers(
+        &skysvd(&earth, &format!("{header}{}\n", rows.join("\n"))),
+        6,
+    );
+    for (row, got) in rows.iter().zip(&mixed) {
+        let alone = answers(&skysvd(&earth, &format!("{header}{row}\n")), 6);
+        assert_eq!(&alone[0], got, "{row}");
+    }
+    assert_ne!(mixed[0], mixed[2], "visibility 20 km must change the sky");
+    assert_eq!(mixed[0], mixed[3]);
+    let plain = answers(&skysvd(&earth, &format!("{HEADER}0,10,0,2\n")), 4);
+    assert_eq!(plain[0], mixed[2]);
+    // A brighter ground brightens the sky (orders >= 2 carry the ground's light).
+    let albedo = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,ground_albedo\n0,30,90,10,0\n0,30,90,10,1\n";
+    let lit = answers(
+        &skysvd(
+            &["query", "-q", "--orders", "2", "--atmosphere", "rayleigh"],
+            albedo,
+        ),
+        5,
+    );
+    assert!((0..3).all(|c| lit[1][c] > lit[0][c]), "{lit:?}");
+    let h = |cols: &str, row: &str| {
+        format!("altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,{cols}\n{row}\n")
+    };
+    for (input, why) in [
+        (h("visibility_km", "0,10,0,2,400"), "line 2: earth: visibility_km: 400 km is beyond what 'earth' allows: its air without aerosols already limits the visibility to 288.5 km"),
+        (h("visibility_km", "0,10,0,2,NaN"), "line 2: column visibility_km ('NaN') is not a finite number"),
+        (h("ozone_du", "0,10,0,2,-5"), "line 2: invalid ozone_du: -5 DU is outside 0..=1000 DU"),
+        (h("ground_albedo", "0,10,0,2,2"), "ground_albedo: 2 is outside 0..=1"),
+        (h("ground_albedo,ground_albedo", "0,10,0,2,1,1"), "column 'ground_albedo' appears twice"),
+        (h("haze", "0,10,0,2,1"), "unknown column 'haze'"),
+        (h("ground_albedo", "0,10,0,2"), "expected 5 comma-separated values"),
+    ] {
+        fails_with(&earth, &input, why);
+    }
+    fails_with(
+        &["query", "-q", "--atmosphere", "rayleigh"],
+        &h("ozone_du", "0,10,0,2,300"),
+        "needs one constituent named 'ozone'",
+    );
+    // Each distinct condition is a solve: a file asking for too many is refused before any.
+    let path = std::env::temp_dir().join(format!("skysvd-conditions-{}.csv", std::process::id()));
+    let many: Vec<String> = (0..65)
+        .map(|i| format!("0,10,0,2,{}", i as f64 / 100.0))
+        .collect();
+    std::fs::write(&path, h("ground_albedo", &many.join("\n"))).unwrap();
+    fails_with(
+        &["query", "-q", path.to_str().unwrap()],
+        "",
+        "line 66: more than 64 distinct conditions",
+    );
+    std::fs::remove_file(&path).ok();
 }

@@ -33,6 +33,7 @@ fn model_bytes() -> Vec<u8> {
         transform: Transform::Gamma,
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: AtmosphereConfig::preset("rayleigh").unwrap().hash(),
+        conditions: Default::default(),
         row_scale: vec![1.0; rows],
         groups: vec![FactorGroup::whole_map(
             &a,

@@ -21,6 +21,7 @@
 pub mod aerial;
 pub mod axes;
 pub mod colour;
+pub mod conditions;
 pub mod conformance;
 pub mod container;
 pub mod convention;

@@ -18,6 +18,7 @@
 use crate::aerial::AerialModel;
 use crate::axes::clamp_altitude;
 use crate::axes::{cell, TableAxes};
+use crate::conditions::Conditions;
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
 use crate::header::{read_axes, write_axes};
@@ -314,6 +315,9 @@ pub struct SkyModel {
     pub transform: Transform,
     pub atmosphere_name: String,
     pub atmosphere_hash: u64,
+    /// The conditions of the atmosphere it was compressed from (header `atmosphere.conditions`;
+    /// unset in older files and for atmospheres that do not define them).
+    pub conditions: Conditions,
     /// Per (altitude, sun) row: `[altitude][sun]`.
     pub row_scale: Vec<f32>,
     /// The factors, one group per band of elevation rows, in row order, covering every row.
@@ -380,6 +384,7 @@ impl SkyModel {
             transform: self.transform,
             atmosphere_name: self.atmosphere_name.clone(),
             atmosphere_hash: self.atmosphere_hash,
+            conditions: self.conditions,
             row_scale: self.row_scale.clone(),
             groups,
             column_scale: self.column_scale.clone(),
@@ -555,7 +560,7 @@ impl SkyModel {
         h.insert("version".into(), json!(self.version()));
         h.insert(
             "atmosphere".into(),
-            json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash)}),
+            json!({"name": self.atmosphere_name, "hash": format!("{:016x}", self.atmosphere_hash), "conditions": self.conditions.to_header()}),
         );
         h.insert("channels".into(), json!(["r", "g", "b"]));
         h.insert(
@@ -671,6 +676,11 @@ impl SkyModel {
         let hash_text = atmosphere.get("hash").and_then(Value::as_str).unwrap_or("");
         let atmosphere_hash = u64::from_str_radix(hash_text, 16)
             .map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
+        let conditions = match atmosphere.get("conditions") {
+            None => Conditions::default(),
+            Some(v) => Conditions::from_header(v, "atmosphere.conditions")
+                .map_err(|e| c.error(e.to_string()))?,
+        };
         let sun_header = c.field("sun")?;
         let sun_number = |key: &str| {
             sun_header
@@ -752,6 +762,7 @@ impl SkyModel {
                 .unwrap_or("")
                 .to_string(),
             atmosphere_hash,
+            conditions,
             toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
             sun,
         })

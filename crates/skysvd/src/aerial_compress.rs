@@ -12,7 +12,7 @@
 //! show; column_scale = w_c^−2.4 undoes it. (Factoring f itself: 15.6 codes at the grid's
 //! 99.9th percentile and 236 at its maximum for the default table's 19 terms; G: 8.7 and 62.)
 
-use crate::atmosphere::{AtmosphereConfig, Medium};
+use crate::atmosphere::Medium;
 use crate::axes::TableAxes;
 use crate::colour::linear_srgb_to_xyz;
 use crate::compress::randomized_svd;
@@ -253,7 +253,7 @@ pub fn compress_aerial(
         rows as f64 * cols as f64 * 16.0,
     )?;
     progress.phase("aerial perspective", 4);
-    let config = AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+    let config = table.atmosphere()?;
     let transmittance = transmittance_grid(&Medium::new(config)?, a, TransmittanceAxes::earth(), p);
     progress.advance(1);
     let exposed = exposed_sky(table, &ap.axes, exposures);

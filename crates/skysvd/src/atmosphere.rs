@@ -31,6 +31,33 @@ pub enum SpectralValue {
     },
 }
 
+impl SpectralValue {
+    /// `k` times this quantity, in the same form.
+    pub fn scaled(&self, k: f64) -> SpectralValue {
+        match self {
+            SpectralValue::Constant(c) => SpectralValue::Constant(c * k),
+            SpectralValue::PowerLaw {
+                coefficient,
+                exponent,
+            } => SpectralValue::PowerLaw {
+                coefficient: coefficient * k,
+                exponent: *exponent,
+            },
+            SpectralValue::Table {
+                wavelengths_nm,
+                values,
+            } => SpectralValue::Table {
+                wavelengths_nm: wavelengths_nm.clone(),
+                values: values.iter().map(|v| v * k).collect(),
+            },
+            SpectralValue::Dataset { dataset, scale } => SpectralValue::Dataset {
+                dataset: dataset.clone(),
+                scale: scale * k,
+            },
+        }
+    }
+}
+
 /// Solar spectral irradiance at the top of the atmosphere.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(untagged)]
@@ -632,8 +659,9 @@ fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
         .map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"))
 }
 
-/// Value of a spectral quantity at one wavelength (the file has been validated).
-fn sample(v: &SpectralValue, wavelength_nm: f64) -> f64 {
+/// Value of a spectral quantity at one wavelength (NaN outside a table's or dataset's range;
+/// the sampled wavelengths of a validated file are inside).
+pub(crate) fn sample(v: &SpectralValue, wavelength_nm: f64) -> f64 {
     match v {
         SpectralValue::Constant(c) => *c,
         SpectralValue::PowerLaw {

@@ -459,6 +459,10 @@ pub(crate) fn model_shell(
         transform: settings.transform,
         atmosphere_name: table.atmosphere_name.clone(),
         atmosphere_hash: table.atmosphere_hash,
+        conditions: table
+            .atmosphere()
+            .map(|c| crate::conditions::measure(&c))
+            .unwrap_or_default(),
         row_scale: normalised.row_scale.iter().map(|v| *v as f32).collect(),
         groups: vec![],
         column_scale: normalised

@@ -25,6 +25,7 @@ pub mod allocate;
 pub mod bake;
 pub mod budget;
 pub mod compress;
+pub mod conditions;
 pub mod curve;
 pub mod eval;
 pub mod multiple;

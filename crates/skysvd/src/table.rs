@@ -211,6 +211,11 @@ impl AerialTable {
 }
 
 impl SkyTable {
+    /// The atmosphere the table was baked from (its embedded TOML, checked when it was read).
+    pub fn atmosphere(&self) -> Result<AtmosphereConfig> {
+        AtmosphereConfig::from_toml(&self.atmosphere_toml, "the table's atmosphere")
+    }
+
     pub fn channel_count(&self) -> usize {
         self.channels.count()
     }

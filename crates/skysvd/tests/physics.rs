@@ -55,35 +55,11 @@ fn config(text: &str) -> AtmosphereConfig {
     AtmosphereConfig::from_toml(text, "physics test").unwrap()
 }
 
-fn scale(v: &SpectralValue, f: f64) -> SpectralValue {
-    match v {
-        SpectralValue::Constant(c) => SpectralValue::Constant(c * f),
-        SpectralValue::PowerLaw {
-            coefficient,
-            exponent,
-        } => SpectralValue::PowerLaw {
-            coefficient: coefficient * f,
-            exponent: *exponent,
-        },
-        SpectralValue::Table {
-            wavelengths_nm,
-            values,
-        } => SpectralValue::Table {
-            wavelengths_nm: wavelengths_nm.clone(),
-            values: values.iter().map(|x| x * f).collect(),
-        },
-        SpectralValue::Dataset { dataset, scale } => SpectralValue::Dataset {
-            dataset: dataset.clone(),
-            scale: scale * f,
-        },
-    }
-}
-
 /// Multiplies every scattering and absorption coefficient by `f`.
 fn scale_coefficients(mut c: AtmosphereConfig, f: f64) -> AtmosphereConfig {
     for k in &mut c.constituents {
-        k.scattering_per_m = scale(&k.scattering_per_m, f);
-        k.absorption_per_m = scale(&k.absorption_per_m, f);
+        k.scattering_per_m = k.scattering_per_m.scaled(f);
+        k.absorption_per_m = k.absorption_per_m.scaled(f);
     }
     c
 }
@@ -890,4 +866,55 @@ fn order_two_matches_brute_force() {
             }
         }
     }
+}
+
+/// The conditions move the sky the way the physics says: haze whitens the horizon (the ratio
+/// of red to blue radiance there rises as the visibility falls), more ozone makes the twilight
+/// zenith bluer (Chappuis absorption of orange light), a brighter ground brightens the sky.
+#[test]
+fn conditions_change_the_sky_as_physics_says() {
+    use skysvd::conditions::{apply, Conditions};
+    let mut earth = coarse(AtmosphereConfig::preset("earth").unwrap());
+    earth.sampling.wavelengths_nm = vec![440.0, 550.0, 600.0, 680.0];
+    let solve = |c: Conditions| engine(apply(&c, &earth, "earth").unwrap());
+    let with = |v: Option<f64>, o: Option<f64>, a: Option<f64>| Conditions {
+        visibility_km: v,
+        ozone_du: o,
+        ground_albedo: a,
+    };
+    // Low sky on the sun's side (45° and 90° from it, 5° up, sun at 30°): the preset's aerosol
+    // extinction is grey, so more of it brings the colour toward the sun's (measured: red/blue
+    // 0.93 and 0.57 at 10 km, 0.39 and 0.33 at 150 km).
+    let (hazy, clear) = (
+        solve(with(Some(10.0), None, None)),
+        solve(with(Some(150.0), None, None)),
+    );
+    for az in [45.0, 90.0] {
+        let red_over_blue = |e: &SkyEngine| {
+            let l = radiance(e, &view(0.0, 30.0, az, 5.0));
+            l[3] / l[0]
+        };
+        let (h, c) = (red_over_blue(&hazy), red_over_blue(&clear));
+        assert!(h > 1.3 * c, "azimuth {az}: red/blue hazy {h}, clear {c}");
+    }
+    let zenith = view(0.0, -4.0, 0.0, 90.0);
+    let blue_over_orange = |e: &SkyEngine| {
+        let l = radiance(e, &zenith);
+        l[0] / l[2]
+    };
+    let (thin, thick) = (
+        blue_over_orange(&solve(with(None, Some(200.0), None))),
+        blue_over_orange(&solve(with(None, Some(450.0), None))),
+    );
+    assert!(
+        thick > 1.3 * thin,
+        "twilight zenith blue/orange: 450 DU {thick}, 200 DU {thin}"
+    );
+    let up = view(0.0, 30.0, 90.0, 10.0);
+    let dark = radiance(&solve(with(None, None, Some(0.0))), &up);
+    let bright = radiance(&solve(with(None, None, Some(1.0))), &up);
+    assert!(
+        (0..4).all(|l| bright[l] > 1.2 * dark[l]),
+        "{dark:?} {bright:?}"
+    );
 }
