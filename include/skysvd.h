@@ -148,6 +148,20 @@ void skysvd_model_free(skysvd_model *model);
 /* Fills *out with the model's axes and sun disc. */
 int skysvd_model_info(const skysvd_model *m, skysvd_model_info_t *out);
 
+/* The conditions the model shows: out_conditions[0..3] = visibility (km), total ozone (DU),
+ * ground albedo, each NaN where the model's atmosphere does not define it; for a model family
+ * (docs/formats.md) the selected ones. *out_axes (if not NULL) = the number of conditions a
+ * family varies, 0 for a model of one atmosphere. */
+int skysvd_model_conditions(const skysvd_model *m, double *out_conditions, size_t *out_axes);
+
+/* Selects the conditions a model family shows: visibility (km), total ozone (DU), ground
+ * albedo, NaN to keep a value; values clamp to the family's range. A condition the model does
+ * not vary (every one, for a model of one atmosphere) must be NaN or the model's own, else
+ * SKYSVD_ERROR_INVALID and the model is unchanged. Every later call on the handle answers at
+ * these conditions. Not while another thread uses the handle. */
+int skysvd_model_set_conditions(skysvd_model *m, double visibility_km, double ozone_du,
+                                double ground_albedo);
+
 /* Reconstructs the sky map at a viewpoint altitude (m) and sun elevation (rad):
  * I = row_scale * column_scale * f(sum_k s_k t_k), s_k interpolated bilinearly over the axes.
  * Layout [row][column][rgb], rows = elevation_count, columns = azimuth_count, linear sRGB

@@ -201,6 +201,15 @@ def _orders(orders: Optional[int]) -> Optional[int]:
     return min(_count("orders", orders), 2**32 - 1)
 
 
+def _conditions(
+    visibility_km: Optional[float], ozone_du: Optional[float], ground_albedo: Optional[float]
+) -> Tuple[Optional[float], Optional[float], Optional[float]]:
+    """The three conditions as finite numbers or None (their ranges are checked natively)."""
+    named = (("visibility_km", visibility_km), ("ozone_du", ozone_du), ("ground_albedo", ground_albedo))
+    v, o, a = (None if x is None else _scalar(n, x) for n, x in named)
+    return (v, o, a)
+
+
 def _wavelengths(wavelengths_nm: Optional[ArrayLike]) -> Optional[List[float]]:
     if wavelengths_nm is None:
         return None
@@ -307,6 +316,32 @@ class Model:
     def atmosphere_hash(self) -> str:
         """Hash of that atmosphere's description (16 hex digits)."""
         return self._m.atmosphere_hash
+
+    @property
+    def conditions(self) -> Dict[str, Optional[float]]:
+        """The conditions the model shows: ``visibility_km``, ``ozone_du``, ``ground_albedo``
+        (``None`` where its atmosphere does not define one); a family's selected ones."""
+        v, o, a = self._m.conditions
+        return {"visibility_km": v, "ozone_du": o, "ground_albedo": a}
+
+    @property
+    def condition_axes(self) -> Dict[str, List[float]]:
+        """A model family's condition axes and their baked values (empty: one atmosphere)."""
+        return {name: list(values) for name, values in self._m.condition_axes}
+
+    def with_conditions(
+        self,
+        *,
+        visibility_km: Optional[float] = None,
+        ozone_du: Optional[float] = None,
+        ground_albedo: Optional[float] = None,
+    ) -> "Model":
+        """This model at other conditions (a new model; this one is unchanged): a family
+        interpolates between its baked conditions, each value clamped to its axis; ``None``
+        keeps a value. A condition the model does not vary must be ``None`` or its own, else
+        ``ValueError`` naming both."""
+        v, o, a = _conditions(visibility_km, ozone_du, ground_albedo)
+        return Model(self._m.with_conditions(v, o, a), self.path)
 
     @property
     def altitude_range_m(self) -> Tuple[float, float]:
@@ -668,13 +703,24 @@ class Reference:
 
     ``atmosphere``: a preset (:data:`PRESETS`) or the path of an atmosphere TOML file.
     ``orders``: highest scattering order (``None``: the atmosphere's setting; 0 = until
-    converged).
+    converged). ``visibility_km``, ``ozone_du``, ``ground_albedo``: conditions applied to the
+    atmosphere before it is solved (docs/atmosphere.md "Conditions"; ``None``: its own).
     """
 
     __slots__ = ("_r",)
 
-    def __init__(self, atmosphere: Union[str, "os.PathLike[str]"] = "earth", orders: Optional[int] = None) -> None:
-        self._r = _skysvd.Reference(os.fspath(atmosphere), _orders(orders))
+    def __init__(
+        self,
+        atmosphere: Union[str, "os.PathLike[str]"] = "earth",
+        orders: Optional[int] = None,
+        *,
+        visibility_km: Optional[float] = None,
+        ozone_du: Optional[float] = None,
+        ground_albedo: Optional[float] = None,
+    ) -> None:
+        self._r = _skysvd.Reference(
+            os.fspath(atmosphere), _orders(orders), _conditions(visibility_km, ozone_du, ground_albedo)
+        )
 
     @property
     def atmosphere_name(self) -> str:
@@ -831,6 +877,9 @@ def bake(
     sky_map: Tuple[int, int] = (64, 64),
     channels: str = "rgb",
     aerial_grid: Optional[Tuple[int, int, int]] = (16, 32, 16),
+    visibility_km: Optional[float] = None,
+    ozone_du: Optional[float] = None,
+    ground_albedo: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Tabulates the sky of an atmosphere into a ``.skytable`` file, as ``skysvd bake``
     (same options and defaults: the paper's 32 altitudes × 128 sun elevations × 64 × 64, and
@@ -841,7 +890,9 @@ def bake(
     ``'rgb'`` (linear sRGB; what :func:`compress` takes), ``'xyz'`` or ``'luminance'``.
     ``aerial_grid`` is the aerial perspective's (azimuths, elevations, distances), as
     ``--aerial-grid``: counts in 2..=256, elevations even; ``None`` bakes none
-    (``--no-aerial``); it is baked for ``'rgb'`` tables only.
+    (``--no-aerial``); it is baked for ``'rgb'`` tables only. ``visibility_km``, ``ozone_du``,
+    ``ground_albedo``: conditions applied to the atmosphere first (``bake --visibility-km``
+    …; docs/atmosphere.md "Conditions"), e.g. to bake a model family's shards.
     Runs with the GIL released; returns a summary dict (path, bytes, atmosphere, channels,
     entries, radiance_min/max, aerial (azimuths, elevations, distances, fractions; or None),
     solve_s, tabulate_s, write_s).
@@ -866,6 +917,7 @@ def bake(
         os.fspath(output_path),
         os.fspath(atmosphere),
         _orders(orders),
+        _conditions(visibility_km, ozone_du, ground_albedo),
         _count("altitudes", altitudes),
         _scalar("altitude_min_m", altitude_min_m),
         _scalar("altitude_max_m", altitude_max_m),
@@ -880,7 +932,7 @@ def bake(
 
 
 def compress(
-    table_path: PathLike,
+    table_path: Union[PathLike, Sequence[PathLike]],
     output_path: PathLike,
     *,
     max_error_codes: float = 1.0,
@@ -896,7 +948,10 @@ def compress(
     aerial_max_bytes: int = AERIAL_MODEL_BYTES,
     column_groups: str = "default",
 ) -> Dict[str, Any]:
-    """Compresses an RGB ``.skytable`` into a ``.skysvd`` model, as ``skysvd compress``.
+    """Compresses an RGB ``.skytable`` into a ``.skysvd`` model, as ``skysvd compress``; a
+    sequence of tables is a model family's shards (tables of one atmosphere baked under
+    different conditions, every combination once; the first one's conditions are the default;
+    the off-grid check runs there).
 
     ``max_error_codes``: target fixed-exposure error in 8-bit codes (the CLI's ``1/255`` is
     1.0); the smallest model meeting it (and the adaptive targets, 2 codes max and 0.5 at
@@ -925,8 +980,9 @@ def compress(
     for name, v in (("precision", precision), ("transform", transform), ("column_groups", column_groups)):
         if not isinstance(v, str):
             raise ValueError(f"{name} must be a string, got {type(v).__name__}")
+    paths = [table_path] if isinstance(table_path, (str, bytes, os.PathLike)) else list(table_path)
     return _skysvd.compress(
-        os.fspath(table_path),
+        [os.fspath(p) for p in paths],
         os.fspath(output_path),
         _scalar("max_error_codes", max_error_codes),
         None if terms is None else _count("terms", terms),

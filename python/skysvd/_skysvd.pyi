@@ -33,6 +33,12 @@ class Model:
     transform: str
     atmosphere_name: str
     atmosphere_hash: str
+    # (visibility km, ozone DU, ground albedo) shown; None where undefined.
+    conditions: Tuple[Optional[float], Optional[float], Optional[float]]
+    condition_axes: List[Tuple[str, List[float]]]
+    def with_conditions(
+        self, visibility_km: Optional[float], ozone_du: Optional[float], ground_albedo: Optional[float]
+    ) -> Model: ...
     altitude_count: int
     altitude_min_m: float
     altitude_max_m: float
@@ -114,7 +120,12 @@ class Table:
     def sun_transmittance(self) -> _F32: ...
 
 class Reference:
-    def __init__(self, atmosphere: str = "earth", orders: Optional[int] = None) -> None: ...
+    def __init__(
+        self,
+        atmosphere: str = "earth",
+        orders: Optional[int] = None,
+        conditions: Tuple[Optional[float], Optional[float], Optional[float]] = (None, None, None),
+    ) -> None: ...
     atmosphere_name: str
     top_altitude_m: float
     wavelengths_nm: List[float]
@@ -147,6 +158,7 @@ def bake(
     output_path: _Path,
     atmosphere_name: str,
     orders: Optional[int],
+    conditions: Tuple[Optional[float], Optional[float], Optional[float]],
     altitudes: int,
     altitude_min_m: float,
     altitude_max_m: float,
@@ -159,7 +171,7 @@ def bake(
     aerial_grid: Optional[Tuple[int, int, int]],
 ) -> Dict[str, Any]: ...
 def compress(
-    table_path: _Path,
+    table_paths: List[_Path],
     output_path: _Path,
     max_error_codes: float,
     terms: Optional[int],

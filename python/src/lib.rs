@@ -18,6 +18,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 use skysvd::atmosphere::AtmosphereConfig;
+use skysvd::conditions::Conditions;
 use skysvd::model::{SkyMap, SkyModel};
 use skysvd::progress::Silent;
 use skysvd::sky::SkyEngine;
@@ -245,6 +246,40 @@ impl Model {
     #[getter]
     fn atmosphere_hash(&self) -> String {
         format!("{:016x}", self.inner.atmosphere_hash)
+    }
+    /// (visibility km, ozone DU, ground albedo) the model shows, None where undefined.
+    #[getter]
+    fn conditions(&self) -> (Option<f64>, Option<f64>, Option<f64>) {
+        let [v, o, a] = self.inner.conditions.values();
+        (v, o, a)
+    }
+    /// A family's condition axes: (name, baked values) each; empty for one atmosphere.
+    #[getter]
+    fn condition_axes(&self) -> Vec<(&'static str, Vec<f64>)> {
+        self.inner
+            .condition_grid
+            .axes
+            .iter()
+            .map(|a| (a.name(), a.values.clone()))
+            .collect()
+    }
+    /// The model at other conditions (`SkyModel::set_conditions`; None keeps a value).
+    #[pyo3(signature = (visibility_km, ozone_du, ground_albedo))]
+    fn with_conditions(
+        &self,
+        visibility_km: Option<f64>,
+        ozone_du: Option<f64>,
+        ground_albedo: Option<f64>,
+    ) -> PyResult<Model> {
+        let mut inner = self.inner.clone();
+        inner
+            .set_conditions(&Conditions::from_values([
+                visibility_km,
+                ozone_du,
+                ground_albedo,
+            ]))
+            .map_err(py_err)?;
+        Ok(Model { inner })
     }
     #[getter]
     fn altitude_count(&self) -> usize {
@@ -850,19 +885,25 @@ fn sh9_irradiance<'py>(
     Ok(PyArray1::from_vec(py, flat3(out)))
 }
 
-/// The atmosphere of a preset or TOML file, limited to `orders` scattering orders.
-fn atmosphere(name: &str, orders: Option<u32>) -> skysvd::Result<AtmosphereConfig> {
+/// The atmosphere of a preset or TOML file, limited to `orders` scattering orders, under
+/// `conditions` (visibility km, ozone DU, ground albedo; None: the atmosphere's own).
+fn atmosphere(
+    name: &str,
+    orders: Option<u32>,
+    conditions: (Option<f64>, Option<f64>, Option<f64>),
+) -> skysvd::Result<AtmosphereConfig> {
     let mut config = AtmosphereConfig::load(name)?;
     if let Some(orders) = orders {
         config.sampling.max_scattering_order = orders;
         config.validate(name)?;
     }
-    Ok(config)
+    let (v, o, a) = conditions;
+    skysvd::conditions::apply(&Conditions::from_values([v, o, a]), &config, name)
 }
 
 /// Bakes a table (`skysvd bake`); returns a summary dict.
 #[pyfunction]
-#[pyo3(signature = (output_path, atmosphere_name, orders, altitudes, altitude_min_m,
+#[pyo3(signature = (output_path, atmosphere_name, orders, conditions, altitudes, altitude_min_m,
     altitude_max_m, sun_elevations, sun_min_deg, sun_max_deg, azimuths, elevations, channels,
     aerial_grid))]
 #[allow(clippy::too_many_arguments)]
@@ -871,6 +912,7 @@ fn bake<'py>(
     output_path: PathBuf,
     atmosphere_name: &str,
     orders: Option<u32>,
+    conditions: (Option<f64>, Option<f64>, Option<f64>),
     altitudes: usize,
     altitude_min_m: f64,
     altitude_max_m: f64,
@@ -885,7 +927,7 @@ fn bake<'py>(
     use skysvd::bake::BakeSettings;
     use skysvd::sky::SUN_ELEVATION_RANGE_RAD;
     use skysvd::table::ChannelSet;
-    let config = atmosphere(atmosphere_name, orders).map_err(py_err)?;
+    let config = atmosphere(atmosphere_name, orders, conditions).map_err(py_err)?;
     for (name, v) in [
         ("altitude_min_m", altitude_min_m),
         ("altitude_max_m", altitude_max_m),
@@ -986,15 +1028,16 @@ fn term_errors<'py>(py: Python<'py>, e: &skysvd::eval::TermErrors) -> PyResult<B
     Ok(d)
 }
 
-/// Compresses a table into a model (`skysvd compress`); returns its report as a dict.
+/// Compresses a table, or a family's shards, into a model (`skysvd compress`); returns its
+/// report as a dict.
 #[pyfunction]
-#[pyo3(signature = (table_path, output_path, max_error_codes, terms, precision, max_bytes,
+#[pyo3(signature = (table_paths, output_path, max_error_codes, terms, precision, max_bytes,
     transform, row_weights, offgrid_skies, offgrid_directions, aerial, aerial_terms,
     aerial_max_bytes, column_groups))]
 #[allow(clippy::too_many_arguments)]
 fn compress<'py>(
     py: Python<'py>,
-    table_path: PathBuf,
+    table_paths: Vec<PathBuf>,
     output_path: PathBuf,
     max_error_codes: f64,
     terms: Option<usize>,
@@ -1035,16 +1078,43 @@ fn compress<'py>(
     let (model, report, offgrid, seconds) = py
         .detach(|| -> skysvd::Result<_> {
             let start = Instant::now();
-            let table = skysvd::table::SkyTable::load(&table_path)?;
-            settings.column_groups =
-                skysvd::compress::parse_column_groups(column_groups, table.axes.elevation_count)?;
-            let (model, report) = skysvd::compress::compress(&table, &settings, &Silent)?;
+            let mut tables = table_paths
+                .iter()
+                .map(|p| skysvd::table::SkyTable::load(p))
+                .collect::<skysvd::Result<Vec<_>>>()?;
+            if tables.is_empty() {
+                return Err(skysvd::Error::invalid("table_path", "no table given"));
+            }
+            settings.column_groups = skysvd::compress::parse_column_groups(
+                column_groups,
+                tables[0].axes.elevation_count,
+            )?;
+            let family = match tables.len() {
+                1 => None,
+                _ => {
+                    let names: Vec<String> = table_paths
+                        .iter()
+                        .map(|p| p.display().to_string())
+                        .collect();
+                    Some(skysvd::family::gather(std::mem::take(&mut tables), &names)?)
+                }
+            };
+            let (table, (model, report)) = match &family {
+                Some(f) => (
+                    f.default_shard(),
+                    skysvd::compress::compress_family(f, &settings, &Silent)?,
+                ),
+                None => (
+                    &tables[0],
+                    skysvd::compress::compress(&tables[0], &settings, &Silent)?,
+                ),
+            };
             model.save(&output_path)?;
             let seconds = start.elapsed().as_secs_f64();
-            // The off-grid check against the table's own atmosphere, as the CLI runs it.
+            // The off-grid check against the table's own atmosphere (a family's at its
+            // default conditions), as the CLI runs it.
             let offgrid = if offgrid_skies > 0 {
-                let config =
-                    AtmosphereConfig::from_toml(&table.atmosphere_toml, "the table's atmosphere")?;
+                let config = table.atmosphere()?;
                 let engine = SkyEngine::new(config, &Silent)?;
                 let sky = skysvd::eval::offgrid_errors(
                     &model,
@@ -1267,9 +1337,14 @@ impl Reference {
 #[pymethods]
 impl Reference {
     #[new]
-    #[pyo3(signature = (atmosphere = "earth", orders = None))]
-    fn new(py: Python<'_>, atmosphere: &str, orders: Option<u32>) -> PyResult<Self> {
-        let config = self::atmosphere(atmosphere, orders).map_err(py_err)?;
+    #[pyo3(signature = (atmosphere = "earth", orders = None, conditions = (None, None, None)))]
+    fn new(
+        py: Python<'_>,
+        atmosphere: &str,
+        orders: Option<u32>,
+        conditions: (Option<f64>, Option<f64>, Option<f64>),
+    ) -> PyResult<Self> {
+        let config = self::atmosphere(atmosphere, orders, conditions).map_err(py_err)?;
         let engine = py
             .detach(|| SkyEngine::new(config.clone(), &Silent))
             .map_err(py_err)?;

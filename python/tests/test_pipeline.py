@@ -248,3 +248,41 @@ def test_compress_options(baked, tmp_path):
         skysvd.Model.load(d / "tiny.skytable")
     with pytest.raises(skysvd.FormatError):
         skysvd.compress(out, tmp_path / "x.skysvd", offgrid_skies=0)
+
+
+def test_conditions_bake_a_family_that_interpolates(tmp_path):
+    # Two shards of the Rayleigh air over a black and a white ground, compressed together.
+    paths = []
+    for albedo in (1.0, 0.0):
+        p = tmp_path / f"albedo{albedo}.skytable"
+        skysvd.bake(p, ATMOSPHERE, orders=ORDERS, altitudes=3, sun_elevations=4, sky_map=(8, 8),
+                    aerial_grid=None, ground_albedo=albedo)
+        paths.append(p)
+    family_path = tmp_path / "family.skysvd"
+    report = skysvd.compress(paths, family_path, offgrid_skies=2, offgrid_directions=8)
+    assert report["bytes"] == os.path.getsize(family_path)
+    family = skysvd.Model.load(family_path)
+    assert family.condition_axes == {"ground_albedo": [0.0, 1.0]}
+    assert family.conditions["ground_albedo"] == 1.0  # the first table's
+    radiance = lambda m: m.radiance(500.0, 20.0, 90.0, 10.0)
+    dark, mid = family.with_conditions(ground_albedo=0.0), family.with_conditions(ground_albedo=0.5)
+    assert family.conditions["ground_albedo"] == 1.0  # unchanged
+    assert mid.conditions["ground_albedo"] == 0.5
+    assert np.all(radiance(dark) < radiance(mid)) and np.all(radiance(mid) < radiance(family))
+    # Clamped at the ends; a condition the family does not vary is refused, naming both.
+    assert family.with_conditions(ground_albedo=7.0).conditions["ground_albedo"] == 1.0
+    with pytest.raises(ValueError, match="varying only ground_albedo"):
+        family.with_conditions(visibility_km=20.0)
+    # The reference under the same condition against the family's sky map at a baked sky and
+    # texel (the tiny table's interpolation between them is far coarser than the family's).
+    ref = skysvd.Reference(ATMOSPHERE, orders=ORDERS, ground_albedo=0.0)
+    sun = float(dark.sun_elevations_deg[2])
+    elevations, azimuths = dark.sky_map_axes(0.0)
+    texel = dark.sky_map(0.0, sun)[5, 3]
+    np.testing.assert_allclose(ref.radiance(0.0, sun, azimuths[3], elevations[5]), texel, rtol=0.01)
+    with pytest.raises(ValueError, match="ground_albedo"):
+        skysvd.Reference(ATMOSPHERE, orders=ORDERS, ground_albedo=2.0)
+    with pytest.raises(ValueError, match="no aerosol"):
+        skysvd.bake(tmp_path / "x.skytable", ATMOSPHERE, orders=1, altitudes=2, sun_elevations=2,
+                    sky_map=(8, 8), visibility_km=20.0)
+    assert not (tmp_path / "x.skytable").exists()

@@ -447,6 +447,60 @@ pub unsafe extern "C" fn skysvd_model_info(
     })
 }
 
+/// The conditions the model shows (`SkyModel::conditions`): visibility km, total ozone DU,
+/// ground albedo, each NaN where the model's atmosphere does not define it; for a model family
+/// the selected ones, and in `out_axes` (may be NULL) the number of condition axes it varies
+/// (0: one atmosphere).
+///
+/// # Safety
+/// `m` is NULL or a live handle; `out_conditions` is NULL or points to 3 writable doubles;
+/// `out_axes` is NULL or points to a writable size_t.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_model_conditions(
+    m: *const skysvd_model,
+    out_conditions: *mut f64,
+    out_axes: *mut usize,
+) -> c_int {
+    call("skysvd_model_conditions", || {
+        let model = model_ref(m)?;
+        let out = fixed_output::<_, 3>(out_conditions, "out_conditions")?;
+        for (o, v) in out.iter_mut().zip(model.conditions.values()) {
+            *o = v.unwrap_or(f64::NAN);
+        }
+        if let Some(axes) = out_axes.as_mut() {
+            *axes = model.condition_grid.axes.len();
+        }
+        Ok(())
+    })
+}
+
+/// Selects the conditions a model family shows (`SkyModel::set_conditions`): visibility km,
+/// total ozone DU, ground albedo, each NaN to keep the current value; values clamp to the
+/// family's axes. A condition the model does not vary (every one, for a model of one
+/// atmosphere) must be NaN or the model's own: otherwise SKYSVD_ERROR_INVALID, the model
+/// unchanged. Not while another thread uses the handle.
+///
+/// # Safety
+/// `m` is NULL or a live handle used by no other thread during the call.
+#[no_mangle]
+pub unsafe extern "C" fn skysvd_model_set_conditions(
+    m: *mut skysvd_model,
+    visibility_km: f64,
+    ozone_du: f64,
+    ground_albedo: f64,
+) -> c_int {
+    call("skysvd_model_set_conditions", || {
+        let handle = m.as_mut().ok_or_else(|| Failure::null("model"))?;
+        let request = skysvd_runtime::conditions::Conditions::from_values(
+            [visibility_km, ozone_du, ground_albedo].map(|v| (!v.is_nan()).then_some(v)),
+        );
+        handle
+            .model
+            .set_conditions(&request)
+            .map_err(|e| Failure::invalid(e.to_string()))
+    })
+}
+
 /// Reconstructs the sky map (`SkyModel::sky_map`: I = row_scale · column_scale · f(Σ_k s_k t_k))
 /// into `out_rgb`, layout `[row][column][rgb]`, rows = elevation_count, columns =
 /// azimuth_count; `out_len` counts floats and must be ≥ rows · columns · 3.

@@ -9,6 +9,7 @@ use skysvd_runtime::aerial::{
     xyz_to_rgb_transmittance, AerialAxes, AerialModel, TransmittanceAxes, TransmittanceModel,
 };
 use skysvd_runtime::axes::TableAxes;
+use skysvd_runtime::conditions::{ConditionAxis, ConditionGrid, Conditions};
 use skysvd_runtime::model::{FactorGroup, Precision, Transform};
 use skysvd_runtime::render::{self, DisplayCurve, Kernel};
 use skysvd_runtime::sun::SunDisc;
@@ -100,6 +101,7 @@ fn synthetic_model_bytes(variant: f32, terms: usize, aerial: bool) -> Vec<u8> {
         atmosphere_name: "synthetic".into(),
         atmosphere_hash: 0x5ca1ab1e,
         conditions: Default::default(),
+        condition_grid: Default::default(),
         row_scale: (0..rows).map(|i| 1.0 + 0.1 * i as f32).collect(),
         groups: vec![FactorGroup::whole_map(&axes, terms, s, t)],
         column_scale: (0..directions * 3)
@@ -1382,4 +1384,95 @@ fn header_compiles_as_cplusplus() {
     // Linking proves the names are unmangled; running proves they resolve.
     let (ok, _, stderr) = run(&dir.join("use"), &[]);
     assert!(ok, "{stderr}");
+}
+
+/// A synthetic family of two ground albedos: the synthetic model's rows, then the same rows
+/// of another variant (no aerial perspective).
+fn synthetic_family_bytes() -> Vec<u8> {
+    let parts = [0.0, 0.5]
+        .map(|v| SkyModel::from_bytes("part", synthetic_model_bytes(v, 2, false)).unwrap());
+    let mut family = parts[0].clone();
+    family.condition_grid = ConditionGrid {
+        axes: vec![ConditionAxis {
+            condition: 2,
+            values: vec![0.0, 1.0],
+        }],
+    };
+    family.conditions = Conditions {
+        ground_albedo: Some(0.0),
+        ..Default::default()
+    };
+    family.row_scale.extend(&parts[1].row_scale);
+    family.groups[0].s.extend(&parts[1].groups[0].s);
+    family.sun_transmittance.extend(&parts[1].sun_transmittance);
+    family.to_bytes()
+}
+
+#[test]
+fn conditions_calls_select_a_family_member() {
+    let bytes = synthetic_family_bytes();
+    let runtime = SkyModel::from_bytes("family", bytes.clone()).unwrap();
+    let m = load(&bytes);
+    let (mut c, mut axes) = ([0.0f64; 3], 7usize);
+    assert_eq!(
+        unsafe { skysvd_model_conditions(m.0, c.as_mut_ptr(), &mut axes) },
+        SKYSVD_OK
+    );
+    assert!(
+        c[0].is_nan() && c[1].is_nan() && c[2] == 0.0 && axes == 1,
+        "{c:?} {axes}"
+    );
+    let map = |h: &Handle| {
+        let mut out = vec![0.0f32; runtime.axes.directions() * 3];
+        assert_eq!(
+            unsafe { skysvd_sky_map(h.0, 900.0, 0.3, out.as_mut_ptr(), out.len()) },
+            SKYSVD_OK
+        );
+        out
+    };
+    let dark = map(&m);
+    assert_eq!(
+        unsafe { skysvd_model_set_conditions(m.0, f64::NAN, f64::NAN, 0.25) },
+        SKYSVD_OK
+    );
+    let mut expect = runtime.clone();
+    expect
+        .set_conditions(&Conditions {
+            ground_albedo: Some(0.25),
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(map(&m), expect.sky_map(900.0, 0.3).values);
+    assert_ne!(map(&m), dark);
+    // A condition the family does not vary: refused, the selection unchanged.
+    assert_eq!(
+        unsafe { skysvd_model_set_conditions(m.0, 20.0, f64::NAN, 1.0) },
+        SKYSVD_ERROR_INVALID
+    );
+    assert!(
+        last_error().contains("varying only ground_albedo"),
+        "{}",
+        last_error()
+    );
+    unsafe { skysvd_model_conditions(m.0, c.as_mut_ptr(), std::ptr::null_mut()) };
+    assert_eq!(c[2], 0.25);
+    // A model of one atmosphere refuses any other condition; NULL handles are named.
+    let single = load(&synthetic_model_bytes(0.0, 2, false));
+    assert_eq!(
+        unsafe { skysvd_model_set_conditions(single.0, f64::NAN, 300.0, f64::NAN) },
+        SKYSVD_ERROR_INVALID
+    );
+    assert!(
+        last_error().contains("holds one atmosphere"),
+        "{}",
+        last_error()
+    );
+    assert_eq!(
+        unsafe { skysvd_model_set_conditions(std::ptr::null_mut(), 1.0, 1.0, 1.0) },
+        SKYSVD_ERROR_NULL
+    );
+    assert_eq!(
+        unsafe { skysvd_model_conditions(m.0, std::ptr::null_mut(), std::ptr::null_mut()) },
+        SKYSVD_ERROR_NULL
+    );
 }

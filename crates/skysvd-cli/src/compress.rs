@@ -14,8 +14,11 @@ use std::time::Instant;
 
 #[derive(clap::Args)]
 pub struct CompressArgs {
-    /// The .skytable to compress.
-    table: PathBuf,
+    /// The .skytable to compress, or several: a family's shards, tables of one atmosphere baked
+    /// under different conditions (`bake --visibility-km/--ozone-du/--ground-albedo`), every
+    /// combination once; the first table's conditions are the family's default.
+    #[arg(required = true, num_args = 1..)]
+    tables: Vec<PathBuf>,
     /// Output model.
     #[arg(short, long, default_value = "sky.skysvd")]
     output: PathBuf,
@@ -118,8 +121,27 @@ pub fn run(args: CompressArgs) -> Result<()> {
     // Everything refusable is refused before the compression writes anything.
     let max_code_error = parse_max_error(&args.max_error)?;
     skysvd::budget::check_offgrid(args.offgrid_skies, args.offgrid_directions)?;
-    let table = SkyTable::load(&args.table)?;
-    check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
+    let mut tables = args
+        .tables
+        .iter()
+        .map(|p| SkyTable::load(p))
+        .collect::<skysvd::Result<Vec<_>>>()?;
+    check_offgrid_solve(&tables[0], args.offgrid_skies, args.offgrid_directions)?;
+    let family = match tables.len() {
+        1 => None,
+        _ => {
+            let names: Vec<String> = args
+                .tables
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect();
+            Some(skysvd::family::gather(std::mem::take(&mut tables), &names)?)
+        }
+    };
+    let table = match &family {
+        Some(f) => f.default_shard(),
+        None => &tables[0],
+    };
     let settings = CompressSettings {
         max_code_error,
         max_adaptive_code_error: args.max_adaptive_error,
@@ -140,12 +162,23 @@ pub fn run(args: CompressArgs) -> Result<()> {
         bail!("--terms must be at least 1");
     }
     let bars = Bars::new(args.quiet);
-    let (model, report) = compress(&table, &settings, &bars)?;
+    let (mut model, report) = match &family {
+        Some(f) => skysvd::compress::compress_family(f, &settings, &bars)?,
+        None => compress(table, &settings, &bars)?,
+    };
     model.save(&args.output)?;
     let chosen = &report.errors;
+    let source = match &family {
+        Some(f) => format!(
+            "a family of {} tables ({})",
+            f.shards.len(),
+            f.grid.describe()
+        ),
+        None => args.tables[0].display().to_string(),
+    };
     eprintln!(
         "compressed {} -> {}: L = {} terms, {} bytes ({:.1} KB), {:.1} s",
-        args.table.display(),
+        source,
         args.output.display(),
         model.terms_label(),
         chosen.model_bytes,
@@ -170,7 +203,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
     }
     // (After the compression, not beside it: run together, the solve and the SVD's threads
     // slowed each other down, 29.7 -> 43.4 s wall.)
-    if let Some(engine) = &reference_engine(&table, args.offgrid_skies, &bars)? {
+    if let Some(engine) = &reference_engine(table, args.offgrid_skies, &bars)? {
         let (o, a) = offgrid(
             &model,
             engine,
@@ -178,6 +211,32 @@ pub fn run(args: CompressArgs) -> Result<()> {
             args.offgrid_directions,
             &bars,
         )?;
+        if family.is_some() {
+            eprintln!(
+                "at the default conditions ({}):",
+                model.conditions.describe()
+            );
+        }
+        eprintln!("{}", offgrid_line(&o));
+        if let Some(a) = &a {
+            eprintln!("{}", aerial_line(a));
+        }
+    }
+    if let (Some(f), true) = (&family, args.offgrid_skies > 0) {
+        // Between the baked conditions: the middle of each axis's first cell (in its
+        // interpolation coordinate), against the reference solved there.
+        let between = between_conditions(f);
+        let config = skysvd::conditions::apply(&between, &table.atmosphere()?, "the family")?;
+        let engine = SkyEngine::new(config, &bars)?;
+        model.set_conditions(&between)?;
+        let (o, a) = offgrid(
+            &model,
+            &engine,
+            args.offgrid_skies,
+            args.offgrid_directions,
+            &bars,
+        )?;
+        eprintln!("between the baked conditions ({}):", between.describe());
         eprintln!("{}", offgrid_line(&o));
         if let Some(a) = &a {
             eprintln!("{}", aerial_line(a));
@@ -196,6 +255,16 @@ pub fn run(args: CompressArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The conditions halfway across each axis's first cell in its interpolation coordinate (the
+/// farthest from the baked values there), the defaults elsewhere.
+fn between_conditions(f: &skysvd::family::Family) -> skysvd::conditions::Conditions {
+    let mut v = f.defaults.values();
+    for a in &f.grid.axes {
+        v[a.condition] = Some(a.value_at(0, 0.5));
+    }
+    skysvd::conditions::Conditions::from_values(v)
 }
 
 /// Refuses, before any work, an off-grid check whose solve and samples exceed the memory budget.
@@ -304,6 +373,12 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     skysvd::budget::check_offgrid(args.offgrid_skies, args.offgrid_directions)?;
     let table = SkyTable::load(&args.table)?;
     let model = SkyModel::load(&args.model)?;
+    if !model.condition_grid.axes.is_empty() {
+        bail!(
+            "{} is a model family: eval compares a model with the one table it was compressed from (compress prints a family's errors over every shard, at its default conditions and between them)",
+            args.model.display()
+        );
+    }
     check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
     skysvd::budget::check(
         &format!("evaluating {} terms", model.terms_label()),
@@ -372,7 +447,7 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         "offgrid_floor": floor,
         "aerial": model.aerial.as_ref().map(|m| serde_json::json!({
             "terms": m.terms,
-            "bytes": skysvd::aerial_compress::aerial_bytes(m, &model.axes, model.precision),
+            "bytes": skysvd::aerial_compress::aerial_bytes(m, &model.axes, &model.condition_grid, model.precision),
             "reference": aerial,
         })),
         "curve": curves,

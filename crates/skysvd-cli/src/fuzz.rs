@@ -145,7 +145,9 @@ fn mutate_header(rng: &mut Rng, bytes: &mut [u8]) {
     if 16 + h > bytes.len() {
         return;
     }
-    let Ok(mut header) = serde_json::from_slice::<Value>(&bytes[16..16 + h]) else {
+    // (A header damaged by an earlier mutation may parse as a bare number or string.)
+    let Ok(mut header @ Value::Object(_)) = serde_json::from_slice::<Value>(&bytes[16..16 + h])
+    else {
         return;
     };
     // Room for longer values: a string the readers do not use.
@@ -277,6 +279,7 @@ fn model_seed(precision: Precision, transform: Transform) -> Vec<u8> {
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: 7,
         conditions: Default::default(),
+        condition_grid: Default::default(),
         row_scale: (0..rows).map(|r| 1.0 + r as f32 * 0.1).collect(),
         groups: vec![FactorGroup::whole_map(
             &a,

@@ -529,21 +529,16 @@ impl Solver {
     }
 }
 
-/// A model answers only the conditions it was compressed from.
+/// A model answers the conditions it holds: a family any (clamped to its axes), one
+/// atmosphere only its own.
 fn check_model_conditions(
     model: &skysvd::model::SkyModel,
     path: &std::path::Path,
     row: &Row,
 ) -> Result<()> {
-    if !model.conditions.satisfies(&row.conditions, 1e-6) {
-        bail!(
-            "line {}: asks for {}, but {} was compressed from one atmosphere ({}); drop --model to solve the reference, or bake a table with those conditions (skysvd bake --visibility-km ... --ozone-du ... --ground-albedo ...) and compress it",
-            row.line,
-            row.conditions.describe(),
-            path.display(),
-            model.conditions.describe()
-        );
-    }
+    model
+        .resolve_conditions(&row.conditions)
+        .with_context(|| format!("line {}: {}", row.line, path.display()))?;
     Ok(())
 }
 
@@ -619,39 +614,15 @@ fn query_model<R: BufRead>(
         if rows.is_empty() {
             break;
         }
-        let answers: Vec<([f32; 3], Option<[f32; 3]>)> = rows
-            .par_iter()
-            .map_init(
-                || None::<ModelFrame>,
-                |cache, row| {
-                    let v = &row.view;
-                    let key = (v.altitude_m, v.sun_elevation_rad);
-                    if cache.as_ref().map(|c| c.key) != Some(key) {
-                        *cache = Some(ModelFrame {
-                            key,
-                            map: model.sky_map(key.0, key.1),
-                            volume: segments
-                                .then(|| model.aerial_volume(key.0, key.1))
-                                .flatten(),
-                        });
-                    }
-                    let frame = cache.as_ref().expect("just filled");
-                    let (az, el) = (v.view_azimuth_rad, v.view_elevation_rad);
-                    match (&frame.volume, row.distance_m) {
-                        (Some(volume), Some(d)) => {
-                            let ap = volume.aerial_perspective(&frame.map, az, el, d);
-                            (ap.inscatter, Some(ap.transmittance))
-                        }
-                        (Some(volume), None) => {
-                            let whole =
-                                volume.aerial_perspective(&frame.map, az, el, f64::INFINITY);
-                            (whole.inscatter, Some(whole.transmittance))
-                        }
-                        (None, _) => (frame.map.radiance(az, el), None),
-                    }
-                },
-            )
-            .collect();
+        let mut answers: Vec<([f32; 3], Option<[f32; 3]>)> = vec![([0.0; 3], None); rows.len()];
+        for (conditions, members) in by_conditions(&rows) {
+            let mut at = model.clone();
+            at.set_conditions(&conditions)?;
+            let got = model_answers(&at, &rows, &members, segments);
+            for (i, a) in members.into_iter().zip(got) {
+                answers[i] = a;
+            }
+        }
         for (row, (c, transmittance)) in rows.iter().zip(&answers) {
             let luminance = luminance_weight(c) * LUMINOUS_EFFICACY_LM_PER_W;
             let mut values = vec![c[0] as f64, c[1] as f64, c[2] as f64, luminance];
@@ -661,6 +632,50 @@ fn query_model<R: BufRead>(
     }
     out.flush()?;
     Ok(())
+}
+
+/// The model's answers to the rows `members` of a chunk (radiance; with distances the
+/// segment's in-scatter and transmittance), one sky map per run of rows with the same
+/// viewpoint and sun.
+fn model_answers(
+    model: &skysvd::model::SkyModel,
+    rows: &[Row],
+    members: &[usize],
+    segments: bool,
+) -> Vec<([f32; 3], Option<[f32; 3]>)> {
+    members
+        .par_iter()
+        .map(|&i| &rows[i])
+        .map_init(
+            || None::<ModelFrame>,
+            |cache, row| {
+                let v = &row.view;
+                let key = (v.altitude_m, v.sun_elevation_rad);
+                if cache.as_ref().map(|c| c.key) != Some(key) {
+                    *cache = Some(ModelFrame {
+                        key,
+                        map: model.sky_map(key.0, key.1),
+                        volume: segments
+                            .then(|| model.aerial_volume(key.0, key.1))
+                            .flatten(),
+                    });
+                }
+                let frame = cache.as_ref().expect("just filled");
+                let (az, el) = (v.view_azimuth_rad, v.view_elevation_rad);
+                match (&frame.volume, row.distance_m) {
+                    (Some(volume), Some(d)) => {
+                        let ap = volume.aerial_perspective(&frame.map, az, el, d);
+                        (ap.inscatter, Some(ap.transmittance))
+                    }
+                    (Some(volume), None) => {
+                        let whole = volume.aerial_perspective(&frame.map, az, el, f64::INFINITY);
+                        (whole.inscatter, Some(whole.transmittance))
+                    }
+                    (None, _) => (frame.map.radiance(az, el), None),
+                }
+            },
+        )
+        .collect()
 }
 
 fn format_nm(w: f64) -> String {

@@ -273,8 +273,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let mut needed = skysvd::budget::render_bytes(camera.width, camera.height);
     let mut what = format!("a {}x{} render", camera.width, camera.height);
     let conditions = args.conditions.conditions();
-    if !args.reference && !conditions.is_empty() {
-        bail!("--visibility-km, --ozone-du and --ground-albedo apply to --reference (a model or table holds the atmosphere it was baked from)");
+    if !args.reference && !is_model(&args.source) && !conditions.is_empty() {
+        bail!("--visibility-km, --ozone-du and --ground-albedo apply to --reference or a model family (a table holds the atmosphere it was baked from)");
     }
     if args.reference {
         let config = load_atmosphere(&args.source, None, &conditions)?;
@@ -308,7 +308,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let map = reference_sky_map(&engine, args.altitude, sun_el)?;
         (Source::Reference(Box::new(engine)), map)
     } else if is_model(&args.source) {
-        let model = SkyModel::load(Path::new(&args.source))?;
+        let mut model = SkyModel::load(Path::new(&args.source))?;
+        model
+            .set_conditions(&conditions)
+            .with_context(|| args.source.clone())?;
         scene.sun_disc = model.sun;
         if !args.no_sun {
             scene.sun_radiance = model.sun_radiance(args.altitude, sun_el);

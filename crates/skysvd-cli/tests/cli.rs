@@ -262,7 +262,7 @@ fn tiny_pipeline_end_to_end() {
     fails_with(
         &["query", "--model", &p(&model)],
         &albedo("0.1"),
-        "asks for ground albedo 0.1, but",
+        "ground albedo 0.1 was asked for, but the model holds one atmosphere",
     );
     fails_with(
         &["query", "--model", &p(&model)],
@@ -443,4 +443,105 @@ fn query_answers_each_row_under_its_own_conditions() {
         "line 66: more than 64 distinct conditions",
     );
     std::fs::remove_file(&path).ok();
+}
+
+#[test]
+fn a_family_compresses_from_shards_and_answers_between_them() {
+    let dir = std::env::temp_dir().join(format!("skysvd-cli-family-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let bake = |albedo: &str, out: &str| {
+        let args = [
+            "bake",
+            "-q",
+            "--atmosphere",
+            "rayleigh",
+            "--orders",
+            "2",
+            "--altitudes",
+            "3",
+            "--sun-elevations",
+            "5",
+            "--sky-map",
+            "16x16",
+            "--no-aerial",
+            "--ground-albedo",
+            albedo,
+            "-o",
+            out,
+        ];
+        let out = skysvd(&args, "");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    bake("0.2", &p("a.skytable"));
+    bake("0.8", &p("b.skytable"));
+    let out = skysvd(
+        &[
+            "compress",
+            "-q",
+            &p("b.skytable"),
+            &p("a.skytable"),
+            "-o",
+            &p("f.skysvd"),
+            "--offgrid-skies",
+            "2",
+            "--offgrid-directions",
+            "8",
+        ],
+        "",
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("a family of 2 tables (ground_albedo 0.2/0.8)"),
+        "{err}"
+    );
+    assert!(
+        err.contains("at the default conditions (ground albedo 0.8)"),
+        "{err}"
+    );
+    assert!(
+        err.contains("between the baked conditions (ground albedo 0.5)"),
+        "{err}"
+    );
+    // Rows at, between and beyond the baked albedos; radiance grows with the albedo.
+    let rows = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,ground_albedo\n0,30,90,10,0.2\n0,30,90,10,0.5\n0,30,90,10,0.8\n0,30,90,10,1\n0,30,90,10,\n";
+    let got = answers(
+        &skysvd(&["query", "-q", "--model", &p("f.skysvd")], rows),
+        5,
+    );
+    for c in 0..3 {
+        assert!(got[0][c] < got[1][c] && got[1][c] < got[2][c], "{got:?}");
+    }
+    assert_eq!(got[3], got[2], "clamped to the last albedo");
+    assert_eq!(got[4], got[2], "empty: the default (the first table's)");
+    fails_with(
+        &["query", "--model", &p("f.skysvd")],
+        "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,ozone_du\n0,30,90,10,250\n",
+        "a family varying only ground_albedo",
+    );
+    fails_with(
+        &["eval", "-q", &p("a.skytable"), &p("f.skysvd")],
+        "",
+        "is a model family",
+    );
+    // Shards that do not make a grid, or are not one atmosphere, are refused by name.
+    fails_with(
+        &[
+            "compress",
+            "-q",
+            &p("a.skytable"),
+            &p("a.skytable"),
+            "-o",
+            &p("g.skysvd"),
+        ],
+        "",
+        "nothing to interpolate",
+    );
+    assert!(!dir.join("g.skysvd").exists());
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -120,6 +120,7 @@ fn model(precision: Precision) -> SkyModel {
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: AtmosphereConfig::preset("rayleigh").unwrap().hash(),
         conditions: Default::default(),
+        condition_grid: Default::default(),
         row_scale: (0..rows).map(|r| 1.0 + r as f32 * 0.1).collect(),
         groups: vec![FactorGroup::whole_map(
             &a,

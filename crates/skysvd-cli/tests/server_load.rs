@@ -34,6 +34,7 @@ fn model_bytes() -> Vec<u8> {
         atmosphere_name: "rayleigh".into(),
         atmosphere_hash: AtmosphereConfig::preset("rayleigh").unwrap().hash(),
         conditions: Default::default(),
+        condition_grid: Default::default(),
         row_scale: vec![1.0; rows],
         groups: vec![FactorGroup::whole_map(
             &a,

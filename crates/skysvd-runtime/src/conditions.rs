@@ -136,6 +136,193 @@ impl Conditions {
     }
 }
 
+/// Most values of one condition axis, and most conditions of a family (the product).
+pub const MAX_AXIS_VALUES: usize = 64;
+pub const MAX_FAMILY_CONDITIONS: usize = 256;
+
+/// One condition axis of a model family: the condition (index into [`NAMES`]) and its baked
+/// values, strictly increasing. Interpolation is linear in the axis's coordinate: ln V for
+/// visibility, the value itself for ozone and albedo. (Between visibilities 10 and 40 km the
+/// reference at 16 km is matched, in the gamma space the model blends in, to a 90th percentile
+/// of 5.7 % with ln V, 12.4 % with the aerosol amount 1/V, 8.0 % with 1/√V; docs/atmosphere.md.)
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConditionAxis {
+    pub condition: usize,
+    pub values: Vec<f64>,
+}
+
+impl ConditionAxis {
+    pub fn name(&self) -> &'static str {
+        NAMES[self.condition].0
+    }
+
+    /// The interpolation coordinate of a value.
+    fn coordinate(&self, v: f64) -> f64 {
+        if self.condition == 0 {
+            v.ln()
+        } else {
+            v
+        }
+    }
+
+    /// The value a fraction `f` of the way across cell `i` in the interpolation coordinate
+    /// (the inverse of [`ConditionAxis::cell`]).
+    pub fn value_at(&self, i: usize, f: f64) -> f64 {
+        let (a, b) = (
+            self.coordinate(self.values[i]),
+            self.coordinate(self.values[i + 1]),
+        );
+        let x = a + f * (b - a);
+        if self.condition == 0 {
+            x.exp()
+        } else {
+            x
+        }
+    }
+
+    /// The cell and the weight of its upper value for `v`, clamped to the axis (NaN: the
+    /// first value).
+    pub fn cell(&self, v: f64) -> (usize, f64) {
+        let n = self.values.len();
+        let v = if v.is_nan() { self.values[0] } else { v };
+        let v = v.clamp(self.values[0], self.values[n - 1]);
+        let i = self.values.partition_point(|x| *x <= v).clamp(1, n - 1) - 1;
+        let (a, b) = (
+            self.coordinate(self.values[i]),
+            self.coordinate(self.values[i + 1]),
+        );
+        let f = ((self.coordinate(v) - a) / (b - a)).clamp(0.0, 1.0);
+        (i, if f.is_finite() { f } else { 0.0 })
+    }
+}
+
+/// The condition axes of a model family (none: a model of one atmosphere). Rows of every
+/// per-sky block run over the conditions first, the first axis slowest:
+/// `[condition 0][condition 1]…[altitude][sun]`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ConditionGrid {
+    pub axes: Vec<ConditionAxis>,
+}
+
+impl ConditionGrid {
+    /// Number of baked conditions (1 without axes).
+    pub fn count(&self) -> usize {
+        self.axes.iter().map(|a| a.values.len()).product()
+    }
+
+    /// The block-shape prefix of the condition dimensions.
+    pub fn shape(&self) -> Vec<usize> {
+        self.axes.iter().map(|a| a.values.len()).collect()
+    }
+
+    /// The conditions of grid index `i` (values of the axes; others unset).
+    pub fn conditions_at(&self, mut i: usize) -> Conditions {
+        let mut v = [None; 3];
+        for a in self.axes.iter().rev() {
+            v[a.condition] = Some(a.values[i % a.values.len()]);
+            i /= a.values.len();
+        }
+        Conditions::from_values(v)
+    }
+
+    /// Multilinear weights over the grid for `request` (a value it leaves unset, or NaN, is
+    /// taken from `defaults`; values clamp to each axis): (grid index, weight), at most 2^axes.
+    pub fn weights(&self, request: &Conditions, defaults: &Conditions) -> Vec<(usize, f64)> {
+        let mut out = vec![(0usize, 1.0f64)];
+        let (want, fallback) = (request.values(), defaults.values());
+        for a in &self.axes {
+            let n = a.values.len();
+            let v = want[a.condition]
+                .filter(|v| !v.is_nan())
+                .or(fallback[a.condition])
+                .unwrap_or(f64::NAN);
+            let (i, f) = a.cell(v);
+            out = out
+                .iter()
+                .flat_map(|&(k, w)| [(k * n + i, w * (1.0 - f)), (k * n + i + 1, w * f)])
+                .filter(|(_, w)| *w > 0.0)
+                .collect();
+        }
+        out
+    }
+
+    /// "visibility_km 10/40/200 x ground_albedo 0/1" (values to at most 4 decimals).
+    pub fn describe(&self) -> String {
+        self.axes
+            .iter()
+            .map(|a| {
+                let values: Vec<String> = a.values.iter().map(|v| format!("{v:.4}")).collect();
+                let values: Vec<&str> = values
+                    .iter()
+                    .map(|v| v.trim_end_matches('0').trim_end_matches('.'))
+                    .collect();
+                format!("{} {}", a.name(), values.join("/"))
+            })
+            .collect::<Vec<_>>()
+            .join(" x ")
+    }
+
+    /// The header array `[{"name": "visibility_km", "values": [...]}, …]`.
+    pub fn to_header(&self) -> Value {
+        Value::Array(
+            self.axes
+                .iter()
+                .map(|a| json!({"name": a.name(), "values": a.values}))
+                .collect(),
+        )
+    }
+
+    /// Reads and checks a header array written by [`ConditionGrid::to_header`].
+    pub fn from_header(v: &Value, what: &str) -> Result<ConditionGrid> {
+        let bad = |why: String| Err(Error::invalid(what, why));
+        let Some(list) = v.as_array() else {
+            return bad("is not an array".into());
+        };
+        let mut axes: Vec<ConditionAxis> = vec![];
+        for (k, item) in list.iter().enumerate() {
+            let name = item.get("name").and_then(Value::as_str).unwrap_or("");
+            let Some(condition) = NAMES.iter().position(|(n, ..)| *n == name) else {
+                return bad(format!("[{k}]: unknown condition '{name}'"));
+            };
+            if axes.iter().any(|a| a.condition == condition) {
+                return bad(format!("[{k}]: '{name}' appears twice"));
+            }
+            let values: Vec<f64> = item
+                .get("values")
+                .and_then(Value::as_array)
+                .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
+                .unwrap_or_default();
+            if !(2..=MAX_AXIS_VALUES).contains(&values.len()) {
+                return bad(format!(
+                    "[{k}] '{name}': {} values (2..={MAX_AXIS_VALUES} expected)",
+                    values.len()
+                ));
+            }
+            let (_, _, unit, (lo, hi)) = NAMES[condition];
+            if values
+                .iter()
+                .any(|x| !(x.is_finite() && (lo..=hi).contains(x)))
+                || values.windows(2).any(|w| w[1] <= w[0])
+            {
+                return bad(format!(
+                    "[{k}] '{name}': values must increase within {}..={}{unit}",
+                    num(lo),
+                    num(hi)
+                ));
+            }
+            axes.push(ConditionAxis { condition, values });
+        }
+        let grid = ConditionGrid { axes };
+        if grid.count() > MAX_FAMILY_CONDITIONS {
+            return bad(format!(
+                "{} conditions (at most {MAX_FAMILY_CONDITIONS})",
+                grid.count()
+            ));
+        }
+        Ok(grid)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,5 +368,104 @@ mod tests {
         assert!(have.satisfies(&want(Some(217.3), None, None), 1e-6));
         assert!(!have.satisfies(&want(Some(23.0), None, None), 1e-6));
         assert!(!have.satisfies(&want(None, None, Some(0.1)), 1e-6));
+    }
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::*;
+
+    fn grid() -> ConditionGrid {
+        ConditionGrid {
+            axes: vec![
+                ConditionAxis {
+                    condition: 0,
+                    values: vec![10.0, 40.0, 200.0],
+                },
+                ConditionAxis {
+                    condition: 2,
+                    values: vec![0.0, 1.0],
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn weights_are_multilinear_and_clamp() {
+        let g = grid();
+        assert_eq!(g.count(), 6);
+        let defaults = Conditions {
+            visibility_km: Some(40.0),
+            ozone_du: None,
+            ground_albedo: Some(0.0),
+        };
+        // A grid point is itself.
+        assert_eq!(g.weights(&Conditions::default(), &defaults), vec![(2, 1.0)]);
+        assert_eq!(g.conditions_at(2), defaults);
+        // Visibility 20 km: ln 20 lies halfway from ln 10 to ln 40; albedo 0.25.
+        let w = g.weights(
+            &Conditions {
+                visibility_km: Some(20.0),
+                ozone_du: Some(300.0),
+                ground_albedo: Some(0.25),
+            },
+            &defaults,
+        );
+        let f = 0.5;
+        let expect = [
+            (0, (1.0 - f) * 0.75),
+            (1, (1.0 - f) * 0.25),
+            (2, f * 0.75),
+            (3, f * 0.25),
+        ];
+        for ((i, w), (j, e)) in w.iter().zip(expect) {
+            assert_eq!(*i, j);
+            assert!((w - e).abs() < 1e-12);
+        }
+        // Beyond the ends and NaN: clamped, never NaN.
+        for v in [1.0, 1e4, f64::NAN] {
+            let w = g.weights(
+                &Conditions {
+                    visibility_km: Some(v),
+                    ozone_du: None,
+                    ground_albedo: Some(f64::NAN),
+                },
+                &defaults,
+            );
+            assert!(w.iter().all(|(_, w)| w.is_finite()));
+            assert!((w.iter().map(|x| x.1).sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn grid_headers_round_trip_and_bad_ones_say_why() {
+        let g = grid();
+        assert_eq!(ConditionGrid::from_header(&g.to_header(), "c").unwrap(), g);
+        assert_eq!(g.describe(), "visibility_km 10/40/200 x ground_albedo 0/1");
+        for (bad, why) in [
+            (json!({}), "not an array"),
+            (
+                json!([{"name": "haze", "values": [1, 2]}]),
+                "unknown condition 'haze'",
+            ),
+            (json!([{"name": "ozone_du", "values": [300]}]), "1 values"),
+            (
+                json!([{"name": "ozone_du", "values": [300, 200]}]),
+                "must increase",
+            ),
+            (
+                json!([{"name": "ground_albedo", "values": [0, 2]}]),
+                "within 0..=1",
+            ),
+            (
+                json!([{"name": "ozone_du", "values": [1, 2]}, {"name": "ozone_du", "values": [1, 2]}]),
+                "appears twice",
+            ),
+        ] {
+            let e = ConditionGrid::from_header(&bad, "condition_axes")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(why), "{e}");
+        }
     }
 }

@@ -18,7 +18,7 @@
 use crate::aerial::AerialModel;
 use crate::axes::clamp_altitude;
 use crate::axes::{cell, TableAxes};
-use crate::conditions::Conditions;
+use crate::conditions::{ConditionGrid, Conditions};
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
 use crate::header::{read_axes, write_axes};
@@ -29,7 +29,11 @@ use std::path::Path;
 pub const MODEL_MAGIC: &[u8; 8] = b"SKYSVDMD";
 /// The newest format version this build reads and writes: 2 adds column groups. A model of
 /// one group is written as version 1, so that version-1 readers keep reading it.
-pub const MODEL_VERSION: u32 = 2;
+pub const MODEL_VERSION: u32 = 3;
+
+/// The version of a model family (condition axes; docs/formats.md): older readers refuse it
+/// by its version number.
+pub const FAMILY_VERSION: u32 = 3;
 
 /// Storage precision of the factors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -315,9 +319,14 @@ pub struct SkyModel {
     pub transform: Transform,
     pub atmosphere_name: String,
     pub atmosphere_hash: u64,
-    /// The conditions of the atmosphere it was compressed from (header `atmosphere.conditions`;
-    /// unset in older files and for atmospheres that do not define them).
+    /// The conditions the model shows: for one atmosphere those it was compressed from
+    /// (header `atmosphere.conditions`; unset in older files and for atmospheres that do not
+    /// define them); for a family the selected point of its grid ([`SkyModel::set_conditions`];
+    /// on loading, the header's defaults).
     pub conditions: Conditions,
+    /// A family's condition axes (none for one atmosphere): every per-sky block then has the
+    /// conditions' dimensions first.
+    pub condition_grid: ConditionGrid,
     /// Per (altitude, sun) row: `[altitude][sun]`.
     pub row_scale: Vec<f32>,
     /// The factors, one group per band of elevation rows, in row order, covering every row.
@@ -349,6 +358,74 @@ impl SkyModel {
     }
     fn columns(&self) -> usize {
         self.axes.directions() * 3
+    }
+
+    /// Weights of the per-sky rows for a viewpoint and sun at the selected conditions:
+    /// bilinear over (altitude, sun) ([`TableAxes::row_weights`]) times multilinear over a
+    /// family's condition grid; rows index `[condition][altitude][sun]`.
+    pub fn row_weights(&self, altitude_m: f64, sun_elevation_rad: f64) -> Vec<(usize, f64)> {
+        let sky = self.axes.row_weights(altitude_m, sun_elevation_rad);
+        let rows = self.axes.rows();
+        self.condition_weights()
+            .iter()
+            .flat_map(|&(c, wc)| sky.map(|(r, w)| (c * rows + r, wc * w)))
+            .collect()
+    }
+
+    /// Weights of a family's baked conditions at the selected ones ([(0, 1)] for one atmosphere).
+    pub fn condition_weights(&self) -> Vec<(usize, f64)> {
+        self.condition_grid
+            .weights(&self.conditions, &self.conditions)
+    }
+
+    /// The shape of the per-sky dimensions of its blocks: a family's condition counts, then
+    /// altitudes and sun elevations.
+    pub fn row_shape(&self) -> Vec<usize> {
+        row_shape(&self.condition_grid, &self.axes)
+    }
+
+    /// Selects the conditions the model shows. A family interpolates between its baked
+    /// conditions (multilinear; each value clamped to its axis, unset or NaN keeps the current
+    /// one); a condition it does not vary, and every condition of a one-atmosphere model, must
+    /// be the model's own (within 1e-6) or unset — otherwise an error naming both.
+    pub fn set_conditions(&mut self, request: &Conditions) -> Result<()> {
+        self.conditions = self.resolve_conditions(request)?;
+        Ok(())
+    }
+
+    /// The conditions [`SkyModel::set_conditions`] would select for `request`, or its error.
+    pub fn resolve_conditions(&self, request: &Conditions) -> Result<Conditions> {
+        let mut values = self.conditions.values();
+        let want = request.values();
+        let varied = |i: usize| self.condition_grid.axes.iter().find(|a| a.condition == i);
+        let mut fixed = [None; 3];
+        for i in 0..3 {
+            match (varied(i), want[i]) {
+                (Some(a), Some(v)) if !v.is_nan() => {
+                    values[i] = Some(v.clamp(a.values[0], a.values[a.values.len() - 1]))
+                }
+                (None, v) => fixed[i] = v,
+                _ => {}
+            }
+        }
+        let fixed = Conditions::from_values(fixed);
+        if !self.conditions.satisfies(&fixed, 1e-6) {
+            let holds = if self.condition_grid.axes.is_empty() {
+                "one atmosphere".to_string()
+            } else {
+                let varied: Vec<&str> = self.condition_grid.axes.iter().map(|a| a.name()).collect();
+                format!("a family varying only {}", varied.join(", "))
+            };
+            return Err(Error::invalid(
+                "conditions",
+                format!(
+                    "{} was asked for, but the model holds {holds} ({})",
+                    fixed.describe(),
+                    self.conditions.describe()
+                ),
+            ));
+        }
+        Ok(Conditions::from_values(values))
     }
 
     /// The number of terms over all groups (the terms of a one-group model).
@@ -385,6 +462,7 @@ impl SkyModel {
             atmosphere_name: self.atmosphere_name.clone(),
             atmosphere_hash: self.atmosphere_hash,
             conditions: self.conditions,
+            condition_grid: self.condition_grid.clone(),
             row_scale: self.row_scale.clone(),
             groups,
             column_scale: self.column_scale.clone(),
@@ -413,13 +491,13 @@ impl SkyModel {
     /// turn) and the row scale of a viewpoint and sun: s_k and log(row scale) bilinear over the
     /// axes' index coordinates, the same weights for every group.
     pub fn coefficients(&self, altitude_m: f64, sun_elevation_rad: f64) -> (Vec<f32>, f32) {
-        let weights = self.axes.row_weights(altitude_m, sun_elevation_rad);
+        let weights = self.row_weights(altitude_m, sun_elevation_rad);
         let mut coefficients = Vec::with_capacity(self.terms());
         for g in &self.groups {
             let l = g.terms;
             let start = coefficients.len();
             coefficients.resize(start + l, 0.0);
-            for (row, w) in weights {
+            for &(row, w) in &weights {
                 for (c, s) in coefficients[start..]
                     .iter_mut()
                     .zip(&g.s[row * l..(row + 1) * l])
@@ -513,7 +591,7 @@ impl SkyModel {
     /// Transmittance to the sun per channel (bilinear over the axes).
     pub fn sun_transmittance(&self, altitude_m: f64, sun_elevation_rad: f64) -> [f32; 3] {
         let mut out = [0.0f32; 3];
-        for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
+        for (row, w) in self.row_weights(altitude_m, sun_elevation_rad) {
             for c in 0..3 {
                 out[c] += w as f32 * self.sun_transmittance[row * 3 + c];
             }
@@ -536,12 +614,14 @@ impl SkyModel {
         [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c]) as f32)
     }
 
-    /// The version this model is written as: 1 for one group, else 2.
+    /// The version this model is written as: 1 for one group, 2 for several, 3 for a family.
     fn version(&self) -> u32 {
-        if self.groups.len() == 1 {
+        if !self.condition_grid.axes.is_empty() {
+            FAMILY_VERSION
+        } else if self.groups.len() == 1 {
             1
         } else {
-            MODEL_VERSION
+            2
         }
     }
 
@@ -588,6 +668,9 @@ impl SkyModel {
             ),
         };
         h.insert("transform".into(), json!(self.transform.name()));
+        if !self.condition_grid.axes.is_empty() {
+            h.insert("condition_axes".into(), self.condition_grid.to_header());
+        }
         if let Some(aerial) = &self.aerial {
             h.insert("aerial".into(), aerial.header(self.precision));
         }
@@ -597,22 +680,18 @@ impl SkyModel {
     pub fn to_bytes(&self) -> Vec<u8> {
         let a = &self.axes;
         let p = self.precision;
-        let (na, ns, ne, nz) = (
-            a.altitude_count,
-            a.sun_elevation_count,
-            a.elevation_count,
-            a.azimuth_count,
-        );
+        let (ne, nz) = (a.elevation_count, a.azimuth_count);
         let float = |name: &'static str, shape, values: &[f32]| Block {
             name: name.into(),
             dtype: p.float_dtype(),
             shape,
             bytes: p.bytes(values),
         };
+        let rows = self.row_shape();
         let mut blocks = vec![Block {
             name: "row_scale".into(),
             dtype: "f32",
-            shape: vec![na, ns],
+            shape: rows.clone(),
             bytes: container::f32_bytes(&self.row_scale),
         }];
         for (i, g) in self.groups.iter().enumerate() {
@@ -622,7 +701,7 @@ impl SkyModel {
                 &g.s,
                 &g.t,
                 &g.quantisers,
-                &[na, ns],
+                &rows,
                 &[g.rows, nz, 3],
                 g.terms,
             ));
@@ -631,12 +710,12 @@ impl SkyModel {
             float("column_scale", vec![ne, nz, 3], &self.column_scale),
             float(
                 "sun_transmittance",
-                vec![na, ns, 3],
+                [&rows[..], &[3]].concat(),
                 &self.sun_transmittance,
             ),
         ]);
         if let Some(aerial) = &self.aerial {
-            blocks.extend(aerial.blocks(&self.axes, p));
+            blocks.extend(aerial.blocks(&self.axes, &self.condition_grid, p));
         }
         container::encode(MODEL_MAGIC, self.version(), self.header(), &blocks)
     }
@@ -666,21 +745,40 @@ impl SkyModel {
         let transform = Transform::parse(c.field("transform")?.as_str().unwrap_or(""))
             .map_err(|e| c.error(e.to_string()))?;
         let block = |name: &str, shape: &[usize]| read_float_block(c, precision, name, shape);
-        let (na, ns, ne, nz) = (
-            axes.altitude_count,
-            axes.sun_elevation_count,
-            axes.elevation_count,
-            axes.azimuth_count,
-        );
+        let (ne, nz) = (axes.elevation_count, axes.azimuth_count);
+        let condition_grid = match c.header.get("condition_axes") {
+            None => ConditionGrid::default(),
+            Some(v) => ConditionGrid::from_header(v, "condition_axes")
+                .map_err(|e| c.error(e.to_string()))?,
+        };
+        if (c.version == FAMILY_VERSION) == condition_grid.axes.is_empty() {
+            return Err(c.error(if condition_grid.axes.is_empty() {
+                format!("a version-{FAMILY_VERSION} file (a model family) needs condition_axes")
+            } else {
+                format!(
+                    "condition_axes need a version-{FAMILY_VERSION} file, not version {}",
+                    c.version
+                )
+            }));
+        }
+        let rows = row_shape(&condition_grid, &axes);
+        let per_row = |n: usize| [&rows[..], &[n]].concat();
         let atmosphere = c.field("atmosphere")?;
         let hash_text = atmosphere.get("hash").and_then(Value::as_str).unwrap_or("");
         let atmosphere_hash = u64::from_str_radix(hash_text, 16)
             .map_err(|_| c.error(format!("atmosphere.hash '{hash_text}' is not hexadecimal")))?;
-        let conditions = match atmosphere.get("conditions") {
+        let mut conditions = match atmosphere.get("conditions") {
             None => Conditions::default(),
             Some(v) => Conditions::from_header(v, "atmosphere.conditions")
                 .map_err(|e| c.error(e.to_string()))?,
         };
+        // A family shows its default conditions (the header's, else each axis's first value).
+        let mut values = conditions.values();
+        for a in &condition_grid.axes {
+            let (lo, hi) = (a.values[0], a.values[a.values.len() - 1]);
+            values[a.condition] = Some(values[a.condition].map_or(lo, |v| v.clamp(lo, hi)));
+        }
+        conditions = Conditions::from_values(values);
         let sun_header = c.field("sun")?;
         let sun_number = |key: &str| {
             sun_header
@@ -709,23 +807,23 @@ impl SkyModel {
         if toa.len() != 3 || toa.iter().any(|v| !(0.0..=1e6).contains(v)) {
             return Err(c.error("sun.toa_irradiance_rgb must hold 3 numbers in 0..=1e6 W m^-2"));
         }
-        let row_scale = c.f32_block("row_scale", &[na, ns])?;
+        let row_scale = c.f32_block("row_scale", &rows)?;
         if row_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("row_scale holds negative values"));
         }
         let column_scale = block("column_scale", &[ne, nz, 3])?;
-        let sun_transmittance = block("sun_transmittance", &[na, ns, 3])?;
+        let sun_transmittance = block("sun_transmittance", &per_row(3))?;
         let mut groups = Vec::with_capacity(layout.len());
-        for (i, (first_row, rows, terms)) in layout.into_iter().enumerate() {
+        for (i, (first_row, band_rows, terms)) in layout.into_iter().enumerate() {
             let prefix = match c.version {
                 1 => String::new(),
                 _ => format!("g{i}_"),
             };
             let (s, t, quantisers) =
-                read_factors(c, &prefix, precision, terms, &[na, ns], &[rows, nz, 3])?;
+                read_factors(c, &prefix, precision, terms, &rows, &[band_rows, nz, 3])?;
             let group = FactorGroup {
                 first_row,
-                rows,
+                rows: band_rows,
                 terms,
                 s,
                 t,
@@ -745,7 +843,7 @@ impl SkyModel {
         {
             return Err(c.error("sun_transmittance holds values outside -0.05..=1.05"));
         }
-        let aerial = AerialModel::read(c, &axes, precision)?;
+        let aerial = AerialModel::read(c, &axes, &condition_grid, precision)?;
         Ok(SkyModel {
             aerial,
             groups,
@@ -763,10 +861,20 @@ impl SkyModel {
                 .to_string(),
             atmosphere_hash,
             conditions,
+            condition_grid,
             toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
             sun,
         })
     }
+}
+
+/// The per-sky dimensions of a model's blocks: the condition counts, altitudes, sun elevations.
+pub fn row_shape(grid: &ConditionGrid, axes: &TableAxes) -> Vec<usize> {
+    [
+        &grid.shape()[..],
+        &[axes.altitude_count, axes.sun_elevation_count],
+    ]
+    .concat()
 }
 
 /// Largest term count of a group (and of a version-1 model).

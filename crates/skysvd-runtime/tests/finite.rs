@@ -83,6 +83,7 @@ fn model(scale: f32, transform: Transform) -> SkyModel {
         atmosphere_name: "test".into(),
         atmosphere_hash: 1,
         conditions: Default::default(),
+        condition_grid: Default::default(),
         row_scale: (0..rows).map(|r| scale * (1.0 + r as f32 * 0.1)).collect(),
         groups: vec![FactorGroup::whole_map(
             &a,

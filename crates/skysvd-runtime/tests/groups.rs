@@ -42,6 +42,7 @@ fn whole(precision: Precision) -> SkyModel {
         atmosphere_name: "test".into(),
         atmosphere_hash: 1,
         conditions: Default::default(),
+        condition_grid: Default::default(),
         row_scale: (0..rows).map(|r| 1.0 + r as f32 * 0.1).collect(),
         groups: vec![group],
         column_scale: vec![1.0; cols],

@@ -22,7 +22,7 @@ use crate::eval::Exposures;
 use crate::geometry::view_ray_length_m;
 use crate::model::{truncated_factors, Precision, SkyMap, Transform, GAMMA};
 use crate::ray::{RaySamples, Rules};
-use crate::table::{AerialTable, SkyTable};
+use crate::table::SkyTable;
 use faer::Mat;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -30,6 +30,7 @@ use skysvd_runtime::aerial::{
     xyz_to_rgb_transmittance, AerialAxes, AerialModel, AerialVolume, RowGeometry,
     TransmittanceAxes, TransmittanceModel,
 };
+use skysvd_runtime::conditions::ConditionGrid;
 
 /// Default budget of the aerial perspective's share of a model file, bytes (issue #11: ≤ 1 MB).
 pub const AERIAL_MODEL_BYTES: usize = 1_000_000;
@@ -65,9 +66,9 @@ pub struct AerialReport {
     pub grid_p999_code_error: f64,
 }
 
-/// The sky's radiance times its row's adaptive exposure at every aerial direction, in XYZ (the
-/// fraction's channels): `[row][elevation][azimuth][channel]`.
-fn exposed_sky(table: &SkyTable, axes: &AerialAxes, exposures: &Exposures) -> Vec<f32> {
+/// The sky's radiance times its row's adaptive exposure (`adaptive`, the table's rows') at
+/// every aerial direction, in XYZ (the fraction's channels): `[row][elevation][azimuth][channel]`.
+fn exposed_sky(table: &SkyTable, axes: &AerialAxes, adaptive: &[f64]) -> Vec<f32> {
     let a = &table.axes;
     let dirs = axes.directions(a);
     let per_row = axes.elevation_count * axes.azimuth_count * 3;
@@ -83,7 +84,7 @@ fn exposed_sky(table: &SkyTable, axes: &AerialAxes, exposures: &Exposures) -> Ve
                 sun_elevation_rad: a.sun_elevation_rad(si),
                 values: table.sky_map(ai, si).to_vec(),
             };
-            let k = exposures.adaptive[row] as f32;
+            let k = adaptive[row] as f32;
             for j in 0..axes.elevation_count {
                 for i in 0..axes.azimuth_count {
                     let l = map.radiance(dirs.azimuth_rad(i), dirs.elevation_rad(j, h));
@@ -141,10 +142,15 @@ pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
     }
 }
 
-/// Bytes the aerial blocks take in a file.
-pub fn aerial_bytes(model: &AerialModel, sky: &crate::axes::TableAxes, p: Precision) -> usize {
+/// Bytes the aerial blocks take in a file (of a family with `grid`).
+pub fn aerial_bytes(
+    model: &AerialModel,
+    sky: &crate::axes::TableAxes,
+    grid: &ConditionGrid,
+    p: Precision,
+) -> usize {
     model
-        .blocks(sky, p)
+        .blocks(sky, grid, p)
         .iter()
         .map(|b| b.bytes.len().div_ceil(16) * 16)
         .sum::<usize>()
@@ -233,36 +239,69 @@ pub fn transmittance_grid(
     }
 }
 
-/// Compresses a table's aerial perspective for a model of precision `p`; `None` if the table
-/// has none. `exposures` are the table's (`eval::exposures`).
+/// Compresses the aerial perspective of a table, or of a family's shards (`grid` their
+/// conditions, the shards in its order: one SVD over all their rows, so they share t_k), for a
+/// model of precision `p`; `None` if the tables have none. `exposures` are the tables' rows'
+/// (`eval::exposures`, shard after shard).
 pub fn compress_aerial(
-    table: &SkyTable,
+    shards: &[SkyTable],
+    grid: &ConditionGrid,
     exposures: &Exposures,
     p: Precision,
     settings: &AerialSettings,
     progress: &dyn crate::progress::Progress,
 ) -> Result<Option<(AerialModel, AerialReport)>> {
+    let table = &shards[0];
     let Some(ap) = &table.aerial else {
         return Ok(None);
     };
     let a = &table.axes;
-    let (rows, cols) = (a.rows(), ap.axes.columns());
+    let per_shard = a.rows();
+    let (rows, cols) = (per_shard * shards.len(), ap.axes.columns());
     crate::budget::check(
         &format!("compressing an aerial perspective of {rows} x {cols} entries"),
         // The f64 matrix, the range finder's copies and the f32 factors.
         rows as f64 * cols as f64 * 16.0,
     )?;
     progress.phase("aerial perspective", 4);
-    let config = table.atmosphere()?;
-    let transmittance = transmittance_grid(&Medium::new(config)?, a, TransmittanceAxes::earth(), p);
+    // Each shard's transmittance from its own atmosphere, one grid after another.
+    let mut transmittance: Option<TransmittanceModel> = None;
+    for shard in shards {
+        let t = transmittance_grid(
+            &Medium::new(shard.atmosphere()?)?,
+            a,
+            TransmittanceAxes::earth(),
+            p,
+        );
+        match &mut transmittance {
+            None => transmittance = Some(t),
+            Some(all) => all.depth.extend(t.depth),
+        }
+    }
+    let transmittance = transmittance.expect("at least one shard");
     progress.advance(1);
-    let exposed = exposed_sky(table, &ap.axes, exposures);
+    let exposed: Vec<f32> = shards
+        .iter()
+        .enumerate()
+        .flat_map(|(k, shard)| {
+            let adaptive = &exposures.adaptive[k * per_shard..(k + 1) * per_shard];
+            exposed_sky(shard, &ap.axes, adaptive)
+        })
+        .collect();
     let w = column_weights(&exposed, &ap.axes, rows);
     // G = f^(1/2.4) in parallel first (the matrix fills one column at a time).
-    let g: Vec<f32> = ap
-        .fraction
-        .par_iter()
-        .map(|f| f.max(0.0).powf(1.0 / GAMMA))
+    let g: Vec<f32> = shards
+        .iter()
+        .flat_map(|shard| {
+            let f = &shard
+                .aerial
+                .as_ref()
+                .expect("a family's shards all have one")
+                .fraction;
+            f.par_iter()
+                .map(|f| f.max(0.0).powf(1.0 / GAMMA))
+                .collect::<Vec<_>>()
+        })
         .collect();
     let matrix = Mat::from_fn(rows, cols, |r, c| g[r * cols + c] as f64 * w[c]);
     drop(g);
@@ -270,7 +309,7 @@ pub fn compress_aerial(
         .terms
         .unwrap_or(settings.max_terms)
         .clamp(1, rows.min(cols));
-    let sky_sh = AerialModel::round_sky_sh(p, &sky_sh(table));
+    let sky_sh = AerialModel::round_sky_sh(p, &shards.iter().flat_map(sky_sh).collect::<Vec<_>>());
     // The terms that fit the budget follow from the shapes alone (zero factors of the same
     // shapes), so the SVD computes only those (the range finder's cost grows with them).
     let shapes = AerialModel {
@@ -300,7 +339,7 @@ pub fn compress_aerial(
         Some(l) => l.min(max_terms),
         None => (1..=max_terms)
             .take_while(|l| {
-                aerial_bytes(&truncated_aerial(&shapes, *l), a, p) <= settings.max_bytes
+                aerial_bytes(&truncated_aerial(&shapes, *l), a, grid, p) <= settings.max_bytes
             })
             .last()
             .ok_or_else(|| {
@@ -343,9 +382,9 @@ pub fn compress_aerial(
     };
     progress.advance(1);
     let model = full;
-    let (grid_max, grid_p999) = grid_errors(table, ap, &model, &exposed);
+    let (grid_max, grid_p999) = grid_errors(shards, &model, &exposed);
     progress.advance(1);
-    let bytes = aerial_bytes(&model, a, p);
+    let bytes = aerial_bytes(&model, a, grid, p);
     Ok(Some((
         model,
         AerialReport {
@@ -361,25 +400,27 @@ pub fn compress_aerial(
 /// reconstruction, the runtime's rules applied), per XYZ channel in adaptive-exposure codes
 /// (the XYZ error bounds what linear sRGB shows, up to the matrix's gain): (max, 99.9th
 /// percentile).
-fn grid_errors(
-    table: &SkyTable,
-    ap: &AerialTable,
-    model: &AerialModel,
-    exposed: &[f32],
-) -> (f64, f64) {
+fn grid_errors(shards: &[SkyTable], model: &AerialModel, exposed: &[f32]) -> (f64, f64) {
+    let table = &shards[0];
     let a = &table.axes;
-    let x = &ap.axes;
+    let x = &model.axes;
+    let per_shard = a.rows();
     let (nd, stored) = (x.distance_count, x.stored_nodes());
     let per_row = x.elevation_count * x.azimuth_count * 3;
     let codes = SrgbCodes::new();
     let bins = 12750usize;
-    let histogram = (0..a.rows())
+    let histogram = (0..per_shard * shards.len())
         .into_par_iter()
         .map_init(AerialVolume::default, |volume, row| {
-            let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
+            let (shard, own) = (row / per_shard, row % per_shard);
+            let (ai, si) = (own / a.sun_elevation_count, own % a.sun_elevation_count);
+            let blend = skysvd_runtime::aerial::Blend {
+                rows: &[(row, 1.0)],
+                conditions: &[(shard, 1.0)],
+            };
             model.volume_into(
                 a,
-                a.bottom_radius_m,
+                blend,
                 table.top_radius_m,
                 a.altitude_m(ai),
                 a.sun_elevation_rad(si),
@@ -387,7 +428,8 @@ fn grid_errors(
             );
             let mut hist = vec![0u32; bins];
             let (mut worst, cols) = (0f64, x.columns());
-            let truth = &ap.fraction[row * cols..(row + 1) * cols];
+            let fraction = &shards[shard].aerial.as_ref().expect("checked").fraction;
+            let truth = &fraction[own * cols..(own + 1) * cols];
             for d in 0..x.elevation_count * x.azimuth_count {
                 for q in 0..stored {
                     for c in 0..3 {

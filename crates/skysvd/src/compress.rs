@@ -463,6 +463,7 @@ pub(crate) fn model_shell(
             .atmosphere()
             .map(|c| crate::conditions::measure(&c))
             .unwrap_or_default(),
+        condition_grid: Default::default(),
         row_scale: normalised.row_scale.iter().map(|v| *v as f32).collect(),
         groups: vec![],
         column_scale: normalised
@@ -496,11 +497,72 @@ pub fn compress(
     // Every sky's exposure: the gamma transform's row scales, the row weights', the error
     // curve's and the aerial perspective's code errors.
     let exposures = crate::eval::exposures(table);
-    let (mut model, mut report) = compress_sky(table, settings, &exposures, progress)?;
+    let (model, report) = compress_sky(table, settings, &exposures, progress)?;
+    with_aerial(
+        model,
+        report,
+        std::slice::from_ref(table),
+        &Default::default(),
+        &exposures,
+        settings,
+        progress,
+    )
+}
+
+/// Compresses a family (docs/formats.md "Model families"): one SVD over the rows of every
+/// shard, so they share t_k and each condition has its own s_k; the same for the aerial
+/// perspective. The choice of terms and the reported errors are over all the shards' rows.
+pub fn compress_family(
+    family: &crate::family::Family,
+    settings: &CompressSettings,
+    progress: &dyn crate::progress::Progress,
+) -> Result<(crate::model::SkyModel, CompressReport)> {
+    let stacked = family.stacked();
+    check_table(&stacked, settings)?;
+    // Each shard's exposures from its own axes (a sky's exposure depends on its altitude).
+    let per_shard: Vec<crate::eval::Exposures> =
+        family.shards.iter().map(crate::eval::exposures).collect();
+    let exposures = crate::eval::Exposures {
+        fixed: per_shard[0].fixed,
+        adaptive: per_shard
+            .iter()
+            .flat_map(|e| e.adaptive.iter().copied())
+            .collect(),
+    };
+    let (mut model, report) = compress_sky(&stacked, settings, &exposures, progress)?;
+    drop(stacked);
+    let d = family.default_shard();
+    model.axes = d.axes;
+    model.atmosphere_name = d.atmosphere_name.clone();
+    model.atmosphere_hash = d.atmosphere_hash;
+    model.condition_grid = family.grid.clone();
+    model.conditions = family.defaults;
+    with_aerial(
+        model,
+        report,
+        &family.shards,
+        &family.grid,
+        &exposures,
+        settings,
+        progress,
+    )
+}
+
+/// Adds the shards' aerial perspective if they have one and `settings.aerial` asks for it.
+fn with_aerial(
+    mut model: crate::model::SkyModel,
+    mut report: CompressReport,
+    shards: &[SkyTable],
+    grid: &skysvd_runtime::conditions::ConditionGrid,
+    exposures: &crate::eval::Exposures,
+    settings: &CompressSettings,
+    progress: &dyn crate::progress::Progress,
+) -> Result<(crate::model::SkyModel, CompressReport)> {
     if let Some(aerial) = &settings.aerial {
         if let Some((m, r)) = crate::aerial_compress::compress_aerial(
-            table,
-            &exposures,
+            shards,
+            grid,
+            exposures,
             settings.precision,
             aerial,
             progress,

@@ -28,6 +28,7 @@ pub mod compress;
 pub mod conditions;
 pub mod curve;
 pub mod eval;
+pub mod family;
 pub mod multiple;
 pub mod plot;
 pub mod progress;

@@ -197,7 +197,7 @@ fn error_decreases_with_terms_and_models_round_trip() {
     bad[bytes.len() - 50] ^= 4;
     assert!(err(bad).contains("checksum"));
     let mut bad = bytes.clone();
-    bad[8] = 3;
+    bad[8] = 9;
     assert!(err(bad).contains("version"));
     assert!(err(table().to_bytes()).contains("magic"));
 }

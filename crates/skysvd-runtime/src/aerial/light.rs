@@ -75,7 +75,7 @@ impl SkyModel {
     pub fn surface_light(&self, altitude_m: f64, sun_elevation_rad: f64) -> Result<SurfaceLight> {
         let aerial = self.aerial.as_ref().ok_or_else(no_aerial)?;
         let mut sh = [[0.0f32; 3]; 9];
-        for (row, w) in self.axes.row_weights(altitude_m, sun_elevation_rad) {
+        for (row, w) in self.row_weights(altitude_m, sun_elevation_rad) {
             for (k, coefficient) in sh.iter_mut().enumerate() {
                 for c in 0..3 {
                     coefficient[c] += w as f32 * aerial.sky_sh[(row * 9 + k) * 3 + c];
@@ -112,9 +112,16 @@ impl SkyModel {
         let Some(aerial) = &self.aerial else {
             return false;
         };
+        let (rows, conditions) = (
+            self.row_weights(altitude_m, sun_elevation_rad),
+            self.condition_weights(),
+        );
         aerial.volume_into(
             &self.axes,
-            self.axes.bottom_radius_m,
+            crate::aerial::Blend {
+                rows: &rows,
+                conditions: &conditions,
+            },
             self.top_radius_m,
             altitude_m,
             sun_elevation_rad,

@@ -26,7 +26,7 @@ mod transmittance;
 
 pub use axes::{AerialAxes, DISTANCE_MAPPING};
 pub use light::{rotate_sh9_about_up, SurfaceLight};
-pub use model::{inscatter, AerialModel, AerialPerspective, AerialVolume};
+pub use model::{inscatter, AerialModel, AerialPerspective, AerialVolume, Blend};
 pub use transmittance::{
     xyz_to_rgb_transmittance, RowGeometry, TransmittanceAxes, TransmittanceModel,
     TransmittanceVolume, MAX_OPTICAL_DEPTH, NODE_MAPPING, ROW_MAPPING,

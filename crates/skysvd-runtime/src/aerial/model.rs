@@ -18,11 +18,12 @@ use super::transmittance::{
 };
 use crate::axes::{cell, clamp_altitude, TableAxes};
 use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
+use crate::conditions::ConditionGrid;
 use crate::container::{Block, Container};
 use crate::error::Result;
 use crate::geometry::view_ray_length_m;
 use crate::model::{
-    factor_blocks, read_factors, read_float_block, Precision, TermQuantisers, Transform,
+    factor_blocks, read_factors, read_float_block, row_shape, Precision, TermQuantisers, Transform,
 };
 use serde_json::{json, Value};
 
@@ -69,6 +70,15 @@ pub struct AerialVolume {
     pub row_length_m: Vec<f64>,
 }
 
+/// The weights an aerial volume blends with: of the sky's rows (`[condition][altitude][sun]`,
+/// [`crate::model::SkyModel::row_weights`]) and of a family's conditions (the transmittance's
+/// grids, [`crate::model::SkyModel::condition_weights`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Blend<'a> {
+    pub rows: &'a [(usize, f64)],
+    pub conditions: &'a [(usize, f64)],
+}
+
 /// In-scattered radiance (W·m⁻²·sr⁻¹, linear sRGB) and transmittance of a view segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AerialPerspective {
@@ -77,8 +87,9 @@ pub struct AerialPerspective {
 }
 
 impl AerialModel {
-    fn sh_shape(sky: &TableAxes) -> [usize; 4] {
-        [sky.altitude_count, sky.sun_elevation_count, 9, 3]
+    /// The per-sky dimensions (a family's conditions, altitudes, suns) followed by `tail`.
+    fn per_row(sky: &TableAxes, grid: &ConditionGrid, tail: &[usize]) -> Vec<usize> {
+        [&row_shape(grid, sky)[..], tail].concat()
     }
     fn column_shape(&self) -> [usize; 4] {
         let a = &self.axes;
@@ -107,7 +118,12 @@ impl AerialModel {
     }
 
     /// The file's blocks (docs/formats.md).
-    pub fn blocks(&self, sky: &TableAxes, p: Precision) -> Vec<Block<'static>> {
+    pub fn blocks(
+        &self,
+        sky: &TableAxes,
+        grid: &ConditionGrid,
+        p: Precision,
+    ) -> Vec<Block<'static>> {
         let float = |name: &str, shape: &[usize], values: &[f32]| Block {
             name: name.into(),
             dtype: p.float_dtype(),
@@ -120,7 +136,7 @@ impl AerialModel {
             &self.s,
             &self.t,
             &self.quantisers,
-            &[sky.altitude_count, sky.sun_elevation_count],
+            &row_shape(grid, sky),
             &self.column_shape(),
             self.terms,
         );
@@ -132,7 +148,7 @@ impl AerialModel {
             ),
             float(
                 "aerial_transmittance_depth",
-                &self.transmittance.axes.shape(),
+                &[&grid.shape()[..], &self.transmittance.axes.shape()].concat(),
                 &self.transmittance.depth,
             ),
         ]);
@@ -141,16 +157,20 @@ impl AerialModel {
             blocks.push(Block {
                 name: "aerial_sky_sh_q8".into(),
                 dtype: "u8",
-                shape: Self::sh_shape(sky).to_vec(),
+                shape: Self::per_row(sky, grid, &[9, 3]),
                 bytes: codes,
             });
             blocks.push(float(
                 "aerial_sky_sh_scale",
-                &[sky.altitude_count, sky.sun_elevation_count, 3],
+                &Self::per_row(sky, grid, &[3]),
                 &scales,
             ));
         } else {
-            blocks.push(float("aerial_sky_sh", &Self::sh_shape(sky), &self.sky_sh));
+            blocks.push(float(
+                "aerial_sky_sh",
+                &Self::per_row(sky, grid, &[9, 3]),
+                &self.sky_sh,
+            ));
         }
         blocks
     }
@@ -167,7 +187,12 @@ impl AerialModel {
     }
 
     /// Reads the aerial perspective of a model file: `None` if the header has no "aerial".
-    pub fn read(c: &Container, sky: &TableAxes, precision: Precision) -> Result<Option<Self>> {
+    pub fn read(
+        c: &Container,
+        sky: &TableAxes,
+        grid: &ConditionGrid,
+        precision: Precision,
+    ) -> Result<Option<Self>> {
         let Some(h) = c.header.get("aerial") else {
             return Ok(None);
         };
@@ -207,23 +232,20 @@ impl AerialModel {
             transmittance: transmittance_axes,
             sky_sh: vec![],
         };
-        let rows = [sky.altitude_count, sky.sun_elevation_count];
+        let rows = row_shape(grid, sky);
         (model.s, model.t, model.quantisers) =
             read_factors(c, "aerial_", precision, terms, &rows, &model.column_shape())?;
         let float = |name: &str, shape: &[usize]| read_float_block(c, precision, name, shape);
         model.column_scale = float("aerial_column_scale", &model.column_shape())?;
         model.transmittance.depth = float(
             "aerial_transmittance_depth",
-            &model.transmittance.axes.shape(),
+            &[&grid.shape()[..], &model.transmittance.axes.shape()].concat(),
         )?;
         let has = |name: &str| c.header.get("blocks").and_then(|b| b.get(name)).is_some();
         // A q8 file written before the 8-bit SH holds them as floats.
         model.sky_sh = if precision == Precision::Q8 && has("aerial_sky_sh_q8") {
-            let codes = c.block("aerial_sky_sh_q8", "u8", &Self::sh_shape(sky))?;
-            let scales = float(
-                "aerial_sky_sh_scale",
-                &[sky.altitude_count, sky.sun_elevation_count, 3],
-            )?;
+            let codes = c.block("aerial_sky_sh_q8", "u8", &Self::per_row(sky, grid, &[9, 3]))?;
+            let scales = float("aerial_sky_sh_scale", &Self::per_row(sky, grid, &[3]))?;
             if scales.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
                 return Err(
                     c.error("aerial_sky_sh_scale holds values that are not finite and >= 0")
@@ -231,7 +253,7 @@ impl AerialModel {
             }
             sky_sh_from_q8(codes, &scales)
         } else {
-            float("aerial_sky_sh", &Self::sh_shape(sky))?
+            float("aerial_sky_sh", &Self::per_row(sky, grid, &[9, 3]))?
         };
         if model.column_scale.iter().any(|v| *v < 0.0) {
             return Err(c.error("aerial_column_scale holds negative values"));
@@ -249,13 +271,14 @@ impl AerialModel {
     }
 
     /// Reconstructs one frame's volume into `v` (no allocation once sized):
-    /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k bilinear over the rows, node 0 = 0,
+    /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`
+    /// ([`crate::model::SkyModel::row_weights`]; the transmittance over `conditions`), node 0 = 0,
     /// a running maximum along the nodes (in-scatter never decreases with distance) and 1 at
     /// the last node of rays that do not meet the ground (their whole ray is the sky).
     pub fn volume_into(
         &self,
         sky: &TableAxes,
-        bottom_radius_m: f64,
+        blend: Blend,
         top_radius_m: f64,
         altitude_m: f64,
         sun_elevation_rad: f64,
@@ -264,7 +287,8 @@ impl AerialModel {
         let a = self.axes;
         let l = self.terms;
         let mut coefficients = vec![0.0f32; l];
-        for (row, w) in sky.row_weights(altitude_m, sun_elevation_rad) {
+        let bottom_radius_m = sky.bottom_radius_m;
+        for &(row, w) in blend.rows {
             for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
                 *c += (w as f32) * s;
             }
@@ -293,8 +317,14 @@ impl AerialModel {
             }
         }
         let h = clamp_altitude(sky, altitude_m);
-        self.transmittance
-            .volume_into(sky, bottom_radius_m, top_radius_m, h, &mut v.transmittance);
+        self.transmittance.volume_into(
+            sky,
+            blend.conditions,
+            bottom_radius_m,
+            top_radius_m,
+            h,
+            &mut v.transmittance,
+        );
         let directions = a.directions(sky);
         let r = bottom_radius_m + h;
         v.row_length_m.clear();
@@ -615,14 +645,19 @@ mod tests {
     #[test]
     fn limits_hold_by_construction() {
         let sky = sky_axes();
-        let (bottom, top) = (sky.bottom_radius_m, sky.bottom_radius_m + 100e3);
+        let top = sky.bottom_radius_m + 100e3;
         let mut v = AerialVolume::default();
         for (model, h) in [Transform::Gamma, Transform::Linear]
             .into_iter()
             .flat_map(|g| [0.0, 1500.0, 12e3, 20e3, f64::NAN, 1e9].map(|h| (synthetic(g), h)))
         {
             for sun in [-0.3, -0.05, 0.2, 1.5, f64::NAN] {
-                model.volume_into(&sky, bottom, top, h, sun, &mut v);
+                let rows = sky.row_weights(h, sun);
+                let blend = Blend {
+                    rows: &rows,
+                    conditions: &[(0, 1.0)],
+                };
+                model.volume_into(&sky, blend, top, h, sun, &mut v);
                 let m = map(&sky, v.altitude_m);
                 for el in [-1.5, -0.2, -0.01, 0.0, 0.003, 0.3, 1.57] {
                     for az in [0.0, 0.5, 3.1, -2.0] {

@@ -222,8 +222,8 @@ pub struct TransmittanceModel {
     pub axes: TransmittanceAxes,
     /// A of T_rgb = clamp(A T_xyz, 0, 1), rows.
     pub xyz_to_rgb: [[f64; 3]; 3],
-    /// τ_k ≥ 0 per XYZ channel, `[altitude][row][node 1..n−1][channel]`, non-decreasing along
-    /// the nodes.
+    /// τ_k ≥ 0 per XYZ channel, `[condition][altitude][row][node 1..n−1][channel]` (one
+    /// condition but in a model family), non-decreasing along the nodes.
     pub depth: Vec<f32>,
 }
 
@@ -313,9 +313,9 @@ impl TransmittanceModel {
     pub fn check(&self) -> std::result::Result<(), String> {
         self.axes.validate().map_err(|e| e.to_string())?;
         let len: usize = self.axes.shape().iter().product();
-        if self.depth.len() != len {
+        if self.depth.is_empty() || self.depth.len() % len != 0 {
             return Err(format!(
-                "aerial_transmittance_depth holds {} values, its shape {:?} needs {len}",
+                "aerial_transmittance_depth holds {} values, not a multiple of its shape {:?}'s {len}",
                 self.depth.len(),
                 self.axes.shape()
             ));
@@ -349,25 +349,49 @@ impl TransmittanceModel {
         Ok(())
     }
 
+    /// τ at stored node `q` (1-based) of row `j`, channel `c`: linear in the altitude
+    /// coordinate between slabs `ia` and `ia + 1` (weight `fa`), summed over a family's
+    /// `conditions` (grid index, weight).
+    fn blended(
+        &self,
+        conditions: &[(usize, f64)],
+        ia: usize,
+        fa: f64,
+        j: usize,
+        q: usize,
+        c: usize,
+    ) -> f32 {
+        let a = &self.axes;
+        let per_condition: usize = a.shape().iter().product();
+        let at = |cond: usize, alt: usize| {
+            self.depth[cond * per_condition
+                + ((alt * a.row_count + j) * a.stored_nodes() + q - 1) * 3
+                + c]
+        };
+        conditions
+            .iter()
+            .map(|&(k, w)| w as f32 * (at(k, ia) + fa as f32 * (at(k, ia + 1) - at(k, ia))))
+            .sum()
+    }
+
     /// Reconstructs one frame's volume into `v` (no allocation once sized): per row the stored
-    /// nodes linear in the altitude coordinate at the viewpoint (clamped to the sky's axes),
-    /// node 0 = 0, clamped to [0, MAX_OPTICAL_DEPTH] with a running maximum along the nodes
-    /// (τ never decreases with distance), their Fritsch–Butland slopes, and the rows' lengths.
+    /// nodes linear in the altitude coordinate at the viewpoint (clamped to the sky's axes) and
+    /// over a family's `conditions`, node 0 = 0, clamped to [0, MAX_OPTICAL_DEPTH] with a
+    /// running maximum along the nodes (τ never decreases with distance), their Fritsch–Butland
+    /// slopes, and the rows' lengths.
     pub fn volume_into(
         &self,
         sky: &TableAxes,
+        conditions: &[(usize, f64)],
         bottom_m: f64,
         top_m: f64,
         altitude_m: f64,
         v: &mut TransmittanceVolume,
     ) {
         let a = self.axes;
-        let (nd, stored) = (a.distance_count, a.stored_nodes());
+        let nd = a.distance_count;
         let h = clamp_altitude(sky, altitude_m);
         let (ia, fa) = cell(a.altitudes(sky).altitude_coord(h), a.altitude_count);
-        let slab = a.row_count * stored * 3;
-        let lower = &self.depth[ia * slab..(ia + 1) * slab];
-        let upper = &self.depth[(ia + 1) * slab..(ia + 2) * slab];
         let g = RowGeometry::new(bottom_m, top_m, h);
         v.depth.clear();
         v.depth.resize(a.row_count * nd * 3, 0.0);
@@ -384,8 +408,7 @@ impl TransmittanceModel {
             for c in 0..3 {
                 let mut running = 0.0f32;
                 for q in 1..nd {
-                    let k = (j * stored + q - 1) * 3 + c;
-                    let blended = lower[k] + fa as f32 * (upper[k] - lower[k]);
+                    let blended = self.blended(conditions, ia, fa, j, q, c);
                     // NaN-safe: max/min return the number.
                     running = running.max(blended.min(MAX_OPTICAL_DEPTH));
                     v.depth[(j * nd + q) * 3 + c] = running;
@@ -414,13 +437,14 @@ impl TransmittanceModel {
     pub fn reference_depth_xyz(
         &self,
         sky: &TableAxes,
-        bottom_m: f64,
+        conditions: &[(usize, f64)],
         top_m: f64,
         altitude_m: f64,
         elevation_rad: f64,
         distance_m: f64,
     ) -> [f64; 3] {
         let a = self.axes;
+        let bottom_m = sky.bottom_radius_m;
         let h = clamp_altitude(sky, altitude_m);
         let g = RowGeometry::new(bottom_m, top_m, h);
         let mu = elevation_rad.sin();
@@ -446,10 +470,7 @@ impl TransmittanceModel {
             for (c, o) in out.iter_mut().enumerate() {
                 let mut tau = vec![0.0f64];
                 for q in 1..a.distance_count {
-                    let at = |alt: usize| {
-                        self.depth[((alt * a.row_count + row) * a.stored_nodes() + q - 1) * 3 + c]
-                    };
-                    let blended = at(ia) + fa as f32 * (at(ia + 1) - at(ia));
+                    let blended = self.blended(conditions, ia, fa, row, q, c);
                     let previous = *tau.last().unwrap() as f32;
                     tau.push(previous.max(blended.min(MAX_OPTICAL_DEPTH)) as f64);
                 }
@@ -650,13 +671,13 @@ pub(crate) mod tests {
         let mut worst = 0f64;
         for _ in 0..40 {
             let h = 20e3 * next() * next();
-            model.volume_into(&sky, BOTTOM_M, TOP_M, h, &mut v);
+            model.volume_into(&sky, &[(0, 1.0)], BOTTOM_M, TOP_M, h, &mut v);
             for _ in 0..200 {
                 let el = (2.0 * next() - 1.0).asin() * if next() < 0.3 { 0.05 } else { 1.0 };
                 let (length, _) = view_ray_length_m(BOTTOM_M, TOP_M, BOTTOM_M + h, el.sin());
                 let d = length * 1.3 * next().powi(2);
                 let fast = v.depth_xyz(el, d);
-                let slow = model.reference_depth_xyz(&sky, BOTTOM_M, TOP_M, h, el, d);
+                let slow = model.reference_depth_xyz(&sky, &[(0, 1.0)], TOP_M, h, el, d);
                 for c in 0..3 {
                     worst = worst.max((fast[c] - slow[c]).abs() / (1.0 + slow[c]));
                 }
@@ -670,7 +691,7 @@ pub(crate) mod tests {
         let (sky, model) = (sky_axes(), synthetic());
         let mut v = TransmittanceVolume::default();
         for h in [0.0, 0.3, 1500.0, 12e3, 20e3, f64::NAN, 1e9] {
-            model.volume_into(&sky, BOTTOM_M, TOP_M, h, &mut v);
+            model.volume_into(&sky, &[(0, 1.0)], BOTTOM_M, TOP_M, h, &mut v);
             let r = v.geometry.unwrap().r;
             for el in [-1.5, -0.2, -0.01, -1e-4, 0.0, 0.003, 0.3, 1.57, f64::NAN] {
                 assert_eq!(v.transmittance(el, 0.0), [1.0; 3]);
@@ -725,7 +746,7 @@ pub(crate) mod tests {
         }
         let mut short = clamped.clone();
         short.depth.pop();
-        cases.push((short, "needs"));
+        cases.push((short, "not a multiple of its shape"));
         let mut unbalanced = clamped.clone();
         unbalanced.xyz_to_rgb[1][0] += 0.01;
         cases.push((unbalanced, "sums to"));
