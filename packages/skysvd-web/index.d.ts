@@ -8,7 +8,7 @@ export type Vec3 = [number, number, number];
 
 export declare const MAGIC: 'SKYSVDMD';
 /** The newest format version the reader reads (it reads every version from 1). */
-export declare const FORMAT_VERSION: 2;
+export declare const FORMAT_VERSION: 3;
 export declare const SRGB_LUMINANCE_WEIGHTS: readonly [number, number, number];
 export declare const EXPOSURE_PERCENTILE: 0.98;
 export declare const LUMINOUS_EFFICACY_LM_PER_W: 683;
@@ -32,8 +32,8 @@ export interface FactorGroupInfo {
 
 export interface ModelInfo {
   readonly bytes: number;
-  /** The file's format version: 1 (one group of every row) or 2 (column groups). */
-  readonly version: 1 | 2;
+  /** The file's format version: 1 (one group of every row), 2 (column groups) or 3 (a model family). */
+  readonly version: 1 | 2 | 3;
   /** Terms of every group together. */
   readonly terms: number;
   /** The factor groups, in row order, covering every elevation row (one for a version-1 file). */
@@ -49,6 +49,10 @@ export interface ModelInfo {
   readonly sun: { readonly angular_radius_rad: number; readonly limb_darkening_u: number; readonly toa_irradiance_rgb: readonly [number, number, number] };
   /** The aerial perspective's grid and terms, or null when the file has none. */
   readonly aerial: AerialInfo | null;
+  /** The conditions shown (a family's selected ones); null where the atmosphere does not define one. */
+  readonly conditions: Conditions;
+  /** A model family's condition axes and their baked values; [] for one atmosphere. */
+  readonly condition_axes: ReadonlyArray<{ readonly name: keyof Conditions; readonly values: readonly number[] }>;
   /** The file's JSON header as read. */
   readonly header: Record<string, unknown>;
 }
@@ -147,9 +151,20 @@ export interface Coefficients {
   sun_rad: number;
 }
 
+/** Atmospheric conditions (docs/atmosphere.md "Conditions"). */
+export interface Conditions {
+  /** Meteorological visibility at the ground, km. */
+  readonly visibility_km: number | null;
+  /** Total ozone column, Dobson units. */
+  readonly ozone_du: number | null;
+  readonly ground_albedo: number | null;
+}
+
 /** A loaded `.skysvd` model. */
 export declare class SkyModel {
   readonly info: ModelInfo;
+  /** The model at other conditions (a new model; null, NaN or absent keeps a value): a family interpolates between its baked conditions, clamped to its axes; throws ModelError for a condition the model does not vary. */
+  withConditions(request: Partial<{ visibility_km: number | null; ozone_du: number | null; ground_albedo: number | null }>): SkyModel;
   /** Radiance for one direction: view azimuth relative to the sun, view elevation. */
   radiance(altitude_m: number, sun_elevation_deg: number, view_azimuth_deg: number, view_elevation_deg: number): RGB;
   /** The sky map at a viewpoint: values [row][col][rgb] (Float32Array) plus rows/cols. */

@@ -87,6 +87,11 @@ const ASSETS: &[Asset] = &[
         body: include_str!("../../../packages/skysvd-web/src/shaders.generated.js"),
     },
     Asset {
+        path: "skysvd-web/src/conditions.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/conditions.js"),
+    },
+    Asset {
         path: "skysvd-web/src/transform.js",
         mime: "text/javascript; charset=utf-8",
         body: include_str!("../../../packages/skysvd-web/src/transform.js"),

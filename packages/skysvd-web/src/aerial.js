@@ -151,7 +151,7 @@ const isObject = (v) => v !== null && typeof v === 'object' && !Array.isArray(v)
  * columnShape, terms)` and `floatBlock(name, shape)` the model's own block readers (q8 terms
  * decoded exactly as the sky's). Throws `makeError(message)` for a damaged file.
  */
-export function readAerial(header, sky, readFactors, floatBlock, makeError, { q8 = false, u8Block = null } = {}) {
+export function readAerial(header, sky, readFactors, floatBlock, makeError, { q8 = false, u8Block = null, conditionShape = [] } = {}) {
   if (!('aerial' in header)) return null;
   const h = header.aerial;
   const count = (key) => {
@@ -178,17 +178,19 @@ export function readAerial(header, sky, readFactors, floatBlock, makeError, { q8
     throw makeError(`aerial.transform ${JSON.stringify(transform)} is not "gamma" or "linear"`);
   }
   const columnShape = [axes.elevationCount, axes.azimuthCount, axes.storedNodes, 3];
-  const { s, t } = readFactors('aerial_', [sky.altitudeCount, sky.sunCount], columnShape, terms);
+  // A family's per-sky blocks have its condition dimensions first (docs/formats.md).
+  const rows = [...conditionShape, sky.altitudeCount, sky.sunCount];
+  const { s, t } = readFactors('aerial_', rows, columnShape, terms);
   const columnScale = floatBlock('aerial_column_scale', columnShape);
   const transmittance = readTransmittanceHeader(h, makeError);
-  transmittance.depth = floatBlock('aerial_transmittance_depth', transmittance.axes.shape);
-  const shShape = [sky.altitudeCount, sky.sunCount, 9, 3];
+  transmittance.depth = floatBlock('aerial_transmittance_depth', [...conditionShape, ...transmittance.axes.shape]);
+  const shShape = [...rows, 9, 3];
   // A q8 file written before the 8-bit SH holds them as floats (aerial/model.rs `read`).
   const blocks = isObject(header.blocks) ? header.blocks : {};
   let skySh;
   if (q8 && u8Block && 'aerial_sky_sh_q8' in blocks) {
     const codes = u8Block('aerial_sky_sh_q8', shShape);
-    const scales = floatBlock('aerial_sky_sh_scale', [sky.altitudeCount, sky.sunCount, 3]);
+    const scales = floatBlock('aerial_sky_sh_scale', [...rows, 3]);
     if (scales.some((v) => !(Number.isFinite(v) && v >= 0))) throw makeError('aerial_sky_sh_scale holds values that are not finite and >= 0');
     skySh = skyShFromQ8(codes, scales);
   } else {
@@ -561,7 +563,9 @@ export class TransmittanceModel {
   /** What a reader refuses (aerial/transmittance.rs `check`): an error reason or null. */
   check() {
     const len = this.axes.shape.reduce((a, b) => a * b, 1);
-    if (this.depth.length !== len) return `aerial_transmittance_depth holds ${this.depth.length} values, its shape needs ${len}`;
+    if (this.depth.length === 0 || this.depth.length % len !== 0) {
+      return `aerial_transmittance_depth holds ${this.depth.length} values, not a multiple of its shape [${this.axes.shape.join(', ')}]'s ${len}`;
+    }
     const i = this.depth.findIndex((v) => !(v >= 0 && v <= MAX_OPTICAL_DEPTH));
     if (i >= 0) return `aerial_transmittance_depth entry ${i} is ${this.depth[i]} (outside 0..=${MAX_OPTICAL_DEPTH})`;
     for (let c = 0; c < 3; c++) {

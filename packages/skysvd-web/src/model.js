@@ -20,12 +20,15 @@
 import { Axes, cell } from './axes.js';
 import { displayCode, exposureFromEv100, skyPercentile, EXPOSURE_PERCENTILE } from './display.js';
 import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
-import { readAerial, SurfaceLight } from './aerial.js';
+import { AerialModel, readAerial, SurfaceLight } from './aerial.js';
+import { CONDITION_NAMES, blendRows, gridWeights, readConditionGrid, readConditions, resolveConditions } from './conditions.js';
 import { pow24 } from './transform.js';
 
 export const MAGIC = 'SKYSVDMD';
 /** The newest format version this reader reads (it reads every version from 1). */
-export const FORMAT_VERSION = 2;
+export const FORMAT_VERSION = 3;
+/** The version of a model family (condition axes). */
+export const FAMILY_VERSION = 3;
 /** Terms a q8 model keeps as f16 floats (model.rs `Q8_LEAD_TERMS`). */
 export const Q8_LEAD_TERMS = 4;
 
@@ -420,11 +423,41 @@ function readModel(bytes) {
   if (!TRANSFORMS.includes(transform)) {
     throw new ModelError(`invalid transform: '${transform}' (expected gamma, log or linear)`);
   }
+  // A family's condition axes (conditions.rs `ConditionGrid::from_header`).
+  let grid = [];
+  if ('condition_axes' in c.header) {
+    try {
+      grid = readConditionGrid(c.header.condition_axes);
+    } catch (e) {
+      throw new ModelError(e.message);
+    }
+  }
+  if ((c.version === FAMILY_VERSION) === (grid.length === 0)) {
+    throw new ModelError(grid.length === 0
+      ? `a version-${FAMILY_VERSION} file (a model family) needs condition_axes`
+      : `condition_axes need a version-${FAMILY_VERSION} file, not version ${c.version}`);
+  }
+  const conditionShape = grid.map((a) => a.values.length);
+  const nc = conditionShape.reduce((n, k) => n * k, 1);
   const atmosphere = c.field('atmosphere');
   const hashText = isObject(atmosphere) && typeof atmosphere.hash === 'string' ? atmosphere.hash : '';
   // Rust's u64::from_str_radix(_, 16): an optional '+', hex digits, a value below 2^64.
   if (!/^\+?[0-9a-fA-F]+$/.test(hashText) || BigInt('0x' + hashText.replace('+', '')) >= 1n << 64n) {
     throw new ModelError(`atmosphere.hash '${hashText}' is not hexadecimal`);
+  }
+  let conditions = [null, null, null];
+  if (isObject(atmosphere) && 'conditions' in atmosphere) {
+    try {
+      conditions = readConditions(atmosphere.conditions);
+    } catch (e) {
+      throw new ModelError(e.message);
+    }
+  }
+  // A family shows its default conditions (the header's, else each axis's first value).
+  for (const a of grid) {
+    const [lo, hi] = [a.values[0], a.values[a.values.length - 1]];
+    const v = conditions[a.condition];
+    conditions[a.condition] = v === null ? lo : Math.min(Math.max(v, lo), hi);
   }
   const sunHeader = c.field('sun');
   const sunNumber = (key) => {
@@ -449,19 +482,20 @@ function readModel(bytes) {
     throw new ModelError('sun.toa_irradiance_rgb must hold 3 numbers in 0..=1e6 W m^-2');
   }
   const { altitudeCount: na, sunCount: ns, elevationCount: ne, azimuthCount: nz } = axes;
-  const rowScale = c.f32Block('row_scale', [na, ns]);
+  const rowShape = [...conditionShape, na, ns];
+  const rowScale = c.f32Block('row_scale', rowShape);
   for (let i = 0; i < rowScale.length; i++) {
     if (rowScale[i] < 0) throw new ModelError(`row_scale holds negative values (element ${i})`);
   }
   const block = (name, shape) => (precision === 'f32' ? c.f32Block(name, shape) : c.f16Block(name, shape));
   const factors = (prefix, rowShape, columnShape, L) => readFactors(c, block, prefix, precision, L, rowShape, columnShape);
   const columnScale = block('column_scale', [ne, nz, 3]);
-  const sunTransmittance = block('sun_transmittance', [na, ns, 3]);
+  const sunTransmittance = block('sun_transmittance', [...rowShape, 3]);
   // Each group's factors over its own rows: s [altitude][sun][term], t [term][row][azimuth][rgb].
   let offset = 0;
   const rowColumns = nz * 3;
   const groups = declared.map(({ firstRow, rows, terms, prefix }, i) => {
-    const { s, t } = factors(prefix, [na, ns], [rows, nz, 3], terms);
+    const { s, t } = factors(prefix, rowShape, [rows, nz, 3], terms);
     const scale = columnScale.subarray(firstRow * rowColumns, (firstRow + rows) * rowColumns);
     try {
       checkReconstructionBound(terms, transform, s, t, rowScale, scale);
@@ -475,9 +509,9 @@ function readModel(bytes) {
   const terms = offset;
   // Every group's s_k side by side, [altitude][sun][group g's terms from its offset]: the
   // interpolation over the (altitude, sun) rows is then the same for one group or many.
-  const s = new Float32Array(na * ns * terms);
+  const s = new Float32Array(nc * na * ns * terms);
   for (const g of groups) {
-    for (let r = 0; r < na * ns; r++) s.set(g.s.subarray(r * g.terms, (r + 1) * g.terms), r * terms + g.offset);
+    for (let r = 0; r < nc * na * ns; r++) s.set(g.s.subarray(r * g.terms, (r + 1) * g.terms), r * terms + g.offset);
   }
   // A transmittance as a linear-sRGB channel sees it: slightly outside [0, 1] is possible.
   for (let i = 0; i < sunTransmittance.length; i++) {
@@ -487,11 +521,45 @@ function readModel(bytes) {
   const aerial = readAerial(c.header, axes, factors, block, (why) => new ModelError(why), {
     q8: precision === 'q8',
     u8Block: (name, shape) => c.u8Block(name, shape),
+    conditionShape,
   });
-  return {
+  const m = {
     version: c.version, axes, top, terms, groups, precision, transform, rowScale, s, columnScale, sunTransmittance, aerial,
-    toa, angularRadius_rad, limbU, header: c.header,
+    toa, angularRadius_rad, limbU, header: c.header, grid, conditions,
     atmosphere: { name: isObject(atmosphere) && typeof atmosphere.name === 'string' ? atmosphere.name : '', hash: hashText },
+  };
+  // A family keeps every condition's rows and shows the blend at its conditions.
+  m.family = grid.length ? { rowScale, s, sunTransmittance, aerial } : null;
+  return grid.length ? atConditions(m, conditions) : m;
+}
+
+/**
+ * The model's per-sky rows blended at the conditions `values` of its family's grid
+ * (conditions.js `gridWeights`): s_k, the transmittances and the SH linearly, the row scales
+ * geometrically — the runtime's blend between skies, so that its (altitude, sun) interpolation
+ * of the result is the multilinear one of `SkyModel::row_weights`.
+ */
+function atConditions(m, values) {
+  const f = m.family;
+  const w = gridWeights(m.grid, values);
+  const rows = m.axes.altitudeCount * m.axes.sunCount;
+  let aerial = f.aerial;
+  if (aerial) {
+    const tr = aerial.transmittance;
+    const perCondition = tr.axes.shape.reduce((n, k) => n * k, 1);
+    const transmittance = Object.assign(Object.create(Object.getPrototypeOf(tr)), tr, {
+      depth: blendRows(tr.depth, 1, perCondition, w),
+    });
+    aerial = new AerialModel(aerial.axes, aerial.terms, blendRows(aerial.s, rows, aerial.terms, w), aerial.t,
+      aerial.columnScale, aerial.transform, transmittance, blendRows(aerial.skySh, rows, 27, w));
+  }
+  return {
+    ...m,
+    conditions: values,
+    rowScale: blendRows(f.rowScale, rows, 1, w, true),
+    s: blendRows(f.s, rows, m.terms, w),
+    sunTransmittance: blendRows(f.sunTransmittance, rows, 3, w),
+    aerial,
   };
 }
 
@@ -573,8 +641,9 @@ export class SkyMap {
 
 /** A loaded `.skysvd` model. Radiance in linear sRGB, W m^-2 sr^-1. */
 export class SkyModel {
-  constructor(bytes) {
-    const m = readModel(bytes);
+  constructor(bytes, model = null) {
+    const m = model ?? readModel(bytes);
+    this._bytes = bytes;
     this._m = m;
     this._axes = m.axes;
     this._cache = null;
@@ -598,6 +667,10 @@ export class SkyModel {
       bottom_radius_m: a.bottomRadius_m,
       top_radius_m: m.top,
       sun: Object.freeze({ angular_radius_rad: m.angularRadius_rad, limb_darkening_u: m.limbU, toa_irradiance_rgb: Object.freeze([...m.toa]) }),
+      /** The conditions shown: visibility_km, ozone_du, ground_albedo (null where undefined). */
+      conditions: Object.freeze(Object.fromEntries(CONDITION_NAMES.map(([name], i) => [name, m.conditions[i]]))),
+      /** A model family's condition axes ([] for one atmosphere): {name, values}. */
+      condition_axes: Object.freeze(m.grid.map((a) => Object.freeze({ name: a.name, values: Object.freeze([...a.values]) }))),
       /** The aerial perspective's grid and terms, or null when the file has none. */
       aerial: m.aerial && Object.freeze({
         azimuth_count: m.aerial.axes.azimuthCount,
@@ -613,6 +686,24 @@ export class SkyModel {
       }),
       header: m.header,
     });
+  }
+
+  /**
+   * The model at other conditions (`SkyModel::set_conditions`): {visibility_km, ozone_du,
+   * ground_albedo}, each absent, null or NaN to keep; a family interpolates between its baked
+   * conditions (ln V for visibility), clamped to its axes. A new model of one atmosphere — every
+   * renderer and shader draws it as any other; this one is unchanged. Throws ModelError for a
+   * condition the model does not vary (and for any other than its own, with one atmosphere).
+   */
+  withConditions(request) {
+    const m = this._m;
+    let values;
+    try {
+      values = resolveConditions(m.conditions, m.grid, request);
+    } catch (e) {
+      throw new ModelError(e.message);
+    }
+    return new SkyModel(this._bytes, m.family ? atConditions(m, values) : m);
   }
 
   /**

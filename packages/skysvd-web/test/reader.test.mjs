@@ -100,7 +100,7 @@ test('the fixture reconstructs its analytic sky', () => {
 const VARIANTS = [
   ['too short', () => new Uint8Array(10), /truncated: 10 bytes/],
   ['wrong magic', () => withCrc(Uint8Array.from(Buffer.from('NOTAMODEL_______________________'))), /wrong magic/],
-  ['version 3', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 3, true); return withCrc(b); }, /unknown version 3 \(this reader reads versions 1 to 2\)/],
+  ['version 4', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 4, true); return withCrc(b); }, /unknown version 4 \(this reader reads versions 1 to 3\)/],
   ['version 0', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 0, true); return withCrc(b); }, /unknown version 0/],
   ['cut short', () => small.subarray(0, small.length - 100), /truncated/],
   ['a flipped byte', () => { const b = Uint8Array.from(small); b[b.length - 50] ^= 0xff; return b; }, /checksum mismatch/],
@@ -167,6 +167,19 @@ const VARIANTS = [
   ['aerial_transmittance_depth of the wrong shape', () => patchHeader(small, (h) => { h.aerial.transmittance.row_count = 14; }), /block 'aerial_transmittance_depth' has shape/],
   // Version 2: column groups (model.rs `read_group_layout`), each group's blocks g{i}_*.
   ['version 2 with three groups', () => grouped, null],
+  // Version 3: a model family (conditions.rs `ConditionGrid`, model.rs `from_container`).
+  ['groups called version 3 without condition_axes', () => { const b = Uint8Array.from(grouped); new DataView(b.buffer).setUint32(8, 3, true); return withCrc(b); }, /a version-3 file \(a model family\) needs condition_axes/],
+  ['condition_axes in a version-2 file', () => patchHeader(grouped, (h) => { h.condition_axes = [{ name: 'ground_albedo', values: [0, 1] }]; }), /condition_axes need a version-3 file, not version 2/],
+  ['condition_axes not a list', () => patchHeader(grouped, (h) => { h.condition_axes = 5; }), /invalid condition_axes: is not an array/],
+  ['an unknown condition axis', () => patchHeader(grouped, (h) => { h.condition_axes = [{ name: 'haze', values: [0, 1] }]; }), /invalid condition_axes: \[0\]: unknown condition 'haze'/],
+  ['a condition axis of one value', () => patchHeader(grouped, (h) => { h.condition_axes = [{ name: 'ozone_du', values: [300] }]; }), /'ozone_du': 1 values \(2..=64 expected\)/],
+  ['condition values decreasing', () => patchHeader(grouped, (h) => { h.condition_axes = [{ name: 'ozone_du', values: [300, 200] }]; }), /'ozone_du': values must increase within 0..=1000 DU/],
+  ['a condition axis twice', () => patchHeader(grouped, (h) => { h.condition_axes = [{ name: 'ground_albedo', values: [0, 1] }, { name: 'ground_albedo', values: [0, 1] }]; }), /\[1\]: 'ground_albedo' appears twice/],
+  ['conditions of an unknown name', () => patchHeader(small, (h) => { h.atmosphere.conditions = { haze: 1 }; }), /invalid atmosphere.conditions: unknown condition 'haze'/],
+  ['an albedo out of range', () => patchHeader(small, (h) => { h.atmosphere.conditions = { ground_albedo: 2 }; }), /invalid atmosphere.conditions: invalid ground_albedo: 2 is outside 0..=1/],
+  ['an ozone column not a number', () => patchHeader(small, (h) => { h.atmosphere.conditions = { ozone_du: 'x' }; }), /invalid atmosphere.conditions: ozone_du is not a number/],
+  ['conditions not an object', () => patchHeader(small, (h) => { h.atmosphere.conditions = [1]; }), /invalid atmosphere.conditions: is not an object/],
+  ['conditions of the earth preset', () => patchHeader(small, (h) => { h.atmosphere.conditions = { visibility_km: 217.3, ozone_du: 300.03, ground_albedo: 0.1 }; }), null],
   ['version 1 with a groups field (ignored)', () => patchHeader(small, (h) => { h.groups = [{ first_row: 5, rows: 1, terms: 1 }]; }), null],
   ['version-1 blocks called version 2', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 2, true); return withCrc(b); }, /header lacks 'groups'/],
   ['groups not a list', () => patchHeader(grouped, (h) => { h.groups = { first_row: 0 }; }), /groups must be a list of 1..=8 groups/],
