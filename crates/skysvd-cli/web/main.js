@@ -40,10 +40,20 @@ const state = {
   animate_climb: false,
   cam_x: 0,
   cam_y: 0,
+  // A model family's conditions (visibility_km, ozone_du, ground_albedo): those asked for;
+  // the family clamps them to its axes (docs/atmosphere.md "Model families").
+  conditions: {},
+};
+
+const CONDITIONS = {
+  visibility_km: { label: 'Visibility', unit: 'km', log: true, digits: 0 },
+  ozone_du: { label: 'Ozone', unit: 'DU', log: false, digits: 0 },
+  ground_albedo: { label: 'Ground albedo', unit: '', log: false, digits: 2 },
 };
 
 let renderer = null;
-let model = null;
+let model = null;        // what is drawn: the loaded model, or a family at state.conditions
+let family = null;       // the loaded model when it is a family (condition axes), else null
 let adaptLog = null;     // smoothed log(L98) for auto exposure
 let lastExposure = { scale: 1, key: null };
 let adapting = false;
@@ -81,7 +91,10 @@ function clampNum(key, v) {
   return r ? Math.min(r[1], Math.max(r[0], v)) : v;
 }
 
+let conditionsChanged = false;
+
 function applyState(p) {
+  conditionsChanged = false;
   for (const [k, v] of Object.entries(p || {})) {
     if (k === 'exposure') {
       if (v === 'auto') state.exposure_mode = 'auto';
@@ -106,6 +119,10 @@ function applyState(p) {
       state.aerial = v;
     } else if (k === 'terrain' || k === 'animate_day' || k === 'animate_climb') {
       state[k] = !!v;
+    } else if (k in CONDITIONS) {
+      if (typeof v !== 'number' || !Number.isFinite(v)) throw new Error(`${k} must be a finite number`);
+      state.conditions = { ...state.conditions, [k]: v };
+      conditionsChanged = true;
     } else if (k in RANGES) {
       if (typeof v !== 'number' || !Number.isFinite(v)) throw new Error(`${k} must be a finite number`);
       state[k] = clampNum(k, v);
@@ -113,6 +130,10 @@ function applyState(p) {
       throw new Error(`unknown state key ${JSON.stringify(k)}`);
     }
   }
+  if (conditionsChanged && model && !family) {
+    throw new Error('this model holds one atmosphere: conditions need a model family (skysvd compress SHARD1 SHARD2 … -o family.skysvd)');
+  }
+  if (conditionsChanged && family) selectConditions();
   if (state.animate_day) dayPhase = Math.min(1.1, Math.max(-0.1, (state.sun_azimuth_deg - 90) / 180));
   if (state.animate_climb) climbPhase = Math.acos(Math.min(1, Math.max(-1, 1 - state.altitude_m / 10000))) / (2 * Math.PI);
   syncControls();
@@ -140,6 +161,50 @@ function syncControls() {
   $('albedo').disabled = !state.terrain;
   $('anim-day').checked = state.animate_day;
   $('anim-climb').checked = state.animate_climb;
+  if (model) {
+    for (const a of model.info.condition_axes.length ? model.info.condition_axes : []) {
+      const input = $(`condition-${a.name}`);
+      if (!input) continue;
+      const v = model.info.conditions[a.name];
+      const c = CONDITIONS[a.name];
+      input.value = c.log ? Math.log(v) : v;
+      $(`condition-${a.name}-out`).textContent = `${v.toFixed(c.digits)} ${c.unit}`.trim();
+    }
+  }
+}
+
+/** Draws the family at state.conditions (its rows blended once, then uploaded as any model). */
+function selectConditions() {
+  const m = family.withConditions(state.conditions);
+  renderer.setModel(m);
+  model = m;
+  adaptLog = null;
+}
+
+/** One slider per condition axis of a family (none for one atmosphere); visibility on a log scale. */
+function buildConditionControls() {
+  const row = $('conditions');
+  row.replaceChildren();
+  row.hidden = !family;
+  if (!family) return;
+  for (const a of family.info.condition_axes) {
+    const c = CONDITIONS[a.name];
+    const [lo, hi] = [a.values[0], a.values[a.values.length - 1]];
+    const label = document.createElement('label');
+    const out = document.createElement('output');
+    out.id = `condition-${a.name}-out`;
+    const input = document.createElement('input');
+    Object.assign(input, { id: `condition-${a.name}`, type: 'range' });
+    input.min = c.log ? Math.log(lo) : lo;
+    input.max = c.log ? Math.log(hi) : hi;
+    input.step = (input.max - input.min) / 200;
+    input.addEventListener('input', (e) => {
+      const x = parseFloat(e.target.value);
+      applyState({ [a.name]: c.log ? Math.exp(x) : x });
+    });
+    label.append(`${c.label} `, out, input);
+    row.append(label);
+  }
 }
 
 function bindControls() {
@@ -277,6 +342,9 @@ function updateReadout() {
     ? `EV100 ${state.exposure_ev.toFixed(1)}`
     : `auto, L98 ${(683 * (lastExposure.key || 0)).toPrecision(3)} cd/m²`;
   $('ro-frame').textContent = frameMs == null ? '…' : `${frameMs.toFixed(2)} ms (${frameSource})`;
+  $('ro-conditions').textContent = !model ? '–' : Object.entries(model.info.conditions)
+    .filter(([, v]) => v !== null).map(([k, v]) => `${CONDITIONS[k].label.toLowerCase()} ${v.toFixed(CONDITIONS[k].digits)} ${CONDITIONS[k].unit}`.trim())
+    .join(', ') + (family ? ' (family)' : '');
   $('ro-terrain').textContent = !state.terrain || state.mode === 'raymarch' ? 'off (SVD sky only)'
     : model && !model.info.aerial ? 'unfogged: this model has no aerial perspective'
       : `aerial perspective ${state.aerial}`;
@@ -332,8 +400,23 @@ function loadBytes(buffer, name) {
     return false;
   }
   model = m;
+  family = m.info.condition_axes.length ? m : null;
   adaptLog = null;
   error = null;
+  buildConditionControls();
+  if (!family && Object.keys(state.conditions).length) {
+    showError('Bad page parameters', 'this model holds one atmosphere: visibility_km, ozone_du and ground_albedo need a model family');
+    return false;
+  }
+  if (family && Object.keys(state.conditions).length) {
+    try {
+      selectConditions();
+    } catch (e) {
+      showError('Bad conditions for this model', e.message);
+      return false;
+    }
+  }
+  syncControls();
   $('message').hidden = true;
   drawFrame(0, true);
   if (error) return false;
@@ -346,7 +429,7 @@ function loadBytes(buffer, name) {
 /**
  * The state given in the page's URL: ?altitude_m=…&sun_elevation_deg=…&sun_azimuth_deg=…&yaw_deg=…
  * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&aerial=vertex|pixel|off
- * &albedo=cover|A|R,G,B&size=WxH (canvas pixels);
+ * &albedo=cover|A|R,G,B&size=WxH (canvas pixels)&visibility_km=…&ozone_du=…&ground_albedo=… (a family's);
  * sky=exact draws every pixel with the exact lookup instead of the display map (start()).
  */
 function urlState() {
@@ -426,7 +509,10 @@ window.skysvd = {
   get state() { return { ...state, albedo: Array.isArray(state.albedo) ? [...state.albedo] : state.albedo }; },
   get error() { return error; },
   get model() {
-    return model && { terms: model.info.terms, bytes: model.info.bytes, header: model.info.header, altitudes: model.info.altitude.count, sun_elevations: model.info.sun_elevation.count, sky_map: [model.info.sky_map.cols, model.info.sky_map.rows] };
+    return model && {
+      terms: model.info.terms, bytes: model.info.bytes, header: model.info.header, altitudes: model.info.altitude.count, sun_elevations: model.info.sun_elevation.count,
+      sky_map: [model.info.sky_map.cols, model.info.sky_map.rows], conditions: { ...model.info.conditions }, condition_axes: model.info.condition_axes.map((a) => ({ name: a.name, values: [...a.values] })),
+    };
   },
   get info() {
     return renderer && {
