@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The Python package's tests: a fresh virtual environment in a temporary directory,
-# `pip install ./python pytest` (maturin builds the extension into the shared target/), then
+# `pip install "./python[distributed]" pytest` (maturin builds the extension into the shared
+# target/; the extra is Dask, for the family bake on a local cluster), then
 # pytest over python/tests with the small test model and its conformance vectors.
 #
 # SKYSVD_TEST_MODEL / SKYSVD_TEST_VECTORS default to target/test-model/small.{skysvd,conformance}
@@ -30,7 +31,7 @@ trap 'rm -rf "$venv"' EXIT
 "${PYTHON:-python3}" -m venv "$venv"
 echo "== pip install ./python pytest (fresh venv $venv)"
 start=$(date +%s)
-"$venv/bin/python" -m pip install -q --disable-pip-version-check ./python pytest
+"$venv/bin/python" -m pip install -q --disable-pip-version-check "./python[distributed]" pytest
 echo "installed in $(( $(date +%s) - start )) s"
 
 echo "== pytest python/tests"

@@ -71,6 +71,7 @@ __all__ = [
     "Table",
     "FormatError",
     "bake",
+    "bake_family",
     "compress",
     "display_code",
     "exposure_from_ev100",
@@ -997,3 +998,8 @@ def compress(
         _count("aerial_max_bytes", aerial_max_bytes),
         column_groups,
     )
+
+
+# The family bake (shards as independent jobs, optionally on a Dask cluster) builds on bake
+# and compress above.
+from .family import bake_family  # noqa: E402
