@@ -196,6 +196,17 @@ pub fn run(args: CompressArgs) -> Result<()> {
             r.grid_max_code_error,
             r.grid_p999_code_error
         );
+        if let (Some(f), true) = (
+            &family,
+            r.terms < FEW_AERIAL_TERMS && args.aerial.aerial_terms.is_none(),
+        ) {
+            eprintln!(
+                "warning: only {} aerial terms fit --aerial-max-bytes {}: each of the family's {} conditions has its own transmittance grid and sky SH; raise --aerial-max-bytes for this family",
+                r.terms,
+                args.aerial.aerial_max_bytes,
+                f.shards.len()
+            );
+        }
     } else if table.aerial.is_some() {
         eprintln!("aerial perspective: left out (--no-aerial)");
     } else {
@@ -256,6 +267,10 @@ pub fn run(args: CompressArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// Fewer aerial terms than this give in-scatter errors of tens of codes (a family of three
+/// visibilities in 1 MB: 3 terms, 47 codes at the 99.9th percentile): worth a warning.
+const FEW_AERIAL_TERMS: usize = 8;
 
 /// The conditions halfway across each axis's first cell in its interpolation coordinate (the
 /// farthest from the baked values there), the defaults elsewhere.
