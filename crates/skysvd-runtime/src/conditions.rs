@@ -140,9 +140,21 @@ impl Conditions {
 pub const MAX_AXIS_VALUES: usize = 64;
 pub const MAX_FAMILY_CONDITIONS: usize = 256;
 
+/// What a family blends between its baked conditions, which sets the visibility coordinate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Blending {
+    /// Radiance-like rows (the sky's s_k and row scales, the aerial fractions, the sky SH, the
+    /// sun's transmittance): linear in ln V.
+    Radiance,
+    /// Optical depths (the aerial transmittance grid): linear in 1/V, exact for the aerosol's
+    /// share, which the visibility rule scales by (3.912/V − β_other)/β_aerosol.
+    OpticalDepth,
+}
+
 /// One condition axis of a model family: the condition (index into [`NAMES`]) and its baked
-/// values, strictly increasing. Interpolation is linear in the axis's coordinate: ln V for
-/// visibility, the value itself for ozone and albedo. (Between visibilities 10 and 40 km the
+/// values, strictly increasing. Interpolation is linear in the axis's coordinate ([`Blending`]):
+/// ln V or 1/V for visibility, the value itself for ozone (optical depths are linear in it) and
+/// albedo. (Between visibilities 10 and 40 km the
 /// reference at 16 km is matched, in the gamma space the model blends in, to a 90th percentile
 /// of 5.7 % with ln V, 12.4 % with the aerosol amount 1/V, 8.0 % with 1/√V; docs/atmosphere.md.)
 #[derive(Debug, Clone, PartialEq)]
@@ -157,20 +169,21 @@ impl ConditionAxis {
     }
 
     /// The interpolation coordinate of a value.
-    fn coordinate(&self, v: f64) -> f64 {
-        if self.condition == 0 {
-            v.ln()
-        } else {
-            v
+    fn coordinate(&self, v: f64, blending: Blending) -> f64 {
+        match (self.condition, blending) {
+            (0, Blending::Radiance) => v.ln(),
+            (0, Blending::OpticalDepth) => 1.0 / v,
+            _ => v,
         }
     }
 
-    /// The value a fraction `f` of the way across cell `i` in the interpolation coordinate
-    /// (the inverse of [`ConditionAxis::cell`]).
+    /// The value a fraction `f` of the way across cell `i` in the radiance coordinate
+    /// (the inverse of [`ConditionAxis::cell`] with [`Blending::Radiance`]).
     pub fn value_at(&self, i: usize, f: f64) -> f64 {
+        let r = Blending::Radiance;
         let (a, b) = (
-            self.coordinate(self.values[i]),
-            self.coordinate(self.values[i + 1]),
+            self.coordinate(self.values[i], r),
+            self.coordinate(self.values[i + 1], r),
         );
         let x = a + f * (b - a);
         if self.condition == 0 {
@@ -182,16 +195,16 @@ impl ConditionAxis {
 
     /// The cell and the weight of its upper value for `v`, clamped to the axis (NaN: the
     /// first value).
-    pub fn cell(&self, v: f64) -> (usize, f64) {
+    pub fn cell(&self, v: f64, blending: Blending) -> (usize, f64) {
         let n = self.values.len();
         let v = if v.is_nan() { self.values[0] } else { v };
         let v = v.clamp(self.values[0], self.values[n - 1]);
         let i = self.values.partition_point(|x| *x <= v).clamp(1, n - 1) - 1;
         let (a, b) = (
-            self.coordinate(self.values[i]),
-            self.coordinate(self.values[i + 1]),
+            self.coordinate(self.values[i], blending),
+            self.coordinate(self.values[i + 1], blending),
         );
-        let f = ((self.coordinate(v) - a) / (b - a)).clamp(0.0, 1.0);
+        let f = ((self.coordinate(v, blending) - a) / (b - a)).clamp(0.0, 1.0);
         (i, if f.is_finite() { f } else { 0.0 })
     }
 }
@@ -226,8 +239,14 @@ impl ConditionGrid {
     }
 
     /// Multilinear weights over the grid for `request` (a value it leaves unset, or NaN, is
-    /// taken from `defaults`; values clamp to each axis): (grid index, weight), at most 2^axes.
-    pub fn weights(&self, request: &Conditions, defaults: &Conditions) -> Vec<(usize, f64)> {
+    /// taken from `defaults`; values clamp to each axis) in the coordinates of `blending`:
+    /// (grid index, weight), at most 2^axes.
+    pub fn weights(
+        &self,
+        request: &Conditions,
+        defaults: &Conditions,
+        blending: Blending,
+    ) -> Vec<(usize, f64)> {
         let mut out = vec![(0usize, 1.0f64)];
         let (want, fallback) = (request.values(), defaults.values());
         for a in &self.axes {
@@ -236,7 +255,7 @@ impl ConditionGrid {
                 .filter(|v| !v.is_nan())
                 .or(fallback[a.condition])
                 .unwrap_or(f64::NAN);
-            let (i, f) = a.cell(v);
+            let (i, f) = a.cell(v, blending);
             out = out
                 .iter()
                 .flat_map(|&(k, w)| [(k * n + i, w * (1.0 - f)), (k * n + i + 1, w * f)])
@@ -400,7 +419,10 @@ mod grid_tests {
             ground_albedo: Some(0.0),
         };
         // A grid point is itself.
-        assert_eq!(g.weights(&Conditions::default(), &defaults), vec![(2, 1.0)]);
+        assert_eq!(
+            g.weights(&Conditions::default(), &defaults, Blending::Radiance),
+            vec![(2, 1.0)]
+        );
         assert_eq!(g.conditions_at(2), defaults);
         // Visibility 20 km: ln 20 lies halfway from ln 10 to ln 40; albedo 0.25.
         let w = g.weights(
@@ -410,6 +432,7 @@ mod grid_tests {
                 ground_albedo: Some(0.25),
             },
             &defaults,
+            Blending::Radiance,
         );
         let f = 0.5;
         let expect = [
@@ -431,6 +454,7 @@ mod grid_tests {
                     ground_albedo: Some(f64::NAN),
                 },
                 &defaults,
+                Blending::OpticalDepth,
             );
             assert!(w.iter().all(|(_, w)| w.is_finite()));
             assert!((w.iter().map(|x| x.1).sum::<f64>() - 1.0).abs() < 1e-12);

@@ -18,7 +18,7 @@
 use crate::aerial::AerialModel;
 use crate::axes::clamp_altitude;
 use crate::axes::{cell, TableAxes};
-use crate::conditions::{ConditionGrid, Conditions};
+use crate::conditions::{Blending, ConditionGrid, Conditions};
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
 use crate::header::{read_axes, write_axes};
@@ -372,10 +372,17 @@ impl SkyModel {
             .collect()
     }
 
-    /// Weights of a family's baked conditions at the selected ones ([(0, 1)] for one atmosphere).
+    /// Weights of a family's baked conditions at the selected ones for radiance-like rows
+    /// ([(0, 1)] for one atmosphere).
     pub fn condition_weights(&self) -> Vec<(usize, f64)> {
         self.condition_grid
-            .weights(&self.conditions, &self.conditions)
+            .weights(&self.conditions, &self.conditions, Blending::Radiance)
+    }
+
+    /// The same for optical depths (the aerial transmittance grid: 1/V for visibility).
+    pub fn depth_weights(&self) -> Vec<(usize, f64)> {
+        self.condition_grid
+            .weights(&self.conditions, &self.conditions, Blending::OpticalDepth)
     }
 
     /// The shape of the per-sky dimensions of its blocks: a family's condition counts, then

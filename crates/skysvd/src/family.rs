@@ -7,7 +7,7 @@ use crate::atmosphere::AtmosphereConfig;
 use crate::conditions::{measure, Conditions, NAMES};
 use crate::error::{Error, Result};
 use crate::table::SkyTable;
-use skysvd_runtime::conditions::{ConditionAxis, ConditionGrid, MAX_FAMILY_CONDITIONS};
+use skysvd_runtime::conditions::{Blending, ConditionAxis, ConditionGrid, MAX_FAMILY_CONDITIONS};
 
 /// Values of one condition closer than this (relative) are the same baked value: a value
 /// applied by `bake` measures back within ~1e-15.
@@ -194,7 +194,9 @@ impl Family {
 
     /// The shard the family shows first.
     pub fn default_shard(&self) -> &SkyTable {
-        let w = self.grid.weights(&self.defaults, &self.defaults);
+        let w = self
+            .grid
+            .weights(&self.defaults, &self.defaults, Blending::Radiance);
         &self.shards[w[0].0]
     }
 }

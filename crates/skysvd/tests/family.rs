@@ -206,6 +206,36 @@ fn a_family_shows_each_shard_and_blends_between() {
             "{hazy:?} {between:?} {clear:?}"
         );
     }
+    // Between, the optical depths blend in 1/V, in which the aerosol's share is linear: they
+    // match a shard baked at 30 km (in ln V, halfway instead of 2/3 of the way, they would not).
+    let baked = compress(&shard(conditions(30.0, 0.0)), &compress_settings(), &Silent)
+        .unwrap()
+        .0;
+    let (v, w) = (
+        at(30.0, 0.0).aerial_volume(800.0, 0.3).unwrap(),
+        baked.aerial_volume(800.0, 0.3).unwrap(),
+    );
+    // In units of the transmittance tolerance max(1 % T, 0.002) (docs/aerial-perspective.md).
+    let tolerance = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| {
+                let (ta, tb) = ((-a).exp(), (-b).exp());
+                (ta - tb).abs() / (0.01 * tb).max(0.002)
+            })
+            .fold(0f32, f32::max)
+    };
+    let worst = tolerance(&v.transmittance.depth, &w.transmittance.depth);
+    // The same halfway in ln V, from the two shards' own grids.
+    let own = |x: f64| {
+        let m = compress(&shard(conditions(x, 0.0)), &compress_settings(), &Silent).unwrap();
+        m.0.aerial_volume(800.0, 0.3).unwrap().transmittance.depth
+    };
+    let (d15, d60) = (own(15.0), own(60.0));
+    let halfway: Vec<f32> = d15.iter().zip(&d60).map(|(a, b)| 0.5 * (a + b)).collect();
+    let ln_v = tolerance(&halfway, &w.transmittance.depth);
+    eprintln!("transmittance between visibilities vs a shard baked there, in tolerances: 1/V {worst:.3}, ln V {ln_v:.3}");
+    assert!(worst < 1.0 && ln_v > 1.0, "1/V {worst}, ln V {ln_v}");
     // Beyond the axes and NaN: clamped to the ends, never NaN.
     let far = at(1e4, 7.0);
     assert_eq!(far.conditions, {

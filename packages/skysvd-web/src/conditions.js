@@ -78,29 +78,35 @@ export function readConditionGrid(v, what = 'condition_axes') {
   return axes;
 }
 
-/** The interpolation coordinate: ln V for visibility, the value otherwise. */
-const coordinate = (axis, v) => (axis.condition === 0 ? Math.log(v) : v);
+/**
+ * The interpolation coordinate (conditions.rs `Blending`): for visibility ln V for
+ * radiance-like rows, 1/V for optical depths ('depth'); the value otherwise.
+ */
+const coordinate = (axis, v, blending) => (axis.condition !== 0 ? v : blending === 'depth' ? 1 / v : Math.log(v));
 
 /** `ConditionAxis::cell`: the cell and the upper value's weight for v, clamped (NaN: the first). */
-function cell(axis, v) {
+function cell(axis, v, blending) {
   const x = axis.values;
   const n = x.length;
   let value = Number.isNaN(v) ? x[0] : v;
   value = Math.min(Math.max(value, x[0]), x[n - 1]);
   let i = 0;
   while (i + 2 < n && x[i + 1] <= value) i++;
-  const a = coordinate(axis, x[i]);
-  const b = coordinate(axis, x[i + 1]);
-  const f = Math.min(Math.max((coordinate(axis, value) - a) / (b - a), 0), 1);
+  const a = coordinate(axis, x[i], blending);
+  const b = coordinate(axis, x[i + 1], blending);
+  const f = Math.min(Math.max((coordinate(axis, value, blending) - a) / (b - a), 0), 1);
   return [i, Number.isFinite(f) ? f : 0];
 }
 
-/** `ConditionGrid::weights`: [[grid index, weight]] for the values [v, o, a] (every axis's set). */
-export function gridWeights(axes, values) {
+/**
+ * `ConditionGrid::weights`: [[grid index, weight]] for the values [v, o, a] (every axis's set);
+ * `blending` 'radiance' (default) or 'depth' (the aerial transmittance's optical depths).
+ */
+export function gridWeights(axes, values, blending = 'radiance') {
   let out = [[0, 1]];
   for (const axis of axes) {
     const n = axis.values.length;
-    const [i, f] = cell(axis, values[axis.condition] ?? NaN);
+    const [i, f] = cell(axis, values[axis.condition] ?? NaN, blending);
     out = out.flatMap(([k, w]) => [[k * n + i, w * (1 - f)], [k * n + i + 1, w * f]]).filter(([, w]) => w > 0);
   }
   return out;

@@ -535,9 +535,10 @@ function readModel(bytes) {
 
 /**
  * The model's per-sky rows blended at the conditions `values` of its family's grid
- * (conditions.js `gridWeights`): s_k, the transmittances and the SH linearly, the row scales
- * geometrically — the runtime's blend between skies, so that its (altitude, sun) interpolation
- * of the result is the multilinear one of `SkyModel::row_weights`.
+ * (conditions.js `gridWeights`): s_k, the sun's transmittance and the SH linearly, the row
+ * scales geometrically — the runtime's blend between skies, so that its (altitude, sun)
+ * interpolation of the result is the multilinear one of `SkyModel::row_weights` — and the
+ * aerial optical depths linearly in their own coordinate (1/V: `SkyModel::depth_weights`).
  */
 function atConditions(m, values) {
   const f = m.family;
@@ -548,7 +549,7 @@ function atConditions(m, values) {
     const tr = aerial.transmittance;
     const perCondition = tr.axes.shape.reduce((n, k) => n * k, 1);
     const transmittance = Object.assign(Object.create(Object.getPrototypeOf(tr)), tr, {
-      depth: blendRows(tr.depth, 1, perCondition, w),
+      depth: blendRows(tr.depth, 1, perCondition, gridWeights(m.grid, values, 'depth')),
     });
     aerial = new AerialModel(aerial.axes, aerial.terms, blendRows(aerial.s, rows, aerial.terms, w), aerial.t,
       aerial.columnScale, aerial.transform, transmittance, blendRows(aerial.skySh, rows, 27, w));

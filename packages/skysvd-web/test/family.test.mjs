@@ -1,8 +1,8 @@
 // family.test.mjs — model families (docs/formats.md "Model families"): a family baked and
 // compressed by the Rust CLI (SKYSVD_BIN), read here, its conditions selected with
 // `withConditions`, and every answer checked against the Rust runtime's (`skysvd query
-// --model` with condition columns): sky radiance and aerial segments at, between and beyond
-// the baked conditions.
+// --model` with condition columns): sky radiance and aerial segments (their transmittance
+// blended in 1/V, the rest in ln V) at, between and beyond the baked conditions.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { mkdtempSync, readFileSync } from 'node:fs';
@@ -20,13 +20,13 @@ function run(args, input = '') {
   return r.stdout;
 }
 
-/** A Rayleigh family over ground albedos 0.1 and 0.9 (orders 2, a small grid). */
+/** An earth family over visibilities 15 / 60 km and ground albedos 0.1 / 0.9 (orders 2, a small grid). */
 function bakeFamily() {
   const dir = mkdtempSync(join(tmpdir(), 'skysvd-family-'));
-  const shards = ['0.9', '0.1'].map((albedo) => {
-    const out = join(dir, `albedo${albedo}.skytable`);
-    run(['bake', '-q', '--atmosphere', 'rayleigh', '--orders', '2', '--altitudes', '3', '--sun-elevations', '6',
-      '--sky-map', '16x16', '--aerial-grid', '8x8x4', '--ground-albedo', albedo, '-o', out]);
+  const shards = [['15', '0.9'], ['60', '0.9'], ['15', '0.1'], ['60', '0.1']].map(([visibility, albedo]) => {
+    const out = join(dir, `v${visibility}-a${albedo}.skytable`);
+    run(['bake', '-q', '--orders', '2', '--altitudes', '3', '--sun-elevations', '6', '--sky-map', '16x16',
+      '--aerial-grid', '8x8x4', '--visibility-km', visibility, '--ground-albedo', albedo, '-o', out]);
     return out;
   });
   const model = join(dir, 'family.skysvd');
@@ -38,19 +38,21 @@ test('a family selects its conditions as the Rust runtime does', { skip }, () =>
   const path = bakeFamily();
   const family = loadModel(readFileSync(path));
   assert.equal(family.info.version, 3);
-  assert.deepEqual(family.info.condition_axes.map((a) => [a.name, [...a.values]]), [['ground_albedo', [0.1, 0.9]]]);
+  assert.deepEqual(family.info.condition_axes.map((a) => a.name), ['visibility_km', 'ground_albedo']);
+  assert.deepEqual([...family.info.condition_axes[1].values], [0.1, 0.9]);
   assert.equal(family.info.conditions.ground_albedo, 0.9);
   const rows = [];
-  for (const albedo of ['0.1', '0.35', '0.9', '1', '']) {
+  for (const [visibility, albedo] of [['15', '0.1'], ['25', '0.35'], ['60', '0.9'], ['5', '1'], ['', '']]) {
     for (const [h, sun, az, el, d] of [[0, 30, 90, 10, 5000], [1200, 4, 0, 2, 40000], [3000, 60, 170, -20, ''], [500, -3, 30, 45, 1e5]]) {
-      rows.push([h, sun, az, el, d, albedo]);
+      rows.push([h, sun, az, el, d, visibility, albedo]);
     }
   }
-  const csv = `altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,distance_m,ground_albedo\n${rows.map((r) => r.join(',')).join('\n')}\n`;
-  const rust = run(['query', '-q', '--model', path], csv).trim().split('\n').slice(1).map((l) => l.split(',').slice(6).map(Number));
+  const csv = `altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,distance_m,visibility_km,ground_albedo\n${rows.map((r) => r.join(',')).join('\n')}\n`;
+  const rust = run(['query', '-q', '--model', path], csv).trim().split('\n').slice(1).map((l) => l.split(',').slice(7).map(Number));
   let worst = 0;
-  rows.forEach(([h, sun, az, el, d, albedo], i) => {
-    const m = family.withConditions({ ground_albedo: albedo === '' ? null : Number(albedo) });
+  rows.forEach(([h, sun, az, el, d, visibility, albedo], i) => {
+    const number = (x) => (x === '' ? null : Number(x));
+    const m = family.withConditions({ visibility_km: number(visibility), ground_albedo: number(albedo) });
     const ap = m.aerialPerspective(h, sun, az, el, d === '' ? Infinity : d);
     const got = [...ap.inscatter, ...ap.transmittance];
     const want = [...rust[i].slice(0, 3), ...rust[i].slice(4)];
@@ -66,6 +68,6 @@ test('a family selects its conditions as the Rust runtime does', { skip }, () =>
   assert.equal(mid.info.conditions.ground_albedo, 0.5);
   assert.equal(family.info.conditions.ground_albedo, 0.9);
   assert.equal(family.withConditions({ ground_albedo: NaN }).info.conditions.ground_albedo, 0.9);
-  assert.throws(() => family.withConditions({ visibility_km: 20 }), (e) => e instanceof ModelError
-    && /ground albedo|visibility 20 km was asked for, but the model holds a family varying only ground_albedo/.test(e.message));
+  assert.throws(() => family.withConditions({ ozone_du: 250 }), (e) => e instanceof ModelError
+    && /ozone 250 DU was asked for, but the model holds a family varying only visibility_km, ground_albedo/.test(e.message));
 });

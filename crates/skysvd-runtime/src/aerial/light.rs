@@ -114,7 +114,7 @@ impl SkyModel {
         };
         let (rows, conditions) = (
             self.row_weights(altitude_m, sun_elevation_rad),
-            self.condition_weights(),
+            self.depth_weights(),
         );
         aerial.volume_into(
             &self.axes,

@@ -72,7 +72,7 @@ pub struct AerialVolume {
 
 /// The weights an aerial volume blends with: of the sky's rows (`[condition][altitude][sun]`,
 /// [`crate::model::SkyModel::row_weights`]) and of a family's conditions (the transmittance's
-/// grids, [`crate::model::SkyModel::condition_weights`]).
+/// grids, [`crate::model::SkyModel::depth_weights`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Blend<'a> {
     pub rows: &'a [(usize, f64)],
