@@ -342,6 +342,8 @@ function updateReadout() {
     ? `EV100 ${state.exposure_ev.toFixed(1)}`
     : `auto, L98 ${(683 * (lastExposure.key || 0)).toPrecision(3)} cd/m²`;
   $('ro-frame').textContent = frameMs == null ? '…' : `${frameMs.toFixed(2)} ms (${frameSource})`;
+  // Shown for a family only (a single model's conditions are in its header).
+  $('ro-conditions').hidden = $('ro-conditions-label').hidden = !family;
   $('ro-conditions').textContent = !model ? '–' : Object.entries(model.info.conditions)
     .filter(([, v]) => v !== null).map(([k, v]) => `${CONDITIONS[k].label.toLowerCase()} ${v.toFixed(CONDITIONS[k].digits)} ${CONDITIONS[k].unit}`.trim())
     .join(', ') + (family ? ' (family)' : '');
