@@ -29,7 +29,7 @@ fi
 venv=$(mktemp -d "${TMPDIR:-/tmp}/skysvd-venv.XXXXXX")
 trap 'rm -rf "$venv"' EXIT
 "${PYTHON:-python3}" -m venv "$venv"
-echo "== pip install ./python pytest (fresh venv $venv)"
+echo "== pip install ./python[distributed] pytest (fresh venv $venv)"
 start=$(date +%s)
 "$venv/bin/python" -m pip install -q --disable-pip-version-check "./python[distributed]" pytest
 echo "installed in $(( $(date +%s) - start )) s"
