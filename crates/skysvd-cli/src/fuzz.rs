@@ -301,6 +301,26 @@ fn model_seed(precision: Precision, transform: Transform) -> Vec<u8> {
     m.to_bytes()
 }
 
+/// A family of two ozone columns (format version 3): the seed's rows twice, the second
+/// condition's scaled.
+fn family_seed() -> Vec<u8> {
+    let mut m = SkyModel::from_bytes("seed", model_seed(Precision::Q8, Transform::Gamma)).unwrap();
+    m.condition_grid = skysvd::conditions::ConditionGrid {
+        axes: vec![skysvd::conditions::ConditionAxis {
+            condition: 1,
+            values: vec![200.0, 450.0],
+        }],
+    };
+    m.conditions.ozone_du = Some(200.0);
+    let half = |v: &[f32]| v.iter().map(|x| 0.5 * x).collect::<Vec<f32>>();
+    m.row_scale = [m.row_scale.clone(), half(&m.row_scale)].concat();
+    m.sun_transmittance = [m.sun_transmittance.clone(), half(&m.sun_transmittance)].concat();
+    let s = m.groups[0].s.clone();
+    m.groups[0].s = [s.clone(), s].concat();
+    m.groups[0].round(Precision::Q8);
+    m.to_bytes()
+}
+
 fn table_seed() -> Vec<u8> {
     let a = axes();
     let config = AtmosphereConfig::preset("rayleigh").unwrap();
@@ -340,6 +360,23 @@ fn exercise_model(m: &SkyModel) {
         assert!(all_finite(&map.irradiance([0.0, 0.0, 1.0], az)));
         assert!(all_finite(map.sh9(az).as_flattened()));
     }
+    // A family at any conditions (clamped; a refused request leaves it as it was).
+    let mut f = m.clone();
+    for v in [f64::NAN, -1e308, 1e308, 0.0] {
+        let _ = f.set_conditions(&skysvd::conditions::Conditions {
+            visibility_km: Some(v),
+            ozone_du: Some(v),
+            ground_albedo: Some(v),
+        });
+        let _ = f.set_conditions(&skysvd::conditions::Conditions {
+            ozone_du: Some(v),
+            ..Default::default()
+        });
+        assert!(
+            all_finite(&f.sky_map(1000.0, 0.2).values),
+            "family sky map not finite"
+        );
+    }
 }
 
 #[test]
@@ -378,6 +415,7 @@ fn fuzz_model_reader() {
         model_seed(Precision::Q8, Transform::Gamma),
         model_seed(Precision::F16, Transform::Log),
         model_seed(Precision::F32, Transform::Linear),
+        family_seed(),
     ];
     for s in &seeds {
         SkyModel::from_bytes("seed", s.clone()).unwrap();
