@@ -215,23 +215,13 @@ pub fn run(args: CompressArgs) -> Result<()> {
     // (After the compression, not beside it: run together, the solve and the SVD's threads
     // slowed each other down, 29.7 -> 43.4 s wall.)
     if let Some(engine) = &reference_engine(table, args.offgrid_skies, &bars)? {
-        let (o, a) = offgrid(
-            &model,
-            engine,
-            args.offgrid_skies,
-            args.offgrid_directions,
-            &bars,
-        )?;
-        if family.is_some() {
-            eprintln!(
-                "at the default conditions ({}):",
+        let heading = family.as_ref().map(|_| {
+            format!(
+                "at the default conditions ({})",
                 model.conditions.describe()
-            );
-        }
-        eprintln!("{}", offgrid_line(&o));
-        if let Some(a) = &a {
-            eprintln!("{}", aerial_line(a));
-        }
+            )
+        });
+        report_offgrid(heading, &model, engine, &args, &bars)?;
     }
     if let (Some(f), true) = (&family, args.offgrid_skies > 0) {
         // Between the baked conditions: the middle of each axis's first cell (in its
@@ -240,18 +230,8 @@ pub fn run(args: CompressArgs) -> Result<()> {
         let config = skysvd::conditions::apply(&between, &table.atmosphere()?, "the family")?;
         let engine = SkyEngine::new(config, &bars)?;
         model.set_conditions(&between)?;
-        let (o, a) = offgrid(
-            &model,
-            &engine,
-            args.offgrid_skies,
-            args.offgrid_directions,
-            &bars,
-        )?;
-        eprintln!("between the baked conditions ({}):", between.describe());
-        eprintln!("{}", offgrid_line(&o));
-        if let Some(a) = &a {
-            eprintln!("{}", aerial_line(a));
-        }
+        let heading = format!("between the baked conditions ({})", between.describe());
+        report_offgrid(Some(heading), &model, &engine, &args, &bars)?;
     }
     eprintln!("phases: {}", bars.summary());
     if !report.met_target {
@@ -264,6 +244,32 @@ pub fn run(args: CompressArgs) -> Result<()> {
             "warning: {} terms{limit} do not meet the targets (--max-error {}, --max-adaptive-error {}, --max-adaptive-p999 {})",
             model.terms_label(), args.max_error, args.max_adaptive_error, args.max_adaptive_p999
         );
+    }
+    Ok(())
+}
+
+/// Prints the off-grid check of `model` against `engine` (and of its aerial perspective), under
+/// `heading` if given.
+fn report_offgrid(
+    heading: Option<String>,
+    model: &SkyModel,
+    engine: &SkyEngine,
+    args: &CompressArgs,
+    bars: &Bars,
+) -> Result<()> {
+    let (o, a) = offgrid(
+        model,
+        engine,
+        args.offgrid_skies,
+        args.offgrid_directions,
+        bars,
+    )?;
+    if let Some(heading) = heading {
+        eprintln!("{heading}:");
+    }
+    eprintln!("{}", offgrid_line(&o));
+    if let Some(a) = &a {
+        eprintln!("{}", aerial_line(a));
     }
     Ok(())
 }

@@ -480,6 +480,9 @@ struct Solver {
     quiet: bool,
     engines: Vec<([Option<u64>; 3], std::sync::Arc<SkyEngine>)>,
     solves: usize,
+    /// Conditions already checked (applying them clones and validates the atmosphere: once
+    /// per distinct conditions, not per row; bounded by a chunk plus the solves' limit).
+    checked: std::collections::HashSet<[Option<u64>; 3]>,
 }
 
 /// Solved atmospheres kept at a time (each holds its source tables).
@@ -493,17 +496,20 @@ impl Solver {
             quiet,
             engines: vec![],
             solves: 0,
+            checked: Default::default(),
         }
     }
 
     /// The atmosphere a row asks for, checked (its view and its conditions), not solved.
-    fn check(&self, row: &Row, top_m: f64) -> Result<()> {
+    fn check(&mut self, row: &Row, top_m: f64) -> Result<()> {
         row.view
             .validate(top_m)
             .with_context(|| format!("line {}", row.line))?;
-        if !row.conditions.is_empty() {
+        let key = condition_key(&row.conditions);
+        if !row.conditions.is_empty() && !self.checked.contains(&key) {
             skysvd::conditions::apply(&row.conditions, &self.config, &self.source)
                 .with_context(|| format!("line {}", row.line))?;
+            self.checked.insert(key);
         }
         Ok(())
     }

@@ -18,7 +18,7 @@ use crate::atmosphere::{sample, AtmosphereConfig, Constituent, DensityProfile, S
 use crate::error::{Error, Result};
 use crate::numbers::num;
 use crate::phase::PhaseSpec;
-pub use skysvd_runtime::conditions::{range, ConditionAxis, ConditionGrid, Conditions, NAMES};
+pub use skysvd_runtime::conditions::{ConditionAxis, ConditionGrid, Conditions, NAMES};
 
 /// Wavelength at which visibility is defined, nm (the eye's photopic peak region).
 pub const VISIBILITY_WAVELENGTH_NM: f64 = 550.0;
