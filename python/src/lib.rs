@@ -1559,7 +1559,7 @@ impl Reference {
             })
             .collect();
         for (k, v) in views.iter().enumerate() {
-            v.validate(self.engine.top_altitude_m())
+            v.validate()
                 .map_err(|e| value_error(format!("query {k}: {e}")))?;
         }
         Ok(views)

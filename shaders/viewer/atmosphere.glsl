@@ -25,10 +25,17 @@ Medium medium(float r) {
   return m;
 }
 
-// Distance along (r, mu) to the top of the atmosphere (r <= RT).
+// Distance along (r, mu) to where the ray leaves the top of the atmosphere (0 if it misses it).
 float distanceToTop(float r, float mu) {
   float disc = r * r * (mu * mu - 1.0) + RT * RT;
-  return max(0.0, -r * mu + sqrt(max(disc, 0.0)));
+  return disc < 0.0 ? 0.0 : max(0.0, -r * mu + sqrt(disc));
+}
+// Distance along (r, mu) to where the ray enters the atmosphere: 0 inside it, tmax (no air)
+// when a viewpoint above the top looks past it.
+float distanceIntoTop(float r, float mu, float tmax) {
+  if (r <= RT) return 0.0;
+  float disc = r * r * (mu * mu - 1.0) + RT * RT;
+  return mu < 0.0 && disc >= 0.0 ? min(-r * mu - sqrt(disc), tmax) : tmax;
 }
 // Distance to the ground, or -1 when the ray misses it. hr = r - RB (precise).
 float distanceToGround(float r, float hr, float mu) {

@@ -32,16 +32,18 @@ void main() {
   float mu = d.z;
   float tg = distanceToGround(r0, hr, mu);
   float tmax = tg >= 0.0 ? tg : distanceToTop(r0, mu);
+  // From above the top the air begins where the ray enters it (none: t0 = tmax, no samples).
+  float t0 = distanceIntoTop(r0, mu, tmax);
   float c = dot(d, u_sunDirection);
   float pR = phaseRayleigh(c);
   float pM = phaseMie(c);
   const int N = 32;
   vec3 L = vec3(0.0);
   vec3 thr = vec3(1.0);
-  float tPrev = 0.0;
+  float tPrev = t0;
   for (int i = 0; i < N; ++i) {
     float f1 = float(i + 1) / float(N);
-    float t1 = tmax * f1 * f1;
+    float t1 = t0 + (tmax - t0) * f1 * f1;
     float dt = t1 - tPrev;
     float t = tPrev + 0.3 * dt;
     tPrev = t1;

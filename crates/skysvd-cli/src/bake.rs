@@ -151,17 +151,16 @@ pub fn bake_table(
             bail!("{name}: {} is not a finite number", num(v));
         }
     }
-    let top = config.top_radius_m - config.bottom_radius_m;
+    let top = skysvd::sky::VIEWPOINT_ALTITUDE_MAX_M;
     if !(0.0 <= args.altitude_min
         && args.altitude_min < args.altitude_max
         && args.altitude_max <= top)
     {
         bail!(
-            "--altitude-min {} / --altitude-max {}: altitudes must satisfy 0 <= min < max <= {} m (the top of '{}')",
+            "--altitude-min {} / --altitude-max {}: altitudes must satisfy 0 <= min < max <= {} m",
             num(args.altitude_min),
             num(args.altitude_max),
             num(top),
-            config.name
         );
     }
     if args.sun_min < -20.0 || args.sun_max > 90.0 {

@@ -370,14 +370,13 @@ pub fn run(args: QueryArgs) -> Result<()> {
             })
             .collect();
     }
-    let top = config.top_radius_m - config.bottom_radius_m;
     let mut solver = Solver::new(config, args.atmosphere.clone(), args.quiet);
     // Validate rows before the (slower) solves, so a bad row fails fast: every row of a file
     // (and the count of distinct conditions it asks for), the first chunk of a stream.
     if is_regular_file(input) {
         let mut distinct = std::collections::HashSet::new();
         prevalidate(input, &mut |row: &Row| {
-            solver.check(row, top)?;
+            solver.check(row)?;
             distinct.insert(condition_key(&row.conditions));
             if distinct.len() > MAX_CONDITION_SOLVES {
                 bail!("line {}: {}", row.line, too_many_conditions());
@@ -393,7 +392,7 @@ pub fn run(args: QueryArgs) -> Result<()> {
     let mut header_written = false;
     loop {
         let rows = reader.chunk(CHUNK_ROWS)?;
-        rows.iter().try_for_each(|row| solver.check(row, top))?;
+        rows.iter().try_for_each(|row| solver.check(row))?;
         if !header_written {
             writeln!(
                 out,
@@ -501,9 +500,9 @@ impl Solver {
     }
 
     /// The atmosphere a row asks for, checked (its view and its conditions), not solved.
-    fn check(&mut self, row: &Row, top_m: f64) -> Result<()> {
+    fn check(&mut self, row: &Row) -> Result<()> {
         row.view
-            .validate(top_m)
+            .validate()
             .with_context(|| format!("line {}", row.line))?;
         let key = condition_key(&row.conditions);
         if !row.conditions.is_empty() && !self.checked.contains(&key) {

@@ -9,9 +9,11 @@ const canvas = $('view');
 const statusEl = $('status');
 const params = new URLSearchParams(location.search);
 
+// Altitude and sun elevation: the reference's domain until a model is loaded, then the
+// model's own axes (adoptAxes).
 const RANGES = {
-  altitude_m: [0, 20000],
-  sun_elevation_deg: [-12, 90],
+  altitude_m: [0, 1e6],
+  sun_elevation_deg: [-20, 90],
   sun_azimuth_deg: [0, 360],
   yaw_deg: [-1e9, 1e9],
   pitch_deg: [-89.9, 89.9],
@@ -170,6 +172,16 @@ function syncControls() {
       input.value = c.log ? Math.log(v) : v;
       $(`condition-${a.name}-out`).textContent = `${v.toFixed(c.digits)} ${c.unit}`.trim();
     }
+  }
+}
+
+/** The altitude and sun sliders span the model's axes (what it was baked for); the state is clamped to them. */
+function adoptAxes(info) {
+  RANGES.altitude_m = [info.altitude.min_m, info.altitude.max_m];
+  RANGES.sun_elevation_deg = [info.sun_elevation.min_deg, info.sun_elevation.max_deg];
+  for (const [key, id] of [['altitude_m', 'altitude'], ['sun_elevation_deg', 'sun-elevation']]) {
+    Object.assign($(id), { min: RANGES[key][0], max: RANGES[key][1] });
+    state[key] = clampNum(key, state[key]);
   }
 }
 
@@ -405,6 +417,7 @@ function loadBytes(buffer, name) {
   family = m.info.condition_axes.length ? m : null;
   adaptLog = null;
   error = null;
+  adoptAxes(m.info);
   buildConditionControls();
   if (!family && Object.keys(state.conditions).length) {
     showError('Bad page parameters', 'this model holds one atmosphere: visibility_km, ozone_du and ground_albedo need a model family');

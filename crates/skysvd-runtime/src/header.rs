@@ -80,11 +80,14 @@ pub fn read_axes(c: &Container) -> Result<(TableAxes, f64)> {
     axes.validate()
         .map_err(|e| c.error(format!("inconsistent header: {e}")))?;
     let top = num("planet", "top_radius_m")?;
-    if top.is_nan()
-        || top <= axes.bottom_radius_m
-        || axes.altitude_max_m > top - axes.bottom_radius_m + 1e-6
-    {
-        return Err(c.error("inconsistent header: altitudes exceed the atmosphere"));
+    if top.is_nan() || top <= axes.bottom_radius_m {
+        return Err(c.error("inconsistent header: the atmosphere's top is not above the ground"));
+    }
+    if axes.altitude_max_m > crate::geometry::VIEWPOINT_ALTITUDE_MAX_M {
+        return Err(c.error(format!(
+            "inconsistent header: altitudes above {} m (the highest viewpoint)",
+            crate::geometry::VIEWPOINT_ALTITUDE_MAX_M
+        )));
     }
     Ok((axes, top))
 }

@@ -632,12 +632,12 @@ pub fn bake(
     if let Some(x) = &aerial {
         x.validate()?;
     }
-    let top = engine.top_altitude_m();
+    let top = crate::sky::VIEWPOINT_ALTITUDE_MAX_M;
     if settings.axes.altitude_max_m > top {
         return Err(crate::Error::invalid(
             "altitude range",
             format!(
-                "{} m exceeds the atmosphere's top ({top} m)",
+                "{} m exceeds the highest viewpoint ({top} m)",
                 settings.axes.altitude_max_m
             ),
         ));

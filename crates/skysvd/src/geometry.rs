@@ -6,8 +6,40 @@
 
 // The distances a renderer needs live in the runtime (one implementation, re-exported).
 pub use skysvd_runtime::geometry::{
-    distance_to_ground, distance_to_top, radius_at, view_ray_length_m,
+    distance_into_top, distance_to_ground, distance_to_top, radius_at, view_ray_length_m,
 };
+
+/// A ray's start moved to where it enters the atmosphere: the distance t₀ from the viewpoint
+/// ([`distance_into_top`]; 0 inside the atmosphere) and the ray's (r, μ, μ_s) there, ν
+/// unchanged: r₀ = top, μ₀ = (rμ + t₀)/r₀, μ_s,0 = (rμ_s + t₀ν)/r₀ (the module's relations; r₀ is
+/// set to `top` exactly so that rounding never leaves it outside).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry {
+    pub distance_m: f64,
+    pub radius_m: f64,
+    pub mu: f64,
+    pub mu_s: f64,
+}
+
+/// The [`Entry`] of the ray from (r, μ) with sun (μ_s, ν), or `None` when a viewpoint above the
+/// atmosphere looks past it (it then sees space: no radiance, unit transmittance).
+pub fn enter_atmosphere(top: f64, r: f64, mu: f64, mu_s: f64, nu: f64) -> Option<Entry> {
+    let t0 = distance_into_top(top, r, mu)?;
+    if t0 == 0.0 && r <= top {
+        return Some(Entry {
+            distance_m: 0.0,
+            radius_m: r,
+            mu,
+            mu_s,
+        });
+    }
+    Some(Entry {
+        distance_m: t0,
+        radius_m: top,
+        mu: ((r * mu + t0) / top).clamp(-1.0, 1.0),
+        mu_s: ((r * mu_s + t0 * nu) / top).clamp(-1.0, 1.0),
+    })
+}
 
 /// Cosine of the zenith angle of the geometric horizon seen from radius r: −√(1 − (R/r)²).
 #[inline]
@@ -101,6 +133,40 @@ mod tests {
         }
         assert!(distance_to_ground(bottom, r, horizon_cos_zenith(bottom, r) + 1e-6).is_none());
         assert!(distance_to_ground(bottom, r, horizon_cos_zenith(bottom, r) - 1e-6).is_some());
+    }
+
+    #[test]
+    fn entry_is_on_the_ray_and_the_top() {
+        let (bottom, top) = (6360e3, 6420e3);
+        let r = bottom + 100e3;
+        let (mu_s, phi) = (0.3f64, 0.7f64);
+        for mu in [-1.0f64, -0.5, -0.2, -0.16, 0.0, 0.4] {
+            let sin = (1.0 - mu * mu).sqrt();
+            let nu = sin * (1.0 - mu_s * mu_s).sqrt() * phi.cos() + mu * mu_s;
+            let Some(e) = enter_atmosphere(top, r, mu, mu_s, nu) else {
+                // Misses: the ray's lowest radius r·√(1 − μ²) is above the top, or it looks up.
+                assert!(mu >= 0.0 || r * sin > top, "{mu}");
+                continue;
+            };
+            assert!((radius_at(r, mu, e.distance_m) - top).abs() < 1e-6, "{mu}");
+            // The direction and the sun keep their angles to the ray: the point at distance s
+            // beyond the entry is the same seen from either start.
+            for s in [1e3, 50e3] {
+                let (a, b) = (
+                    radius_at(r, mu, e.distance_m + s),
+                    radius_at(e.radius_m, e.mu, s),
+                );
+                assert!((a - b).abs() < 1e-5 * a, "{mu} {s}");
+                let (sa, sb) = (
+                    (r * mu_s + (e.distance_m + s) * nu) / a,
+                    (top * e.mu_s + s * nu) / b,
+                );
+                assert!((sa - sb).abs() < 1e-9, "{mu} {s}");
+            }
+        }
+        // Inside the atmosphere nothing moves.
+        let inside = enter_atmosphere(top, bottom + 5e3, -0.3, 0.2, 0.1).unwrap();
+        assert_eq!((inside.distance_m, inside.radius_m), (0.0, bottom + 5e3));
     }
 
     #[test]

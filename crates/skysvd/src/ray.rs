@@ -6,7 +6,7 @@
 //! the caller (shadow boundaries), and wherever a panel would exceed `MAX_PANEL_M`.
 
 use crate::atmosphere::Medium;
-use crate::geometry::{radius_at, sphere_crossings};
+use crate::geometry::{distance_into_top, radius_at, sphere_crossings};
 use crate::quadrature::gauss_legendre;
 
 /// Longest panel, m: keeps the sun's transmittance smooth within a panel on grazing rays.
@@ -72,7 +72,10 @@ impl RaySamples {
 
     /// Fills the samples for the ray from radius r with zenith cosine μ over [0, length].
     /// Extra breaks in (0, length) become panel boundaries (closer than 1 mm to another
-    /// boundary, they merge with it).
+    /// boundary, they merge with it). From a viewpoint above the atmosphere's top the air
+    /// begins where the ray enters it, t₀ = [`distance_into_top`]: [0, t₀] is vacuum, an empty
+    /// first panel (a ray that never enters has no samples); distances stay measured from the
+    /// viewpoint.
     pub fn fill(
         &mut self,
         medium: &Medium,
@@ -89,18 +92,33 @@ impl RaySamples {
         if length_m <= 0.0 {
             return;
         }
+        let Some(start) = distance_into_top(medium.top_radius_m, r, mu) else {
+            return;
+        };
+        if start >= length_m {
+            return;
+        }
+        if start > 0.0 {
+            self.boundary_m.push(start);
+            self.boundary_samples.push(0);
+        }
         let breaks = &mut self.breaks;
         breaks.clear();
-        breaks.push(0.0);
+        breaks.push(start);
         breaks.push(length_m);
         let lowest = -r * mu;
-        if lowest > 0.0 && lowest < length_m {
+        if lowest > start && lowest < length_m {
             breaks.push(lowest);
         }
         for h in &medium.panel_altitudes_m {
             sphere_crossings(r, mu, medium.bottom_radius_m + h, length_m, breaks);
         }
-        breaks.extend(extra_breaks.iter().filter(|t| **t > 0.0 && **t < length_m));
+        breaks.extend(
+            extra_breaks
+                .iter()
+                .filter(|t| **t > start && **t < length_m),
+        );
+        breaks.retain(|t| *t >= start);
         breaks.sort_by(f64::total_cmp);
         breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-3);
         let (x, w) = rules.get(points_per_panel);

@@ -293,7 +293,10 @@ impl<'a> Integrator<'a> {
         let nl = m.wavelength_count();
         let nc = m.constituents.len();
         out.iter_mut().for_each(|o| *o = 0.0);
-        let r = r.clamp(m.bottom_radius_m, m.top_radius_m);
+        scratch.samples.clear_columns(nc);
+        // A viewpoint above the top is fine: the samples begin where the ray enters the air
+        // (`RaySamples::fill`), and a ray that misses it has length 0.
+        let r = r.max(m.bottom_radius_m);
         let to_ground = distance_to_ground(m.bottom_radius_m, r, mu);
         let full = to_ground.unwrap_or_else(|| distance_to_top(m.top_radius_m, r, mu));
         let limit = if max_distance_m.is_nan() {
@@ -304,7 +307,6 @@ impl<'a> Integrator<'a> {
         let length = full.min(limit);
         // The ground term belongs to the segment only if the segment ends on the ground.
         let ground = to_ground.filter(|d| *d <= limit);
-        scratch.samples.clear_columns(nc);
         if length <= 0.0 && ground.is_none() {
             return;
         }

@@ -4,7 +4,7 @@
 
 use crate::atmosphere::{AtmosphereConfig, Medium};
 use crate::error::{Error, Result};
-use crate::geometry::sun_visible;
+use crate::geometry::{enter_atmosphere, sun_visible};
 use crate::multiple::{self, MultipleScattering};
 use crate::progress::Progress;
 use crate::scattering::{Integrator, Scratch, Terms};
@@ -16,6 +16,9 @@ pub const SUN_ELEVATION_RANGE_RAD: (f64, f64) = (
     -20.0 * std::f64::consts::PI / 180.0,
     std::f64::consts::FRAC_PI_2,
 );
+
+/// Highest viewpoint the reference answers for (and a table may hold), m.
+pub use skysvd_runtime::geometry::VIEWPOINT_ALTITUDE_MAX_M;
 
 /// A viewpoint, sun and view direction. Angles in radians; azimuth relative to the sun's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,20 +41,21 @@ pub struct RadialView {
 }
 
 impl View {
-    /// Checks the view lies in the model's domain; errors name the offending value.
-    pub fn validate(&self, top_altitude_m: f64) -> Result<()> {
+    /// Checks the view lies in the reference's domain (altitude 0 … [`VIEWPOINT_ALTITUDE_MAX_M`],
+    /// sun [`SUN_ELEVATION_RANGE_RAD`]); errors name the offending value.
+    pub fn validate(&self) -> Result<()> {
         use crate::numbers::{num, num_converted};
         let deg = |x: f64| num_converted(x.to_degrees());
         if !(self.altitude_m.is_finite()
             && self.altitude_m >= 0.0
-            && self.altitude_m <= top_altitude_m)
+            && self.altitude_m <= VIEWPOINT_ALTITUDE_MAX_M)
         {
             return Err(Error::invalid(
                 "altitude",
                 format!(
                     "{} m is outside 0..={} m",
                     num(self.altitude_m),
-                    num(top_altitude_m)
+                    num(VIEWPOINT_ALTITUDE_MAX_M)
                 ),
             ));
         }
@@ -186,7 +190,7 @@ impl SkyEngine {
 
     /// Sky spectral radiance (W·m⁻²·sr⁻¹·nm⁻¹, direct sun excluded), one value per wavelength.
     pub fn spectral_radiance(&self, view: &View, scratch: &mut Scratch) -> Result<Vec<f64>> {
-        view.validate(self.top_altitude_m())?;
+        view.validate()?;
         let v = view.radial(self.medium.bottom_radius_m);
         let mut out = vec![0.0; self.medium.wavelength_count()];
         self.integrator().radiance(
@@ -212,7 +216,7 @@ impl SkyEngine {
         distance_m: f64,
         scratch: &mut Scratch,
     ) -> Result<(Vec<f64>, Vec<f64>)> {
-        view.validate(self.top_altitude_m())?;
+        view.validate()?;
         if distance_m.is_nan() || distance_m < 0.0 {
             return Err(Error::invalid(
                 "distance",
@@ -259,15 +263,24 @@ impl SkyEngine {
     }
 
     /// Transmittance from the viewpoint to the sun per wavelength (0 when the planet hides it).
+    /// Above the atmosphere the sun ray crosses it only if it dips into it: then the column is
+    /// that from its entry (r = top, μ_s,0 = (rμ_s + t₀)/top, the ray's own ν = 1) onward;
+    /// otherwise it is 1.
     pub fn sun_transmittance(&self, altitude_m: f64, sun_elevation_rad: f64) -> Vec<f64> {
         let m = &self.medium;
-        let r = m.bottom_radius_m + altitude_m.clamp(0.0, self.top_altitude_m());
+        let r = m.bottom_radius_m + altitude_m.clamp(0.0, VIEWPOINT_ALTITUDE_MAX_M);
         let mu_s = sun_elevation_rad.sin();
         let mut t = vec![0.0; m.wavelength_count()];
         if sun_visible(m.bottom_radius_m, r, mu_s) {
-            let mut columns = vec![0.0; m.constituents.len()];
-            self.transmittance.columns_to_top(r, mu_s, &mut columns);
-            transmittance_from_columns(m, &columns, &mut t);
+            match enter_atmosphere(m.top_radius_m, r, mu_s, mu_s, 1.0) {
+                Some(entry) => {
+                    let mut columns = vec![0.0; m.constituents.len()];
+                    self.transmittance
+                        .columns_to_top(entry.radius_m, entry.mu, &mut columns);
+                    transmittance_from_columns(m, &columns, &mut t);
+                }
+                None => t.iter_mut().for_each(|x| *x = 1.0),
+            }
         }
         t
     }

@@ -207,6 +207,58 @@ fn default_grid_fractions_match_the_reference() {
 }
 
 #[test]
+fn a_bake_above_the_atmosphere_matches_the_reference() {
+    // Altitudes 0, 25 and 100 km (the top is at 60 km): from 100 km every ray crosses vacuum
+    // before it enters the air, or sees space. The sky map's entries within 1 % of the
+    // reference (or 1e-4 of the table's largest), the fractions as above.
+    let mut s = settings();
+    s.axes.altitude_max_m = 100e3;
+    s.axes.azimuth_count = BakeSettings::paper(6360e3).axes.azimuth_count;
+    let t = bake(engine(), &s, &Silent).unwrap();
+    let e = engine();
+    let a = t.axes;
+    let largest = t.radiance.iter().fold(0.0f32, |m, v| m.max(v.abs())) as f64;
+    let mut scratch = Scratch::default();
+    let mut sky = Worst::default();
+    for si in 0..a.sun_elevation_count {
+        for row in 0..a.elevation_count {
+            for col in (si % 3..a.azimuth_count).step_by(3) {
+                let h = a.altitude_m(a.altitude_count - 1);
+                let v = View {
+                    altitude_m: h,
+                    sun_elevation_rad: a.sun_elevation_rad(si),
+                    view_azimuth_rad: a.azimuth_rad(col),
+                    view_elevation_rad: a.elevation_rad(row, h),
+                };
+                let reference = e
+                    .colour(&e.spectral_radiance(&v, &mut scratch).unwrap())
+                    .linear_srgb;
+                let at = t.index(a.altitude_count - 1, si, row, col);
+                for c in 0..3 {
+                    let got = t.radiance[at + c] as f64;
+                    let allowed = (0.01 * reference[c].abs()).max(1e-4 * largest);
+                    sky.add((got - reference[c]).abs() / allowed, || {
+                        format!("{v:?} ch {c}: {got} vs {}", reference[c])
+                    });
+                }
+            }
+        }
+    }
+    assert!(sky.ratio <= 1.0, "sky from 100 km: {}", sky.at);
+    let x = t.aerial.as_ref().unwrap().axes;
+    let rows: Vec<usize> = (0..x.elevation_count).step_by(2).collect();
+    let columns = [0, x.azimuth_count / 2, x.azimuth_count - 1];
+    let nodes = [1, 3, 5, x.distance_count - 1];
+    let ([xyz, rgb], n) = fraction_errors(&t, &[0, 2, 4, 5], &rows, &columns, &nodes);
+    eprintln!(
+        "from 0-100 km: sky worst {:.3} of the tolerance; fractions ({n} values) {:.3} / {:.3} of 1 %",
+        sky.ratio, xyz.ratio, rgb.ratio
+    );
+    assert!(xyz.ratio <= 1.0, "{}", xyz.at);
+    assert!(rgb.ratio <= 1.0, "{}", rgb.at);
+}
+
+#[test]
 fn fractions_keep_their_limits() {
     // In [0, 1] and non-decreasing along the nodes (node 0, not stored, is 0); a sky ray's
     // last node exactly 1, the nadir's well below 1 (a grazing ground ray's rounds to 1: its

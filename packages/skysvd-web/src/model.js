@@ -31,6 +31,8 @@ export const FORMAT_VERSION = 3;
 export const FAMILY_VERSION = 3;
 /** Terms a q8 model keeps as f16 floats (model.rs `Q8_LEAD_TERMS`). */
 export const Q8_LEAD_TERMS = 4;
+/** Highest viewpoint altitude a model may have, m (the runtime's geometry::VIEWPOINT_ALTITUDE_MAX_M). */
+export const VIEWPOINT_ALTITUDE_MAX_M = 1e6;
 
 const DEG = Math.PI / 180;
 
@@ -287,8 +289,11 @@ function readAxes(c) {
   const why = axes.validate();
   if (why) throw new ModelError(`inconsistent header: ${why}`);
   const top = num('planet', 'top_radius_m');
-  if (Number.isNaN(top) || top <= axes.bottomRadius_m || axes.altitudeMax_m > top - axes.bottomRadius_m + 1e-6) {
-    throw new ModelError('inconsistent header: altitudes exceed the atmosphere');
+  if (Number.isNaN(top) || top <= axes.bottomRadius_m) {
+    throw new ModelError("inconsistent header: the atmosphere's top is not above the ground");
+  }
+  if (axes.altitudeMax_m > VIEWPOINT_ALTITUDE_MAX_M) {
+    throw new ModelError(`inconsistent header: altitudes above ${VIEWPOINT_ALTITUDE_MAX_M} m (the highest viewpoint)`);
   }
   return [axes, top];
 }
