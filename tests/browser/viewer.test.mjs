@@ -159,6 +159,17 @@ test('moving the altitude slider with real input events changes the picture', as
     const alt = await page.evaluate(() => window.skysvd.state.altitude_m);
     assert.ok(alt > 12000, `altitude after click ${alt}`);
     assert.match(await page.textContent('#altitude-out'), /\d+ m/);
+    // The sliders span the model's axes, and the state is clamped to them.
+    const axes = await page.evaluate((back) => {
+      const h = window.skysvd.model.header;
+      window.skysvd.setState({ altitude_m: 1e6 });
+      const clamped = window.skysvd.state.altitude_m;
+      window.skysvd.setState({ altitude_m: back });
+      return { max: h.altitude.max_m, sunMin: h.sun_elevation.min_deg, slider: Number(document.getElementById('altitude').max), sunSlider: Number(document.getElementById('sun-elevation').min), clamped };
+    }, alt);
+    assert.equal(axes.slider, axes.max);
+    assert.equal(axes.sunSlider, axes.sunMin);
+    assert.equal(axes.clamped, axes.max);
     const after = await page.evaluate(() => window.skysvd.readPixels().data);
     let diff = 0;
     for (let i = 0; i < before.length; i += 4) diff += Math.abs(before[i] - after[i]) + Math.abs(before[i + 1] - after[i + 1]) + Math.abs(before[i + 2] - after[i + 2]);
