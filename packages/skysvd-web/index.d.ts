@@ -69,6 +69,8 @@ export declare class SkyMap {
   readonly sun_elevation_deg: number;
   /** Elevation of the geometric horizon (rows rows/2.. lie above it). */
   readonly horizon_deg: number;
+  /** From above the atmosphere, the elevation (rad) above which the view is space (radiance 0); Infinity inside it. */
+  readonly space_rad: number;
   radiance(view_azimuth_deg: number, view_elevation_deg: number): RGB;
   /** Bilinear lookup at fractional (column, row) coordinates. */
   lookup(column: number, row: number): RGB;
@@ -256,6 +258,8 @@ export interface ViewState {
   sun_elevation_deg: number;
   rowScale: number;
   horizon_rad: number;
+  /** u_space: from above the atmosphere, the elevation (rad, < 0) above which the view is space; 0 inside it. */
+  space_rad: number;
   /** The viewpoint's aerial volume and ray geometry (u_aerialGeometry) once aerialUniforms() made them, else null. */
   aerial: { volume: AerialVolume; geometry: [number, number, number]; rows: [number, number, number, number]; xyzToRgb: number[]; fractionNodes: number } | null;
   l98(): number;
@@ -292,7 +296,7 @@ export declare class SkyRenderer {
   /**
    * The uniforms of shaders/skysvd_aerial.glsl at the current viewpoint (after update() or
    * render(); samplers on units 2 and 3), or null when the model has no aerial perspective.
-   * Use with frameUniforms()' u_skyMap, u_rowScale and u_horizon.
+   * Use with frameUniforms()' u_skyMap, u_rowScale, u_horizon and u_space.
    */
   aerialUniforms(): Record<string, number | number[] | SamplerValue> | null;
   /** GPU aerial perspective at [relative azimuth rad, elevation rad, distance m] triples: [r, g, b] per triple. */

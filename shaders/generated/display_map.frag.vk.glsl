@@ -129,14 +129,18 @@ layout(set = 0, binding = 0) uniform texture2D u_skyMap_texture; layout(set = 0,
 layout(std140, set = 0, binding = 2) uniform skysvd_lookup_uniforms {
   float u_rowScale;          // row_scale at the viewpoint: radiance = u_rowScale * texel
   float u_horizon;           // elevation of the geometric horizon at the viewpoint, rad (<= 0)
+  float u_space;             // from above the atmosphere: the elevation (rad, < 0) above which
 };
+                                   // the view is space (radiance 0); 0 inside it (no such elevation)
 
 vec3 skysvd_sky_texel(ivec2 p) {
   return texelFetch(u_skyMap, p, 0).rgb;
 }
 
-// Radiance (W m^-2 sr^-1, linear sRGB) at a relative azimuth and an elevation (rad).
+// Radiance (W m^-2 sr^-1, linear sRGB) at a relative azimuth and an elevation (rad); 0 above
+// u_space (SkyMap::radiance: the texels' interpolant would carry the limb's light into space).
 vec3 skysvd_sky_radiance(float relative_azimuth_rad, float elevation_rad) {
+  if (u_space < 0.0 && elevation_rad > u_space) return vec3(0.0);
   vec2 size = vec2(textureSize(u_skyMap, 0));
   vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, size.x),
                     skysvd_elevation_coord(elevation_rad, u_horizon, size.y));

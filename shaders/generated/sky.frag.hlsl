@@ -2,13 +2,14 @@
 // and run `cargo run -p skysvd-shaders` (`cargo test -p skysvd-shaders` fails while this is stale).
 // HLSL shader model 5.0, fragment stage, entry point `main`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_skyMap_texture → register(t0)
-//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → register(b0)
+//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4, u_space @8} (std140 byte offsets, 12 bytes) → register(b0)
 //   set 0 binding 3: uniform block skysvd_sky_uniforms {u_viewport @0, u_projection @16, u_forward @32, u_right @48, u_up @64, u_tanHalf @80, u_yaw @88, u_sunBearing @96, u_sunDirection @112, u_sunRadiance @128, u_sunAngularRadius @140, u_sunLimbU @144, u_exposure @148} (std140 byte offsets, 160 bytes) → register(b1)
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_lookup_uniforms {
     float u_rowScale;
     float u_horizon;
+    float u_space;
 };
 
 struct skysvd_sky_uniforms {
@@ -350,38 +351,44 @@ float3 skysvd_sky_radiance(float relative_azimuth_rad_2, float elevation_rad_4)
 
     relative_azimuth_rad_3 = relative_azimuth_rad_2;
     elevation_rad_5 = elevation_rad_4;
+    float _e11 = global.u_space;
+    float _e14 = elevation_rad_5;
+    float _e15 = global.u_space;
+    if (((_e11 < 0.0) && (_e14 > _e15))) {
+        return (0.0).xxx;
+    }
     size_2 = float2(int2(NagaMipDimensions2D(u_skyMap_texture, int(0))));
-    float _e14 = relative_azimuth_rad_3;
-    float2 _e15 = size_2;
-    const float _e17 = skysvd_azimuth_coord(_e14, _e15.x);
-    float _e18 = elevation_rad_5;
-    float _e19 = global.u_horizon;
-    float2 _e20 = size_2;
-    const float _e22 = skysvd_elevation_coord(_e18, _e19, _e20.y);
-    coord_2 = float2(_e17, _e22);
-    float2 _e25 = coord_2;
+    float _e25 = relative_azimuth_rad_3;
     float2 _e26 = size_2;
-    const float4 _e27 = skysvd_bilinear_cell(_e25, _e26);
-    c_1 = _e27;
-    float4 _e29 = c_1;
-    p_2 = naga_f2i32(_e29.xy);
-    int2 _e33 = p_2;
-    const float3 _e34 = skysvd_sky_texel(_e33);
-    int2 _e35 = p_2;
-    const float3 _e40 = skysvd_sky_texel(asint(asuint(_e35) + asuint(int2(int(1), int(0)))));
-    float4 _e41 = c_1;
-    top = lerp(_e34, _e40, (_e41.z).xxx);
+    const float _e28 = skysvd_azimuth_coord(_e25, _e26.x);
+    float _e29 = elevation_rad_5;
+    float _e30 = global.u_horizon;
+    float2 _e31 = size_2;
+    const float _e33 = skysvd_elevation_coord(_e29, _e30, _e31.y);
+    coord_2 = float2(_e28, _e33);
+    float2 _e36 = coord_2;
+    float2 _e37 = size_2;
+    const float4 _e38 = skysvd_bilinear_cell(_e36, _e37);
+    c_1 = _e38;
+    float4 _e40 = c_1;
+    p_2 = naga_f2i32(_e40.xy);
+    int2 _e44 = p_2;
+    const float3 _e45 = skysvd_sky_texel(_e44);
     int2 _e46 = p_2;
-    const float3 _e51 = skysvd_sky_texel(asint(asuint(_e46) + asuint(int2(int(0), int(1)))));
-    int2 _e52 = p_2;
-    const float3 _e57 = skysvd_sky_texel(asint(asuint(_e52) + asuint(int2(int(1), int(1)))));
-    float4 _e58 = c_1;
-    bottom = lerp(_e51, _e57, (_e58.z).xxx);
-    float _e63 = global.u_rowScale;
-    float3 _e64 = top;
-    float3 _e65 = bottom;
-    float4 _e66 = c_1;
-    return (_e63 * lerp(_e64, _e65, (_e66.w).xxx));
+    const float3 _e51 = skysvd_sky_texel(asint(asuint(_e46) + asuint(int2(int(1), int(0)))));
+    float4 _e52 = c_1;
+    top = lerp(_e45, _e51, (_e52.z).xxx);
+    int2 _e57 = p_2;
+    const float3 _e62 = skysvd_sky_texel(asint(asuint(_e57) + asuint(int2(int(0), int(1)))));
+    int2 _e63 = p_2;
+    const float3 _e68 = skysvd_sky_texel(asint(asuint(_e63) + asuint(int2(int(1), int(1)))));
+    float4 _e69 = c_1;
+    bottom = lerp(_e62, _e68, (_e69.z).xxx);
+    float _e74 = global.u_rowScale;
+    float3 _e75 = top;
+    float3 _e76 = bottom;
+    float4 _e77 = c_1;
+    return (_e74 * lerp(_e75, _e76, (_e77.w).xxx));
 }
 
 float3 skysvd_sky_and_sun(float3 d_4)

@@ -2,7 +2,7 @@
 // and run `cargo run -p skysvd-shaders` (`cargo test -p skysvd-shaders` fails while this is stale).
 // Metal Shading Language 2.0, fragment stage, entry point `main_`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_skyMap_texture → [[texture(0)]]
-//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → [[buffer(0)]]
+//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4, u_space @8} (std140 byte offsets, 12 bytes) → [[buffer(0)]]
 //   set 0 binding 3: uniform block skysvd_sky_uniforms {u_viewport @0, u_projection @16, u_forward @32, u_right @48, u_up @64, u_tanHalf @80, u_yaw @88, u_sunBearing @96, u_sunDirection @112, u_sunRadiance @128, u_sunAngularRadius @140, u_sunLimbU @144, u_exposure @148} (std140 byte offsets, 160 bytes) → [[buffer(1)]]
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
@@ -15,6 +15,7 @@ using metal::uint;
 struct skysvd_lookup_uniforms {
     float u_rowScale;
     float u_horizon;
+    float u_space;
 };
 struct skysvd_sky_uniforms {
     metal::float4 u_viewport;
@@ -346,38 +347,44 @@ metal::float3 skysvd_sky_radiance(
     metal::float3 bottom = {};
     relative_azimuth_rad_3 = relative_azimuth_rad_2;
     elevation_rad_5 = elevation_rad_4;
+    float _e11 = global.u_space;
+    float _e14 = elevation_rad_5;
+    float _e15 = global.u_space;
+    if ((_e11 < 0.0) && (_e14 > _e15)) {
+        return metal::float3(0.0);
+    }
     size_2 = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_skyMap_texture.get_width(0), u_skyMap_texture.get_height(0))));
-    float _e14 = relative_azimuth_rad_3;
-    metal::float2 _e15 = size_2;
-    float _e17 = skysvd_azimuth_coord(_e14, _e15.x);
-    float _e18 = elevation_rad_5;
-    float _e19 = global.u_horizon;
-    metal::float2 _e20 = size_2;
-    float _e22 = skysvd_elevation_coord(_e18, _e19, _e20.y);
-    coord_2 = metal::float2(_e17, _e22);
-    metal::float2 _e25 = coord_2;
+    float _e25 = relative_azimuth_rad_3;
     metal::float2 _e26 = size_2;
-    metal::float4 _e27 = skysvd_bilinear_cell(_e25, _e26);
-    c_1 = _e27;
-    metal::float4 _e29 = c_1;
-    p_2 = naga_f2i32(_e29.xy);
-    metal::int2 _e33 = p_2;
-    metal::float3 _e34 = skysvd_sky_texel(_e33, u_skyMap_texture);
-    metal::int2 _e35 = p_2;
-    metal::float3 _e40 = skysvd_sky_texel(as_type<metal::int2>(as_type<metal::uint2>(_e35) + as_type<metal::uint2>(metal::int2(1, 0))), u_skyMap_texture);
-    metal::float4 _e41 = c_1;
-    top = metal::mix(_e34, _e40, metal::float3(_e41.z));
+    float _e28 = skysvd_azimuth_coord(_e25, _e26.x);
+    float _e29 = elevation_rad_5;
+    float _e30 = global.u_horizon;
+    metal::float2 _e31 = size_2;
+    float _e33 = skysvd_elevation_coord(_e29, _e30, _e31.y);
+    coord_2 = metal::float2(_e28, _e33);
+    metal::float2 _e36 = coord_2;
+    metal::float2 _e37 = size_2;
+    metal::float4 _e38 = skysvd_bilinear_cell(_e36, _e37);
+    c_1 = _e38;
+    metal::float4 _e40 = c_1;
+    p_2 = naga_f2i32(_e40.xy);
+    metal::int2 _e44 = p_2;
+    metal::float3 _e45 = skysvd_sky_texel(_e44, u_skyMap_texture);
     metal::int2 _e46 = p_2;
-    metal::float3 _e51 = skysvd_sky_texel(as_type<metal::int2>(as_type<metal::uint2>(_e46) + as_type<metal::uint2>(metal::int2(0, 1))), u_skyMap_texture);
-    metal::int2 _e52 = p_2;
-    metal::float3 _e57 = skysvd_sky_texel(as_type<metal::int2>(as_type<metal::uint2>(_e52) + as_type<metal::uint2>(metal::int2(1, 1))), u_skyMap_texture);
-    metal::float4 _e58 = c_1;
-    bottom = metal::mix(_e51, _e57, metal::float3(_e58.z));
-    float _e63 = global.u_rowScale;
-    metal::float3 _e64 = top;
-    metal::float3 _e65 = bottom;
-    metal::float4 _e66 = c_1;
-    return _e63 * metal::mix(_e64, _e65, metal::float3(_e66.w));
+    metal::float3 _e51 = skysvd_sky_texel(as_type<metal::int2>(as_type<metal::uint2>(_e46) + as_type<metal::uint2>(metal::int2(1, 0))), u_skyMap_texture);
+    metal::float4 _e52 = c_1;
+    top = metal::mix(_e45, _e51, metal::float3(_e52.z));
+    metal::int2 _e57 = p_2;
+    metal::float3 _e62 = skysvd_sky_texel(as_type<metal::int2>(as_type<metal::uint2>(_e57) + as_type<metal::uint2>(metal::int2(0, 1))), u_skyMap_texture);
+    metal::int2 _e63 = p_2;
+    metal::float3 _e68 = skysvd_sky_texel(as_type<metal::int2>(as_type<metal::uint2>(_e63) + as_type<metal::uint2>(metal::int2(1, 1))), u_skyMap_texture);
+    metal::float4 _e69 = c_1;
+    bottom = metal::mix(_e62, _e68, metal::float3(_e69.z));
+    float _e74 = global.u_rowScale;
+    metal::float3 _e75 = top;
+    metal::float3 _e76 = bottom;
+    metal::float4 _e77 = c_1;
+    return _e74 * metal::mix(_e75, _e76, metal::float3(_e77.w));
 }
 
 metal::float3 skysvd_sky_and_sun(

@@ -2,13 +2,14 @@
 // and run `cargo run -p skysvd-shaders` (`cargo test -p skysvd-shaders` fails while this is stale).
 // WGSL, fragment stage, entry point `main`. Resources (GLSL set/binding → here):
 //   set 0 binding 0: texture u_skyMap_texture → the same @group/@binding
-//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4} (std140 byte offsets, 8 bytes) → the same @group/@binding
+//   set 0 binding 2: uniform block skysvd_lookup_uniforms {u_rowScale @0, u_horizon @4, u_space @8} (std140 byte offsets, 12 bytes) → the same @group/@binding
 //   set 0 binding 3: uniform block skysvd_sky_uniforms {u_viewport @0, u_projection @16, u_forward @32, u_right @48, u_up @64, u_tanHalf @80, u_yaw @88, u_sunBearing @96, u_sunDirection @112, u_sunRadiance @128, u_sunAngularRadius @140, u_sunLimbU @144, u_exposure @148} (std140 byte offsets, 160 bytes) → the same @group/@binding
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_lookup_uniforms {
     u_rowScale: f32,
     u_horizon: f32,
+    u_space: f32,
 }
 
 struct skysvd_sky_uniforms {
@@ -313,39 +314,45 @@ fn skysvd_sky_radiance(relative_azimuth_rad_2: f32, elevation_rad_4: f32) -> vec
 
     relative_azimuth_rad_3 = relative_azimuth_rad_2;
     elevation_rad_5 = elevation_rad_4;
-    let _e10 = textureDimensions(u_skyMap_texture, 0i);
-    size_2 = vec2<f32>(vec2<i32>(_e10));
-    let _e14 = relative_azimuth_rad_3;
-    let _e15 = size_2;
-    let _e17 = skysvd_azimuth_coord(_e14, _e15.x);
-    let _e18 = elevation_rad_5;
-    let _e19 = global.u_horizon;
-    let _e20 = size_2;
-    let _e22 = skysvd_elevation_coord(_e18, _e19, _e20.y);
-    coord_2 = vec2<f32>(_e17, _e22);
-    let _e25 = coord_2;
+    let _e11 = global.u_space;
+    let _e14 = elevation_rad_5;
+    let _e15 = global.u_space;
+    if ((_e11 < 0f) && (_e14 > _e15)) {
+        return vec3(0f);
+    }
+    let _e21 = textureDimensions(u_skyMap_texture, 0i);
+    size_2 = vec2<f32>(vec2<i32>(_e21));
+    let _e25 = relative_azimuth_rad_3;
     let _e26 = size_2;
-    let _e27 = skysvd_bilinear_cell(_e25, _e26);
-    c_1 = _e27;
-    let _e29 = c_1;
-    p_2 = vec2<i32>(_e29.xy);
-    let _e33 = p_2;
-    let _e34 = skysvd_sky_texel(_e33);
-    let _e35 = p_2;
-    let _e40 = skysvd_sky_texel((_e35 + vec2<i32>(1i, 0i)));
-    let _e41 = c_1;
-    top = mix(_e34, _e40, vec3(_e41.z));
+    let _e28 = skysvd_azimuth_coord(_e25, _e26.x);
+    let _e29 = elevation_rad_5;
+    let _e30 = global.u_horizon;
+    let _e31 = size_2;
+    let _e33 = skysvd_elevation_coord(_e29, _e30, _e31.y);
+    coord_2 = vec2<f32>(_e28, _e33);
+    let _e36 = coord_2;
+    let _e37 = size_2;
+    let _e38 = skysvd_bilinear_cell(_e36, _e37);
+    c_1 = _e38;
+    let _e40 = c_1;
+    p_2 = vec2<i32>(_e40.xy);
+    let _e44 = p_2;
+    let _e45 = skysvd_sky_texel(_e44);
     let _e46 = p_2;
-    let _e51 = skysvd_sky_texel((_e46 + vec2<i32>(0i, 1i)));
-    let _e52 = p_2;
-    let _e57 = skysvd_sky_texel((_e52 + vec2<i32>(1i, 1i)));
-    let _e58 = c_1;
-    bottom = mix(_e51, _e57, vec3(_e58.z));
-    let _e63 = global.u_rowScale;
-    let _e64 = top;
-    let _e65 = bottom;
-    let _e66 = c_1;
-    return (_e63 * mix(_e64, _e65, vec3(_e66.w)));
+    let _e51 = skysvd_sky_texel((_e46 + vec2<i32>(1i, 0i)));
+    let _e52 = c_1;
+    top = mix(_e45, _e51, vec3(_e52.z));
+    let _e57 = p_2;
+    let _e62 = skysvd_sky_texel((_e57 + vec2<i32>(0i, 1i)));
+    let _e63 = p_2;
+    let _e68 = skysvd_sky_texel((_e63 + vec2<i32>(1i, 1i)));
+    let _e69 = c_1;
+    bottom = mix(_e62, _e68, vec3(_e69.z));
+    let _e74 = global.u_rowScale;
+    let _e75 = top;
+    let _e76 = bottom;
+    let _e77 = c_1;
+    return (_e74 * mix(_e75, _e76, vec3(_e77.w)));
 }
 
 fn skysvd_sky_and_sun(d_4: vec3<f32>) -> vec3<f32> {

@@ -6,7 +6,8 @@
 //   * the aerial perspective of skysvd_aerial.glsl (aerial_probe.frag.glsl) at every `aerial`
 //     segment (a model with an aerial perspective);
 //   * all of it again on a version-2 model (column groups of different terms cut from the test
-//     model, fixture.mjs groupedTestModel) against the vectors SKYSVD_BIN writes for it, and
+//     model, fixture.mjs groupedTestModel) and on a model baked to 100 km, above the
+//     atmosphere (fixture.mjs reachTestModel), against the vectors SKYSVD_BIN writes for them, and
 //     the renderer's error when the GPU has too few texture layers for its largest group.
 //
 //   SKYSVD_BIN=target/release/skysvd SKYSVD_TEST_MODEL=target/test-model/small.skysvd \
@@ -25,7 +26,7 @@ import { join } from 'node:path';
 import { spawnSync } from 'node:child_process';
 import { launchBrowser, startServer, modelPath } from './helpers.mjs';
 import { parseConformance } from '../../packages/skysvd-web/test/conformance_file.mjs';
-import { groupedTestModel } from '../../packages/skysvd-web/test/fixture.mjs';
+import { groupedTestModel, reachTestModel } from '../../packages/skysvd-web/test/fixture.mjs';
 
 const VECTORS = process.env.SKYSVD_TEST_VECTORS;
 const GPU_RELATIVE = 2e-4;
@@ -63,6 +64,14 @@ test('GPU reconstruction and lookup of a version-2 model (column groups) match i
   assert.equal(r.status, 0, `skysvd conformance refused the version-2 model: ${r.stderr}`);
   const groups = await checkGpu(bytes, readFileSync(join(dir, 'v2.conformance'), 'utf8'));
   assert.ok(groups > 1, `${groups} group(s)`);
+});
+
+test('GPU lookup of a model reaching above the atmosphere (u_space: space above the limb) matches its conformance vectors', { skip: !(VECTORS && process.env.SKYSVD_BIN) && 'set SKYSVD_TEST_VECTORS and SKYSVD_BIN (scripts/test.sh does)' }, async () => {
+  const dir = mkdtempSync(join(tmpdir(), 'skysvd-gpu-reach-'));
+  const bytes = reachTestModel(process.env.SKYSVD_BIN, dir);
+  const r = spawnSync(process.env.SKYSVD_BIN, ['conformance', join(dir, 'reach.skysvd'), '-o', join(dir, 'reach.conformance')], { encoding: 'utf8' });
+  assert.equal(r.status, 0, r.stderr);
+  await checkGpu(bytes, readFileSync(join(dir, 'reach.conformance'), 'utf8'));
 });
 
 test('a model whose largest group needs more texture layers than the GPU has: a RendererError naming it', { skip: !VECTORS && 'set SKYSVD_TEST_VECTORS (scripts/test.sh does)' }, async () => {

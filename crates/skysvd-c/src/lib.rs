@@ -1009,12 +1009,13 @@ pub unsafe extern "C" fn skysvd_aerial_volume_create(
     call_handle("skysvd_aerial_volume_create", || {
         let model = aerial_model_ref(m)?;
         let mut v = skysvd_aerial_volume {
-            map: SkyMap {
-                axes: model.axes,
+            map: SkyMap::new(
+                model.axes,
+                model.top_radius_m,
                 altitude_m,
                 sun_elevation_rad,
-                values: vec![],
-            },
+                vec![],
+            ),
             volume: AerialVolume::default(),
         };
         v.update(model, altitude_m, sun_elevation_rad);

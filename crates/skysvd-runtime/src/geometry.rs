@@ -51,6 +51,19 @@ pub fn distance_into_top(top: f64, r: f64, mu: f64) -> Option<f64> {
     (mu < 0.0 && disc >= 0.0).then(|| (-r * mu - disc.sqrt()).max(0.0))
 }
 
+/// Elevation above which a viewpoint sees space, rad: from above the atmosphere's top every ray
+/// higher than the top's tangent, −acos(top / r), passes it ([`distance_into_top`] is `None`)
+/// and its radiance is exactly 0; from inside, +∞ (every ray sees air).
+#[inline]
+pub fn space_elevation_rad(bottom: f64, top: f64, altitude_m: f64) -> f64 {
+    let r = bottom + altitude_m.max(0.0);
+    if r > top {
+        -(top / r).acos()
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Length of a view ray from (r, μ), m: to the ground if it meets it, else to the top of the
 /// atmosphere; and whether it meets the ground. The sky's ray and the aerial perspective's
 /// distance axis both end there.

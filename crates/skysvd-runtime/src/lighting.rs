@@ -121,10 +121,16 @@ impl SkyMap {
         for r in 0..rows {
             let e = |k: f64| a.elevation_at_coord(row_at(k), self.altitude_m);
             let band = (e(r as f64 + 1.0).sin() - e(r as f64).sin()).abs();
-            let (se, ce) = e(r as f64 + 0.5).sin_cos();
+            let centre = e(r as f64 + 0.5);
+            let (se, ce) = centre.sin_cos();
             let y = row_at(r as f64 + 0.5);
+            let space = centre > self.space_elevation_rad;
             for col in &column_data {
-                let l = self.lookup(col.x, y);
+                let l = if space {
+                    [0.0; 3]
+                } else {
+                    self.lookup(col.x, y)
+                };
                 let w = band * col.span;
                 let ((s1, c1), (s2, c2)) = (col.one_side, col.other_side);
                 f([ce * s1, ce * c1, se], w, l);
@@ -250,6 +256,7 @@ mod tests {
             axes,
             altitude_m,
             sun_elevation_rad: 0.3,
+            space_elevation_rad: f64::INFINITY,
             values: v,
         }
     }

@@ -349,6 +349,9 @@ pub struct SkyMap {
     pub axes: TableAxes,
     pub altitude_m: f64,
     pub sun_elevation_rad: f64,
+    /// Above this elevation the viewpoint sees space: radiance 0, whatever the texels
+    /// interpolate to ([`crate::geometry::space_elevation_rad`]; +∞ inside the atmosphere).
+    pub space_elevation_rad: f64,
     pub values: Vec<f32>,
 }
 
@@ -488,6 +491,7 @@ impl SkyModel {
             axes: self.axes,
             altitude_m: 0.0,
             sun_elevation_rad: 0.0,
+            space_elevation_rad: f64::INFINITY,
             values: vec![0.0; self.columns()],
         };
         self.sky_map_into(altitude_m, sun_elevation_rad, &mut map);
@@ -523,6 +527,11 @@ impl SkyModel {
     fn set_viewpoint(&self, altitude_m: f64, sun_elevation_rad: f64, map: &mut SkyMap) {
         map.axes = self.axes;
         map.altitude_m = clamp_altitude(&self.axes, altitude_m);
+        map.space_elevation_rad = crate::geometry::space_elevation_rad(
+            self.axes.bottom_radius_m,
+            self.top_radius_m,
+            map.altitude_m,
+        );
         map.sun_elevation_rad = if sun_elevation_rad.is_nan() {
             self.axes.sun_elevation_min_rad
         } else {
@@ -1175,8 +1184,32 @@ fn check_reconstruction_bound(
 }
 
 impl SkyMap {
+    /// A map of `values` (`[row][column][channel]`) seen from `altitude_m` (not clamped), in an
+    /// atmosphere whose top is at `top_radius_m`.
+    pub fn new(
+        axes: TableAxes,
+        top_radius_m: f64,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+        values: Vec<f32>,
+    ) -> Self {
+        SkyMap {
+            axes,
+            altitude_m,
+            sun_elevation_rad,
+            space_elevation_rad: crate::geometry::space_elevation_rad(
+                axes.bottom_radius_m,
+                top_radius_m,
+                altitude_m,
+            ),
+            values,
+        }
+    }
+
     /// Linear sRGB radiance for a direction: azimuth relative to the sun (any angle, folded by
-    /// the mirror symmetry) and elevation (rad), bilinear between texels.
+    /// the mirror symmetry) and elevation (rad), bilinear between texels; 0 above the map's
+    /// [`Self::space_elevation_rad`] (from above the atmosphere, where the texels' bilinear
+    /// interpolant would carry the limb's light into space).
     #[inline]
     pub fn radiance(&self, azimuth_rad: f64, elevation_rad: f64) -> [f32; 3] {
         let a = &self.axes;
@@ -1190,6 +1223,9 @@ impl SkyMap {
         } else {
             0.0
         };
+        if el > self.space_elevation_rad {
+            return [0.0; 3];
+        }
         self.lookup(a.azimuth_coord(az), a.elevation_coord(el, self.altitude_m))
     }
 

@@ -78,12 +78,13 @@ fn exposed_sky(table: &SkyTable, axes: &AerialAxes, adaptive: &[f64]) -> Vec<f32
         .for_each(|(row, dst)| {
             let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
             let h = a.altitude_m(ai);
-            let map = SkyMap {
-                axes: *a,
-                altitude_m: h,
-                sun_elevation_rad: a.sun_elevation_rad(si),
-                values: table.sky_map(ai, si).to_vec(),
-            };
+            let map = SkyMap::new(
+                *a,
+                table.top_radius_m,
+                h,
+                a.sun_elevation_rad(si),
+                table.sky_map(ai, si).to_vec(),
+            );
             let k = adaptive[row] as f32;
             for j in 0..axes.elevation_count {
                 for i in 0..axes.azimuth_count {
@@ -165,12 +166,13 @@ fn sky_sh(table: &SkyTable) -> Vec<f32> {
         .into_par_iter()
         .flat_map_iter(|row| {
             let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
-            let map = SkyMap {
-                axes: *a,
-                altitude_m: a.altitude_m(ai),
-                sun_elevation_rad: a.sun_elevation_rad(si),
-                values: table.sky_map(ai, si).to_vec(),
-            };
+            let map = SkyMap::new(
+                *a,
+                table.top_radius_m,
+                a.altitude_m(ai),
+                a.sun_elevation_rad(si),
+                table.sky_map(ai, si).to_vec(),
+            );
             map.sh9(0.0).into_iter().flatten()
         })
         .collect()

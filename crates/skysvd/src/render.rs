@@ -213,10 +213,11 @@ pub fn reference_sky_map(
             Ok([c[0] as f32, c[1] as f32, c[2] as f32])
         })
         .collect::<Result<_>>()?;
-    Ok(SkyMap {
+    Ok(SkyMap::new(
         axes,
+        engine.medium.top_radius_m,
         altitude_m,
         sun_elevation_rad,
-        values: texels.concat(),
-    })
+        texels.concat(),
+    ))
 }

@@ -249,12 +249,13 @@ impl SkyTable {
                 *v += w as f32 * x;
             }
         }
-        crate::model::SkyMap {
-            axes: self.axes,
-            altitude_m: crate::axes::clamp_altitude(&self.axes, altitude_m),
+        crate::model::SkyMap::new(
+            self.axes,
+            self.top_radius_m,
+            crate::axes::clamp_altitude(&self.axes, altitude_m),
             sun_elevation_rad,
             values,
-        }
+        )
     }
 
     fn header(&self) -> Map<String, Value> {

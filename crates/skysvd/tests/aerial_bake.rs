@@ -245,6 +245,18 @@ fn a_bake_above_the_atmosphere_matches_the_reference() {
         }
     }
     assert!(sky.ratio <= 1.0, "sky from 100 km: {}", sky.at);
+    // Between the texels: above the top's tangent the map is exactly the reference's black
+    // space (its bilinear interpolant alone would carry the limb's light up into it), below
+    // it the limb.
+    let h = a.altitude_m(a.altitude_count - 1);
+    let space =
+        skysvd::geometry::space_elevation_rad(e.medium.bottom_radius_m, e.medium.top_radius_m, h);
+    let map = t.sky_map_at(h, 10f64.to_radians());
+    for az in [0.0f64, 1.0, 3.0] {
+        assert_eq!(map.radiance(az, space + 1e-4), [0.0; 3]);
+        assert_eq!(map.radiance(az, 0.5), [0.0; 3]);
+        assert!(map.radiance(az, space - 0.02)[2] > 0.0);
+    }
     let x = t.aerial.as_ref().unwrap().axes;
     let rows: Vec<usize> = (0..x.elevation_count).step_by(2).collect();
     let columns = [0, x.azimuth_count / 2, x.azimuth_count - 1];

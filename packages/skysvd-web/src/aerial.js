@@ -55,10 +55,26 @@ export function applyMatrix(m, v) {
 // ---------------------------------------------------------------------------
 // Ray geometry (geometry.rs): a ray from radius r (m) with direction cosine mu to the zenith.
 
-/** Distance from (r, mu) to the sphere of radius `top` (r <= top), m. */
+/** Distance from (r, mu) to where the ray leaves the sphere of radius `top`, m (0 if it never meets it). */
 export function distanceToTop_m(top, r, mu) {
   const disc = r * r * (mu * mu - 1) + top * top;
-  return Math.max(-r * mu + Math.sqrt(Math.max(disc, 0)), 0);
+  if (disc < 0) return 0;
+  return Math.max(-r * mu + Math.sqrt(disc), 0);
+}
+
+/**
+ * Elevation above which a viewpoint sees space, rad (geometry.rs `space_elevation_rad`): above
+ * the atmosphere's top, -acos(top / r) (higher rays pass it); inside it, Infinity.
+ */
+export function spaceElevation_rad(bottom, top, altitude_m) {
+  const r = bottom + Math.max(altitude_m, 0);
+  return r > top ? -Math.acos(top / r) : Infinity;
+}
+
+/** The shaders' u_space (skysvd_lookup.glsl): spaceElevation_rad, or 0 (none) inside the atmosphere. */
+export function spaceUniform(bottom, top, altitude_m) {
+  const e = spaceElevation_rad(bottom, top, altitude_m);
+  return Number.isFinite(e) ? e : 0;
 }
 
 /** Distance from (r, mu) to the ground sphere, m, or null if the ray misses it. */

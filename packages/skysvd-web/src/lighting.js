@@ -80,7 +80,7 @@ function forEachSample(map, sunAzimuth_rad, f) {
     const ce = Math.cos(ec);
     const y = (r + 0.5) / SUB_ROWS;
     for (const [x, span, s1, c1, s2, c2] of columnData) {
-      const l = map.lookup(x, y);
+      const l = ec > map.space_rad ? [0, 0, 0] : map.lookup(x, y);
       const w = band * span;
       f([ce * s1, ce * c1, se], w, l);
       f([ce * s2, ce * c2, se], w, l);

@@ -20,7 +20,7 @@
 import { Axes, cell } from './axes.js';
 import { displayCode, exposureFromEv100, skyPercentile, EXPOSURE_PERCENTILE } from './display.js';
 import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
-import { AerialModel, readAerial, SurfaceLight } from './aerial.js';
+import { AerialModel, readAerial, spaceElevation_rad, SurfaceLight } from './aerial.js';
 import { CONDITION_NAMES, blendRows, gridWeights, readConditionGrid, readConditions, resolveConditions } from './conditions.js';
 import { pow24 } from './transform.js';
 
@@ -578,7 +578,7 @@ function atConditions(m, values) {
 const f32 = Math.fround;
 /** One reconstructed sky map: linear sRGB radiance [row][column][rgb], W m^-2 sr^-1. */
 export class SkyMap {
-  constructor(axes, altitude_m, sun_rad, values) {
+  constructor(axes, altitude_m, sun_rad, values, space_rad = Infinity) {
     this._axes = axes;
     /** Sky-map rows (elevation) and columns (relative azimuth). */
     this.rows = axes.elevationCount;
@@ -590,6 +590,8 @@ export class SkyMap {
     this.sun_elevation_deg = sun_rad / DEG;
     /** Elevation of the geometric horizon, degrees (rows rows/2.. lie above it). */
     this.horizon_deg = axes.horizon_rad(altitude_m) / DEG;
+    /** Above this elevation (rad) the viewpoint sees space: radiance 0 (Infinity inside the atmosphere). */
+    this.space_rad = space_rad;
   }
 
   /** Radiance in a direction (azimuth relative to the sun, elevation; degrees), bilinear. */
@@ -597,11 +599,12 @@ export class SkyMap {
     return this._radiance(view_azimuth_deg * DEG, view_elevation_deg * DEG);
   }
 
-  /** SkyMap::radiance in radians: NaN angles read as 0, then a bilinear lookup. */
+  /** SkyMap::radiance in radians: NaN angles read as 0; space above space_rad; else a bilinear lookup. */
   _radiance(azimuth_rad, elevation_rad) {
     const a = this._axes;
     const az = Number.isFinite(azimuth_rad) ? azimuth_rad : 0;
     const el = Number.isFinite(elevation_rad) ? elevation_rad : 0;
+    if (el > this.space_rad) return [0, 0, 0];
     return this.lookup(a.azimuthCoord(az), a.elevationCoord(el, this.altitude_m));
   }
 
@@ -761,7 +764,7 @@ export class SkyModel {
     if (m.transform === 'linear') for (let j = 0; j < cols; j++) out[j] = f32(acc[j] * f32(rowScale * cs[j]));
     else if (m.transform === 'log') for (let j = 0; j < cols; j++) out[j] = f32(f32(Math.exp(acc[j])) * f32(rowScale * cs[j]));
     else for (let j = 0; j < cols; j++) out[j] = f32(pow24(acc[j]) * f32(rowScale * cs[j]));
-    return new SkyMap(this._axes, h, sun_rad, out);
+    return new SkyMap(this._axes, h, sun_rad, out, spaceElevation_rad(this._axes.bottomRadius_m, m.top, h));
   }
 
   /** The last map, reused while the viewpoint stays the same (for the one-shot queries below). */

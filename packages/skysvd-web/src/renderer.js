@@ -29,6 +29,7 @@
 
 import * as SH from './shaders.generated.js';
 import { exposureFromEv100 } from './display.js';
+import { spaceUniform } from './aerial.js';
 
 const DEG = Math.PI / 180;
 
@@ -508,6 +509,8 @@ export class SkyRenderer {
       sun_elevation_deg: c.sun_rad / DEG,
       rowScale: c.rowScale,
       horizon_rad: this.axes.horizon_rad(c.altitude_m),
+      /** u_space: the elevation above which the view is space (rad, < 0), 0 inside the atmosphere. */
+      space_rad: spaceUniform(this.axes.bottomRadius_m, model.info.top_radius_m, c.altitude_m),
       /** The aerial perspective of this viewpoint ({volume, geometry}), made by aerialUniforms(); else null. */
       aerial: null,
       /** The auto-exposure key of this map (CPU, the runtime's rule), computed once. */
@@ -544,6 +547,7 @@ export class SkyRenderer {
       u_skyMap: { texture: this.gpu.skyMap.texture, target: gl.TEXTURE_2D, unit: 0 },
       u_rowScale: view.rowScale,
       u_horizon: view.horizon_rad,
+      u_space: view.space_rad,
       u_viewport: [x0, y0, w, h],
       u_projection: frame.projection === 'equirect' ? 1 : 0,
       u_forward: forward,
@@ -643,6 +647,7 @@ export class SkyRenderer {
       u_skyMap: uniforms.u_skyMap,
       u_rowScale: uniforms.u_rowScale,
       u_horizon: uniforms.u_horizon,
+      u_space: uniforms.u_space,
       u_exposure: uniforms.u_exposure,
       ...mapping,
     });
@@ -729,6 +734,7 @@ export class SkyRenderer {
       u_directions: { texture: dirs, target: gl.TEXTURE_2D, unit: 1 },
       u_rowScale: view.rowScale,
       u_horizon: view.horizon_rad,
+      u_space: view.space_rad,
     });
     gl.drawArrays(gl.TRIANGLES, 0, 3);
     const px = new Float32Array(w * h * 4);
@@ -770,6 +776,7 @@ export class SkyRenderer {
       u_segments: { texture: inputs, target: gl.TEXTURE_2D, unit: 1 },
       u_rowScale: view.rowScale,
       u_horizon: view.horizon_rad,
+      u_space: view.space_rad,
       ...aerial,
     });
     const read = (output) => {

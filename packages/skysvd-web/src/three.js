@@ -40,6 +40,7 @@ import {
   SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT, SKYSVD_AERIAL,
 } from './shaders.generated.js';
 import { RendererError, aerialTexels, checkReconstructionLimits } from './renderer.js';
+import { spaceUniform } from './aerial.js';
 
 const DEG = Math.PI / 180;
 
@@ -238,6 +239,7 @@ export class SkySVD extends THREE.Mesh {
         u_skyMap: { value: null },
         u_rowScale: { value: 1 },
         u_horizon: { value: 0 },
+        u_space: { value: 0 },
         u_sunBearing: { value: new THREE.Vector2(0, 1) },
         u_sunDirection: { value: new THREE.Vector3(0, 0, 1) },
         u_sunRadiance: { value: new THREE.Vector3() },
@@ -344,6 +346,7 @@ export class SkySVD extends THREE.Mesh {
         u_skyMap: sky.u_skyMap,
         u_rowScale: sky.u_rowScale,
         u_horizon: sky.u_horizon,
+        u_space: sky.u_space,
         u_sunBearing: sky.u_sunBearing,
         ...u,
         u_skysvdMetresPerUnit: { value: metresPerUnit },
@@ -431,11 +434,13 @@ export class SkySVD extends THREE.Mesh {
         this._texture.needsUpdate = true;
         u.u_rowScale.value = 1;
         u.u_horizon.value = this._axes.horizon_rad(map.altitude_m);
+        u.u_space.value = spaceUniform(this._axes.bottomRadius_m, model.info.top_radius_m, map.altitude_m);
       } else {
         const c = model.coefficients(next.altitude_m, next.sun_elevation_deg);
         this._reconstructGpu(c.s);
         u.u_rowScale.value = c.rowScale;
         u.u_horizon.value = this._axes.horizon_rad(c.altitude_m);
+        u.u_space.value = spaceUniform(this._axes.bottomRadius_m, model.info.top_radius_m, c.altitude_m);
       }
       if (this._aerial) this._updateAerial();
       const sun = model.sunRadiance(next.altitude_m, next.sun_elevation_deg);

@@ -15,7 +15,7 @@ import { join } from 'node:path';
 import { spawnSync } from 'node:child_process';
 import { loadModel, crc32 } from '../src/index.js';
 import { parseConformance } from './conformance_file.mjs';
-import { groupedTestModel } from './fixture.mjs';
+import { groupedTestModel, reachTestModel } from './fixture.mjs';
 
 const MODEL = process.env.SKYSVD_TEST_MODEL;
 const VECTORS = process.env.SKYSVD_TEST_VECTORS;
@@ -35,6 +35,19 @@ test('a version-2 model (column groups) matches its conformance vectors', { skip
   const model = checkVectors(bytes, readFileSync(join(dir, 'v2.conformance'), 'utf8'));
   assert.equal(model.info.version, 2);
   assert.ok(model.info.groups.length > 1);
+});
+
+test('a model reaching above the atmosphere (space above the limb) matches its conformance vectors', { skip: !process.env.SKYSVD_BIN && 'set SKYSVD_BIN to bake it' }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'skysvd-reach-'));
+  const bytes = reachTestModel(process.env.SKYSVD_BIN, dir);
+  const r = spawnSync(process.env.SKYSVD_BIN, ['conformance', join(dir, 'reach.skysvd'), '-o', join(dir, 'reach.conformance')], { encoding: 'utf8' });
+  assert.equal(r.status, 0, r.stderr);
+  const model = checkVectors(bytes, readFileSync(join(dir, 'reach.conformance'), 'utf8'));
+  // From 100 km the sky above the top's tangent (-acos(6420 / 6460) = -6.379 deg) is space.
+  const map = model.skyMap(100e3, 10);
+  assert.ok(Math.abs(map.space_rad * DEG + 6.3793) < 1e-3, `${map.space_rad * DEG}`);
+  assert.deepEqual(map.radiance(30, -6.3), [0, 0, 0]);
+  assert.ok(map.radiance(30, -7.5)[2] > 0);
 });
 
 /** Checks every record of the vectors `text` made from the model file `bytes`; returns the model. */

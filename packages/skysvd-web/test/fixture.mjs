@@ -9,7 +9,8 @@
 // Usage:  node packages/skysvd-web/test/fixture.mjs OUT.skysvd [--terms L] [--large]
 // Module: import { makeFixtureModel, writeModel } from './fixture.mjs'
 
-import { writeFileSync } from 'node:fs';
+import { readFileSync, writeFileSync } from 'node:fs';
+import { spawnSync } from 'node:child_process';
 import { fileURLToPath } from 'node:url';
 import { crc32, floatToHalf, loadModel, Q8_LEAD_TERMS } from '../src/model.js';
 import { AerialAxes, TransmittanceAxes, rowGeometry, viewRayLength_m, applyMatrix, LINEAR_SRGB_TO_XYZ } from '../src/aerial.js';
@@ -399,6 +400,25 @@ export function groupedTestModel(bytes) {
     { rows: 2, terms: L },
     { rows: E / 2 - 1, terms: Math.max(1, Math.ceil(L / 2)) },
   ]);
+}
+
+/**
+ * The reach test model of the conformance tests (Node, browser): a real bake by `bin` (the
+ * skysvd binary) of viewpoints 0 to 100 km — above the atmosphere's 60 km top, where the sky
+ * above the limb is space — on small axes, into `dir`/reach.skysvd; returns its bytes
+ * (about 10 s: the atmosphere's solve).
+ */
+export function reachTestModel(bin, dir) {
+  const table = `${dir}/reach.skytable`;
+  const model = `${dir}/reach.skysvd`;
+  for (const args of [
+    ['bake', '-q', '--altitudes', '3', '--altitude-max', '100000', '--sun-elevations', '6', '--sky-map', '16x16', '--no-aerial', '-o', table],
+    ['compress', '-q', table, '-o', model, '--column-groups', 'one', '--offgrid-skies', '0'],
+  ]) {
+    const r = spawnSync(bin, args, { encoding: 'utf8' });
+    if (r.status !== 0) throw new Error(`skysvd ${args[0]} of the reach test model failed: ${r.stderr}`);
+  }
+  return new Uint8Array(readFileSync(model));
 }
 
 const SCALE_HEIGHT_M = 8000;

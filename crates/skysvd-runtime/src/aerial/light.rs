@@ -178,6 +178,7 @@ mod tests {
             axes,
             altitude_m: 3000.0,
             sun_elevation_rad: 0.3,
+            space_elevation_rad: f64::INFINITY,
             values: (0..axes.directions() * 3)
                 .map(|i| 1.0 + (i as f32 * 0.11).sin() + 0.01 * i as f32)
                 .collect(),

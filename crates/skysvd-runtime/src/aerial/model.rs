@@ -636,6 +636,7 @@ mod tests {
             axes: *sky,
             altitude_m: h,
             sun_elevation_rad: 0.1,
+            space_elevation_rad: f64::INFINITY,
             values: (0..sky.directions() * 3)
                 .map(|i| 0.5 + (i as f32 * 0.37).sin().abs())
                 .collect(),

@@ -797,6 +797,7 @@ mod tests {
             axes,
             altitude_m: 7000.0,
             sun_elevation_rad: 0.3,
+            space_elevation_rad: f64::INFINITY,
             values,
         }
     }
