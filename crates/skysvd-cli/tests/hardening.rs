@@ -874,6 +874,21 @@ fn model_reader_refuses_values_whose_reconstruction_is_not_finite() {
         patch_header(&good, |h| h["sun"]["angular_radius_rad"] = 1e-300.into()),
         "angular_radius_rad",
     );
+    // Viewpoints beyond the highest (1000 km; above the atmosphere's top is allowed), a top
+    // below the ground.
+    model_refused(
+        patch_header(&good, |h| h["altitude"]["max_m"] = 2.0e6.into()),
+        "highest viewpoint",
+    );
+    SkyModel::from_bytes(
+        "reach",
+        patch_header(&good, |h| h["altitude"]["max_m"] = 1.0e5.into()),
+    )
+    .unwrap();
+    model_refused(
+        patch_header(&good, |h| h["planet"]["top_radius_m"] = 6.0e6.into()),
+        "top is not above the ground",
+    );
     // A transmittance above 1.
     let mut m = model(Precision::F32);
     m.sun_transmittance[0] = 3.0;
