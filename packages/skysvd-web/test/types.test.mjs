@@ -36,7 +36,7 @@ test('declared members exist on the classes', () => {
 
 const INSTANCE_FIELDS = {
   SkyModel: ['info'],
-  SkyMap: ['rows', 'cols', 'values', 'altitude_m', 'sun_elevation_deg', 'horizon_deg'],
+  SkyMap: ['rows', 'cols', 'values', 'altitude_m', 'sun_elevation_deg', 'horizon_deg', 'space_rad'],
   SkyRenderer: ['gl'],
 };
 
