@@ -107,3 +107,81 @@ fn offgrid_error_by_altitude_and_sun() {
         }
     }
 }
+
+/// The aerial perspective by altitude band, with `eval::aerial_errors`' rule (random segments,
+/// distances log-uniform from 100 m to the ray's length): in-scatter codes (p99.9 / max) and
+/// the transmittance's worst |ΔT| / max(1 % T, 0.002) against the reference clamped to [0, 1].
+/// `SKYSVD_TABLE=T SKYSVD_MODEL=M cargo test --release -p skysvd --test offgrid_bands aerial
+/// -- --ignored --nocapture` (a model with an aerial perspective).
+#[test]
+#[ignore]
+fn aerial_error_by_altitude() {
+    let var = |k: &str| std::env::var(k).unwrap_or_default();
+    let table = skysvd::table::SkyTable::load(Path::new(&var("SKYSVD_TABLE"))).unwrap();
+    let model = skysvd::model::SkyModel::load(Path::new(&var("SKYSVD_MODEL"))).unwrap();
+    let engine = SkyEngine::new(table.atmosphere().unwrap(), &skysvd::progress::Silent).unwrap();
+    let (a, m) = (model.axes, &engine.medium);
+    let codes = SrgbCodes::new();
+    let mut state = 54321u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut scratch = Scratch::default();
+    for (h0, h1) in ALTITUDE_BANDS_M {
+        if h0 < a.altitude_min_m - 1.0 || h1 > a.altitude_max_m + 1.0 {
+            continue;
+        }
+        let (mut codes_err, mut worst_t) = (vec![], 0.0f64);
+        for _ in 0..24 {
+            let h = h0 + (h1 - h0) * uniform();
+            let sun = a.sun_elevation_at_coord(uniform() * (a.sun_elevation_count - 1) as f64);
+            let map = model.sky_map(h, sun);
+            let volume = model.aerial_volume(h, sun).unwrap();
+            let k = (1.0 / sky_percentile(&a, h, &map.values, 3, EXPOSURE_PERCENTILE)) as f32;
+            for _ in 0..64 {
+                let (az, el) = (
+                    std::f64::consts::PI * uniform(),
+                    (2.0 * uniform() - 1.0).asin(),
+                );
+                let (length, _) = skysvd::geometry::view_ray_length_m(
+                    m.bottom_radius_m,
+                    m.top_radius_m,
+                    m.bottom_radius_m + h,
+                    el.sin(),
+                );
+                let d = (100f64.ln() + uniform() * (length.max(101.0).ln() - 100f64.ln())).exp();
+                let view = View {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    view_azimuth_rad: az,
+                    view_elevation_rad: el,
+                };
+                let (inscatter, t) = engine.spectral_segment(&view, d, &mut scratch).unwrap();
+                let reference = engine.colour(&inscatter).linear_srgb;
+                let t_ref = engine.rgb_transmittance(&t);
+                let got = volume.aerial_perspective(&map, az, el, d);
+                for c in 0..3 {
+                    let exposed = |x: f32| codes.code(k * x);
+                    codes_err
+                        .push((exposed(reference[c] as f32) - exposed(got.inscatter[c])).abs());
+                    let want = t_ref[c].clamp(0.0, 1.0);
+                    let dt = (got.transmittance[c] as f64 - want).abs();
+                    worst_t = worst_t.max(dt / (0.01 * want).max(0.002));
+                }
+            }
+        }
+        codes_err.sort_by(f32::total_cmp);
+        let n = codes_err.len();
+        eprintln!(
+            "altitude {:>3}-{:>3} km: in-scatter p99.9 {:6.2} max {:6.2} codes; transmittance worst {:.2} of its tolerance",
+            h0 / 1e3,
+            h1 / 1e3,
+            codes_err[n * 999 / 1000],
+            codes_err[n - 1],
+            worst_t
+        );
+    }
+}
