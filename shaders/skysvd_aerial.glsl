@@ -12,13 +12,15 @@
 // Layouts (texel centres at integers; the renderer uploads both once per viewpoint):
 //   u_aerialFraction: (azimuth column i * distance_count + node k) x elevation row j, XYZ f
 //     in [0, 1], non-decreasing along k, node 0 = 0; alpha = the length D_j (m) of row j's
-//     view ray from the viewpoint; u_aerialFractionNodes = distance_count;
+//     view ray through the air (from the viewpoint, or from above the atmosphere from where
+//     it enters); u_aerialFractionNodes = distance_count;
 //   u_aerialDepth: (2 node q) x transmittance row j: XYZ tau, alpha = the length D_j (m) of
 //     row j's view ray from the viewpoint (to the ground or the top of the atmosphere);
 //     (2 q + 1) x j: the monotone cubic's slopes d tau / dx at the node.
 // The fraction's directions are the sky map's mappings with the aerial grid's counts; within
-// row j the distance coordinate is u_j = sqrt(clamp(d / D_j, 0, 1)) (distance_count - 1)
-// (nodes at d = D_j (k / (n - 1))^2), its cell read linearly in distance between the two
+// row j the distance coordinate is u_j = sqrt(clamp(d_a / D_j, 0, 1)) (distance_count - 1),
+// d_a the distance past the pixel's ray's entry into the air (nodes at D_j (k / (n - 1))^2
+// past the row's), its cell read linearly in distance between the two
 // nodes; bilinear over (column, row). The transmittance's rows are on Bruneton's ray-length
 // mapping, f = 1/2 +- x^(1/1.5) / 2 with x = (d_max - D) / (d_max - d_min) (u_aerialRows), its
 // nodes at the fractions x_q = u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground rows) of the row's
@@ -59,6 +61,7 @@ struct SkysvdAerialRay {
   float mu;
   float ground;
   float length;
+  float entry;  // where it enters the air: 0 inside the atmosphere (geometry.rs distance_into_top)
 };
 
 SkysvdAerialRay skysvd_aerial_ray(float elevation_rad) {
@@ -66,8 +69,16 @@ SkysvdAerialRay skysvd_aerial_ray(float elevation_rad) {
   ray.mu = sin(elevation_rad);
   ray.ground = skysvd_aerial_ground_distance(ray.mu);
   float rmu = u_aerialGeometry.x * ray.mu;
-  float q = sqrt(max(rmu * rmu + u_aerialGeometry.z, 0.0));
-  ray.length = ray.ground >= 0.0 ? ray.ground : (ray.mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu);
+  float disc = rmu * rmu + u_aerialGeometry.z;
+  float q = sqrt(max(disc, 0.0));
+  // disc < 0 only from above the atmosphere, for a ray that passes it: length 0 (as
+  // geometry.rs distance_to_top).
+  ray.length = ray.ground >= 0.0 ? ray.ground
+             : disc < 0.0 ? 0.0
+             : (ray.mu > 0.0 ? u_aerialGeometry.z / (q + rmu) : q - rmu);
+  // From above the top (top^2 - r^2 < 0) the near root, -(top^2 - r^2) / (q - r mu).
+  ray.entry = (u_aerialGeometry.z < 0.0 && ray.mu < 0.0 && disc >= 0.0)
+            ? -u_aerialGeometry.z / (q - rmu) : 0.0;
   return ray;
 }
 
@@ -142,6 +153,9 @@ void skysvd_aerial_ray_segment(SkysvdAerialRay ray, float relative_azimuth_rad, 
   float nodes = u_aerialFractionNodes;
   vec2 grid = vec2(fractionSize.x / nodes, fractionSize.y);
   float d = distance_m > 0.0 ? distance_m : 0.0;
+  // The distance into the air (d itself inside the atmosphere): the rows' nodes lie along
+  // their rays' air parts, alpha their lengths.
+  float da = d > ray.entry ? d - ray.entry : 0.0;
   vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, grid.x),
                     skysvd_elevation_coord(elevation_rad, u_horizon, grid.y));
   vec4 c = skysvd_bilinear_cell(coord, grid);
@@ -151,14 +165,14 @@ void skysvd_aerial_ray_segment(SkysvdAerialRay ray, float relative_azimuth_rad, 
     int row = int(c.y) + side;
     float weight = side == 0 ? 1.0 - c.w : c.w;
     float rowLength = texelFetch(u_aerialFraction, ivec2(0, row), 0).a;
-    float u = d > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(d / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
+    float u = da > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(da / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
     float k = min(floor(u), nodes - 2.0);
     // Linear in distance between the cell's two nodes at d = D_j (k / (n - 1))^2.
     float lo = k / (nodes - 1.0);
     float hi = (k + 1.0) / (nodes - 1.0);
     lo *= lo;
     hi *= hi;
-    float fk = (d > 0.0 && rowLength > 0.0) ? clamp((d / rowLength - lo) / (hi - lo), 0.0, 1.0) : u - k;
+    float fk = (da > 0.0 && rowLength > 0.0) ? clamp((da / rowLength - lo) / (hi - lo), 0.0, 1.0) : u - k;
     ivec2 p = ivec2(int(c.x) * n + int(k), row);
     ivec2 next = ivec2(n, 0);
     vec3 near = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb, fk);

@@ -32,6 +32,7 @@ struct SkysvdAerialRay {
     float mu;
     float ground;
     float length;
+    float entry;
 };
 struct aerial_probe_frag_uniforms {
     int u_output;
@@ -245,9 +246,12 @@ SkysvdAerialRay skysvd_aerial_ray(
     float elevation_rad_5 = {};
     SkysvdAerialRay ray = {};
     float rmu_1 = {};
+    float disc_1 = {};
     float q = {};
     float local_3 = {};
     float local_4 = {};
+    float local_5 = {};
+    float local_6 = {};
     elevation_rad_5 = elevation_rad_4;
     float _e6 = elevation_rad_5;
     ray.mu = metal::sin(_e6);
@@ -260,30 +264,52 @@ SkysvdAerialRay skysvd_aerial_ray(
     float _e18 = rmu_1;
     float _e19 = rmu_1;
     metal::float3 _e21 = global_1.u_aerialGeometry;
-    q = metal::sqrt(metal::max((_e18 * _e19) + _e21.z, 0.0));
-    SkysvdAerialRay _e29 = ray;
-    if (_e29.ground >= 0.0) {
-        SkysvdAerialRay _e33 = ray;
-        local_4 = _e33.ground;
-    } else {
+    disc_1 = (_e18 * _e19) + _e21.z;
+    float _e25 = disc_1;
+    q = metal::sqrt(metal::max(_e25, 0.0));
+    SkysvdAerialRay _e31 = ray;
+    if (_e31.ground >= 0.0) {
         SkysvdAerialRay _e35 = ray;
-        if (_e35.mu > 0.0) {
-            metal::float3 _e39 = global_1.u_aerialGeometry;
-            float _e41 = q;
-            float _e42 = rmu_1;
-            local_3 = _e39.z / (_e41 + _e42);
+        local_5 = _e35.ground;
+    } else {
+        float _e37 = disc_1;
+        if (_e37 < 0.0) {
+            local_4 = 0.0;
         } else {
-            float _e45 = q;
-            float _e46 = rmu_1;
-            local_3 = _e45 - _e46;
+            SkysvdAerialRay _e41 = ray;
+            if (_e41.mu > 0.0) {
+                metal::float3 _e45 = global_1.u_aerialGeometry;
+                float _e47 = q;
+                float _e48 = rmu_1;
+                local_3 = _e45.z / (_e47 + _e48);
+            } else {
+                float _e51 = q;
+                float _e52 = rmu_1;
+                local_3 = _e51 - _e52;
+            }
+            float _e55 = local_3;
+            local_4 = _e55;
         }
-        float _e49 = local_3;
-        local_4 = _e49;
+        float _e57 = local_4;
+        local_5 = _e57;
     }
-    float _e51 = local_4;
-    ray.length = _e51;
-    SkysvdAerialRay _e52 = ray;
-    return _e52;
+    float _e59 = local_5;
+    ray.length = _e59;
+    metal::float3 _e61 = global_1.u_aerialGeometry;
+    SkysvdAerialRay _e65 = ray;
+    float _e70 = disc_1;
+    if (((_e61.z < 0.0) && (_e65.mu < 0.0)) && (_e70 >= 0.0)) {
+        metal::float3 _e74 = global_1.u_aerialGeometry;
+        float _e77 = q;
+        float _e78 = rmu_1;
+        local_6 = -(_e74.z) / (_e77 - _e78);
+    } else {
+        local_6 = 0.0;
+    }
+    float _e83 = local_6;
+    ray.entry = _e83;
+    SkysvdAerialRay _e84 = ray;
+    return _e84;
 }
 
 float skysvd_aerial_node_fraction(
@@ -295,10 +321,10 @@ float skysvd_aerial_node_fraction(
     float q_2 = {};
     float n_1 = {};
     float u = {};
-    float local_5 = {};
+    float local_7 = {};
     float v = {};
     float p_3 = {};
-    float local_6 = {};
+    float local_8 = {};
     ground_1 = ground;
     q_2 = q_1;
     n_1 = n;
@@ -308,12 +334,12 @@ float skysvd_aerial_node_fraction(
     bool _e12 = ground_1;
     if (_e12) {
         float _e14 = u;
-        local_5 = 1.0 - _e14;
+        local_7 = 1.0 - _e14;
     } else {
         float _e16 = u;
-        local_5 = _e16;
+        local_7 = _e16;
     }
-    float _e18 = local_5;
+    float _e18 = local_7;
     v = _e18;
     float _e20 = v;
     float _e21 = v;
@@ -321,12 +347,12 @@ float skysvd_aerial_node_fraction(
     bool _e25 = ground_1;
     if (_e25) {
         float _e27 = p_3;
-        local_6 = 1.0 - _e27;
+        local_8 = 1.0 - _e27;
     } else {
         float _e29 = p_3;
-        local_6 = _e29;
+        local_8 = _e29;
     }
-    float _e31 = local_6;
+    float _e31 = local_8;
     return _e31;
 }
 
@@ -349,30 +375,30 @@ metal::float3 skysvd_aerial_ray_transmittance(
     float mu_2 = {};
     bool groundPixel = {};
     float pixel = {};
-    float local_7 = {};
-    float d = {};
-    float local_8 = {};
-    float dMin = {};
     float local_9 = {};
-    float dMax = {};
+    float d = {};
     float local_10 = {};
+    float dMin = {};
+    float local_11 = {};
+    float dMax = {};
+    float local_12 = {};
     float x = {};
     float s = {};
-    float local_11 = {};
+    float local_13 = {};
     float coord_3 = {};
     float j = {};
     metal::float3 tau = metal::float3(0.0);
     int side = 0;
     int row = {};
-    float local_12 = {};
+    float local_14 = {};
     float weight = {};
     bool groundRow = {};
     float rowLength = {};
-    float local_13 = {};
-    float local_14 = {};
     float local_15 = {};
-    float xr = {};
     float local_16 = {};
+    float local_17 = {};
+    float xr = {};
+    float local_18 = {};
     float u_1 = {};
     float k = {};
     float x0_ = {};
@@ -403,11 +429,11 @@ metal::float3 skysvd_aerial_ray_transmittance(
     if (_e35 > 0.0) {
         float _e38 = distance_m_1;
         float _e39 = pixel;
-        local_7 = metal::min(_e38, _e39);
+        local_9 = metal::min(_e38, _e39);
     } else {
-        local_7 = 0.0;
+        local_9 = 0.0;
     }
-    float _e43 = local_7;
+    float _e43 = local_9;
     d = _e43;
     float _e45 = d;
     if (!((_e45 > 0.0))) {
@@ -416,23 +442,23 @@ metal::float3 skysvd_aerial_ray_transmittance(
     bool _e51 = groundPixel;
     if (_e51) {
         metal::float4 _e52 = global_1.u_aerialRows;
-        local_8 = _e52.w;
+        local_10 = _e52.w;
     } else {
         metal::float4 _e54 = global_1.u_aerialRows;
-        local_8 = _e54.z;
+        local_10 = _e54.z;
     }
-    float _e57 = local_8;
+    float _e57 = local_10;
     dMin = _e57;
     bool _e59 = groundPixel;
     if (_e59) {
         metal::float4 _e60 = global_1.u_aerialRows;
-        local_9 = _e60.x;
+        local_11 = _e60.x;
     } else {
         metal::float4 _e62 = global_1.u_aerialRows;
         metal::float4 _e64 = global_1.u_aerialRows;
-        local_9 = _e62.x + _e64.y;
+        local_11 = _e62.x + _e64.y;
     }
-    float _e68 = local_9;
+    float _e68 = local_11;
     dMax = _e68;
     bool _e70 = groundPixel;
     float _e71 = dMax;
@@ -441,27 +467,27 @@ metal::float3 skysvd_aerial_ray_transmittance(
         float _e77 = global.u_horizon;
         float _e78 = mu_2;
         float _e84 = global.u_horizon;
-        local_10 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
+        local_12 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
     } else {
         float _e88 = dMax;
         float _e89 = pixel;
         float _e91 = dMax;
         float _e92 = dMin;
-        local_10 = (_e88 - _e89) / (_e91 - _e92);
+        local_12 = (_e88 - _e89) / (_e91 - _e92);
     }
-    float _e96 = local_10;
+    float _e96 = local_12;
     x = _e96;
     float _e99 = x;
     s = 0.5 * metal::pow(metal::clamp(_e99, 0.0, 1.0), 0.6666667);
     bool _e107 = groundPixel;
     if (_e107) {
         float _e109 = s;
-        local_11 = 0.5 - _e109;
+        local_13 = 0.5 - _e109;
     } else {
         float _e112 = s;
-        local_11 = 0.5 + _e112;
+        local_13 = 0.5 + _e112;
     }
-    float _e115 = local_11;
+    float _e115 = local_13;
     float _e119 = rows;
     coord_3 = metal::clamp(_e115, 0.0, 1.0) * (_e119 - 1.0);
     float _e124 = coord_3;
@@ -489,13 +515,13 @@ metal::float3 skysvd_aerial_ray_transmittance(
             if (_e148 == 0) {
                 float _e152 = coord_3;
                 float _e153 = j;
-                local_12 = 1.0 - (_e152 - _e153);
+                local_14 = 1.0 - (_e152 - _e153);
             } else {
                 float _e156 = coord_3;
                 float _e157 = j;
-                local_12 = _e156 - _e157;
+                local_14 = _e156 - _e157;
             }
-            float _e160 = local_12;
+            float _e160 = local_14;
             weight = _e160;
             int _e162 = row;
             float _e165 = rows;
@@ -510,35 +536,35 @@ metal::float3 skysvd_aerial_ray_transmittance(
                 if (_e179 > 0.0) {
                     float _e182 = d;
                     float _e183 = pixel;
-                    local_13 = metal::min(_e182 / _e183, 1.0);
+                    local_15 = metal::min(_e182 / _e183, 1.0);
                 } else {
-                    local_13 = 1.0;
+                    local_15 = 1.0;
                 }
-                float _e189 = local_13;
-                local_15 = _e189;
+                float _e189 = local_15;
+                local_17 = _e189;
             } else {
                 float _e190 = rowLength;
                 if (_e190 > 0.0) {
                     float _e193 = d;
                     float _e194 = rowLength;
-                    local_14 = metal::min(_e193 / _e194, 1.0);
+                    local_16 = metal::min(_e193 / _e194, 1.0);
                 } else {
-                    local_14 = 1.0;
+                    local_16 = 1.0;
                 }
-                float _e200 = local_14;
-                local_15 = _e200;
+                float _e200 = local_16;
+                local_17 = _e200;
             }
-            float _e202 = local_15;
+            float _e202 = local_17;
             xr = _e202;
             bool _e204 = groundRow;
             if (_e204) {
                 float _e207 = xr;
-                local_16 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
+                local_18 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
             } else {
                 float _e212 = xr;
-                local_16 = metal::pow(_e212, 0.6666667);
+                local_18 = metal::pow(_e212, 0.6666667);
             }
-            float _e216 = local_16;
+            float _e216 = local_18;
             u_1 = _e216;
             float _e218 = u_1;
             float _e219 = n_2;
@@ -633,23 +659,25 @@ void skysvd_aerial_ray_segment(
     metal::float2 fractionSize = {};
     float nodes = {};
     metal::float2 grid = {};
-    float local_17 = {};
+    float local_19 = {};
     float d_1 = {};
+    float local_20 = {};
+    float da = {};
     metal::float2 coord_4 = {};
     metal::float4 c_2 = {};
     int n_3 = {};
     int side_1 = 0;
     int row_1 = {};
-    float local_18 = {};
+    float local_21 = {};
     float weight_1 = {};
     float rowLength_1 = {};
-    float local_19 = {};
-    float local_20 = {};
+    float local_22 = {};
+    float local_23 = {};
     float u_2 = {};
     float k_1 = {};
     float lo = {};
     float hi = {};
-    float local_21 = {};
+    float local_24 = {};
     float fk = {};
     metal::int2 p_4 = {};
     metal::int2 next = {};
@@ -669,26 +697,37 @@ void skysvd_aerial_ray_segment(
     float _e30 = distance_m_3;
     if (_e30 > 0.0) {
         float _e33 = distance_m_3;
-        local_17 = _e33;
+        local_19 = _e33;
     } else {
-        local_17 = 0.0;
+        local_19 = 0.0;
     }
-    float _e36 = local_17;
+    float _e36 = local_19;
     d_1 = _e36;
-    float _e38 = relative_azimuth_rad_5;
-    metal::float2 _e39 = grid;
-    float _e41 = skysvd_azimuth_coord(_e38, _e39.x);
-    float _e42 = elevation_rad_7;
-    float _e43 = global.u_horizon;
-    metal::float2 _e44 = grid;
-    float _e46 = skysvd_elevation_coord(_e42, _e43, _e44.y);
-    coord_4 = metal::float2(_e41, _e46);
-    metal::float2 _e49 = coord_4;
-    metal::float2 _e50 = grid;
-    metal::float4 _e51 = skysvd_bilinear_cell(_e49, _e50);
-    c_2 = _e51;
-    float _e53 = nodes;
-    n_3 = naga_f2i32(_e53);
+    float _e38 = d_1;
+    SkysvdAerialRay _e39 = ray_4;
+    if (_e38 > _e39.entry) {
+        float _e42 = d_1;
+        SkysvdAerialRay _e43 = ray_4;
+        local_20 = _e42 - _e43.entry;
+    } else {
+        local_20 = 0.0;
+    }
+    float _e48 = local_20;
+    da = _e48;
+    float _e50 = relative_azimuth_rad_5;
+    metal::float2 _e51 = grid;
+    float _e53 = skysvd_azimuth_coord(_e50, _e51.x);
+    float _e54 = elevation_rad_7;
+    float _e55 = global.u_horizon;
+    metal::float2 _e56 = grid;
+    float _e58 = skysvd_elevation_coord(_e54, _e55, _e56.y);
+    coord_4 = metal::float2(_e53, _e58);
+    metal::float2 _e61 = coord_4;
+    metal::float2 _e62 = grid;
+    metal::float4 _e63 = skysvd_bilinear_cell(_e61, _e62);
+    c_2 = _e63;
+    float _e65 = nodes;
+    n_3 = naga_f2i32(_e65);
     fraction = metal::float3(0.0);
     uint2 loop_bound_1 = uint2(4294967295u);
     bool loop_init_1 = true;
@@ -696,120 +735,120 @@ void skysvd_aerial_ray_segment(
         if (metal::all(loop_bound_1 == uint2(0u))) { break; }
         loop_bound_1 -= uint2(loop_bound_1.y == 0u, 1u);
         if (!loop_init_1) {
-            int _e64 = side_1;
-            side_1 = as_type<int>(as_type<uint>(_e64) + as_type<uint>(1));
+            int _e76 = side_1;
+            side_1 = as_type<int>(as_type<uint>(_e76) + as_type<uint>(1));
         }
         loop_init_1 = false;
-        int _e60 = side_1;
-        if (!((_e60 < 2))) {
+        int _e72 = side_1;
+        if (!((_e72 < 2))) {
             break;
         }
         {
-            metal::float4 _e67 = c_2;
-            int _e70 = side_1;
-            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e67.y)) + as_type<uint>(_e70));
-            int _e73 = side_1;
-            if (_e73 == 0) {
-                metal::float4 _e77 = c_2;
-                local_18 = 1.0 - _e77.w;
+            metal::float4 _e79 = c_2;
+            int _e82 = side_1;
+            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e79.y)) + as_type<uint>(_e82));
+            int _e85 = side_1;
+            if (_e85 == 0) {
+                metal::float4 _e89 = c_2;
+                local_21 = 1.0 - _e89.w;
             } else {
-                metal::float4 _e80 = c_2;
-                local_18 = _e80.w;
+                metal::float4 _e92 = c_2;
+                local_21 = _e92.w;
             }
-            float _e83 = local_18;
-            weight_1 = _e83;
-            int _e86 = row_1;
-            metal::float4 _e89 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e86)), 0);
-            rowLength_1 = _e89.w;
-            float _e92 = d_1;
-            if (_e92 > 0.0) {
-                float _e95 = rowLength_1;
-                if (_e95 > 0.0) {
-                    float _e98 = d_1;
-                    float _e99 = rowLength_1;
-                    float _e105 = nodes;
-                    local_19 = metal::sqrt(metal::clamp(_e98 / _e99, 0.0, 1.0)) * (_e105 - 1.0);
+            float _e95 = local_21;
+            weight_1 = _e95;
+            int _e98 = row_1;
+            metal::float4 _e101 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e98)), 0);
+            rowLength_1 = _e101.w;
+            float _e104 = da;
+            if (_e104 > 0.0) {
+                float _e107 = rowLength_1;
+                if (_e107 > 0.0) {
+                    float _e110 = da;
+                    float _e111 = rowLength_1;
+                    float _e117 = nodes;
+                    local_22 = metal::sqrt(metal::clamp(_e110 / _e111, 0.0, 1.0)) * (_e117 - 1.0);
                 } else {
-                    float _e109 = nodes;
-                    local_19 = _e109 - 1.0;
+                    float _e121 = nodes;
+                    local_22 = _e121 - 1.0;
                 }
-                float _e113 = local_19;
-                local_20 = _e113;
+                float _e125 = local_22;
+                local_23 = _e125;
             } else {
-                local_20 = 0.0;
+                local_23 = 0.0;
             }
-            float _e116 = local_20;
-            u_2 = _e116;
-            float _e118 = u_2;
-            float _e120 = nodes;
-            k_1 = metal::min(metal::floor(_e118), _e120 - 2.0);
-            float _e125 = k_1;
-            float _e126 = nodes;
-            lo = _e125 / (_e126 - 1.0);
-            float _e131 = k_1;
-            float _e134 = nodes;
-            hi = (_e131 + 1.0) / (_e134 - 1.0);
-            float _e139 = lo;
-            float _e140 = lo;
-            lo = _e139 * _e140;
-            float _e142 = hi;
-            float _e143 = hi;
-            hi = _e142 * _e143;
-            float _e145 = d_1;
-            float _e148 = rowLength_1;
-            if ((_e145 > 0.0) && (_e148 > 0.0)) {
-                float _e152 = d_1;
-                float _e153 = rowLength_1;
-                float _e155 = lo;
-                float _e157 = hi;
-                float _e158 = lo;
-                local_21 = metal::clamp(((_e152 / _e153) - _e155) / (_e157 - _e158), 0.0, 1.0);
+            float _e128 = local_23;
+            u_2 = _e128;
+            float _e130 = u_2;
+            float _e132 = nodes;
+            k_1 = metal::min(metal::floor(_e130), _e132 - 2.0);
+            float _e137 = k_1;
+            float _e138 = nodes;
+            lo = _e137 / (_e138 - 1.0);
+            float _e143 = k_1;
+            float _e146 = nodes;
+            hi = (_e143 + 1.0) / (_e146 - 1.0);
+            float _e151 = lo;
+            float _e152 = lo;
+            lo = _e151 * _e152;
+            float _e154 = hi;
+            float _e155 = hi;
+            hi = _e154 * _e155;
+            float _e157 = da;
+            float _e160 = rowLength_1;
+            if ((_e157 > 0.0) && (_e160 > 0.0)) {
+                float _e164 = da;
+                float _e165 = rowLength_1;
+                float _e167 = lo;
+                float _e169 = hi;
+                float _e170 = lo;
+                local_24 = metal::clamp(((_e164 / _e165) - _e167) / (_e169 - _e170), 0.0, 1.0);
             } else {
-                float _e164 = u_2;
-                float _e165 = k_1;
-                local_21 = _e164 - _e165;
+                float _e176 = u_2;
+                float _e177 = k_1;
+                local_24 = _e176 - _e177;
             }
-            float _e168 = local_21;
-            fk = _e168;
-            metal::float4 _e170 = c_2;
-            int _e173 = n_3;
-            float _e175 = k_1;
-            int _e178 = row_1;
-            p_4 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e170.x)) * as_type<uint>(_e173))) + as_type<uint>(naga_f2i32(_e175))), _e178);
-            int _e181 = n_3;
-            next = metal::int2(_e181, 0);
-            metal::int2 _e185 = p_4;
-            metal::float4 _e187 = u_aerialFraction_texture.read(metal::uint2(_e185), 0);
-            metal::int2 _e189 = p_4;
-            metal::float4 _e195 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e189) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e197 = fk;
-            near = metal::mix(_e187.xyz, _e195.xyz, metal::float3(_e197));
+            float _e180 = local_24;
+            fk = _e180;
+            metal::float4 _e182 = c_2;
+            int _e185 = n_3;
+            float _e187 = k_1;
+            int _e190 = row_1;
+            p_4 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e182.x)) * as_type<uint>(_e185))) + as_type<uint>(naga_f2i32(_e187))), _e190);
+            int _e193 = n_3;
+            next = metal::int2(_e193, 0);
+            metal::int2 _e197 = p_4;
+            metal::float4 _e199 = u_aerialFraction_texture.read(metal::uint2(_e197), 0);
             metal::int2 _e201 = p_4;
-            metal::int2 _e202 = next;
-            metal::float4 _e205 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e201) + as_type<metal::uint2>(_e202))), 0);
-            metal::int2 _e207 = p_4;
-            metal::int2 _e208 = next;
-            metal::float4 _e215 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e207) + as_type<metal::uint2>(_e208))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e217 = fk;
-            far = metal::mix(_e205.xyz, _e215.xyz, metal::float3(_e217));
-            metal::float3 _e221 = fraction;
-            float _e222 = weight_1;
-            metal::float3 _e223 = near;
-            metal::float3 _e224 = far;
-            metal::float4 _e225 = c_2;
-            fraction = _e221 + (_e222 * metal::mix(_e223, _e224, metal::float3(_e225.z)));
+            metal::float4 _e207 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e201) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e209 = fk;
+            near = metal::mix(_e199.xyz, _e207.xyz, metal::float3(_e209));
+            metal::int2 _e213 = p_4;
+            metal::int2 _e214 = next;
+            metal::float4 _e217 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e213) + as_type<metal::uint2>(_e214))), 0);
+            metal::int2 _e219 = p_4;
+            metal::int2 _e220 = next;
+            metal::float4 _e227 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e219) + as_type<metal::uint2>(_e220))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            float _e229 = fk;
+            far = metal::mix(_e217.xyz, _e227.xyz, metal::float3(_e229));
+            metal::float3 _e233 = fraction;
+            float _e234 = weight_1;
+            metal::float3 _e235 = near;
+            metal::float3 _e236 = far;
+            metal::float4 _e237 = c_2;
+            fraction = _e233 + (_e234 * metal::mix(_e235, _e236, metal::float3(_e237.z)));
         }
     }
-    float _e231 = d_1;
-    float _e234 = d_1;
-    SkysvdAerialRay _e235 = ray_4;
-    if ((_e231 > 0.0) && (_e234 >= _e235.length)) {
+    float _e243 = d_1;
+    float _e246 = d_1;
+    SkysvdAerialRay _e247 = ray_4;
+    if ((_e243 > 0.0) && (_e246 >= _e247.length)) {
         fraction = metal::float3(1.0);
     }
-    SkysvdAerialRay _e241 = ray_4;
-    float _e242 = d_1;
-    metal::float3 _e243 = skysvd_aerial_ray_transmittance(_e241, _e242, global, u_aerialDepth_texture, global_1);
-    transmittance = _e243;
+    SkysvdAerialRay _e253 = ray_4;
+    float _e254 = d_1;
+    metal::float3 _e255 = skysvd_aerial_ray_transmittance(_e253, _e254, global, u_aerialDepth_texture, global_1);
+    transmittance = _e255;
     return;
 }
 
@@ -832,7 +871,7 @@ void skysvd_aerial_ray_perspective(
     float distance_m_5 = {};
     metal::float3 f_2 = {};
     metal::float3 sky = {};
-    metal::float3 local_22 = {};
+    metal::float3 local_25 = {};
     ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
@@ -849,13 +888,13 @@ void skysvd_aerial_ray_perspective(
     metal::float3 _e21 = f_2;
     if (metal::all(_e21 >= metal::float3(1.0))) {
         metal::float3 _e26 = sky;
-        local_22 = _e26;
+        local_25 = _e26;
     } else {
         metal::float3 _e27 = f_2;
         metal::float3 _e28 = sky;
-        local_22 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28));
+        local_25 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28));
     }
-    metal::float3 _e33 = local_22;
+    metal::float3 _e33 = local_25;
     inscatter = _e33;
     return;
 }
@@ -901,7 +940,7 @@ void main_1(
     metal::float3 segment = {};
     metal::float3 inscatter_2 = {};
     metal::float3 transmittance_3 = {};
-    metal::float3 local_23 = {};
+    metal::float3 local_26 = {};
     metal::float4 _e5 = gl_FragCoord_1;
     metal::float4 _e9 = u_segments_texture.read(metal::uint2(naga_f2i32(_e5.xy)), 0);
     segment = _e9.xyz;
@@ -912,12 +951,12 @@ void main_1(
     int _e20 = global_2.u_output;
     if (_e20 == 0) {
         metal::float3 _e23 = inscatter_2;
-        local_23 = _e23;
+        local_26 = _e23;
     } else {
         metal::float3 _e24 = transmittance_3;
-        local_23 = _e24;
+        local_26 = _e24;
     }
-    metal::float3 _e26 = local_23;
+    metal::float3 _e26 = local_26;
     o_color = metal::float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

@@ -27,6 +27,7 @@ struct SkysvdAerialRay {
     mu: f32,
     ground: f32,
     length: f32,
+    entry: f32,
 }
 
 struct aerial_probe_frag_uniforms {
@@ -239,9 +240,12 @@ fn skysvd_aerial_ray(elevation_rad_4: f32) -> SkysvdAerialRay {
     var elevation_rad_5: f32;
     var ray: SkysvdAerialRay;
     var rmu_1: f32;
+    var disc_1: f32;
     var q: f32;
     var local_3: f32;
     var local_4: f32;
+    var local_5: f32;
+    var local_6: f32;
 
     elevation_rad_5 = elevation_rad_4;
     let _e6 = elevation_rad_5;
@@ -255,30 +259,52 @@ fn skysvd_aerial_ray(elevation_rad_4: f32) -> SkysvdAerialRay {
     let _e18 = rmu_1;
     let _e19 = rmu_1;
     let _e21 = global_1.u_aerialGeometry;
-    q = sqrt(max(((_e18 * _e19) + _e21.z), 0f));
-    let _e29 = ray;
-    if (_e29.ground >= 0f) {
-        let _e33 = ray;
-        local_4 = _e33.ground;
-    } else {
+    disc_1 = ((_e18 * _e19) + _e21.z);
+    let _e25 = disc_1;
+    q = sqrt(max(_e25, 0f));
+    let _e31 = ray;
+    if (_e31.ground >= 0f) {
         let _e35 = ray;
-        if (_e35.mu > 0f) {
-            let _e39 = global_1.u_aerialGeometry;
-            let _e41 = q;
-            let _e42 = rmu_1;
-            local_3 = (_e39.z / (_e41 + _e42));
+        local_5 = _e35.ground;
+    } else {
+        let _e37 = disc_1;
+        if (_e37 < 0f) {
+            local_4 = 0f;
         } else {
-            let _e45 = q;
-            let _e46 = rmu_1;
-            local_3 = (_e45 - _e46);
+            let _e41 = ray;
+            if (_e41.mu > 0f) {
+                let _e45 = global_1.u_aerialGeometry;
+                let _e47 = q;
+                let _e48 = rmu_1;
+                local_3 = (_e45.z / (_e47 + _e48));
+            } else {
+                let _e51 = q;
+                let _e52 = rmu_1;
+                local_3 = (_e51 - _e52);
+            }
+            let _e55 = local_3;
+            local_4 = _e55;
         }
-        let _e49 = local_3;
-        local_4 = _e49;
+        let _e57 = local_4;
+        local_5 = _e57;
     }
-    let _e51 = local_4;
-    ray.length = _e51;
-    let _e52 = ray;
-    return _e52;
+    let _e59 = local_5;
+    ray.length = _e59;
+    let _e61 = global_1.u_aerialGeometry;
+    let _e65 = ray;
+    let _e70 = disc_1;
+    if (((_e61.z < 0f) && (_e65.mu < 0f)) && (_e70 >= 0f)) {
+        let _e74 = global_1.u_aerialGeometry;
+        let _e77 = q;
+        let _e78 = rmu_1;
+        local_6 = (-(_e74.z) / (_e77 - _e78));
+    } else {
+        local_6 = 0f;
+    }
+    let _e83 = local_6;
+    ray.entry = _e83;
+    let _e84 = ray;
+    return _e84;
 }
 
 fn skysvd_aerial_node_fraction(ground: bool, q_1: f32, n: f32) -> f32 {
@@ -286,10 +312,10 @@ fn skysvd_aerial_node_fraction(ground: bool, q_1: f32, n: f32) -> f32 {
     var q_2: f32;
     var n_1: f32;
     var u: f32;
-    var local_5: f32;
+    var local_7: f32;
     var v: f32;
     var p_3: f32;
-    var local_6: f32;
+    var local_8: f32;
 
     ground_1 = ground;
     q_2 = q_1;
@@ -300,12 +326,12 @@ fn skysvd_aerial_node_fraction(ground: bool, q_1: f32, n: f32) -> f32 {
     let _e12 = ground_1;
     if _e12 {
         let _e14 = u;
-        local_5 = (1f - _e14);
+        local_7 = (1f - _e14);
     } else {
         let _e16 = u;
-        local_5 = _e16;
+        local_7 = _e16;
     }
-    let _e18 = local_5;
+    let _e18 = local_7;
     v = _e18;
     let _e20 = v;
     let _e21 = v;
@@ -313,12 +339,12 @@ fn skysvd_aerial_node_fraction(ground: bool, q_1: f32, n: f32) -> f32 {
     let _e25 = ground_1;
     if _e25 {
         let _e27 = p_3;
-        local_6 = (1f - _e27);
+        local_8 = (1f - _e27);
     } else {
         let _e29 = p_3;
-        local_6 = _e29;
+        local_8 = _e29;
     }
-    let _e31 = local_6;
+    let _e31 = local_8;
     return _e31;
 }
 
@@ -331,30 +357,30 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     var mu_2: f32;
     var groundPixel: bool;
     var pixel: f32;
-    var local_7: f32;
-    var d: f32;
-    var local_8: f32;
-    var dMin: f32;
     var local_9: f32;
-    var dMax: f32;
+    var d: f32;
     var local_10: f32;
+    var dMin: f32;
+    var local_11: f32;
+    var dMax: f32;
+    var local_12: f32;
     var x: f32;
     var s: f32;
-    var local_11: f32;
+    var local_13: f32;
     var coord_3: f32;
     var j: f32;
     var tau: vec3<f32> = vec3(0f);
     var side: i32 = 0i;
     var row: i32;
-    var local_12: f32;
+    var local_14: f32;
     var weight: f32;
     var groundRow: bool;
     var rowLength: f32;
-    var local_13: f32;
-    var local_14: f32;
     var local_15: f32;
-    var xr: f32;
     var local_16: f32;
+    var local_17: f32;
+    var xr: f32;
+    var local_18: f32;
     var u_1: f32;
     var k: f32;
     var x0_: f32;
@@ -387,11 +413,11 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     if (_e35 > 0f) {
         let _e38 = distance_m_1;
         let _e39 = pixel;
-        local_7 = min(_e38, _e39);
+        local_9 = min(_e38, _e39);
     } else {
-        local_7 = 0f;
+        local_9 = 0f;
     }
-    let _e43 = local_7;
+    let _e43 = local_9;
     d = _e43;
     let _e45 = d;
     if !((_e45 > 0f)) {
@@ -400,23 +426,23 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     let _e51 = groundPixel;
     if _e51 {
         let _e52 = global_1.u_aerialRows;
-        local_8 = _e52.w;
+        local_10 = _e52.w;
     } else {
         let _e54 = global_1.u_aerialRows;
-        local_8 = _e54.z;
+        local_10 = _e54.z;
     }
-    let _e57 = local_8;
+    let _e57 = local_10;
     dMin = _e57;
     let _e59 = groundPixel;
     if _e59 {
         let _e60 = global_1.u_aerialRows;
-        local_9 = _e60.x;
+        local_11 = _e60.x;
     } else {
         let _e62 = global_1.u_aerialRows;
         let _e64 = global_1.u_aerialRows;
-        local_9 = (_e62.x + _e64.y);
+        local_11 = (_e62.x + _e64.y);
     }
-    let _e68 = local_9;
+    let _e68 = local_11;
     dMax = _e68;
     let _e70 = groundPixel;
     let _e71 = dMax;
@@ -425,27 +451,27 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
         let _e77 = global.u_horizon;
         let _e78 = mu_2;
         let _e84 = global.u_horizon;
-        local_10 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
+        local_12 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
     } else {
         let _e88 = dMax;
         let _e89 = pixel;
         let _e91 = dMax;
         let _e92 = dMin;
-        local_10 = ((_e88 - _e89) / (_e91 - _e92));
+        local_12 = ((_e88 - _e89) / (_e91 - _e92));
     }
-    let _e96 = local_10;
+    let _e96 = local_12;
     x = _e96;
     let _e99 = x;
     s = (0.5f * pow(clamp(_e99, 0f, 1f), 0.6666667f));
     let _e107 = groundPixel;
     if _e107 {
         let _e109 = s;
-        local_11 = (0.5f - _e109);
+        local_13 = (0.5f - _e109);
     } else {
         let _e112 = s;
-        local_11 = (0.5f + _e112);
+        local_13 = (0.5f + _e112);
     }
-    let _e115 = local_11;
+    let _e115 = local_13;
     let _e119 = rows;
     coord_3 = (clamp(_e115, 0f, 1f) * (_e119 - 1f));
     let _e124 = coord_3;
@@ -464,13 +490,13 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
             if (_e148 == 0i) {
                 let _e152 = coord_3;
                 let _e153 = j;
-                local_12 = (1f - (_e152 - _e153));
+                local_14 = (1f - (_e152 - _e153));
             } else {
                 let _e156 = coord_3;
                 let _e157 = j;
-                local_12 = (_e156 - _e157);
+                local_14 = (_e156 - _e157);
             }
-            let _e160 = local_12;
+            let _e160 = local_14;
             weight = _e160;
             let _e162 = row;
             let _e165 = rows;
@@ -485,35 +511,35 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
                 if (_e179 > 0f) {
                     let _e182 = d;
                     let _e183 = pixel;
-                    local_13 = min((_e182 / _e183), 1f);
+                    local_15 = min((_e182 / _e183), 1f);
                 } else {
-                    local_13 = 1f;
+                    local_15 = 1f;
                 }
-                let _e189 = local_13;
-                local_15 = _e189;
+                let _e189 = local_15;
+                local_17 = _e189;
             } else {
                 let _e190 = rowLength;
                 if (_e190 > 0f) {
                     let _e193 = d;
                     let _e194 = rowLength;
-                    local_14 = min((_e193 / _e194), 1f);
+                    local_16 = min((_e193 / _e194), 1f);
                 } else {
-                    local_14 = 1f;
+                    local_16 = 1f;
                 }
-                let _e200 = local_14;
-                local_15 = _e200;
+                let _e200 = local_16;
+                local_17 = _e200;
             }
-            let _e202 = local_15;
+            let _e202 = local_17;
             xr = _e202;
             let _e204 = groundRow;
             if _e204 {
                 let _e207 = xr;
-                local_16 = (1f - pow((1f - _e207), 0.6666667f));
+                local_18 = (1f - pow((1f - _e207), 0.6666667f));
             } else {
                 let _e212 = xr;
-                local_16 = pow(_e212, 0.6666667f);
+                local_18 = pow(_e212, 0.6666667f);
             }
-            let _e216 = local_16;
+            let _e216 = local_18;
             u_1 = _e216;
             let _e218 = u_1;
             let _e219 = n_2;
@@ -601,23 +627,25 @@ fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32
     var fractionSize: vec2<f32>;
     var nodes: f32;
     var grid: vec2<f32>;
-    var local_17: f32;
+    var local_19: f32;
     var d_1: f32;
+    var local_20: f32;
+    var da: f32;
     var coord_4: vec2<f32>;
     var c_2: vec4<f32>;
     var n_3: i32;
     var side_1: i32 = 0i;
     var row_1: i32;
-    var local_18: f32;
+    var local_21: f32;
     var weight_1: f32;
     var rowLength_1: f32;
-    var local_19: f32;
-    var local_20: f32;
+    var local_22: f32;
+    var local_23: f32;
     var u_2: f32;
     var k_1: f32;
     var lo: f32;
     var hi: f32;
-    var local_21: f32;
+    var local_24: f32;
     var fk: f32;
     var p_4: vec2<i32>;
     var next: vec2<i32>;
@@ -639,142 +667,153 @@ fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32
     let _e30 = distance_m_3;
     if (_e30 > 0f) {
         let _e33 = distance_m_3;
-        local_17 = _e33;
+        local_19 = _e33;
     } else {
-        local_17 = 0f;
+        local_19 = 0f;
     }
-    let _e36 = local_17;
+    let _e36 = local_19;
     d_1 = _e36;
-    let _e38 = relative_azimuth_rad_5;
-    let _e39 = grid;
-    let _e41 = skysvd_azimuth_coord(_e38, _e39.x);
-    let _e42 = elevation_rad_7;
-    let _e43 = global.u_horizon;
-    let _e44 = grid;
-    let _e46 = skysvd_elevation_coord(_e42, _e43, _e44.y);
-    coord_4 = vec2<f32>(_e41, _e46);
-    let _e49 = coord_4;
-    let _e50 = grid;
-    let _e51 = skysvd_bilinear_cell(_e49, _e50);
-    c_2 = _e51;
-    let _e53 = nodes;
-    n_3 = i32(_e53);
+    let _e38 = d_1;
+    let _e39 = ray_4;
+    if (_e38 > _e39.entry) {
+        let _e42 = d_1;
+        let _e43 = ray_4;
+        local_20 = (_e42 - _e43.entry);
+    } else {
+        local_20 = 0f;
+    }
+    let _e48 = local_20;
+    da = _e48;
+    let _e50 = relative_azimuth_rad_5;
+    let _e51 = grid;
+    let _e53 = skysvd_azimuth_coord(_e50, _e51.x);
+    let _e54 = elevation_rad_7;
+    let _e55 = global.u_horizon;
+    let _e56 = grid;
+    let _e58 = skysvd_elevation_coord(_e54, _e55, _e56.y);
+    coord_4 = vec2<f32>(_e53, _e58);
+    let _e61 = coord_4;
+    let _e62 = grid;
+    let _e63 = skysvd_bilinear_cell(_e61, _e62);
+    c_2 = _e63;
+    let _e65 = nodes;
+    n_3 = i32(_e65);
     (*fraction) = vec3(0f);
     loop {
-        let _e60 = side_1;
-        if !((_e60 < 2i)) {
+        let _e72 = side_1;
+        if !((_e72 < 2i)) {
             break;
         }
         {
-            let _e67 = c_2;
-            let _e70 = side_1;
-            row_1 = (i32(_e67.y) + _e70);
-            let _e73 = side_1;
-            if (_e73 == 0i) {
-                let _e77 = c_2;
-                local_18 = (1f - _e77.w);
+            let _e79 = c_2;
+            let _e82 = side_1;
+            row_1 = (i32(_e79.y) + _e82);
+            let _e85 = side_1;
+            if (_e85 == 0i) {
+                let _e89 = c_2;
+                local_21 = (1f - _e89.w);
             } else {
-                let _e80 = c_2;
-                local_18 = _e80.w;
+                let _e92 = c_2;
+                local_21 = _e92.w;
             }
-            let _e83 = local_18;
-            weight_1 = _e83;
-            let _e86 = row_1;
-            let _e89 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e86), 0i);
-            rowLength_1 = _e89.w;
-            let _e92 = d_1;
-            if (_e92 > 0f) {
-                let _e95 = rowLength_1;
-                if (_e95 > 0f) {
-                    let _e98 = d_1;
-                    let _e99 = rowLength_1;
-                    let _e105 = nodes;
-                    local_19 = (sqrt(clamp((_e98 / _e99), 0f, 1f)) * (_e105 - 1f));
+            let _e95 = local_21;
+            weight_1 = _e95;
+            let _e98 = row_1;
+            let _e101 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e98), 0i);
+            rowLength_1 = _e101.w;
+            let _e104 = da;
+            if (_e104 > 0f) {
+                let _e107 = rowLength_1;
+                if (_e107 > 0f) {
+                    let _e110 = da;
+                    let _e111 = rowLength_1;
+                    let _e117 = nodes;
+                    local_22 = (sqrt(clamp((_e110 / _e111), 0f, 1f)) * (_e117 - 1f));
                 } else {
-                    let _e109 = nodes;
-                    local_19 = (_e109 - 1f);
+                    let _e121 = nodes;
+                    local_22 = (_e121 - 1f);
                 }
-                let _e113 = local_19;
-                local_20 = _e113;
+                let _e125 = local_22;
+                local_23 = _e125;
             } else {
-                local_20 = 0f;
+                local_23 = 0f;
             }
-            let _e116 = local_20;
-            u_2 = _e116;
-            let _e118 = u_2;
-            let _e120 = nodes;
-            k_1 = min(floor(_e118), (_e120 - 2f));
-            let _e125 = k_1;
-            let _e126 = nodes;
-            lo = (_e125 / (_e126 - 1f));
-            let _e131 = k_1;
-            let _e134 = nodes;
-            hi = ((_e131 + 1f) / (_e134 - 1f));
-            let _e139 = lo;
-            let _e140 = lo;
-            lo = (_e139 * _e140);
-            let _e142 = hi;
-            let _e143 = hi;
-            hi = (_e142 * _e143);
-            let _e145 = d_1;
-            let _e148 = rowLength_1;
-            if ((_e145 > 0f) && (_e148 > 0f)) {
-                let _e152 = d_1;
-                let _e153 = rowLength_1;
-                let _e155 = lo;
-                let _e157 = hi;
-                let _e158 = lo;
-                local_21 = clamp((((_e152 / _e153) - _e155) / (_e157 - _e158)), 0f, 1f);
+            let _e128 = local_23;
+            u_2 = _e128;
+            let _e130 = u_2;
+            let _e132 = nodes;
+            k_1 = min(floor(_e130), (_e132 - 2f));
+            let _e137 = k_1;
+            let _e138 = nodes;
+            lo = (_e137 / (_e138 - 1f));
+            let _e143 = k_1;
+            let _e146 = nodes;
+            hi = ((_e143 + 1f) / (_e146 - 1f));
+            let _e151 = lo;
+            let _e152 = lo;
+            lo = (_e151 * _e152);
+            let _e154 = hi;
+            let _e155 = hi;
+            hi = (_e154 * _e155);
+            let _e157 = da;
+            let _e160 = rowLength_1;
+            if ((_e157 > 0f) && (_e160 > 0f)) {
+                let _e164 = da;
+                let _e165 = rowLength_1;
+                let _e167 = lo;
+                let _e169 = hi;
+                let _e170 = lo;
+                local_24 = clamp((((_e164 / _e165) - _e167) / (_e169 - _e170)), 0f, 1f);
             } else {
-                let _e164 = u_2;
-                let _e165 = k_1;
-                local_21 = (_e164 - _e165);
+                let _e176 = u_2;
+                let _e177 = k_1;
+                local_24 = (_e176 - _e177);
             }
-            let _e168 = local_21;
-            fk = _e168;
-            let _e170 = c_2;
-            let _e173 = n_3;
-            let _e175 = k_1;
-            let _e178 = row_1;
-            p_4 = vec2<i32>(((i32(_e170.x) * _e173) + i32(_e175)), _e178);
-            let _e181 = n_3;
-            next = vec2<i32>(_e181, 0i);
-            let _e185 = p_4;
-            let _e187 = textureLoad(u_aerialFraction_texture, _e185, 0i);
-            let _e189 = p_4;
-            let _e195 = textureLoad(u_aerialFraction_texture, (_e189 + vec2<i32>(1i, 0i)), 0i);
-            let _e197 = fk;
-            near = mix(_e187.xyz, _e195.xyz, vec3(_e197));
+            let _e180 = local_24;
+            fk = _e180;
+            let _e182 = c_2;
+            let _e185 = n_3;
+            let _e187 = k_1;
+            let _e190 = row_1;
+            p_4 = vec2<i32>(((i32(_e182.x) * _e185) + i32(_e187)), _e190);
+            let _e193 = n_3;
+            next = vec2<i32>(_e193, 0i);
+            let _e197 = p_4;
+            let _e199 = textureLoad(u_aerialFraction_texture, _e197, 0i);
             let _e201 = p_4;
-            let _e202 = next;
-            let _e205 = textureLoad(u_aerialFraction_texture, (_e201 + _e202), 0i);
-            let _e207 = p_4;
-            let _e208 = next;
-            let _e215 = textureLoad(u_aerialFraction_texture, ((_e207 + _e208) + vec2<i32>(1i, 0i)), 0i);
-            let _e217 = fk;
-            far = mix(_e205.xyz, _e215.xyz, vec3(_e217));
-            let _e221 = (*fraction);
-            let _e222 = weight_1;
-            let _e223 = near;
-            let _e224 = far;
-            let _e225 = c_2;
-            (*fraction) = (_e221 + (_e222 * mix(_e223, _e224, vec3(_e225.z))));
+            let _e207 = textureLoad(u_aerialFraction_texture, (_e201 + vec2<i32>(1i, 0i)), 0i);
+            let _e209 = fk;
+            near = mix(_e199.xyz, _e207.xyz, vec3(_e209));
+            let _e213 = p_4;
+            let _e214 = next;
+            let _e217 = textureLoad(u_aerialFraction_texture, (_e213 + _e214), 0i);
+            let _e219 = p_4;
+            let _e220 = next;
+            let _e227 = textureLoad(u_aerialFraction_texture, ((_e219 + _e220) + vec2<i32>(1i, 0i)), 0i);
+            let _e229 = fk;
+            far = mix(_e217.xyz, _e227.xyz, vec3(_e229));
+            let _e233 = (*fraction);
+            let _e234 = weight_1;
+            let _e235 = near;
+            let _e236 = far;
+            let _e237 = c_2;
+            (*fraction) = (_e233 + (_e234 * mix(_e235, _e236, vec3(_e237.z))));
         }
         continuing {
-            let _e64 = side_1;
-            side_1 = (_e64 + 1i);
+            let _e76 = side_1;
+            side_1 = (_e76 + 1i);
         }
     }
-    let _e231 = d_1;
-    let _e234 = d_1;
-    let _e235 = ray_4;
-    if ((_e231 > 0f) && (_e234 >= _e235.length)) {
+    let _e243 = d_1;
+    let _e246 = d_1;
+    let _e247 = ray_4;
+    if ((_e243 > 0f) && (_e246 >= _e247.length)) {
         (*fraction) = vec3(1f);
     }
-    let _e241 = ray_4;
-    let _e242 = d_1;
-    let _e243 = skysvd_aerial_ray_transmittance(_e241, _e242);
-    (*transmittance) = _e243;
+    let _e253 = ray_4;
+    let _e254 = d_1;
+    let _e255 = skysvd_aerial_ray_transmittance(_e253, _e254);
+    (*transmittance) = _e255;
     return;
 }
 
@@ -785,7 +824,7 @@ fn skysvd_aerial_ray_perspective(ray_5: SkysvdAerialRay, relative_azimuth_rad_6:
     var distance_m_5: f32;
     var f_2: vec3<f32>;
     var sky: vec3<f32>;
-    var local_22: vec3<f32>;
+    var local_25: vec3<f32>;
 
     ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
@@ -803,13 +842,13 @@ fn skysvd_aerial_ray_perspective(ray_5: SkysvdAerialRay, relative_azimuth_rad_6:
     let _e21 = f_2;
     if all((_e21 >= vec3(1f))) {
         let _e26 = sky;
-        local_22 = _e26;
+        local_25 = _e26;
     } else {
         let _e27 = f_2;
         let _e28 = sky;
-        local_22 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28)));
+        local_25 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28)));
     }
-    let _e33 = local_22;
+    let _e33 = local_25;
     (*inscatter) = _e33;
     return;
 }
@@ -835,7 +874,7 @@ fn main_1() {
     var segment: vec3<f32>;
     var inscatter_2: vec3<f32>;
     var transmittance_3: vec3<f32>;
-    var local_23: vec3<f32>;
+    var local_26: vec3<f32>;
 
     let _e5 = gl_FragCoord_1;
     let _e9 = textureLoad(u_segments_texture, vec2<i32>(_e5.xy), 0i);
@@ -847,12 +886,12 @@ fn main_1() {
     let _e20 = global_2.u_output;
     if (_e20 == 0i) {
         let _e23 = inscatter_2;
-        local_23 = _e23;
+        local_26 = _e23;
     } else {
         let _e24 = transmittance_3;
-        local_23 = _e24;
+        local_26 = _e24;
     }
-    let _e26 = local_23;
+    let _e26 = local_26;
     o_color = vec4<f32>(_e26.x, _e26.y, _e26.z, 1f);
     return;
 }

@@ -38,6 +38,8 @@ const GPU_RELATIVE = 2e-4;
 // and far below any layout or formula mistake.
 const GPU_TRANSMITTANCE_RELATIVE = 1e-3;
 const GPU_TRANSMITTANCE_ABSOLUTE = 1e-4;
+// The in-scatter seen from above the atmosphere (the reach test below).
+const REACH_INSCATTER_RELATIVE = 2e-3;
 let server;
 let browser;
 
@@ -71,7 +73,14 @@ test('GPU lookup of a model reaching above the atmosphere (u_space: space above 
   const bytes = reachTestModel(process.env.SKYSVD_BIN, dir);
   const r = spawnSync(process.env.SKYSVD_BIN, ['conformance', join(dir, 'reach.skysvd'), '-o', join(dir, 'reach.conformance')], { encoding: 'utf8' });
   assert.equal(r.status, 0, r.stderr);
-  await checkGpu(bytes, readFileSync(join(dir, 'reach.conformance'), 'utf8'));
+  // From 100 km the in-scatter fraction of a ray just inside the air's top grows by 2e-4
+  // (relative) per metre of distance (measured: f = 0.0026 at 17 km into the air looking down
+  // 71 deg), and SwiftShader's in-scatter differs from the runtime's by up to 1.2e-3 relative
+  // at 15 of the 480 aerial records (all from 100 km), while an f32 emulation of the shader's
+  // fraction, operation by operation, is within 1e-6 of the runtime: the GPU's own arithmetic,
+  // not isolated (open, docs/aerial-perspective.md). 2e-3 here: a layout or formula mistake
+  // is off by percents.
+  await checkGpu(bytes, readFileSync(join(dir, 'reach.conformance'), 'utf8'), { inscatterRelative: REACH_INSCATTER_RELATIVE });
 });
 
 test('a model whose largest group needs more texture layers than the GPU has: a RendererError naming it', { skip: !VECTORS && 'set SKYSVD_TEST_VECTORS (scripts/test.sh does)' }, async () => {
@@ -109,7 +118,7 @@ test('a model whose largest group needs more texture layers than the GPU has: a 
  * conformance vectors `text` made from it (see the top of the file); returns the model's
  * number of factor groups.
  */
-async function checkGpu(bytes, text) {
+async function checkGpu(bytes, text, { inscatterRelative = GPU_RELATIVE } = {}) {
   const file = parseConformance(text);
   assert.equal(file.model.bytes, bytes.length, 'the vectors were made from another model');
   const DEG = 180 / Math.PI;
@@ -178,7 +187,7 @@ async function checkGpu(bytes, text) {
       c.radiance.forEach((t, j) => t.slice(2).forEach((want, ch) => check(r.radiance[3 * j + ch], want, `case ${i} radiance ${t[0]},${t[1]} channel ${ch}`)));
       c.aerial.forEach((t, j) => {
         if (r.edge[j]) skipped++;
-        else t.slice(3).forEach((want, k) => check(r.aerial[j][k], want, `case ${i} aerial ${t.slice(0, 3)} value ${k}`, k < 3 ? [GPU_RELATIVE, absolute] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE]));
+        else t.slice(3).forEach((want, k) => check(r.aerial[j][k], want, `case ${i} aerial ${t.slice(0, 3)} value ${k}`, k < 3 ? [inscatterRelative, absolute] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE]));
       });
     });
     console.log(`# GPU (${results.renderer}, ${results.format}), ${results.groups} factor group(s): ${checked} values, worst |diff| / (|expected| + ${absolute}) = ${worst.toExponential(2)}; ${skipped} aerial records at their ray's end left out`);

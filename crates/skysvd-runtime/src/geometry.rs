@@ -51,6 +51,19 @@ pub fn distance_into_top(top: f64, r: f64, mu: f64) -> Option<f64> {
     (mu < 0.0 && disc >= 0.0).then(|| (-r * mu - disc.sqrt()).max(0.0))
 }
 
+/// Length of the part of a view ray from (r, μ) that is in the air, m: its length
+/// ([`view_ray_length_m`]) less the vacuum before it enters the atmosphere
+/// ([`distance_into_top`]; none inside it), 0 for a ray that passes it. The aerial
+/// perspective's distance nodes lie along this part.
+#[inline]
+pub fn air_length_m(bottom: f64, top: f64, r: f64, mu: f64) -> f64 {
+    let (length, _) = view_ray_length_m(bottom, top, r, mu);
+    match distance_into_top(top, r, mu) {
+        Some(entry) => (length - entry).max(0.0),
+        None => 0.0,
+    }
+}
+
 /// Elevation above which a viewpoint sees space, rad: from above the atmosphere's top every ray
 /// higher than the top's tangent, −acos(top / r), passes it ([`distance_into_top`] is `None`)
 /// and its radiance is exactly 0; from inside, +∞ (every ray sees air).

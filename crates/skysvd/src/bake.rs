@@ -23,7 +23,7 @@ use crate::aerial::AerialAxes;
 use crate::atmosphere::SUN_ANGULAR_RADIUS_RAD;
 use crate::axes::TableAxes;
 use crate::error::Result;
-use crate::geometry::{radius_at, sun_visible_fraction, view_ray_length_m};
+use crate::geometry::{air_length_m, radius_at, sun_visible_fraction, view_ray_length_m};
 use crate::progress::Progress;
 use crate::ray::{RaySamples, Rules};
 use crate::sky::SkyEngine;
@@ -222,7 +222,13 @@ impl Baker<'_> {
         let ns = m.scatterers.len();
         let (length, meets_ground) = view_ray_length_m(m.bottom_radius_m, m.top_radius_m, r, mu);
         let ground = meets_ground.then_some(length);
-        let nodes_m: Vec<f64> = node_fractions.iter().map(|f| f * length).collect();
+        // The nodes lie along the air part of the ray: from the viewpoint, or from above the
+        // atmosphere from where the ray enters it (`geometry::air_length_m`).
+        let air = air_length_m(m.bottom_radius_m, m.top_radius_m, r, mu);
+        let nodes_m: Vec<f64> = node_fractions
+            .iter()
+            .map(|f| (length - air) + f * air)
+            .collect();
         samples.fill(m, &self.rules, r, mu, length, &nodes_m, points_per_panel);
         let n = samples.len();
         let boundaries: Vec<usize> = nodes_m

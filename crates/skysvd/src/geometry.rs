@@ -6,8 +6,8 @@
 
 // The distances a renderer needs live in the runtime (one implementation, re-exported).
 pub use skysvd_runtime::geometry::{
-    distance_into_top, distance_to_ground, distance_to_top, radius_at, space_elevation_rad,
-    view_ray_length_m,
+    air_length_m, distance_into_top, distance_to_ground, distance_to_top, radius_at,
+    space_elevation_rad, view_ray_length_m,
 };
 
 /// A ray's start moved to where it enters the atmosphere: the distance t₀ from the viewpoint

@@ -110,8 +110,16 @@ fn fraction_errors(
                     let largest = sky.xyz.iter().fold(0.0f64, |m, c| m.max(*c));
                     let largest_rgb = sky.linear_srgb.iter().fold(0.0f64, |m, c| m.max(*c));
                     let (length, ground) = ray_length(e, &v);
+                    // The nodes lie along the ray's air part (from above the atmosphere, after
+                    // the vacuum before it).
+                    let air = skysvd::geometry::air_length_m(
+                        e.medium.bottom_radius_m,
+                        e.medium.top_radius_m,
+                        e.medium.bottom_radius_m + v.altitude_m,
+                        v.view_elevation_rad.sin(),
+                    );
                     for &q in nodes {
-                        let mut d = length * x.node_fraction(q);
+                        let mut d = (length - air) + air * x.node_fraction(q);
                         if ground && q == x.distance_count - 1 {
                             d -= 1e-3;
                         }

@@ -62,6 +62,20 @@ export function distanceToTop_m(top, r, mu) {
   return Math.max(-r * mu + Math.sqrt(disc), 0);
 }
 
+/** Distance from (r, mu) to where the ray enters the sphere `top`: 0 inside it, null if it passes it (geometry.rs `distance_into_top`). */
+export function distanceIntoTop_m(top, r, mu) {
+  if (r <= top) return 0;
+  const disc = r * r * (mu * mu - 1) + top * top;
+  return mu < 0 && disc >= 0 ? Math.max(-r * mu - Math.sqrt(disc), 0) : null;
+}
+
+/** Length of a view ray's part in the air, m (geometry.rs `air_length_m`): its length less the vacuum before it enters. */
+export function airLength_m(bottom, top, r, mu) {
+  const [length] = viewRayLength_m(bottom, top, r, mu);
+  const entry = distanceIntoTop_m(top, r, mu);
+  return entry === null ? 0 : Math.max(length - entry, 0);
+}
+
 /**
  * Elevation above which a viewpoint sees space, rad (geometry.rs `space_elevation_rad`): above
  * the atmosphere's top, -acos(top / r) (higher rays pass it); inside it, Infinity.
@@ -313,7 +327,7 @@ export class AerialModel {
     const r = bottom_m + h;
     const rowLength_m = new Float64Array(a.elevationCount);
     for (let j = 0; j < a.elevationCount; j++) {
-      rowLength_m[j] = viewRayLength_m(bottom_m, top_m, r, Math.sin(directions.elevation_rad(j, h)))[0];
+      rowLength_m[j] = airLength_m(bottom_m, top_m, r, Math.sin(directions.elevation_rad(j, h)));
     }
     const sun = Number.isNaN(sun_rad) ? sky.sunMin_rad : Math.min(Math.max(sun_rad, sky.sunMin_rad), sky.sunMax_rad);
     return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, transmittance, rowLength_m });
@@ -337,7 +351,8 @@ export class AerialModel {
 /**
  * One frame's aerial perspective (aerial/model.rs `AerialVolume`): the fraction volume
  * [elevation][azimuth][node 0..n-1][channel] in [0, 1], the transmittance volume at the
- * viewpoint altitude (TransmittanceVolume), each elevation row's ray length. Reuse it for
+ * viewpoint altitude (TransmittanceVolume), each elevation row's ray length through the air
+ * (from above the atmosphere, after the vacuum before it). Reuse it for
  * every query of the frame.
  */
 export class AerialVolume {
@@ -370,18 +385,22 @@ export class AerialVolume {
     const az = Number.isFinite(azimuth_rad) ? azimuth_rad : 0;
     const el = Number.isFinite(elevation_rad) ? elevation_rad : 0;
     const d = distance_m > 0 ? distance_m : 0;
+    const r = this.bottom_m + this.altitude_m;
+    // The distance into the air (d itself inside the atmosphere).
+    const entry = distanceIntoTop_m(this.top_m, r, Math.sin(el)) ?? 0;
+    const dAir = d > entry ? d - entry : 0;
     const [i, fi] = cell(dirs.azimuthCoord(az), a.azimuthCount);
     const [j, fj] = cell(dirs.elevationCoord(el, this.altitude_m), a.elevationCount);
     const nd = a.distanceCount;
     const fraction = [0, 0, 0];
     for (const [row, wr] of [[j, 1 - fj], [j + 1, fj]]) {
       const length = this.rowLength_m[row];
-      const u = !(d > 0) ? 0 : length > 0 ? a.nodeCoord(d / length) : nd - 1;
+      const u = !(dAir > 0) ? 0 : length > 0 ? a.nodeCoord(dAir / length) : nd - 1;
       const [k, fu] = cell(u, nd);
       // Linear in distance between the cell's two nodes (aerial/model.rs `segment`).
       const lo = a.nodeFraction(k);
       const hi = a.nodeFraction(k + 1);
-      const fk = d > 0 && length > 0 ? Math.min(Math.max((d / length - lo) / (hi - lo), 0), 1) : fu;
+      const fk = dAir > 0 && length > 0 ? Math.min(Math.max((dAir / length - lo) / (hi - lo), 0), 1) : fu;
       const node = (col, n) => ((row * a.azimuthCount + col) * nd + n) * 3;
       for (let c = 0; c < 3; c++) {
         const along = (col) => {
@@ -393,7 +412,6 @@ export class AerialVolume {
         fraction[c] = f32(fraction[c] + f32(wr * f));
       }
     }
-    const r = this.bottom_m + this.altitude_m;
     const [whole] = viewRayLength_m(this.bottom_m, this.top_m, r, Math.sin(el));
     // (A zero-length segment is the eye even on the ground, where the ray's length is 0.)
     return [d > 0 && d >= whole ? [1, 1, 1] : fraction, this.transmittance.transmittance(el, d)];

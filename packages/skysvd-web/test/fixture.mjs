@@ -405,14 +405,14 @@ export function groupedTestModel(bytes) {
 /**
  * The reach test model of the conformance tests (Node, browser): a real bake by `bin` (the
  * skysvd binary) of viewpoints 0 to 100 km — above the atmosphere's 60 km top, where the sky
- * above the limb is space — on small axes, into `dir`/reach.skysvd; returns its bytes
- * (about 10 s: the atmosphere's solve).
+ * above the limb is space — on small axes, with an aerial perspective, into
+ * `dir`/reach.skysvd; returns its bytes (about 10 s: the atmosphere's solve).
  */
 export function reachTestModel(bin, dir) {
   const table = `${dir}/reach.skytable`;
   const model = `${dir}/reach.skysvd`;
   for (const args of [
-    ['bake', '-q', '--altitudes', '3', '--altitude-max', '100000', '--sun-elevations', '6', '--sky-map', '16x16', '--no-aerial', '-o', table],
+    ['bake', '-q', '--altitudes', '3', '--altitude-max', '100000', '--sun-elevations', '6', '--sky-map', '16x16', '--aerial-grid', '8x16x9', '-o', table],
     ['compress', '-q', table, '-o', model, '--column-groups', 'one', '--offgrid-skies', '0'],
   ]) {
     const r = spawnSync(bin, args, { encoding: 'utf8' });

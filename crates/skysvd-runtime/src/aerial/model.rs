@@ -21,7 +21,7 @@ use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
 use crate::conditions::ConditionGrid;
 use crate::container::{Block, Container};
 use crate::error::Result;
-use crate::geometry::view_ray_length_m;
+use crate::geometry::{air_length_m, distance_into_top, view_ray_length_m};
 use crate::model::{
     factor_blocks, read_factors, read_float_block, row_shape, Precision, TermQuantisers, Transform,
 };
@@ -66,7 +66,8 @@ pub struct AerialVolume {
     pub fraction: Vec<f32>,
     /// The transmittance at the viewpoint altitude.
     pub transmittance: TransmittanceVolume,
-    /// Length of each elevation row's view ray from the viewpoint, m.
+    /// Length of each elevation row's view ray through the air, m: from the viewpoint (or, above
+    /// the atmosphere, from where the ray enters it) to the ground or the top.
     pub row_length_m: Vec<f64>,
 }
 
@@ -330,7 +331,7 @@ impl AerialModel {
         v.row_length_m.clear();
         v.row_length_m.extend((0..a.elevation_count).map(|j| {
             let mu = directions.elevation_rad(j, h).sin();
-            view_ray_length_m(bottom_radius_m, top_radius_m, r, mu).0
+            air_length_m(bottom_radius_m, top_radius_m, r, mu)
         }));
         v.axes = Some(a);
         v.directions = Some(directions);
@@ -485,7 +486,9 @@ impl AerialVolume {
     /// linear-sRGB channel), over the first
     /// `distance_m` of the view ray (relative azimuth and elevation, rad). Bilinear over the
     /// direction grid; within each elevation row j the distance is read at that row's own
-    /// node cell (node_coord(d / D_j), D_j its ray length), linear in distance between nodes;
+    /// node cell (node_coord(d / D_j), D_j its ray's length through the air, d measured from
+    /// where the pixel's ray enters the air: the viewpoint, or from above the atmosphere the
+    /// entry, the bake's nodes lying over the air part of each ray), linear in distance between nodes;
     /// T from the transmittance grid ([`TransmittanceVolume::transmittance`]). A distance of at
     /// least the pixel's own ray length D(e) is the whole ray (fraction exactly 1); a zero
     /// distance is the eye. Distance NaN or ≤ 0 → 0; NaN angles → 0; an empty volume → the eye
@@ -510,15 +513,19 @@ impl AerialVolume {
             0.0
         };
         let d = if distance_m > 0.0 { distance_m } else { 0.0 };
+        let r = self.bottom_radius_m + self.altitude_m;
+        // The distance into the air (the same as d inside the atmosphere).
+        let entry = distance_into_top(self.top_radius_m, r, el.sin()).unwrap_or(0.0);
+        let d_air = if d > entry { d - entry } else { 0.0 };
         let (i, fi) = cell(dirs.azimuth_coord(az), a.azimuth_count);
         let (j, fj) = cell(dirs.elevation_coord(el, self.altitude_m), a.elevation_count);
         let nd = a.distance_count;
         let mut fraction = [0.0f32; 3];
         for (row, wr) in [(j, 1.0 - fj), (j + 1, fj)] {
             let length = self.row_length_m[row];
-            let u = match (d > 0.0, length > 0.0) {
+            let u = match (d_air > 0.0, length > 0.0) {
                 (false, _) => 0.0,
-                (true, true) => a.node_coord(d / length),
+                (true, true) => a.node_coord(d_air / length),
                 (true, false) => (nd - 1) as f64,
             };
             let (k, _) = cell(u, nd);
@@ -526,8 +533,8 @@ impl AerialVolume {
             // over a short segment; linear in the node coordinate ∝ √d would overestimate the
             // first cell by up to 2×).
             let (lo, hi) = (a.node_fraction(k), a.node_fraction(k + 1));
-            let fk = if d > 0.0 && length > 0.0 {
-                ((d / length - lo) / (hi - lo)).clamp(0.0, 1.0)
+            let fk = if d_air > 0.0 && length > 0.0 {
+                ((d_air / length - lo) / (hi - lo)).clamp(0.0, 1.0)
             } else {
                 u - k as f64
             };
@@ -544,7 +551,6 @@ impl AerialVolume {
                 fraction[c] += (wr * f) as f32;
             }
         }
-        let r = self.bottom_radius_m + self.altitude_m;
         let (whole, _) = view_ray_length_m(self.bottom_radius_m, self.top_radius_m, r, el.sin());
         // (A zero-length segment is the eye even on the ground, where the ray's length is 0.)
         if d > 0.0 && d >= whole {
