@@ -27,26 +27,40 @@ const ALTITUDE_BANDS_M: [(f64, f64); 5] = [
 ];
 const SUN_BANDS_DEG: [(f64, f64); 4] = [(-18.0, -12.0), (-12.0, 0.0), (0.0, 10.0), (10.0, 90.0)];
 
-#[test]
-#[ignore]
-fn offgrid_error_by_altitude_and_sun() {
-    let var = |k: &str| std::env::var(k).unwrap_or_default();
+fn var(key: &str) -> String {
+    std::env::var(key).unwrap_or_default()
+}
+
+/// `SKYSVD_MODEL` (`floor`: the table itself) and the reference of `SKYSVD_TABLE`'s atmosphere.
+fn model_and_reference() -> (skysvd::model::SkyModel, SkyEngine) {
     let table = skysvd::table::SkyTable::load(Path::new(&var("SKYSVD_TABLE"))).unwrap();
     let model = match var("SKYSVD_MODEL").as_str() {
         "floor" => skysvd::eval::table_as_model(&table),
         path => skysvd::model::SkyModel::load(Path::new(path)).unwrap(),
     };
-    let split = var("SKYSVD_SPLIT");
     let engine = SkyEngine::new(table.atmosphere().unwrap(), &skysvd::progress::Silent).unwrap();
-    let a = model.axes;
-    let codes = SrgbCodes::new();
-    let mut state = 12345u64;
-    let mut uniform = move || {
+    (model, engine)
+}
+
+/// A deterministic uniform generator on [0, 1) (xorshift64).
+fn uniform_from(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
         (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    }
+}
+
+#[test]
+#[ignore]
+fn offgrid_error_by_altitude_and_sun() {
+    let (model, engine) = model_and_reference();
+    let split = var("SKYSVD_SPLIT");
+    let a = model.axes;
+    let codes = SrgbCodes::new();
+    let mut uniform = uniform_from(12345);
     let mut scratch = Scratch::default();
     let (sun_lo, sun_hi) = (a.sun_elevation_min_rad, a.sun_elevation_max_rad);
     for (h0, h1) in ALTITUDE_BANDS_M {
@@ -116,19 +130,10 @@ fn offgrid_error_by_altitude_and_sun() {
 #[test]
 #[ignore]
 fn aerial_error_by_altitude() {
-    let var = |k: &str| std::env::var(k).unwrap_or_default();
-    let table = skysvd::table::SkyTable::load(Path::new(&var("SKYSVD_TABLE"))).unwrap();
-    let model = skysvd::model::SkyModel::load(Path::new(&var("SKYSVD_MODEL"))).unwrap();
-    let engine = SkyEngine::new(table.atmosphere().unwrap(), &skysvd::progress::Silent).unwrap();
+    let (model, engine) = model_and_reference();
     let (a, m) = (model.axes, &engine.medium);
     let codes = SrgbCodes::new();
-    let mut state = 54321u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = uniform_from(54321);
     let mut scratch = Scratch::default();
     for (h0, h1) in ALTITUDE_BANDS_M {
         if h0 < a.altitude_min_m - 1.0 || h1 > a.altitude_max_m + 1.0 {
