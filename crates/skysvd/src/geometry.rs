@@ -26,7 +26,7 @@ pub struct Entry {
 /// atmosphere looks past it (it then sees space: no radiance, unit transmittance).
 pub fn enter_atmosphere(top: f64, r: f64, mu: f64, mu_s: f64, nu: f64) -> Option<Entry> {
     let t0 = distance_into_top(top, r, mu)?;
-    if t0 == 0.0 && r <= top {
+    if r <= top {
         return Some(Entry {
             distance_m: 0.0,
             radius_m: r,

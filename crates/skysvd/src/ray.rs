@@ -107,17 +107,14 @@ impl RaySamples {
         breaks.push(start);
         breaks.push(length_m);
         let lowest = -r * mu;
-        if lowest > start && lowest < length_m {
+        if lowest > 0.0 && lowest < length_m {
             breaks.push(lowest);
         }
         for h in &medium.panel_altitudes_m {
             sphere_crossings(r, mu, medium.bottom_radius_m + h, length_m, breaks);
         }
-        breaks.extend(
-            extra_breaks
-                .iter()
-                .filter(|t| **t > start && **t < length_m),
-        );
+        breaks.extend(extra_breaks.iter().filter(|t| **t > 0.0 && **t < length_m));
+        // Nothing before the air begins.
         breaks.retain(|t| *t >= start);
         breaks.sort_by(f64::total_cmp);
         breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-3);

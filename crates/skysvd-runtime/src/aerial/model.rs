@@ -321,7 +321,6 @@ impl AerialModel {
         self.transmittance.volume_into(
             sky,
             blend.conditions,
-            bottom_radius_m,
             top_radius_m,
             h,
             &mut v.transmittance,

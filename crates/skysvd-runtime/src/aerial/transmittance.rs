@@ -383,12 +383,12 @@ impl TransmittanceModel {
         &self,
         sky: &TableAxes,
         conditions: &[(usize, f64)],
-        bottom_m: f64,
         top_m: f64,
         altitude_m: f64,
         v: &mut TransmittanceVolume,
     ) {
         let a = self.axes;
+        let bottom_m = sky.bottom_radius_m;
         let nd = a.distance_count;
         let h = clamp_altitude(sky, altitude_m);
         let (ia, fa) = cell(a.altitudes(sky).altitude_coord(h), a.altitude_count);
@@ -671,7 +671,7 @@ pub(crate) mod tests {
         let mut worst = 0f64;
         for _ in 0..40 {
             let h = 20e3 * next() * next();
-            model.volume_into(&sky, &[(0, 1.0)], BOTTOM_M, TOP_M, h, &mut v);
+            model.volume_into(&sky, &[(0, 1.0)], TOP_M, h, &mut v);
             for _ in 0..200 {
                 let el = (2.0 * next() - 1.0).asin() * if next() < 0.3 { 0.05 } else { 1.0 };
                 let (length, _) = view_ray_length_m(BOTTOM_M, TOP_M, BOTTOM_M + h, el.sin());
@@ -691,7 +691,7 @@ pub(crate) mod tests {
         let (sky, model) = (sky_axes(), synthetic());
         let mut v = TransmittanceVolume::default();
         for h in [0.0, 0.3, 1500.0, 12e3, 20e3, f64::NAN, 1e9] {
-            model.volume_into(&sky, &[(0, 1.0)], BOTTOM_M, TOP_M, h, &mut v);
+            model.volume_into(&sky, &[(0, 1.0)], TOP_M, h, &mut v);
             let r = v.geometry.unwrap().r;
             for el in [-1.5, -0.2, -0.01, -1e-4, 0.0, 0.003, 0.3, 1.57, f64::NAN] {
                 assert_eq!(v.transmittance(el, 0.0), [1.0; 3]);
