@@ -80,13 +80,38 @@ fn unit(n: [f64; 3]) -> Option<[f64; 3]> {
     Some(n.map(|v| v / len))
 }
 
+/// [`SkyMap::sh9`]'s quadrature as weights per texel ([`SkyMap::sh9_weights`]).
+pub struct Sh9Weights {
+    per_texel: Vec<[f64; 9]>,
+}
+
+impl Sh9Weights {
+    /// L_lm = Σ_texel w[texel][lm] · values[texel] per channel, for the values of a map on the
+    /// weights' axes (`[texel][channel]`, as [`SkyMap::values`]).
+    pub fn apply(&self, values: &[f32]) -> [[f32; 3]; 9] {
+        let mut sh = [[0.0f64; 3]; 9];
+        for (w, l) in self.per_texel.iter().zip(values.chunks_exact(3)) {
+            for (k, w) in w.iter().enumerate() {
+                for c in 0..3 {
+                    sh[k][c] += w * l[c] as f64;
+                }
+            }
+        }
+        sh.map(|k| k.map(|v| v as f32))
+    }
+}
+
 impl SkyMap {
-    /// Visits the quadrature samples of the sphere: (world direction, solid angle sr,
-    /// radiance). Each cell between four texels is split into `SUB_ROWS` × `SUB_COLUMNS`
+    /// Visits the quadrature samples of the sphere: (world direction, solid angle sr, the
+    /// map coordinates (column, row) to look up, `None` where the viewpoint sees space). Each cell between four texels is split into `SUB_ROWS` × `SUB_COLUMNS`
     /// sub-cells in map coordinates, each sampled at its centre by the map's bilinear lookup
     /// and weighted by its exact solid angle |sin e₁ − sin e₀| · (θ₁ − θ₀); every sample is
     /// used twice, mirrored about the sun's vertical plane (Σ weights = 4π).
-    fn for_each_sample(&self, sun_azimuth_rad: f64, mut f: impl FnMut([f64; 3], f64, [f32; 3])) {
+    fn for_each_sample(
+        &self,
+        sun_azimuth_rad: f64,
+        mut f: impl FnMut([f64; 3], f64, Option<(f64, f64)>),
+    ) {
         const SUB_ROWS: usize = 3;
         const SUB_COLUMNS: usize = 2;
         let a = &self.axes;
@@ -126,15 +151,11 @@ impl SkyMap {
             let y = row_at(r as f64 + 0.5);
             let space = centre > self.space_elevation_rad;
             for col in &column_data {
-                let l = if space {
-                    [0.0; 3]
-                } else {
-                    self.lookup(col.x, y)
-                };
+                let at = (!space).then_some((col.x, y));
                 let w = band * col.span;
                 let ((s1, c1), (s2, c2)) = (col.one_side, col.other_side);
-                f([ce * s1, ce * c1, se], w, l);
-                f([ce * s2, ce * c2, se], w, l);
+                f([ce * s1, ce * c1, se], w, at);
+                f([ce * s2, ce * c2, se], w, at);
             }
         }
     }
@@ -147,9 +168,10 @@ impl SkyMap {
             return [0.0; 3];
         };
         let mut e = [0.0f64; 3];
-        self.for_each_sample(sun_azimuth_rad, |d, w, l| {
+        self.for_each_sample(sun_azimuth_rad, |d, w, at| {
             let cos = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
-            if cos > 0.0 {
+            if let (true, Some((x, y))) = (cos > 0.0, at) {
+                let l = self.lookup(x, y);
                 for c in 0..3 {
                     e[c] += l[c] as f64 * cos * w;
                 }
@@ -163,7 +185,9 @@ impl SkyMap {
     /// [`sh9_irradiance`] turns them into irradiance for any normal.
     pub fn sh9(&self, sun_azimuth_rad: f64) -> [[f32; 3]; 9] {
         let mut sh = [[0.0f64; 3]; 9];
-        self.for_each_sample(sun_azimuth_rad, |d, w, l| {
+        self.for_each_sample(sun_azimuth_rad, |d, w, at| {
+            let Some((x, y)) = at else { return };
+            let l = self.lookup(x, y);
             for (k, y) in sh9_basis(d).iter().enumerate() {
                 for c in 0..3 {
                     sh[k][c] += l[c] as f64 * y * w;
@@ -171,6 +195,32 @@ impl SkyMap {
             }
         });
         sh.map(|k| k.map(|v| v as f32))
+    }
+
+    /// [`Self::sh9`] as a linear map of the texels, for many maps of one altitude (the
+    /// lighting of a whole table): the same samples, each sample's Y_lm · dω spread over the
+    /// four texels of its bilinear lookup. Depends on the map's axes, altitude and space cut,
+    /// not on its values.
+    pub fn sh9_weights(&self, sun_azimuth_rad: f64) -> Sh9Weights {
+        let a = &self.axes;
+        let mut per_texel = vec![[0.0f64; 9]; a.directions()];
+        self.for_each_sample(sun_azimuth_rad, |d, w, at| {
+            let Some((x, y)) = at else { return };
+            let basis = sh9_basis(d);
+            let (i, fi) = crate::axes::cell(x, a.azimuth_count);
+            let (j, fj) = crate::axes::cell(y, a.elevation_count);
+            for (texel, b) in [
+                (j * a.azimuth_count + i, (1.0 - fj) * (1.0 - fi)),
+                (j * a.azimuth_count + i + 1, (1.0 - fj) * fi),
+                ((j + 1) * a.azimuth_count + i, fj * (1.0 - fi)),
+                ((j + 1) * a.azimuth_count + i + 1, fj * fi),
+            ] {
+                for (t, y) in per_texel[texel].iter_mut().zip(&basis) {
+                    *t += y * w * b;
+                }
+            }
+        });
+        Sh9Weights { per_texel }
     }
 
     /// Reference for [`Self::irradiance`]: the integral over a uniform grid of `n` × 2`n` cells
@@ -325,5 +375,30 @@ mod tests {
         }
         assert_eq!(m.irradiance([0.0; 3], 0.0), [0.0; 3]);
         assert_eq!(m.irradiance([f64::NAN, 0.0, 1.0], 0.0), [0.0; 3]);
+    }
+
+    #[test]
+    fn texel_weights_give_the_maps_sh() {
+        // Any map, a space cut included: the weights are the same quadrature, summed per texel.
+        let mut m = map(|theta, e| {
+            let glow = (-(theta * theta + (e - 0.1).powi(2)) * 9.0).exp() as f32;
+            [1.0 + glow, 0.5 + 2.0 * glow, (e.cos() as f32) * 0.3]
+        });
+        for space in [f64::INFINITY, 0.2, -0.1] {
+            m.space_elevation_rad = space;
+            for sun_az in [0.0, 1.1] {
+                let (direct, weighted) = (m.sh9(sun_az), m.sh9_weights(sun_az).apply(&m.values));
+                let scale = direct[0].iter().fold(0f32, |s, v| s.max(v.abs()));
+                for k in 0..9 {
+                    for c in 0..3 {
+                        let e = (direct[k][c] - weighted[k][c]).abs();
+                        assert!(
+                            e < 1e-6 * scale,
+                            "space {space} k {k}: {direct:?} vs {weighted:?}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }

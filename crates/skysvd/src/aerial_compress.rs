@@ -23,7 +23,7 @@ use crate::geometry::view_ray_length_m;
 use crate::model::{truncated_factors, Precision, SkyMap, Transform, GAMMA};
 use crate::ray::{RaySamples, Rules};
 use crate::table::SkyTable;
-use faer::Mat;
+
 use rayon::prelude::*;
 use serde::Serialize;
 use skysvd_runtime::aerial::{
@@ -162,18 +162,23 @@ pub fn aerial_bytes(
 /// `[altitude][sun][coefficient][channel]`.
 fn sky_sh(table: &SkyTable) -> Vec<f32> {
     let a = &table.axes;
+    // SkyMap::sh9's quadrature, weighed once per altitude (it depends on the altitude's
+    // elevation rows and space cut, not on the sun).
+    let weights: Vec<_> = (0..a.altitude_count)
+        .into_par_iter()
+        .map(|ai| {
+            let map = SkyMap::new(*a, table.top_radius_m, a.altitude_m(ai), 0.0, vec![]);
+            map.sh9_weights(0.0)
+        })
+        .collect();
     (0..a.rows())
         .into_par_iter()
         .flat_map_iter(|row| {
             let (ai, si) = (row / a.sun_elevation_count, row % a.sun_elevation_count);
-            let map = SkyMap::new(
-                *a,
-                table.top_radius_m,
-                a.altitude_m(ai),
-                a.sun_elevation_rad(si),
-                table.sky_map(ai, si).to_vec(),
-            );
-            map.sh9(0.0).into_iter().flatten()
+            weights[ai]
+                .apply(table.sky_map(ai, si))
+                .into_iter()
+                .flatten()
         })
         .collect()
 }
@@ -291,22 +296,21 @@ pub fn compress_aerial(
         })
         .collect();
     let w = column_weights(&exposed, &ap.axes, rows);
-    // G = f^(1/2.4) in parallel first (the matrix fills one column at a time).
-    let g: Vec<f32> = shards
+    // G = f^(1/2.4) times the column weights.
+    let fractions: Vec<&[f32]> = shards
         .iter()
-        .flat_map(|shard| {
-            let f = &shard
+        .map(|shard| {
+            &shard
                 .aerial
                 .as_ref()
                 .expect("a family's shards all have one")
-                .fraction;
-            f.par_iter()
-                .map(|f| f.max(0.0).powf(1.0 / GAMMA))
-                .collect::<Vec<_>>()
+                .fraction[..]
         })
         .collect();
-    let matrix = Mat::from_fn(rows, cols, |r, c| g[r * cols + c] as f64 * w[c]);
-    drop(g);
+    let matrix = crate::compress::par_matrix(rows, cols, |r, c| {
+        let f = fractions[r / per_shard][(r % per_shard) * cols + c];
+        f.max(0.0).powf(1.0 / GAMMA) as f64 * w[c]
+    });
     let max_terms = settings
         .terms
         .unwrap_or(settings.max_terms)

@@ -15,6 +15,7 @@ use crate::eval::Exposures;
 use crate::model::Transform;
 use crate::table::SkyTable;
 use faer::Mat;
+use rayon::prelude::*;
 
 /// Normalised matrix and its scales.
 pub struct Normalised {
@@ -29,6 +30,31 @@ pub struct Normalised {
 /// (out-of-gamut negatives included): 1e-5 of a sky's scale is < 0.05 of an 8-bit code even
 /// under adaptive exposure, and such values display as black either way.
 pub const LOG_FLOOR: f64 = 1e-5;
+
+/// The `rows` × `cols` matrix of `f(row, column)`, filled in parallel by blocks of columns.
+/// faer's matrices are column-major and the tables row-major: a block's rows each read one
+/// short run of the table, which the block's next row finds in cache (a column at a time, as
+/// `Mat::from_fn` fills, reads one value per cache line; the default table's 50 M entries took
+/// 3.0 s on one thread that way, with f64 powers).
+pub(crate) fn par_matrix(
+    rows: usize,
+    cols: usize,
+    f: impl Fn(usize, usize) -> f64 + Sync,
+) -> Mat<f64> {
+    const BLOCK: usize = 64;
+    let mut m = Mat::<f64>::zeros(rows, cols);
+    m.par_col_chunks_mut(BLOCK)
+        .enumerate()
+        .for_each(|(b, mut block)| {
+            let c0 = b * BLOCK;
+            for r in 0..rows {
+                for j in 0..block.ncols() {
+                    block[(r, j)] = f(r, c0 + j);
+                }
+            }
+        });
+    m
+}
 
 /// Builds the normalised matrix of a table for a transform (`exposures` of the same table:
 /// the gamma transform's row scales).
@@ -56,7 +82,7 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
             for c in column_scale.iter_mut() {
                 *c = (*c / rows as f64).sqrt().max(tiny);
             }
-            let matrix = Mat::from_fn(rows, cols, |r, c| {
+            let matrix = par_matrix(rows, cols, |r, c| {
                 data[r * cols + c] as f64 / (row_scale[r] * column_scale[c])
             });
             Normalised {
@@ -72,7 +98,7 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
             // to white), so the SVD's squared error is the squared display error.
             let row_scale: Vec<f64> = exposures.adaptive.iter().map(|k| 1.0 / k).collect();
             let g = 1.0 / crate::model::GAMMA as f64;
-            let matrix = Mat::from_fn(rows, cols, |r, c| {
+            let matrix = par_matrix(rows, cols, |r, c| {
                 (data[r * cols + c] as f64 / row_scale[r]).max(0.0).powf(g)
             });
             Normalised {
@@ -94,7 +120,7 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
                     *m += (log(r, c) - row_mean[r]) / rows as f64;
                 }
             }
-            let matrix = Mat::from_fn(rows, cols, |r, c| log(r, c) - row_mean[r] - col_mean[c]);
+            let matrix = par_matrix(rows, cols, |r, c| log(r, c) - row_mean[r] - col_mean[c]);
             Normalised {
                 rows,
                 cols,
@@ -634,7 +660,7 @@ fn band_matrix(
     columns: std::ops::Range<usize>,
     weights: Option<&[f64]>,
 ) -> Mat<f64> {
-    Mat::from_fn(normalised.rows, columns.len(), |r, c| {
+    par_matrix(normalised.rows, columns.len(), |r, c| {
         normalised.matrix[(r, columns.start + c)] * weights.map_or(1.0, |w| w[r])
     })
 }
