@@ -738,6 +738,9 @@ pub fn model_bytes(model: &crate::model::SkyModel, shared: usize, terms: &[usize
             .sum::<usize>()
 }
 
+/// Power iterations of the SVD whose factors a model keeps.
+const FINE_POWER: usize = 3;
+
 /// The sky part of [`compress`].
 fn compress_sky(
     table: &SkyTable,
@@ -785,24 +788,46 @@ fn compress_sky(
             })
             .collect()
     };
-    // Each group factored to `most[g]` terms (rows of the normalised matrix times `weights[g]`).
-    let factor =
-        |weights: &[Option<Vec<f64>>], most: &[usize]| -> Result<Vec<crate::model::FactorGroup>> {
-            progress.phase("svd", bands.len() as u64);
-            bands
-                .iter()
-                .enumerate()
-                .map(|(g, &band)| {
-                    let columns =
-                        (band.0 * a.azimuth_count * 3)..((band.0 + band.1) * a.azimuth_count * 3);
-                    let w = weights[g].as_deref();
-                    let f = randomized_svd(&band_matrix(&normalised, columns, w), most[g], 16, 3)?;
-                    progress.advance(1);
-                    Ok(group_from_factors(band, &f, w, p))
-                })
-                .collect()
-        };
-    let mut groups = factor(&vec![None; bands.len()], &caps)?;
+    // Each group factored to `most[g]` terms (rows of the normalised matrix times `weights[g]`)
+    // by a randomized SVD with `power` iterations.
+    let factor = |weights: &[Option<Vec<f64>>],
+                  most: &[usize],
+                  power: usize|
+     -> Result<Vec<crate::model::FactorGroup>> {
+        progress.phase("svd", bands.len() as u64);
+        bands
+            .iter()
+            .enumerate()
+            .map(|(g, &band)| {
+                let columns =
+                    (band.0 * a.azimuth_count * 3)..((band.0 + band.1) * a.azimuth_count * 3);
+                let w = weights[g].as_deref();
+                let f = randomized_svd(&band_matrix(&normalised, columns, w), most[g], 16, power)?;
+                progress.advance(1);
+                Ok(group_from_factors(band, &f, w, p))
+            })
+            .collect()
+    };
+    // With row weights, the first pass is a survey that only sets them: one power iteration
+    // and no group above twice an even share of the budget (plus 8; the reweighted pass's
+    // window rule below) give the default models the same choices at about half its cost
+    // (docs/benchmarks.md).
+    let survey = settings.equalise_rows && settings.terms.is_none();
+    let even_share = budget.map(|b| {
+        (1..=caps.iter().copied().max().unwrap_or(1))
+            .take_while(|&l| (0..bands.len()).map(|g| bytes(g, l)).sum::<usize>() <= b)
+            .last()
+            .unwrap_or(1)
+    });
+    let first: Vec<usize> = match (survey, even_share) {
+        (true, Some(even)) => caps.iter().map(|&c| c.min(2 * even + 8)).collect(),
+        _ => caps.clone(),
+    };
+    let mut groups = factor(
+        &vec![None; bands.len()],
+        &first,
+        if survey { 1 } else { FINE_POWER },
+    )?;
     let targets = settings.targets();
     let measure = |groups: &[crate::model::FactorGroup], survey: bool, most: &[usize]| {
         progress.phase("errors by terms", groups.len() as u64);
@@ -828,7 +853,7 @@ fn compress_sky(
             )
         })
     };
-    let mut curves = measure(&groups, settings.equalise_rows, &caps);
+    let mut curves = measure(&groups, settings.equalise_rows, &first);
     let mut allocation = choose(&curves)?;
     if settings.equalise_rows {
         // One reweighted SVD per group toward even worst-case errors across skies at its
@@ -847,7 +872,7 @@ fn compress_sky(
             .zip(&caps)
             .map(|((c, &i), &cap)| cap.min(2 * c.points[i].terms + 8))
             .collect();
-        groups = factor(&weights, &window)?;
+        groups = factor(&weights, &window, FINE_POWER)?;
         curves = measure(&groups, false, &window);
         allocation = choose(&curves)?;
     }

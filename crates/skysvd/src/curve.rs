@@ -24,13 +24,18 @@ const FINE_BINS: usize = 1280;
 pub const BINS: usize = FINE_BINS + 230;
 
 /// The histogram bin of a code error (≥ 0).
-#[inline]
+#[inline(always)]
 pub fn bin(error_codes: f32) -> usize {
-    if error_codes < FINE_LIMIT_CODES as f32 {
-        (error_codes * (1.0 / BIN_WIDTH as f32)) as usize
+    // One select of f32 values (exact: both are small integers plus a fraction), then one
+    // conversion, so that loops over entries vectorise.
+    let e = error_codes;
+    let at = if e < FINE_LIMIT_CODES as f32 {
+        e * (1.0 / BIN_WIDTH as f32)
     } else {
-        (FINE_BINS + (error_codes - FINE_LIMIT_CODES as f32) as usize).min(BINS - 1)
-    }
+        FINE_BINS as f32 + (e - FINE_LIMIT_CODES as f32).min(BINS as f32)
+    };
+    // (Through i32: AVX2 converts f32 to i32, not to u64.)
+    at.min((BINS - 1) as f32) as i32 as usize
 }
 
 /// The upper edge of bin `b`, codes.
@@ -133,6 +138,7 @@ fn gamma_code_of(y: f32, y24: f32) -> f32 {
 const LANES: usize = 8;
 
 /// The largest of `values` (≥ 0), in [`LANES`] lanes.
+#[inline(always)]
 fn max_of(values: &[f32]) -> f32 {
     let mut lanes = [0.0f32; LANES];
     let mut chunks = values.chunks_exact(LANES);
@@ -148,6 +154,7 @@ fn max_of(values: &[f32]) -> f32 {
 /// For a gamma model's sums x of one sky: the fixed- and adaptive-exposure code errors
 /// |code(table) − gamma_code(m x)| per entry (m = `m` (fixed, adaptive), table codes
 /// `codes`), and Σ (table − scale · x^2.4)² (returned), in [`LANES`] lanes.
+#[inline(always)]
 fn gamma_errors(
     sum: &[f32],
     original: &[f32],
@@ -179,6 +186,7 @@ fn gamma_errors(
 }
 
 /// Σ `values` in [`LANES`] lanes of f32, then f64.
+#[inline(always)]
 fn sum_of(values: &[f32]) -> f64 {
     let mut lanes = [0.0f32; LANES];
     let mut chunks = values.chunks_exact(LANES);
@@ -216,7 +224,6 @@ pub fn group_curve(
     let columns = group.columns(a);
     let cols = columns.len();
     let table_cols = a.directions() * 3;
-    let l = group.terms;
     let codes = SrgbCodes::new();
     let gamma = model.transform == Transform::Gamma
         && model.column_scale[columns.clone()]
@@ -224,88 +231,22 @@ pub fn group_curve(
             .all(|c| *c == 1.0);
     let np = counts.len();
     let new_acc = || Accum::new(np, cols / 3, a.rows());
+    let rows = Rows {
+        table,
+        model,
+        group,
+        exposures,
+        counts,
+        columns,
+        table_cols,
+        gamma,
+        codes: &codes,
+    };
     let acc = (0..a.rows())
         .into_par_iter()
         .with_min_len(a.rows().div_ceil(4 * rayon::current_num_threads()).max(1))
         .fold(new_acc, |mut acc, row| {
-            let original =
-                &table.radiance[row * table_cols..(row + 1) * table_cols][columns.clone()];
-            let scale = model.row_scale[row];
-            let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
-            let encoder = if gamma {
-                Encoder::Gamma {
-                    m_fixed: (kf * scale).powf(1.0 / crate::model::GAMMA),
-                    m_adaptive: (ka * scale).powf(1.0 / crate::model::GAMMA),
-                }
-            } else {
-                Encoder::General {
-                    codes: &codes,
-                    k_fixed: kf,
-                    k_adaptive: ka,
-                }
-            };
-            let of: Vec<f32> = original.iter().map(|o| codes.code(kf * o)).collect();
-            let oa: Vec<f32> = original.iter().map(|o| codes.code(ka * o)).collect();
-            let column_scale = &model.column_scale[columns.clone()];
-            let s = &group.s[row * l..(row + 1) * l];
-            let mut sum = vec![0.0f32; cols];
-            let (mut fixed_err, mut adaptive_err) = (vec![0.0f32; cols], vec![0.0f32; cols]);
-            let mut squares = vec![0.0f32; cols];
-            let mut next = 0;
-            for (k, s_k) in s.iter().enumerate().take(counts[np - 1]) {
-                for (v, t) in sum.iter_mut().zip(&group.t[k * cols..(k + 1) * cols]) {
-                    *v += s_k * t;
-                }
-                if counts[next] != k + 1 {
-                    continue;
-                }
-                let p = &mut acc.points[next];
-                // Per entry, in passes the compiler vectorises: codes and errors, then maxima,
-                // directions and the histogram.
-                let sq = match &encoder {
-                    Encoder::Gamma {
-                        m_fixed,
-                        m_adaptive,
-                    } => {
-                        let codes = (&of[..], &oa[..]);
-                        let errors = (&mut fixed_err[..], &mut adaptive_err[..]);
-                        let m = (*m_fixed, *m_adaptive);
-                        gamma_errors(&sum, original, codes, m, scale, errors, &mut squares)
-                    }
-                    Encoder::General {
-                        codes,
-                        k_fixed,
-                        k_adaptive,
-                    } => {
-                        let mut sq = 0.0f64;
-                        for c in 0..cols {
-                            let v = model.transform.apply(sum[c], scale * column_scale[c]);
-                            fixed_err[c] = (of[c] - codes.code(k_fixed * v)).abs();
-                            adaptive_err[c] = (oa[c] - codes.code(k_adaptive * v)).abs();
-                            sq += ((original[c] - v) as f64).powi(2);
-                        }
-                        sq
-                    }
-                };
-                let (fixed, adaptive) = (max_of(&fixed_err), max_of(&adaptive_err));
-                for (d, e) in p.direction_fixed.iter_mut().zip(fixed_err.chunks_exact(3)) {
-                    *d = d.max(e[0].max(e[1]).max(e[2]));
-                }
-                let mut entries = adaptive_err.chunks_exact(COPIES);
-                for e in &mut entries {
-                    for (copy, e) in e.iter().enumerate() {
-                        p.histogram[copy * BINS + bin(*e)] += 1;
-                    }
-                }
-                for e in entries.remainder() {
-                    p.histogram[bin(*e)] += 1;
-                }
-                p.fixed_max = p.fixed_max.max(fixed as f64);
-                p.adaptive_max = p.adaptive_max.max(adaptive as f64);
-                p.row_squared_error[row] = sq;
-                p.row_max[row] = (fixed, adaptive);
-                next += 1;
-            }
+            rows.measure(row, &mut acc);
             acc
         })
         .reduce(new_acc, Accum::merge);
@@ -324,6 +265,140 @@ pub fn group_curve(
                 p
             })
             .collect(),
+    }
+}
+
+/// What [`group_curve`] measures, one sky (table row) at a time.
+struct Rows<'a> {
+    table: &'a SkyTable,
+    model: &'a SkyModel,
+    group: &'a FactorGroup,
+    exposures: &'a Exposures,
+    counts: &'a [usize],
+    columns: std::ops::Range<usize>,
+    table_cols: usize,
+    gamma: bool,
+    codes: &'a SrgbCodes,
+}
+
+impl Rows<'_> {
+    /// Adds sky `row`'s errors at every count to `acc`; with AVX2 and FMA where the CPU has
+    /// them (the same operations, so the same results: Rust does not fuse or reassociate
+    /// floating-point arithmetic; 8 lanes instead of SSE2's 4).
+    fn measure(&self, row: usize, acc: &mut Accum) {
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has both features.
+            return unsafe { self.measure_avx2(row, acc) };
+        }
+        self.measure_here(row, acc)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn measure_avx2(&self, row: usize, acc: &mut Accum) {
+        self.measure_here(row, acc)
+    }
+
+    #[inline(always)]
+    fn measure_here(&self, row: usize, acc: &mut Accum) {
+        let Rows {
+            table,
+            model,
+            group,
+            exposures,
+            counts,
+            columns,
+            table_cols,
+            gamma,
+            codes,
+        } = self;
+        let (table_cols, gamma, codes) = (*table_cols, *gamma, *codes);
+        let cols = columns.len();
+        let l = group.terms;
+        let np = counts.len();
+        let original = &table.radiance[row * table_cols..(row + 1) * table_cols][columns.clone()];
+        let scale = model.row_scale[row];
+        let (kf, ka) = (exposures.fixed as f32, exposures.adaptive[row] as f32);
+        let encoder = if gamma {
+            Encoder::Gamma {
+                m_fixed: (kf * scale).powf(1.0 / crate::model::GAMMA),
+                m_adaptive: (ka * scale).powf(1.0 / crate::model::GAMMA),
+            }
+        } else {
+            Encoder::General {
+                codes,
+                k_fixed: kf,
+                k_adaptive: ka,
+            }
+        };
+        let of: Vec<f32> = original.iter().map(|o| codes.code(kf * o)).collect();
+        let oa: Vec<f32> = original.iter().map(|o| codes.code(ka * o)).collect();
+        let column_scale = &model.column_scale[columns.clone()];
+        let s = &group.s[row * l..(row + 1) * l];
+        let mut sum = vec![0.0f32; cols];
+        let (mut fixed_err, mut adaptive_err) = (vec![0.0f32; cols], vec![0.0f32; cols]);
+        let mut squares = vec![0.0f32; cols];
+        let mut bins = vec![0u32; cols];
+        let mut next = 0;
+        for (k, s_k) in s.iter().enumerate().take(counts[np - 1]) {
+            for (v, t) in sum.iter_mut().zip(&group.t[k * cols..(k + 1) * cols]) {
+                *v += s_k * t;
+            }
+            if counts[next] != k + 1 {
+                continue;
+            }
+            let p = &mut acc.points[next];
+            // Per entry, in passes the compiler vectorises: codes and errors, then maxima,
+            // directions and the histogram.
+            let sq = match &encoder {
+                Encoder::Gamma {
+                    m_fixed,
+                    m_adaptive,
+                } => {
+                    let codes = (&of[..], &oa[..]);
+                    let errors = (&mut fixed_err[..], &mut adaptive_err[..]);
+                    let m = (*m_fixed, *m_adaptive);
+                    gamma_errors(&sum, original, codes, m, scale, errors, &mut squares)
+                }
+                Encoder::General {
+                    codes,
+                    k_fixed,
+                    k_adaptive,
+                } => {
+                    let mut sq = 0.0f64;
+                    for c in 0..cols {
+                        let v = model.transform.apply(sum[c], scale * column_scale[c]);
+                        fixed_err[c] = (of[c] - codes.code(k_fixed * v)).abs();
+                        adaptive_err[c] = (oa[c] - codes.code(k_adaptive * v)).abs();
+                        sq += ((original[c] - v) as f64).powi(2);
+                    }
+                    sq
+                }
+            };
+            let (fixed, adaptive) = (max_of(&fixed_err), max_of(&adaptive_err));
+            for (d, e) in p.direction_fixed.iter_mut().zip(fixed_err.chunks_exact(3)) {
+                *d = d.max(e[0].max(e[1]).max(e[2]));
+            }
+            // Bins first (a loop that vectorises), then the counts.
+            for (b, e) in bins.iter_mut().zip(&adaptive_err) {
+                *b = bin(*e) as u32;
+            }
+            let mut entries = bins.chunks_exact(COPIES);
+            for b in &mut entries {
+                for (copy, b) in b.iter().enumerate() {
+                    p.histogram[copy * BINS + *b as usize] += 1;
+                }
+            }
+            for b in entries.remainder() {
+                p.histogram[*b as usize] += 1;
+            }
+            p.fixed_max = p.fixed_max.max(fixed as f64);
+            p.adaptive_max = p.adaptive_max.max(adaptive as f64);
+            p.row_squared_error[row] = sq;
+            p.row_max[row] = (fixed, adaptive);
+            next += 1;
+        }
     }
 }
 
