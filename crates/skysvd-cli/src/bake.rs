@@ -51,6 +51,13 @@ pub struct BakeArgs {
     /// Aerial-perspective grid AZIMUTHSxELEVATIONSxDISTANCES.
     #[arg(long, default_value = "16x32x16")]
     pub aerial_grid: String,
+    /// Off-grid reference samples solved and stored with an rgb table, so that `compress` and
+    /// `eval` of it at the same counts need no atmosphere solve (0: none).
+    #[arg(long, default_value_t = skysvd::eval::DEFAULT_OFFGRID_SKIES)]
+    pub offgrid_skies: usize,
+    /// Directions (and aerial segments) per off-grid sky.
+    #[arg(long, default_value_t = skysvd::eval::DEFAULT_OFFGRID_DIRECTIONS)]
+    pub offgrid_directions: usize,
     /// Output file.
     #[arg(short, long, default_value = "sky.skytable")]
     pub output: PathBuf,
@@ -180,6 +187,8 @@ pub fn bake_table(
     settings.channels = ChannelSet::parse(&args.channels)?;
     let aerial = parse_aerial_grid(&args.aerial_grid)?;
     settings.aerial = (!args.no_aerial).then_some(aerial);
+    skysvd::budget::check_offgrid(args.offgrid_skies, args.offgrid_directions)?;
+    settings.offgrid = (args.offgrid_skies, args.offgrid_directions);
     settings.axes.validate()?;
     // The whole run's memory, before the solve (the table is allocated only after it).
     let channels = settings.channels.count();

@@ -4,7 +4,7 @@ use crate::progress::Bars;
 use anyhow::{bail, Context, Result};
 use skysvd::aerial_compress::AerialSettings;
 use skysvd::compress::{compress, CompressSettings};
-use skysvd::eval::{self, aerial_errors, offgrid_errors, AerialErrors, OffGridErrors, TermErrors};
+use skysvd::eval::{self, AerialErrors, OffGridErrors, OffGridReference, TermErrors};
 use skysvd::model::{Precision, SkyModel, Transform};
 use skysvd::progress::Progress;
 use skysvd::sky::SkyEngine;
@@ -55,11 +55,12 @@ pub struct CompressArgs {
     /// Skip the reweighted second SVD that evens out the worst errors across skies.
     #[arg(long)]
     no_row_weights: bool,
-    /// Random off-grid skies compared with the physical reference (0 skips the reference solve).
-    #[arg(long, default_value_t = 48)]
+    /// Random off-grid skies compared with the physical reference (0 skips the check). At the
+    /// defaults a table's stored reference samples serve (no solve).
+    #[arg(long, default_value_t = eval::DEFAULT_OFFGRID_SKIES)]
     offgrid_skies: usize,
     /// Random directions per off-grid sky.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = eval::DEFAULT_OFFGRID_DIRECTIONS)]
     offgrid_directions: usize,
     #[command(flatten)]
     aerial: AerialArgs,
@@ -214,14 +215,16 @@ pub fn run(args: CompressArgs) -> Result<()> {
     }
     // (After the compression, not beside it: run together, the solve and the SVD's threads
     // slowed each other down, 29.7 -> 43.4 s wall.)
-    if let Some(engine) = &reference_engine(table, args.offgrid_skies, &bars)? {
+    let (skies, directions) = (args.offgrid_skies, args.offgrid_directions);
+    let aerial = model.aerial.is_some();
+    if let Some(reference) = &reference(table, skies, directions, aerial, &bars)? {
         let heading = family.as_ref().map(|_| {
             format!(
                 "at the default conditions ({})",
                 model.conditions.describe()
             )
         });
-        report_offgrid(heading, &model, engine, &args, &bars)?;
+        report_offgrid(heading, &model, reference, &bars)?;
     }
     if let (Some(f), true) = (&family, args.offgrid_skies > 0) {
         // Between the baked conditions: the middle of each axis's first cell (in its
@@ -230,8 +233,9 @@ pub fn run(args: CompressArgs) -> Result<()> {
         let config = skysvd::conditions::apply(&between, &table.atmosphere()?, "the family")?;
         let engine = SkyEngine::new(config, &bars)?;
         model.set_conditions(&between)?;
+        let reference = OffGridReference::solve(&engine, &model.axes, skies, directions, aerial)?;
         let heading = format!("between the baked conditions ({})", between.describe());
-        report_offgrid(Some(heading), &model, &engine, &args, &bars)?;
+        report_offgrid(Some(heading), &model, &reference, &bars)?;
     }
     eprintln!("phases: {}", bars.summary());
     if !report.met_target {
@@ -248,22 +252,15 @@ pub fn run(args: CompressArgs) -> Result<()> {
     Ok(())
 }
 
-/// Prints the off-grid check of `model` against `engine` (and of its aerial perspective), under
-/// `heading` if given.
+/// Prints the off-grid check of `model` against `reference` (and of its aerial perspective),
+/// under `heading` if given.
 fn report_offgrid(
     heading: Option<String>,
     model: &SkyModel,
-    engine: &SkyEngine,
-    args: &CompressArgs,
+    reference: &OffGridReference,
     bars: &Bars,
 ) -> Result<()> {
-    let (o, a) = offgrid(
-        model,
-        engine,
-        args.offgrid_skies,
-        args.offgrid_directions,
-        bars,
-    )?;
+    let (o, a) = offgrid(model, reference, bars)?;
     if let Some(heading) = heading {
         eprintln!("{heading}:");
     }
@@ -302,40 +299,57 @@ fn check_offgrid_solve(table: &SkyTable, skies: usize, directions: usize) -> Res
     Ok(())
 }
 
-/// The physical reference of a table's atmosphere, solved (`None` for 0 off-grid skies: no
-/// check, no solve).
-fn reference_engine(
+/// The off-grid checks' reference for `table`: the samples stored with it when they are the
+/// ones asked for (segments too if `aerial`), else solved now from its atmosphere; `None` for 0
+/// skies (no check).
+fn reference(
     table: &SkyTable,
     skies: usize,
+    directions: usize,
+    aerial: bool,
     progress: &dyn Progress,
-) -> Result<Option<SkyEngine>> {
+) -> Result<Option<OffGridReference>> {
     if skies == 0 {
         return Ok(None);
     }
-    let config = table.atmosphere()?;
-    Ok(Some(SkyEngine::new(config, progress)?))
+    if let Some(stored) = &table.offgrid {
+        let sky = (stored.sky.skies, stored.sky.directions) == (skies, directions);
+        let segments = stored
+            .segments
+            .as_ref()
+            .map(|s| (s.skies, s.segments_per_sky) == (skies, directions));
+        if sky && (!aerial || segments == Some(true)) {
+            return Ok(Some(stored.clone()));
+        }
+    }
+    let engine = SkyEngine::new(table.atmosphere()?, progress)?;
+    Ok(Some(OffGridReference::solve(
+        &engine,
+        &table.axes,
+        skies,
+        directions,
+        aerial,
+    )?))
 }
 
-/// The off-grid check of a model against the reference `engine` (and of its aerial
-/// perspective, if it has one).
+/// The off-grid check of a model against `reference` (and of its aerial perspective, if it
+/// has one).
 fn offgrid(
     model: &SkyModel,
-    engine: &SkyEngine,
-    skies: usize,
-    directions: usize,
+    reference: &OffGridReference,
     bars: &Bars,
 ) -> Result<(OffGridErrors, Option<AerialErrors>)> {
     bars.phase("off-grid check", 1);
-    let errors = offgrid_errors(model, engine, skies, directions)?;
+    let errors = eval::sky_sample_errors(model, &reference.sky);
     bars.advance(1);
-    let aerial = match model.aerial {
-        Some(_) => {
+    let aerial = match (&model.aerial, &reference.segments) {
+        (Some(_), Some(segments)) => {
             bars.phase("aerial perspective check", 1);
-            let e = aerial_errors(model, engine, skies, directions)?;
+            let e = eval::segment_sample_errors(model, segments)?;
             bars.advance(1);
             Some(e)
         }
-        None => None,
+        _ => None,
     };
     bars.finish();
     Ok((errors, aerial))
@@ -372,11 +386,12 @@ pub struct EvalArgs {
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
-    /// Random off-grid skies compared with the physical reference (0 skips the reference solve).
-    #[arg(long, default_value_t = 48)]
+    /// Random off-grid skies compared with the physical reference (0 skips the check). At the
+    /// defaults a table's stored reference samples serve (no solve).
+    #[arg(long, default_value_t = eval::DEFAULT_OFFGRID_SKIES)]
     offgrid_skies: usize,
     /// Random directions per off-grid sky.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = eval::DEFAULT_OFFGRID_DIRECTIONS)]
     offgrid_directions: usize,
     /// Write the per-direction term map and singular-value plot PNGs with this path prefix.
     #[arg(long)]
@@ -419,17 +434,18 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     let exposures = eval::exposures(&table);
     let (errors, curves, term_map) = eval::model_errors(&table, &model, &exposures, 1.0);
     let model_bytes = std::fs::metadata(&args.model)?.len() as usize;
-    // One solve for the model's check and the floor's.
-    let engine = reference_engine(&table, args.offgrid_skies, &bars)?;
-    let (offgrid, aerial) = match &engine {
-        Some(engine) => {
-            let (o, a) = offgrid(
-                &model,
-                engine,
-                args.offgrid_skies,
-                args.offgrid_directions,
-                &bars,
-            )?;
+    // One reference for the model's check and the floor's.
+    let aerial = model.aerial.is_some();
+    let reference = reference(
+        &table,
+        args.offgrid_skies,
+        args.offgrid_directions,
+        aerial,
+        &bars,
+    )?;
+    let (offgrid, aerial) = match &reference {
+        Some(r) => {
+            let (o, a) = offgrid(&model, r, &bars)?;
             (Some(o), a)
         }
         None => (None, None),
@@ -437,18 +453,9 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
     if let Some(prefix) = &args.plots {
         write_plots(prefix, &model, &curves, &term_map)?;
     }
-    let floor = match (&engine, args.floor) {
+    let floor = match (&reference, args.floor) {
         // (`self::`: the local `offgrid` above holds the model's figures.)
-        (Some(engine), true) => Some(
-            self::offgrid(
-                &eval::table_as_model(&table),
-                engine,
-                args.offgrid_skies,
-                args.offgrid_directions,
-                &bars,
-            )?
-            .0,
-        ),
+        (Some(r), true) => Some(self::offgrid(&eval::table_as_model(&table), r, &bars)?.0),
         _ => None,
     };
     let report = serde_json::json!({

@@ -338,6 +338,23 @@ fn table_seed() -> Vec<u8> {
         sun_transmittance: (0..a.rows() * 3).map(|i| (i % 7) as f32 / 7.0).collect(),
         toa_irradiance: vec![500.0, 480.0, 450.0],
         aerial: None,
+        // (Samples of any values: the reader checks their blocks, not their physics.)
+        offgrid: Some(skysvd::eval::OffGridReference {
+            sky: skysvd::eval::SkySamples {
+                skies: 2,
+                directions: 3,
+                samples: (0..6)
+                    .map(|i| skysvd::eval::SkySample {
+                        altitude_m: 100.0 * i as f64,
+                        sun_elevation_rad: 0.1,
+                        azimuth_rad: 0.5,
+                        elevation_rad: 0.2,
+                        radiance: [0.1, 0.2, 0.3],
+                    })
+                    .collect(),
+            },
+            segments: None,
+        }),
     }
     .to_bytes()
 }

@@ -73,6 +73,9 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
         channels: "rgb".into(),
         no_aerial: false,
         aerial_grid: "16x32x16".into(),
+        // (The viewer checks nothing against the reference.)
+        offgrid_skies: 0,
+        offgrid_directions: 0,
         output: path.clone(),
         quiet: false,
     };

@@ -167,6 +167,7 @@ fn table() -> SkyTable {
         sun_transmittance: (0..a.rows() * 3).map(|i| (i % 7) as f32 / 7.0).collect(),
         toa_irradiance: vec![500.0, 480.0, 450.0],
         aerial: None,
+        offgrid: None,
     }
 }
 
@@ -930,6 +931,62 @@ fn table_reader_names_bad_irradiance_and_ranges() {
     t.toa_irradiance[1] = 1.0;
     t.radiance[7] = f32::NAN;
     assert!(t.save(&d.join("t.skytable")).is_err());
+    assert!(names(&d).is_empty());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn table_reader_checks_its_offgrid_reference() {
+    use skysvd::eval::{OffGridReference, SkySample, SkySamples};
+    let mut t = table();
+    let sample = SkySample {
+        altitude_m: 10.0,
+        sun_elevation_rad: 0.2,
+        azimuth_rad: 1.0,
+        elevation_rad: 0.1,
+        radiance: [0.1, 0.2, 0.3],
+    };
+    t.offgrid = Some(OffGridReference {
+        sky: SkySamples {
+            skies: 2,
+            directions: 2,
+            samples: vec![sample; 4],
+        },
+        segments: None,
+    });
+    let good = t.to_bytes();
+    assert_eq!(SkyTable::from_bytes("good", good.clone()).unwrap(), t);
+    let refused = |bytes: Vec<u8>, needle: &str| {
+        let e = SkyTable::from_bytes("t.skytable", bytes)
+            .err()
+            .unwrap_or_else(|| panic!("a mutant ({needle}) was accepted"))
+            .to_string();
+        assert!(e.contains(needle), "{e} should mention {needle}");
+    };
+    // Counts the block does not hold, absurd counts, segments without an aerial perspective.
+    refused(
+        patch_header(&good, |h| h["offgrid"]["skies"] = 3.into()),
+        "offgrid_sky",
+    );
+    refused(
+        patch_header(&good, |h| h["offgrid"]["skies"] = 1_000_000_000.into()),
+        "off-grid",
+    );
+    refused(
+        patch_header(&good, |h| h["offgrid"]["directions"] = (-2).into()),
+        "offgrid.directions = -2 is not a count",
+    );
+    refused(
+        patch_header(&good, |h| h["offgrid"]["segments_per_sky"] = 2.into()),
+        "without an aerial perspective",
+    );
+    // A non-finite sample: refused by the reader, and the writer writes nothing.
+    let mut nan = t.clone();
+    nan.offgrid.as_mut().unwrap().sky.samples[3].radiance[1] = f64::NAN;
+    refused(nan.to_bytes(), "non-finite");
+    let d = scratch("offgrid-write");
+    let e = nan.save(&d.join("t.skytable")).unwrap_err().to_string();
+    assert!(e.contains("nothing written"), "{e}");
     assert!(names(&d).is_empty());
     std::fs::remove_dir_all(&d).unwrap();
 }

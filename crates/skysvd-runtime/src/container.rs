@@ -424,6 +424,7 @@ impl Container {
         let elem = match dtype {
             "u8" => 1,
             "f16" => 2,
+            "f64" => 8,
             _ => 4,
         };
         let needed = shape
@@ -454,6 +455,18 @@ impl Container {
         Ok(v)
     }
 
+    pub fn f64_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f64>> {
+        let bytes = self.block(name, "f64", shape)?;
+        let v: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(self.error(format!("block '{name}' holds non-finite values")));
+        }
+        Ok(v)
+    }
+
     pub fn f16_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
         let bytes = self.block(name, "f16", shape)?;
         let v: Vec<f32> = bytes
@@ -468,6 +481,10 @@ impl Container {
 }
 
 pub fn f32_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+pub fn f64_bytes(values: &[f64]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 

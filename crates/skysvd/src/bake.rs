@@ -55,6 +55,9 @@ pub struct BakeSettings {
     /// channel in deep twilight (sun −9.5°; 0.3 % at every sun and column), measured by
     /// `tests/aerial_bake.rs` `default_grid_fractions_match_the_reference`.
     pub aerial_multiple_column_step: usize,
+    /// The off-grid checks' samples solved and stored with an rgb table (skies, directions
+    /// per sky; 0 skies: none), so that `compress` and `eval` of it need no atmosphere solve.
+    pub offgrid: (usize, usize),
 }
 
 impl BakeSettings {
@@ -80,6 +83,10 @@ impl BakeSettings {
             multiple_column_step: 2,
             aerial: Some(AerialAxes::earth()),
             aerial_multiple_column_step: 1,
+            offgrid: (
+                crate::eval::DEFAULT_OFFGRID_SKIES,
+                crate::eval::DEFAULT_OFFGRID_DIRECTIONS,
+            ),
         }
     }
 }
@@ -625,7 +632,8 @@ pub fn baked_aerial(settings: &BakeSettings) -> Option<AerialAxes> {
 }
 
 /// Bakes the table. Progress phases: "sky table" (one item per altitude and sky-map row), then
-/// "aerial perspective" (one per altitude and aerial elevation row) if [`baked_aerial`].
+/// "aerial perspective" (one per altitude and aerial elevation row) if [`baked_aerial`], then
+/// "off-grid reference" (one item) for an rgb table with `settings.offgrid`.
 pub fn bake(
     engine: &SkyEngine,
     settings: &BakeSettings,
@@ -692,6 +700,21 @@ pub fn bake(
             );
         }
     }
+    let offgrid = match (settings.channels, settings.offgrid) {
+        (ChannelSet::Rgb, (skies, directions)) if skies > 0 => {
+            progress.phase("off-grid reference", 1);
+            let r = crate::eval::OffGridReference::solve(
+                engine,
+                &a,
+                skies,
+                directions,
+                aerial.is_some(),
+            )?;
+            progress.advance(1);
+            Some(r)
+        }
+        _ => None,
+    };
     let config = &engine.medium.config;
     Ok(SkyTable {
         axes: a,
@@ -704,6 +727,7 @@ pub fn bake(
         sun_transmittance,
         toa_irradiance,
         aerial,
+        offgrid,
     })
 }
 

@@ -140,6 +140,10 @@ fn p999_and_max(mut all: Vec<f32>) -> (f32, f32) {
     (p999, all.last().copied().unwrap_or(0.0))
 }
 
+/// The off-grid checks' default sample counts: skies, and directions (or segments) per sky.
+pub const DEFAULT_OFFGRID_SKIES: usize = 48;
+pub const DEFAULT_OFFGRID_DIRECTIONS: usize = 128;
+
 /// Off-grid errors against the physical reference.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct OffGridErrors {
@@ -150,83 +154,178 @@ pub struct OffGridErrors {
     pub offgrid_relative_rms_error: f64,
 }
 
-/// Samples `skies` random (altitude, sun) points uniformly in index coordinates (so almost
-/// surely between grid samples) and
-/// `directions` random directions each (deterministic seed), comparing model and reference.
+/// The reference path's radiance where the off-grid check samples a model: `skies` random
+/// (altitude, sun) points uniform in index coordinates (so almost surely between grid samples),
+/// `directions` random directions each (deterministic seed). Solving them is the check's cost
+/// (an atmosphere solve); a bake stores them with its table (docs/formats.md), so a
+/// compression of it need not solve again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkySamples {
+    pub skies: usize,
+    pub directions: usize,
+    /// Sky after sky, `directions` each: [`SkySample::VALUES`] numbers per sample.
+    pub samples: Vec<SkySample>,
+}
+
+/// One off-grid sample of [`SkySamples`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SkySample {
+    pub altitude_m: f64,
+    pub sun_elevation_rad: f64,
+    /// Relative to the sun's bearing, as the model's [`crate::model::SkyMap::radiance`].
+    pub azimuth_rad: f64,
+    pub elevation_rad: f64,
+    /// The reference's linear-sRGB radiance.
+    pub radiance: [f64; 3],
+}
+
+impl SkySample {
+    /// Numbers per sample in a table's block: the fields in order.
+    pub const VALUES: usize = 7;
+
+    pub fn to_values(&self) -> [f64; Self::VALUES] {
+        let [r, g, b] = self.radiance;
+        let s = self;
+        [
+            s.altitude_m,
+            s.sun_elevation_rad,
+            s.azimuth_rad,
+            s.elevation_rad,
+            r,
+            g,
+            b,
+        ]
+    }
+
+    pub fn from_values(v: &[f64]) -> Self {
+        SkySample {
+            altitude_m: v[0],
+            sun_elevation_rad: v[1],
+            azimuth_rad: v[2],
+            elevation_rad: v[3],
+            radiance: [v[4], v[5], v[6]],
+        }
+    }
+}
+
+/// `count` random (altitude m, sun elevation rad) points of `a`, uniform in index coordinates
+/// (so every cell is sampled alike), from `uniform`.
+fn random_skies(
+    a: &crate::axes::TableAxes,
+    count: usize,
+    uniform: &mut impl FnMut() -> f64,
+) -> Vec<(f64, f64)> {
+    (0..count)
+        .map(|_| {
+            let fa = uniform() * (a.altitude_count - 1) as f64;
+            let fs = uniform() * (a.sun_elevation_count - 1) as f64;
+            let h = a.altitude_min_m
+                + (a.altitude_max_m - a.altitude_min_m)
+                    * (fa / (a.altitude_count - 1) as f64).powi(2);
+            (h, a.sun_elevation_at_coord(fs))
+        })
+        .collect()
+}
+
+impl SkySamples {
+    /// Solves the reference at the samples of axes `a`.
+    pub fn solve(
+        engine: &SkyEngine,
+        a: &crate::axes::TableAxes,
+        skies: usize,
+        directions: usize,
+    ) -> crate::Result<Self> {
+        crate::budget::check_offgrid(skies, directions)?;
+        crate::budget::check(
+            &format!("an off-grid check of {skies} skies x {directions} directions"),
+            crate::budget::offgrid_bytes(skies, directions),
+        )?;
+        let mut uniform = xorshift_uniform(0x0FF6_81D5);
+        let mut cases = vec![];
+        for _ in 0..skies {
+            let (h, sun) = random_skies(a, 1, &mut uniform)[0];
+            for _ in 0..directions {
+                let az = std::f64::consts::PI * uniform();
+                cases.push((h, sun, az, (2.0 * uniform() - 1.0).asin()));
+            }
+        }
+        let samples = cases
+            .par_iter()
+            .map_init(Scratch::default, |scratch, &(h, sun, az, el)| {
+                let view = View {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    view_azimuth_rad: az,
+                    view_elevation_rad: el,
+                };
+                let spectrum = engine.spectral_radiance(&view, scratch)?;
+                Ok(SkySample {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    azimuth_rad: az,
+                    elevation_rad: el,
+                    radiance: engine.colour(&spectrum).linear_srgb,
+                })
+            })
+            .collect::<crate::Result<_>>()?;
+        Ok(SkySamples {
+            skies,
+            directions,
+            samples,
+        })
+    }
+}
+
+/// Off-grid errors of `model` against the reference at `engine`'s samples
+/// ([`SkySamples::solve`] then [`sky_sample_errors`]).
 pub fn offgrid_errors(
     model: &SkyModel,
     engine: &SkyEngine,
     skies: usize,
     directions: usize,
 ) -> crate::Result<OffGridErrors> {
+    Ok(sky_sample_errors(
+        model,
+        &SkySamples::solve(engine, &model.axes, skies, directions)?,
+    ))
+}
+
+/// Off-grid errors of `model` at reference samples: per sky, every sample's code error at the
+/// model's adaptive exposure of that sky, and ‖reference − model‖² / ‖reference‖².
+pub fn sky_sample_errors(model: &SkyModel, reference: &SkySamples) -> OffGridErrors {
     let a = model.axes;
-    crate::budget::check_offgrid(skies, directions)?;
-    crate::budget::check(
-        &format!("an off-grid check of {skies} skies x {directions} directions"),
-        crate::budget::offgrid_bytes(skies, directions),
-    )?;
-    let mut uniform = xorshift_uniform(0x0FF6_81D5);
-    let mut cases = vec![];
-    for _ in 0..skies {
-        // Uniform in index coordinates, so every cell is sampled alike.
-        let fa = uniform() * (a.altitude_count - 1) as f64;
-        let fs = uniform() * (a.sun_elevation_count - 1) as f64;
-        let h = a.altitude_min_m
-            + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
-        let sun = a.sun_elevation_at_coord(fs);
-        let dirs: Vec<(f64, f64)> = (0..directions)
-            .map(|_| {
-                (
-                    std::f64::consts::PI * uniform(),
-                    (2.0 * uniform() - 1.0).asin(),
-                )
-            })
-            .collect();
-        cases.push((h, sun, dirs));
-    }
     let codes = SrgbCodes::new();
-    let results: Vec<(Vec<f32>, f64)> = cases
-        .par_iter()
-        .map_init(
-            Scratch::default,
-            |scratch, (h, sun, dirs)| -> crate::Result<(Vec<f32>, f64)> {
-                let map = model.sky_map(*h, *sun);
-                let k = 1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE);
-                let (mut errors, mut num, mut den) = (vec![], 0.0, 0.0);
-                for &(az, el) in dirs {
-                    let spectrum = engine.spectral_radiance(
-                        &View {
-                            altitude_m: *h,
-                            sun_elevation_rad: *sun,
-                            view_azimuth_rad: az,
-                            view_elevation_rad: el,
-                        },
-                        scratch,
-                    )?;
-                    let reference = engine.colour(&spectrum).linear_srgb;
-                    let got = map.radiance(az, el);
-                    for c in 0..3 {
-                        let (r, g) = (reference[c] as f32, got[c]);
-                        errors.push((codes.code(k as f32 * r) - codes.code(k as f32 * g)).abs());
-                        num += ((r - g) as f64).powi(2);
-                        den += (r as f64).powi(2);
-                    }
+    let results: Vec<(Vec<f32>, f64)> = reference
+        .samples
+        .par_chunks(reference.directions.max(1))
+        .map(|sky| {
+            let (h, sun) = (sky[0].altitude_m, sky[0].sun_elevation_rad);
+            let map = model.sky_map(h, sun);
+            let k = 1.0 / sky_percentile(&a, h, &map.values, 3, EXPOSURE_PERCENTILE);
+            let (mut errors, mut num, mut den) = (vec![], 0.0, 0.0);
+            for s in sky {
+                let got = map.radiance(s.azimuth_rad, s.elevation_rad);
+                for c in 0..3 {
+                    let (r, g) = (s.radiance[c] as f32, got[c]);
+                    errors.push((codes.code(k as f32 * r) - codes.code(k as f32 * g)).abs());
+                    num += ((r - g) as f64).powi(2);
+                    den += (r as f64).powi(2);
                 }
-                Ok((errors, num / den.max(1e-300)))
-            },
-        )
-        .collect::<crate::Result<_>>()?;
+            }
+            (errors, num / den.max(1e-300))
+        })
+        .collect();
     let all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
     let (p999, max) = p999_and_max(all);
-    Ok(OffGridErrors {
-        skies,
-        directions_per_sky: directions,
+    OffGridErrors {
+        skies: reference.skies,
+        directions_per_sky: reference.directions,
         offgrid_adaptive_max_code_error: max as f64,
         offgrid_adaptive_p999_code_error: p999 as f64,
         offgrid_relative_rms_error: (results.iter().map(|r| r.1).sum::<f64>()
             / results.len().max(1) as f64)
             .sqrt(),
-    })
+    }
 }
 
 /// The aerial perspective of a model against the reference path at random segments.
@@ -255,35 +354,202 @@ pub struct AerialErrors {
     pub transmittance_raw_max_tolerance_ratio: f64,
 }
 
-/// Samples `skies` random (altitude, sun) points (uniform in index coordinates, as
-/// [`offgrid_errors`]), `segments_per_sky` random directions each (uniform over the sphere) and
-/// for each a distance log-uniform from 100 m to the ray's length, one segment in ten the whole
-/// ray; compares the model's aerial perspective with `SkyEngine::spectral_segment`.
-pub fn aerial_errors(
-    model: &SkyModel,
-    engine: &SkyEngine,
-    skies: usize,
-    segments_per_sky: usize,
-) -> crate::Result<AerialErrors> {
-    let a = model.axes;
-    if model.aerial.is_none() {
-        return Err(crate::Error::invalid(
-            "model",
-            "it has no aerial perspective to evaluate",
-        ));
+/// The reference path at a table's off-grid checks (the sky's and, with an aerial
+/// perspective, its segments), stored with the table (docs/formats.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OffGridReference {
+    pub sky: SkySamples,
+    pub segments: Option<SegmentSamples>,
+}
+
+impl OffGridReference {
+    /// Solves both checks at `skies` × `directions` samples of axes `a` (segments only if
+    /// `aerial`).
+    pub fn solve(
+        engine: &SkyEngine,
+        a: &crate::axes::TableAxes,
+        skies: usize,
+        directions: usize,
+        aerial: bool,
+    ) -> crate::Result<Self> {
+        Ok(OffGridReference {
+            sky: SkySamples::solve(engine, a, skies, directions)?,
+            segments: match aerial {
+                true => Some(SegmentSamples::solve(engine, a, skies, directions)?),
+                false => None,
+            },
+        })
     }
-    crate::budget::check_offgrid(skies, segments_per_sky)?;
-    let mut uniform = xorshift_uniform(0x00AE_21A1);
-    let m = &engine.medium;
-    let mut cases = vec![];
-    for _ in 0..skies {
-        let fa = uniform() * (a.altitude_count - 1) as f64;
-        let fs = uniform() * (a.sun_elevation_count - 1) as f64;
-        let h = a.altitude_min_m
-            + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
-        let sun = a.sun_elevation_at_coord(fs);
-        let segments: Vec<(f64, f64, f64)> = (0..segments_per_sky)
-            .map(|i| {
+
+    /// Whether every number of every sample is finite (what a table's reader requires).
+    pub fn is_finite(&self) -> bool {
+        let sky = self.sky.samples.iter().flat_map(|s| s.to_values());
+        let segments = self.segments.iter().flat_map(|g| &g.samples);
+        sky.chain(segments.flat_map(|s| s.to_values()))
+            .all(f64::is_finite)
+    }
+
+    /// The table header's field "offgrid".
+    pub(crate) fn header(&self) -> serde_json::Value {
+        serde_json::json!({
+            "skies": self.sky.skies,
+            "directions": self.sky.directions,
+            "segment_skies": self.segments.as_ref().map(|s| s.skies),
+            "segments_per_sky": self.segments.as_ref().map(|s| s.segments_per_sky),
+        })
+    }
+
+    pub(crate) fn blocks(&self) -> Vec<crate::container::Block<'static>> {
+        let s = &self.sky;
+        let mut blocks = vec![crate::container::Block {
+            name: "offgrid_sky".into(),
+            dtype: "f64",
+            shape: vec![s.skies, s.directions, SkySample::VALUES],
+            bytes: crate::container::f64_bytes(
+                &s.samples
+                    .iter()
+                    .flat_map(|x| x.to_values())
+                    .collect::<Vec<_>>(),
+            ),
+        }];
+        if let Some(g) = &self.segments {
+            blocks.push(crate::container::Block {
+                name: "offgrid_segments".into(),
+                dtype: "f64",
+                shape: vec![g.skies, g.segments_per_sky, SegmentSample::VALUES],
+                bytes: crate::container::f64_bytes(
+                    &g.samples
+                        .iter()
+                        .flat_map(|x| x.to_values())
+                        .collect::<Vec<_>>(),
+                ),
+            });
+        }
+        blocks
+    }
+
+    /// Reads the header field "offgrid" and its blocks (`None` without the field); segments
+    /// only in a table with an aerial perspective (`aerial`).
+    pub(crate) fn read(
+        c: &crate::container::Container,
+        aerial: bool,
+    ) -> crate::Result<Option<Self>> {
+        let Some(field) = c.header.get("offgrid") else {
+            return Ok(None);
+        };
+        let count = |key: &str| crate::table::header_count(c, field, "offgrid", key);
+        let (skies, directions) = (count("skies")?, count("directions")?);
+        crate::budget::check_offgrid(skies, directions).map_err(|e| c.error(e.to_string()))?;
+        let values = c.f64_block("offgrid_sky", &[skies, directions, SkySample::VALUES])?;
+        let sky = SkySamples {
+            skies,
+            directions,
+            samples: values
+                .chunks_exact(SkySample::VALUES)
+                .map(SkySample::from_values)
+                .collect(),
+        };
+        let segments = match (field.get("segments_per_sky"), aerial) {
+            (None | Some(serde_json::Value::Null), _) => None,
+            (Some(_), false) => {
+                return Err(c.error("offgrid segments in a table without an aerial perspective"))
+            }
+            (Some(_), true) => {
+                let (skies, per_sky) = (count("segment_skies")?, count("segments_per_sky")?);
+                crate::budget::check_offgrid(skies, per_sky).map_err(|e| c.error(e.to_string()))?;
+                let shape = [skies, per_sky, SegmentSample::VALUES];
+                let values = c.f64_block("offgrid_segments", &shape)?;
+                Some(SegmentSamples {
+                    skies,
+                    segments_per_sky: per_sky,
+                    samples: values
+                        .chunks_exact(SegmentSample::VALUES)
+                        .map(SegmentSample::from_values)
+                        .collect(),
+                })
+            }
+        };
+        Ok(Some(OffGridReference { sky, segments }))
+    }
+}
+
+/// The reference path's segments where the aerial check samples a model: `skies` random
+/// (altitude, sun) points (uniform in index coordinates, as [`SkySamples`]), `segments_per_sky`
+/// random directions each (uniform over the sphere), each with a distance log-uniform from
+/// 100 m to the ray's length, one segment in ten the whole ray. Stored with a table as
+/// [`SkySamples`] are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentSamples {
+    pub skies: usize,
+    pub segments_per_sky: usize,
+    pub samples: Vec<SegmentSample>,
+}
+
+/// One segment of [`SegmentSamples`]: the reference's in-scatter over it, its whole ray's
+/// radiance and its transmittance (linear sRGB; the transmittance as
+/// `SkyEngine::rgb_transmittance`, unclamped).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentSample {
+    pub altitude_m: f64,
+    pub sun_elevation_rad: f64,
+    pub azimuth_rad: f64,
+    pub elevation_rad: f64,
+    pub distance_m: f64,
+    pub inscatter: [f64; 3],
+    pub whole_ray: [f64; 3],
+    pub transmittance: [f64; 3],
+}
+
+impl SegmentSample {
+    /// Numbers per sample in a table's block: the fields in order.
+    pub const VALUES: usize = 14;
+
+    pub fn to_values(&self) -> [f64; Self::VALUES] {
+        let s = self;
+        let mut v = [0.0; Self::VALUES];
+        v[..5].copy_from_slice(&[
+            s.altitude_m,
+            s.sun_elevation_rad,
+            s.azimuth_rad,
+            s.elevation_rad,
+            s.distance_m,
+        ]);
+        v[5..8].copy_from_slice(&s.inscatter);
+        v[8..11].copy_from_slice(&s.whole_ray);
+        v[11..].copy_from_slice(&s.transmittance);
+        v
+    }
+
+    pub fn from_values(v: &[f64]) -> Self {
+        let three = |i: usize| [v[i], v[i + 1], v[i + 2]];
+        SegmentSample {
+            altitude_m: v[0],
+            sun_elevation_rad: v[1],
+            azimuth_rad: v[2],
+            elevation_rad: v[3],
+            distance_m: v[4],
+            inscatter: three(5),
+            whole_ray: three(8),
+            transmittance: three(11),
+        }
+    }
+}
+
+impl SegmentSamples {
+    /// Solves the reference at the segments of axes `a`.
+    pub fn solve(
+        engine: &SkyEngine,
+        a: &crate::axes::TableAxes,
+        skies: usize,
+        segments_per_sky: usize,
+    ) -> crate::Result<Self> {
+        crate::budget::check_offgrid(skies, segments_per_sky)?;
+        let mut uniform = xorshift_uniform(0x00AE_21A1);
+        let m = &engine.medium;
+        let mut cases = vec![];
+        for _ in 0..skies {
+            let (h, sun) = random_skies(a, 1, &mut uniform)[0];
+            for i in 0..segments_per_sky {
                 let az = std::f64::consts::PI * uniform();
                 let el = (2.0 * uniform() - 1.0).asin();
                 let (length, _) = crate::geometry::view_ray_length_m(
@@ -298,68 +564,117 @@ pub fn aerial_errors(
                 } else {
                     (100f64.ln() + u * (length.max(101.0).ln() - 100f64.ln())).exp()
                 };
-                (az, el, d)
+                cases.push((h, sun, az, el, d));
+            }
+        }
+        let samples = cases
+            .par_iter()
+            .map_init(Scratch::default, |scratch, &(h, sun, az, el, d)| {
+                let view = View {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    view_azimuth_rad: az,
+                    view_elevation_rad: el,
+                };
+                let (inscatter, transmittance) = engine.spectral_segment(&view, d, scratch)?;
+                let (whole, _) = engine.spectral_segment(&view, f64::INFINITY, scratch)?;
+                Ok(SegmentSample {
+                    altitude_m: h,
+                    sun_elevation_rad: sun,
+                    azimuth_rad: az,
+                    elevation_rad: el,
+                    distance_m: d,
+                    inscatter: engine.colour(&inscatter).linear_srgb,
+                    whole_ray: engine.colour(&whole).linear_srgb,
+                    transmittance: engine.rgb_transmittance(&transmittance),
+                })
             })
-            .collect();
-        cases.push((h, sun, segments));
+            .collect::<crate::Result<_>>()?;
+        Ok(SegmentSamples {
+            skies,
+            segments_per_sky,
+            samples,
+        })
+    }
+}
+
+/// The aerial perspective of `model` against the reference at `engine`'s segments
+/// ([`SegmentSamples::solve`] then [`segment_sample_errors`]).
+pub fn aerial_errors(
+    model: &SkyModel,
+    engine: &SkyEngine,
+    skies: usize,
+    segments_per_sky: usize,
+) -> crate::Result<AerialErrors> {
+    if model.aerial.is_none() {
+        return Err(no_aerial());
+    }
+    let reference = SegmentSamples::solve(engine, &model.axes, skies, segments_per_sky)?;
+    segment_sample_errors(model, &reference)
+}
+
+fn no_aerial() -> crate::Error {
+    crate::Error::invalid("model", "it has no aerial perspective to evaluate")
+}
+
+/// The aerial perspective of `model` at reference segments: in-scatter code errors at the
+/// model's adaptive exposure of each sky (with the model's sky map, and with the reference's
+/// whole ray in its place), and the transmittance's errors.
+pub fn segment_sample_errors(
+    model: &SkyModel,
+    reference: &SegmentSamples,
+) -> crate::Result<AerialErrors> {
+    let a = model.axes;
+    if model.aerial.is_none() {
+        return Err(no_aerial());
     }
     let codes = SrgbCodes::new();
     /// (code errors, the aerial data's alone, [clamped |ΔT|, ratio, values outside, raw |ΔT|,
     /// raw ratio]).
     type Sky = (Vec<f32>, Vec<f32>, [f64; 5]);
-    let results: Vec<Sky> = cases
-        .par_iter()
-        .map_init(
-            Scratch::default,
-            |scratch, (h, sun, segments)| -> crate::Result<Sky> {
-                let map = model.sky_map(*h, *sun);
-                let volume = model.aerial_volume(*h, *sun).expect("checked above");
-                let k = (1.0 / sky_percentile(&a, *h, &map.values, 3, EXPOSURE_PERCENTILE)) as f32;
-                let (mut errors, mut alone, mut t) = (vec![], vec![], [0f64; 5]);
-                for &(az, el, d) in segments {
-                    let view = View {
-                        altitude_m: *h,
-                        sun_elevation_rad: *sun,
-                        view_azimuth_rad: az,
-                        view_elevation_rad: el,
+    let results: Vec<Sky> = reference
+        .samples
+        .par_chunks(reference.segments_per_sky.max(1))
+        .map(|sky| {
+            let (h, sun) = (sky[0].altitude_m, sky[0].sun_elevation_rad);
+            let map = model.sky_map(h, sun);
+            let volume = model.aerial_volume(h, sun).expect("checked above");
+            let k = (1.0 / sky_percentile(&a, h, &map.values, 3, EXPOSURE_PERCENTILE)) as f32;
+            let (mut errors, mut alone, mut t) = (vec![], vec![], [0f64; 5]);
+            for s in sky {
+                let (az, el, d) = (s.azimuth_rad, s.elevation_rad, s.distance_m);
+                let got = volume.aerial_perspective(&map, az, el, d);
+                let (f, _) = volume.segment(az, el, d);
+                let own = skysvd_runtime::aerial::inscatter(f, s.whole_ray.map(|v| v as f32));
+                for c in 0..3 {
+                    let (r, g) = (s.inscatter[c] as f32, got.inscatter[c]);
+                    errors.push((codes.code(k * r) - codes.code(k * g)).abs());
+                    alone.push((codes.code(k * r) - codes.code(k * own[c])).abs());
+                    let model_t = got.transmittance[c] as f64;
+                    let error = |want: f64| {
+                        let dt = (model_t - want).abs();
+                        (dt, dt / (0.01 * want).max(0.002))
                     };
-                    let (inscatter, transmittance) = engine.spectral_segment(&view, d, scratch)?;
-                    let reference = engine.colour(&inscatter).linear_srgb;
-                    let t_ref = engine.rgb_transmittance(&transmittance);
-                    let got = volume.aerial_perspective(&map, az, el, d);
-                    let (whole, _) = engine.spectral_segment(&view, f64::INFINITY, scratch)?;
-                    let whole = engine.colour(&whole).linear_srgb;
-                    let (f, _) = volume.segment(az, el, d);
-                    let own = skysvd_runtime::aerial::inscatter(f, whole.map(|v| v as f32));
-                    for c in 0..3 {
-                        let (r, g) = (reference[c] as f32, got.inscatter[c]);
-                        errors.push((codes.code(k * r) - codes.code(k * g)).abs());
-                        alone.push((codes.code(k * r) - codes.code(k * own[c])).abs());
-                        let model_t = got.transmittance[c] as f64;
-                        let error = |want: f64| {
-                            let dt = (model_t - want).abs();
-                            (dt, dt / (0.01 * want).max(0.002))
-                        };
-                        let (dt, ratio) = error(t_ref[c].clamp(0.0, 1.0));
-                        let (raw_dt, raw_ratio) = error(t_ref[c]);
-                        t[0] = t[0].max(dt);
-                        t[1] = t[1].max(ratio);
-                        t[2] += f64::from(u8::from(ratio > 1.0));
-                        t[3] = t[3].max(raw_dt);
-                        t[4] = t[4].max(raw_ratio);
-                    }
+                    let t_ref = s.transmittance[c];
+                    let (dt, ratio) = error(t_ref.clamp(0.0, 1.0));
+                    let (raw_dt, raw_ratio) = error(t_ref);
+                    t[0] = t[0].max(dt);
+                    t[1] = t[1].max(ratio);
+                    t[2] += f64::from(u8::from(ratio > 1.0));
+                    t[3] = t[3].max(raw_dt);
+                    t[4] = t[4].max(raw_ratio);
                 }
-                Ok((errors, alone, t))
-            },
-        )
-        .collect::<crate::Result<_>>()?;
+            }
+            (errors, alone, t)
+        })
+        .collect();
     let all: Vec<f32> = results.iter().flat_map(|r| r.0.iter().copied()).collect();
     let (p999, max) = p999_and_max(all);
     let alone: Vec<f32> = results.iter().flat_map(|r| r.1.iter().copied()).collect();
     let (alone_p999, alone_max) = p999_and_max(alone);
     let worst = |i: usize| results.iter().fold(0.0, |m: f64, r| m.max(r.2[i]));
     let outside: f64 = results.iter().map(|r| r.2[2]).sum();
-    let segments = skies * segments_per_sky;
+    let segments = reference.samples.len();
     Ok(AerialErrors {
         segments,
         inscatter_max_code_error: max as f64,

@@ -189,6 +189,7 @@ impl Family {
                 .collect(),
             toa_irradiance: first.toa_irradiance.clone(),
             aerial: None,
+            offgrid: None,
         }
     }
 

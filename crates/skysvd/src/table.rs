@@ -80,6 +80,9 @@ pub struct SkyTable {
     pub toa_irradiance: Vec<f64>,
     /// The aerial perspective over the same rows (rgb tables only; `None` if not baked).
     pub aerial: Option<AerialTable>,
+    /// The reference path at the default off-grid checks' samples, solved by the bake (`None`
+    /// in tables baked before it did, and in a family's stacked table).
+    pub offgrid: Option<crate::eval::OffGridReference>,
 }
 
 /// The aerial perspective of a table (docs/aerial-perspective.md) on the sky's (altitude, sun)
@@ -95,6 +98,16 @@ pub struct AerialTable {
     /// non-decreasing along q: `[altitude][sun][elevation j][azimuth i][node q][channel]`
     /// (rows × [`AerialAxes::columns`]).
     pub fraction: Vec<f32>,
+}
+
+/// The count `key` of the header object `field` (named `name` in messages): a whole number in
+/// 0..=u32::MAX.
+pub(crate) fn header_count(c: &Container, field: &Value, name: &str, key: &str) -> Result<usize> {
+    match field.get(key).and_then(Value::as_f64) {
+        Some(v) if v.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&v) => Ok(v as usize),
+        Some(v) => Err(c.error(format!("{name}.{key} = {v} is not a count"))),
+        None => Err(c.error(format!("header lacks a number {name}.{key}"))),
+    }
 }
 
 impl AerialTable {
@@ -175,15 +188,7 @@ impl AerialTable {
         if channels != ChannelSet::Rgb {
             return Err(c.error("aerial perspective in a table whose channels are not rgb"));
         }
-        let count = |key: &str| -> Result<usize> {
-            match field.get(key).and_then(Value::as_f64) {
-                Some(v) if v.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&v) => {
-                    Ok(v as usize)
-                }
-                Some(v) => Err(c.error(format!("aerial.{key} = {v} is not a count"))),
-                None => Err(c.error(format!("header lacks a number aerial.{key}"))),
-            }
-        };
+        let count = |key: &str| header_count(c, field, "aerial", key);
         let axes = AerialAxes {
             azimuth_count: count("azimuth_count")?,
             elevation_count: count("elevation_count")?,
@@ -274,6 +279,9 @@ impl SkyTable {
         if let Some(aerial) = &self.aerial {
             h.insert("aerial".into(), aerial.header());
         }
+        if let Some(o) = &self.offgrid {
+            h.insert("offgrid".into(), o.header());
+        }
         h
     }
 
@@ -303,6 +311,9 @@ impl SkyTable {
         ];
         if let Some(aerial) = &self.aerial {
             blocks.extend(aerial.blocks(a));
+        }
+        if let Some(o) = &self.offgrid {
+            blocks.extend(o.blocks());
         }
         container::encode(TABLE_MAGIC, TABLE_VERSION, self.header(), &blocks)
     }
@@ -345,6 +356,11 @@ impl SkyTable {
                 return Err(refuse("an aerial perspective needs rgb channels".into()));
             }
             aerial.check(&self.axes).map_err(refuse)?;
+        }
+        if let Some(o) = &self.offgrid {
+            if !o.is_finite() {
+                return bad("an off-grid reference sample is not finite");
+            }
         }
         Ok(())
     }
@@ -438,6 +454,7 @@ impl SkyTable {
             ],
         )?;
         let aerial = AerialTable::read(c, &axes, channels)?;
+        let offgrid = crate::eval::OffGridReference::read(c, aerial.is_some())?;
         Ok(SkyTable {
             radiance,
             sun_transmittance,
@@ -449,6 +466,7 @@ impl SkyTable {
             top_radius_m,
             toa_irradiance,
             aerial,
+            offgrid,
         })
     }
 }

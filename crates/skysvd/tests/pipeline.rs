@@ -21,6 +21,7 @@ use common::engine;
 fn small_settings() -> BakeSettings {
     let mut s = BakeSettings::paper(6360e3);
     s.axes.altitude_count = 4;
+    s.offgrid = (6, 32);
     if std::env::var_os("SKYSVD_TEST_FULL_MAP").is_none() {
         s.axes.sun_elevation_count = 10;
         s.axes.azimuth_count = 16;
@@ -111,6 +112,34 @@ fn table_file_round_trips_and_rejects_damage() {
     model_magic[..8].copy_from_slice(b"SKYSVDMD");
     check(model_magic, "magic");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_bakes_offgrid_reference_is_the_checks_own() {
+    // The samples a bake stores are those the checks would solve: a model's off-grid and aerial
+    // errors against them equal those against the solved reference.
+    let t = table();
+    let stored = t
+        .offgrid
+        .as_ref()
+        .expect("an rgb bake stores its reference");
+    let (skies, directions) = small_settings().offgrid;
+    assert_eq!(
+        (stored.sky.skies, stored.sky.directions),
+        (skies, directions)
+    );
+    let m = model(Some(6), Precision::Q8, Transform::Gamma);
+    let solved = skysvd::eval::offgrid_errors(&m, engine(), skies, directions).unwrap();
+    assert_eq!(skysvd::eval::sky_sample_errors(&m, &stored.sky), solved);
+    assert!(solved.offgrid_adaptive_max_code_error > 0.0);
+    let segments = stored
+        .segments
+        .as_ref()
+        .expect("the table has an aerial perspective");
+    assert_eq!(
+        skysvd::eval::segment_sample_errors(&m, segments).unwrap(),
+        skysvd::eval::aerial_errors(&m, engine(), skies, directions).unwrap()
+    );
 }
 
 #[test]
