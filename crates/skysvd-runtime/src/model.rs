@@ -185,8 +185,10 @@ pub enum Transform {
 /// Exponent of the gamma transform (that of the sRGB curve).
 pub const GAMMA: f32 = 2.4;
 
-/// max(x, 0)^2.4, ~10× faster than `powf` and within 1e-6 relative: x² · y with y = x^0.4
-/// solving y⁵ = x², from a bit-level first guess refined by three Newton steps. Branch-free
+/// max(x, 0)^2.4, ~10× faster than `powf` and within 2e-6 relative: x² · y with y = x^0.4
+/// solving y⁵ = a = x², from a bit-level first guess (a few per cent off) refined by one Halley
+/// step, y (2y⁵ + 3a) / (3y⁵ + 2a) (error e → 2e³), and one Newton step, 0.8 y + 0.2 a / y⁴
+/// (e → 2e²): two divisions, where three Newton steps took three. Branch-free
 /// (selects), so loops over it vectorise. Below 1e-18 the result (< 1e-43) is not an f32 worth
 /// keeping and the iteration would divide 0 by 0: it gives 0, as do x ≤ 0 and NaN.
 #[inline]
@@ -199,10 +201,13 @@ pub fn pow_2_4(x: f32) -> f32 {
     // (The bits of a positive float fit an i32: converting through i32, not u32, vectorises on
     // SSE2, which has no unsigned conversion.)
     let mut y = f32::from_bits((0.4 * (x.to_bits() as i32 as f32 - one) + one) as i32 as u32);
-    for _ in 0..3 {
+    let y5 = {
         let y2 = y * y;
-        y = 0.8 * y + 0.2 * x2 / (y2 * y2);
-    }
+        y2 * y2 * y
+    };
+    y = y * (2.0 * y5 + 3.0 * x2) / (3.0 * y5 + 2.0 * x2);
+    let y2 = y * y;
+    y = 0.8 * y + 0.2 * x2 / (y2 * y2);
     if ok {
         x2 * y
     } else {

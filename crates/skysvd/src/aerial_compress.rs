@@ -307,9 +307,10 @@ pub fn compress_aerial(
                 .fraction[..]
         })
         .collect();
+    // (f32: the matrix is 94 M entries for the default grid.)
     let matrix = crate::compress::par_matrix(rows, cols, |r, c| {
         let f = fractions[r / per_shard][(r % per_shard) * cols + c];
-        f.max(0.0).powf(1.0 / GAMMA) as f64 * w[c]
+        (f.max(0.0).powf(1.0 / GAMMA) as f64 * w[c]) as f32
     });
     let max_terms = settings
         .terms
@@ -359,7 +360,10 @@ pub fn compress_aerial(
             })?,
     };
     drop(shapes);
-    let factors = randomized_svd(&matrix, terms, 16, 3)?;
+    // One power iteration: at three the default model's in-scatter was within 0.2 codes of
+    // this (grid max 62.1 vs 62.3, p99.9 7.36 both; off-grid 25.4 / 8.56 vs 25.3 / 8.45), for
+    // four more products of the 4096 × 23 040 matrix.
+    let factors = randomized_svd(&matrix, terms, 16, 1)?;
     drop(matrix);
     progress.advance(1);
     let k = factors.singular_values.len();

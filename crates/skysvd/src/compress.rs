@@ -36,13 +36,13 @@ pub const LOG_FLOOR: f64 = 1e-5;
 /// short run of the table, which the block's next row finds in cache (a column at a time, as
 /// `Mat::from_fn` fills, reads one value per cache line; the default table's 50 M entries took
 /// 3.0 s on one thread that way, with f64 powers).
-pub(crate) fn par_matrix(
+pub(crate) fn par_matrix<T: Scalar>(
     rows: usize,
     cols: usize,
-    f: impl Fn(usize, usize) -> f64 + Sync,
-) -> Mat<f64> {
+    f: impl Fn(usize, usize) -> T + Sync,
+) -> Mat<T> {
     const BLOCK: usize = 64;
-    let mut m = Mat::<f64>::zeros(rows, cols);
+    let mut m = Mat::<T>::zeros(rows, cols);
     m.par_col_chunks_mut(BLOCK)
         .enumerate()
         .for_each(|(b, mut block)| {
@@ -172,16 +172,46 @@ fn clear_upper_vector_state() {
     }
 }
 
-fn orthonormal_columns(m: &Mat<f64>) -> Mat<f64> {
+fn orthonormal_columns<T: Scalar>(m: &Mat<T>) -> Mat<T> {
     m.qr().compute_thin_Q()
 }
 
+/// The element types a randomized SVD runs in: f64, or f32 for large matrices (half the
+/// memory and twice the products' speed; the factors are rounded to 8 or 16 bits anyway).
+pub trait Scalar: faer::traits::RealField + Copy {
+    fn of(x: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Scalar for f64 {
+    fn of(x: f64) -> Self {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Scalar for f32 {
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
 /// Randomized SVD: range finder with `oversample` extra columns and `power` iterations.
-pub fn randomized_svd(a: &Mat<f64>, k: usize, oversample: usize, power: usize) -> Result<Factors> {
+pub fn randomized_svd<T: Scalar>(
+    a: &Mat<T>,
+    k: usize,
+    oversample: usize,
+    power: usize,
+) -> Result<Factors> {
     let (m, n) = (a.nrows(), a.ncols());
     let width = (k + oversample).min(m.min(n));
     let mut rng = Gaussian(0x5EED_5EED);
-    let omega = Mat::from_fn(n, width, |_, _| rng.next());
+    let omega = Mat::from_fn(n, width, |_, _| T::of(rng.next()));
     let mut q = orthonormal_columns(&(a * &omega));
     for _ in 0..power {
         let z = orthonormal_columns(&(a.transpose() * &q));
@@ -193,10 +223,12 @@ pub fn randomized_svd(a: &Mat<f64>, k: usize, oversample: usize, power: usize) -
         .map_err(|e| Error::Other(format!("SVD failed to converge: {e:?}")))?;
     let k = k.min(width);
     let u = &q * svd.U();
-    let sigma: Vec<f64> = (0..k).map(|i| svd.S().column_vector()[i]).collect();
-    let s = Mat::from_fn(m, k, |r, c| u[(r, c)] * sigma[c]);
+    let sigma: Vec<f64> = (0..k)
+        .map(|i| svd.S().column_vector()[i].to_f64())
+        .collect();
+    let s = Mat::from_fn(m, k, |r, c| u[(r, c)].to_f64() * sigma[c]);
     let v = svd.V();
-    let t = Mat::from_fn(k, n, |r, c| v[(c, r)]);
+    let t = Mat::from_fn(k, n, |r, c| v[(c, r)].to_f64());
     clear_upper_vector_state();
     Ok(Factors {
         s,
@@ -283,6 +315,15 @@ mod tests {
         let rs = &slow.s * &slow.t;
         let diff = (&rf - &rs).norm_l2();
         assert!(diff < 1e-8 * rs.norm_l2(), "{diff}");
+        // In f32 (what compress runs): to f32's precision.
+        let single = Mat::from_fn(m, n, |r, c| a[(r, c)] as f32);
+        let fast = randomized_svd(&single, 10, 10, 2).unwrap();
+        for i in 0..10 {
+            let (f, s) = (fast.singular_values[i], slow.singular_values[i]);
+            assert!((f / s - 1.0).abs() < 1e-5, "f32 {i}: {f} vs {s}");
+        }
+        let diff = (&(&fast.s * &fast.t) - &rs).norm_l2();
+        assert!(diff < 1e-5 * rs.norm_l2(), "f32: {diff}");
     }
 }
 
@@ -654,14 +695,15 @@ fn check_table(table: &SkyTable, settings: &CompressSettings) -> Result<()> {
     )
 }
 
-/// The normalised matrix's columns of a band, rows multiplied by `weights`.
+/// The normalised matrix's columns of a band, rows multiplied by `weights`, in f32 for the
+/// SVD ([`Scalar`]).
 fn band_matrix(
     normalised: &Normalised,
     columns: std::ops::Range<usize>,
     weights: Option<&[f64]>,
-) -> Mat<f64> {
+) -> Mat<f32> {
     par_matrix(normalised.rows, columns.len(), |r, c| {
-        normalised.matrix[(r, columns.start + c)] * weights.map_or(1.0, |w| w[r])
+        (normalised.matrix[(r, columns.start + c)] * weights.map_or(1.0, |w| w[r])) as f32
     })
 }
 
@@ -738,8 +780,10 @@ pub fn model_bytes(model: &crate::model::SkyModel, shared: usize, terms: &[usize
             .sum::<usize>()
 }
 
-/// Power iterations of the SVD whose factors a model keeps.
-const FINE_POWER: usize = 3;
+/// Power iterations of the SVD whose factors a model keeps: at 3 the default table's 800 KB
+/// and 3 MB models kept the same term counts and errors within 0.006 codes of these; at 1 the
+/// 3 MB model chose 8 more terms (2 516 132 bytes).
+const FINE_POWER: usize = 2;
 
 /// The sky part of [`compress`].
 fn compress_sky(
