@@ -444,36 +444,33 @@ impl Container {
     }
 
     pub fn f32_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-        let bytes = self.block(name, "f32", shape)?;
-        let v: Vec<f32> = bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-            .collect();
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(self.error(format!("block '{name}' holds non-finite values")));
-        }
-        Ok(v)
+        self.finite_block(name, "f32", shape, f32::from_le_bytes, |x| x.is_finite())
     }
 
     pub fn f64_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f64>> {
-        let bytes = self.block(name, "f64", shape)?;
-        let v: Vec<f64> = bytes
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-            .collect();
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(self.error(format!("block '{name}' holds non-finite values")));
-        }
-        Ok(v)
+        self.finite_block(name, "f64", shape, f64::from_le_bytes, |x| x.is_finite())
     }
 
     pub fn f16_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-        let bytes = self.block(name, "f16", shape)?;
-        let v: Vec<f32> = bytes
-            .chunks_exact(2)
-            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+        let decode = |b: [u8; 2]| half::f16::from_le_bytes(b).to_f32();
+        self.finite_block(name, "f16", shape, decode, |x| x.is_finite())
+    }
+
+    /// A block's values of `N` bytes each, decoded; refused unless every one is `finite`.
+    fn finite_block<T, const N: usize>(
+        &self,
+        name: &str,
+        dtype: &str,
+        shape: &[usize],
+        decode: impl Fn([u8; N]) -> T,
+        finite: impl Fn(&T) -> bool,
+    ) -> Result<Vec<T>> {
+        let v: Vec<T> = self
+            .block(name, dtype, shape)?
+            .chunks_exact(N)
+            .map(|c| decode(c.try_into().expect("chunks of N bytes")))
             .collect();
-        if v.iter().any(|x| !x.is_finite()) {
+        if !v.iter().all(finite) {
             return Err(self.error(format!("block '{name}' holds non-finite values")));
         }
         Ok(v)

@@ -302,18 +302,9 @@ impl Rows<'_> {
 
     #[inline(always)]
     fn measure_here(&self, row: usize, acc: &mut Accum) {
-        let Rows {
-            table,
-            model,
-            group,
-            exposures,
-            counts,
-            columns,
-            table_cols,
-            gamma,
-            codes,
-        } = self;
-        let (table_cols, gamma, codes) = (*table_cols, *gamma, *codes);
+        let (table, model, group) = (self.table, self.model, self.group);
+        let (exposures, counts, codes) = (self.exposures, self.counts, self.codes);
+        let (columns, table_cols, gamma) = (&self.columns, self.table_cols, self.gamma);
         let cols = columns.len();
         let l = group.terms;
         let np = counts.len();

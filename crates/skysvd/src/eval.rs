@@ -400,30 +400,24 @@ impl OffGridReference {
     }
 
     pub(crate) fn blocks(&self) -> Vec<crate::container::Block<'static>> {
-        let s = &self.sky;
-        let mut blocks = vec![crate::container::Block {
-            name: "offgrid_sky".into(),
+        let block = |name: &str, shape: Vec<usize>, values: Vec<f64>| crate::container::Block {
+            name: name.into(),
             dtype: "f64",
-            shape: vec![s.skies, s.directions, SkySample::VALUES],
-            bytes: crate::container::f64_bytes(
-                &s.samples
-                    .iter()
-                    .flat_map(|x| x.to_values())
-                    .collect::<Vec<_>>(),
-            ),
-        }];
+            shape,
+            bytes: crate::container::f64_bytes(&values),
+        };
+        let s = &self.sky;
+        let mut blocks = vec![block(
+            "offgrid_sky",
+            vec![s.skies, s.directions, SkySample::VALUES],
+            s.samples.iter().flat_map(|x| x.to_values()).collect(),
+        )];
         if let Some(g) = &self.segments {
-            blocks.push(crate::container::Block {
-                name: "offgrid_segments".into(),
-                dtype: "f64",
-                shape: vec![g.skies, g.segments_per_sky, SegmentSample::VALUES],
-                bytes: crate::container::f64_bytes(
-                    &g.samples
-                        .iter()
-                        .flat_map(|x| x.to_values())
-                        .collect::<Vec<_>>(),
-                ),
-            });
+            blocks.push(block(
+                "offgrid_segments",
+                vec![g.skies, g.segments_per_sky, SegmentSample::VALUES],
+                g.samples.iter().flat_map(|x| x.to_values()).collect(),
+            ));
         }
         blocks
     }
