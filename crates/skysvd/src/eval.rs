@@ -389,17 +389,24 @@ impl OffGridReference {
             .all(f64::is_finite)
     }
 
-    /// The table header's field "offgrid".
-    pub(crate) fn header(&self) -> serde_json::Value {
+    /// The segments a table with (`aerial`) or without an aerial perspective stores: none
+    /// without one (they check nothing there, and its reader refuses them).
+    fn stored_segments(&self, aerial: bool) -> Option<&SegmentSamples> {
+        self.segments.as_ref().filter(|_| aerial)
+    }
+
+    /// The table header's field "offgrid" (`aerial`: the table has an aerial perspective).
+    pub(crate) fn header(&self, aerial: bool) -> serde_json::Value {
+        let segments = self.stored_segments(aerial);
         serde_json::json!({
             "skies": self.sky.skies,
             "directions": self.sky.directions,
-            "segment_skies": self.segments.as_ref().map(|s| s.skies),
-            "segments_per_sky": self.segments.as_ref().map(|s| s.segments_per_sky),
+            "segment_skies": segments.map(|s| s.skies),
+            "segments_per_sky": segments.map(|s| s.segments_per_sky),
         })
     }
 
-    pub(crate) fn blocks(&self) -> Vec<crate::container::Block<'static>> {
+    pub(crate) fn blocks(&self, aerial: bool) -> Vec<crate::container::Block<'static>> {
         let block = |name: &str, shape: Vec<usize>, values: Vec<f64>| crate::container::Block {
             name: name.into(),
             dtype: "f64",
@@ -412,7 +419,7 @@ impl OffGridReference {
             vec![s.skies, s.directions, SkySample::VALUES],
             s.samples.iter().flat_map(|x| x.to_values()).collect(),
         )];
-        if let Some(g) = &self.segments {
+        if let Some(g) = self.stored_segments(aerial) {
             blocks.push(block(
                 "offgrid_segments",
                 vec![g.skies, g.segments_per_sky, SegmentSample::VALUES],

@@ -280,7 +280,7 @@ impl SkyTable {
             h.insert("aerial".into(), aerial.header());
         }
         if let Some(o) = &self.offgrid {
-            h.insert("offgrid".into(), o.header());
+            h.insert("offgrid".into(), o.header(self.aerial.is_some()));
         }
         h
     }
@@ -313,7 +313,7 @@ impl SkyTable {
             blocks.extend(aerial.blocks(a));
         }
         if let Some(o) = &self.offgrid {
-            blocks.extend(o.blocks());
+            blocks.extend(o.blocks(self.aerial.is_some()));
         }
         container::encode(TABLE_MAGIC, TABLE_VERSION, self.header(), &blocks)
     }
