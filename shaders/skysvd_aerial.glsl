@@ -112,12 +112,6 @@ vec3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray, float distance_m) {
   float coord = clamp(groundPixel ? 0.5 - s : 0.5 + s, 0.0, 1.0) * (rows - 1.0);
   float j = min(floor(coord), rows - 2.0);
   vec3 tau = vec3(0.0);
-  // The node search of the last row: a ground pixel's two ground rows share their fraction of
-  // the ray (d over the pixel's own length), so the second row reuses the first's (per
-  // vertex, two powers and two square roots fewer).
-  float lastXr = -1.0;
-  bool lastGround = false;
-  float k = 0.0, h = 1.0, t = 0.0;
   for (int side = 0; side < 2; ++side) {
     int row = int(j) + side;
     float weight = side == 0 ? 1.0 - (coord - j) : coord - j;
@@ -125,16 +119,12 @@ vec3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray, float distance_m) {
     float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
     float xr = (groundRow && groundPixel) ? (pixel > 0.0 ? min(d / pixel, 1.0) : 1.0)
                                           : (rowLength > 0.0 ? min(d / rowLength, 1.0) : 1.0);
-    if (xr != lastXr || groundRow != lastGround) {
-      float u = groundRow ? 1.0 - pow(1.0 - xr, 1.0 / 1.5) : pow(xr, 1.0 / 1.5);
-      k = min(floor(u * (n - 1.0)), n - 2.0);
-      float x0 = skysvd_aerial_node_fraction(groundRow, k, n);
-      float x1 = skysvd_aerial_node_fraction(groundRow, k + 1.0, n);
-      h = x1 - x0;
-      t = clamp((xr - x0) / h, 0.0, 1.0);
-      lastXr = xr;
-      lastGround = groundRow;
-    }
+    float u = groundRow ? 1.0 - pow(1.0 - xr, 1.0 / 1.5) : pow(xr, 1.0 / 1.5);
+    float k = min(floor(u * (n - 1.0)), n - 2.0);
+    float x0 = skysvd_aerial_node_fraction(groundRow, k, n);
+    float x1 = skysvd_aerial_node_fraction(groundRow, k + 1.0, n);
+    float h = x1 - x0;
+    float t = clamp((xr - x0) / h, 0.0, 1.0);
     int q = 2 * int(k);
     vec3 y0 = texelFetch(u_aerialDepth, ivec2(q, row), 0).rgb;
     vec3 m0 = texelFetch(u_aerialDepth, ivec2(q + 1, row), 0).rgb;

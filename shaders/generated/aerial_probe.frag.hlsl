@@ -396,11 +396,6 @@ float3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray_1, float distance_m)
     float coord_3 = (float)0;
     float j = (float)0;
     float3 tau = (0.0).xxx;
-    float lastXr = -1.0;
-    bool lastGround = false;
-    float k = 0.0;
-    float h = 1.0;
-    float t = 0.0;
     int side = int(0);
     int row = (int)0;
     float local_14 = (float)0;
@@ -413,8 +408,11 @@ float3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray_1, float distance_m)
     float xr = (float)0;
     float local_18 = (float)0;
     float u_1 = (float)0;
+    float k = (float)0;
     float x0_ = (float)0;
     float x1_ = (float)0;
+    float h = (float)0;
+    float t = (float)0;
     int q_3 = (int)0;
     float3 y0_ = (float3)0;
     float3 m0_ = (float3)0;
@@ -510,157 +508,145 @@ float3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray_1, float distance_m)
         if (all(loop_bound == uint2(0u, 0u))) { break; }
         loop_bound -= uint2(loop_bound.y == 0u, 1u);
         if (!loop_init) {
-            int _e150 = side;
-            side = asint(asuint(_e150) + asuint(int(1)));
+            int _e140 = side;
+            side = asint(asuint(_e140) + asuint(int(1)));
         }
         loop_init = false;
-        int _e146 = side;
-        if (!((_e146 < int(2)))) {
+        int _e136 = side;
+        if (!((_e136 < int(2)))) {
             break;
         }
         {
-            float _e153 = j;
-            int _e155 = side;
-            row = asint(asuint(naga_f2i32(_e153)) + asuint(_e155));
-            int _e158 = side;
-            if ((_e158 == int(0))) {
-                float _e162 = coord_3;
-                float _e163 = j;
-                local_14 = (1.0 - (_e162 - _e163));
+            float _e143 = j;
+            int _e145 = side;
+            row = asint(asuint(naga_f2i32(_e143)) + asuint(_e145));
+            int _e148 = side;
+            if ((_e148 == int(0))) {
+                float _e152 = coord_3;
+                float _e153 = j;
+                local_14 = (1.0 - (_e152 - _e153));
             } else {
-                float _e166 = coord_3;
-                float _e167 = j;
-                local_14 = (_e166 - _e167);
+                float _e156 = coord_3;
+                float _e157 = j;
+                local_14 = (_e156 - _e157);
             }
-            float _e170 = local_14;
-            weight = _e170;
-            int _e172 = row;
-            float _e175 = rows;
-            groundRow = (float(_e172) < (0.5 * _e175));
-            int _e180 = row;
-            float4 _e183 = u_aerialDepth_texture.Load(int3(int2(int(0), _e180), int(0)));
-            rowLength = _e183.w;
-            bool _e186 = groundRow;
-            bool _e187 = groundPixel;
-            if ((_e186 && _e187)) {
-                float _e189 = pixel;
-                if ((_e189 > 0.0)) {
-                    float _e192 = d;
-                    float _e193 = pixel;
-                    local_15 = min((_e192 / _e193), 1.0);
+            float _e160 = local_14;
+            weight = _e160;
+            int _e162 = row;
+            float _e165 = rows;
+            groundRow = (float(_e162) < (0.5 * _e165));
+            int _e170 = row;
+            float4 _e173 = u_aerialDepth_texture.Load(int3(int2(int(0), _e170), int(0)));
+            rowLength = _e173.w;
+            bool _e176 = groundRow;
+            bool _e177 = groundPixel;
+            if ((_e176 && _e177)) {
+                float _e179 = pixel;
+                if ((_e179 > 0.0)) {
+                    float _e182 = d;
+                    float _e183 = pixel;
+                    local_15 = min((_e182 / _e183), 1.0);
                 } else {
                     local_15 = 1.0;
                 }
-                float _e199 = local_15;
-                local_17 = _e199;
+                float _e189 = local_15;
+                local_17 = _e189;
             } else {
-                float _e200 = rowLength;
-                if ((_e200 > 0.0)) {
-                    float _e203 = d;
-                    float _e204 = rowLength;
-                    local_16 = min((_e203 / _e204), 1.0);
+                float _e190 = rowLength;
+                if ((_e190 > 0.0)) {
+                    float _e193 = d;
+                    float _e194 = rowLength;
+                    local_16 = min((_e193 / _e194), 1.0);
                 } else {
                     local_16 = 1.0;
                 }
-                float _e210 = local_16;
-                local_17 = _e210;
+                float _e200 = local_16;
+                local_17 = _e200;
             }
-            float _e212 = local_17;
-            xr = _e212;
-            float _e214 = xr;
-            float _e215 = lastXr;
-            bool _e217 = groundRow;
-            bool _e218 = lastGround;
-            if (((_e214 != _e215) || (_e217 != _e218))) {
-                {
-                    bool _e221 = groundRow;
-                    if (_e221) {
-                        float _e224 = xr;
-                        local_18 = (1.0 - pow((1.0 - _e224), 0.6666667));
-                    } else {
-                        float _e229 = xr;
-                        local_18 = pow(_e229, 0.6666667);
-                    }
-                    float _e233 = local_18;
-                    u_1 = _e233;
-                    float _e235 = u_1;
-                    float _e236 = n_2;
-                    float _e241 = n_2;
-                    k = min(floor((_e235 * (_e236 - 1.0))), (_e241 - 2.0));
-                    bool _e245 = groundRow;
-                    float _e246 = k;
-                    float _e247 = n_2;
-                    const float _e248 = skysvd_aerial_node_fraction(_e245, _e246, _e247);
-                    x0_ = _e248;
-                    bool _e250 = groundRow;
-                    float _e251 = k;
-                    float _e254 = n_2;
-                    const float _e255 = skysvd_aerial_node_fraction(_e250, (_e251 + 1.0), _e254);
-                    x1_ = _e255;
-                    float _e257 = x1_;
-                    float _e258 = x0_;
-                    h = (_e257 - _e258);
-                    float _e260 = xr;
-                    float _e261 = x0_;
-                    float _e263 = h;
-                    t = clamp(((_e260 - _e261) / _e263), 0.0, 1.0);
-                    float _e268 = xr;
-                    lastXr = _e268;
-                    bool _e269 = groundRow;
-                    lastGround = _e269;
-                }
+            float _e202 = local_17;
+            xr = _e202;
+            bool _e204 = groundRow;
+            if (_e204) {
+                float _e207 = xr;
+                local_18 = (1.0 - pow((1.0 - _e207), 0.6666667));
+            } else {
+                float _e212 = xr;
+                local_18 = pow(_e212, 0.6666667);
             }
-            float _e271 = k;
-            q_3 = asint(asuint(int(2)) * asuint(naga_f2i32(_e271)));
+            float _e216 = local_18;
+            u_1 = _e216;
+            float _e218 = u_1;
+            float _e219 = n_2;
+            float _e224 = n_2;
+            k = min(floor((_e218 * (_e219 - 1.0))), (_e224 - 2.0));
+            bool _e229 = groundRow;
+            float _e230 = k;
+            float _e231 = n_2;
+            const float _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
+            x0_ = _e232;
+            bool _e234 = groundRow;
+            float _e235 = k;
+            float _e238 = n_2;
+            const float _e239 = skysvd_aerial_node_fraction(_e234, (_e235 + 1.0), _e238);
+            x1_ = _e239;
+            float _e241 = x1_;
+            float _e242 = x0_;
+            h = (_e241 - _e242);
+            float _e245 = xr;
+            float _e246 = x0_;
+            float _e248 = h;
+            t = clamp(((_e245 - _e246) / _e248), 0.0, 1.0);
+            float _e255 = k;
+            q_3 = asint(asuint(int(2)) * asuint(naga_f2i32(_e255)));
+            int _e259 = q_3;
+            int _e260 = row;
+            float4 _e263 = u_aerialDepth_texture.Load(int3(int2(_e259, _e260), int(0)));
+            y0_ = _e263.xyz;
+            int _e266 = q_3;
+            int _e269 = row;
+            float4 _e272 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e266) + asuint(int(1))), _e269), int(0)));
+            m0_ = _e272.xyz;
             int _e275 = q_3;
-            int _e276 = row;
-            float4 _e279 = u_aerialDepth_texture.Load(int3(int2(_e275, _e276), int(0)));
-            y0_ = _e279.xyz;
-            int _e282 = q_3;
-            int _e285 = row;
-            float4 _e288 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e282) + asuint(int(1))), _e285), int(0)));
-            m0_ = _e288.xyz;
-            int _e291 = q_3;
-            int _e294 = row;
-            float4 _e297 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e291) + asuint(int(2))), _e294), int(0)));
-            y1_ = _e297.xyz;
-            int _e300 = q_3;
-            int _e303 = row;
-            float4 _e306 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e300) + asuint(int(3))), _e303), int(0)));
-            m1_ = _e306.xyz;
-            float _e309 = t;
-            float _e310 = t;
-            t2_ = (_e309 * _e310);
-            float _e313 = t2_;
-            float _e314 = t;
-            t3_ = (_e313 * _e314);
-            float3 _e317 = tau;
-            float _e318 = weight;
-            float _e320 = t3_;
-            float _e323 = t2_;
-            float3 _e328 = y0_;
-            float _e330 = t3_;
-            float _e332 = t2_;
-            float _e335 = t;
-            float _e337 = h;
-            float3 _e339 = m0_;
-            float _e343 = t3_;
-            float _e346 = t2_;
-            float3 _e349 = y1_;
-            float _e352 = t3_;
-            float _e353 = t2_;
-            float _e355 = h;
-            float3 _e357 = m1_;
-            tau = (_e317 + (_e318 * (((((((2.0 * _e320) - (3.0 * _e323)) + 1.0) * _e328) + ((((_e330 - (2.0 * _e332)) + _e335) * _e337) * _e339)) + (((-2.0 * _e343) + (3.0 * _e346)) * _e349)) + (((_e352 - _e353) * _e355) * _e357))));
+            int _e278 = row;
+            float4 _e281 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e275) + asuint(int(2))), _e278), int(0)));
+            y1_ = _e281.xyz;
+            int _e284 = q_3;
+            int _e287 = row;
+            float4 _e290 = u_aerialDepth_texture.Load(int3(int2(asint(asuint(_e284) + asuint(int(3))), _e287), int(0)));
+            m1_ = _e290.xyz;
+            float _e293 = t;
+            float _e294 = t;
+            t2_ = (_e293 * _e294);
+            float _e297 = t2_;
+            float _e298 = t;
+            t3_ = (_e297 * _e298);
+            float3 _e301 = tau;
+            float _e302 = weight;
+            float _e304 = t3_;
+            float _e307 = t2_;
+            float3 _e312 = y0_;
+            float _e314 = t3_;
+            float _e316 = t2_;
+            float _e319 = t;
+            float _e321 = h;
+            float3 _e323 = m0_;
+            float _e327 = t3_;
+            float _e330 = t2_;
+            float3 _e333 = y1_;
+            float _e336 = t3_;
+            float _e337 = t2_;
+            float _e339 = h;
+            float3 _e341 = m1_;
+            tau = (_e301 + (_e302 * (((((((2.0 * _e304) - (3.0 * _e307)) + 1.0) * _e312) + ((((_e314 - (2.0 * _e316)) + _e319) * _e321) * _e323)) + (((-2.0 * _e327) + (3.0 * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341))));
         }
     }
-    float3 _e362 = tau;
-    if (all((_e362 == (0.0).xxx))) {
+    float3 _e346 = tau;
+    if (all((_e346 == (0.0).xxx))) {
         return (1.0).xxx;
     }
-    float3x3 _e369 = global_1.u_aerialXyzToRgb;
-    float3 _e370 = tau;
-    return clamp(mul(exp(-(_e370)), _e369), (0.0).xxx, (1.0).xxx);
+    float3x3 _e353 = global_1.u_aerialXyzToRgb;
+    float3 _e354 = tau;
+    return clamp(mul(exp(-(_e354)), _e353), (0.0).xxx, (1.0).xxx);
 }
 
 void skysvd_aerial_ray_segment(SkysvdAerialRay ray_3, float relative_azimuth_rad_4, float elevation_rad_6, float distance_m_2, inout float3 fraction, inout float3 transmittance)

@@ -370,11 +370,6 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     var coord_3: f32;
     var j: f32;
     var tau: vec3<f32> = vec3(0f);
-    var lastXr: f32 = -1f;
-    var lastGround: bool = false;
-    var k: f32 = 0f;
-    var h: f32 = 1f;
-    var t: f32 = 0f;
     var side: i32 = 0i;
     var row: i32;
     var local_14: f32;
@@ -387,8 +382,11 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     var xr: f32;
     var local_18: f32;
     var u_1: f32;
+    var k: f32;
     var x0_: f32;
     var x1_: f32;
+    var h: f32;
+    var t: f32;
     var q_3: i32;
     var y0_: vec3<f32>;
     var m0_: vec3<f32>;
@@ -480,157 +478,145 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     let _e126 = rows;
     j = min(floor(_e124), (_e126 - 2f));
     loop {
-        let _e146 = side;
-        if !((_e146 < 2i)) {
+        let _e136 = side;
+        if !((_e136 < 2i)) {
             break;
         }
         {
-            let _e153 = j;
-            let _e155 = side;
-            row = (i32(_e153) + _e155);
-            let _e158 = side;
-            if (_e158 == 0i) {
-                let _e162 = coord_3;
-                let _e163 = j;
-                local_14 = (1f - (_e162 - _e163));
+            let _e143 = j;
+            let _e145 = side;
+            row = (i32(_e143) + _e145);
+            let _e148 = side;
+            if (_e148 == 0i) {
+                let _e152 = coord_3;
+                let _e153 = j;
+                local_14 = (1f - (_e152 - _e153));
             } else {
-                let _e166 = coord_3;
-                let _e167 = j;
-                local_14 = (_e166 - _e167);
+                let _e156 = coord_3;
+                let _e157 = j;
+                local_14 = (_e156 - _e157);
             }
-            let _e170 = local_14;
-            weight = _e170;
-            let _e172 = row;
-            let _e175 = rows;
-            groundRow = (f32(_e172) < (0.5f * _e175));
-            let _e180 = row;
-            let _e183 = textureLoad(u_aerialDepth_texture, vec2<i32>(0i, _e180), 0i);
-            rowLength = _e183.w;
-            let _e186 = groundRow;
-            let _e187 = groundPixel;
-            if (_e186 && _e187) {
-                let _e189 = pixel;
-                if (_e189 > 0f) {
-                    let _e192 = d;
-                    let _e193 = pixel;
-                    local_15 = min((_e192 / _e193), 1f);
+            let _e160 = local_14;
+            weight = _e160;
+            let _e162 = row;
+            let _e165 = rows;
+            groundRow = (f32(_e162) < (0.5f * _e165));
+            let _e170 = row;
+            let _e173 = textureLoad(u_aerialDepth_texture, vec2<i32>(0i, _e170), 0i);
+            rowLength = _e173.w;
+            let _e176 = groundRow;
+            let _e177 = groundPixel;
+            if (_e176 && _e177) {
+                let _e179 = pixel;
+                if (_e179 > 0f) {
+                    let _e182 = d;
+                    let _e183 = pixel;
+                    local_15 = min((_e182 / _e183), 1f);
                 } else {
                     local_15 = 1f;
                 }
-                let _e199 = local_15;
-                local_17 = _e199;
+                let _e189 = local_15;
+                local_17 = _e189;
             } else {
-                let _e200 = rowLength;
-                if (_e200 > 0f) {
-                    let _e203 = d;
-                    let _e204 = rowLength;
-                    local_16 = min((_e203 / _e204), 1f);
+                let _e190 = rowLength;
+                if (_e190 > 0f) {
+                    let _e193 = d;
+                    let _e194 = rowLength;
+                    local_16 = min((_e193 / _e194), 1f);
                 } else {
                     local_16 = 1f;
                 }
-                let _e210 = local_16;
-                local_17 = _e210;
+                let _e200 = local_16;
+                local_17 = _e200;
             }
-            let _e212 = local_17;
-            xr = _e212;
-            let _e214 = xr;
-            let _e215 = lastXr;
-            let _e217 = groundRow;
-            let _e218 = lastGround;
-            if ((_e214 != _e215) || (_e217 != _e218)) {
-                {
-                    let _e221 = groundRow;
-                    if _e221 {
-                        let _e224 = xr;
-                        local_18 = (1f - pow((1f - _e224), 0.6666667f));
-                    } else {
-                        let _e229 = xr;
-                        local_18 = pow(_e229, 0.6666667f);
-                    }
-                    let _e233 = local_18;
-                    u_1 = _e233;
-                    let _e235 = u_1;
-                    let _e236 = n_2;
-                    let _e241 = n_2;
-                    k = min(floor((_e235 * (_e236 - 1f))), (_e241 - 2f));
-                    let _e245 = groundRow;
-                    let _e246 = k;
-                    let _e247 = n_2;
-                    let _e248 = skysvd_aerial_node_fraction(_e245, _e246, _e247);
-                    x0_ = _e248;
-                    let _e250 = groundRow;
-                    let _e251 = k;
-                    let _e254 = n_2;
-                    let _e255 = skysvd_aerial_node_fraction(_e250, (_e251 + 1f), _e254);
-                    x1_ = _e255;
-                    let _e257 = x1_;
-                    let _e258 = x0_;
-                    h = (_e257 - _e258);
-                    let _e260 = xr;
-                    let _e261 = x0_;
-                    let _e263 = h;
-                    t = clamp(((_e260 - _e261) / _e263), 0f, 1f);
-                    let _e268 = xr;
-                    lastXr = _e268;
-                    let _e269 = groundRow;
-                    lastGround = _e269;
-                }
+            let _e202 = local_17;
+            xr = _e202;
+            let _e204 = groundRow;
+            if _e204 {
+                let _e207 = xr;
+                local_18 = (1f - pow((1f - _e207), 0.6666667f));
+            } else {
+                let _e212 = xr;
+                local_18 = pow(_e212, 0.6666667f);
             }
-            let _e271 = k;
-            q_3 = (2i * i32(_e271));
+            let _e216 = local_18;
+            u_1 = _e216;
+            let _e218 = u_1;
+            let _e219 = n_2;
+            let _e224 = n_2;
+            k = min(floor((_e218 * (_e219 - 1f))), (_e224 - 2f));
+            let _e229 = groundRow;
+            let _e230 = k;
+            let _e231 = n_2;
+            let _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
+            x0_ = _e232;
+            let _e234 = groundRow;
+            let _e235 = k;
+            let _e238 = n_2;
+            let _e239 = skysvd_aerial_node_fraction(_e234, (_e235 + 1f), _e238);
+            x1_ = _e239;
+            let _e241 = x1_;
+            let _e242 = x0_;
+            h = (_e241 - _e242);
+            let _e245 = xr;
+            let _e246 = x0_;
+            let _e248 = h;
+            t = clamp(((_e245 - _e246) / _e248), 0f, 1f);
+            let _e255 = k;
+            q_3 = (2i * i32(_e255));
+            let _e259 = q_3;
+            let _e260 = row;
+            let _e263 = textureLoad(u_aerialDepth_texture, vec2<i32>(_e259, _e260), 0i);
+            y0_ = _e263.xyz;
+            let _e266 = q_3;
+            let _e269 = row;
+            let _e272 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e266 + 1i), _e269), 0i);
+            m0_ = _e272.xyz;
             let _e275 = q_3;
-            let _e276 = row;
-            let _e279 = textureLoad(u_aerialDepth_texture, vec2<i32>(_e275, _e276), 0i);
-            y0_ = _e279.xyz;
-            let _e282 = q_3;
-            let _e285 = row;
-            let _e288 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e282 + 1i), _e285), 0i);
-            m0_ = _e288.xyz;
-            let _e291 = q_3;
-            let _e294 = row;
-            let _e297 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e291 + 2i), _e294), 0i);
-            y1_ = _e297.xyz;
-            let _e300 = q_3;
-            let _e303 = row;
-            let _e306 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e300 + 3i), _e303), 0i);
-            m1_ = _e306.xyz;
-            let _e309 = t;
-            let _e310 = t;
-            t2_ = (_e309 * _e310);
-            let _e313 = t2_;
-            let _e314 = t;
-            t3_ = (_e313 * _e314);
-            let _e317 = tau;
-            let _e318 = weight;
-            let _e320 = t3_;
-            let _e323 = t2_;
-            let _e328 = y0_;
-            let _e330 = t3_;
-            let _e332 = t2_;
-            let _e335 = t;
-            let _e337 = h;
-            let _e339 = m0_;
-            let _e343 = t3_;
-            let _e346 = t2_;
-            let _e349 = y1_;
-            let _e352 = t3_;
-            let _e353 = t2_;
-            let _e355 = h;
-            let _e357 = m1_;
-            tau = (_e317 + (_e318 * (((((((2f * _e320) - (3f * _e323)) + 1f) * _e328) + ((((_e330 - (2f * _e332)) + _e335) * _e337) * _e339)) + (((-2f * _e343) + (3f * _e346)) * _e349)) + (((_e352 - _e353) * _e355) * _e357))));
+            let _e278 = row;
+            let _e281 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e275 + 2i), _e278), 0i);
+            y1_ = _e281.xyz;
+            let _e284 = q_3;
+            let _e287 = row;
+            let _e290 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e284 + 3i), _e287), 0i);
+            m1_ = _e290.xyz;
+            let _e293 = t;
+            let _e294 = t;
+            t2_ = (_e293 * _e294);
+            let _e297 = t2_;
+            let _e298 = t;
+            t3_ = (_e297 * _e298);
+            let _e301 = tau;
+            let _e302 = weight;
+            let _e304 = t3_;
+            let _e307 = t2_;
+            let _e312 = y0_;
+            let _e314 = t3_;
+            let _e316 = t2_;
+            let _e319 = t;
+            let _e321 = h;
+            let _e323 = m0_;
+            let _e327 = t3_;
+            let _e330 = t2_;
+            let _e333 = y1_;
+            let _e336 = t3_;
+            let _e337 = t2_;
+            let _e339 = h;
+            let _e341 = m1_;
+            tau = (_e301 + (_e302 * (((((((2f * _e304) - (3f * _e307)) + 1f) * _e312) + ((((_e314 - (2f * _e316)) + _e319) * _e321) * _e323)) + (((-2f * _e327) + (3f * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341))));
         }
         continuing {
-            let _e150 = side;
-            side = (_e150 + 1i);
+            let _e140 = side;
+            side = (_e140 + 1i);
         }
     }
-    let _e362 = tau;
-    if all((_e362 == vec3(0f))) {
+    let _e346 = tau;
+    if all((_e346 == vec3(0f))) {
         return vec3(1f);
     }
-    let _e369 = global_1.u_aerialXyzToRgb;
-    let _e370 = tau;
-    return clamp((_e369 * exp(-(_e370))), vec3(0f), vec3(1f));
+    let _e353 = global_1.u_aerialXyzToRgb;
+    let _e354 = tau;
+    return clamp((_e353 * exp(-(_e354))), vec3(0f), vec3(1f));
 }
 
 fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32, elevation_rad_6: f32, distance_m_2: f32, fraction: ptr<function, vec3<f32>>, transmittance: ptr<function, vec3<f32>>) {
