@@ -127,7 +127,12 @@ pub fn run(args: CompressArgs) -> Result<()> {
         .iter()
         .map(|p| SkyTable::load(p))
         .collect::<skysvd::Result<Vec<_>>>()?;
-    check_offgrid_solve(&tables[0], args.offgrid_skies, args.offgrid_directions)?;
+    // (A family's check between its conditions always solves.)
+    let (skies, directions) = (args.offgrid_skies, args.offgrid_directions);
+    let aerial = tables[0].aerial.is_some() && !args.aerial.no_aerial;
+    if tables.len() > 1 || stored_reference(&tables[0], skies, directions, aerial).is_none() {
+        check_offgrid_solve(&tables[0], skies, directions)?;
+    }
     let family = match tables.len() {
         1 => None,
         _ => {
@@ -215,7 +220,6 @@ pub fn run(args: CompressArgs) -> Result<()> {
     }
     // (After the compression, not beside it: run together, the solve and the SVD's threads
     // slowed each other down, 29.7 -> 43.4 s wall.)
-    let (skies, directions) = (args.offgrid_skies, args.offgrid_directions);
     let aerial = model.aerial.is_some();
     if let Some(reference) = &reference(table, skies, directions, aerial, &bars)? {
         let heading = family.as_ref().map(|_| {
@@ -299,6 +303,20 @@ fn check_offgrid_solve(table: &SkyTable, skies: usize, directions: usize) -> Res
     Ok(())
 }
 
+/// The samples stored with `table` if they serve a check at `skies` × `directions` (with its
+/// segments if `aerial`).
+fn stored_reference(
+    table: &SkyTable,
+    skies: usize,
+    directions: usize,
+    aerial: bool,
+) -> Option<&OffGridReference> {
+    table
+        .offgrid
+        .as_ref()
+        .filter(|o| o.covers(skies, directions, aerial))
+}
+
 /// The off-grid checks' reference for `table`: the samples stored with it when they are the
 /// ones asked for (segments too if `aerial`), else solved now from its atmosphere; `None` for 0
 /// skies (no check).
@@ -312,15 +330,8 @@ fn reference(
     if skies == 0 {
         return Ok(None);
     }
-    if let Some(stored) = &table.offgrid {
-        let sky = (stored.sky.skies, stored.sky.directions) == (skies, directions);
-        let segments = stored
-            .segments
-            .as_ref()
-            .map(|s| (s.skies, s.segments_per_sky) == (skies, directions));
-        if sky && (!aerial || segments == Some(true)) {
-            return Ok(Some(stored.clone()));
-        }
+    if let Some(stored) = stored_reference(table, skies, directions, aerial) {
+        return Ok(Some(stored.clone()));
     }
     let engine = SkyEngine::new(table.atmosphere()?, progress)?;
     Ok(Some(OffGridReference::solve(
@@ -415,7 +426,10 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
             args.model.display()
         );
     }
-    check_offgrid_solve(&table, args.offgrid_skies, args.offgrid_directions)?;
+    let (skies, directions) = (args.offgrid_skies, args.offgrid_directions);
+    if stored_reference(&table, skies, directions, model.aerial.is_some()).is_none() {
+        check_offgrid_solve(&table, skies, directions)?;
+    }
     skysvd::budget::check(
         &format!("evaluating {} terms", model.terms_label()),
         skysvd::budget::evaluate_bytes(

@@ -208,23 +208,14 @@ impl SkySample {
     }
 }
 
-/// `count` random (altitude m, sun elevation rad) points of `a`, uniform in index coordinates
-/// (so every cell is sampled alike), from `uniform`.
-fn random_skies(
-    a: &crate::axes::TableAxes,
-    count: usize,
-    uniform: &mut impl FnMut() -> f64,
-) -> Vec<(f64, f64)> {
-    (0..count)
-        .map(|_| {
-            let fa = uniform() * (a.altitude_count - 1) as f64;
-            let fs = uniform() * (a.sun_elevation_count - 1) as f64;
-            let h = a.altitude_min_m
-                + (a.altitude_max_m - a.altitude_min_m)
-                    * (fa / (a.altitude_count - 1) as f64).powi(2);
-            (h, a.sun_elevation_at_coord(fs))
-        })
-        .collect()
+/// A random (altitude m, sun elevation rad) point of `a`, uniform in index coordinates (so
+/// every cell is sampled alike), from `uniform`.
+fn random_sky(a: &crate::axes::TableAxes, uniform: &mut impl FnMut() -> f64) -> (f64, f64) {
+    let fa = uniform() * (a.altitude_count - 1) as f64;
+    let fs = uniform() * (a.sun_elevation_count - 1) as f64;
+    let h = a.altitude_min_m
+        + (a.altitude_max_m - a.altitude_min_m) * (fa / (a.altitude_count - 1) as f64).powi(2);
+    (h, a.sun_elevation_at_coord(fs))
 }
 
 impl SkySamples {
@@ -243,7 +234,7 @@ impl SkySamples {
         let mut uniform = xorshift_uniform(0x0FF6_81D5);
         let mut cases = vec![];
         for _ in 0..skies {
-            let (h, sun) = random_skies(a, 1, &mut uniform)[0];
+            let (h, sun) = random_sky(a, &mut uniform);
             for _ in 0..directions {
                 let az = std::f64::consts::PI * uniform();
                 cases.push((h, sun, az, (2.0 * uniform() - 1.0).asin()));
@@ -381,96 +372,15 @@ impl OffGridReference {
         })
     }
 
-    /// Whether every number of every sample is finite (what a table's reader requires).
-    pub fn is_finite(&self) -> bool {
-        let sky = self.sky.samples.iter().flat_map(|s| s.to_values());
-        let segments = self.segments.iter().flat_map(|g| &g.samples);
-        sky.chain(segments.flat_map(|s| s.to_values()))
-            .all(f64::is_finite)
-    }
-
-    /// The segments a table with (`aerial`) or without an aerial perspective stores: none
-    /// without one (they check nothing there, and its reader refuses them).
-    fn stored_segments(&self, aerial: bool) -> Option<&SegmentSamples> {
-        self.segments.as_ref().filter(|_| aerial)
-    }
-
-    /// The table header's field "offgrid" (`aerial`: the table has an aerial perspective).
-    pub(crate) fn header(&self, aerial: bool) -> serde_json::Value {
-        let segments = self.stored_segments(aerial);
-        serde_json::json!({
-            "skies": self.sky.skies,
-            "directions": self.sky.directions,
-            "segment_skies": segments.map(|s| s.skies),
-            "segments_per_sky": segments.map(|s| s.segments_per_sky),
-        })
-    }
-
-    pub(crate) fn blocks(&self, aerial: bool) -> Vec<crate::container::Block<'static>> {
-        let block = |name: &str, shape: Vec<usize>, values: Vec<f64>| crate::container::Block {
-            name: name.into(),
-            dtype: "f64",
-            shape,
-            bytes: crate::container::f64_bytes(&values),
-        };
-        let s = &self.sky;
-        let mut blocks = vec![block(
-            "offgrid_sky",
-            vec![s.skies, s.directions, SkySample::VALUES],
-            s.samples.iter().flat_map(|x| x.to_values()).collect(),
-        )];
-        if let Some(g) = self.stored_segments(aerial) {
-            blocks.push(block(
-                "offgrid_segments",
-                vec![g.skies, g.segments_per_sky, SegmentSample::VALUES],
-                g.samples.iter().flat_map(|x| x.to_values()).collect(),
-            ));
-        }
-        blocks
-    }
-
-    /// Reads the header field "offgrid" and its blocks (`None` without the field); segments
-    /// only in a table with an aerial perspective (`aerial`).
-    pub(crate) fn read(
-        c: &crate::container::Container,
-        aerial: bool,
-    ) -> crate::Result<Option<Self>> {
-        let Some(field) = c.header.get("offgrid") else {
-            return Ok(None);
-        };
-        let count = |key: &str| crate::table::header_count(c, field, "offgrid", key);
-        let (skies, directions) = (count("skies")?, count("directions")?);
-        crate::budget::check_offgrid(skies, directions).map_err(|e| c.error(e.to_string()))?;
-        let values = c.f64_block("offgrid_sky", &[skies, directions, SkySample::VALUES])?;
-        let sky = SkySamples {
-            skies,
-            directions,
-            samples: values
-                .chunks_exact(SkySample::VALUES)
-                .map(SkySample::from_values)
-                .collect(),
-        };
-        let segments = match (field.get("segments_per_sky"), aerial) {
-            (None | Some(serde_json::Value::Null), _) => None,
-            (Some(_), false) => {
-                return Err(c.error("offgrid segments in a table without an aerial perspective"))
-            }
-            (Some(_), true) => {
-                let (skies, per_sky) = (count("segment_skies")?, count("segments_per_sky")?);
-                crate::budget::check_offgrid(skies, per_sky).map_err(|e| c.error(e.to_string()))?;
-                let shape = [skies, per_sky, SegmentSample::VALUES];
-                let values = c.f64_block("offgrid_segments", &shape)?;
-                Some(SegmentSamples {
-                    skies,
-                    segments_per_sky: per_sky,
-                    samples: values
-                        .chunks_exact(SegmentSample::VALUES)
-                        .map(SegmentSample::from_values)
-                        .collect(),
-                })
-            }
-        };
-        Ok(Some(OffGridReference { sky, segments }))
+    /// Whether these are the samples of a check at `skies` × `directions` (its segments too
+    /// if `aerial`): then they serve it with no solve.
+    pub fn covers(&self, skies: usize, directions: usize, aerial: bool) -> bool {
+        let counts = (skies, directions);
+        let segments = self
+            .segments
+            .as_ref()
+            .is_some_and(|s| (s.skies, s.segments_per_sky) == counts);
+        (self.sky.skies, self.sky.directions) == counts && (!aerial || segments)
     }
 }
 
@@ -549,7 +459,7 @@ impl SegmentSamples {
         let m = &engine.medium;
         let mut cases = vec![];
         for _ in 0..skies {
-            let (h, sun) = random_skies(a, 1, &mut uniform)[0];
+            let (h, sun) = random_sky(a, &mut uniform);
             for i in 0..segments_per_sky {
                 let az = std::f64::consts::PI * uniform();
                 let el = (2.0 * uniform() - 1.0).asin();

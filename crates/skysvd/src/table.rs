@@ -5,6 +5,7 @@ use crate::atmosphere::AtmosphereConfig;
 use crate::axes::TableAxes;
 use crate::container::{self, Block, Container};
 use crate::error::{Error, Result};
+use crate::eval::{OffGridReference, SegmentSample, SegmentSamples, SkySample, SkySamples};
 use crate::header::{read_axes, write_axes};
 use serde_json::{json, Map, Value};
 use std::path::Path;
@@ -82,7 +83,7 @@ pub struct SkyTable {
     pub aerial: Option<AerialTable>,
     /// The reference path at the default off-grid checks' samples, solved by the bake (`None`
     /// in tables baked before it did, and in a family's stacked table).
-    pub offgrid: Option<crate::eval::OffGridReference>,
+    pub offgrid: Option<OffGridReference>,
 }
 
 /// The aerial perspective of a table (docs/aerial-perspective.md) on the sky's (altitude, sun)
@@ -212,6 +213,99 @@ impl AerialTable {
         table.fraction = c.f32_block("aerial_fraction", &table.fraction_shape(sky))?;
         table.check(sky).map_err(|e| c.error(e))?;
         Ok(Some(table))
+    }
+}
+
+/// The off-grid reference's part of a table file (docs/formats.md "Off-grid reference"): the
+/// header field "offgrid" and the blocks `offgrid_sky`, `offgrid_segments`.
+impl OffGridReference {
+    /// Whether every number of every sample is finite (what a table's reader requires).
+    pub fn is_finite(&self) -> bool {
+        let sky = self.sky.samples.iter().flat_map(|s| s.to_values());
+        let segments = self.segments.iter().flat_map(|g| &g.samples);
+        sky.chain(segments.flat_map(|s| s.to_values()))
+            .all(f64::is_finite)
+    }
+
+    /// The segments a table with (`aerial`) or without an aerial perspective stores: none
+    /// without one (they check nothing there, and its reader refuses them).
+    fn stored_segments(&self, aerial: bool) -> Option<&SegmentSamples> {
+        self.segments.as_ref().filter(|_| aerial)
+    }
+
+    /// The table header's field "offgrid" (`aerial`: the table has an aerial perspective).
+    fn header(&self, aerial: bool) -> serde_json::Value {
+        let segments = self.stored_segments(aerial);
+        serde_json::json!({
+            "skies": self.sky.skies,
+            "directions": self.sky.directions,
+            "segment_skies": segments.map(|s| s.skies),
+            "segments_per_sky": segments.map(|s| s.segments_per_sky),
+        })
+    }
+
+    fn blocks(&self, aerial: bool) -> Vec<container::Block<'static>> {
+        let block = |name: &str, shape: Vec<usize>, values: Vec<f64>| container::Block {
+            name: name.into(),
+            dtype: "f64",
+            shape,
+            bytes: container::f64_bytes(&values),
+        };
+        let s = &self.sky;
+        let mut blocks = vec![block(
+            "offgrid_sky",
+            vec![s.skies, s.directions, SkySample::VALUES],
+            s.samples.iter().flat_map(|x| x.to_values()).collect(),
+        )];
+        if let Some(g) = self.stored_segments(aerial) {
+            blocks.push(block(
+                "offgrid_segments",
+                vec![g.skies, g.segments_per_sky, SegmentSample::VALUES],
+                g.samples.iter().flat_map(|x| x.to_values()).collect(),
+            ));
+        }
+        blocks
+    }
+
+    /// Reads the header field "offgrid" and its blocks (`None` without the field); segments
+    /// only in a table with an aerial perspective (`aerial`).
+    fn read(c: &container::Container, aerial: bool) -> crate::Result<Option<Self>> {
+        let Some(field) = c.header.get("offgrid") else {
+            return Ok(None);
+        };
+        let count = |key: &str| header_count(c, field, "offgrid", key);
+        let (skies, directions) = (count("skies")?, count("directions")?);
+        crate::budget::check_offgrid(skies, directions).map_err(|e| c.error(e.to_string()))?;
+        let values = c.f64_block("offgrid_sky", &[skies, directions, SkySample::VALUES])?;
+        let sky = SkySamples {
+            skies,
+            directions,
+            samples: values
+                .chunks_exact(SkySample::VALUES)
+                .map(SkySample::from_values)
+                .collect(),
+        };
+        let segments = match (field.get("segments_per_sky"), aerial) {
+            (None | Some(serde_json::Value::Null), _) => None,
+            (Some(_), false) => {
+                return Err(c.error("offgrid segments in a table without an aerial perspective"))
+            }
+            (Some(_), true) => {
+                let (skies, per_sky) = (count("segment_skies")?, count("segments_per_sky")?);
+                crate::budget::check_offgrid(skies, per_sky).map_err(|e| c.error(e.to_string()))?;
+                let shape = [skies, per_sky, SegmentSample::VALUES];
+                let values = c.f64_block("offgrid_segments", &shape)?;
+                Some(SegmentSamples {
+                    skies,
+                    segments_per_sky: per_sky,
+                    samples: values
+                        .chunks_exact(SegmentSample::VALUES)
+                        .map(SegmentSample::from_values)
+                        .collect(),
+                })
+            }
+        };
+        Ok(Some(OffGridReference { sky, segments }))
     }
 }
 
@@ -454,7 +548,7 @@ impl SkyTable {
             ],
         )?;
         let aerial = AerialTable::read(c, &axes, channels)?;
-        let offgrid = crate::eval::OffGridReference::read(c, aerial.is_some())?;
+        let offgrid = OffGridReference::read(c, aerial.is_some())?;
         Ok(SkyTable {
             radiance,
             sun_transmittance,
