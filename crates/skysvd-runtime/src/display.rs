@@ -22,7 +22,8 @@ pub fn srgb_encode(linear: f64) -> f64 {
 
 /// A fast table of 255 · srgb_encode(x) on [0, 1], linearly interpolated (error < 0.002 code).
 pub struct SrgbCodes {
-    table: Vec<f32>,
+    // (A fixed length: the index's bound is then known, so loops over `code` vectorise.)
+    table: Box<[f32; Self::SIZE + 1]>,
 }
 
 impl SrgbCodes {
@@ -30,12 +31,11 @@ impl SrgbCodes {
 
     pub fn new() -> Self {
         // Square-root spacing resolves the steep start of the curve.
-        let table = (0..=Self::SIZE)
-            .map(|i| {
-                let u = i as f64 / Self::SIZE as f64;
-                (255.0 * srgb_encode(u * u)) as f32
-            })
-            .collect();
+        let mut table = Box::new([0.0f32; Self::SIZE + 1]);
+        for (i, v) in table.iter_mut().enumerate() {
+            let u = i as f64 / Self::SIZE as f64;
+            *v = (255.0 * srgb_encode(u * u)) as f32;
+        }
         SrgbCodes { table }
     }
 

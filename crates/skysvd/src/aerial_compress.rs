@@ -20,15 +20,15 @@ use crate::display::SrgbCodes;
 use crate::error::{Error, Result};
 use crate::eval::Exposures;
 use crate::geometry::view_ray_length_m;
-use crate::model::{truncated_factors, Precision, SkyMap, Transform, GAMMA};
+use crate::model::{root_2_4, truncated_factors, Precision, SkyMap, Transform, GAMMA};
 use crate::ray::{RaySamples, Rules};
 use crate::table::SkyTable;
 
 use rayon::prelude::*;
 use serde::Serialize;
 use skysvd_runtime::aerial::{
-    xyz_to_rgb_transmittance, AerialAxes, AerialModel, AerialVolume, RowGeometry,
-    TransmittanceAxes, TransmittanceModel,
+    xyz_to_rgb_transmittance, AerialAxes, AerialModel, RowGeometry, TransmittanceAxes,
+    TransmittanceModel,
 };
 use skysvd_runtime::conditions::ConditionGrid;
 
@@ -108,7 +108,7 @@ fn column_weights(exposed: &[f32], axes: &AerialAxes, rows: usize) -> Vec<f64> {
     let mut sq = vec![0.0f64; per_row];
     for row in exposed.chunks_exact(per_row) {
         for (s, v) in sq.iter_mut().zip(row) {
-            *s += (v.max(0.0) as f64).powf(2.0 / GAMMA as f64);
+            *s += root_2_4(*v as f64).powi(2);
         }
     }
     let rms: Vec<f64> = sq.iter().map(|s| (s / rows as f64).sqrt()).collect();
@@ -296,21 +296,21 @@ pub fn compress_aerial(
         })
         .collect();
     let w = column_weights(&exposed, &ap.axes, rows);
-    // G = f^(1/2.4) times the column weights.
+    // G = f^(1/2.4) times the column weights (the shards' rows in order).
     let fractions: Vec<&[f32]> = shards
         .iter()
-        .map(|shard| {
-            &shard
+        .flat_map(|shard| {
+            let f = &shard
                 .aerial
                 .as_ref()
                 .expect("a family's shards all have one")
-                .fraction[..]
+                .fraction;
+            f.chunks_exact(cols)
         })
         .collect();
     // (f32: the matrix is 94 M entries for the default grid.)
     let matrix = crate::compress::par_matrix(rows, cols, |r, c| {
-        let f = fractions[r / per_shard][(r % per_shard) * cols + c];
-        (f.max(0.0).powf(1.0 / GAMMA) as f64 * w[c]) as f32
+        (root_2_4(fractions[r][c] as f64) * w[c]) as f32
     });
     let max_terms = settings
         .terms
@@ -411,66 +411,40 @@ pub fn compress_aerial(
 /// (the XYZ error bounds what linear sRGB shows, up to the matrix's gain): (max, 99.9th
 /// percentile).
 fn grid_errors(shards: &[SkyTable], model: &AerialModel, exposed: &[f32]) -> (f64, f64) {
-    let table = &shards[0];
-    let a = &table.axes;
+    use crate::curve::{bin, histogram_p999, BINS};
+    let per_shard = shards[0].axes.rows();
     let x = &model.axes;
-    let per_shard = a.rows();
-    let (nd, stored) = (x.distance_count, x.stored_nodes());
+    let (nd, stored, cols) = (x.distance_count, x.stored_nodes(), x.columns());
     let per_row = x.elevation_count * x.azimuth_count * 3;
     let codes = SrgbCodes::new();
-    let bins = 12750usize;
-    let histogram = (0..per_shard * shards.len())
+    // (One histogram per job, the scratch with it.)
+    let start = || (vec![0u32; BINS], 0f32, Vec::new(), Vec::new());
+    let (histogram, worst, ..) = (0..per_shard * shards.len())
         .into_par_iter()
-        .map_init(AerialVolume::default, |volume, row| {
+        .fold(start, |(mut hist, mut worst, mut scratch, mut got), row| {
+            model.fraction_into(&[(row, 1.0)], &mut scratch, &mut got);
             let (shard, own) = (row / per_shard, row % per_shard);
-            let (ai, si) = (own / a.sun_elevation_count, own % a.sun_elevation_count);
-            let blend = skysvd_runtime::aerial::Blend {
-                rows: &[(row, 1.0)],
-                conditions: &[(shard, 1.0)],
-            };
-            model.volume_into(
-                a,
-                blend,
-                table.top_radius_m,
-                a.altitude_m(ai),
-                a.sun_elevation_rad(si),
-                volume,
-            );
-            let mut hist = vec![0u32; bins];
-            let (mut worst, cols) = (0f64, x.columns());
-            let fraction = &shards[shard].aerial.as_ref().expect("checked").fraction;
-            let truth = &fraction[own * cols..(own + 1) * cols];
-            for d in 0..x.elevation_count * x.azimuth_count {
-                for q in 0..stored {
+            let truth = &shards[shard].aerial.as_ref().expect("checked").fraction;
+            let truth = &truth[own * cols..(own + 1) * cols];
+            let light = &exposed[row * per_row..(row + 1) * per_row];
+            for (d, l) in light.chunks_exact(3).enumerate() {
+                let want = truth[d * stored * 3..(d + 1) * stored * 3].chunks_exact(3);
+                // (Node 0, the eye, is not stored.)
+                let got = got[(d * nd + 1) * 3..(d + 1) * nd * 3].chunks_exact(3);
+                for (w, g) in want.zip(got) {
                     for c in 0..3 {
-                        let l = exposed[row * per_row + d * 3 + c];
-                        let want = truth[(d * stored + q) * 3 + c] * l;
-                        let got = volume.fraction[(d * nd + q + 1) * 3 + c] * l;
-                        let e = (codes.code(want) - codes.code(got)).abs() as f64;
+                        let e = (codes.code(w[c] * l[c]) - codes.code(g[c] * l[c])).abs();
                         worst = worst.max(e);
-                        hist[((e / 0.02) as usize).min(bins - 1)] += 1;
+                        hist[bin(e)] += 1;
                     }
                 }
             }
-            (hist, worst)
+            (hist, worst, scratch, got)
         })
-        .reduce(
-            || (vec![0u32; bins], 0f64),
-            |(mut h, w), (h2, w2)| {
-                h.iter_mut().zip(&h2).for_each(|(a, b)| *a += b);
-                (h, w.max(w2))
-            },
-        );
-    let (hist, worst) = histogram;
-    let total: u64 = hist.iter().map(|v| *v as u64).sum();
-    let target = (total as f64 * 0.999).ceil() as u64;
-    let mut seen = 0u64;
-    let p999 = hist
-        .iter()
-        .position(|v| {
-            seen += *v as u64;
-            seen >= target
-        })
-        .map_or(0.0, |b| (b + 1) as f64 * 0.02);
-    (worst, p999.min(worst))
+        .reduce(start, |(mut h, w, s, g), (h2, w2, ..)| {
+            h.iter_mut().zip(&h2).for_each(|(a, b)| *a += b);
+            (h, w.max(w2), s, g)
+        });
+    let worst = worst as f64;
+    (worst, histogram_p999(&histogram).min(worst))
 }

@@ -97,9 +97,8 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
             // Rows in units of their sky's 98th-percentile luminance (what adaptive exposure maps
             // to white), so the SVD's squared error is the squared display error.
             let row_scale: Vec<f64> = exposures.adaptive.iter().map(|k| 1.0 / k).collect();
-            let g = 1.0 / crate::model::GAMMA as f64;
             let matrix = par_matrix(rows, cols, |r, c| {
-                (data[r * cols + c] as f64 / row_scale[r]).max(0.0).powf(g)
+                crate::model::root_2_4(data[r * cols + c] as f64 / row_scale[r])
             });
             Normalised {
                 rows,
@@ -468,12 +467,11 @@ impl CompressSettings {
 pub struct CompressReport {
     /// The chosen model's errors against the table.
     pub errors: crate::eval::TermErrors,
-    /// Per group, the model's errors with that group at each measured term count and the
-    /// others at their chosen counts (a one-group model: its error curve).
+    /// Per group, the model's errors with that group at each term count compression measured
+    /// and the others at their chosen counts (a one-group model: its error curve). With row
+    /// weights, the counts start at half the survey's choice (`skysvd eval` measures a
+    /// model's curves from one term).
     pub curves: Vec<Vec<crate::eval::TermErrors>>,
-    /// Per sky-map direction, the smallest measured term count of its group meeting the
-    /// fixed-exposure target.
-    pub term_map: Vec<Option<usize>>,
     /// Whether the chosen model meets every target.
     pub met_target: bool,
     /// Whether the byte budget (not the term limit) capped the terms.
@@ -785,6 +783,10 @@ pub fn model_bytes(model: &crate::model::SkyModel, shared: usize, terms: &[usize
 /// 3 MB model chose 8 more terms (2 516 132 bytes).
 const FINE_POWER: usize = 2;
 
+/// A survey measures every this many sun elevations away from the horizon
+/// ([`crate::curve::Skies::Survey`]).
+const SURVEY_SUN_STRIDE: usize = 4;
+
 /// The sky part of [`compress`].
 fn compress_sky(
     table: &SkyTable,
@@ -822,16 +824,6 @@ fn compress_sky(
             None => most,
         })
         .collect();
-    // Without row weights one fine pass; with them, a survey for the weights, then the fine one.
-    let counts = |survey: bool, most: &[usize]| -> Vec<Vec<usize>> {
-        most.iter()
-            .map(|&cap| match (settings.terms, survey) {
-                (Some(_), _) => vec![cap],
-                (None, true) => crate::curve::survey_counts(cap),
-                (None, false) => crate::curve::measured_counts(cap),
-            })
-            .collect()
-    };
     // Each group factored to `most[g]` terms (rows of the normalised matrix times `weights[g]`)
     // by a randomized SVD with `power` iterations.
     let factor = |weights: &[Option<Vec<f64>>],
@@ -852,9 +844,9 @@ fn compress_sky(
             })
             .collect()
     };
-    // With row weights, the first pass is a survey that only sets them: one power iteration
-    // and no group above twice an even share of the budget (plus 8; the reweighted pass's
-    // window rule below) give the default models the same choices at about half its cost
+    // With row weights, the first pass is a survey that only sets them: one power iteration,
+    // no group above twice an even share of the budget (plus 8), and curves on a sample of
+    // the skies give the default models the same choices at about a quarter of its cost
     // (docs/benchmarks.md).
     let survey = settings.equalise_rows && settings.terms.is_none();
     let even_share = budget.map(|b| {
@@ -873,19 +865,35 @@ fn compress_sky(
         if survey { 1 } else { FINE_POWER },
     )?;
     let targets = settings.targets();
-    let measure = |groups: &[crate::model::FactorGroup], survey: bool, most: &[usize]| {
-        progress.phase("errors by terms", groups.len() as u64);
-        // (The shell's scales and transform are all a curve reads of the model.)
-        groups
-            .iter()
-            .zip(&counts(survey, most))
-            .map(|(g, counts)| {
-                let c = crate::curve::group_curve(table, &shell, g, exposures, counts);
-                progress.advance(1);
-                c
-            })
-            .collect::<Vec<_>>()
-    };
+    // Each group's curve from `least[g]` to `most[g]` terms; a survey's at fewer counts and
+    // on a sample of the skies.
+    let measure =
+        |groups: &[crate::model::FactorGroup], survey: bool, least: &[usize], most: &[usize]| {
+            progress.phase("errors by terms", groups.len() as u64);
+            let skies = if survey {
+                crate::curve::Skies::Survey(SURVEY_SUN_STRIDE)
+            } else {
+                crate::curve::Skies::All
+            };
+            groups
+                .iter()
+                .zip(least.iter().zip(most))
+                .map(|(g, (&least, &most))| {
+                    let counts: Vec<usize> = match (settings.terms, survey) {
+                        (Some(_), _) => vec![most],
+                        (None, true) => crate::curve::survey_counts(most),
+                        (None, false) => crate::curve::measured_counts(most)
+                            .into_iter()
+                            .filter(|&l| l >= least)
+                            .collect(),
+                    };
+                    // (The shell's scales and transform are all a curve reads of the model.)
+                    let c = crate::curve::group_curve(table, &shell, g, exposures, &counts, skies);
+                    progress.advance(1);
+                    c
+                })
+                .collect::<Vec<_>>()
+        };
     let choose = |curves: &[crate::curve::GroupCurve]| {
         crate::allocate::allocate(curves, &bytes, &targets, budget).ok_or_else(|| {
             Error::invalid(
@@ -897,27 +905,49 @@ fn compress_sky(
             )
         })
     };
-    let mut curves = measure(&groups, settings.equalise_rows, &first);
+    let ones = vec![1; bands.len()];
+    let mut curves = measure(&groups, survey, &ones, &first);
     let mut allocation = choose(&curves)?;
     if settings.equalise_rows {
+        let surveyed: Vec<usize> = curves
+            .iter()
+            .zip(&allocation.choice)
+            .map(|(c, &i)| c.points[i].terms)
+            .collect();
         // One reweighted SVD per group toward even worst-case errors across skies at its
-        // chosen terms (docs/error.md): rows above the median weigh more.
-        let weights: Vec<Option<Vec<f64>>> = curves
+        // chosen terms (docs/error.md): rows above the median weigh more. Every sky's worst
+        // errors, so a survey measures its choice once more on all skies.
+        let weights: Vec<Option<Vec<f64>>> = if survey {
+            progress.phase("errors at the survey's choice", groups.len() as u64);
+            groups
+                .iter()
+                .zip(&surveyed)
+                .map(|(g, &l)| {
+                    let skies = crate::curve::Skies::All;
+                    let c = crate::curve::group_curve(table, &shell, g, exposures, &[l], skies);
+                    progress.advance(1);
+                    Some(row_weights(&c.points[0].row_max))
+                })
+                .collect()
+        } else {
+            curves
+                .iter()
+                .zip(&allocation.choice)
+                .map(|(c, &i)| Some(row_weights(&c.points[i].row_max)))
+                .collect()
+        };
+        // The reweighted pass factors each group up to 1.5 times its surveyed choice (plus 8)
+        // and measures it from half that choice: the weights move the choice a little, not by
+        // factors (the default models' largest moves: 16 to 20 at 800 KB, 96 to 60 at 3 MB),
+        // and the SVD's and the curve's cost grow with the terms and the counts measured.
+        let window: Vec<usize> = surveyed
             .iter()
-            .zip(&allocation.choice)
-            .map(|(c, &i)| Some(row_weights(&c.points[i].row_max)))
-            .collect();
-        // The reweighted pass factors and measures each group up to twice its surveyed choice
-        // (plus 8): the weights move the choice a little, not by factors, and the SVD's and the
-        // curve's cost grow with the terms.
-        let window: Vec<usize> = curves
-            .iter()
-            .zip(&allocation.choice)
             .zip(&caps)
-            .map(|((c, &i), &cap)| cap.min(2 * c.points[i].terms + 8))
+            .map(|(&l, &cap)| cap.min(3 * l / 2 + 8))
             .collect();
+        let least: Vec<usize> = surveyed.iter().map(|&l| (l / 2).max(1)).collect();
         groups = factor(&weights, &window, FINE_POWER)?;
-        curves = measure(&groups, false, &window);
+        curves = measure(&groups, false, &least, &window);
         allocation = choose(&curves)?;
     }
     let chosen_terms: Vec<usize> = curves
@@ -930,14 +960,12 @@ fn compress_sky(
     let file_bytes = |terms: &[usize]| model_bytes(&model, shared, terms);
     let (errors, report_curves) =
         crate::curve::report(table, &curves, &allocation.choice, &file_bytes);
-    let term_map = crate::curve::term_map(a, &model.groups, &curves, settings.max_code_error);
     let model = model.truncated(&chosen_terms);
     Ok((
         model,
         CompressReport {
             errors,
             curves: report_curves,
-            term_map,
             met_target: allocation.met_targets,
             capped_by_bytes: !allocation.met_targets
                 && (allocation.capped_by_bytes || caps != unlimited),

@@ -211,14 +211,45 @@ enum Encoder<'a> {
     },
 }
 
+/// Which skies (table rows) a curve measures.
+#[derive(Debug, Clone, Copy)]
+pub enum Skies {
+    All,
+    /// A survey's sample: at every altitude, each sun within [`SURVEY_HORIZON_RAD`] of the
+    /// horizon (where the worst errors lie, docs/error.md) and every `n`th sun elevation
+    /// elsewhere. Its maxima and histogram are the sample's; its per-sky figures 0 elsewhere.
+    Survey(usize),
+}
+
+/// See [`Skies::Survey`]: 3°.
+pub const SURVEY_HORIZON_RAD: f64 = 3.0 * std::f64::consts::PI / 180.0;
+
+impl Skies {
+    /// The table rows measured, ascending.
+    fn rows(self, a: &crate::axes::TableAxes) -> Vec<usize> {
+        let n = match self {
+            Skies::All => return (0..a.rows()).collect(),
+            Skies::Survey(n) => n.max(1),
+        };
+        let suns = a.sun_elevation_count;
+        (0..a.rows())
+            .filter(|r| {
+                let si = r % suns;
+                si % n == 0 || a.sun_elevation_rad(si).abs() < SURVEY_HORIZON_RAD
+            })
+            .collect()
+    }
+}
+
 /// The errors of `group` of `model` against `table` at each of `counts` (ascending, each in
-/// 1..=group.terms).
+/// 1..=group.terms), over `skies`.
 pub fn group_curve(
     table: &SkyTable,
     model: &SkyModel,
     group: &FactorGroup,
     exposures: &Exposures,
     counts: &[usize],
+    skies: Skies,
 ) -> GroupCurve {
     let a = &table.axes;
     let columns = group.columns(a);
@@ -242,10 +273,16 @@ pub fn group_curve(
         gamma,
         codes: &codes,
     };
-    let acc = (0..a.rows())
-        .into_par_iter()
-        .with_min_len(a.rows().div_ceil(4 * rayon::current_num_threads()).max(1))
-        .fold(new_acc, |mut acc, row| {
+    let measured = skies.rows(a);
+    let acc = measured
+        .par_iter()
+        .with_min_len(
+            measured
+                .len()
+                .div_ceil(4 * rayon::current_num_threads())
+                .max(1),
+        )
+        .fold(new_acc, |mut acc, &row| {
             rows.measure(row, &mut acc);
             acc
         })
@@ -571,6 +608,31 @@ mod tests {
                 "x {x}: {reference} vs {fast}"
             );
         }
+    }
+
+    #[test]
+    fn a_survey_keeps_every_sun_near_the_horizon_and_every_nth_elsewhere() {
+        let a = crate::axes::TableAxes {
+            altitude_count: 3,
+            altitude_min_m: 0.0,
+            altitude_max_m: 20_000.0,
+            sun_elevation_count: 128,
+            sun_elevation_min_rad: (-12.0f64).to_radians(),
+            sun_elevation_max_rad: (90.0f64).to_radians(),
+            azimuth_count: 8,
+            elevation_count: 8,
+            bottom_radius_m: 6.36e6,
+        };
+        assert_eq!(Skies::All.rows(&a), (0..a.rows()).collect::<Vec<_>>());
+        let rows = Skies::Survey(4).rows(&a);
+        for r in 0..a.rows() {
+            let si = r % a.sun_elevation_count;
+            let near = a.sun_elevation_rad(si).abs() < SURVEY_HORIZON_RAD;
+            assert_eq!(rows.contains(&r), near || si % 4 == 0, "row {r}");
+        }
+        // The default sun axis: 13 suns within 3°, 41 of 128 in all.
+        assert_eq!(rows.len(), 3 * 41);
+        assert_eq!(Skies::Survey(1).rows(&a), Skies::All.rows(&a));
     }
 
     #[test]

@@ -75,7 +75,14 @@ pub fn model_errors(
         .iter()
         .map(|g| {
             let counts = crate::curve::measured_counts(g.terms);
-            crate::curve::group_curve(table, model, g, exposures, &counts)
+            crate::curve::group_curve(
+                table,
+                model,
+                g,
+                exposures,
+                &counts,
+                crate::curve::Skies::All,
+            )
         })
         .collect();
     let chosen: Vec<usize> = curves.iter().map(|c| c.points.len() - 1).collect();

@@ -183,13 +183,15 @@ fn full_rank_linear_model_reproduces_the_table() {
 
 #[test]
 fn error_decreases_with_terms_and_models_round_trip() {
-    // A single basis measured at every count to 16, then every second (curve::measured_counts).
+    // A single basis measured at every count to 16, then every second (curve::measured_counts;
+    // without row weights: a reweighted pass measures from half its survey's choice).
     let (full, report) = compress(
         table(),
         &CompressSettings {
             max_terms: 20,
             max_bytes: None,
             column_groups: Some(vec![(0, table().axes.elevation_count)]),
+            equalise_rows: false,
             ..CompressSettings::default()
         },
         &Silent,

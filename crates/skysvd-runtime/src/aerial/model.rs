@@ -69,6 +69,8 @@ pub struct AerialVolume {
     /// Length of each elevation row's view ray through the air, m: from the viewpoint (or, above
     /// the atmosphere, from where the ray enters it) to the ground or the top.
     pub row_length_m: Vec<f64>,
+    /// [`AerialModel::fraction_into`]'s term sums.
+    scratch: Vec<f32>,
 }
 
 /// The weights an aerial volume blends with: of the sky's rows (`[condition][altitude][sun]`,
@@ -271,11 +273,9 @@ impl AerialModel {
         Ok(Some(model))
     }
 
-    /// Reconstructs one frame's volume into `v` (no allocation once sized):
-    /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`
-    /// ([`crate::model::SkyModel::row_weights`]; the transmittance over `conditions`), node 0 = 0,
-    /// a running maximum along the nodes (in-scatter never decreases with distance) and 1 at
-    /// the last node of rays that do not meet the ground (their whole ray is the sky).
+    /// Reconstructs one frame's volume into `v` (no allocation once sized): the fraction
+    /// volume ([`Self::fraction_into`]), the transmittance over `blend.conditions` and each
+    /// elevation row's ray length.
     pub fn volume_into(
         &self,
         sky: &TableAxes,
@@ -286,37 +286,8 @@ impl AerialModel {
         v: &mut AerialVolume,
     ) {
         let a = self.axes;
-        let l = self.terms;
-        let mut coefficients = vec![0.0f32; l];
         let bottom_radius_m = sky.bottom_radius_m;
-        for &(row, w) in blend.rows {
-            for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
-                *c += (w as f32) * s;
-            }
-        }
-        let cols = a.columns();
-        let mut sums = vec![0.0f32; cols];
-        for (k, c) in coefficients.iter().enumerate() {
-            for (v, t) in sums.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
-                *v += c * t;
-            }
-        }
-        let (nd, stored) = (a.distance_count, a.stored_nodes());
-        v.fraction.clear();
-        v.fraction
-            .resize(a.elevation_count * a.azimuth_count * nd * 3, 0.0);
-        for (d, (src, scale)) in v.fraction.chunks_exact_mut(nd * 3).zip(
-            sums.chunks_exact(stored * 3)
-                .zip(self.column_scale.chunks_exact(stored * 3)),
-        ) {
-            monotone_nodes(d, src, scale, self.transform);
-        }
-        for j in (0..a.elevation_count).filter(|j| !a.meets_ground(*j)) {
-            for i in 0..a.azimuth_count {
-                let end = ((j * a.azimuth_count + i) * nd + nd - 1) * 3;
-                v.fraction[end..end + 3].fill(1.0);
-            }
-        }
+        self.fraction_into(blend.rows, &mut v.scratch, &mut v.fraction);
         let h = clamp_altitude(sky, altitude_m);
         self.transmittance.volume_into(
             sky,
@@ -342,6 +313,48 @@ impl AerialModel {
         };
         v.bottom_radius_m = bottom_radius_m;
         v.top_radius_m = top_radius_m;
+    }
+}
+
+impl AerialModel {
+    /// The fraction volume alone (`[elevation][azimuth][node][channel]`, into `out`;
+    /// `scratch` for the blended s_k and the term sums, no allocation once sized): f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with
+    /// s_k blended over the sky's `rows` ([`crate::model::SkyModel::row_weights`]), node 0 = 0,
+    /// a running maximum along the nodes (in-scatter never decreases with distance) and 1 at
+    /// the last node of rays that do not meet the ground (their whole ray is the sky).
+    pub fn fraction_into(&self, rows: &[(usize, f64)], scratch: &mut Vec<f32>, out: &mut Vec<f32>) {
+        let (a, l, cols) = (self.axes, self.terms, self.axes.columns());
+        scratch.clear();
+        scratch.resize(l + cols, 0.0);
+        let (coefficients, sums) = scratch.split_at_mut(l);
+        for &(row, w) in rows {
+            for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
+                *c += (w as f32) * s;
+            }
+        }
+        for (k, c) in coefficients.iter().enumerate() {
+            for (v, t) in sums.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
+                *v += c * t;
+            }
+        }
+        // g and the column scales over the whole row first (a loop that vectorises), then
+        // the running maxima.
+        self.transform.apply_in_place(sums, &self.column_scale, 1.0);
+        let (nd, stored) = (a.distance_count, a.stored_nodes());
+        out.clear();
+        out.resize(a.elevation_count * a.azimuth_count * nd * 3, 0.0);
+        for (d, src) in out
+            .chunks_exact_mut(nd * 3)
+            .zip(sums.chunks_exact(stored * 3))
+        {
+            running_maxima(d, src);
+        }
+        for j in (0..a.elevation_count).filter(|j| !a.meets_ground(*j)) {
+            for i in 0..a.azimuth_count {
+                let end = ((j * a.azimuth_count + i) * nd + nd - 1) * 3;
+                out[end..end + 3].fill(1.0);
+            }
+        }
     }
 }
 
@@ -466,16 +479,14 @@ fn read_transmittance_header(c: &Container, h: &Value) -> Result<TransmittanceMo
 /// One direction's nodes 0..n−1 per channel from its stored term sums at nodes 1..n−1,
 /// f = scale · g(sum): node 0 is 0, values clamp to [0, 1] and never decrease along the nodes
 /// (g is monotone, so the clamps hold whatever the factorisation's error).
-fn monotone_nodes(out: &mut [f32], stored: &[f32], scale: &[f32], g: Transform) {
+fn running_maxima(out: &mut [f32], stored: &[f32]) {
     out[..3].fill(0.0);
-    for c in 0..3 {
-        let mut running = 0.0f32;
-        for (j, o) in out.chunks_exact_mut(3).skip(1).enumerate() {
-            let k = j * 3 + c;
-            let x = g.apply(stored[k], scale[k]);
+    let mut running = [0.0f32; 3];
+    for (o, x) in out.chunks_exact_mut(3).skip(1).zip(stored.chunks_exact(3)) {
+        for c in 0..3 {
             // NaN-safe: max/min return the number.
-            running = running.max(x.min(1.0));
-            o[c] = running;
+            running[c] = running[c].max(x[c].min(1.0));
+            o[c] = running[c];
         }
     }
 }
