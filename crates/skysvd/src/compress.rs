@@ -21,9 +21,25 @@ use rayon::prelude::*;
 pub struct Normalised {
     pub rows: usize,
     pub cols: usize,
-    pub matrix: Mat<f64>,
+    /// Row-major, as the table (the band matrices read it by rows).
+    pub matrix: Vec<f64>,
     pub row_scale: Vec<f64>,
     pub column_scale: Vec<f64>,
+}
+
+impl Normalised {
+    pub fn at(&self, row: usize, column: usize) -> f64 {
+        self.matrix[row * self.cols + column]
+    }
+}
+
+/// The row-major `rows` × `cols` values of `f(row, column)`, rows filled in parallel.
+fn par_rows(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64 + Sync) -> Vec<f64> {
+    let mut m = vec![0.0; rows * cols];
+    m.par_chunks_mut(cols.max(1))
+        .enumerate()
+        .for_each(|(r, row)| row.iter_mut().enumerate().for_each(|(c, v)| *v = f(r, c)));
+    m
 }
 
 /// Radiance below this fraction of its sky's RMS is raised to it before taking logarithms
@@ -82,7 +98,7 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
             for c in column_scale.iter_mut() {
                 *c = (*c / rows as f64).sqrt().max(tiny);
             }
-            let matrix = par_matrix(rows, cols, |r, c| {
+            let matrix = par_rows(rows, cols, |r, c| {
                 data[r * cols + c] as f64 / (row_scale[r] * column_scale[c])
             });
             Normalised {
@@ -97,7 +113,7 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
             // Rows in units of their sky's 98th-percentile luminance (what adaptive exposure maps
             // to white), so the SVD's squared error is the squared display error.
             let row_scale: Vec<f64> = exposures.adaptive.iter().map(|k| 1.0 / k).collect();
-            let matrix = par_matrix(rows, cols, |r, c| {
+            let matrix = par_rows(rows, cols, |r, c| {
                 crate::model::root_2_4(data[r * cols + c] as f64 / row_scale[r])
             });
             Normalised {
@@ -119,7 +135,7 @@ pub fn normalise(table: &SkyTable, transform: Transform, exposures: &Exposures) 
                     *m += (log(r, c) - row_mean[r]) / rows as f64;
                 }
             }
-            let matrix = par_matrix(rows, cols, |r, c| log(r, c) - row_mean[r] - col_mean[c]);
+            let matrix = par_rows(rows, cols, |r, c| log(r, c) - row_mean[r] - col_mean[c]);
             Normalised {
                 rows,
                 cols,
@@ -701,7 +717,7 @@ fn band_matrix(
     weights: Option<&[f64]>,
 ) -> Mat<f32> {
     par_matrix(normalised.rows, columns.len(), |r, c| {
-        (normalised.matrix[(r, columns.start + c)] * weights.map_or(1.0, |w| w[r])) as f32
+        (normalised.at(r, columns.start + c) * weights.map_or(1.0, |w| w[r])) as f32
     })
 }
 

@@ -114,7 +114,7 @@ pub fn table_as_model(table: &SkyTable) -> SkyModel {
             rows: 1,
             terms: per_row,
             s: (0..a.rows() * per_row)
-                .map(|i| normalised.matrix[(i / per_row, y * per_row + i % per_row)] as f32)
+                .map(|i| normalised.at(i / per_row, y * per_row + i % per_row) as f32)
                 .collect(),
             t: (0..per_row * per_row)
                 .map(|i| if i / per_row == i % per_row { 1.0 } else { 0.0 })
