@@ -235,6 +235,35 @@ pub fn root_2_4(x: f64) -> f64 {
     c * c.sqrt().sqrt()
 }
 
+/// sums[c] += Σ_k coefficients[k] · t[k · n + c] (n = sums.len()), term by term over all
+/// columns (the paper's eq. 4 before the transform). With AVX2 where the CPU has it: the same
+/// multiplies and adds (not fused), so the same sums on every CPU, eight lanes instead of
+/// SSE2's four.
+pub fn add_terms(sums: &mut [f32], coefficients: &[f32], t: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { add_terms_avx2(sums, coefficients, t) };
+    }
+    add_terms_here(sums, coefficients, t)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn add_terms_avx2(sums: &mut [f32], coefficients: &[f32], t: &[f32]) {
+    add_terms_here(sums, coefficients, t)
+}
+
+#[inline(always)]
+fn add_terms_here(sums: &mut [f32], coefficients: &[f32], t: &[f32]) {
+    let n = sums.len();
+    for (c, t) in coefficients.iter().zip(t.chunks_exact(n.max(1))) {
+        for (v, t) in sums.iter_mut().zip(t) {
+            *v += c * t;
+        }
+    }
+}
+
 impl Transform {
     pub fn parse(s: &str) -> Result<Self> {
         match s {
@@ -265,8 +294,25 @@ impl Transform {
     }
 
     /// [`Self::apply`] over a slice of sums, in place, with per-value column scales times one
-    /// row scale: the same arithmetic per value, one loop per transform (so it vectorises).
+    /// row scale: the same arithmetic per value, one loop per transform (so it vectorises;
+    /// with AVX2 where the CPU has it, as [`add_terms`]).
     pub fn apply_in_place(&self, sums: &mut [f32], column_scale: &[f32], row_scale: f32) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.apply_avx2(sums, column_scale, row_scale) };
+        }
+        self.apply_here(sums, column_scale, row_scale)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apply_avx2(&self, sums: &mut [f32], column_scale: &[f32], row_scale: f32) {
+        self.apply_here(sums, column_scale, row_scale)
+    }
+
+    #[inline(always)]
+    fn apply_here(&self, sums: &mut [f32], column_scale: &[f32], row_scale: f32) {
         let pairs = sums.iter_mut().zip(column_scale);
         match self {
             Transform::Linear => pairs.for_each(|(v, cs)| *v *= row_scale * cs),
@@ -579,12 +625,11 @@ impl SkyModel {
         for g in &self.groups {
             let columns = g.columns(&self.axes);
             let (values, cols) = (&mut map.values[columns.clone()], columns.len());
-            let c = &coefficients[first_term..first_term + g.terms];
-            for (k, c) in c.iter().enumerate() {
-                for (v, t) in values.iter_mut().zip(&g.t[k * cols..(k + 1) * cols]) {
-                    *v += c * t;
-                }
-            }
+            add_terms(
+                values,
+                &coefficients[first_term..first_term + g.terms],
+                &g.t[..g.terms * cols],
+            );
             first_term += g.terms;
         }
         self.transform
@@ -1287,6 +1332,29 @@ mod tests {
             assert_eq!(super::pow_2_4(tiny), 0.0, "{tiny}");
         }
         assert!((super::pow_2_4(1e-17) / 1e-17f32.powf(2.4) - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_avx2_term_sums_and_transforms_are_the_portable_ones_bit_for_bit() {
+        let (n, terms) = (1003, 7);
+        let t: Vec<f32> = (0..n * terms).map(|i| (i as f32 * 0.37).sin()).collect();
+        let c: Vec<f32> = (0..terms).map(|k| 1.0 / (k as f32 + 1.5)).collect();
+        let scale: Vec<f32> = (0..n).map(|i| 0.5 + (i % 13) as f32 * 0.1).collect();
+        let mut dispatched = vec![0.25f32; n];
+        let mut portable = dispatched.clone();
+        super::add_terms(&mut dispatched, &c, &t);
+        super::add_terms_here(&mut portable, &c, &t);
+        assert_eq!(dispatched, portable);
+        for g in [
+            super::Transform::Linear,
+            super::Transform::Log,
+            super::Transform::Gamma,
+        ] {
+            let (mut a, mut b) = (dispatched.clone(), portable.clone());
+            g.apply_in_place(&mut a, &scale, 1.7);
+            g.apply_here(&mut b, &scale, 1.7);
+            assert_eq!(a, b, "{g:?}");
+        }
     }
 
     #[test]

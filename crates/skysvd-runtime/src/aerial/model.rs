@@ -332,11 +332,7 @@ impl AerialModel {
                 *c += (w as f32) * s;
             }
         }
-        for (k, c) in coefficients.iter().enumerate() {
-            for (v, t) in sums.iter_mut().zip(&self.t[k * cols..(k + 1) * cols]) {
-                *v += c * t;
-            }
-        }
+        crate::model::add_terms(sums, coefficients, &self.t);
         // g and the column scales over the whole row first (a loop that vectorises), then
         // the running maxima.
         self.transform.apply_in_place(sums, &self.column_scale, 1.0);
