@@ -309,8 +309,10 @@ pub fn compress_aerial(
         })
         .collect();
     // (f32: the matrix is 94 M entries for the default grid.)
-    let matrix = crate::compress::par_matrix(rows, cols, |r, c| {
-        (root_2_4(fractions[r][c] as f64) * w[c]) as f32
+    let matrix_t = crate::compress::par_transposed(rows, cols, |r, out| {
+        for ((o, f), w) in out.iter_mut().zip(fractions[r]).zip(&w) {
+            *o = (root_2_4(*f as f64) * w) as f32;
+        }
     });
     let max_terms = settings
         .terms
@@ -363,8 +365,8 @@ pub fn compress_aerial(
     // One power iteration: at three the default model's in-scatter was within 0.2 codes of
     // this (grid max 62.1 vs 62.3, p99.9 7.36 both; off-grid 25.4 / 8.56 vs 25.3 / 8.45), for
     // four more products of the 4096 × 23 040 matrix.
-    let factors = randomized_svd(&matrix, terms, 16, 1)?;
-    drop(matrix);
+    let factors = randomized_svd(matrix_t.transpose(), terms, 16, 1)?;
+    drop(matrix_t);
     progress.advance(1);
     let k = factors.singular_values.len();
     // t ~ O(1) and s within f16's range, as for the sky.

@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::eval::Exposures;
 use crate::model::Transform;
 use crate::table::SkyTable;
-use faer::Mat;
+use faer::{Mat, MatRef};
 use rayon::prelude::*;
 
 /// Normalised matrix and its scales.
@@ -47,28 +47,24 @@ fn par_rows(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64 + Sync) ->
 /// under adaptive exposure, and such values display as black either way.
 pub const LOG_FLOOR: f64 = 1e-5;
 
-/// The `rows` × `cols` matrix of `f(row, column)`, filled in parallel by blocks of columns.
-/// faer's matrices are column-major and the tables row-major: a block's rows each read one
-/// short run of the table, which the block's next row finds in cache (a column at a time, as
-/// `Mat::from_fn` fills, reads one value per cache line; the default table's 50 M entries took
-/// 3.0 s on one thread that way, with f64 powers).
-pub(crate) fn par_matrix<T: Scalar>(
+/// The transpose of a row-major `rows` × `cols` matrix, filled in parallel: column r of the
+/// result (`cols` long) is `row(r, column)`, one of the source's rows. faer's matrices are
+/// column-major, so writing a row-major source's transpose is contiguous on both sides, where
+/// the matrix itself would be written with a stride (0.1–0.2 s per band of the default table
+/// that way, blocked); [`randomized_svd`] factors its `.transpose()` view.
+pub(crate) fn par_transposed<T: Scalar>(
     rows: usize,
     cols: usize,
-    f: impl Fn(usize, usize) -> T + Sync,
+    row: impl Fn(usize, &mut [T]) + Sync,
 ) -> Mat<T> {
-    const BLOCK: usize = 64;
-    let mut m = Mat::<T>::zeros(rows, cols);
-    m.par_col_chunks_mut(BLOCK)
-        .enumerate()
-        .for_each(|(b, mut block)| {
-            let c0 = b * BLOCK;
-            for r in 0..rows {
-                for j in 0..block.ncols() {
-                    block[(r, j)] = f(r, c0 + j);
-                }
-            }
-        });
+    let mut m = Mat::<T>::zeros(cols, rows);
+    m.par_col_chunks_mut(1).enumerate().for_each(|(r, column)| {
+        let column = column
+            .col_mut(0)
+            .try_as_col_major_mut()
+            .expect("a Mat's columns are contiguous");
+        row(r, column.as_slice_mut())
+    });
     m
 }
 
@@ -216,9 +212,10 @@ impl Scalar for f32 {
     }
 }
 
-/// Randomized SVD: range finder with `oversample` extra columns and `power` iterations.
+/// Randomized SVD: range finder with `oversample` extra columns and `power` iterations. `a`
+/// may be a transposed view ([`par_transposed`]'s matrix's `.transpose()`).
 pub fn randomized_svd<T: Scalar>(
-    a: &Mat<T>,
+    a: MatRef<'_, T>,
     k: usize,
     oversample: usize,
     power: usize,
@@ -319,7 +316,7 @@ mod tests {
                 .map(|i| u[(r, i)] * 0.5f64.powi(i as i32) * v[(c, i)])
                 .sum()
         });
-        let fast = randomized_svd(&a, 10, 10, 2).unwrap();
+        let fast = randomized_svd(a.as_ref(), 10, 10, 2).unwrap();
         let slow = exact_svd(&a, 10).unwrap();
         for i in 0..10 {
             let (f, s) = (fast.singular_values[i], slow.singular_values[i]);
@@ -332,13 +329,27 @@ mod tests {
         assert!(diff < 1e-8 * rs.norm_l2(), "{diff}");
         // In f32 (what compress runs): to f32's precision.
         let single = Mat::from_fn(m, n, |r, c| a[(r, c)] as f32);
-        let fast = randomized_svd(&single, 10, 10, 2).unwrap();
+        let fast = randomized_svd(single.as_ref(), 10, 10, 2).unwrap();
         for i in 0..10 {
             let (f, s) = (fast.singular_values[i], slow.singular_values[i]);
             assert!((f / s - 1.0).abs() < 1e-5, "f32 {i}: {f} vs {s}");
         }
         let diff = (&(&fast.s * &fast.t) - &rs).norm_l2();
         assert!(diff < 1e-5 * rs.norm_l2(), "f32: {diff}");
+        // The same from the transpose built by rows (what compress factors), viewed back.
+        let at = par_transposed(m, n, |r, out: &mut [f32]| {
+            out.iter_mut()
+                .enumerate()
+                .for_each(|(c, v)| *v = single[(r, c)]);
+        });
+        assert_eq!((at.nrows(), at.ncols()), (n, m));
+        let viewed = randomized_svd(at.transpose(), 10, 10, 2).unwrap();
+        for i in 0..10 {
+            let (f, s) = (viewed.singular_values[i], fast.singular_values[i]);
+            assert!((f / s - 1.0).abs() < 1e-5, "transposed {i}: {f} vs {s}");
+        }
+        let diff = (&(&viewed.s * &viewed.t) - &rs).norm_l2();
+        assert!(diff < 1e-5 * rs.norm_l2(), "transposed: {diff}");
     }
 }
 
@@ -709,15 +720,19 @@ fn check_table(table: &SkyTable, settings: &CompressSettings) -> Result<()> {
     )
 }
 
-/// The normalised matrix's columns of a band, rows multiplied by `weights`, in f32 for the
-/// SVD ([`Scalar`]).
-fn band_matrix(
+/// The transpose of the normalised matrix's columns of a band, rows multiplied by `weights`,
+/// in f32 for the SVD ([`Scalar`]).
+fn band_matrix_transposed(
     normalised: &Normalised,
     columns: std::ops::Range<usize>,
     weights: Option<&[f64]>,
 ) -> Mat<f32> {
-    par_matrix(normalised.rows, columns.len(), |r, c| {
-        (normalised.at(r, columns.start + c) * weights.map_or(1.0, |w| w[r])) as f32
+    par_transposed(normalised.rows, columns.len(), |r, out| {
+        let w = weights.map_or(1.0, |w| w[r]);
+        let row = &normalised.matrix[r * normalised.cols..][columns.clone()];
+        out.iter_mut()
+            .zip(row)
+            .for_each(|(o, v)| *o = (v * w) as f32);
     })
 }
 
@@ -854,7 +869,8 @@ fn compress_sky(
                 let columns =
                     (band.0 * a.azimuth_count * 3)..((band.0 + band.1) * a.azimuth_count * 3);
                 let w = weights[g].as_deref();
-                let f = randomized_svd(&band_matrix(&normalised, columns, w), most[g], 16, power)?;
+                let at = band_matrix_transposed(&normalised, columns, w);
+                let f = randomized_svd(at.transpose(), most[g], 16, power)?;
                 progress.advance(1);
                 Ok(group_from_factors(band, &f, w, p))
             })
