@@ -941,6 +941,9 @@ fn compress_sky(
     let mut curves = measure(&groups, survey, &ones, &first);
     let mut allocation = choose(&curves)?;
     if settings.equalise_rows {
+        if survey {
+            progress.phase("errors at the survey's choice", groups.len() as u64);
+        }
         let surveyed: Vec<usize> = curves
             .iter()
             .zip(&allocation.choice)
@@ -948,26 +951,27 @@ fn compress_sky(
             .collect();
         // One reweighted SVD per group toward even worst-case errors across skies at its
         // chosen terms (docs/error.md): rows above the median weigh more. Every sky's worst
-        // errors, so a survey measures its choice once more on all skies.
-        let weights: Vec<Option<Vec<f64>>> = if survey {
-            progress.phase("errors at the survey's choice", groups.len() as u64);
-            groups
-                .iter()
-                .zip(&surveyed)
-                .map(|(g, &l)| {
-                    let skies = crate::curve::Skies::All;
-                    let c = crate::curve::group_curve(table, &shell, g, exposures, &[l], skies);
+        // errors, so a survey measures its choice once more on the skies it left out.
+        let weights: Vec<Option<Vec<f64>>> = curves
+            .iter()
+            .zip(&allocation.choice)
+            .zip(&groups)
+            .map(|((c, &i), g)| {
+                let mut row_max = c.points[i].row_max.clone();
+                if survey {
+                    let skies = crate::curve::Skies::Unsurveyed(SURVEY_SUN_STRIDE);
+                    let terms = [c.points[i].terms];
+                    let rest =
+                        crate::curve::group_curve(table, &shell, g, exposures, &terms, skies);
+                    // (Each sky is measured by one of the two: the other's entry is 0.)
+                    for (m, r) in row_max.iter_mut().zip(&rest.points[0].row_max) {
+                        *m = (m.0.max(r.0), m.1.max(r.1));
+                    }
                     progress.advance(1);
-                    Some(row_weights(&c.points[0].row_max))
-                })
-                .collect()
-        } else {
-            curves
-                .iter()
-                .zip(&allocation.choice)
-                .map(|(c, &i)| Some(row_weights(&c.points[i].row_max)))
-                .collect()
-        };
+                }
+                Some(row_weights(&row_max))
+            })
+            .collect();
         // The reweighted pass factors each group up to 1.5 times its surveyed choice (plus 8)
         // and measures it from half that choice: the weights move the choice a little, not by
         // factors (the default models' largest moves: 16 to 20 at 800 KB, 96 to 60 at 3 MB),

@@ -219,6 +219,8 @@ pub enum Skies {
     /// horizon (where the worst errors lie, docs/error.md) and every `n`th sun elevation
     /// elsewhere. Its maxima and histogram are the sample's; its per-sky figures 0 elsewhere.
     Survey(usize),
+    /// The skies `Survey(n)` leaves out.
+    Unsurveyed(usize),
 }
 
 /// See [`Skies::Survey`]: 3°.
@@ -227,15 +229,16 @@ pub const SURVEY_HORIZON_RAD: f64 = 3.0 * std::f64::consts::PI / 180.0;
 impl Skies {
     /// The table rows measured, ascending.
     fn rows(self, a: &crate::axes::TableAxes) -> Vec<usize> {
-        let n = match self {
+        let (n, surveyed) = match self {
             Skies::All => return (0..a.rows()).collect(),
-            Skies::Survey(n) => n.max(1),
+            Skies::Survey(n) => (n.max(1), true),
+            Skies::Unsurveyed(n) => (n.max(1), false),
         };
         let suns = a.sun_elevation_count;
         (0..a.rows())
             .filter(|r| {
                 let si = r % suns;
-                si % n == 0 || a.sun_elevation_rad(si).abs() < SURVEY_HORIZON_RAD
+                (si % n == 0 || a.sun_elevation_rad(si).abs() < SURVEY_HORIZON_RAD) == surveyed
             })
             .collect()
     }
@@ -633,6 +636,9 @@ mod tests {
         // The default sun axis: 13 suns within 3°, 41 of 128 in all.
         assert_eq!(rows.len(), 3 * 41);
         assert_eq!(Skies::Survey(1).rows(&a), Skies::All.rows(&a));
+        let rest = Skies::Unsurveyed(4).rows(&a);
+        assert_eq!(rows.len() + rest.len(), a.rows());
+        assert!(rest.iter().all(|r| !rows.contains(r)));
     }
 
     #[test]
