@@ -470,11 +470,25 @@ impl Container {
             .chunks_exact(N)
             .map(|c| decode(c.try_into().expect("chunks of N bytes")))
             .collect();
-        if !v.iter().all(finite) {
+        if first_failing(&v, finite).is_some() {
             return Err(self.error(format!("block '{name}' holds non-finite values")));
         }
         Ok(v)
     }
+}
+
+/// The index of the first value failing `ok`, if any. Whole chunks are tested without
+/// branching (a loop that vectorises: a table's hundreds of millions of values nearly all
+/// pass), then the failing chunk is searched.
+pub fn first_failing<T>(values: &[T], ok: impl Fn(&T) -> bool) -> Option<usize> {
+    const CHUNK: usize = 1024;
+    values.chunks(CHUNK).enumerate().find_map(|(k, chunk)| {
+        if chunk.iter().fold(true, |all, v| all & ok(v)) {
+            None
+        } else {
+            chunk.iter().position(|v| !ok(v)).map(|i| k * CHUNK + i)
+        }
+    })
 }
 
 pub fn f32_bytes(values: &[f32]) -> Vec<u8> {
@@ -495,6 +509,21 @@ pub fn f16_bytes(values: &[f32]) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_failing_finds_the_first_bad_value_in_any_chunk() {
+        let ok = |v: &f32| v.is_finite();
+        let mut values = vec![1.0f32; 5000];
+        assert_eq!(super::first_failing(&values, ok), None);
+        assert_eq!(super::first_failing(&values[..0], ok), None);
+        for bad in [0, 1023, 1024, 2047, 4999] {
+            values[bad] = f32::NAN;
+            values[4999] = f32::INFINITY;
+            assert_eq!(super::first_failing(&values, ok), Some(bad), "{bad}");
+            values[bad] = 1.0;
+            values[4999] = 1.0;
+        }
+    }
 
     fn sample() -> Vec<u8> {
         let mut h = Map::new();

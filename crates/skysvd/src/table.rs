@@ -172,7 +172,7 @@ impl AerialTable {
                 values.len()
             ));
         }
-        if let Some(i) = values.iter().position(|v| !(0.0..=1.0).contains(v)) {
+        if let Some(i) = container::first_failing(values, |v| (0.0..=1.0).contains(v)) {
             return Err(format!(
                 "block 'aerial_fraction' entry {i} is {} (outside 0..=1)",
                 values[i]
@@ -428,7 +428,7 @@ impl SkyTable {
                 format!("{what}; nothing written (the atmosphere's inputs are out of range)"),
             ))
         };
-        if let Some(i) = self.radiance.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = container::first_failing(&self.radiance, |v| v.is_finite()) {
             return bad(&format!("radiance entry {i} is {}", self.radiance[i]));
         }
         if self.sun_transmittance.iter().any(|v| !v.is_finite()) {
