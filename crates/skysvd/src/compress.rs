@@ -28,8 +28,11 @@ pub struct Normalised {
 }
 
 impl Normalised {
+    pub fn row(&self, row: usize) -> &[f64] {
+        &self.matrix[row * self.cols..(row + 1) * self.cols]
+    }
     pub fn at(&self, row: usize, column: usize) -> f64 {
-        self.matrix[row * self.cols + column]
+        self.row(row)[column]
     }
 }
 
@@ -729,7 +732,7 @@ fn band_matrix_transposed(
 ) -> Mat<f32> {
     par_transposed(normalised.rows, columns.len(), |r, out| {
         let w = weights.map_or(1.0, |w| w[r]);
-        let row = &normalised.matrix[r * normalised.cols..][columns.clone()];
+        let row = &normalised.row(r)[columns.clone()];
         out.iter_mut()
             .zip(row)
             .for_each(|(o, v)| *o = (v * w) as f32);
@@ -955,14 +958,13 @@ fn compress_sky(
         let weights: Vec<Option<Vec<f64>>> = curves
             .iter()
             .zip(&allocation.choice)
-            .zip(&groups)
-            .map(|((c, &i), g)| {
+            .zip(groups.iter().zip(&surveyed))
+            .map(|((c, &i), (g, &terms))| {
                 let mut row_max = c.points[i].row_max.clone();
                 if survey {
                     let skies = crate::curve::Skies::Unsurveyed(SURVEY_SUN_STRIDE);
-                    let terms = [c.points[i].terms];
                     let rest =
-                        crate::curve::group_curve(table, &shell, g, exposures, &terms, skies);
+                        crate::curve::group_curve(table, &shell, g, exposures, &[terms], skies);
                     // (Each sky is measured by one of the two: the other's entry is 0.)
                     for (m, r) in row_max.iter_mut().zip(&rest.points[0].row_max) {
                         *m = (m.0.max(r.0), m.1.max(r.1));

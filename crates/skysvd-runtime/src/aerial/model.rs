@@ -314,14 +314,13 @@ impl AerialModel {
         v.bottom_radius_m = bottom_radius_m;
         v.top_radius_m = top_radius_m;
     }
-}
 
-impl AerialModel {
     /// The fraction volume alone (`[elevation][azimuth][node][channel]`, into `out`;
-    /// `scratch` for the blended s_k and the term sums, no allocation once sized): f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with
-    /// s_k blended over the sky's `rows` ([`crate::model::SkyModel::row_weights`]), node 0 = 0,
-    /// a running maximum along the nodes (in-scatter never decreases with distance) and 1 at
-    /// the last node of rays that do not meet the ground (their whole ray is the sky).
+    /// `scratch` for the blended s_k and the term sums, no allocation once sized):
+    /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`
+    /// ([`crate::model::SkyModel::row_weights`]), node 0 = 0, a running maximum along the
+    /// nodes (in-scatter never decreases with distance) and 1 at the last node of rays that do
+    /// not meet the ground (their whole ray is the sky).
     pub fn fraction_into(&self, rows: &[(usize, f64)], scratch: &mut Vec<f32>, out: &mut Vec<f32>) {
         let (a, l, cols) = (self.axes, self.terms, self.axes.columns());
         scratch.clear();
