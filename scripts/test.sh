@@ -26,15 +26,17 @@ out=target/test-model
 mkdir -p "$out"
 if [ ! -f "$out/small.skysvd" ]; then
   ./target/release/skysvd bake -q --altitudes 8 --sun-elevations 24 --sky-map 32x32 -o "$out/small.skytable"
-  # A single basis (format version 1): the web, GPU and desktop tests cut their own version-2
-  # models from it (packages/skysvd-web/test/fixture.mjs `regroup`).
-  ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd" --column-groups one
+  # A single basis stored as it is (format version 1): the web, GPU and desktop tests cut
+  # their own version-2 models from it (packages/skysvd-web/test/fixture.mjs `regroup`); the
+  # coded tests compress the table again with the default codec (version 4).
+  ./target/release/skysvd compress -q "$out/small.skytable" -o "$out/small.skysvd" --column-groups one --codec none
 fi
 # Rewritten every run (milliseconds): the vectors are this runtime's answers for the model.
 ./target/release/skysvd conformance "$out/small.skysvd" -o "$out/small.conformance"
 # Absolute: cargo runs each test in its crate's directory.
 export SKYSVD_TEST_MODEL="$PWD/$out/small.skysvd"
 export SKYSVD_TEST_VECTORS="$PWD/$out/small.conformance"
+export SKYSVD_TEST_TABLE="$PWD/$out/small.skytable"
 
 echo "== cargo test"
 cargo test --release --workspace

@@ -8,7 +8,7 @@ export type Vec3 = [number, number, number];
 
 export declare const MAGIC: 'SKYSVDMD';
 /** The newest format version the reader reads (it reads every version from 1). */
-export declare const FORMAT_VERSION: 3;
+export declare const FORMAT_VERSION: 4;
 export declare const SRGB_LUMINANCE_WEIGHTS: readonly [number, number, number];
 export declare const EXPOSURE_PERCENTILE: 0.98;
 export declare const LUMINOUS_EFFICACY_LM_PER_W: 683;
@@ -32,8 +32,8 @@ export interface FactorGroupInfo {
 
 export interface ModelInfo {
   readonly bytes: number;
-  /** The file's format version: 1 (one group of every row), 2 (column groups) or 3 (a model family). */
-  readonly version: 1 | 2 | 3;
+  /** The file's format version: 1 (one group of every row), 2 (column groups), 3 (a model family) or 4 (deflated blocks; groups, a family or not). */
+  readonly version: 1 | 2 | 3 | 4;
   /** Terms of every group together. */
   readonly terms: number;
   /** The factor groups, in row order, covering every elevation row (one for a version-1 file). */

@@ -948,6 +948,7 @@ def compress(
     aerial_terms: Optional[int] = None,
     aerial_max_bytes: int = AERIAL_MODEL_BYTES,
     column_groups: str = "default",
+    codec: str = "deflate",
 ) -> Dict[str, Any]:
     """Compresses an RGB ``.skytable`` into a ``.skysvd`` model, as ``skysvd compress``; a
     sequence of tables is a model family's shards (tables of one atmosphere baked under
@@ -966,7 +967,9 @@ def compress(
     physical reference (0 skips that solve), and as many segments of the aerial perspective.
     ``aerial``: compress the table's aerial perspective into the model (``False``:
     ``--no-aerial``), with exactly ``aerial_terms`` terms or the most that fit
-    ``aerial_max_bytes`` bytes of aerial data.
+    ``aerial_max_bytes`` bytes of aerial data. ``codec``: how the file stores a q8 model's
+    blocks, ``'deflate'`` (file version 4, about half the bytes: more terms in ``max_bytes``)
+    or ``'none'`` (versions 1 to 3, for readers built before version 4).
 
     Returns the report: path, terms (over all groups), precision, transform, bytes, errors
     (of the chosen model: terms, group_terms, fixed_max_code_error, adaptive_max_code_error,
@@ -978,7 +981,7 @@ def compress(
     fraction_p999_code_error (the same with the reference's own sky radiance: the aerial data's
     error alone), transmittance_max_abs_error, transmittance_max_tolerance_ratio) and seconds.
     """
-    for name, v in (("precision", precision), ("transform", transform), ("column_groups", column_groups)):
+    for name, v in (("precision", precision), ("transform", transform), ("column_groups", column_groups), ("codec", codec)):
         if not isinstance(v, str):
             raise ValueError(f"{name} must be a string, got {type(v).__name__}")
     paths = [table_path] if isinstance(table_path, (str, bytes, os.PathLike)) else list(table_path)
@@ -997,6 +1000,7 @@ def compress(
         None if aerial_terms is None else _count("aerial_terms", aerial_terms),
         _count("aerial_max_bytes", aerial_max_bytes),
         column_groups,
+        codec,
     )
 
 

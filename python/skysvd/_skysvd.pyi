@@ -184,4 +184,6 @@ def compress(
     aerial: bool,
     aerial_terms: Optional[int],
     aerial_max_bytes: int,
+    column_groups: str,
+    codec: str,
 ) -> Dict[str, Any]: ...

@@ -1033,7 +1033,7 @@ fn term_errors<'py>(py: Python<'py>, e: &skysvd::eval::TermErrors) -> PyResult<B
 #[pyfunction]
 #[pyo3(signature = (table_paths, output_path, max_error_codes, terms, precision, max_bytes,
     transform, row_weights, offgrid_skies, offgrid_directions, aerial, aerial_terms,
-    aerial_max_bytes, column_groups))]
+    aerial_max_bytes, column_groups, codec))]
 #[allow(clippy::too_many_arguments)]
 fn compress<'py>(
     py: Python<'py>,
@@ -1051,10 +1051,11 @@ fn compress<'py>(
     aerial_terms: Option<usize>,
     aerial_max_bytes: usize,
     column_groups: &str,
+    codec: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     use skysvd::aerial_compress::AerialSettings;
     use skysvd::compress::CompressSettings;
-    use skysvd::model::{Precision, Transform};
+    use skysvd::model::{Codec, Precision, Transform};
     if terms == Some(0) {
         return Err(value_error("terms must be at least 1"));
     }
@@ -1073,6 +1074,7 @@ fn compress<'py>(
             max_bytes: aerial_max_bytes,
             ..AerialSettings::default()
         }),
+        codec: Codec::parse(codec).map_err(py_err)?,
         ..CompressSettings::default()
     };
     let (model, report, offgrid, seconds) = py

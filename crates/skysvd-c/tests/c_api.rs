@@ -113,6 +113,7 @@ fn synthetic_model_bytes(variant: f32, terms: usize, aerial: bool) -> Vec<u8> {
         toa_irradiance_rgb: [520.0, 480.0, 430.0],
         sun: SunDisc::default(),
         aerial: aerial.then(|| synthetic_aerial(&axes)),
+        codec: Default::default(),
     }
     .to_bytes()
 }

@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use skysvd::aerial_compress::AerialSettings;
 use skysvd::compress::{compress, CompressSettings};
 use skysvd::eval::{self, AerialErrors, OffGridErrors, OffGridReference, TermErrors};
-use skysvd::model::{Precision, SkyModel, Transform};
+use skysvd::model::{Codec, Precision, SkyModel, Transform};
 use skysvd::progress::Progress;
 use skysvd::sky::SkyEngine;
 use skysvd::table::SkyTable;
@@ -45,6 +45,10 @@ pub struct CompressArgs {
     /// Storage precision of the factors: q8 (leading terms f16, the rest 8-bit), f16 or f32.
     #[arg(long, default_value = "q8")]
     precision: String,
+    /// How the file stores the 8-bit codes: deflate (each term deflated, file version 4) or
+    /// none (as they are, versions 1 to 3, for readers built before version 4).
+    #[arg(long, default_value = "deflate")]
+    codec: String,
     /// Largest sky part of the model file to choose, bytes (0: no limit; the aerial perspective
     /// has its own --aerial-max-bytes); ignored with --terms.
     #[arg(long, default_value_t = skysvd::compress::PAPER_MODEL_BYTES)]
@@ -163,6 +167,7 @@ pub fn run(args: CompressArgs) -> Result<()> {
         max_bytes: (args.max_bytes > 0).then_some(args.max_bytes),
         equalise_rows: !args.no_row_weights,
         aerial: args.aerial.settings()?,
+        codec: Codec::parse(&args.codec)?,
     };
     if args.terms == Some(0) {
         bail!("--terms must be at least 1");
@@ -489,7 +494,7 @@ pub fn run_eval(args: EvalArgs) -> Result<()> {
         "offgrid_floor": floor,
         "aerial": model.aerial.as_ref().map(|m| serde_json::json!({
             "terms": m.terms,
-            "bytes": skysvd::aerial_compress::aerial_bytes(m, &model.axes, &model.condition_grid, model.precision),
+            "bytes": skysvd::aerial_compress::aerial_bytes(m, &model.axes, &model.condition_grid, model.precision, model.codec),
             "reference": aerial,
         })),
         "curve": curves,

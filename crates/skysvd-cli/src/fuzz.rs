@@ -296,6 +296,7 @@ fn model_seed(precision: Precision, transform: Transform) -> Vec<u8> {
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
         aerial: None,
+        codec: Default::default(),
     };
     m.groups[0].round(precision);
     m.to_bytes()

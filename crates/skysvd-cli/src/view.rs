@@ -62,6 +62,11 @@ const ASSETS: &[Asset] = &[
         body: include_str!("../../../packages/skysvd-web/src/aerial.js"),
     },
     Asset {
+        path: "skysvd-web/src/inflate.js",
+        mime: "text/javascript; charset=utf-8",
+        body: include_str!("../../../packages/skysvd-web/src/inflate.js"),
+    },
+    Asset {
         path: "skysvd-web/src/axes.js",
         mime: "text/javascript; charset=utf-8",
         body: include_str!("../../../packages/skysvd-web/src/axes.js"),

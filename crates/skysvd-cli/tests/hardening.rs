@@ -139,6 +139,8 @@ fn model(precision: Precision) -> SkyModel {
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
         aerial: None,
+        // Stored as they are: the mutants below patch the blocks' raw bytes.
+        codec: skysvd::model::Codec::None,
     }
 }
 

@@ -51,6 +51,7 @@ fn model_bytes() -> Vec<u8> {
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
         aerial: None,
+        codec: Default::default(),
     }
     .to_bytes()
 }

@@ -15,15 +15,323 @@
 
 use crate::error::{Error, Result};
 use serde_json::{json, Map, Value};
+use std::borrow::Cow;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 
-/// One data block: a name, its element type, shape and little-endian bytes.
+/// One data block: a name, its element type, shape and little-endian bytes, and how the file
+/// stores them (`coding`: `None` as they are).
 pub struct Block<'a> {
     pub name: String,
     pub dtype: &'a str,
     pub shape: Vec<usize>,
     pub bytes: Vec<u8>,
+    pub coding: Option<Deflate>,
+}
+
+impl Block<'_> {
+    /// Each chunk's stored bytes (one chunk of the whole block when it is stored as it is).
+    pub fn stored_sizes(&self) -> Vec<usize> {
+        match &self.coding {
+            None => vec![self.bytes.len()],
+            Some(d) => d
+                .encode(&self.bytes, &self.shape, element_bytes(self.dtype))
+                .iter()
+                .map(Vec::len)
+                .collect(),
+        }
+    }
+
+    /// The bytes the file stores for this block: as they are, or its chunks deflated.
+    fn stored(&self) -> (Vec<u8>, Option<Value>) {
+        match &self.coding {
+            None => (self.bytes.clone(), None),
+            Some(d) => {
+                let chunks = d.encode(&self.bytes, &self.shape, element_bytes(self.dtype));
+                let sizes: Vec<usize> = chunks.iter().map(Vec::len).collect();
+                (chunks.concat(), Some(d.header(&sizes)))
+            }
+        }
+    }
+}
+
+/// Bytes per element of a block's dtype.
+fn element_bytes(dtype: &str) -> usize {
+    match dtype {
+        "u8" => 1,
+        "f16" => 2,
+        "f64" => 8,
+        _ => 4,
+    }
+}
+
+/// A block stored deflated (docs/formats.md "Coded blocks"). The block is split along
+/// `chunk_axis` into sub-arrays (index i on that axis, the other axes row-major; no chunk
+/// axis: the whole block is one chunk), each deflated on its own (RFC 1951, raw), so that a
+/// chunk's stored size is its own — a model's bytes are then a sum over its terms. Before
+/// deflating, each chunk replaces every element by its difference (as an unsigned
+/// little-endian integer of the element's size, wrapping) from the element before it along
+/// each of `delta_axes` in turn, and then stores its elements' bytes as planes (every
+/// element's byte 0, then every byte 1, …): smooth data becomes small numbers whose high
+/// bytes are nearly constant, which deflate codes in a few bits (measured in docs/error.md).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Deflate {
+    pub chunk_axis: Option<usize>,
+    pub delta_axes: Vec<usize>,
+}
+
+/// Deflate level of the writer: 10 (miniz's highest) saved 0.01 % of the default model for 5 %
+/// more compress time, 6 cost 0.9 %; the format does not depend on it.
+const DEFLATE_LEVEL: u8 = 9;
+
+/// A reader inflates at most this many bytes per stored byte of a file, or 16 MiB if more
+/// (deflate itself allows ~1000: a small hostile file must not claim gigabytes).
+pub const MAX_INFLATE_RATIO: u64 = 64;
+const MIN_INFLATE_ALLOWANCE: u64 = 16 << 20;
+
+/// Where chunk i of an array lies: `outer` runs of `inner` bytes, run o at
+/// (o · count + i) · inner, `count` = the chunk axis's length (1: the whole array).
+struct ChunkLayout {
+    outer: usize,
+    count: usize,
+    inner: usize,
+}
+
+impl ChunkLayout {
+    fn new(shape: &[usize], elem: usize, axis: Option<usize>) -> Self {
+        match axis {
+            None => ChunkLayout {
+                outer: 1,
+                count: 1,
+                inner: shape.iter().product::<usize>() * elem,
+            },
+            Some(axis) => ChunkLayout {
+                outer: shape[..axis].iter().product(),
+                count: shape[axis],
+                inner: shape[axis + 1..].iter().product::<usize>() * elem,
+            },
+        }
+    }
+
+    fn chunk_bytes(&self) -> usize {
+        self.outer * self.inner
+    }
+
+    fn gather(&self, bytes: &[u8], i: usize) -> Vec<u8> {
+        (0..self.outer)
+            .flat_map(|o| {
+                let start = (o * self.count + i) * self.inner;
+                bytes[start..start + self.inner].iter().copied()
+            })
+            .collect()
+    }
+
+    fn scatter(&self, chunk: &[u8], i: usize, out: &mut [u8]) {
+        for (o, run) in chunk.chunks_exact(self.inner.max(1)).enumerate() {
+            let start = (o * self.count + i) * self.inner;
+            out[start..start + self.inner].copy_from_slice(run);
+        }
+    }
+}
+
+/// An element of 1, 2, 4 or 8 bytes as an unsigned little-endian integer.
+fn element(bytes: &[u8], x: usize, elem: usize) -> u64 {
+    let mut v = [0u8; 8];
+    v[..elem].copy_from_slice(&bytes[x * elem..(x + 1) * elem]);
+    u64::from_le_bytes(v)
+}
+
+fn set_element(bytes: &mut [u8], x: usize, elem: usize, v: u64) {
+    bytes[x * elem..(x + 1) * elem].copy_from_slice(&v.to_le_bytes()[..elem]);
+}
+
+impl Deflate {
+    /// (stride, length) in elements of each delta axis within a chunk, whose axes are the
+    /// array's without the chunk axis.
+    fn delta_steps(&self, shape: &[usize]) -> Vec<(usize, usize)> {
+        self.delta_axes
+            .iter()
+            .map(|&axis| {
+                let stride = (axis + 1..shape.len())
+                    .filter(|&j| Some(j) != self.chunk_axis)
+                    .map(|j| shape[j])
+                    .product();
+                (stride, shape[axis])
+            })
+            .collect()
+    }
+
+    /// Each chunk's stored bytes, in chunk order.
+    pub fn encode(&self, bytes: &[u8], shape: &[usize], elem: usize) -> Vec<Vec<u8>> {
+        use rayon::prelude::*;
+        let layout = ChunkLayout::new(shape, elem, self.chunk_axis);
+        let steps = self.delta_steps(shape);
+        let mask = u64::MAX >> (64 - 8 * elem);
+        (0..layout.count)
+            .into_par_iter()
+            .map(|i| {
+                let mut chunk = layout.gather(bytes, i);
+                let n = chunk.len() / elem;
+                for &(stride, len) in &steps {
+                    // Back to front, so each difference reads the value before it.
+                    for x in (0..n).rev() {
+                        if (x / stride) % len > 0 {
+                            let d = element(&chunk, x, elem).wrapping_sub(element(
+                                &chunk,
+                                x - stride,
+                                elem,
+                            ));
+                            set_element(&mut chunk, x, elem, d & mask);
+                        }
+                    }
+                }
+                let planes: Vec<u8> = (0..elem)
+                    .flat_map(|b| chunk.iter().skip(b).step_by(elem).copied())
+                    .collect();
+                miniz_oxide::deflate::compress_to_vec(&planes, DEFLATE_LEVEL)
+            })
+            .collect()
+    }
+
+    /// The header entry's `codec` object for chunks of `sizes` stored bytes.
+    fn header(&self, sizes: &[usize]) -> Value {
+        let mut codec = json!({"name": "deflate", "delta_axes": self.delta_axes, "chunks": sizes});
+        if let Some(a) = self.chunk_axis {
+            codec["chunk_axis"] = json!(a);
+        }
+        codec
+    }
+
+    /// Reads a header's `codec` object for a block of `shape` stored in `len` bytes: the
+    /// coding and each chunk's stored size, or what is wrong.
+    fn from_header(
+        codec: &Value,
+        shape: &[usize],
+        len: usize,
+    ) -> std::result::Result<(Deflate, Vec<usize>), String> {
+        let name = codec.get("name").and_then(Value::as_str).unwrap_or("");
+        if name != "deflate" {
+            return Err(format!("codec '{name}' is not 'deflate'"));
+        }
+        let axis = |v: &Value, key: &str| match v.as_u64() {
+            Some(a) if (a as usize) < shape.len() => Ok(a as usize),
+            _ => Err(format!(
+                "codec.{key} {v} is not an axis of its shape {shape:?}"
+            )),
+        };
+        let chunk_axis = match codec.get("chunk_axis") {
+            None => None,
+            Some(v) => Some(axis(v, "chunk_axis")?),
+        };
+        let deltas = codec
+            .get("delta_axes")
+            .and_then(Value::as_array)
+            .ok_or("codec lacks a list 'delta_axes'")?;
+        let mut delta_axes = Vec::with_capacity(deltas.len());
+        for v in deltas {
+            let a = axis(v, "delta_axes")?;
+            if Some(a) == chunk_axis || delta_axes.contains(&a) {
+                return Err(format!(
+                    "codec.delta_axes {deltas:?} repeat an axis or name the chunk axis"
+                ));
+            }
+            delta_axes.push(a);
+        }
+        let count = chunk_axis.map_or(1, |a| shape[a]);
+        let sizes: Vec<usize> = codec
+            .get("chunks")
+            .and_then(Value::as_array)
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_u64().map(|n| n as usize))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if sizes.len() != count {
+            return Err(format!(
+                "codec.chunks lists {} chunks, its shape {shape:?} needs {count}",
+                sizes.len()
+            ));
+        }
+        let total = sizes.iter().try_fold(0usize, |a, &n| a.checked_add(n));
+        if total != Some(len) {
+            return Err(format!(
+                "codec.chunks do not add up to its {len} stored bytes"
+            ));
+        }
+        Ok((
+            Deflate {
+                chunk_axis,
+                delta_axes,
+            },
+            sizes,
+        ))
+    }
+
+    /// Inflates `stored` (chunks of `sizes` bytes) into the block's `needed` bytes.
+    fn decode(
+        &self,
+        stored: &[u8],
+        sizes: &[usize],
+        shape: &[usize],
+        elem: usize,
+        needed: usize,
+    ) -> std::result::Result<Vec<u8>, String> {
+        let layout = ChunkLayout::new(shape, elem, self.chunk_axis);
+        let steps = self.delta_steps(shape);
+        let mask = u64::MAX >> (64 - 8 * elem);
+        let mut out = vec![0u8; needed];
+        let mut planes = vec![0u8; layout.chunk_bytes()];
+        let mut chunk = vec![0u8; layout.chunk_bytes()];
+        let n = chunk.len() / elem;
+        let mut start = 0;
+        for (i, &size) in sizes.iter().enumerate() {
+            let input = &stored[start..start + size];
+            start += size;
+            let written = miniz_oxide::inflate::decompress_slice_iter_to_slice(
+                &mut planes,
+                std::iter::once(input),
+                false,
+                true,
+            );
+            match written {
+                Ok(w) if w == planes.len() => {}
+                Ok(w) => {
+                    return Err(format!(
+                        "chunk {i} inflates to {w} bytes, its shape needs {}",
+                        planes.len()
+                    ))
+                }
+                Err(miniz_oxide::inflate::TINFLStatus::HasMoreOutput) => {
+                    return Err(format!(
+                        "chunk {i} inflates to more than the {} bytes its shape needs",
+                        planes.len()
+                    ))
+                }
+                Err(_) => return Err(format!("chunk {i} is not a valid deflate stream")),
+            }
+            for (b, plane) in planes.chunks_exact(n.max(1)).enumerate() {
+                for (x, v) in plane.iter().enumerate() {
+                    chunk[x * elem + b] = *v;
+                }
+            }
+            for &(stride, len) in steps.iter().rev() {
+                for x in 0..n {
+                    if (x / stride) % len > 0 {
+                        let v = element(&chunk, x, elem).wrapping_add(element(
+                            &chunk,
+                            x - stride,
+                            elem,
+                        ));
+                        set_element(&mut chunk, x, elem, v & mask);
+                    }
+                }
+            }
+            layout.scatter(&chunk, i, &mut out);
+        }
+        Ok(out)
+    }
 }
 
 fn align16(n: usize) -> usize {
@@ -40,17 +348,20 @@ pub fn encode(
 ) -> Vec<u8> {
     // The block offsets depend on the header's length, which depends on the offsets' digits:
     // iterate until the layout is stable (two passes in practice).
+    let stored: Vec<(Vec<u8>, Option<Value>)> = blocks.iter().map(Block::stored).collect();
     let mut header_len = 0usize;
     let mut text;
     loop {
         let mut offset = align16(16 + header_len);
         let mut entries = Map::new();
-        for b in blocks {
-            entries.insert(
-                b.name.to_string(),
-                json!({"dtype": b.dtype, "shape": b.shape, "offset": offset, "bytes": b.bytes.len()}),
-            );
-            offset = align16(offset + b.bytes.len());
+        for (b, (bytes, codec)) in blocks.iter().zip(&stored) {
+            let mut entry =
+                json!({"dtype": b.dtype, "shape": b.shape, "offset": offset, "bytes": bytes.len()});
+            if let Some(codec) = codec {
+                entry["codec"] = codec.clone();
+            }
+            entries.insert(b.name.to_string(), entry);
+            offset = align16(offset + bytes.len());
         }
         header.insert("blocks".into(), Value::Object(entries));
         text = serde_json::to_string(&Value::Object(header.clone())).expect("JSON header");
@@ -63,16 +374,15 @@ pub fn encode(
     while text.len() < header_len {
         text.push(' ');
     }
-    let mut out = Vec::with_capacity(
-        header_len + 16 + blocks.iter().map(|b| b.bytes.len() + 16).sum::<usize>(),
-    );
+    let mut out =
+        Vec::with_capacity(header_len + 16 + stored.iter().map(|b| b.0.len() + 16).sum::<usize>());
     out.extend_from_slice(magic);
     out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&(header_len as u32).to_le_bytes());
     out.extend_from_slice(text.as_bytes());
-    for b in blocks {
+    for (bytes, _) in &stored {
         out.resize(align16(out.len()), 0);
-        out.extend_from_slice(&b.bytes);
+        out.extend_from_slice(bytes);
     }
     let crc = crc32fast::hash(&out);
     out.extend_from_slice(&crc.to_le_bytes());
@@ -270,6 +580,8 @@ pub struct Container {
     pub header: Value,
     pub bytes: Vec<u8>,
     name: String,
+    /// Bytes inflated from coded blocks so far, held under [`MAX_INFLATE_RATIO`].
+    inflated: std::sync::atomic::AtomicU64,
 }
 
 impl Container {
@@ -329,6 +641,7 @@ impl Container {
             header,
             bytes,
             name: name.to_string(),
+            inflated: 0.into(),
         };
         // Size before checksum: a truncated file is reported as truncated, not as corrupt.
         let extents = match block_extents(&container.header) {
@@ -394,8 +707,8 @@ impl Container {
             .ok_or_else(|| self.error(format!("header lacks '{key}'")))
     }
 
-    /// The bytes of a block after checking its dtype and shape.
-    pub fn block(&self, name: &str, dtype: &str, shape: &[usize]) -> Result<&[u8]> {
+    /// The bytes of a block after checking its dtype and shape (inflated if coded).
+    pub fn block(&self, name: &str, dtype: &str, shape: &[usize]) -> Result<Cow<'_, [u8]>> {
         let b = self
             .header
             .get("blocks")
@@ -421,26 +734,43 @@ impl Container {
                 "block '{name}' has shape {got_shape:?}, the header's axes need {shape:?}"
             )));
         }
-        let elem = match dtype {
-            "u8" => 1,
-            "f16" => 2,
-            "f64" => 8,
-            _ => 4,
-        };
+        let elem = element_bytes(dtype);
         let needed = shape
             .iter()
             .try_fold(elem, |n: usize, d| n.checked_mul(*d))
             .ok_or_else(|| self.error(format!("block '{name}': shape {shape:?} is too large")))?;
         let offset = b.get("offset").and_then(Value::as_u64).unwrap_or(u64::MAX) as usize;
         let len = b.get("bytes").and_then(Value::as_u64).unwrap_or(0) as usize;
-        if len != needed {
-            return Err(self.error(format!(
-                "block '{name}' holds {len} bytes, its shape needs {needed}"
+        let Some(codec) = b.get("codec") else {
+            if len != needed {
+                return Err(self.error(format!(
+                    "block '{name}' holds {len} bytes, its shape needs {needed}"
+                )));
+            }
+            return self
+                .bytes
+                .get(offset..offset.saturating_add(len))
+                .map(Cow::Borrowed)
+                .ok_or_else(|| self.error(format!("block '{name}' lies outside the file")));
+        };
+        let fail = |why: String| self.error(format!("block '{name}': {why}"));
+        let (coding, sizes) = Deflate::from_header(codec, shape, len).map_err(fail)?;
+        let stored = self
+            .bytes
+            .get(offset..offset.saturating_add(len))
+            .ok_or_else(|| self.error(format!("block '{name}' lies outside the file")))?;
+        let allowance = (self.bytes.len() as u64 * MAX_INFLATE_RATIO).max(MIN_INFLATE_ALLOWANCE);
+        let total = self.inflated.fetch_add(needed as u64, Ordering::Relaxed) + needed as u64;
+        if total > allowance {
+            return Err(fail(format!(
+                "the coded blocks inflate to more than {MAX_INFLATE_RATIO}x the file's {} bytes",
+                self.bytes.len()
             )));
         }
-        self.bytes
-            .get(offset..offset.saturating_add(len))
-            .ok_or_else(|| self.error(format!("block '{name}' lies outside the file")))
+        coding
+            .decode(stored, &sizes, shape, elem, needed)
+            .map(Cow::Owned)
+            .map_err(fail)
     }
 
     pub fn f32_block(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
@@ -537,6 +867,7 @@ mod tests {
                 dtype: "f32",
                 shape: vec![2, 3],
                 bytes: f32_bytes(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+                coding: None,
             }],
         )
     }
@@ -580,6 +911,212 @@ mod tests {
         let n = b.len();
         b[n - 8] ^= 0x40;
         check(b, "checksum");
+    }
+
+    /// A container of one coded block of `dtype` and `shape` holding `bytes`.
+    fn coded(dtype: &'static str, shape: &[usize], bytes: Vec<u8>, coding: Deflate) -> Vec<u8> {
+        encode(
+            b"TESTFILE",
+            3,
+            Map::new(),
+            &[Block {
+                name: "x".into(),
+                dtype,
+                shape: shape.to_vec(),
+                bytes,
+                coding: Some(coding),
+            }],
+        )
+    }
+
+    /// Smooth values along every axis, with a sign change and noise in the low bits.
+    fn smooth(shape: &[usize], elem: usize) -> Vec<u8> {
+        let n: usize = shape.iter().product();
+        (0..n * elem)
+            .map(|i| {
+                let x = (i / elem) as f64;
+                ((x * 0.01).sin() * 120.0 + 128.0 + (i % 7) as f64) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn coded_blocks_round_trip_every_layout() {
+        let shape = [3, 5, 4, 6];
+        for (dtype, elem) in [("u8", 1), ("f16", 2), ("f32", 4), ("f64", 8)] {
+            let bytes = smooth(&shape, elem);
+            for chunk_axis in [None, Some(0), Some(2), Some(3)] {
+                for delta_axes in [vec![], vec![1], vec![1, 3], vec![0, 2, 1]] {
+                    if delta_axes.iter().any(|&a| Some(a) == chunk_axis) {
+                        continue;
+                    }
+                    let coding = Deflate {
+                        chunk_axis,
+                        delta_axes: delta_axes.clone(),
+                    };
+                    let file = coded(dtype, &shape, bytes.clone(), coding.clone());
+                    let c = Container::decode("t", file, b"TESTFILE", 3).unwrap();
+                    let got = c.block("x", dtype, &shape).unwrap();
+                    assert_eq!(&got[..], &bytes[..], "{dtype} {coding:?}");
+                    let entry = &c.header["blocks"]["x"];
+                    let stored = entry["bytes"].as_u64().unwrap() as usize;
+                    let sizes: usize = entry["codec"]["chunks"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|v| v.as_u64().unwrap() as usize)
+                        .sum();
+                    assert_eq!(stored, sizes);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn differences_and_planes_shrink_smooth_codes() {
+        let shape = [4, 64, 64];
+        let bytes: Vec<u8> = (0..4 * 64 * 64)
+            .map(|i| {
+                let (y, x) = ((i / 64) % 64, i % 64);
+                (100.0 + 60.0 * ((x as f64) * 0.1).sin() * ((y as f64) * 0.07).cos()) as u8
+            })
+            .collect();
+        let size = |delta_axes: Vec<usize>| {
+            let d = Deflate {
+                chunk_axis: Some(0),
+                delta_axes,
+            };
+            d.encode(&bytes, &shape, 1)
+                .iter()
+                .map(Vec::len)
+                .sum::<usize>()
+        };
+        assert!(
+            size(vec![1, 2]) < size(vec![]) * 3 / 4,
+            "{} {}",
+            size(vec![1, 2]),
+            size(vec![])
+        );
+    }
+
+    #[test]
+    fn coded_blocks_refuse_damage_with_a_reason() {
+        let shape = [4, 8, 8];
+        let good = coded(
+            "u8",
+            &shape,
+            smooth(&shape, 1),
+            Deflate {
+                chunk_axis: Some(0),
+                delta_axes: vec![2],
+            },
+        );
+        let c = Container::decode("t", good.clone(), b"TESTFILE", 3).unwrap();
+        let entry = c.header["blocks"]["x"].clone();
+        let (offset, len) = (
+            entry["offset"].as_u64().unwrap() as usize,
+            entry["bytes"].as_u64().unwrap() as usize,
+        );
+        // Rewrites the header's codec object (same length or shorter, padded) and the CRC.
+        let with_codec = |edit: &dyn Fn(&mut Value)| {
+            let mut h = c.header.clone();
+            edit(&mut h["blocks"]["x"]["codec"]);
+            let mut text = serde_json::to_string(&h).unwrap();
+            let header_len = u32::from_le_bytes(good[12..16].try_into().unwrap()) as usize;
+            assert!(
+                text.len() <= header_len,
+                "the edit must not grow the header"
+            );
+            text.extend(std::iter::repeat_n(' ', header_len - text.len()));
+            let mut b = good.clone();
+            b[16..16 + header_len].copy_from_slice(text.as_bytes());
+            let n = b.len() - 4;
+            let crc = crc32fast::hash(&b[..n]);
+            b[n..].copy_from_slice(&crc.to_le_bytes());
+            b
+        };
+        let check = |bytes: Vec<u8>, needle: &str| {
+            let c = Container::decode("t", bytes, b"TESTFILE", 3).unwrap();
+            let e = c
+                .block("x", "u8", &shape)
+                .expect_err("must fail")
+                .to_string();
+            assert!(e.contains(needle), "{e} should mention {needle}");
+            assert!(e.contains("block 'x'"), "{e}");
+        };
+        check(
+            with_codec(&|v| v["name"] = json!("zstd")),
+            "codec 'zstd' is not 'deflate'",
+        );
+        check(with_codec(&|v| v["chunk_axis"] = json!(7)), "not an axis");
+        check(with_codec(&|v| v["delta_axes"] = json!([0])), "chunk axis");
+        check(
+            with_codec(&|v| v["delta_axes"] = json!([2, 2])),
+            "repeat an axis",
+        );
+        check(
+            with_codec(&|v| {
+                v.as_object_mut().unwrap().remove("delta_axes");
+            }),
+            "delta_axes",
+        );
+        check(
+            with_codec(&|v| {
+                let a = v["chunks"].as_array_mut().unwrap();
+                a.pop();
+            }),
+            "lists 3 chunks",
+        );
+        check(
+            with_codec(&|v| {
+                let a = v["chunks"].as_array_mut().unwrap();
+                let (x, y) = (a[0].as_u64().unwrap(), a[1].as_u64().unwrap());
+                a[0] = json!(x + 1);
+                a[1] = json!(y - 2);
+            }),
+            "do not add up",
+        );
+        // Chunk boundaries moved by one byte: the streams no longer end where they should.
+        check(
+            with_codec(&|v| {
+                let a = v["chunks"].as_array_mut().unwrap();
+                let (x, y) = (a[0].as_u64().unwrap(), a[1].as_u64().unwrap());
+                a[0] = json!(x - 1);
+                a[1] = json!(y + 1);
+            }),
+            "chunk 0",
+        );
+        // Damaged stream bytes (the CRC made to match): never a panic, a reason naming the chunk.
+        for k in 0..len {
+            let mut b = good.clone();
+            b[offset + k] ^= 0x5a;
+            let n = b.len() - 4;
+            let crc = crc32fast::hash(&b[..n]);
+            b[n..].copy_from_slice(&crc.to_le_bytes());
+            let c = Container::decode("t", b, b"TESTFILE", 3).unwrap();
+            if let Err(e) = c.block("x", "u8", &shape) {
+                assert!(e.to_string().contains("chunk"), "{e}");
+            }
+        }
+    }
+
+    #[test]
+    fn coded_blocks_cannot_claim_more_than_their_ratio() {
+        // 24 MiB of zeros deflate to a few KB: over 64x the file and 16 MiB, refused.
+        let shape = [3, 1024, 8192];
+        let file = coded(
+            "u8",
+            &shape,
+            vec![0; 3 * 1024 * 8192],
+            Deflate {
+                chunk_axis: Some(0),
+                delta_axes: vec![],
+            },
+        );
+        assert!(file.len() < 1 << 20);
+        let c = Container::decode("t", file, b"TESTFILE", 3).unwrap();
+        let e = c.block("x", "u8", &shape).err().unwrap().to_string();
+        assert!(e.contains("more than 64x"), "{e}");
     }
 
     /// A fresh empty directory under the system temporary directory.

@@ -27,9 +27,13 @@ use serde_json::{json, Map, Value};
 use std::path::Path;
 
 pub const MODEL_MAGIC: &[u8; 8] = b"SKYSVDMD";
-/// The newest format version this build reads and writes: 2 adds column groups. A model of
-/// one group is written as version 1, so that version-1 readers keep reading it.
-pub const MODEL_VERSION: u32 = 3;
+/// The newest format version this build reads and writes: 2 adds column groups, 3 condition
+/// axes, 4 deflated 8-bit codes (with version 2's groups, condition axes optional). Each model
+/// is written as the oldest version that holds it, so that older readers keep reading it.
+pub const MODEL_VERSION: u32 = 4;
+
+/// The version of a model whose 8-bit codes are deflated ([`Codec::Deflate`]).
+pub const CODED_VERSION: u32 = 4;
 
 /// The version of a model family (condition axes; docs/formats.md): older readers refuse it
 /// by its version number.
@@ -44,6 +48,52 @@ pub enum Precision {
     /// offset and step (s and t each); scales and transmittance in f16. Twice the terms of f16
     /// in the same bytes, at the same error (docs/error.md).
     Q8,
+}
+
+/// How a q8 model file stores its 8-bit codes (docs/formats.md "Coded blocks").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Codec {
+    /// As they are: file versions 1 to 3, which every reader reads.
+    None,
+    /// Each term's codes deflated on their own (version 4): about half their bytes, so about
+    /// twice the 8-bit terms in the same file (docs/error.md).
+    #[default]
+    Deflate,
+}
+
+impl Codec {
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "none" => Ok(Codec::None),
+            "deflate" => Ok(Codec::Deflate),
+            _ => Err(Error::invalid(
+                "codec",
+                format!("'{s}' (expected deflate or none)"),
+            )),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            Codec::None => "none",
+            Codec::Deflate => "deflate",
+        }
+    }
+    /// How a block of a q8 model is stored: split along `chunk_axis` (a term axis: one chunk
+    /// per term, so a term's bytes are its own), with differences along `delta_axes`, the
+    /// axes along which neighbouring values are close (measured per block in docs/error.md).
+    pub fn coding(
+        &self,
+        chunk_axis: Option<usize>,
+        delta_axes: &[usize],
+    ) -> Option<container::Deflate> {
+        match self {
+            Codec::None => None,
+            Codec::Deflate => Some(container::Deflate {
+                chunk_axis,
+                delta_axes: delta_axes.to_vec(),
+            }),
+        }
+    }
 }
 
 /// Terms a q8 model keeps in f16: the leading terms carry most of every sky, and 8 bits of
@@ -412,6 +462,8 @@ pub struct SkyModel {
     pub sun: SunDisc,
     /// The aerial perspective, if the model carries one (docs/aerial-perspective.md).
     pub aerial: Option<AerialModel>,
+    /// How the file stores a q8 model's blocks (f16 and f32 models are stored as they are).
+    pub codec: Codec,
 }
 
 /// One reconstructed sky map: linear sRGB `[row][column][channel]` for a viewpoint and sun.
@@ -551,6 +603,7 @@ impl SkyModel {
             toa_irradiance_rgb: self.toa_irradiance_rgb,
             sun: self.sun,
             aerial: self.aerial.clone(),
+            codec: self.codec,
         }
     }
 
@@ -700,9 +753,20 @@ impl SkyModel {
         [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c]) as f32)
     }
 
-    /// The version this model is written as: 1 for one group, 2 for several, 3 for a family.
+    /// The codec the file applies to 8-bit codes: none unless the model has some.
+    fn codec(&self) -> Codec {
+        match self.precision {
+            Precision::Q8 => self.codec,
+            Precision::F16 | Precision::F32 => Codec::None,
+        }
+    }
+
+    /// The version this model is written as: 1 for one group, 2 for several, 3 for a family,
+    /// 4 for deflated codes.
     fn version(&self) -> u32 {
-        if !self.condition_grid.axes.is_empty() {
+        if self.codec() == Codec::Deflate {
+            CODED_VERSION
+        } else if !self.condition_grid.axes.is_empty() {
             FAMILY_VERSION
         } else if self.groups.len() == 1 {
             1
@@ -767,18 +831,23 @@ impl SkyModel {
         let a = &self.axes;
         let p = self.precision;
         let (ne, nz) = (a.elevation_count, a.azimuth_count);
-        let float = |name: &'static str, shape, values: &[f32]| Block {
+        let codec = self.codec();
+        let rows = self.row_shape();
+        // The per-sky blocks are smooth along altitude and sun elevation, the last two axes.
+        let sky_axes = [rows.len() - 2, rows.len() - 1];
+        let float = |name: &'static str, shape, values: &[f32], deltas: &[usize]| Block {
             name: name.into(),
             dtype: p.float_dtype(),
             shape,
             bytes: p.bytes(values),
+            coding: codec.coding(None, deltas),
         };
-        let rows = self.row_shape();
         let mut blocks = vec![Block {
             name: "row_scale".into(),
             dtype: "f32",
             shape: rows.clone(),
             bytes: container::f32_bytes(&self.row_scale),
+            coding: codec.coding(None, &sky_axes),
         }];
         for (i, g) in self.groups.iter().enumerate() {
             blocks.extend(factor_blocks(
@@ -789,19 +858,22 @@ impl SkyModel {
                 &g.quantisers,
                 &rows,
                 &[g.rows, nz, 3],
+                &[0, 1],
                 g.terms,
+                codec,
             ));
         }
         blocks.extend([
-            float("column_scale", vec![ne, nz, 3], &self.column_scale),
+            float("column_scale", vec![ne, nz, 3], &self.column_scale, &[0, 1]),
             float(
                 "sun_transmittance",
                 [&rows[..], &[3]].concat(),
                 &self.sun_transmittance,
+                &sky_axes,
             ),
         ]);
         if let Some(aerial) = &self.aerial {
-            blocks.extend(aerial.blocks(&self.axes, &self.condition_grid, p));
+            blocks.extend(aerial.blocks(&self.axes, &self.condition_grid, p, codec));
         }
         container::encode(MODEL_MAGIC, self.version(), self.header(), &blocks)
     }
@@ -837,7 +909,9 @@ impl SkyModel {
             Some(v) => ConditionGrid::from_header(v, "condition_axes")
                 .map_err(|e| c.error(e.to_string()))?,
         };
-        if (c.version == FAMILY_VERSION) == condition_grid.axes.is_empty() {
+        if c.version != CODED_VERSION
+            && (c.version == FAMILY_VERSION) == condition_grid.axes.is_empty()
+        {
             return Err(c.error(if condition_grid.axes.is_empty() {
                 format!("a version-{FAMILY_VERSION} file (a model family) needs condition_axes")
             } else {
@@ -950,6 +1024,12 @@ impl SkyModel {
             condition_grid,
             toa_irradiance_rgb: [toa[0], toa[1], toa[2]],
             sun,
+            // (f16 and f32 models have no codes to code: theirs stays the default, unused.)
+            codec: match (c.version, precision) {
+                (CODED_VERSION, _) => Codec::Deflate,
+                (_, Precision::Q8) => Codec::None,
+                _ => Codec::default(),
+            },
         })
     }
 }
@@ -1024,6 +1104,8 @@ fn read_group_layout(c: &Container, axes: &TableAxes) -> Result<Vec<(usize, usiz
 /// The blocks of truncated-SVD factors s `[rows…][term]` and t `[term][columns…]` (names
 /// prefixed by `prefix`): `s` and `t` hold the float terms, and for a q8 model `s_q8`, `t_q8`
 /// (the later terms' 8-bit codes) and `q8_codes` (each term's s and t offset and step).
+/// Coded by `codec` one chunk per term, with differences along the rows' last two axes
+/// (altitude, sun elevation) and along `column_deltas`, axes of `column_shape`.
 #[allow(clippy::too_many_arguments)]
 pub fn factor_blocks(
     prefix: &str,
@@ -1033,9 +1115,15 @@ pub fn factor_blocks(
     quantisers: &[TermQuantisers],
     row_shape: &[usize],
     column_shape: &[usize],
+    column_deltas: &[usize],
     terms: usize,
+    codec: Codec,
 ) -> Vec<Block<'static>> {
     let lead = p.float_terms(terms);
+    let n = row_shape.len();
+    let s_coding = codec.coding(Some(n), &[n - 2, n - 1]);
+    let t_deltas: Vec<usize> = column_deltas.iter().map(|a| a + 1).collect();
+    let t_coding = codec.coding(Some(0), &t_deltas);
     let cols: usize = column_shape.iter().product();
     let shape = |a: &[usize], b: &[usize]| [a, b].concat();
     let name = |n: &str| format!("{prefix}{n}");
@@ -1049,12 +1137,14 @@ pub fn factor_blocks(
             dtype: p.float_dtype(),
             shape: shape(row_shape, &[lead]),
             bytes: p.bytes(&lead_s),
+            coding: s_coding.clone(),
         },
         Block {
             name: name("t"),
             dtype: p.float_dtype(),
             shape: shape(&[lead], column_shape),
             bytes: p.bytes(&t[..lead * cols]),
+            coding: t_coding.clone(),
         },
     ];
     let q = quantisers;
@@ -1081,18 +1171,21 @@ pub fn factor_blocks(
                 dtype: "u8",
                 shape: shape(row_shape, &[q.len()]),
                 bytes: s_codes,
+                coding: s_coding,
             },
             Block {
                 name: name("t_q8"),
                 dtype: "u8",
                 shape: shape(&[q.len()], column_shape),
                 bytes: t_codes,
+                coding: t_coding,
             },
             Block {
                 name: name("q8_codes"),
                 dtype: "f32",
                 shape: vec![q.len(), 4],
                 bytes: container::f32_bytes(&params),
+                coding: None,
             },
         ]);
     }

@@ -100,6 +100,7 @@ fn model(scale: f32, transform: Transform) -> SkyModel {
         toa_irradiance_rgb: [1e6, 5e5, 0.0],
         sun: SunDisc::default(),
         aerial: None,
+        codec: Default::default(),
     };
     SkyModel::from_bytes("property model", m.to_bytes()).expect("the reader accepts it")
 }

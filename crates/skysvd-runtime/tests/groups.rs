@@ -2,7 +2,7 @@
 //! bands' factors say, round-trips through its file, and bad layouts are refused by name.
 
 use skysvd_runtime::axes::TableAxes;
-use skysvd_runtime::model::{FactorGroup, Precision, SkyModel, Transform};
+use skysvd_runtime::model::{Codec, FactorGroup, Precision, SkyModel, Transform};
 use skysvd_runtime::sun::SunDisc;
 
 fn axes() -> TableAxes {
@@ -50,6 +50,7 @@ fn whole(precision: Precision) -> SkyModel {
         toa_irradiance_rgb: [500.0, 480.0, 450.0],
         sun: SunDisc::default(),
         aerial: None,
+        codec: Default::default(),
     }
 }
 
@@ -86,16 +87,26 @@ fn regrouped(m: &SkyModel, bands: &[(usize, usize, usize)]) -> SkyModel {
 
 #[test]
 fn bands_reconstruct_their_rows_and_round_trip() {
-    for precision in [Precision::F32, Precision::Q8] {
-        let m = whole(precision);
+    // f32 (never coded), q8 stored as it is (versions 1 and 2) and q8 coded (version 4).
+    for (precision, codec) in [
+        (Precision::F32, Codec::Deflate),
+        (Precision::Q8, Codec::None),
+        (Precision::Q8, Codec::Deflate),
+    ] {
+        let m = SkyModel {
+            codec,
+            ..whole(precision)
+        };
         let bands = [(0, 3, 5), (3, 2, 2), (5, 3, 5)];
         let g = regrouped(&m, &bands);
         let bytes = g.to_bytes();
-        assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 2);
+        let coded = precision == Precision::Q8 && codec == Codec::Deflate;
+        let version = |b: &[u8]| u32::from_le_bytes(b[8..12].try_into().unwrap());
+        assert_eq!(version(&bytes), if coded { 4 } else { 2 });
         assert_eq!(
-            m.to_bytes()[8..12],
-            1u32.to_le_bytes(),
-            "one group stays version 1"
+            version(&m.to_bytes()),
+            if coded { 4 } else { 1 },
+            "one group stays version 1 unless coded"
         );
         let back = SkyModel::from_bytes("grouped", bytes).unwrap();
         assert_eq!(back, g);

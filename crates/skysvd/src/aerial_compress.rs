@@ -20,7 +20,7 @@ use crate::display::SrgbCodes;
 use crate::error::{Error, Result};
 use crate::eval::Exposures;
 use crate::geometry::view_ray_length_m;
-use crate::model::{root_2_4, truncated_factors, Precision, SkyMap, Transform, GAMMA};
+use crate::model::{root_2_4, truncated_factors, Codec, Precision, SkyMap, Transform, GAMMA};
 use crate::ray::{RaySamples, Rules};
 use crate::table::SkyTable;
 
@@ -143,19 +143,58 @@ pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
     }
 }
 
-/// Bytes the aerial blocks take in a file (of a family with `grid`).
+/// Bytes the aerial blocks take in a file (of a family with `grid`), their coded chunks'
+/// lists in the header included.
 pub fn aerial_bytes(
     model: &AerialModel,
     sky: &crate::axes::TableAxes,
     grid: &ConditionGrid,
     p: Precision,
+    codec: Codec,
 ) -> usize {
     model
-        .blocks(sky, grid, p)
+        .blocks(sky, grid, p, codec)
         .iter()
-        .map(|b| b.bytes.len().div_ceil(16) * 16)
+        .map(|b| {
+            let sizes = b.stored_sizes();
+            let list: usize = match b.coding {
+                Some(_) => sizes.iter().map(|n| n.to_string().len() + 1).sum::<usize>() + 60,
+                None => 0,
+            };
+            sizes.iter().sum::<usize>().div_ceil(16) * 16 + list
+        })
         .sum::<usize>()
         + serde_json::to_string(&model.header(p)).map_or(0, |s| s.len())
+}
+
+/// The most terms of `model` (factored to more) whose blocks fit `max_bytes` (`None`: not
+/// even one): each term's coded chunks are its own bytes, so the size at l terms is that at
+/// one term plus the chunks of terms 2..=l (checked exactly at the count chosen).
+fn terms_that_fit(
+    model: &AerialModel,
+    sky: &crate::axes::TableAxes,
+    grid: &ConditionGrid,
+    p: Precision,
+    codec: Codec,
+    max_bytes: usize,
+) -> Option<usize> {
+    let bytes = |l: usize| aerial_bytes(&truncated_aerial(model, l), sky, grid, p, codec);
+    let terms = crate::compress::stored_term_bytes(&model.blocks(sky, grid, p, codec), "aerial_");
+    let mut total = bytes(1);
+    if total > max_bytes {
+        return None;
+    }
+    let mut l = 1;
+    while l < model.terms
+        && total + terms[l] + crate::compress::CODED_TERM_HEADER_BYTES <= max_bytes
+    {
+        total += terms[l] + crate::compress::CODED_TERM_HEADER_BYTES;
+        l += 1;
+    }
+    while l > 1 && bytes(l) > max_bytes {
+        l -= 1;
+    }
+    Some(l)
 }
 
 /// The sky's order-2 SH with the sun at bearing 0, per row of the table:
@@ -255,6 +294,7 @@ pub fn compress_aerial(
     grid: &ConditionGrid,
     exposures: &Exposures,
     p: Precision,
+    codec: Codec,
     settings: &AerialSettings,
     progress: &dyn crate::progress::Progress,
 ) -> Result<Option<(AerialModel, AerialReport)>> {
@@ -320,7 +360,10 @@ pub fn compress_aerial(
         .clamp(1, rows.min(cols));
     let sky_sh = AerialModel::round_sky_sh(p, &shards.iter().flat_map(sky_sh).collect::<Vec<_>>());
     // The terms that fit the budget follow from the shapes alone (zero factors of the same
-    // shapes), so the SVD computes only those (the range finder's cost grows with them).
+    // shapes), so the SVD computes only those (the range finder's cost grows with them);
+    // deflated codes are counted at a lower bound of their size, and the factors' own coded
+    // bytes then keep the terms that fit.
+    let coded = p == Precision::Q8 && codec == Codec::Deflate;
     let shapes = AerialModel {
         axes: ap.axes,
         terms: max_terms,
@@ -344,22 +387,25 @@ pub fn compress_aerial(
         transmittance: transmittance.clone(),
         sky_sh: sky_sh.clone(),
     };
+    let too_small = || {
+        Error::invalid(
+            "aerial max bytes",
+            format!(
+                "{} bytes cannot hold even a 1-term aerial perspective",
+                settings.max_bytes
+            ),
+        )
+    };
     let terms = match settings.terms {
         Some(l) => l.min(max_terms),
+        // Coded bytes follow from the factors only: the most terms, then those that fit.
+        None if coded => max_terms,
         None => (1..=max_terms)
-            .take_while(|l| {
-                aerial_bytes(&truncated_aerial(&shapes, *l), a, grid, p) <= settings.max_bytes
+            .take_while(|&l| {
+                aerial_bytes(&truncated_aerial(&shapes, l), a, grid, p, codec) <= settings.max_bytes
             })
             .last()
-            .ok_or_else(|| {
-                Error::invalid(
-                    "aerial max bytes",
-                    format!(
-                        "{} bytes cannot hold even a 1-term aerial perspective",
-                        settings.max_bytes
-                    ),
-                )
-            })?,
+            .ok_or_else(too_small)?,
     };
     drop(shapes);
     // One power iteration: at three the default model's in-scatter was within 0.2 codes of
@@ -393,10 +439,18 @@ pub fn compress_aerial(
         sky_sh,
     };
     progress.advance(1);
-    let model = full;
+    let model = match (coded, settings.terms) {
+        (true, None) => {
+            let fit = terms_that_fit(&full, a, grid, p, codec, settings.max_bytes)
+                .ok_or_else(too_small)?;
+            truncated_aerial(&full, fit)
+        }
+        _ => full,
+    };
     let (grid_max, grid_p999) = grid_errors(shards, &model, &exposed);
     progress.advance(1);
-    let bytes = aerial_bytes(&model, a, grid, p);
+    let bytes = aerial_bytes(&model, a, grid, p, codec);
+    let terms = model.terms;
     Ok(Some((
         model,
         AerialReport {

@@ -288,7 +288,7 @@ mod tests {
         for rows in [2, 8, 16, 30, 32, 34, 48, 64, 256] {
             axes.elevation_count = rows;
             for budget in [None, Some(100_000), Some(800_000), Some(3_000_000)] {
-                let bands = default_column_groups(&axes, budget);
+                let bands = default_column_groups(&axes, budget, budget.is_some());
                 let mut next = 0;
                 for (first, n) in &bands {
                     assert!(
@@ -301,10 +301,17 @@ mod tests {
             }
         }
         axes.elevation_count = 64;
-        assert_eq!(default_column_groups(&axes, Some(600_000)).len(), 1);
-        assert_eq!(default_column_groups(&axes, Some(800_000)).len(), 6);
-        assert_eq!(default_column_groups(&axes, Some(3_000_000)).len(), 8);
-        assert_eq!(default_column_groups(&axes, None).len(), 8);
+        assert_eq!(default_column_groups(&axes, Some(600_000), false).len(), 1);
+        assert_eq!(default_column_groups(&axes, Some(800_000), false).len(), 6);
+        assert_eq!(
+            default_column_groups(&axes, Some(3_000_000), false).len(),
+            8
+        );
+        assert_eq!(default_column_groups(&axes, None, false).len(), 8);
+        // Coded terms cost about a third: the paper's 800 KB holds the eight bands.
+        assert_eq!(default_column_groups(&axes, Some(200_000), true).len(), 1);
+        assert_eq!(default_column_groups(&axes, Some(600_000), true).len(), 6);
+        assert_eq!(default_column_groups(&axes, Some(800_000), true).len(), 8);
     }
 
     #[test]
@@ -370,8 +377,13 @@ pub const LOSSLESS_TARGETS: crate::allocate::Targets = crate::allocate::Targets 
 /// Bands of sky-map elevation rows, (first row, rows), each factored on its own.
 pub type RowBands = Vec<(usize, usize)>;
 
+/// A coded q8 term's stored share of its raw bytes, about (the default model's 8-bit terms
+/// 0.31, its f16 ones 0.45 of two bytes a value: docs/error.md "Entropy coding").
+const CODED_TERM_SHARE: f64 = 0.33;
+
 /// The default column groups of a table for a budget of `budget` bytes (`None`: no limit),
-/// in units of what one single-basis term costs (q8: one byte per sky row and per column):
+/// in units of what one single-basis term costs (q8: one byte per sky row and per column;
+/// `coded`: [`CODED_TERM_SHARE`] of it):
 /// - under 40 terms' worth, one group (a single basis: each group's s costs as much as a
 ///   single-basis term's s, and small budgets cannot pay for several);
 /// - under 120, six bands: the rows below the horizon but its last 4, the 4 rows on each side
@@ -380,10 +392,15 @@ pub type RowBands = Vec<(usize, usize)>;
 ///
 /// Measured on the default table (docs/error.md, "Column groups": the error-versus-bytes
 /// curves of the three); a map of fewer than 16 rows is one group, of fewer than 48 at most six.
-pub fn default_column_groups(axes: &crate::axes::TableAxes, budget: Option<usize>) -> RowBands {
+pub fn default_column_groups(
+    axes: &crate::axes::TableAxes,
+    budget: Option<usize>,
+    coded: bool,
+) -> RowBands {
     let rows = axes.elevation_count;
-    let term_bytes = axes.rows() + axes.directions() * 3;
-    let terms_worth = budget.map_or(f64::INFINITY, |b| b as f64 / term_bytes as f64);
+    let share = if coded { CODED_TERM_SHARE } else { 1.0 };
+    let term_bytes = (axes.rows() + axes.directions() * 3) as f64 * share;
+    let terms_worth = budget.map_or(f64::INFINITY, |b| b as f64 / term_bytes);
     if rows < 16 || terms_worth < 40.0 {
         return vec![(0, rows)];
     }
@@ -462,6 +479,8 @@ pub struct CompressSettings {
     pub equalise_rows: bool,
     /// How to compress the table's aerial perspective (`None`: leave it out of the model).
     pub aerial: Option<crate::aerial_compress::AerialSettings>,
+    /// How the file stores the 8-bit codes (q8 models).
+    pub codec: crate::model::Codec,
 }
 
 impl Default for CompressSettings {
@@ -478,11 +497,17 @@ impl Default for CompressSettings {
             column_groups: None,
             equalise_rows: true,
             aerial: Some(crate::aerial_compress::AerialSettings::default()),
+            codec: crate::model::Codec::Deflate,
         }
     }
 }
 
 impl CompressSettings {
+    /// Whether the model's blocks will be coded (a q8 model with a codec).
+    pub fn coded(&self) -> bool {
+        self.precision == crate::model::Precision::Q8 && self.codec == crate::model::Codec::Deflate
+    }
+
     pub fn targets(&self) -> crate::allocate::Targets {
         crate::allocate::Targets {
             fixed_max: self.max_code_error,
@@ -578,6 +603,7 @@ pub(crate) fn model_shell(
         ],
         sun: crate::sun::SunDisc::default(),
         aerial: None,
+        codec: settings.codec,
     }
 }
 
@@ -659,6 +685,7 @@ fn with_aerial(
             grid,
             exposures,
             settings.precision,
+            settings.codec,
             aerial,
             progress,
         )? {
@@ -690,10 +717,9 @@ fn check_table(table: &SkyTable, settings: &CompressSettings) -> Result<()> {
         }
     }
     // The bands asked for, or the default ones (checked alike).
-    let bands = settings
-        .column_groups
-        .clone()
-        .unwrap_or_else(|| default_column_groups(&table.axes, settings.max_bytes));
+    let bands = settings.column_groups.clone().unwrap_or_else(|| {
+        default_column_groups(&table.axes, settings.max_bytes, settings.coded())
+    });
     {
         let rows = table.axes.elevation_count;
         let mut next = 0;
@@ -755,6 +781,28 @@ fn row_weights(row_max: &[(f32, f32)]) -> Vec<f64> {
         .collect()
 }
 
+/// How [`group_bytes`] counts a group's terms: stored as they are, estimated for a coded
+/// model before the factors exist, or measured: each term's coded s and t chunks
+/// ([`coded_term_bytes`]).
+#[derive(Clone, Copy)]
+pub enum CodeBytes<'a> {
+    Raw,
+    Estimated,
+    Measured(&'a [usize]),
+}
+
+/// The coded size of a term over its raw size, before the factors exist: the default model's
+/// 8-bit terms take 0.31 of their bytes, its f16 terms 0.45 (docs/error.md), the test
+/// table's (32 × 32 maps) 0.19. It sizes the first factorisation only (an even share of the
+/// budget); the factors' measured bytes then choose.
+pub(crate) const CODED_RATIO_ESTIMATE: f64 = 0.3;
+
+/// Header characters a coded term adds: its two chunk sizes in the blocks' `chunks` lists.
+pub(crate) const CODED_TERM_HEADER_BYTES: usize = 12;
+
+/// Header characters of a coded block's `codec` object besides its chunk sizes.
+const CODEC_HEADER_BYTES: usize = 70;
+
 /// Bytes of a group's factor blocks in a file, data plus each block's alignment and header
 /// entry (an estimate within a few bytes; the chosen model's exact size is checked).
 pub fn group_bytes(
@@ -762,6 +810,7 @@ pub fn group_bytes(
     p: crate::model::Precision,
     rows: usize,
     terms: usize,
+    codes: CodeBytes,
 ) -> usize {
     let float_bytes = if p == crate::model::Precision::F32 {
         4
@@ -769,10 +818,83 @@ pub fn group_bytes(
         2
     };
     let (f, q) = (p.float_terms(terms), terms - p.float_terms(terms));
-    let (sky_rows, cols) = (axes.rows(), rows * axes.azimuth_count * 3);
-    let data = (sky_rows + cols) * (f * float_bytes + q) + q * 16;
+    let per_term = axes.rows() + rows * axes.azimuth_count * 3;
+    let raw = per_term * (f * float_bytes + q);
     let blocks = if q > 0 { 5 } else { 2 };
-    data + blocks * (16 + 110)
+    let data = match codes {
+        CodeBytes::Raw => raw,
+        CodeBytes::Estimated => {
+            (raw as f64 * CODED_RATIO_ESTIMATE) as usize
+                + terms * CODED_TERM_HEADER_BYTES
+                + blocks * CODEC_HEADER_BYTES
+        }
+        CodeBytes::Measured(m) => {
+            m.iter().take(terms).sum::<usize>()
+                + terms * CODED_TERM_HEADER_BYTES
+                + blocks * CODEC_HEADER_BYTES
+        }
+    };
+    data + q * 16 + blocks * (16 + 110)
+}
+
+/// The stored bytes of each term of `group` (its s and t chunks together, in term order) as
+/// `model`'s codec writes them.
+pub fn coded_term_bytes(
+    model: &crate::model::SkyModel,
+    group: &crate::model::FactorGroup,
+) -> Vec<usize> {
+    let blocks = crate::model::factor_blocks(
+        "",
+        model.precision,
+        &group.s,
+        &group.t,
+        &group.quantisers,
+        &model.row_shape(),
+        &[group.rows, model.axes.azimuth_count, 3],
+        &[0, 1],
+        group.terms,
+        model.codec,
+    );
+    stored_term_bytes(&blocks, "")
+}
+
+/// Each term's stored bytes in the factor blocks `blocks` of [`crate::model::factor_blocks`]
+/// (names prefixed by `prefix`): its s and t chunks together, in term order.
+pub(crate) fn stored_term_bytes(
+    blocks: &[skysvd_runtime::container::Block],
+    prefix: &str,
+) -> Vec<usize> {
+    let sizes = |name: &str| {
+        blocks
+            .iter()
+            .find(|b| b.name == format!("{prefix}{name}"))
+            .map(|b| b.stored_sizes())
+            .unwrap_or_default()
+    };
+    let pairs = |s: Vec<usize>, t: Vec<usize>| s.into_iter().zip(t).map(|(a, b)| a + b);
+    pairs(sizes("s"), sizes("t"))
+        .chain(pairs(sizes("s_q8"), sizes("t_q8")))
+        .collect()
+}
+
+/// How `model`'s groups count their 8-bit terms: raw, or each group's measured coded bytes
+/// (indexed by group).
+pub fn model_code_bytes(model: &crate::model::SkyModel) -> Vec<Option<Vec<usize>>> {
+    model
+        .groups
+        .iter()
+        .map(|g| {
+            (model.precision == crate::model::Precision::Q8
+                && model.codec == crate::model::Codec::Deflate)
+                .then(|| coded_term_bytes(model, g))
+        })
+        .collect()
+}
+
+fn code_bytes(measured: &Option<Vec<usize>>) -> CodeBytes<'_> {
+    measured
+        .as_deref()
+        .map_or(CodeBytes::Raw, CodeBytes::Measured)
 }
 
 /// The bytes of a model file besides its groups' factors (scales, transmittance, header), for
@@ -793,22 +915,30 @@ pub fn shared_bytes(model: &crate::model::SkyModel, bands: &[(usize, usize)]) ->
             .collect(),
     );
     one.aerial = None;
+    let codes = model_code_bytes(&one);
     let groups: usize = bands
         .iter()
-        .map(|b| group_bytes(a, model.precision, b.1, 1))
+        .zip(&codes)
+        .map(|(b, c)| group_bytes(a, model.precision, b.1, 1, code_bytes(c)))
         .sum();
     one.to_bytes().len().saturating_sub(groups)
 }
 
 /// The file bytes of `model` with its groups cut to `terms` (without the aerial perspective),
-/// `shared` = [`shared_bytes`] of its bands.
-pub fn model_bytes(model: &crate::model::SkyModel, shared: usize, terms: &[usize]) -> usize {
+/// `shared` = [`shared_bytes`] of its bands, `codes` = [`model_code_bytes`].
+pub fn model_bytes(
+    model: &crate::model::SkyModel,
+    shared: usize,
+    codes: &[Option<Vec<usize>>],
+    terms: &[usize],
+) -> usize {
     shared
         + model
             .groups
             .iter()
             .zip(terms)
-            .map(|(g, &l)| group_bytes(&model.axes, model.precision, g.rows, l))
+            .zip(codes)
+            .map(|((g, &l), c)| group_bytes(&model.axes, model.precision, g.rows, l, code_bytes(c)))
             .sum::<usize>()
 }
 
@@ -833,10 +963,16 @@ fn compress_sky(
     let bands = settings
         .column_groups
         .clone()
-        .unwrap_or_else(|| default_column_groups(a, settings.max_bytes));
+        .unwrap_or_else(|| default_column_groups(a, settings.max_bytes, settings.coded()));
     let shell = model_shell(table, &normalised, settings);
     let p = settings.precision;
-    let bytes = |g: usize, terms: usize| group_bytes(a, p, bands[g].1, terms);
+    let coded = settings.coded();
+    let estimated = if coded {
+        CodeBytes::Estimated
+    } else {
+        CodeBytes::Raw
+    };
+    let bytes = |g: usize, terms: usize| group_bytes(a, p, bands[g].1, terms, estimated);
     let shared = shared_bytes(&shell, &bands);
     let budget = settings.max_bytes.map(|b| b.saturating_sub(shared));
     // Each group's most terms: the setting, its rank, and what the whole budget could hold.
@@ -847,15 +983,17 @@ fn compress_sky(
             settings.terms.unwrap_or(settings.max_terms).clamp(1, rank)
         })
         .collect();
+    // (Coded bytes follow from the factors only: the survey's measured choice bounds the
+    // reweighted pass instead.)
     let caps: Vec<usize> = unlimited
         .iter()
         .enumerate()
         .map(|(g, &most)| match budget {
-            Some(b) => (1..=most)
+            Some(b) if !coded => (1..=most)
                 .take_while(|&l| bytes(g, l) <= b)
                 .last()
                 .unwrap_or(1),
-            None => most,
+            _ => most,
         })
         .collect();
     // Each group factored to `most[g]` terms (rows of the normalised matrix times `weights[g]`)
@@ -929,7 +1067,14 @@ fn compress_sky(
                 })
                 .collect::<Vec<_>>()
         };
-    let choose = |curves: &[crate::curve::GroupCurve]| {
+    // The factors' own coded bytes choose (the estimate only sized the factorisations).
+    let choose = |curves: &[crate::curve::GroupCurve], groups: &[crate::model::FactorGroup]| {
+        let codes: Vec<Option<Vec<usize>>> = groups
+            .iter()
+            .map(|g| coded.then(|| coded_term_bytes(&shell, g)))
+            .collect();
+        let bytes =
+            |g: usize, terms: usize| group_bytes(a, p, bands[g].1, terms, code_bytes(&codes[g]));
         crate::allocate::allocate(curves, &bytes, &targets, budget).ok_or_else(|| {
             Error::invalid(
                 "max bytes",
@@ -942,7 +1087,7 @@ fn compress_sky(
     };
     let ones = vec![1; bands.len()];
     let mut curves = measure(&groups, survey, &ones, &first);
-    let mut allocation = choose(&curves)?;
+    let mut allocation = choose(&curves, &groups)?;
     if settings.equalise_rows {
         if survey {
             progress.phase("errors at the survey's choice", groups.len() as u64);
@@ -986,7 +1131,7 @@ fn compress_sky(
         let least: Vec<usize> = surveyed.iter().map(|&l| (l / 2).max(1)).collect();
         groups = factor(&weights, &window, FINE_POWER)?;
         curves = measure(&groups, false, &least, &window);
-        allocation = choose(&curves)?;
+        allocation = choose(&curves, &groups)?;
     }
     let chosen_terms: Vec<usize> = curves
         .iter()
@@ -995,7 +1140,8 @@ fn compress_sky(
         .collect();
     let mut model = shell;
     model.groups = groups;
-    let file_bytes = |terms: &[usize]| model_bytes(&model, shared, terms);
+    let codes = model_code_bytes(&model);
+    let file_bytes = |terms: &[usize]| model_bytes(&model, shared, &codes, terms);
     let (errors, report_curves) =
         crate::curve::report(table, &curves, &allocation.choice, &file_bytes);
     let model = model.truncated(&chosen_terms);

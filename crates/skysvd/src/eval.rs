@@ -88,7 +88,8 @@ pub fn model_errors(
     let chosen: Vec<usize> = curves.iter().map(|c| c.points.len() - 1).collect();
     let bands: Vec<(usize, usize)> = model.groups.iter().map(|g| (g.first_row, g.rows)).collect();
     let shared = crate::compress::shared_bytes(model, &bands);
-    let bytes = |terms: &[usize]| crate::compress::model_bytes(model, shared, terms);
+    let codes = crate::compress::model_code_bytes(model);
+    let bytes = |terms: &[usize]| crate::compress::model_bytes(model, shared, &codes, terms);
     let (errors, per_group) = crate::curve::report(table, &curves, &chosen, &bytes);
     let term_map = crate::curve::term_map(&model.axes, &model.groups, &curves, threshold_codes);
     (errors, per_group, term_map)

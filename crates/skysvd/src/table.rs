@@ -157,6 +157,7 @@ impl AerialTable {
             dtype: "f32",
             shape: self.fraction_shape(sky),
             bytes: container::f32_bytes(&self.fraction),
+            coding: None,
         }]
     }
 
@@ -250,6 +251,7 @@ impl OffGridReference {
             dtype: "f64",
             shape,
             bytes: container::f64_bytes(&values),
+            coding: None,
         };
         let s = &self.sky;
         let mut blocks = vec![block(
@@ -395,12 +397,14 @@ impl SkyTable {
                     nc,
                 ],
                 bytes: container::f32_bytes(&self.radiance),
+                coding: None,
             },
             Block {
                 name: "sun_transmittance".into(),
                 dtype: "f32",
                 shape: vec![a.altitude_count, a.sun_elevation_count, nc],
                 bytes: container::f32_bytes(&self.sun_transmittance),
+                coding: None,
             },
         ];
         if let Some(aerial) = &self.aerial {

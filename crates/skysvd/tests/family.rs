@@ -265,15 +265,26 @@ fn a_family_shows_each_shard_and_blends_between() {
 
 #[test]
 fn a_family_file_round_trips() {
-    let m = model();
-    let bytes = m.to_bytes();
-    assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 3);
-    let back = SkyModel::from_bytes("family", bytes).unwrap();
-    assert_eq!(back.condition_grid, m.condition_grid);
-    assert_eq!(back.conditions, m.conditions);
-    assert_eq!(
-        back.sky_map(700.0, 0.3).values,
-        m.sky_map(700.0, 0.3).values
-    );
-    assert_eq!(back.row_scale, m.row_scale);
+    // Coded (version 4) and stored as it is (version 3: what older readers read).
+    for (codec, version) in [
+        (skysvd::model::Codec::Deflate, 4),
+        (skysvd::model::Codec::None, 3),
+    ] {
+        let mut m = model().clone();
+        m.codec = codec;
+        let bytes = m.to_bytes();
+        assert_eq!(
+            u32::from_le_bytes(bytes[8..12].try_into().unwrap()),
+            version
+        );
+        let back = SkyModel::from_bytes("family", bytes).unwrap();
+        assert_eq!(back.condition_grid, m.condition_grid);
+        assert_eq!(back.conditions, m.conditions);
+        assert_eq!(
+            back.sky_map(700.0, 0.3).values,
+            m.sky_map(700.0, 0.3).values
+        );
+        assert_eq!(back.row_scale, m.row_scale);
+        assert_eq!(back.codec, codec);
+    }
 }

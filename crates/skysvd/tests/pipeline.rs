@@ -287,6 +287,8 @@ fn q8_matches_f16_at_half_the_bytes_per_term() {
         &CompressSettings {
             terms: Some(16),
             column_groups: one,
+            // Stored as they are: the bytes per term below are the codes' own.
+            codec: skysvd::model::Codec::None,
             ..CompressSettings::default()
         },
         &Silent,
@@ -319,16 +321,29 @@ fn byte_budget_caps_the_terms() {
         column_groups: Some(vec![(0, table().axes.elevation_count)]),
         ..CompressSettings::default()
     };
-    let (m, report) = compress(table(), &settings, &Silent).unwrap();
+    let (coded, report) = compress(table(), &settings, &Silent).unwrap();
     assert!(report.capped_by_bytes);
+    assert!(coded.to_bytes().len() <= budget);
+    // Stored as they are, one more term (of its own factorisation) would not have fit; coded,
+    // the same budget holds more terms.
+    let plain = CompressSettings {
+        codec: skysvd::model::Codec::None,
+        ..settings.clone()
+    };
+    let (m, _) = compress(table(), &plain, &Silent).unwrap();
     assert!(m.to_bytes().len() <= budget);
-    // One more term would not have fit.
+    assert!(
+        coded.terms() > m.terms(),
+        "{} vs {}",
+        coded.terms(),
+        m.terms()
+    );
     let (more, _) = compress(
         table(),
         &CompressSettings {
             terms: Some(m.terms() + 1),
             max_bytes: None,
-            ..settings.clone()
+            ..plain
         },
         &Silent,
     )
@@ -337,7 +352,11 @@ fn byte_budget_caps_the_terms() {
     // The same with column groups (the unlimited default's; this budget's default is one): the
     // file stays in the budget.
     let grouped = CompressSettings {
-        column_groups: Some(skysvd::compress::default_column_groups(&table().axes, None)),
+        column_groups: Some(skysvd::compress::default_column_groups(
+            &table().axes,
+            None,
+            false,
+        )),
         ..settings.clone()
     };
     let (g, report) = compress(table(), &grouped, &Silent).unwrap();

@@ -4,7 +4,7 @@
 // Pure ES module without DOM access (runs in Node and in browsers).
 //
 // File layout (little-endian, docs/formats.md):
-//   0..8    magic "SKYSVDMD"          8..12  u32 version (1, or 2: column groups)
+//   0..8    magic "SKYSVDMD"          8..12  u32 version (1; 2 column groups; 3 a family; 4 coded)
 //   12..16  u32 header length H        16..16+H  UTF-8 JSON header, space padded
 //   ...     data blocks at the offsets the header lists
 //   n-4..n  u32 CRC-32 (IEEE, as zlib) of bytes [0, n-4)
@@ -12,7 +12,8 @@
 // Version 2 splits the sky map's elevation rows into contiguous bands ("groups", header
 // "groups": [{first_row, rows, terms}]), each with its own factors g{i}_s, g{i}_t, ... over its
 // rows; version 1 is one group of every row with the unprefixed blocks s, t, ... Both are read
-// into the same groups, so everything after the reader has one code path.
+// into the same groups, so everything after the reader has one code path. Version 4 has
+// version 2's groups, condition axes optional, and blocks that may be deflated ("codec").
 // The optional aerial perspective (header "aerial", blocks aerial_*) is read by aerial.js.
 //
 // Public angles are degrees (the names say so); inside, radians as in the Rust runtime.
@@ -23,12 +24,15 @@ import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
 import { AerialModel, readAerial, spaceElevation_rad, SurfaceLight } from './aerial.js';
 import { CONDITION_NAMES, blendRows, gridWeights, readConditionGrid, readConditions, resolveConditions } from './conditions.js';
 import { pow24 } from './transform.js';
+import { inflateRaw, InflateError } from './inflate.js';
 
 export const MAGIC = 'SKYSVDMD';
 /** The newest format version this reader reads (it reads every version from 1). */
-export const FORMAT_VERSION = 3;
-/** The version of a model family (condition axes). */
+export const FORMAT_VERSION = 4;
+/** The version of a model family (condition axes) whose blocks are stored as they are. */
 export const FAMILY_VERSION = 3;
+/** The version of a model whose blocks may be deflated (model.rs `CODED_VERSION`). */
+export const CODED_VERSION = 4;
 /** Terms a q8 model keeps as f16 floats (model.rs `Q8_LEAD_TERMS`). */
 export const Q8_LEAD_TERMS = 4;
 /** Highest viewpoint altitude a model may have, m (the runtime's geometry::VIEWPOINT_ALTITUDE_MAX_M). */
@@ -143,6 +147,79 @@ function blockExtents(header) {
   return extents.map((e, i) => [e, i]).sort((a, b) => a[0][1] - b[0][1] || a[0][2] - b[0][2] || a[1] - b[1]).map((x) => x[0]);
 }
 
+// Coded blocks (container.rs `Deflate`): chunks along `chunk_axis` (absent: one chunk), each
+// raw DEFLATE of the chunk's byte planes after differences along `delta_axes`.
+
+/** container.rs MAX_INFLATE_RATIO and its floor. */
+const MAX_INFLATE_RATIO = 64;
+const MIN_INFLATE_ALLOWANCE = 16 << 20;
+
+/** container.rs `Deflate::from_header`: { chunkAxis, deltaAxes, sizes }, or an Error naming what is wrong. */
+function readCodec(codec, shape, len) {
+  const name = isObject(codec) && typeof codec.name === 'string' ? codec.name : '';
+  if (name !== 'deflate') throw new Error(`codec '${name}' is not 'deflate'`);
+  const axis = (v, key) => {
+    const a = asU64(v);
+    if (a === undefined || a >= shape.length) throw new Error(`codec.${key} ${JSON.stringify(v)} is not an axis of its shape [${shape.join(', ')}]`);
+    return a;
+  };
+  const chunkAxis = 'chunk_axis' in codec ? axis(codec.chunk_axis, 'chunk_axis') : null;
+  if (!Array.isArray(codec.delta_axes)) throw new Error("codec lacks a list 'delta_axes'");
+  const deltaAxes = [];
+  for (const v of codec.delta_axes) {
+    const a = axis(v, 'delta_axes');
+    if (a === chunkAxis || deltaAxes.includes(a)) {
+      throw new Error(`codec.delta_axes ${JSON.stringify(codec.delta_axes)} repeat an axis or name the chunk axis`);
+    }
+    deltaAxes.push(a);
+  }
+  const count = chunkAxis === null ? 1 : shape[chunkAxis];
+  const sizes = Array.isArray(codec.chunks) ? codec.chunks.map(asU64).filter((v) => v !== undefined) : [];
+  if (sizes.length !== count) throw new Error(`codec.chunks lists ${sizes.length} chunks, its shape [${shape.join(', ')}] needs ${count}`);
+  if (sizes.reduce((a, n) => a + n, 0) !== len) throw new Error(`codec.chunks do not add up to its ${len} stored bytes`);
+  return { chunkAxis, deltaAxes, sizes };
+}
+
+/** container.rs `Deflate::decode`: the block's `needed` bytes from its stored chunks. */
+function decodeChunks({ chunkAxis, deltaAxes, sizes }, stored, shape, elem, needed) {
+  const prod = (a) => a.reduce((p, n) => p * n, 1);
+  const [outer, count, inner] = chunkAxis === null
+    ? [1, 1, prod(shape) * elem]
+    : [prod(shape.slice(0, chunkAxis)), shape[chunkAxis], prod(shape.slice(chunkAxis + 1)) * elem];
+  const chunkBytes = outer * inner;
+  const n = chunkBytes / elem;
+  const steps = deltaAxes.map((axis) => {
+    let stride = 1;
+    for (let j = axis + 1; j < shape.length; j++) if (j !== chunkAxis) stride *= shape[j];
+    return [stride, shape[axis]];
+  });
+  const out = new Uint8Array(needed);
+  const chunk = new Uint8Array(chunkBytes);
+  const view = new DataView(chunk.buffer);
+  const get = elem === 1 ? (x) => chunk[x] : elem === 2 ? (x) => view.getUint16(2 * x, true) : (x) => view.getUint32(4 * x, true);
+  const set = elem === 1 ? (x, v) => { chunk[x] = v & 0xff; } : elem === 2 ? (x, v) => view.setUint16(2 * x, v & 0xffff, true) : (x, v) => view.setUint32(4 * x, v >>> 0, true);
+  let start = 0;
+  sizes.forEach((size, i) => {
+    let planes;
+    try {
+      planes = inflateRaw(stored.subarray(start, start + size), chunkBytes);
+    } catch (e) {
+      if (!(e instanceof InflateError)) throw e;
+      if (e.kind === 'long') throw new Error(`chunk ${i} inflates to more than the ${chunkBytes} bytes its shape needs`);
+      if (e.kind === 'short') throw new Error(`chunk ${i} inflates to ${e.message}, its shape needs ${chunkBytes}`);
+      throw new Error(`chunk ${i} is not a valid deflate stream`);
+    }
+    start += size;
+    for (let b = 0; b < elem; b++) for (let x = 0; x < n; x++) chunk[x * elem + b] = planes[b * n + x];
+    for (let k = steps.length - 1; k >= 0; k--) {
+      const [stride, len] = steps[k];
+      for (let x = 0; x < n; x++) if (Math.floor(x / stride) % len > 0) set(x, get(x) + get(x - stride));
+    }
+    for (let o = 0; o < outer; o++) out.set(chunk.subarray(o * inner, (o + 1) * inner), (o * count + i) * inner);
+  });
+  return out;
+}
+
 class Container {
   constructor(bytes) {
     const n = bytes.length;
@@ -196,6 +273,8 @@ class Container {
     this.view = view;
     this.version = version;
     this.header = header;
+    /** Bytes inflated from coded blocks so far, held under MAX_INFLATE_RATIO. */
+    this.inflated = 0;
   }
 
   field(key) {
@@ -203,7 +282,10 @@ class Container {
     return this.header[key];
   }
 
-  /** [offset, count] of a block after checking its dtype, shape and size. */
+  /**
+   * [DataView, offset, count] of a block after checking its dtype, shape and size: the file's
+   * bytes, or a coded block's inflated ones (container.rs `Container::block`).
+   */
   block(name, dtype, shape) {
     const b = isObject(this.header.blocks) ? this.header.blocks[name] : undefined;
     if (b === undefined) throw new ModelError(`missing block '${name}'`);
@@ -216,30 +298,51 @@ class Container {
     const count = shape.reduce((a, c) => a * c, 1);
     const offset = isObject(b) && asU64(b.offset) !== undefined ? b.offset : Infinity;
     const len = isObject(b) && asU64(b.bytes) !== undefined ? b.bytes : 0;
-    if (len !== count * ELEMENT_BYTES[dtype]) {
-      throw new ModelError(`block '${name}' holds ${len} bytes, its shape needs ${count * ELEMENT_BYTES[dtype]}`);
+    const needed = count * ELEMENT_BYTES[dtype];
+    if (!isObject(b) || !('codec' in b)) {
+      if (len !== needed) throw new ModelError(`block '${name}' holds ${len} bytes, its shape needs ${needed}`);
+      if (!(offset + len <= this.bytes.length)) throw new ModelError(`block '${name}' lies outside the file`);
+      return [this.view, offset, count];
+    }
+    const fail = (why) => new ModelError(`block '${name}': ${why}`);
+    let coding;
+    try {
+      coding = readCodec(b.codec, shape, len);
+    } catch (e) {
+      throw fail(e.message);
     }
     if (!(offset + len <= this.bytes.length)) throw new ModelError(`block '${name}' lies outside the file`);
-    return [offset, count];
+    const allowance = Math.max(this.bytes.length * MAX_INFLATE_RATIO, MIN_INFLATE_ALLOWANCE);
+    this.inflated += needed;
+    if (this.inflated > allowance) {
+      throw fail(`the coded blocks inflate to more than ${MAX_INFLATE_RATIO}x the file's ${this.bytes.length} bytes`);
+    }
+    let decoded;
+    try {
+      decoded = decodeChunks(coding, this.bytes.subarray(offset, offset + len), shape, ELEMENT_BYTES[dtype], needed);
+    } catch (e) {
+      throw fail(e.message);
+    }
+    return [new DataView(decoded.buffer), 0, count];
   }
 
   f32Block(name, shape) {
-    const [offset, count] = this.block(name, 'f32', shape);
+    const [view, offset, count] = this.block(name, 'f32', shape);
     const out = new Float32Array(count);
-    for (let i = 0; i < count; i++) out[i] = this.view.getFloat32(offset + 4 * i, true);
+    for (let i = 0; i < count; i++) out[i] = view.getFloat32(offset + 4 * i, true);
     return this.finite(name, out);
   }
 
   f16Block(name, shape) {
-    const [offset, count] = this.block(name, 'f16', shape);
+    const [view, offset, count] = this.block(name, 'f16', shape);
     const out = new Float32Array(count);
-    for (let i = 0; i < count; i++) out[i] = halfToFloat(this.view.getUint16(offset + 2 * i, true));
+    for (let i = 0; i < count; i++) out[i] = halfToFloat(view.getUint16(offset + 2 * i, true));
     return this.finite(name, out);
   }
 
   u8Block(name, shape) {
-    const [offset, count] = this.block(name, 'u8', shape);
-    return this.bytes.subarray(offset, offset + count);
+    const [view, offset, count] = this.block(name, 'u8', shape);
+    return new Uint8Array(view.buffer, view.byteOffset + offset, count);
   }
 
   finite(name, v) {
@@ -437,7 +540,7 @@ function readModel(bytes) {
       throw new ModelError(e.message);
     }
   }
-  if ((c.version === FAMILY_VERSION) === (grid.length === 0)) {
+  if (c.version !== CODED_VERSION && (c.version === FAMILY_VERSION) === (grid.length === 0)) {
     throw new ModelError(grid.length === 0
       ? `a version-${FAMILY_VERSION} file (a model family) needs condition_axes`
       : `condition_axes need a version-${FAMILY_VERSION} file, not version ${c.version}`);

@@ -6,7 +6,8 @@
 // Every record of the file (format: crates/skysvd-runtime/src/conformance.rs) is checked
 // through the package's public API, within the file's own tolerances. With SKYSVD_BIN also a
 // version-2 model cut from the test model (column groups of different terms, fixture.mjs
-// regroup) against the vectors the binary writes for it.
+// regroup), the test table compressed with the default codec (version 4) and a model reaching
+// above the atmosphere, each against the vectors the binary writes for it.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync, writeFileSync, mkdtempSync } from 'node:fs';
@@ -48,6 +49,21 @@ test('a model reaching above the atmosphere (space above the limb) matches its c
   assert.ok(Math.abs(map.space_rad * DEG + 6.3793) < 1e-3, `${map.space_rad * DEG}`);
   assert.deepEqual(map.radiance(30, -6.3), [0, 0, 0]);
   assert.ok(map.radiance(30, -7.5)[2] > 0);
+});
+
+test('a coded model (version 4, deflated blocks) matches its conformance vectors', { skip: !(process.env.SKYSVD_BIN && process.env.SKYSVD_TEST_TABLE) && 'set SKYSVD_BIN and SKYSVD_TEST_TABLE (scripts/test.sh does)' }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'skysvd-coded-'));
+  const path = join(dir, 'coded.skysvd');
+  for (const args of [
+    ['compress', '-q', process.env.SKYSVD_TEST_TABLE, '-o', path, '--offgrid-skies', '0'],
+    ['conformance', path, '-o', join(dir, 'coded.conformance')],
+  ]) {
+    const r = spawnSync(process.env.SKYSVD_BIN, args, { encoding: 'utf8' });
+    assert.equal(r.status, 0, `skysvd ${args[0]}: ${r.stderr}`);
+  }
+  const model = checkVectors(new Uint8Array(readFileSync(path)), readFileSync(join(dir, 'coded.conformance'), 'utf8'));
+  assert.equal(model.info.version, 4);
+  assert.ok(model.info.groups.length > 1, 'the default column groups');
 });
 
 /** Checks every record of the vectors `text` made from the model file `bytes`; returns the model. */

@@ -37,7 +37,7 @@ function bakeFamily() {
 test('a family selects its conditions as the Rust runtime does', { skip }, () => {
   const path = bakeFamily();
   const family = loadModel(readFileSync(path));
-  assert.equal(family.info.version, 3);
+  assert.equal(family.info.version, 4, 'a coded family');
   assert.deepEqual(family.info.condition_axes.map((a) => a.name), ['visibility_km', 'ground_albedo']);
   assert.deepEqual([...family.info.condition_axes[1].values], [0.1, 0.9]);
   assert.equal(family.info.conditions.ground_albedo, 0.9);

@@ -100,7 +100,7 @@ test('the fixture reconstructs its analytic sky', () => {
 const VARIANTS = [
   ['too short', () => new Uint8Array(10), /truncated: 10 bytes/],
   ['wrong magic', () => withCrc(Uint8Array.from(Buffer.from('NOTAMODEL_______________________'))), /wrong magic/],
-  ['version 4', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 4, true); return withCrc(b); }, /unknown version 4 \(this reader reads versions 1 to 3\)/],
+  ['version 5', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 5, true); return withCrc(b); }, /unknown version 5 \(this reader reads versions 1 to 4\)/],
   ['version 0', () => { const b = Uint8Array.from(small); new DataView(b.buffer).setUint32(8, 0, true); return withCrc(b); }, /unknown version 0/],
   ['cut short', () => small.subarray(0, small.length - 100), /truncated/],
   ['a flipped byte', () => { const b = Uint8Array.from(small); b[b.length - 50] ^= 0xff; return b; }, /checksum mismatch/],

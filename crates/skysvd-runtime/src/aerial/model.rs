@@ -23,7 +23,8 @@ use crate::container::{Block, Container};
 use crate::error::Result;
 use crate::geometry::{air_length_m, distance_into_top, view_ray_length_m};
 use crate::model::{
-    factor_blocks, read_factors, read_float_block, row_shape, Precision, TermQuantisers, Transform,
+    factor_blocks, read_factors, read_float_block, row_shape, Codec, Precision, TermQuantisers,
+    Transform,
 };
 use serde_json::{json, Value};
 
@@ -126,33 +127,44 @@ impl AerialModel {
         sky: &TableAxes,
         grid: &ConditionGrid,
         p: Precision,
+        codec: Codec,
     ) -> Vec<Block<'static>> {
-        let float = |name: &str, shape: &[usize], values: &[f32]| Block {
+        let float = |name: &str, shape: &[usize], values: &[f32], deltas: &[usize]| Block {
             name: name.into(),
             dtype: p.float_dtype(),
             shape: shape.to_vec(),
             bytes: p.bytes(values),
+            coding: codec.coding(None, deltas),
         };
+        let rows = row_shape(grid, sky);
+        // The differences each block codes (docs/formats.md "Coded blocks"): the fraction's
+        // columns along azimuth and distance, the column scales and the optical depths along
+        // their first two axes, the SH along the sun (their scales along altitude and sun).
+        let (n, g) = (rows.len(), grid.shape().len());
         let mut blocks = factor_blocks(
             "aerial_",
             p,
             &self.s,
             &self.t,
             &self.quantisers,
-            &row_shape(grid, sky),
+            &rows,
             &self.column_shape(),
+            &[1, 2],
             self.terms,
+            codec,
         );
         blocks.extend([
             float(
                 "aerial_column_scale",
                 &self.column_shape(),
                 &self.column_scale,
+                &[0, 1],
             ),
             float(
                 "aerial_transmittance_depth",
                 &[&grid.shape()[..], &self.transmittance.axes.shape()].concat(),
                 &self.transmittance.depth,
+                &[g, g + 1],
             ),
         ]);
         if p == Precision::Q8 {
@@ -162,17 +174,20 @@ impl AerialModel {
                 dtype: "u8",
                 shape: Self::per_row(sky, grid, &[9, 3]),
                 bytes: codes,
+                coding: codec.coding(None, &[n - 1]),
             });
             blocks.push(float(
                 "aerial_sky_sh_scale",
                 &Self::per_row(sky, grid, &[3]),
                 &scales,
+                &[n - 2, n - 1],
             ));
         } else {
             blocks.push(float(
                 "aerial_sky_sh",
                 &Self::per_row(sky, grid, &[9, 3]),
                 &self.sky_sh,
+                &[n - 2, n - 1],
             ));
         }
         blocks
@@ -254,7 +269,7 @@ impl AerialModel {
                     c.error("aerial_sky_sh_scale holds values that are not finite and >= 0")
                 );
             }
-            sky_sh_from_q8(codes, &scales)
+            sky_sh_from_q8(&codes, &scales)
         } else {
             float("aerial_sky_sh", &Self::per_row(sky, grid, &[9, 3]))?
         };
