@@ -169,7 +169,7 @@ pub fn aerial_bytes(
 
 /// The most terms of `model` (factored to more) whose blocks fit `max_bytes` (`None`: not
 /// even one): each term's coded chunks are its own bytes, so the size at l terms is that at
-/// one term plus the chunks of terms 2..=l (checked exactly at the count chosen).
+/// one term plus the chunks of terms 2..=l (checked exactly near the budget).
 fn terms_that_fit(
     model: &AerialModel,
     sky: &crate::axes::TableAxes,
@@ -191,7 +191,9 @@ fn terms_that_fit(
         total += terms[l] + crate::compress::CODED_TERM_HEADER_BYTES;
         l += 1;
     }
-    while l > 1 && bytes(l) > max_bytes {
+    // The sum leaves out only the blocks' alignment and a few header digits: checked exactly
+    // where it comes within a KB of the budget.
+    while l > 1 && total + 1024 > max_bytes && bytes(l) > max_bytes {
         l -= 1;
     }
     Some(l)
