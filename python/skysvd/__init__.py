@@ -968,7 +968,7 @@ def compress(
     ``aerial``: compress the table's aerial perspective into the model (``False``:
     ``--no-aerial``), with exactly ``aerial_terms`` terms or the most that fit
     ``aerial_max_bytes`` bytes of aerial data. ``codec``: how the file stores a q8 model's
-    blocks, ``'deflate'`` (file version 4, about half the bytes: more terms in ``max_bytes``)
+    blocks, ``'deflate'`` (file version 4, about a third of the bytes: more terms in ``max_bytes``)
     or ``'none'`` (versions 1 to 3, for readers built before version 4).
 
     Returns the report: path, terms (over all groups), precision, transform, bytes, errors
