@@ -144,7 +144,7 @@ pub fn truncated_aerial(model: &AerialModel, terms: usize) -> AerialModel {
 }
 
 /// Bytes the aerial blocks take in a file (of a family with `grid`), their coded chunks'
-/// lists in the header included.
+/// lists and the `aerial` header included.
 pub fn aerial_bytes(
     model: &AerialModel,
     sky: &crate::axes::TableAxes,
@@ -152,51 +152,58 @@ pub fn aerial_bytes(
     p: Precision,
     codec: Codec,
 ) -> usize {
-    model
-        .blocks(sky, grid, p, codec)
-        .iter()
-        .map(|b| {
-            let sizes = b.stored_sizes();
-            let list: usize = match b.coding {
-                Some(_) => sizes.iter().map(|n| n.to_string().len() + 1).sum::<usize>() + 60,
-                None => 0,
-            };
-            sizes.iter().sum::<usize>().div_ceil(16) * 16 + list
-        })
-        .sum::<usize>()
-        + serde_json::to_string(&model.header(p)).map_or(0, |s| s.len())
+    aerial_bytes_by_terms(model, sky, grid, p, codec)(model.terms)
 }
 
-/// The most terms of `model` (factored to more) whose blocks fit `max_bytes` (`None`: not
-/// even one): each term's coded chunks are its own bytes, so the size at l terms is that at
-/// one term plus the chunks of terms 2..=l (checked exactly near the budget).
-fn terms_that_fit(
-    model: &AerialModel,
+/// [`aerial_bytes`] of `model` cut to each term count l in 1..=`model.terms`, from one coding
+/// of its blocks: a coded factor block holds one chunk per term, each its own bytes, so at l
+/// terms it stores its first chunks (a block stored as it is: its bytes in proportion).
+fn aerial_bytes_by_terms<'a>(
+    model: &'a AerialModel,
     sky: &crate::axes::TableAxes,
     grid: &ConditionGrid,
     p: Precision,
     codec: Codec,
-    max_bytes: usize,
-) -> Option<usize> {
-    let bytes = |l: usize| aerial_bytes(&truncated_aerial(model, l), sky, grid, p, codec);
-    let terms = crate::compress::stored_term_bytes(&model.blocks(sky, grid, p, codec), "aerial_");
-    let mut total = bytes(1);
-    if total > max_bytes {
-        return None;
+) -> impl Fn(usize) -> usize + 'a {
+    // A block's bytes: its data 16-byte aligned, and its chunk list in the header if coded.
+    let block_bytes = |sizes: &[usize], coded: bool| {
+        let list = sizes.iter().map(|n| n.to_string().len() + 1).sum::<usize>() + 60;
+        sizes.iter().sum::<usize>().div_ceil(16) * 16 + if coded { list } else { 0 }
+    };
+    let lead = p.float_terms(model.terms);
+    let (mut fixed, mut factors) = (0, vec![]);
+    for b in model.blocks(sky, grid, p, codec) {
+        let sizes = b.stored_sizes();
+        // The terms the block holds: the float ones, or the 8-bit ones (with their codes).
+        let floats = match b.name.as_str() {
+            "aerial_s" | "aerial_t" => true,
+            "aerial_s_q8" | "aerial_t_q8" | "aerial_q8_codes" => false,
+            _ => {
+                fixed += block_bytes(&sizes, b.coding.is_some());
+                continue;
+            }
+        };
+        factors.push((sizes, b.coding.is_some(), floats));
     }
-    let mut l = 1;
-    while l < model.terms
-        && total + terms[l] + crate::compress::CODED_TERM_HEADER_BYTES <= max_bytes
-    {
-        total += terms[l] + crate::compress::CODED_TERM_HEADER_BYTES;
-        l += 1;
+    move |l: usize| {
+        let f = p.float_terms(l);
+        let terms = factors.iter().map(|(sizes, coded, floats)| {
+            let (held, kept) = if *floats {
+                (lead, f)
+            } else {
+                (model.terms - lead, l - f)
+            };
+            match (kept, coded) {
+                (0, _) => 0,
+                (_, true) => block_bytes(&sizes[..kept], true),
+                (_, false) => block_bytes(&[sizes[0] / held * kept], false),
+            }
+        });
+        let mut header = model.header(p);
+        header["terms"] = l.into();
+        header["float_terms"] = f.into();
+        fixed + terms.sum::<usize>() + serde_json::to_string(&header).map_or(0, |s| s.len())
     }
-    // The sum leaves out only the blocks' alignment and a few header digits: checked exactly
-    // where it comes within a KB of the budget.
-    while l > 1 && total + 1024 > max_bytes && bytes(l) > max_bytes {
-        l -= 1;
-    }
-    Some(l)
 }
 
 /// The sky's order-2 SH with the sun at bearing 0, per row of the table:
@@ -441,18 +448,21 @@ pub fn compress_aerial(
         sky_sh,
     };
     progress.advance(1);
-    let model = match (coded, settings.terms) {
-        (true, None) => {
-            let fit = terms_that_fit(&full, a, grid, p, codec, settings.max_bytes)
-                .ok_or_else(too_small)?;
-            truncated_aerial(&full, fit)
-        }
-        _ => full,
+    // Coded, the most terms whose blocks fit (their bytes follow from the factors only).
+    let bytes_at = aerial_bytes_by_terms(&full, a, grid, p, codec);
+    let terms = match (coded, settings.terms) {
+        (true, None) => (1..=full.terms)
+            .take_while(|&l| bytes_at(l) <= settings.max_bytes)
+            .last()
+            .ok_or_else(too_small)?,
+        _ => full.terms,
     };
+    let bytes = bytes_at(terms);
+    drop(bytes_at);
+    let model = truncated_aerial(&full, terms);
+    drop(full);
     let (grid_max, grid_p999) = grid_errors(shards, &model, &exposed);
     progress.advance(1);
-    let bytes = aerial_bytes(&model, a, grid, p, codec);
-    let terms = model.terms;
     Ok(Some((
         model,
         AerialReport {

@@ -798,7 +798,7 @@ pub enum CodeBytes<'a> {
 pub(crate) const CODED_RATIO_ESTIMATE: f64 = 0.3;
 
 /// Header characters a coded term adds: its two chunk sizes in the blocks' `chunks` lists.
-pub(crate) const CODED_TERM_HEADER_BYTES: usize = 12;
+const CODED_TERM_HEADER_BYTES: usize = 12;
 
 /// Header characters of a coded block's `codec` object besides its chunk sizes.
 const CODEC_HEADER_BYTES: usize = 70;
@@ -860,10 +860,7 @@ pub fn coded_term_bytes(
 
 /// Each term's stored bytes in the factor blocks `blocks` of [`crate::model::factor_blocks`]
 /// (names prefixed by `prefix`): its s and t chunks together, in term order.
-pub(crate) fn stored_term_bytes(
-    blocks: &[skysvd_runtime::container::Block],
-    prefix: &str,
-) -> Vec<usize> {
+fn stored_term_bytes(blocks: &[skysvd_runtime::container::Block], prefix: &str) -> Vec<usize> {
     let sizes = |name: &str| {
         blocks
             .iter()

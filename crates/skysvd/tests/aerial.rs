@@ -232,3 +232,55 @@ fn damaged_transmittance_data_is_refused() {
     let back = SkyModel::from_bytes("m", good.to_bytes()).unwrap();
     assert!(&back == good, "round trip");
 }
+
+#[test]
+fn the_aerial_budget_holds_coded_and_stored_as_it_is() {
+    // The file's own growth from the aerial perspective stays within the budget, and the
+    // report's bytes are the blocks' (the blocks' header entries, a few hundred bytes, aside);
+    // coded, the same budget holds more terms.
+    let budget = 200_000;
+    let compressed = |codec: skysvd::model::Codec, aerial: bool| {
+        let settings = CompressSettings {
+            terms: Some(8),
+            codec,
+            aerial: aerial.then(|| skysvd::aerial_compress::AerialSettings {
+                max_bytes: budget,
+                ..Default::default()
+            }),
+            ..CompressSettings::default()
+        };
+        compress(table(), &settings, &Silent).unwrap()
+    };
+    let mut terms = vec![];
+    for codec in [skysvd::model::Codec::None, skysvd::model::Codec::Deflate] {
+        let (m, report) = compressed(codec, true);
+        let (sky, _) = compressed(codec, false);
+        let r = report.aerial.unwrap();
+        let growth = m.to_bytes().len() - sky.to_bytes().len();
+        assert!(r.bytes <= budget, "{codec:?}: {} bytes", r.bytes);
+        assert!(growth <= budget, "{codec:?}: the file grew by {growth}");
+        assert!(
+            growth.abs_diff(r.bytes) < 1000,
+            "{codec:?}: {growth} vs {}",
+            r.bytes
+        );
+        let a = m.aerial.as_ref().unwrap();
+        assert_eq!(
+            r.bytes,
+            skysvd::aerial_compress::aerial_bytes(
+                a,
+                &m.axes,
+                &m.condition_grid,
+                m.precision,
+                m.codec
+            )
+        );
+        terms.push(r.terms);
+    }
+    assert!(
+        terms[1] > terms[0],
+        "coded {} vs stored {} terms",
+        terms[1],
+        terms[0]
+    );
+}
