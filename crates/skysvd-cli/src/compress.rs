@@ -45,7 +45,7 @@ pub struct CompressArgs {
     /// Storage precision of the factors: q8 (leading terms f16, the rest 8-bit), f16 or f32.
     #[arg(long, default_value = "q8")]
     precision: String,
-    /// How the file stores the 8-bit codes: deflate (each term deflated, file version 4) or
+    /// How the file stores a q8 model's blocks: deflate (each term deflated, file version 4) or
     /// none (as they are, versions 1 to 3, for readers built before version 4).
     #[arg(long, default_value = "deflate")]
     codec: String,

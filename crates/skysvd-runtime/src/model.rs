@@ -50,13 +50,13 @@ pub enum Precision {
     Q8,
 }
 
-/// How a q8 model file stores its 8-bit codes (docs/formats.md "Coded blocks").
+/// How a q8 model file stores its blocks (docs/formats.md "Coded blocks").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Codec {
     /// As they are: file versions 1 to 3, which every reader reads.
     None,
-    /// Each term's codes deflated on their own (version 4): about half their bytes, so about
-    /// twice the 8-bit terms in the same file (docs/error.md).
+    /// Every block deflated, each term's chunks on their own (version 4): about a third of
+    /// their bytes, so about three times the terms in the same file (docs/error.md).
     #[default]
     Deflate,
 }

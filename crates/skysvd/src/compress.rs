@@ -479,7 +479,7 @@ pub struct CompressSettings {
     pub equalise_rows: bool,
     /// How to compress the table's aerial perspective (`None`: leave it out of the model).
     pub aerial: Option<crate::aerial_compress::AerialSettings>,
-    /// How the file stores the 8-bit codes (q8 models).
+    /// How the file stores a q8 model's blocks.
     pub codec: crate::model::Codec,
 }
 
