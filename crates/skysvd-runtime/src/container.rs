@@ -31,26 +31,28 @@ pub struct Block<'a> {
 }
 
 impl Block<'_> {
+    /// A coded block's chunks as the file stores them.
+    fn chunks(&self, d: &Deflate) -> Vec<Vec<u8>> {
+        d.encode(&self.bytes, &self.shape, element_bytes(self.dtype))
+    }
+
     /// Each chunk's stored bytes (one chunk of the whole block when it is stored as it is).
     pub fn stored_sizes(&self) -> Vec<usize> {
         match &self.coding {
             None => vec![self.bytes.len()],
-            Some(d) => d
-                .encode(&self.bytes, &self.shape, element_bytes(self.dtype))
-                .iter()
-                .map(Vec::len)
-                .collect(),
+            Some(d) => self.chunks(d).iter().map(Vec::len).collect(),
         }
     }
 
-    /// The bytes the file stores for this block: as they are, or its chunks deflated.
-    fn stored(&self) -> (Vec<u8>, Option<Value>) {
+    /// The bytes the file stores for this block (borrowed when stored as they are: a table's
+    /// blocks are hundreds of MB) and its `codec` entry.
+    fn stored(&self) -> (Cow<'_, [u8]>, Option<Value>) {
         match &self.coding {
-            None => (self.bytes.clone(), None),
+            None => (Cow::Borrowed(&self.bytes), None),
             Some(d) => {
-                let chunks = d.encode(&self.bytes, &self.shape, element_bytes(self.dtype));
+                let chunks = self.chunks(d);
                 let sizes: Vec<usize> = chunks.iter().map(Vec::len).collect();
-                (chunks.concat(), Some(d.header(&sizes)))
+                (Cow::Owned(chunks.concat()), Some(d.header(&sizes)))
             }
         }
     }
@@ -348,7 +350,7 @@ pub fn encode(
 ) -> Vec<u8> {
     // The block offsets depend on the header's length, which depends on the offsets' digits:
     // iterate until the layout is stable (two passes in practice).
-    let stored: Vec<(Vec<u8>, Option<Value>)> = blocks.iter().map(Block::stored).collect();
+    let stored: Vec<(Cow<[u8]>, Option<Value>)> = blocks.iter().map(Block::stored).collect();
     let mut header_len = 0usize;
     let mut text;
     loop {

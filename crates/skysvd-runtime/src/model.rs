@@ -78,6 +78,15 @@ impl Codec {
             Codec::Deflate => "deflate",
         }
     }
+    /// The codec a file of precision `p` applies: none but for a q8 model (f16 and f32 models
+    /// are stored as they are).
+    pub fn for_precision(self, p: Precision) -> Codec {
+        match p {
+            Precision::Q8 => self,
+            Precision::F16 | Precision::F32 => Codec::None,
+        }
+    }
+
     /// How a block of a q8 model is stored: split along `chunk_axis` (a term axis: one chunk
     /// per term, so a term's bytes are its own), with differences along `delta_axes`, the
     /// axes along which neighbouring values are close (measured per block in docs/error.md).
@@ -753,18 +762,15 @@ impl SkyModel {
         [0, 1, 2].map(|c| (t[c] as f64 * self.toa_irradiance_rgb[c]) as f32)
     }
 
-    /// The codec the file applies to 8-bit codes: none unless the model has some.
-    fn codec(&self) -> Codec {
-        match self.precision {
-            Precision::Q8 => self.codec,
-            Precision::F16 | Precision::F32 => Codec::None,
-        }
+    /// The codec the file applies ([`Codec::for_precision`]).
+    pub fn file_codec(&self) -> Codec {
+        self.codec.for_precision(self.precision)
     }
 
     /// The version this model is written as: 1 for one group, 2 for several, 3 for a family,
     /// 4 for deflated codes.
     fn version(&self) -> u32 {
-        if self.codec() == Codec::Deflate {
+        if self.file_codec() == Codec::Deflate {
             CODED_VERSION
         } else if !self.condition_grid.axes.is_empty() {
             FAMILY_VERSION
@@ -831,7 +837,7 @@ impl SkyModel {
         let a = &self.axes;
         let p = self.precision;
         let (ne, nz) = (a.elevation_count, a.azimuth_count);
-        let codec = self.codec();
+        let codec = self.file_codec();
         let rows = self.row_shape();
         // The per-sky blocks are smooth along altitude and sun elevation, the last two axes.
         let sky_axes = [rows.len() - 2, rows.len() - 1];

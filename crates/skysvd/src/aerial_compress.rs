@@ -167,7 +167,8 @@ fn aerial_bytes_by_terms<'a>(
 ) -> impl Fn(usize) -> usize + 'a {
     // A block's bytes: its data 16-byte aligned, and its chunk list in the header if coded.
     let block_bytes = |sizes: &[usize], coded: bool| {
-        let list = sizes.iter().map(|n| n.to_string().len() + 1).sum::<usize>() + 60;
+        let list = sizes.iter().map(|n| n.to_string().len() + 1).sum::<usize>()
+            + crate::compress::CODEC_HEADER_BYTES;
         sizes.iter().sum::<usize>().div_ceil(16) * 16 + if coded { list } else { 0 }
     };
     let lead = p.float_terms(model.terms);
@@ -368,34 +369,6 @@ pub fn compress_aerial(
         .unwrap_or(settings.max_terms)
         .clamp(1, rows.min(cols));
     let sky_sh = AerialModel::round_sky_sh(p, &shards.iter().flat_map(sky_sh).collect::<Vec<_>>());
-    // The terms that fit the budget follow from the shapes alone (zero factors of the same
-    // shapes), so the SVD computes only those (the range finder's cost grows with them);
-    // deflated codes are counted at a lower bound of their size, and the factors' own coded
-    // bytes then keep the terms that fit.
-    let coded = p == Precision::Q8 && codec == Codec::Deflate;
-    let shapes = AerialModel {
-        axes: ap.axes,
-        terms: max_terms,
-        s: vec![0.0; rows * max_terms],
-        t: vec![0.0; max_terms * cols],
-        quantisers: vec![
-            crate::model::TermQuantisers {
-                s: crate::model::Quantiser {
-                    offset: 0.0,
-                    step: 1.0
-                },
-                t: crate::model::Quantiser {
-                    offset: 0.0,
-                    step: 1.0
-                },
-            };
-            max_terms - p.float_terms(max_terms)
-        ],
-        column_scale: vec![1.0; cols],
-        transform: Transform::Gamma,
-        transmittance: transmittance.clone(),
-        sky_sh: sky_sh.clone(),
-    };
     let too_small = || {
         Error::invalid(
             "aerial max bytes",
@@ -405,18 +378,45 @@ pub fn compress_aerial(
             ),
         )
     };
+    // Stored as they are, the terms that fit the budget follow from the shapes alone (zero
+    // factors of the same shapes), so the SVD computes only those (the range finder's cost
+    // grows with them); coded, their bytes follow from the factors: the SVD computes the most
+    // terms, and those that fit are kept below.
+    let coded = codec.for_precision(p) == Codec::Deflate;
     let terms = match settings.terms {
         Some(l) => l.min(max_terms),
-        // Coded bytes follow from the factors only: the most terms, then those that fit.
         None if coded => max_terms,
-        None => (1..=max_terms)
-            .take_while(|&l| {
-                aerial_bytes(&truncated_aerial(&shapes, l), a, grid, p, codec) <= settings.max_bytes
-            })
-            .last()
-            .ok_or_else(too_small)?,
+        None => {
+            let shapes = AerialModel {
+                axes: ap.axes,
+                terms: max_terms,
+                s: vec![0.0; rows * max_terms],
+                t: vec![0.0; max_terms * cols],
+                quantisers: vec![
+                    crate::model::TermQuantisers {
+                        s: crate::model::Quantiser {
+                            offset: 0.0,
+                            step: 1.0
+                        },
+                        t: crate::model::Quantiser {
+                            offset: 0.0,
+                            step: 1.0
+                        },
+                    };
+                    max_terms - p.float_terms(max_terms)
+                ],
+                column_scale: vec![1.0; cols],
+                transform: Transform::Gamma,
+                transmittance: transmittance.clone(),
+                sky_sh: sky_sh.clone(),
+            };
+            let bytes_at = aerial_bytes_by_terms(&shapes, a, grid, p, codec);
+            (1..=max_terms)
+                .take_while(|&l| bytes_at(l) <= settings.max_bytes)
+                .last()
+                .ok_or_else(too_small)?
+        }
     };
-    drop(shapes);
     // One power iteration: at three the default model's in-scatter was within 0.2 codes of
     // this (grid max 62.1 vs 62.3, p99.9 7.36 both; off-grid 25.4 / 8.56 vs 25.3 / 8.45), for
     // four more products of the 4096 × 23 040 matrix.
@@ -448,14 +448,14 @@ pub fn compress_aerial(
         sky_sh,
     };
     progress.advance(1);
-    // Coded, the most terms whose blocks fit (their bytes follow from the factors only).
+    // The most terms whose blocks fit (coded, fewer than were factored).
     let bytes_at = aerial_bytes_by_terms(&full, a, grid, p, codec);
-    let terms = match (coded, settings.terms) {
-        (true, None) => (1..=full.terms)
+    let terms = match settings.terms {
+        None => (1..=full.terms)
             .take_while(|&l| bytes_at(l) <= settings.max_bytes)
             .last()
             .ok_or_else(too_small)?,
-        _ => full.terms,
+        Some(_) => full.terms,
     };
     let bytes = bytes_at(terms);
     drop(bytes_at);

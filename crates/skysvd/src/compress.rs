@@ -505,7 +505,7 @@ impl Default for CompressSettings {
 impl CompressSettings {
     /// Whether the model's blocks will be coded (a q8 model with a codec).
     pub fn coded(&self) -> bool {
-        self.precision == crate::model::Precision::Q8 && self.codec == crate::model::Codec::Deflate
+        self.codec.for_precision(self.precision) == crate::model::Codec::Deflate
     }
 
     pub fn targets(&self) -> crate::allocate::Targets {
@@ -801,7 +801,7 @@ pub(crate) const CODED_RATIO_ESTIMATE: f64 = 0.3;
 const CODED_TERM_HEADER_BYTES: usize = 12;
 
 /// Header characters of a coded block's `codec` object besides its chunk sizes.
-const CODEC_HEADER_BYTES: usize = 70;
+pub(crate) const CODEC_HEADER_BYTES: usize = 70;
 
 /// Bytes of a group's factor blocks in a file, data plus each block's alignment and header
 /// entry (an estimate within a few bytes; the chosen model's exact size is checked).
@@ -838,7 +838,7 @@ pub fn group_bytes(
 }
 
 /// The stored bytes of each term of `group` (its s and t chunks together, in term order) as
-/// `model`'s codec writes them.
+/// `model`'s file codes them.
 pub fn coded_term_bytes(
     model: &crate::model::SkyModel,
     group: &crate::model::FactorGroup,
@@ -853,18 +853,12 @@ pub fn coded_term_bytes(
         &[group.rows, model.axes.azimuth_count, 3],
         &[0, 1],
         group.terms,
-        model.codec,
+        model.file_codec(),
     );
-    stored_term_bytes(&blocks, "")
-}
-
-/// Each term's stored bytes in the factor blocks `blocks` of [`crate::model::factor_blocks`]
-/// (names prefixed by `prefix`): its s and t chunks together, in term order.
-fn stored_term_bytes(blocks: &[skysvd_runtime::container::Block], prefix: &str) -> Vec<usize> {
     let sizes = |name: &str| {
         blocks
             .iter()
-            .find(|b| b.name == format!("{prefix}{name}"))
+            .find(|b| b.name == name)
             .map(|b| b.stored_sizes())
             .unwrap_or_default()
     };
@@ -874,18 +868,22 @@ fn stored_term_bytes(blocks: &[skysvd_runtime::container::Block], prefix: &str) 
         .collect()
 }
 
-/// How `model`'s groups count their 8-bit terms: raw, or each group's measured coded bytes
-/// (indexed by group).
-pub fn model_code_bytes(model: &crate::model::SkyModel) -> Vec<Option<Vec<usize>>> {
-    model
-        .groups
+/// How `groups`, factors of a model like `model`, count their terms: stored as they are
+/// (`None`), or each group's measured coded bytes (indexed by group).
+pub fn group_code_bytes(
+    model: &crate::model::SkyModel,
+    groups: &[crate::model::FactorGroup],
+) -> Vec<Option<Vec<usize>>> {
+    let coded = model.file_codec() == crate::model::Codec::Deflate;
+    groups
         .iter()
-        .map(|g| {
-            (model.precision == crate::model::Precision::Q8
-                && model.codec == crate::model::Codec::Deflate)
-                .then(|| coded_term_bytes(model, g))
-        })
+        .map(|g| coded.then(|| coded_term_bytes(model, g)))
         .collect()
+}
+
+/// [`group_code_bytes`] of `model`'s own groups.
+pub fn model_code_bytes(model: &crate::model::SkyModel) -> Vec<Option<Vec<usize>>> {
+    group_code_bytes(model, &model.groups)
 }
 
 fn code_bytes(measured: &Option<Vec<usize>>) -> CodeBytes<'_> {
@@ -1065,11 +1063,7 @@ fn compress_sky(
                 .collect::<Vec<_>>()
         };
     // The factors' own coded bytes choose (the estimate only sized the factorisations).
-    let choose = |curves: &[crate::curve::GroupCurve], groups: &[crate::model::FactorGroup]| {
-        let codes: Vec<Option<Vec<usize>>> = groups
-            .iter()
-            .map(|g| coded.then(|| coded_term_bytes(&shell, g)))
-            .collect();
+    let choose = |curves: &[crate::curve::GroupCurve], codes: &[Option<Vec<usize>>]| {
         let bytes =
             |g: usize, terms: usize| group_bytes(a, p, bands[g].1, terms, code_bytes(&codes[g]));
         crate::allocate::allocate(curves, &bytes, &targets, budget).ok_or_else(|| {
@@ -1084,7 +1078,8 @@ fn compress_sky(
     };
     let ones = vec![1; bands.len()];
     let mut curves = measure(&groups, survey, &ones, &first);
-    let mut allocation = choose(&curves, &groups)?;
+    let mut codes = group_code_bytes(&shell, &groups);
+    let mut allocation = choose(&curves, &codes)?;
     if settings.equalise_rows {
         if survey {
             progress.phase("errors at the survey's choice", groups.len() as u64);
@@ -1128,7 +1123,8 @@ fn compress_sky(
         let least: Vec<usize> = surveyed.iter().map(|&l| (l / 2).max(1)).collect();
         groups = factor(&weights, &window, FINE_POWER)?;
         curves = measure(&groups, false, &least, &window);
-        allocation = choose(&curves, &groups)?;
+        codes = group_code_bytes(&shell, &groups);
+        allocation = choose(&curves, &codes)?;
     }
     let chosen_terms: Vec<usize> = curves
         .iter()
@@ -1137,7 +1133,6 @@ fn compress_sky(
         .collect();
     let mut model = shell;
     model.groups = groups;
-    let codes = model_code_bytes(&model);
     let file_bytes = |terms: &[usize]| model_bytes(&model, shared, &codes, terms);
     let (errors, report_curves) =
         crate::curve::report(table, &curves, &allocation.choice, &file_bytes);
