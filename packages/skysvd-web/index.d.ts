@@ -122,6 +122,8 @@ export interface AerialVolume {
   readonly sun_rad: number;
   /** [elevation][azimuth][node 0..n-1][X, Y, Z] in [0, 1]: the fraction of the sky's radiance scattered in, per CIE XYZ channel. */
   readonly fraction: Float32Array;
+  /** The same layout: df/dx at each node (x the fraction of the row's ray), the monotone cubic's slopes between which a distance is read. */
+  readonly slope: Float32Array;
   /** The transmittance at the viewpoint altitude, on its own grid (rows on the ray-length mapping, XYZ optical depths). */
   readonly transmittance: TransmittanceVolume;
   /** Each elevation row's view-ray length, m. */

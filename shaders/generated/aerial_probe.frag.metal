@@ -356,6 +356,101 @@ float skysvd_aerial_node_fraction(
     return _e31;
 }
 
+float skysvd_aerial_row_fraction(
+    bool groundRow,
+    bool groundPixel,
+    float d,
+    float pixel_m,
+    float row_m
+) {
+    bool groundRow_1 = {};
+    bool groundPixel_1 = {};
+    float d_1 = {};
+    float pixel_m_1 = {};
+    float row_m_1 = {};
+    float local_9 = {};
+    float local_10 = {};
+    float local_11 = {};
+    groundRow_1 = groundRow;
+    groundPixel_1 = groundPixel;
+    d_1 = d;
+    pixel_m_1 = pixel_m;
+    row_m_1 = row_m;
+    bool _e10 = groundRow_1;
+    bool _e11 = groundPixel_1;
+    if (_e10 && _e11) {
+        float _e13 = pixel_m_1;
+        if (_e13 > 0.0) {
+            float _e16 = d_1;
+            float _e17 = pixel_m_1;
+            local_9 = metal::min(_e16 / _e17, 1.0);
+        } else {
+            local_9 = 1.0;
+        }
+        float _e23 = local_9;
+        local_11 = _e23;
+    } else {
+        float _e24 = row_m_1;
+        if (_e24 > 0.0) {
+            float _e27 = d_1;
+            float _e28 = row_m_1;
+            local_10 = metal::min(_e27 / _e28, 1.0);
+        } else {
+            local_10 = 1.0;
+        }
+        float _e34 = local_10;
+        local_11 = _e34;
+    }
+    float _e36 = local_11;
+    return _e36;
+}
+
+metal::float3 skysvd_aerial_hermite(
+    metal::float3 y0_,
+    metal::float3 y1_,
+    metal::float3 m0_,
+    metal::float3 m1_,
+    float h,
+    float t
+) {
+    metal::float3 y0_1 = {};
+    metal::float3 y1_1 = {};
+    metal::float3 m0_1 = {};
+    metal::float3 m1_1 = {};
+    float h_1 = {};
+    float t_1 = {};
+    float t2_ = {};
+    float t3_ = {};
+    y0_1 = y0_;
+    y1_1 = y1_;
+    m0_1 = m0_;
+    m1_1 = m1_;
+    h_1 = h;
+    t_1 = t;
+    float _e12 = t_1;
+    float _e13 = t_1;
+    t2_ = _e12 * _e13;
+    float _e16 = t2_;
+    float _e17 = t_1;
+    t3_ = _e16 * _e17;
+    float _e21 = t3_;
+    float _e24 = t2_;
+    metal::float3 _e29 = y0_1;
+    float _e31 = t3_;
+    float _e33 = t2_;
+    float _e36 = t_1;
+    float _e38 = h_1;
+    metal::float3 _e40 = m0_1;
+    float _e44 = t3_;
+    float _e47 = t2_;
+    metal::float3 _e50 = y1_1;
+    float _e53 = t3_;
+    float _e54 = t2_;
+    float _e56 = h_1;
+    metal::float3 _e58 = m1_1;
+    return ((((((2.0 * _e21) - (3.0 * _e24)) + 1.0) * _e29) + ((((_e31 - (2.0 * _e33)) + _e36) * _e38) * _e40)) + (((-2.0 * _e44) + (3.0 * _e47)) * _e50)) + (((_e53 - _e54) * _e56) * _e58);
+}
+
 int naga_f2i32(float value) {
     return static_cast<int>(metal::clamp(value, -2147483600.0, 2147483500.0));
 }
@@ -373,45 +468,40 @@ metal::float3 skysvd_aerial_ray_transmittance(
     float n_2 = {};
     float rows = {};
     float mu_2 = {};
-    bool groundPixel = {};
+    bool groundPixel_2 = {};
     float pixel = {};
-    float local_9 = {};
-    float d = {};
-    float local_10 = {};
-    float dMin = {};
-    float local_11 = {};
-    float dMax = {};
     float local_12 = {};
+    float d_2 = {};
+    float local_13 = {};
+    float dMin = {};
+    float local_14 = {};
+    float dMax = {};
+    float local_15 = {};
     float x = {};
     float s = {};
-    float local_13 = {};
+    float local_16 = {};
     float coord_3 = {};
     float j = {};
     metal::float3 tau = metal::float3(0.0);
     int side = 0;
     int row = {};
-    float local_14 = {};
-    float weight = {};
-    bool groundRow = {};
-    float rowLength = {};
-    float local_15 = {};
-    float local_16 = {};
     float local_17 = {};
+    float weight = {};
+    bool groundRow_2 = {};
+    float rowLength = {};
     float xr = {};
     float local_18 = {};
     float u_1 = {};
     float k = {};
     float x0_ = {};
     float x1_ = {};
-    float h = {};
-    float t = {};
+    float h_2 = {};
+    float t_2 = {};
     int q_3 = {};
-    metal::float3 y0_ = {};
-    metal::float3 m0_ = {};
-    metal::float3 y1_ = {};
-    metal::float3 m1_ = {};
-    float t2_ = {};
-    float t3_ = {};
+    metal::float3 y0_2 = {};
+    metal::float3 m0_2 = {};
+    metal::float3 y1_2 = {};
+    metal::float3 m1_2 = {};
     ray_2 = ray_1;
     distance_m_1 = distance_m;
     size_3 = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialDepth_texture.get_width(0), u_aerialDepth_texture.get_height(0))));
@@ -422,72 +512,72 @@ metal::float3 skysvd_aerial_ray_transmittance(
     SkysvdAerialRay _e24 = ray_2;
     mu_2 = _e24.mu;
     SkysvdAerialRay _e27 = ray_2;
-    groundPixel = _e27.ground >= 0.0;
+    groundPixel_2 = _e27.ground >= 0.0;
     SkysvdAerialRay _e32 = ray_2;
     pixel = _e32.length;
     float _e35 = distance_m_1;
     if (_e35 > 0.0) {
         float _e38 = distance_m_1;
         float _e39 = pixel;
-        local_9 = metal::min(_e38, _e39);
+        local_12 = metal::min(_e38, _e39);
     } else {
-        local_9 = 0.0;
+        local_12 = 0.0;
     }
-    float _e43 = local_9;
-    d = _e43;
-    float _e45 = d;
+    float _e43 = local_12;
+    d_2 = _e43;
+    float _e45 = d_2;
     if (!((_e45 > 0.0))) {
         return metal::float3(1.0);
     }
-    bool _e51 = groundPixel;
+    bool _e51 = groundPixel_2;
     if (_e51) {
         metal::float4 _e52 = global_1.u_aerialRows;
-        local_10 = _e52.w;
+        local_13 = _e52.w;
     } else {
         metal::float4 _e54 = global_1.u_aerialRows;
-        local_10 = _e54.z;
+        local_13 = _e54.z;
     }
-    float _e57 = local_10;
+    float _e57 = local_13;
     dMin = _e57;
-    bool _e59 = groundPixel;
+    bool _e59 = groundPixel_2;
     if (_e59) {
         metal::float4 _e60 = global_1.u_aerialRows;
-        local_11 = _e60.x;
+        local_14 = _e60.x;
     } else {
         metal::float4 _e62 = global_1.u_aerialRows;
         metal::float4 _e64 = global_1.u_aerialRows;
-        local_11 = _e62.x + _e64.y;
+        local_14 = _e62.x + _e64.y;
     }
-    float _e68 = local_11;
+    float _e68 = local_14;
     dMax = _e68;
-    bool _e70 = groundPixel;
+    bool _e70 = groundPixel_2;
     float _e71 = dMax;
     float _e72 = dMin;
     if (_e70 && ((_e71 - _e72) < 1.0)) {
         float _e77 = global.u_horizon;
         float _e78 = mu_2;
         float _e84 = global.u_horizon;
-        local_12 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
+        local_15 = (_e77 - metal::asin(metal::clamp(_e78, -1.0, 1.0))) / (_e84 + 1.5707963);
     } else {
         float _e88 = dMax;
         float _e89 = pixel;
         float _e91 = dMax;
         float _e92 = dMin;
-        local_12 = (_e88 - _e89) / (_e91 - _e92);
+        local_15 = (_e88 - _e89) / (_e91 - _e92);
     }
-    float _e96 = local_12;
+    float _e96 = local_15;
     x = _e96;
     float _e99 = x;
     s = 0.5 * metal::pow(metal::clamp(_e99, 0.0, 1.0), 0.6666667);
-    bool _e107 = groundPixel;
+    bool _e107 = groundPixel_2;
     if (_e107) {
         float _e109 = s;
-        local_13 = 0.5 - _e109;
+        local_16 = 0.5 - _e109;
     } else {
         float _e112 = s;
-        local_13 = 0.5 + _e112;
+        local_16 = 0.5 + _e112;
     }
-    float _e115 = local_13;
+    float _e115 = local_16;
     float _e119 = rows;
     coord_3 = metal::clamp(_e115, 0.0, 1.0) * (_e119 - 1.0);
     float _e124 = coord_3;
@@ -515,129 +605,95 @@ metal::float3 skysvd_aerial_ray_transmittance(
             if (_e148 == 0) {
                 float _e152 = coord_3;
                 float _e153 = j;
-                local_14 = 1.0 - (_e152 - _e153);
+                local_17 = 1.0 - (_e152 - _e153);
             } else {
                 float _e156 = coord_3;
                 float _e157 = j;
-                local_14 = _e156 - _e157;
+                local_17 = _e156 - _e157;
             }
-            float _e160 = local_14;
+            float _e160 = local_17;
             weight = _e160;
             int _e162 = row;
             float _e165 = rows;
-            groundRow = static_cast<float>(_e162) < (0.5 * _e165);
+            groundRow_2 = static_cast<float>(_e162) < (0.5 * _e165);
             int _e170 = row;
             metal::float4 _e173 = u_aerialDepth_texture.read(metal::uint2(metal::int2(0, _e170)), 0);
             rowLength = _e173.w;
-            bool _e176 = groundRow;
-            bool _e177 = groundPixel;
-            if (_e176 && _e177) {
-                float _e179 = pixel;
-                if (_e179 > 0.0) {
-                    float _e182 = d;
-                    float _e183 = pixel;
-                    local_15 = metal::min(_e182 / _e183, 1.0);
-                } else {
-                    local_15 = 1.0;
-                }
-                float _e189 = local_15;
-                local_17 = _e189;
+            bool _e176 = groundRow_2;
+            bool _e177 = groundPixel_2;
+            float _e178 = d_2;
+            float _e179 = pixel;
+            float _e180 = rowLength;
+            float _e181 = skysvd_aerial_row_fraction(_e176, _e177, _e178, _e179, _e180);
+            xr = _e181;
+            bool _e183 = groundRow_2;
+            if (_e183) {
+                float _e186 = xr;
+                local_18 = 1.0 - metal::pow(1.0 - _e186, 0.6666667);
             } else {
-                float _e190 = rowLength;
-                if (_e190 > 0.0) {
-                    float _e193 = d;
-                    float _e194 = rowLength;
-                    local_16 = metal::min(_e193 / _e194, 1.0);
-                } else {
-                    local_16 = 1.0;
-                }
-                float _e200 = local_16;
-                local_17 = _e200;
+                float _e191 = xr;
+                local_18 = metal::pow(_e191, 0.6666667);
             }
-            float _e202 = local_17;
-            xr = _e202;
-            bool _e204 = groundRow;
-            if (_e204) {
-                float _e207 = xr;
-                local_18 = 1.0 - metal::pow(1.0 - _e207, 0.6666667);
-            } else {
-                float _e212 = xr;
-                local_18 = metal::pow(_e212, 0.6666667);
-            }
-            float _e216 = local_18;
-            u_1 = _e216;
-            float _e218 = u_1;
-            float _e219 = n_2;
-            float _e224 = n_2;
-            k = metal::min(metal::floor(_e218 * (_e219 - 1.0)), _e224 - 2.0);
-            bool _e229 = groundRow;
-            float _e230 = k;
-            float _e231 = n_2;
-            float _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
-            x0_ = _e232;
-            bool _e234 = groundRow;
-            float _e235 = k;
-            float _e238 = n_2;
-            float _e239 = skysvd_aerial_node_fraction(_e234, _e235 + 1.0, _e238);
-            x1_ = _e239;
-            float _e241 = x1_;
-            float _e242 = x0_;
-            h = _e241 - _e242;
-            float _e245 = xr;
-            float _e246 = x0_;
-            float _e248 = h;
-            t = metal::clamp((_e245 - _e246) / _e248, 0.0, 1.0);
-            float _e255 = k;
-            q_3 = as_type<int>(as_type<uint>(2) * as_type<uint>(naga_f2i32(_e255)));
-            int _e259 = q_3;
-            int _e260 = row;
-            metal::float4 _e263 = u_aerialDepth_texture.read(metal::uint2(metal::int2(_e259, _e260)), 0);
-            y0_ = _e263.xyz;
-            int _e266 = q_3;
-            int _e269 = row;
-            metal::float4 _e272 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e266) + as_type<uint>(1)), _e269)), 0);
-            m0_ = _e272.xyz;
-            int _e275 = q_3;
-            int _e278 = row;
-            metal::float4 _e281 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e275) + as_type<uint>(2)), _e278)), 0);
-            y1_ = _e281.xyz;
-            int _e284 = q_3;
-            int _e287 = row;
-            metal::float4 _e290 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e284) + as_type<uint>(3)), _e287)), 0);
-            m1_ = _e290.xyz;
-            float _e293 = t;
-            float _e294 = t;
-            t2_ = _e293 * _e294;
-            float _e297 = t2_;
-            float _e298 = t;
-            t3_ = _e297 * _e298;
-            metal::float3 _e301 = tau;
-            float _e302 = weight;
-            float _e304 = t3_;
-            float _e307 = t2_;
-            metal::float3 _e312 = y0_;
-            float _e314 = t3_;
-            float _e316 = t2_;
-            float _e319 = t;
-            float _e321 = h;
-            metal::float3 _e323 = m0_;
-            float _e327 = t3_;
-            float _e330 = t2_;
-            metal::float3 _e333 = y1_;
-            float _e336 = t3_;
-            float _e337 = t2_;
-            float _e339 = h;
-            metal::float3 _e341 = m1_;
-            tau = _e301 + (_e302 * (((((((2.0 * _e304) - (3.0 * _e307)) + 1.0) * _e312) + ((((_e314 - (2.0 * _e316)) + _e319) * _e321) * _e323)) + (((-2.0 * _e327) + (3.0 * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341)));
+            float _e195 = local_18;
+            u_1 = _e195;
+            float _e197 = u_1;
+            float _e198 = n_2;
+            float _e203 = n_2;
+            k = metal::min(metal::floor(_e197 * (_e198 - 1.0)), _e203 - 2.0);
+            bool _e208 = groundRow_2;
+            float _e209 = k;
+            float _e210 = n_2;
+            float _e211 = skysvd_aerial_node_fraction(_e208, _e209, _e210);
+            x0_ = _e211;
+            bool _e213 = groundRow_2;
+            float _e214 = k;
+            float _e217 = n_2;
+            float _e218 = skysvd_aerial_node_fraction(_e213, _e214 + 1.0, _e217);
+            x1_ = _e218;
+            float _e220 = x1_;
+            float _e221 = x0_;
+            h_2 = _e220 - _e221;
+            float _e224 = xr;
+            float _e225 = x0_;
+            float _e227 = h_2;
+            t_2 = metal::clamp((_e224 - _e225) / _e227, 0.0, 1.0);
+            float _e234 = k;
+            q_3 = as_type<int>(as_type<uint>(2) * as_type<uint>(naga_f2i32(_e234)));
+            int _e238 = q_3;
+            int _e239 = row;
+            metal::float4 _e242 = u_aerialDepth_texture.read(metal::uint2(metal::int2(_e238, _e239)), 0);
+            y0_2 = _e242.xyz;
+            int _e245 = q_3;
+            int _e248 = row;
+            metal::float4 _e251 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e245) + as_type<uint>(1)), _e248)), 0);
+            m0_2 = _e251.xyz;
+            int _e254 = q_3;
+            int _e257 = row;
+            metal::float4 _e260 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e254) + as_type<uint>(2)), _e257)), 0);
+            y1_2 = _e260.xyz;
+            int _e263 = q_3;
+            int _e266 = row;
+            metal::float4 _e269 = u_aerialDepth_texture.read(metal::uint2(metal::int2(as_type<int>(as_type<uint>(_e263) + as_type<uint>(3)), _e266)), 0);
+            m1_2 = _e269.xyz;
+            metal::float3 _e272 = tau;
+            float _e273 = weight;
+            metal::float3 _e274 = y0_2;
+            metal::float3 _e275 = y1_2;
+            metal::float3 _e276 = m0_2;
+            metal::float3 _e277 = m1_2;
+            float _e278 = h_2;
+            float _e279 = t_2;
+            metal::float3 _e280 = skysvd_aerial_hermite(_e274, _e275, _e276, _e277, _e278, _e279);
+            tau = _e272 + (_e273 * _e280);
         }
     }
-    metal::float3 _e346 = tau;
-    if (metal::all(_e346 == metal::float3(0.0))) {
+    metal::float3 _e283 = tau;
+    if (metal::all(_e283 == metal::float3(0.0))) {
         return metal::float3(1.0);
     }
-    metal::float3x3 _e353 = global_1.u_aerialXyzToRgb;
-    metal::float3 _e354 = tau;
-    return metal::clamp(_e353 * metal::exp(-(_e354)), metal::float3(0.0), metal::float3(1.0));
+    metal::float3x3 _e290 = global_1.u_aerialXyzToRgb;
+    metal::float3 _e291 = tau;
+    return metal::clamp(_e290 * metal::exp(-(_e291)), metal::float3(0.0), metal::float3(1.0));
 }
 
 void skysvd_aerial_ray_segment(
@@ -660,9 +716,12 @@ void skysvd_aerial_ray_segment(
     float nodes = {};
     metal::float2 grid = {};
     float local_19 = {};
-    float d_1 = {};
+    float d_3 = {};
     float local_20 = {};
     float da = {};
+    bool groundPixel_3 = {};
+    float pixelAir = {};
+    float dr = {};
     metal::float2 coord_4 = {};
     metal::float4 c_2 = {};
     int n_3 = {};
@@ -670,19 +729,20 @@ void skysvd_aerial_ray_segment(
     int row_1 = {};
     float local_21 = {};
     float weight_1 = {};
+    bool groundRow_3 = {};
     float rowLength_1 = {};
     float local_22 = {};
-    float local_23 = {};
-    float u_2 = {};
+    float x_1 = {};
     float k_1 = {};
     float lo = {};
     float hi = {};
-    float local_24 = {};
-    float fk = {};
+    float t_3 = {};
     metal::int2 p_4 = {};
     metal::int2 next = {};
-    metal::float3 near = {};
-    metal::float3 far = {};
+    metal::float3 y0_3 = {};
+    metal::float3 m0_3 = {};
+    metal::float3 y1_3 = {};
+    metal::float3 m1_3 = {};
     ray_4 = ray_3;
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
     elevation_rad_7 = elevation_rad_6;
@@ -690,44 +750,52 @@ void skysvd_aerial_ray_segment(
     fractionSize = static_cast<metal::float2>(static_cast<metal::int2>(metal::uint2(u_aerialFraction_texture.get_width(0), u_aerialFraction_texture.get_height(0))));
     float _e20 = global_1.u_aerialFractionNodes;
     nodes = _e20;
-    metal::float2 _e22 = fractionSize;
-    float _e24 = nodes;
-    metal::float2 _e26 = fractionSize;
-    grid = metal::float2(_e22.x / _e24, _e26.y);
-    float _e30 = distance_m_3;
-    if (_e30 > 0.0) {
-        float _e33 = distance_m_3;
-        local_19 = _e33;
+    metal::float2 _e23 = fractionSize;
+    float _e26 = nodes;
+    metal::float2 _e28 = fractionSize;
+    grid = metal::float2((0.5 * _e23.x) / _e26, _e28.y);
+    float _e32 = distance_m_3;
+    if (_e32 > 0.0) {
+        float _e35 = distance_m_3;
+        local_19 = _e35;
     } else {
         local_19 = 0.0;
     }
-    float _e36 = local_19;
-    d_1 = _e36;
-    float _e38 = d_1;
-    SkysvdAerialRay _e39 = ray_4;
-    if (_e38 > _e39.entry) {
-        float _e42 = d_1;
-        SkysvdAerialRay _e43 = ray_4;
-        local_20 = _e42 - _e43.entry;
+    float _e38 = local_19;
+    d_3 = _e38;
+    float _e40 = d_3;
+    SkysvdAerialRay _e41 = ray_4;
+    if (_e40 > _e41.entry) {
+        float _e44 = d_3;
+        SkysvdAerialRay _e45 = ray_4;
+        local_20 = _e44 - _e45.entry;
     } else {
         local_20 = 0.0;
     }
-    float _e48 = local_20;
-    da = _e48;
-    float _e50 = relative_azimuth_rad_5;
-    metal::float2 _e51 = grid;
-    float _e53 = skysvd_azimuth_coord(_e50, _e51.x);
-    float _e54 = elevation_rad_7;
-    float _e55 = global.u_horizon;
-    metal::float2 _e56 = grid;
-    float _e58 = skysvd_elevation_coord(_e54, _e55, _e56.y);
-    coord_4 = metal::float2(_e53, _e58);
-    metal::float2 _e61 = coord_4;
-    metal::float2 _e62 = grid;
-    metal::float4 _e63 = skysvd_bilinear_cell(_e61, _e62);
-    c_2 = _e63;
-    float _e65 = nodes;
-    n_3 = naga_f2i32(_e65);
+    float _e50 = local_20;
+    da = _e50;
+    SkysvdAerialRay _e52 = ray_4;
+    groundPixel_3 = _e52.ground >= 0.0;
+    SkysvdAerialRay _e57 = ray_4;
+    SkysvdAerialRay _e59 = ray_4;
+    pixelAir = metal::max(_e57.length - _e59.entry, 0.0);
+    float _e65 = da;
+    float _e66 = pixelAir;
+    dr = metal::min(_e65, _e66);
+    float _e69 = relative_azimuth_rad_5;
+    metal::float2 _e70 = grid;
+    float _e72 = skysvd_azimuth_coord(_e69, _e70.x);
+    float _e73 = elevation_rad_7;
+    float _e74 = global.u_horizon;
+    metal::float2 _e75 = grid;
+    float _e77 = skysvd_elevation_coord(_e73, _e74, _e75.y);
+    coord_4 = metal::float2(_e72, _e77);
+    metal::float2 _e80 = coord_4;
+    metal::float2 _e81 = grid;
+    metal::float4 _e82 = skysvd_bilinear_cell(_e80, _e81);
+    c_2 = _e82;
+    float _e84 = nodes;
+    n_3 = naga_f2i32(_e84);
     fraction = metal::float3(0.0);
     uint2 loop_bound_1 = uint2(4294967295u);
     bool loop_init_1 = true;
@@ -735,120 +803,127 @@ void skysvd_aerial_ray_segment(
         if (metal::all(loop_bound_1 == uint2(0u))) { break; }
         loop_bound_1 -= uint2(loop_bound_1.y == 0u, 1u);
         if (!loop_init_1) {
-            int _e76 = side_1;
-            side_1 = as_type<int>(as_type<uint>(_e76) + as_type<uint>(1));
+            int _e95 = side_1;
+            side_1 = as_type<int>(as_type<uint>(_e95) + as_type<uint>(1));
         }
         loop_init_1 = false;
-        int _e72 = side_1;
-        if (!((_e72 < 2))) {
+        int _e91 = side_1;
+        if (!((_e91 < 2))) {
             break;
         }
         {
-            metal::float4 _e79 = c_2;
-            int _e82 = side_1;
-            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e79.y)) + as_type<uint>(_e82));
-            int _e85 = side_1;
-            if (_e85 == 0) {
-                metal::float4 _e89 = c_2;
-                local_21 = 1.0 - _e89.w;
+            metal::float4 _e98 = c_2;
+            int _e101 = side_1;
+            row_1 = as_type<int>(as_type<uint>(naga_f2i32(_e98.y)) + as_type<uint>(_e101));
+            int _e104 = side_1;
+            if (_e104 == 0) {
+                metal::float4 _e108 = c_2;
+                local_21 = 1.0 - _e108.w;
             } else {
-                metal::float4 _e92 = c_2;
-                local_21 = _e92.w;
+                metal::float4 _e111 = c_2;
+                local_21 = _e111.w;
             }
-            float _e95 = local_21;
-            weight_1 = _e95;
-            int _e98 = row_1;
-            metal::float4 _e101 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e98)), 0);
-            rowLength_1 = _e101.w;
-            float _e104 = da;
-            if (_e104 > 0.0) {
-                float _e107 = rowLength_1;
-                if (_e107 > 0.0) {
-                    float _e110 = da;
-                    float _e111 = rowLength_1;
-                    float _e117 = nodes;
-                    local_22 = metal::sqrt(metal::clamp(_e110 / _e111, 0.0, 1.0)) * (_e117 - 1.0);
-                } else {
-                    float _e121 = nodes;
-                    local_22 = _e121 - 1.0;
-                }
-                float _e125 = local_22;
-                local_23 = _e125;
+            float _e114 = local_21;
+            weight_1 = _e114;
+            int _e116 = row_1;
+            metal::float2 _e119 = grid;
+            groundRow_3 = static_cast<float>(_e116) < (0.5 * _e119.y);
+            int _e125 = row_1;
+            metal::float4 _e128 = u_aerialFraction_texture.read(metal::uint2(metal::int2(0, _e125)), 0);
+            rowLength_1 = _e128.w;
+            float _e131 = da;
+            if (_e131 > 0.0) {
+                bool _e134 = groundRow_3;
+                bool _e135 = groundPixel_3;
+                float _e136 = dr;
+                float _e137 = pixelAir;
+                float _e138 = rowLength_1;
+                float _e139 = skysvd_aerial_row_fraction(_e134, _e135, _e136, _e137, _e138);
+                local_22 = _e139;
             } else {
-                local_23 = 0.0;
+                local_22 = 0.0;
             }
-            float _e128 = local_23;
-            u_2 = _e128;
-            float _e130 = u_2;
-            float _e132 = nodes;
-            k_1 = metal::min(metal::floor(_e130), _e132 - 2.0);
-            float _e137 = k_1;
-            float _e138 = nodes;
-            lo = _e137 / (_e138 - 1.0);
-            float _e143 = k_1;
+            float _e142 = local_22;
+            x_1 = _e142;
+            float _e144 = x_1;
             float _e146 = nodes;
-            hi = (_e143 + 1.0) / (_e146 - 1.0);
-            float _e151 = lo;
-            float _e152 = lo;
-            lo = _e151 * _e152;
-            float _e154 = hi;
-            float _e155 = hi;
-            hi = _e154 * _e155;
-            float _e157 = da;
-            float _e160 = rowLength_1;
-            if ((_e157 > 0.0) && (_e160 > 0.0)) {
-                float _e164 = da;
-                float _e165 = rowLength_1;
-                float _e167 = lo;
-                float _e169 = hi;
-                float _e170 = lo;
-                local_24 = metal::clamp(((_e164 / _e165) - _e167) / (_e169 - _e170), 0.0, 1.0);
-            } else {
-                float _e176 = u_2;
-                float _e177 = k_1;
-                local_24 = _e176 - _e177;
-            }
-            float _e180 = local_24;
-            fk = _e180;
-            metal::float4 _e182 = c_2;
-            int _e185 = n_3;
-            float _e187 = k_1;
-            int _e190 = row_1;
-            p_4 = metal::int2(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e182.x)) * as_type<uint>(_e185))) + as_type<uint>(naga_f2i32(_e187))), _e190);
-            int _e193 = n_3;
-            next = metal::int2(_e193, 0);
-            metal::int2 _e197 = p_4;
-            metal::float4 _e199 = u_aerialFraction_texture.read(metal::uint2(_e197), 0);
-            metal::int2 _e201 = p_4;
-            metal::float4 _e207 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e201) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e209 = fk;
-            near = metal::mix(_e199.xyz, _e207.xyz, metal::float3(_e209));
-            metal::int2 _e213 = p_4;
-            metal::int2 _e214 = next;
-            metal::float4 _e217 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e213) + as_type<metal::uint2>(_e214))), 0);
-            metal::int2 _e219 = p_4;
-            metal::int2 _e220 = next;
-            metal::float4 _e227 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e219) + as_type<metal::uint2>(_e220))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
-            float _e229 = fk;
-            far = metal::mix(_e217.xyz, _e227.xyz, metal::float3(_e229));
-            metal::float3 _e233 = fraction;
-            float _e234 = weight_1;
-            metal::float3 _e235 = near;
-            metal::float3 _e236 = far;
-            metal::float4 _e237 = c_2;
-            fraction = _e233 + (_e234 * metal::mix(_e235, _e236, metal::float3(_e237.z)));
+            float _e151 = nodes;
+            k_1 = metal::min(metal::floor(metal::sqrt(_e144) * (_e146 - 1.0)), _e151 - 2.0);
+            float _e156 = k_1;
+            float _e157 = nodes;
+            lo = _e156 / (_e157 - 1.0);
+            float _e162 = k_1;
+            float _e165 = nodes;
+            hi = (_e162 + 1.0) / (_e165 - 1.0);
+            float _e170 = lo;
+            float _e171 = lo;
+            lo = _e170 * _e171;
+            float _e173 = hi;
+            float _e174 = hi;
+            hi = _e173 * _e174;
+            float _e176 = x_1;
+            float _e177 = lo;
+            float _e179 = hi;
+            float _e180 = lo;
+            t_3 = metal::clamp((_e176 - _e177) / (_e179 - _e180), 0.0, 1.0);
+            metal::float4 _e188 = c_2;
+            int _e191 = n_3;
+            float _e193 = k_1;
+            int _e197 = row_1;
+            p_4 = metal::int2(as_type<int>(as_type<uint>(2) * as_type<uint>(as_type<int>(as_type<uint>(as_type<int>(as_type<uint>(naga_f2i32(_e188.x)) * as_type<uint>(_e191))) + as_type<uint>(naga_f2i32(_e193))))), _e197);
+            int _e201 = n_3;
+            next = metal::int2(as_type<int>(as_type<uint>(2) * as_type<uint>(_e201)), 0);
+            metal::int2 _e206 = p_4;
+            metal::float4 _e208 = u_aerialFraction_texture.read(metal::uint2(_e206), 0);
+            metal::int2 _e210 = p_4;
+            metal::int2 _e211 = next;
+            metal::float4 _e214 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e210) + as_type<metal::uint2>(_e211))), 0);
+            metal::float4 _e216 = c_2;
+            y0_3 = metal::mix(_e208.xyz, _e214.xyz, metal::float3(_e216.z));
+            metal::int2 _e221 = p_4;
+            metal::float4 _e227 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e221) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            metal::int2 _e229 = p_4;
+            metal::int2 _e230 = next;
+            metal::float4 _e237 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e229) + as_type<metal::uint2>(_e230))) + as_type<metal::uint2>(metal::int2(1, 0)))), 0);
+            metal::float4 _e239 = c_2;
+            m0_3 = metal::mix(_e227.xyz, _e237.xyz, metal::float3(_e239.z));
+            metal::int2 _e244 = p_4;
+            metal::float4 _e250 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e244) + as_type<metal::uint2>(metal::int2(2, 0)))), 0);
+            metal::int2 _e252 = p_4;
+            metal::int2 _e253 = next;
+            metal::float4 _e260 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e252) + as_type<metal::uint2>(_e253))) + as_type<metal::uint2>(metal::int2(2, 0)))), 0);
+            metal::float4 _e262 = c_2;
+            y1_3 = metal::mix(_e250.xyz, _e260.xyz, metal::float3(_e262.z));
+            metal::int2 _e267 = p_4;
+            metal::float4 _e273 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(_e267) + as_type<metal::uint2>(metal::int2(3, 0)))), 0);
+            metal::int2 _e275 = p_4;
+            metal::int2 _e276 = next;
+            metal::float4 _e283 = u_aerialFraction_texture.read(metal::uint2(as_type<metal::int2>(as_type<metal::uint2>(as_type<metal::int2>(as_type<metal::uint2>(_e275) + as_type<metal::uint2>(_e276))) + as_type<metal::uint2>(metal::int2(3, 0)))), 0);
+            metal::float4 _e285 = c_2;
+            m1_3 = metal::mix(_e273.xyz, _e283.xyz, metal::float3(_e285.z));
+            metal::float3 _e290 = fraction;
+            float _e291 = weight_1;
+            metal::float3 _e292 = y0_3;
+            metal::float3 _e293 = y1_3;
+            metal::float3 _e294 = m0_3;
+            metal::float3 _e295 = m1_3;
+            float _e296 = hi;
+            float _e297 = lo;
+            float _e299 = t_3;
+            metal::float3 _e300 = skysvd_aerial_hermite(_e292, _e293, _e294, _e295, _e296 - _e297, _e299);
+            fraction = _e290 + (_e291 * _e300);
         }
     }
-    float _e243 = d_1;
-    float _e246 = d_1;
-    SkysvdAerialRay _e247 = ray_4;
-    if ((_e243 > 0.0) && (_e246 >= _e247.length)) {
+    float _e303 = d_3;
+    float _e306 = d_3;
+    SkysvdAerialRay _e307 = ray_4;
+    if ((_e303 > 0.0) && (_e306 >= _e307.length)) {
         fraction = metal::float3(1.0);
     }
-    SkysvdAerialRay _e253 = ray_4;
-    float _e254 = d_1;
-    metal::float3 _e255 = skysvd_aerial_ray_transmittance(_e253, _e254, global, u_aerialDepth_texture, global_1);
-    transmittance = _e255;
+    SkysvdAerialRay _e313 = ray_4;
+    float _e314 = d_3;
+    metal::float3 _e315 = skysvd_aerial_ray_transmittance(_e313, _e314, global, u_aerialDepth_texture, global_1);
+    transmittance = _e315;
     return;
 }
 
@@ -871,7 +946,7 @@ void skysvd_aerial_ray_perspective(
     float distance_m_5 = {};
     metal::float3 f_2 = {};
     metal::float3 sky = {};
-    metal::float3 local_25 = {};
+    metal::float3 local_23 = {};
     ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
     elevation_rad_9 = elevation_rad_8;
@@ -888,13 +963,13 @@ void skysvd_aerial_ray_perspective(
     metal::float3 _e21 = f_2;
     if (metal::all(_e21 >= metal::float3(1.0))) {
         metal::float3 _e26 = sky;
-        local_25 = _e26;
+        local_23 = _e26;
     } else {
         metal::float3 _e27 = f_2;
         metal::float3 _e28 = sky;
-        local_25 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28));
+        local_23 = SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28));
     }
-    metal::float3 _e33 = local_25;
+    metal::float3 _e33 = local_23;
     inscatter = _e33;
     return;
 }
@@ -940,7 +1015,7 @@ void main_1(
     metal::float3 segment = {};
     metal::float3 inscatter_2 = {};
     metal::float3 transmittance_3 = {};
-    metal::float3 local_26 = {};
+    metal::float3 local_24 = {};
     metal::float4 _e5 = gl_FragCoord_1;
     metal::float4 _e9 = u_segments_texture.read(metal::uint2(naga_f2i32(_e5.xy)), 0);
     segment = _e9.xyz;
@@ -951,12 +1026,12 @@ void main_1(
     int _e20 = global_2.u_output;
     if (_e20 == 0) {
         metal::float3 _e23 = inscatter_2;
-        local_26 = _e23;
+        local_24 = _e23;
     } else {
         metal::float3 _e24 = transmittance_3;
-        local_26 = _e24;
+        local_24 = _e24;
     }
-    metal::float3 _e26 = local_26;
+    metal::float3 _e26 = local_24;
     o_color = metal::float4(_e26.x, _e26.y, _e26.z, 1.0);
     return;
 }

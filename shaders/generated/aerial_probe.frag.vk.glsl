@@ -163,18 +163,20 @@ vec3 skysvd_sky_radiance(float relative_azimuth_rad, float elevation_rad) {
 // matrix (rows sum to 1).
 //
 // Layouts (texel centres at integers; the renderer uploads both once per viewpoint):
-//   u_aerialFraction: (azimuth column i * distance_count + node k) x elevation row j, XYZ f
+//   u_aerialFraction: 2 (azimuth column i * distance_count + node k) x elevation row j, XYZ f
 //     in [0, 1], non-decreasing along k, node 0 = 0; alpha = the length D_j (m) of row j's
 //     view ray through the air (from the viewpoint, or from above the atmosphere from where
-//     it enters); u_aerialFractionNodes = distance_count;
+//     it enters); (2 (i * distance_count + k) + 1) x j: the monotone cubic's slopes df / dx
+//     at the node; u_aerialFractionNodes = distance_count;
 //   u_aerialDepth: (2 node q) x transmittance row j: XYZ tau, alpha = the length D_j (m) of
 //     row j's view ray from the viewpoint (to the ground or the top of the atmosphere);
 //     (2 q + 1) x j: the monotone cubic's slopes d tau / dx at the node.
 // The fraction's directions are the sky map's mappings with the aerial grid's counts; within
-// row j the distance coordinate is u_j = sqrt(clamp(d_a / D_j, 0, 1)) (distance_count - 1),
-// d_a the distance past the pixel's ray's entry into the air (nodes at D_j (k / (n - 1))^2
-// past the row's), its cell read linearly in distance between the two
-// nodes; bilinear over (column, row). The transmittance's rows are on Bruneton's ray-length
+// row j is read at the fraction x_j of its ray, d_a the distance past the pixel's ray's entry
+// into the air: a ground row seen from a ground pixel at d_a / D of the pixel's own air path
+// (their ground ends aligned), any other row at d_a / D_j; its distance coordinate is
+// u_j = sqrt(x_j) (distance_count - 1) (nodes at D_j (k / (n - 1))^2 past the row's entry),
+// read with the cubic Hermite between the cell's two nodes; bilinear over (column, row). The transmittance's rows are on Bruneton's ray-length
 // mapping, f = 1/2 +- x^(1/1.5) / 2 with x = (d_max - D) / (d_max - d_min) (u_aerialRows), its
 // nodes at the fractions x_q = u^1.5 (sky rows), 1 - (1 - u)^1.5 (ground rows) of the row's
 // ray, read with the cubic Hermite between nodes; a ground row seen from a ground pixel at the
@@ -248,6 +250,22 @@ float skysvd_aerial_node_fraction(bool ground, float q, float n) {
   return ground ? 1.0 - p : p;
 }
 
+// The fraction of a row's ray at which a segment of length d (at most the pixel's ray, pixel_m)
+// is read (aerial/transmittance.rs row_fraction): a ground row seen from a ground pixel at
+// d / pixel_m, their ground ends aligned; any other row at the same physical distance.
+float skysvd_aerial_row_fraction(bool groundRow, bool groundPixel, float d, float pixel_m, float row_m) {
+  return (groundRow && groundPixel) ? (pixel_m > 0.0 ? min(d / pixel_m, 1.0) : 1.0)
+                                    : (row_m > 0.0 ? min(d / row_m, 1.0) : 1.0);
+}
+
+// The cubic Hermite on [x0, x0 + h] at t in [0, 1] (aerial/cubic.rs hermite).
+vec3 skysvd_aerial_hermite(vec3 y0, vec3 y1, vec3 m0, vec3 m1, float h, float t) {
+  float t2 = t * t;
+  float t3 = t2 * t;
+  return (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * h * m0
+       + (-2.0 * t3 + 3.0 * t2) * y1 + (t3 - t2) * h * m1;
+}
+
 // Transmittance (linear sRGB) of the first distance_m of a view ray:
 // aerial/transmittance.rs TransmittanceVolume::transmittance, 8 texel fetches.
 vec3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray, float distance_m) {
@@ -274,8 +292,7 @@ vec3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray, float distance_m) {
     float weight = side == 0 ? 1.0 - (coord - j) : coord - j;
     bool groundRow = float(row) < 0.5 * rows;
     float rowLength = texelFetch(u_aerialDepth, ivec2(0, row), 0).a;
-    float xr = (groundRow && groundPixel) ? (pixel > 0.0 ? min(d / pixel, 1.0) : 1.0)
-                                          : (rowLength > 0.0 ? min(d / rowLength, 1.0) : 1.0);
+    float xr = skysvd_aerial_row_fraction(groundRow, groundPixel, d, pixel, rowLength);
     float u = groundRow ? 1.0 - pow(1.0 - xr, 1.0 / 1.5) : pow(xr, 1.0 / 1.5);
     float k = min(floor(u * (n - 1.0)), n - 2.0);
     float x0 = skysvd_aerial_node_fraction(groundRow, k, n);
@@ -287,10 +304,7 @@ vec3 skysvd_aerial_ray_transmittance(SkysvdAerialRay ray, float distance_m) {
     vec3 m0 = texelFetch(u_aerialDepth, ivec2(q + 1, row), 0).rgb;
     vec3 y1 = texelFetch(u_aerialDepth, ivec2(q + 2, row), 0).rgb;
     vec3 m1 = texelFetch(u_aerialDepth, ivec2(q + 3, row), 0).rgb;
-    float t2 = t * t;
-    float t3 = t2 * t;
-    tau += weight * ((2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * h * m0
-                     + (-2.0 * t3 + 3.0 * t2) * y1 + (t3 - t2) * h * m1);
+    tau += weight * skysvd_aerial_hermite(y0, y1, m0, m1, h, t);
   }
   if (all(equal(tau, vec3(0.0)))) return vec3(1.0);
   return clamp(u_aerialXyzToRgb * exp(-tau), 0.0, 1.0);
@@ -308,11 +322,14 @@ void skysvd_aerial_ray_segment(SkysvdAerialRay ray, float relative_azimuth_rad, 
                                float distance_m, out vec3 fraction, out vec3 transmittance) {
   vec2 fractionSize = vec2(textureSize(u_aerialFraction, 0));
   float nodes = u_aerialFractionNodes;
-  vec2 grid = vec2(fractionSize.x / nodes, fractionSize.y);
+  vec2 grid = vec2(0.5 * fractionSize.x / nodes, fractionSize.y);
   float d = distance_m > 0.0 ? distance_m : 0.0;
   // The distance into the air (d itself inside the atmosphere): the rows' nodes lie along
   // their rays' air parts, alpha their lengths.
   float da = d > ray.entry ? d - ray.entry : 0.0;
+  bool groundPixel = ray.ground >= 0.0;
+  float pixelAir = max(ray.length - ray.entry, 0.0);
+  float dr = min(da, pixelAir);
   vec2 coord = vec2(skysvd_azimuth_coord(relative_azimuth_rad, grid.x),
                     skysvd_elevation_coord(elevation_rad, u_horizon, grid.y));
   vec4 c = skysvd_bilinear_cell(coord, grid);
@@ -321,20 +338,27 @@ void skysvd_aerial_ray_segment(SkysvdAerialRay ray, float relative_azimuth_rad, 
   for (int side = 0; side < 2; ++side) {
     int row = int(c.y) + side;
     float weight = side == 0 ? 1.0 - c.w : c.w;
+    bool groundRow = float(row) < 0.5 * grid.y;
     float rowLength = texelFetch(u_aerialFraction, ivec2(0, row), 0).a;
-    float u = da > 0.0 ? (rowLength > 0.0 ? sqrt(clamp(da / rowLength, 0.0, 1.0)) * (nodes - 1.0) : nodes - 1.0) : 0.0;
-    float k = min(floor(u), nodes - 2.0);
-    // Linear in distance between the cell's two nodes at d = D_j (k / (n - 1))^2.
+    float x = da > 0.0 ? skysvd_aerial_row_fraction(groundRow, groundPixel, dr, pixelAir, rowLength) : 0.0;
+    float k = min(floor(sqrt(x) * (nodes - 1.0)), nodes - 2.0);
+    // The cubic Hermite between the cell's two nodes at d = D_j (k / (n - 1))^2, its values and
+    // slopes mixed over the two columns first (the cubic is linear in them).
     float lo = k / (nodes - 1.0);
     float hi = (k + 1.0) / (nodes - 1.0);
     lo *= lo;
     hi *= hi;
-    float fk = (da > 0.0 && rowLength > 0.0) ? clamp((da / rowLength - lo) / (hi - lo), 0.0, 1.0) : u - k;
-    ivec2 p = ivec2(int(c.x) * n + int(k), row);
-    ivec2 next = ivec2(n, 0);
-    vec3 near = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb, fk);
-    vec3 far = mix(texelFetch(u_aerialFraction, p + next, 0).rgb, texelFetch(u_aerialFraction, p + next + ivec2(1, 0), 0).rgb, fk);
-    fraction += weight * mix(near, far, c.z);
+    float t = clamp((x - lo) / (hi - lo), 0.0, 1.0);
+    ivec2 p = ivec2(2 * (int(c.x) * n + int(k)), row);
+    ivec2 next = ivec2(2 * n, 0);
+    vec3 y0 = mix(texelFetch(u_aerialFraction, p, 0).rgb, texelFetch(u_aerialFraction, p + next, 0).rgb, c.z);
+    vec3 m0 = mix(texelFetch(u_aerialFraction, p + ivec2(1, 0), 0).rgb,
+                  texelFetch(u_aerialFraction, p + next + ivec2(1, 0), 0).rgb, c.z);
+    vec3 y1 = mix(texelFetch(u_aerialFraction, p + ivec2(2, 0), 0).rgb,
+                  texelFetch(u_aerialFraction, p + next + ivec2(2, 0), 0).rgb, c.z);
+    vec3 m1 = mix(texelFetch(u_aerialFraction, p + ivec2(3, 0), 0).rgb,
+                  texelFetch(u_aerialFraction, p + next + ivec2(3, 0), 0).rgb, c.z);
+    fraction += weight * skysvd_aerial_hermite(y0, y1, m0, m1, hi - lo, t);
   }
   if (d > 0.0 && d >= ray.length) fraction = vec3(1.0);
   transmittance = skysvd_aerial_ray_transmittance(ray, d);

@@ -348,6 +348,90 @@ fn skysvd_aerial_node_fraction(ground: bool, q_1: f32, n: f32) -> f32 {
     return _e31;
 }
 
+fn skysvd_aerial_row_fraction(groundRow: bool, groundPixel: bool, d: f32, pixel_m: f32, row_m: f32) -> f32 {
+    var groundRow_1: bool;
+    var groundPixel_1: bool;
+    var d_1: f32;
+    var pixel_m_1: f32;
+    var row_m_1: f32;
+    var local_9: f32;
+    var local_10: f32;
+    var local_11: f32;
+
+    groundRow_1 = groundRow;
+    groundPixel_1 = groundPixel;
+    d_1 = d;
+    pixel_m_1 = pixel_m;
+    row_m_1 = row_m;
+    let _e10 = groundRow_1;
+    let _e11 = groundPixel_1;
+    if (_e10 && _e11) {
+        let _e13 = pixel_m_1;
+        if (_e13 > 0f) {
+            let _e16 = d_1;
+            let _e17 = pixel_m_1;
+            local_9 = min((_e16 / _e17), 1f);
+        } else {
+            local_9 = 1f;
+        }
+        let _e23 = local_9;
+        local_11 = _e23;
+    } else {
+        let _e24 = row_m_1;
+        if (_e24 > 0f) {
+            let _e27 = d_1;
+            let _e28 = row_m_1;
+            local_10 = min((_e27 / _e28), 1f);
+        } else {
+            local_10 = 1f;
+        }
+        let _e34 = local_10;
+        local_11 = _e34;
+    }
+    let _e36 = local_11;
+    return _e36;
+}
+
+fn skysvd_aerial_hermite(y0_: vec3<f32>, y1_: vec3<f32>, m0_: vec3<f32>, m1_: vec3<f32>, h: f32, t: f32) -> vec3<f32> {
+    var y0_1: vec3<f32>;
+    var y1_1: vec3<f32>;
+    var m0_1: vec3<f32>;
+    var m1_1: vec3<f32>;
+    var h_1: f32;
+    var t_1: f32;
+    var t2_: f32;
+    var t3_: f32;
+
+    y0_1 = y0_;
+    y1_1 = y1_;
+    m0_1 = m0_;
+    m1_1 = m1_;
+    h_1 = h;
+    t_1 = t;
+    let _e12 = t_1;
+    let _e13 = t_1;
+    t2_ = (_e12 * _e13);
+    let _e16 = t2_;
+    let _e17 = t_1;
+    t3_ = (_e16 * _e17);
+    let _e21 = t3_;
+    let _e24 = t2_;
+    let _e29 = y0_1;
+    let _e31 = t3_;
+    let _e33 = t2_;
+    let _e36 = t_1;
+    let _e38 = h_1;
+    let _e40 = m0_1;
+    let _e44 = t3_;
+    let _e47 = t2_;
+    let _e50 = y1_1;
+    let _e53 = t3_;
+    let _e54 = t2_;
+    let _e56 = h_1;
+    let _e58 = m1_1;
+    return (((((((2f * _e21) - (3f * _e24)) + 1f) * _e29) + ((((_e31 - (2f * _e33)) + _e36) * _e38) * _e40)) + (((-2f * _e44) + (3f * _e47)) * _e50)) + (((_e53 - _e54) * _e56) * _e58));
+}
+
 fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> vec3<f32> {
     var ray_2: SkysvdAerialRay;
     var distance_m_1: f32;
@@ -355,45 +439,40 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     var n_2: f32;
     var rows: f32;
     var mu_2: f32;
-    var groundPixel: bool;
+    var groundPixel_2: bool;
     var pixel: f32;
-    var local_9: f32;
-    var d: f32;
-    var local_10: f32;
-    var dMin: f32;
-    var local_11: f32;
-    var dMax: f32;
     var local_12: f32;
+    var d_2: f32;
+    var local_13: f32;
+    var dMin: f32;
+    var local_14: f32;
+    var dMax: f32;
+    var local_15: f32;
     var x: f32;
     var s: f32;
-    var local_13: f32;
+    var local_16: f32;
     var coord_3: f32;
     var j: f32;
     var tau: vec3<f32> = vec3(0f);
     var side: i32 = 0i;
     var row: i32;
-    var local_14: f32;
-    var weight: f32;
-    var groundRow: bool;
-    var rowLength: f32;
-    var local_15: f32;
-    var local_16: f32;
     var local_17: f32;
+    var weight: f32;
+    var groundRow_2: bool;
+    var rowLength: f32;
     var xr: f32;
     var local_18: f32;
     var u_1: f32;
     var k: f32;
     var x0_: f32;
     var x1_: f32;
-    var h: f32;
-    var t: f32;
+    var h_2: f32;
+    var t_2: f32;
     var q_3: i32;
-    var y0_: vec3<f32>;
-    var m0_: vec3<f32>;
-    var y1_: vec3<f32>;
-    var m1_: vec3<f32>;
-    var t2_: f32;
-    var t3_: f32;
+    var y0_2: vec3<f32>;
+    var m0_2: vec3<f32>;
+    var y1_2: vec3<f32>;
+    var m1_2: vec3<f32>;
 
     ray_2 = ray_1;
     distance_m_1 = distance_m;
@@ -406,72 +485,72 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
     let _e24 = ray_2;
     mu_2 = _e24.mu;
     let _e27 = ray_2;
-    groundPixel = (_e27.ground >= 0f);
+    groundPixel_2 = (_e27.ground >= 0f);
     let _e32 = ray_2;
     pixel = _e32.length;
     let _e35 = distance_m_1;
     if (_e35 > 0f) {
         let _e38 = distance_m_1;
         let _e39 = pixel;
-        local_9 = min(_e38, _e39);
+        local_12 = min(_e38, _e39);
     } else {
-        local_9 = 0f;
+        local_12 = 0f;
     }
-    let _e43 = local_9;
-    d = _e43;
-    let _e45 = d;
+    let _e43 = local_12;
+    d_2 = _e43;
+    let _e45 = d_2;
     if !((_e45 > 0f)) {
         return vec3(1f);
     }
-    let _e51 = groundPixel;
+    let _e51 = groundPixel_2;
     if _e51 {
         let _e52 = global_1.u_aerialRows;
-        local_10 = _e52.w;
+        local_13 = _e52.w;
     } else {
         let _e54 = global_1.u_aerialRows;
-        local_10 = _e54.z;
+        local_13 = _e54.z;
     }
-    let _e57 = local_10;
+    let _e57 = local_13;
     dMin = _e57;
-    let _e59 = groundPixel;
+    let _e59 = groundPixel_2;
     if _e59 {
         let _e60 = global_1.u_aerialRows;
-        local_11 = _e60.x;
+        local_14 = _e60.x;
     } else {
         let _e62 = global_1.u_aerialRows;
         let _e64 = global_1.u_aerialRows;
-        local_11 = (_e62.x + _e64.y);
+        local_14 = (_e62.x + _e64.y);
     }
-    let _e68 = local_11;
+    let _e68 = local_14;
     dMax = _e68;
-    let _e70 = groundPixel;
+    let _e70 = groundPixel_2;
     let _e71 = dMax;
     let _e72 = dMin;
     if (_e70 && ((_e71 - _e72) < 1f)) {
         let _e77 = global.u_horizon;
         let _e78 = mu_2;
         let _e84 = global.u_horizon;
-        local_12 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
+        local_15 = ((_e77 - asin(clamp(_e78, -1f, 1f))) / (_e84 + 1.5707963f));
     } else {
         let _e88 = dMax;
         let _e89 = pixel;
         let _e91 = dMax;
         let _e92 = dMin;
-        local_12 = ((_e88 - _e89) / (_e91 - _e92));
+        local_15 = ((_e88 - _e89) / (_e91 - _e92));
     }
-    let _e96 = local_12;
+    let _e96 = local_15;
     x = _e96;
     let _e99 = x;
     s = (0.5f * pow(clamp(_e99, 0f, 1f), 0.6666667f));
-    let _e107 = groundPixel;
+    let _e107 = groundPixel_2;
     if _e107 {
         let _e109 = s;
-        local_13 = (0.5f - _e109);
+        local_16 = (0.5f - _e109);
     } else {
         let _e112 = s;
-        local_13 = (0.5f + _e112);
+        local_16 = (0.5f + _e112);
     }
-    let _e115 = local_13;
+    let _e115 = local_16;
     let _e119 = rows;
     coord_3 = (clamp(_e115, 0f, 1f) * (_e119 - 1f));
     let _e124 = coord_3;
@@ -490,133 +569,99 @@ fn skysvd_aerial_ray_transmittance(ray_1: SkysvdAerialRay, distance_m: f32) -> v
             if (_e148 == 0i) {
                 let _e152 = coord_3;
                 let _e153 = j;
-                local_14 = (1f - (_e152 - _e153));
+                local_17 = (1f - (_e152 - _e153));
             } else {
                 let _e156 = coord_3;
                 let _e157 = j;
-                local_14 = (_e156 - _e157);
+                local_17 = (_e156 - _e157);
             }
-            let _e160 = local_14;
+            let _e160 = local_17;
             weight = _e160;
             let _e162 = row;
             let _e165 = rows;
-            groundRow = (f32(_e162) < (0.5f * _e165));
+            groundRow_2 = (f32(_e162) < (0.5f * _e165));
             let _e170 = row;
             let _e173 = textureLoad(u_aerialDepth_texture, vec2<i32>(0i, _e170), 0i);
             rowLength = _e173.w;
-            let _e176 = groundRow;
-            let _e177 = groundPixel;
-            if (_e176 && _e177) {
-                let _e179 = pixel;
-                if (_e179 > 0f) {
-                    let _e182 = d;
-                    let _e183 = pixel;
-                    local_15 = min((_e182 / _e183), 1f);
-                } else {
-                    local_15 = 1f;
-                }
-                let _e189 = local_15;
-                local_17 = _e189;
+            let _e176 = groundRow_2;
+            let _e177 = groundPixel_2;
+            let _e178 = d_2;
+            let _e179 = pixel;
+            let _e180 = rowLength;
+            let _e181 = skysvd_aerial_row_fraction(_e176, _e177, _e178, _e179, _e180);
+            xr = _e181;
+            let _e183 = groundRow_2;
+            if _e183 {
+                let _e186 = xr;
+                local_18 = (1f - pow((1f - _e186), 0.6666667f));
             } else {
-                let _e190 = rowLength;
-                if (_e190 > 0f) {
-                    let _e193 = d;
-                    let _e194 = rowLength;
-                    local_16 = min((_e193 / _e194), 1f);
-                } else {
-                    local_16 = 1f;
-                }
-                let _e200 = local_16;
-                local_17 = _e200;
+                let _e191 = xr;
+                local_18 = pow(_e191, 0.6666667f);
             }
-            let _e202 = local_17;
-            xr = _e202;
-            let _e204 = groundRow;
-            if _e204 {
-                let _e207 = xr;
-                local_18 = (1f - pow((1f - _e207), 0.6666667f));
-            } else {
-                let _e212 = xr;
-                local_18 = pow(_e212, 0.6666667f);
-            }
-            let _e216 = local_18;
-            u_1 = _e216;
-            let _e218 = u_1;
-            let _e219 = n_2;
-            let _e224 = n_2;
-            k = min(floor((_e218 * (_e219 - 1f))), (_e224 - 2f));
-            let _e229 = groundRow;
-            let _e230 = k;
-            let _e231 = n_2;
-            let _e232 = skysvd_aerial_node_fraction(_e229, _e230, _e231);
-            x0_ = _e232;
-            let _e234 = groundRow;
-            let _e235 = k;
-            let _e238 = n_2;
-            let _e239 = skysvd_aerial_node_fraction(_e234, (_e235 + 1f), _e238);
-            x1_ = _e239;
-            let _e241 = x1_;
-            let _e242 = x0_;
-            h = (_e241 - _e242);
-            let _e245 = xr;
-            let _e246 = x0_;
-            let _e248 = h;
-            t = clamp(((_e245 - _e246) / _e248), 0f, 1f);
-            let _e255 = k;
-            q_3 = (2i * i32(_e255));
-            let _e259 = q_3;
-            let _e260 = row;
-            let _e263 = textureLoad(u_aerialDepth_texture, vec2<i32>(_e259, _e260), 0i);
-            y0_ = _e263.xyz;
-            let _e266 = q_3;
-            let _e269 = row;
-            let _e272 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e266 + 1i), _e269), 0i);
-            m0_ = _e272.xyz;
-            let _e275 = q_3;
-            let _e278 = row;
-            let _e281 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e275 + 2i), _e278), 0i);
-            y1_ = _e281.xyz;
-            let _e284 = q_3;
-            let _e287 = row;
-            let _e290 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e284 + 3i), _e287), 0i);
-            m1_ = _e290.xyz;
-            let _e293 = t;
-            let _e294 = t;
-            t2_ = (_e293 * _e294);
-            let _e297 = t2_;
-            let _e298 = t;
-            t3_ = (_e297 * _e298);
-            let _e301 = tau;
-            let _e302 = weight;
-            let _e304 = t3_;
-            let _e307 = t2_;
-            let _e312 = y0_;
-            let _e314 = t3_;
-            let _e316 = t2_;
-            let _e319 = t;
-            let _e321 = h;
-            let _e323 = m0_;
-            let _e327 = t3_;
-            let _e330 = t2_;
-            let _e333 = y1_;
-            let _e336 = t3_;
-            let _e337 = t2_;
-            let _e339 = h;
-            let _e341 = m1_;
-            tau = (_e301 + (_e302 * (((((((2f * _e304) - (3f * _e307)) + 1f) * _e312) + ((((_e314 - (2f * _e316)) + _e319) * _e321) * _e323)) + (((-2f * _e327) + (3f * _e330)) * _e333)) + (((_e336 - _e337) * _e339) * _e341))));
+            let _e195 = local_18;
+            u_1 = _e195;
+            let _e197 = u_1;
+            let _e198 = n_2;
+            let _e203 = n_2;
+            k = min(floor((_e197 * (_e198 - 1f))), (_e203 - 2f));
+            let _e208 = groundRow_2;
+            let _e209 = k;
+            let _e210 = n_2;
+            let _e211 = skysvd_aerial_node_fraction(_e208, _e209, _e210);
+            x0_ = _e211;
+            let _e213 = groundRow_2;
+            let _e214 = k;
+            let _e217 = n_2;
+            let _e218 = skysvd_aerial_node_fraction(_e213, (_e214 + 1f), _e217);
+            x1_ = _e218;
+            let _e220 = x1_;
+            let _e221 = x0_;
+            h_2 = (_e220 - _e221);
+            let _e224 = xr;
+            let _e225 = x0_;
+            let _e227 = h_2;
+            t_2 = clamp(((_e224 - _e225) / _e227), 0f, 1f);
+            let _e234 = k;
+            q_3 = (2i * i32(_e234));
+            let _e238 = q_3;
+            let _e239 = row;
+            let _e242 = textureLoad(u_aerialDepth_texture, vec2<i32>(_e238, _e239), 0i);
+            y0_2 = _e242.xyz;
+            let _e245 = q_3;
+            let _e248 = row;
+            let _e251 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e245 + 1i), _e248), 0i);
+            m0_2 = _e251.xyz;
+            let _e254 = q_3;
+            let _e257 = row;
+            let _e260 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e254 + 2i), _e257), 0i);
+            y1_2 = _e260.xyz;
+            let _e263 = q_3;
+            let _e266 = row;
+            let _e269 = textureLoad(u_aerialDepth_texture, vec2<i32>((_e263 + 3i), _e266), 0i);
+            m1_2 = _e269.xyz;
+            let _e272 = tau;
+            let _e273 = weight;
+            let _e274 = y0_2;
+            let _e275 = y1_2;
+            let _e276 = m0_2;
+            let _e277 = m1_2;
+            let _e278 = h_2;
+            let _e279 = t_2;
+            let _e280 = skysvd_aerial_hermite(_e274, _e275, _e276, _e277, _e278, _e279);
+            tau = (_e272 + (_e273 * _e280));
         }
         continuing {
             let _e140 = side;
             side = (_e140 + 1i);
         }
     }
-    let _e346 = tau;
-    if all((_e346 == vec3(0f))) {
+    let _e283 = tau;
+    if all((_e283 == vec3(0f))) {
         return vec3(1f);
     }
-    let _e353 = global_1.u_aerialXyzToRgb;
-    let _e354 = tau;
-    return clamp((_e353 * exp(-(_e354))), vec3(0f), vec3(1f));
+    let _e290 = global_1.u_aerialXyzToRgb;
+    let _e291 = tau;
+    return clamp((_e290 * exp(-(_e291))), vec3(0f), vec3(1f));
 }
 
 fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32, elevation_rad_6: f32, distance_m_2: f32, fraction: ptr<function, vec3<f32>>, transmittance: ptr<function, vec3<f32>>) {
@@ -628,9 +673,12 @@ fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32
     var nodes: f32;
     var grid: vec2<f32>;
     var local_19: f32;
-    var d_1: f32;
+    var d_3: f32;
     var local_20: f32;
     var da: f32;
+    var groundPixel_3: bool;
+    var pixelAir: f32;
+    var dr: f32;
     var coord_4: vec2<f32>;
     var c_2: vec4<f32>;
     var n_3: i32;
@@ -638,19 +686,20 @@ fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32
     var row_1: i32;
     var local_21: f32;
     var weight_1: f32;
+    var groundRow_3: bool;
     var rowLength_1: f32;
     var local_22: f32;
-    var local_23: f32;
-    var u_2: f32;
+    var x_1: f32;
     var k_1: f32;
     var lo: f32;
     var hi: f32;
-    var local_24: f32;
-    var fk: f32;
+    var t_3: f32;
     var p_4: vec2<i32>;
     var next: vec2<i32>;
-    var near: vec3<f32>;
-    var far: vec3<f32>;
+    var y0_3: vec3<f32>;
+    var m0_3: vec3<f32>;
+    var y1_3: vec3<f32>;
+    var m1_3: vec3<f32>;
 
     ray_4 = ray_3;
     relative_azimuth_rad_5 = relative_azimuth_rad_4;
@@ -660,160 +709,175 @@ fn skysvd_aerial_ray_segment(ray_3: SkysvdAerialRay, relative_azimuth_rad_4: f32
     fractionSize = vec2<f32>(vec2<i32>(_e16));
     let _e20 = global_1.u_aerialFractionNodes;
     nodes = _e20;
-    let _e22 = fractionSize;
-    let _e24 = nodes;
-    let _e26 = fractionSize;
-    grid = vec2<f32>((_e22.x / _e24), _e26.y);
-    let _e30 = distance_m_3;
-    if (_e30 > 0f) {
-        let _e33 = distance_m_3;
-        local_19 = _e33;
+    let _e23 = fractionSize;
+    let _e26 = nodes;
+    let _e28 = fractionSize;
+    grid = vec2<f32>(((0.5f * _e23.x) / _e26), _e28.y);
+    let _e32 = distance_m_3;
+    if (_e32 > 0f) {
+        let _e35 = distance_m_3;
+        local_19 = _e35;
     } else {
         local_19 = 0f;
     }
-    let _e36 = local_19;
-    d_1 = _e36;
-    let _e38 = d_1;
-    let _e39 = ray_4;
-    if (_e38 > _e39.entry) {
-        let _e42 = d_1;
-        let _e43 = ray_4;
-        local_20 = (_e42 - _e43.entry);
+    let _e38 = local_19;
+    d_3 = _e38;
+    let _e40 = d_3;
+    let _e41 = ray_4;
+    if (_e40 > _e41.entry) {
+        let _e44 = d_3;
+        let _e45 = ray_4;
+        local_20 = (_e44 - _e45.entry);
     } else {
         local_20 = 0f;
     }
-    let _e48 = local_20;
-    da = _e48;
-    let _e50 = relative_azimuth_rad_5;
-    let _e51 = grid;
-    let _e53 = skysvd_azimuth_coord(_e50, _e51.x);
-    let _e54 = elevation_rad_7;
-    let _e55 = global.u_horizon;
-    let _e56 = grid;
-    let _e58 = skysvd_elevation_coord(_e54, _e55, _e56.y);
-    coord_4 = vec2<f32>(_e53, _e58);
-    let _e61 = coord_4;
-    let _e62 = grid;
-    let _e63 = skysvd_bilinear_cell(_e61, _e62);
-    c_2 = _e63;
-    let _e65 = nodes;
-    n_3 = i32(_e65);
+    let _e50 = local_20;
+    da = _e50;
+    let _e52 = ray_4;
+    groundPixel_3 = (_e52.ground >= 0f);
+    let _e57 = ray_4;
+    let _e59 = ray_4;
+    pixelAir = max((_e57.length - _e59.entry), 0f);
+    let _e65 = da;
+    let _e66 = pixelAir;
+    dr = min(_e65, _e66);
+    let _e69 = relative_azimuth_rad_5;
+    let _e70 = grid;
+    let _e72 = skysvd_azimuth_coord(_e69, _e70.x);
+    let _e73 = elevation_rad_7;
+    let _e74 = global.u_horizon;
+    let _e75 = grid;
+    let _e77 = skysvd_elevation_coord(_e73, _e74, _e75.y);
+    coord_4 = vec2<f32>(_e72, _e77);
+    let _e80 = coord_4;
+    let _e81 = grid;
+    let _e82 = skysvd_bilinear_cell(_e80, _e81);
+    c_2 = _e82;
+    let _e84 = nodes;
+    n_3 = i32(_e84);
     (*fraction) = vec3(0f);
     loop {
-        let _e72 = side_1;
-        if !((_e72 < 2i)) {
+        let _e91 = side_1;
+        if !((_e91 < 2i)) {
             break;
         }
         {
-            let _e79 = c_2;
-            let _e82 = side_1;
-            row_1 = (i32(_e79.y) + _e82);
-            let _e85 = side_1;
-            if (_e85 == 0i) {
-                let _e89 = c_2;
-                local_21 = (1f - _e89.w);
+            let _e98 = c_2;
+            let _e101 = side_1;
+            row_1 = (i32(_e98.y) + _e101);
+            let _e104 = side_1;
+            if (_e104 == 0i) {
+                let _e108 = c_2;
+                local_21 = (1f - _e108.w);
             } else {
-                let _e92 = c_2;
-                local_21 = _e92.w;
+                let _e111 = c_2;
+                local_21 = _e111.w;
             }
-            let _e95 = local_21;
-            weight_1 = _e95;
-            let _e98 = row_1;
-            let _e101 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e98), 0i);
-            rowLength_1 = _e101.w;
-            let _e104 = da;
-            if (_e104 > 0f) {
-                let _e107 = rowLength_1;
-                if (_e107 > 0f) {
-                    let _e110 = da;
-                    let _e111 = rowLength_1;
-                    let _e117 = nodes;
-                    local_22 = (sqrt(clamp((_e110 / _e111), 0f, 1f)) * (_e117 - 1f));
-                } else {
-                    let _e121 = nodes;
-                    local_22 = (_e121 - 1f);
-                }
-                let _e125 = local_22;
-                local_23 = _e125;
+            let _e114 = local_21;
+            weight_1 = _e114;
+            let _e116 = row_1;
+            let _e119 = grid;
+            groundRow_3 = (f32(_e116) < (0.5f * _e119.y));
+            let _e125 = row_1;
+            let _e128 = textureLoad(u_aerialFraction_texture, vec2<i32>(0i, _e125), 0i);
+            rowLength_1 = _e128.w;
+            let _e131 = da;
+            if (_e131 > 0f) {
+                let _e134 = groundRow_3;
+                let _e135 = groundPixel_3;
+                let _e136 = dr;
+                let _e137 = pixelAir;
+                let _e138 = rowLength_1;
+                let _e139 = skysvd_aerial_row_fraction(_e134, _e135, _e136, _e137, _e138);
+                local_22 = _e139;
             } else {
-                local_23 = 0f;
+                local_22 = 0f;
             }
-            let _e128 = local_23;
-            u_2 = _e128;
-            let _e130 = u_2;
-            let _e132 = nodes;
-            k_1 = min(floor(_e130), (_e132 - 2f));
-            let _e137 = k_1;
-            let _e138 = nodes;
-            lo = (_e137 / (_e138 - 1f));
-            let _e143 = k_1;
+            let _e142 = local_22;
+            x_1 = _e142;
+            let _e144 = x_1;
             let _e146 = nodes;
-            hi = ((_e143 + 1f) / (_e146 - 1f));
-            let _e151 = lo;
-            let _e152 = lo;
-            lo = (_e151 * _e152);
-            let _e154 = hi;
-            let _e155 = hi;
-            hi = (_e154 * _e155);
-            let _e157 = da;
-            let _e160 = rowLength_1;
-            if ((_e157 > 0f) && (_e160 > 0f)) {
-                let _e164 = da;
-                let _e165 = rowLength_1;
-                let _e167 = lo;
-                let _e169 = hi;
-                let _e170 = lo;
-                local_24 = clamp((((_e164 / _e165) - _e167) / (_e169 - _e170)), 0f, 1f);
-            } else {
-                let _e176 = u_2;
-                let _e177 = k_1;
-                local_24 = (_e176 - _e177);
-            }
-            let _e180 = local_24;
-            fk = _e180;
-            let _e182 = c_2;
-            let _e185 = n_3;
-            let _e187 = k_1;
-            let _e190 = row_1;
-            p_4 = vec2<i32>(((i32(_e182.x) * _e185) + i32(_e187)), _e190);
-            let _e193 = n_3;
-            next = vec2<i32>(_e193, 0i);
-            let _e197 = p_4;
-            let _e199 = textureLoad(u_aerialFraction_texture, _e197, 0i);
-            let _e201 = p_4;
-            let _e207 = textureLoad(u_aerialFraction_texture, (_e201 + vec2<i32>(1i, 0i)), 0i);
-            let _e209 = fk;
-            near = mix(_e199.xyz, _e207.xyz, vec3(_e209));
-            let _e213 = p_4;
-            let _e214 = next;
-            let _e217 = textureLoad(u_aerialFraction_texture, (_e213 + _e214), 0i);
-            let _e219 = p_4;
-            let _e220 = next;
-            let _e227 = textureLoad(u_aerialFraction_texture, ((_e219 + _e220) + vec2<i32>(1i, 0i)), 0i);
-            let _e229 = fk;
-            far = mix(_e217.xyz, _e227.xyz, vec3(_e229));
-            let _e233 = (*fraction);
-            let _e234 = weight_1;
-            let _e235 = near;
-            let _e236 = far;
-            let _e237 = c_2;
-            (*fraction) = (_e233 + (_e234 * mix(_e235, _e236, vec3(_e237.z))));
+            let _e151 = nodes;
+            k_1 = min(floor((sqrt(_e144) * (_e146 - 1f))), (_e151 - 2f));
+            let _e156 = k_1;
+            let _e157 = nodes;
+            lo = (_e156 / (_e157 - 1f));
+            let _e162 = k_1;
+            let _e165 = nodes;
+            hi = ((_e162 + 1f) / (_e165 - 1f));
+            let _e170 = lo;
+            let _e171 = lo;
+            lo = (_e170 * _e171);
+            let _e173 = hi;
+            let _e174 = hi;
+            hi = (_e173 * _e174);
+            let _e176 = x_1;
+            let _e177 = lo;
+            let _e179 = hi;
+            let _e180 = lo;
+            t_3 = clamp(((_e176 - _e177) / (_e179 - _e180)), 0f, 1f);
+            let _e188 = c_2;
+            let _e191 = n_3;
+            let _e193 = k_1;
+            let _e197 = row_1;
+            p_4 = vec2<i32>((2i * ((i32(_e188.x) * _e191) + i32(_e193))), _e197);
+            let _e201 = n_3;
+            next = vec2<i32>((2i * _e201), 0i);
+            let _e206 = p_4;
+            let _e208 = textureLoad(u_aerialFraction_texture, _e206, 0i);
+            let _e210 = p_4;
+            let _e211 = next;
+            let _e214 = textureLoad(u_aerialFraction_texture, (_e210 + _e211), 0i);
+            let _e216 = c_2;
+            y0_3 = mix(_e208.xyz, _e214.xyz, vec3(_e216.z));
+            let _e221 = p_4;
+            let _e227 = textureLoad(u_aerialFraction_texture, (_e221 + vec2<i32>(1i, 0i)), 0i);
+            let _e229 = p_4;
+            let _e230 = next;
+            let _e237 = textureLoad(u_aerialFraction_texture, ((_e229 + _e230) + vec2<i32>(1i, 0i)), 0i);
+            let _e239 = c_2;
+            m0_3 = mix(_e227.xyz, _e237.xyz, vec3(_e239.z));
+            let _e244 = p_4;
+            let _e250 = textureLoad(u_aerialFraction_texture, (_e244 + vec2<i32>(2i, 0i)), 0i);
+            let _e252 = p_4;
+            let _e253 = next;
+            let _e260 = textureLoad(u_aerialFraction_texture, ((_e252 + _e253) + vec2<i32>(2i, 0i)), 0i);
+            let _e262 = c_2;
+            y1_3 = mix(_e250.xyz, _e260.xyz, vec3(_e262.z));
+            let _e267 = p_4;
+            let _e273 = textureLoad(u_aerialFraction_texture, (_e267 + vec2<i32>(3i, 0i)), 0i);
+            let _e275 = p_4;
+            let _e276 = next;
+            let _e283 = textureLoad(u_aerialFraction_texture, ((_e275 + _e276) + vec2<i32>(3i, 0i)), 0i);
+            let _e285 = c_2;
+            m1_3 = mix(_e273.xyz, _e283.xyz, vec3(_e285.z));
+            let _e290 = (*fraction);
+            let _e291 = weight_1;
+            let _e292 = y0_3;
+            let _e293 = y1_3;
+            let _e294 = m0_3;
+            let _e295 = m1_3;
+            let _e296 = hi;
+            let _e297 = lo;
+            let _e299 = t_3;
+            let _e300 = skysvd_aerial_hermite(_e292, _e293, _e294, _e295, (_e296 - _e297), _e299);
+            (*fraction) = (_e290 + (_e291 * _e300));
         }
         continuing {
-            let _e76 = side_1;
-            side_1 = (_e76 + 1i);
+            let _e95 = side_1;
+            side_1 = (_e95 + 1i);
         }
     }
-    let _e243 = d_1;
-    let _e246 = d_1;
-    let _e247 = ray_4;
-    if ((_e243 > 0f) && (_e246 >= _e247.length)) {
+    let _e303 = d_3;
+    let _e306 = d_3;
+    let _e307 = ray_4;
+    if ((_e303 > 0f) && (_e306 >= _e307.length)) {
         (*fraction) = vec3(1f);
     }
-    let _e253 = ray_4;
-    let _e254 = d_1;
-    let _e255 = skysvd_aerial_ray_transmittance(_e253, _e254);
-    (*transmittance) = _e255;
+    let _e313 = ray_4;
+    let _e314 = d_3;
+    let _e315 = skysvd_aerial_ray_transmittance(_e313, _e314);
+    (*transmittance) = _e315;
     return;
 }
 
@@ -824,7 +888,7 @@ fn skysvd_aerial_ray_perspective(ray_5: SkysvdAerialRay, relative_azimuth_rad_6:
     var distance_m_5: f32;
     var f_2: vec3<f32>;
     var sky: vec3<f32>;
-    var local_25: vec3<f32>;
+    var local_23: vec3<f32>;
 
     ray_6 = ray_5;
     relative_azimuth_rad_7 = relative_azimuth_rad_6;
@@ -842,13 +906,13 @@ fn skysvd_aerial_ray_perspective(ray_5: SkysvdAerialRay, relative_azimuth_rad_6:
     let _e21 = f_2;
     if all((_e21 >= vec3(1f))) {
         let _e26 = sky;
-        local_25 = _e26;
+        local_23 = _e26;
     } else {
         let _e27 = f_2;
         let _e28 = sky;
-        local_25 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28)));
+        local_23 = (SKYSVD_XYZ_TO_LINEAR_SRGB * (_e27 * (SKYSVD_LINEAR_SRGB_TO_XYZ * _e28)));
     }
-    let _e33 = local_25;
+    let _e33 = local_23;
     (*inscatter) = _e33;
     return;
 }
@@ -874,7 +938,7 @@ fn main_1() {
     var segment: vec3<f32>;
     var inscatter_2: vec3<f32>;
     var transmittance_3: vec3<f32>;
-    var local_26: vec3<f32>;
+    var local_24: vec3<f32>;
 
     let _e5 = gl_FragCoord_1;
     let _e9 = textureLoad(u_segments_texture, vec2<i32>(_e5.xy), 0i);
@@ -886,12 +950,12 @@ fn main_1() {
     let _e20 = global_2.u_output;
     if (_e20 == 0i) {
         let _e23 = inscatter_2;
-        local_26 = _e23;
+        local_24 = _e23;
     } else {
         let _e24 = transmittance_3;
-        local_26 = _e24;
+        local_24 = _e24;
     }
-    let _e26 = local_26;
+    let _e26 = local_24;
     o_color = vec4<f32>(_e26.x, _e26.y, _e26.z, 1f);
     return;
 }

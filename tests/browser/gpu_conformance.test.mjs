@@ -37,9 +37,16 @@ const GPU_RELATIVE = 2e-4;
 // and twenty times below the model's own accuracy (1 % or 0.002, docs/aerial-perspective.md)
 // and far below any layout or formula mistake.
 const GPU_TRANSMITTANCE_RELATIVE = 1e-3;
+// The in-scatter of a segment that ends before the ground reads the ground rows at d / D of
+// the pixel's own ray (its ground end aligned with theirs), D from the ray's direction cosine
+// mu = sin(elevation) (measured on SwiftShader: up to 8.6e-4 relative in the in-scatter of
+// ground rays from 12 and 20 km; the shader's f32 arithmetic emulated in Node with exact sines
+// agrees with the CPU to 1e-7, and a 2e-4 relative error in mu reproduces the differences: the
+// GPU's sin() is not exact), and from 100 km up to 1.2e-3 (the reach test below): 2e-3, still
+// five times below the model's own accuracy and far below a layout or formula mistake
+// (percents).
+const GPU_INSCATTER_RELATIVE = 2e-3;
 const GPU_TRANSMITTANCE_ABSOLUTE = 1e-4;
-// The in-scatter seen from above the atmosphere (the reach test below).
-const REACH_INSCATTER_RELATIVE = 2e-3;
 let server;
 let browser;
 
@@ -78,9 +85,9 @@ test('GPU lookup of a model reaching above the atmosphere (u_space: space above 
   // 71 deg), and SwiftShader's in-scatter differs from the runtime's by up to 1.2e-3 relative
   // at 15 of the 480 aerial records (all from 100 km), while an f32 emulation of the shader's
   // fraction, operation by operation, is within 1e-6 of the runtime: the GPU's own arithmetic,
-  // not isolated (open, docs/aerial-perspective.md). 2e-3 here: a layout or formula mistake
-  // is off by percents.
-  await checkGpu(bytes, readFileSync(join(dir, 'reach.conformance'), 'utf8'), { inscatterRelative: REACH_INSCATTER_RELATIVE });
+  // not isolated (open, docs/aerial-perspective.md; the GPU's sin(), as for ground rays, is the
+  // likely cause). GPU_INSCATTER_RELATIVE covers it.
+  await checkGpu(bytes, readFileSync(join(dir, 'reach.conformance'), 'utf8'));
 });
 
 test('a model whose largest group needs more texture layers than the GPU has: a RendererError naming it', { skip: !VECTORS && 'set SKYSVD_TEST_VECTORS (scripts/test.sh does)' }, async () => {
@@ -118,7 +125,7 @@ test('a model whose largest group needs more texture layers than the GPU has: a 
  * conformance vectors `text` made from it (see the top of the file); returns the model's
  * number of factor groups.
  */
-async function checkGpu(bytes, text, { inscatterRelative = GPU_RELATIVE } = {}) {
+async function checkGpu(bytes, text) {
   const file = parseConformance(text);
   assert.equal(file.model.bytes, bytes.length, 'the vectors were made from another model');
   const DEG = 180 / Math.PI;
@@ -187,7 +194,7 @@ async function checkGpu(bytes, text, { inscatterRelative = GPU_RELATIVE } = {}) 
       c.radiance.forEach((t, j) => t.slice(2).forEach((want, ch) => check(r.radiance[3 * j + ch], want, `case ${i} radiance ${t[0]},${t[1]} channel ${ch}`)));
       c.aerial.forEach((t, j) => {
         if (r.edge[j]) skipped++;
-        else t.slice(3).forEach((want, k) => check(r.aerial[j][k], want, `case ${i} aerial ${t.slice(0, 3)} value ${k}`, k < 3 ? [inscatterRelative, absolute] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE]));
+        else t.slice(3).forEach((want, k) => check(r.aerial[j][k], want, `case ${i} aerial ${t.slice(0, 3)} value ${k}`, k < 3 ? [GPU_INSCATTER_RELATIVE, absolute] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE]));
       });
     });
     console.log(`# GPU (${results.renderer}, ${results.format}), ${results.groups} factor group(s): ${checked} values, worst |diff| / (|expected| + ${absolute}) = ${worst.toExponential(2)}; ${skipped} aerial records at their ray's end left out`);
@@ -255,7 +262,7 @@ test('GPU aerial perspective (skysvd_aerial.glsl) matches the package\'s CPU run
             const [D] = pkg.viewRayLength_m(model.info.bottom_radius_m, model.info.top_radius_m, r, Math.sin(el));
             edge.push(d > 0 && Math.abs(d - D) <= 1e-3 + 1e-5 * D);
           }
-          return { gpu: [Array.from(gpu.inscatter), Array.from(gpu.transmittance)], cpu, edge };
+          return { gpu: [Array.from(gpu.inscatter), Array.from(gpu.transmittance)], cpu, edge, list: lists[i] };
         }),
       };
     }, [viewpoints, viewpoints.map((_, i) => segments(17 + i, 240))]);
@@ -266,7 +273,7 @@ test('GPU aerial perspective (skysvd_aerial.glsl) matches the package\'s CPU run
     let worst = 0;
     let skipped = 0;
     const failures = [];
-    result.out.forEach(({ gpu, cpu, edge }, v) => {
+    result.out.forEach(({ gpu, cpu, edge, list }, v) => {
       for (let i = 0; i < cpu.length / 6; i++) {
         // At d = D (the ray's end, e.g. d = 0 looking down from the ground) the whole-ray rule
         // switches to the sky's radiance: ray lengths in f32 and f64 decide it differently there.
@@ -277,10 +284,11 @@ test('GPU aerial perspective (skysvd_aerial.glsl) matches the package\'s CPU run
         for (let c = 0; c < 6; c++) {
           const got = c < 3 ? gpu[0][3 * i + c] : gpu[1][3 * i + c - 3];
           const want = cpu[6 * i + c];
-          const [relative, floor] = c < 3 ? [GPU_RELATIVE, 1e-6] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE];
+          const [relative, floor] = c < 3 ? [GPU_INSCATTER_RELATIVE, 1e-6] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE];
           const err = Math.abs(got - want) / (relative * Math.abs(want) + floor);
           worst = Math.max(worst, err);
-          if (!(err <= 1)) failures.push(`viewpoint ${v} segment ${i} value ${c}: GPU ${got}, CPU ${want}`);
+          const at = `(azimuth ${list[3 * i]} rad, elevation ${list[3 * i + 1]} rad, ${list[3 * i + 2]} m)`;
+          if (!(err <= 1)) failures.push(`viewpoint ${v} segment ${i} ${at} value ${c}: GPU ${got}, CPU ${want}`);
         }
       }
     });

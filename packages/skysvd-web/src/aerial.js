@@ -321,6 +321,9 @@ export class AerialModel {
       if (a.meetsGround(j)) continue;
       for (let i = 0; i < a.azimuthCount; i++) fraction.fill(1, ((j * a.azimuthCount + i) * nd + nd - 1) * 3, ((j * a.azimuthCount + i) * nd + nd) * 3);
     }
+    const nodes = Float64Array.from({ length: nd }, (_, q) => a.nodeFraction(q));
+    const slope = new Float32Array(fraction.length);
+    for (let d = 0; d < directionsCount; d++) nodeSlopes(nodes, fraction, d * nd * 3, slope);
     const h = sky.clampAltitude(altitude_m);
     const transmittance = this.transmittance.volume(sky, bottom_m, top_m, h);
     const directions = a.directions(sky);
@@ -330,7 +333,7 @@ export class AerialModel {
       rowLength_m[j] = airLength_m(bottom_m, top_m, r, Math.sin(directions.elevation_rad(j, h)));
     }
     const sun = Number.isNaN(sun_rad) ? sky.sunMin_rad : Math.min(Math.max(sun_rad, sky.sunMin_rad), sky.sunMax_rad);
-    return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, transmittance, rowLength_m });
+    return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, slope, transmittance, rowLength_m });
   }
 
   /**
@@ -356,7 +359,7 @@ export class AerialModel {
  * every query of the frame.
  */
 export class AerialVolume {
-  constructor({ axes, directions, altitude_m, sun_rad, bottom_m, top_m, fraction, transmittance, rowLength_m }) {
+  constructor({ axes, directions, altitude_m, sun_rad, bottom_m, top_m, fraction, slope, transmittance, rowLength_m }) {
     this.axes = axes;
     /** The direction axes (the sky's mappings with the aerial grid's counts). */
     this.directions = directions;
@@ -366,6 +369,8 @@ export class AerialVolume {
     this.bottom_m = bottom_m;
     this.top_m = top_m;
     this.fraction = fraction;
+    /** df/dx at each node (the same layout; x the fraction of the row's ray): the monotone cubic's slopes. */
+    this.slope = slope;
     this.transmittance = transmittance;
     this.rowLength_m = rowLength_m;
   }
@@ -373,9 +378,10 @@ export class AerialVolume {
   /**
    * Fraction of the sky's radiance scattered in (per XYZ channel), and transmittance (per
    * linear-sRGB channel), over the first `distance_m` of the view ray at a relative azimuth
-   * and elevation (rad): bilinear over the direction grid; within each elevation row j the
-   * distance is read in that row's own node cell (node_coord(d / D_j)), linear in distance
-   * between its nodes; T from the transmittance volume. A positive distance of at least the pixel's own ray length D(e) is the
+   * and elevation (rad): bilinear over the direction grid; each elevation row read at its
+   * rowFraction of its ray (a ground row seen from a ground pixel at d / D of the pixel's
+   * own ray, any other row at d / D_j), in its node cell (nodeCoord(x)), with the monotone
+   * cubic between its nodes; T from the transmittance volume. A positive distance of at least the pixel's own ray length D(e) is the
    * whole ray (fraction exactly 1); 0 is the eye. Distance NaN or <= 0 -> 0; NaN angles -> 0
    * (aerial/model.rs `segment`). Returns [fraction, transmittance].
    */
@@ -389,30 +395,29 @@ export class AerialVolume {
     // The distance into the air (d itself inside the atmosphere).
     const entry = distanceIntoTop_m(this.top_m, r, Math.sin(el)) ?? 0;
     const dAir = d > entry ? d - entry : 0;
+    const [whole, groundPixel] = viewRayLength_m(this.bottom_m, this.top_m, r, Math.sin(el));
+    const pixelAir_m = Math.max(whole - entry, 0);
     const [i, fi] = cell(dirs.azimuthCoord(az), a.azimuthCount);
     const [j, fj] = cell(dirs.elevationCoord(el, this.altitude_m), a.elevationCount);
     const nd = a.distanceCount;
     const fraction = [0, 0, 0];
     for (const [row, wr] of [[j, 1 - fj], [j + 1, fj]]) {
-      const length = this.rowLength_m[row];
-      const u = !(dAir > 0) ? 0 : length > 0 ? a.nodeCoord(dAir / length) : nd - 1;
-      const [k, fu] = cell(u, nd);
-      // Linear in distance between the cell's two nodes (aerial/model.rs `segment`).
+      const x = dAir > 0 ? rowFraction(a.meetsGround(row), groundPixel, Math.min(dAir, pixelAir_m), pixelAir_m, this.rowLength_m[row]) : 0;
+      const [k] = cell(a.nodeCoord(x), nd);
+      // The monotone cubic in distance between the cell's two nodes (aerial/model.rs `segment`).
       const lo = a.nodeFraction(k);
       const hi = a.nodeFraction(k + 1);
-      const fk = dAir > 0 && length > 0 ? Math.min(Math.max((dAir / length - lo) / (hi - lo), 0), 1) : fu;
-      const node = (col, n) => ((row * a.azimuthCount + col) * nd + n) * 3;
+      const t = Math.min(Math.max((x - lo) / (hi - lo), 0), 1);
+      const at = (col, n, c) => ((row * a.azimuthCount + col) * nd + n) * 3 + c;
       for (let c = 0; c < 3; c++) {
         const along = (col) => {
-          const x0 = this.fraction[node(col, k) + c];
-          const x1 = this.fraction[node(col, k + 1) + c];
-          return x0 + fk * (x1 - x0);
+          const [i0, i1] = [at(col, k, c), at(col, k + 1, c)];
+          return hermite(this.fraction[i0], this.fraction[i1], this.slope[i0], this.slope[i1], hi - lo, t);
         };
         const f = (1 - fi) * along(i) + fi * along(i + 1);
         fraction[c] = f32(fraction[c] + f32(wr * f));
       }
     }
-    const [whole] = viewRayLength_m(this.bottom_m, this.top_m, r, Math.sin(el));
     // (A zero-length segment is the eye even on the ground, where the ray's length is 0.)
     return [d > 0 && d >= whole ? [1, 1, 1] : fraction, this.transmittance.transmittance(el, d)];
   }
@@ -533,7 +538,7 @@ function rowRange(g, ground) {
   return ground ? [g.r - g.bottom_m, g.rho] : [g.top_m - g.r, g.rho + g.bigH];
 }
 
-/** The monotone cubic's slope at node i (Fritsch & Butland; aerial/transmittance.rs `butland_slope`). */
+/** The monotone cubic's slope at node i (Fritsch & Butland; aerial/cubic.rs `butland_slope`). */
 function butlandSlope(x, y, i) {
   const n = x.length;
   const secant = (k) => {
@@ -552,6 +557,19 @@ function butlandSlope(x, y, i) {
 function hermite(y0, y1, m0, m1, h, t) {
   const [t2, t3] = [t * t, t * t * t];
   return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1;
+}
+
+/**
+ * The slopes of `values` ([node][3 channels] from `offset`, at the node positions `x`) into
+ * `out` at the same offset (aerial/cubic.rs `node_slopes_into`).
+ */
+function nodeSlopes(x, values, offset, out) {
+  const n = x.length;
+  const y = new Float64Array(n);
+  for (let c = 0; c < 3; c++) {
+    for (let q = 0; q < n; q++) y[q] = values[offset + q * 3 + c];
+    for (let q = 0; q < n; q++) out[offset + q * 3 + c] = butlandSlope(x, y, q);
+  }
 }
 
 /** The fraction of a row's ray at which a segment of length d (<= the pixel's ray) is read (aerial/transmittance.rs `row_fraction`). */
@@ -629,7 +647,6 @@ export class TransmittanceModel {
     const slope = new Float32Array(a.rowCount * nd * 3);
     const rowLength_m = new Float64Array(a.rowCount);
     const x = new Float64Array(nd);
-    const y = new Float64Array(nd);
     for (let j = 0; j < a.rowCount; j++) {
       const ground = a.meetsGround(j);
       for (let q = 0; q < nd; q++) x[q] = a.nodeFraction(ground, q);
@@ -642,9 +659,8 @@ export class TransmittanceModel {
           running = nanMax(running, nanMin(blended, MAX_OPTICAL_DEPTH));
           depth[(j * nd + q) * 3 + c] = running;
         }
-        for (let q = 0; q < nd; q++) y[q] = depth[(j * nd + q) * 3 + c];
-        for (let q = 0; q < nd; q++) slope[(j * nd + q) * 3 + c] = butlandSlope(x, y, q);
       }
+      nodeSlopes(x, depth, j * nd * 3, slope);
       rowLength_m[j] = viewRayLength_m(bottom_m, top_m, g.r, a.rowMu(j, g))[0];
     }
     return new TransmittanceVolume({ axes: a, xyzToRgb: this.xyzToRgb, geometry: g, depth, slope, rowLength_m });

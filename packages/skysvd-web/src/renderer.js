@@ -157,8 +157,9 @@ function rgba(rgb) {
 
 /**
  * The texels of skysvd_aerial.glsl for a viewpoint (model.aerialVolume: the runtime's
- * reconstruction, on the CPU): {volume, fraction: RGBA [row][column][node] (texel x = column *
- * nodes + node, y = row; the row's view-ray length in m in alpha), fractionSize [w, h],
+ * reconstruction, on the CPU): {volume, fraction: RGBA [row][column][node][f, slope] (texel
+ * x = 2 (column * nodes + node), y = row: the XYZ fractions, the row's view-ray length in m in
+ * alpha; x + 1: their monotone-cubic slopes), fractionSize [w, h],
  * fractionNodes, depth: RGBA [transmittance row][node][τ, slope]
  * (texel x = 2 node: the XYZ optical depths, the row's view-ray length in m in alpha; x =
  * 2 node + 1: their monotone-cubic slopes), depthSize, geometry: u_aerialGeometry [r,
@@ -181,16 +182,23 @@ export function aerialTexels(model, altitude_m, sun_elevation_deg) {
       depth.set(tr.slope.subarray(i, i + 3), o + 4);
     }
   }
-  const fraction = rgba(volume.fraction);
   const perRow = volume.axes.azimuthCount * nodes;
-  for (let j = 0; j < rows; j++) for (let i = 0; i < perRow; i++) fraction[4 * (j * perRow + i) + 3] = volume.rowLength_m[j];
+  const fraction = new Float32Array(rows * perRow * 8);
+  for (let j = 0; j < rows; j++) {
+    for (let i = 0; i < perRow; i++) {
+      const [o, k] = [8 * (j * perRow + i), 3 * (j * perRow + i)];
+      fraction.set(volume.fraction.subarray(k, k + 3), o);
+      fraction[o + 3] = volume.rowLength_m[j];
+      fraction.set(volume.slope.subarray(k, k + 3), o + 4);
+    }
+  }
   const { bottom_radius_m: bottom, top_radius_m: top } = model.info;
   const h = volume.altitude_m;
   const r = bottom + h;
   return {
     volume,
     fraction,
-    fractionSize: [perRow, rows],
+    fractionSize: [2 * perRow, rows],
     fractionNodes: nodes,
     depth,
     depthSize: [2 * tNodes, tRows],
@@ -403,15 +411,15 @@ export class SkyRenderer {
 
   /**
    * The textures of skysvd_aerial.glsl for a model's aerial grid (RGBA32F, exact fetches):
-   * fraction (azimuth column x distance node) x elevation row, optical depth (2 x node: τ and
-   * slope) x transmittance row.
+   * fraction (2 x azimuth column x distance node: f and slope) x elevation row, optical depth
+   * (2 x node: τ and slope) x transmittance row.
    */
   _aerialTextures(grid, maxSize) {
     const gl = this.gl;
     const { azimuth_count: nz, elevation_count: ne, distance_count: nd, transmittance_row_count: tr, transmittance_distance_count: tn } = grid;
     if (nz * nd > maxSize || ne > maxSize || 2 * tn > maxSize || tr > maxSize) throw new RendererError(`aerial grid ${nz}x${nd} x ${ne} (transmittance ${tn} x ${tr}) exceeds the GPU's texture size limit ${maxSize}`);
     return {
-      fraction: texture2D(gl, gl.RGBA32F, nz * nd, ne, gl.RGBA, gl.FLOAT, null),
+      fraction: texture2D(gl, gl.RGBA32F, 2 * nz * nd, ne, gl.RGBA, gl.FLOAT, null),
       depth: texture2D(gl, gl.RGBA32F, 2 * tn, tr, gl.RGBA, gl.FLOAT, null),
     };
   }

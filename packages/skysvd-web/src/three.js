@@ -367,7 +367,7 @@ export class SkySVD extends THREE.Mesh {
     if (!this._aerial) {
       const { azimuth_count: nz, elevation_count: ne, distance_count: nd, transmittance_row_count: tr, transmittance_distance_count: tn } = this.model.info.aerial;
       this._aerial = {
-        u_aerialFraction: { value: dataTexture(new Float32Array(nz * nd * ne * 4), nz * nd, ne) },
+        u_aerialFraction: { value: dataTexture(new Float32Array(2 * nz * nd * ne * 4), 2 * nz * nd, ne) },
         u_aerialDepth: { value: dataTexture(new Float32Array(2 * tn * tr * 4), 2 * tn, tr) },
         u_aerialFractionNodes: { value: nd },
         u_aerialGeometry: { value: new THREE.Vector3() },

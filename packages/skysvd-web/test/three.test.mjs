@@ -156,7 +156,9 @@ test('SkySVD.fog: the aerial perspective hook on a built-in material (shaders, u
   assert.equal(shader.uniforms.u_skysvdMetresPerUnit.value, 10);
   const v = sky.model.aerialVolume(2000, 5);
   const fraction = shader.uniforms.u_aerialFraction.value.image;
-  assert.equal(fraction.data[4 * 7], v.fraction[3 * 7]);
+  // Texel 2 n: node n's XYZ fraction; 2 n + 1: its slopes.
+  assert.equal(fraction.data[8 * 7], v.fraction[3 * 7]);
+  assert.equal(fraction.data[8 * 7 + 4], v.slope[3 * 7]);
   const depth = shader.uniforms.u_aerialDepth.value.image;
   assert.equal(depth.data[3], Math.fround(v.transmittance.rowLength_m[0]));
   assert.equal(depth.data[4], v.transmittance.slope[0]);

@@ -20,6 +20,7 @@
 //! # Ok::<(), skysvd_runtime::Error>(())
 //! ```
 mod axes;
+mod cubic;
 mod light;
 mod model;
 mod transmittance;

@@ -13,8 +13,10 @@
 //! own altitude.
 
 use super::axes::{AerialAxes, DISTANCE_MAPPING};
+use super::cubic::{butland_slope, hermite, node_slopes_into};
 use super::transmittance::{
-    TransmittanceAxes, TransmittanceModel, TransmittanceVolume, NODE_MAPPING, ROW_MAPPING,
+    row_fraction, TransmittanceAxes, TransmittanceModel, TransmittanceVolume, NODE_MAPPING,
+    ROW_MAPPING,
 };
 use crate::axes::{cell, clamp_altitude, TableAxes};
 use crate::colour::{linear_srgb_to_xyz, xyz_to_linear_srgb};
@@ -65,6 +67,9 @@ pub struct AerialVolume {
     pub top_radius_m: f64,
     /// `[elevation][azimuth][node 0..n−1][channel]`, in [0, 1], non-decreasing along nodes.
     pub fraction: Vec<f32>,
+    /// The same layout: df/dx at each node (x the fraction of the row's ray), the monotone
+    /// cubic's Fritsch–Butland slopes along the nodes.
+    pub slope: Vec<f32>,
     /// The transmittance at the viewpoint altitude.
     pub transmittance: TransmittanceVolume,
     /// Length of each elevation row's view ray through the air, m: from the viewpoint (or, above
@@ -289,7 +294,7 @@ impl AerialModel {
     }
 
     /// Reconstructs one frame's volume into `v` (no allocation once sized): the fraction
-    /// volume ([`Self::fraction_into`]), the transmittance over `blend.conditions` and each
+    /// volume ([`Self::fraction_into`]) and its slopes along the nodes, the transmittance over `blend.conditions` and each
     /// elevation row's ray length.
     pub fn volume_into(
         &self,
@@ -303,6 +308,17 @@ impl AerialModel {
         let a = self.axes;
         let bottom_radius_m = sky.bottom_radius_m;
         self.fraction_into(blend.rows, &mut v.scratch, &mut v.fraction);
+        let nd = a.distance_count;
+        let x: Vec<f64> = (0..nd).map(|q| a.node_fraction(q)).collect();
+        v.slope.clear();
+        v.slope.resize(v.fraction.len(), 0.0);
+        for (f, m) in v
+            .fraction
+            .chunks_exact(nd * 3)
+            .zip(v.slope.chunks_exact_mut(nd * 3))
+        {
+            node_slopes_into(&x, f, m);
+        }
         let h = clamp_altitude(sky, altitude_m);
         self.transmittance.volume_into(
             sky,
@@ -365,6 +381,92 @@ impl AerialModel {
                 out[end..end + 3].fill(1.0);
             }
         }
+    }
+}
+
+impl AerialModel {
+    /// The obviously-correct fraction of a segment, straight from the factors with no volume:
+    /// each of the four grid directions around (azimuth, elevation) rebuilt node by node
+    /// (f = clamp(c_col · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`, node 0
+    /// = 0, a running maximum, 1 at the last node of a sky row), each row read at its
+    /// [`row_fraction`], its cell found by scanning the nodes, the slopes from their definition,
+    /// the Hermite cubic, the directions blended. [`AerialVolume::segment`] is the fast path;
+    /// the tests compare them. Inside the atmosphere, below the whole ray (d < the ray's
+    /// length); d ≤ 0 is the eye.
+    #[allow(clippy::too_many_arguments)]
+    pub fn reference_fraction(
+        &self,
+        sky: &TableAxes,
+        rows: &[(usize, f64)],
+        top_radius_m: f64,
+        altitude_m: f64,
+        azimuth_rad: f64,
+        elevation_rad: f64,
+        distance_m: f64,
+    ) -> [f64; 3] {
+        let a = self.axes;
+        let dirs = a.directions(sky);
+        let nd = a.distance_count;
+        let h = clamp_altitude(sky, altitude_m);
+        let (bottom, r) = (sky.bottom_radius_m, sky.bottom_radius_m + h);
+        let (pixel_m, ground_pixel) =
+            view_ray_length_m(bottom, top_radius_m, r, elevation_rad.sin());
+        let d = if distance_m > 0.0 {
+            distance_m.min(pixel_m)
+        } else {
+            0.0
+        };
+        if d <= 0.0 {
+            return [0.0; 3];
+        }
+        let node_x: Vec<f64> = (0..nd).map(|q| a.node_fraction(q)).collect();
+        let coefficient = |k: usize| -> f32 {
+            rows.iter()
+                .map(|&(row, w)| w as f32 * self.s[row * self.terms + k])
+                .sum()
+        };
+        let coefficients: Vec<f32> = (0..self.terms).map(coefficient).collect();
+        // One direction's nodes 0..n−1 of channel c.
+        let nodes = |j: usize, i: usize, c: usize| -> Vec<f64> {
+            let mut running = 0.0f32;
+            let mut out = vec![0.0f64];
+            for q in 1..nd {
+                let col = ((j * a.azimuth_count + i) * (nd - 1) + q - 1) * 3 + c;
+                let sum: f32 = (0..self.terms)
+                    .map(|k| coefficients[k] * self.t[k * a.columns() + col])
+                    .sum();
+                let f = self.transform.apply(sum, self.column_scale[col]);
+                running = running.max(f.min(1.0));
+                out.push(running as f64);
+            }
+            if !a.meets_ground(j) {
+                out[nd - 1] = 1.0;
+            }
+            out
+        };
+        let (i, fi) = cell(dirs.azimuth_coord(azimuth_rad), a.azimuth_count);
+        let (j, fj) = cell(dirs.elevation_coord(elevation_rad, h), a.elevation_count);
+        let mut fraction = [0.0; 3];
+        for (row, wr) in [(j, 1.0 - fj), (j + 1, fj)] {
+            let mu = dirs.elevation_rad(row, h).sin();
+            let row_m = air_length_m(bottom, top_radius_m, r, mu);
+            let x = row_fraction(a.meets_ground(row), ground_pixel, d, pixel_m, row_m);
+            let k = (0..nd - 1)
+                .rev()
+                .find(|&k| node_x[k] <= x)
+                .unwrap_or(0)
+                .min(nd - 2);
+            let (x0, x1) = (node_x[k], node_x[k + 1]);
+            for (col, wc) in [(i, 1.0 - fi), (i + 1, fi)] {
+                for (c, out) in fraction.iter_mut().enumerate() {
+                    let y = nodes(row, col, c);
+                    let slope = |q: usize| butland_slope(&node_x, &y, q) as f32 as f64;
+                    let t = ((x - x0) / (x1 - x0)).clamp(0.0, 1.0);
+                    *out += wr * wc * hermite(y[k], y[k + 1], slope(k), slope(k + 1), x1 - x0, t);
+                }
+            }
+        }
+        fraction
     }
 }
 
@@ -503,13 +605,14 @@ fn running_maxima(out: &mut [f32], stored: &[f32]) {
 
 impl AerialVolume {
     /// Fraction of the sky's radiance scattered in (per XYZ channel), and transmittance (per
-    /// linear-sRGB channel), over the first
-    /// `distance_m` of the view ray (relative azimuth and elevation, rad). Bilinear over the
-    /// direction grid; within each elevation row j the distance is read at that row's own
-    /// node cell (node_coord(d / D_j), D_j its ray's length through the air, d measured from
-    /// where the pixel's ray enters the air: the viewpoint, or from above the atmosphere the
-    /// entry, the bake's nodes lying over the air part of each ray), linear in distance between nodes;
-    /// T from the transmittance grid ([`TransmittanceVolume::transmittance`]). A distance of at
+    /// linear-sRGB channel), over the first `distance_m` of the view ray (relative azimuth and
+    /// elevation, rad). Bilinear over the direction grid; each of the two elevation rows j is
+    /// read at a fraction x of its ray ([`row_fraction`], the transmittance's rule: a ground
+    /// row seen from a pixel that meets the ground at d / D of the pixel's own ray, their
+    /// ground ends aligned; any other row at the same physical distance, d / D_j; D the ray's
+    /// length through the air and d measured from where the pixel's ray enters it: the
+    /// viewpoint, or from above the atmosphere the entry), in its node cell (node_coord(x)),
+    /// with the monotone cubic between the cell's nodes ([`Self::slope`]); T from the transmittance grid ([`TransmittanceVolume::transmittance`]). A distance of at
     /// least the pixel's own ray length D(e) is the whole ray (fraction exactly 1); a zero
     /// distance is the eye. Distance NaN or ≤ 0 → 0; NaN angles → 0; an empty volume → the eye
     /// (fraction 0, T = 1).
@@ -537,41 +640,53 @@ impl AerialVolume {
         // The distance into the air (the same as d inside the atmosphere).
         let entry = distance_into_top(self.top_radius_m, r, el.sin()).unwrap_or(0.0);
         let d_air = if d > entry { d - entry } else { 0.0 };
+        let (whole, ground_pixel) =
+            view_ray_length_m(self.bottom_radius_m, self.top_radius_m, r, el.sin());
+        let pixel_air_m = (whole - entry).max(0.0);
         let (i, fi) = cell(dirs.azimuth_coord(az), a.azimuth_count);
         let (j, fj) = cell(dirs.elevation_coord(el, self.altitude_m), a.elevation_count);
         let nd = a.distance_count;
         let mut fraction = [0.0f32; 3];
         for (row, wr) in [(j, 1.0 - fj), (j + 1, fj)] {
-            let length = self.row_length_m[row];
-            let u = match (d_air > 0.0, length > 0.0) {
-                (false, _) => 0.0,
-                (true, true) => a.node_coord(d_air / length),
-                (true, false) => (nd - 1) as f64,
-            };
-            let (k, _) = cell(u, nd);
-            // Linear in distance between the two nodes (in-scatter grows in proportion to d
-            // over a short segment; linear in the node coordinate ∝ √d would overestimate the
-            // first cell by up to 2×).
-            let (lo, hi) = (a.node_fraction(k), a.node_fraction(k + 1));
-            let fk = if d_air > 0.0 && length > 0.0 {
-                ((d_air / length - lo) / (hi - lo)).clamp(0.0, 1.0)
+            let x = if d_air > 0.0 {
+                let ground_row = a.meets_ground(row);
+                let length = self.row_length_m[row];
+                row_fraction(
+                    ground_row,
+                    ground_pixel,
+                    d_air.min(pixel_air_m),
+                    pixel_air_m,
+                    length,
+                )
             } else {
-                u - k as f64
+                0.0
             };
-            let node = |col: usize, k: usize| ((row * a.azimuth_count + col) * nd + k) * 3;
-            for c in 0..3 {
+            let (k, _) = cell(a.node_coord(x), nd);
+            // The monotone cubic in distance between the cell's two nodes (in-scatter
+            // saturates with the optical depth; a straight line between nodes misses that by
+            // up to 3 codes near the eye at sea level, and linear in the node coordinate ∝ √d
+            // would overestimate the first cell by up to 2×).
+            let (lo, hi) = (a.node_fraction(k), a.node_fraction(k + 1));
+            let t = ((x - lo) / (hi - lo)).clamp(0.0, 1.0);
+            let at =
+                |col: usize, k: usize, c: usize| ((row * a.azimuth_count + col) * nd + k) * 3 + c;
+            for (c, out) in fraction.iter_mut().enumerate() {
                 let along = |col: usize| {
-                    let (x0, x1) = (
-                        self.fraction[node(col, k) + c],
-                        self.fraction[node(col, k + 1) + c],
-                    );
-                    x0 as f64 + fk * (x1 - x0) as f64
+                    let (i0, i1) = (at(col, k, c), at(col, k + 1, c));
+                    let (y, m) = (&self.fraction, &self.slope);
+                    hermite(
+                        y[i0] as f64,
+                        y[i1] as f64,
+                        m[i0] as f64,
+                        m[i1] as f64,
+                        hi - lo,
+                        t,
+                    )
                 };
                 let f = (1.0 - fi) * along(i) + fi * along(i + 1);
-                fraction[c] += (wr * f) as f32;
+                *out += (wr * f) as f32;
             }
         }
-        let (whole, _) = view_ray_length_m(self.bottom_radius_m, self.top_radius_m, r, el.sin());
         // (A zero-length segment is the eye even on the ground, where the ray's length is 0.)
         if d > 0.0 && d >= whole {
             fraction = [1.0; 3];
@@ -714,6 +829,43 @@ mod tests {
                 assert_eq!(negative, ([0.0; 3], [1.0; 3]));
             }
         }
+    }
+
+    #[test]
+    fn the_fast_fraction_matches_the_reference() {
+        let sky = sky_axes();
+        let top = sky.bottom_radius_m + 100e3;
+        let model = synthetic(Transform::Gamma);
+        let mut v = AerialVolume::default();
+        let mut worst = 0.0f64;
+        for (h, sun) in [(0.0, 0.1), (1500.0, -0.05), (12e3, 0.7), (20e3, 0.2)] {
+            let rows = sky.row_weights(h, sun);
+            let blend = Blend {
+                rows: &rows,
+                conditions: &[(0, 1.0)],
+            };
+            model.volume_into(&sky, blend, top, h, sun, &mut v);
+            let r = sky.bottom_radius_m + h;
+            for el in [-1.2, -0.3, -0.05, -0.01, 0.004, 0.2, 1.0] {
+                let (length, _) = view_ray_length_m(sky.bottom_radius_m, top, r, f64::sin(el));
+                for az in [0.1, 1.3, 2.9] {
+                    for x in [1e-4, 0.003, 0.05, 0.2, 0.5, 0.77, 0.999] {
+                        let d = x * length;
+                        let (fast, _) = v.segment(az, el, d);
+                        let slow = model.reference_fraction(&sky, &rows, top, h, az, el, d);
+                        for c in 0..3 {
+                            let e = (fast[c] as f64 - slow[c]).abs() / slow[c].abs().max(1e-3);
+                            worst = worst.max(e);
+                            assert!(e < 1e-4, "h {h} el {el} az {az} d {d}: {fast:?} {slow:?}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            worst > 0.0,
+            "the two paths should differ in rounding, {worst}"
+        );
     }
 
     #[test]

@@ -18,6 +18,7 @@
 //! Nodes, "power-1.5": node q of n at the fraction x_q of the row's ray, x_q = u^1.5 above the
 //! horizon and 1 − (1 − u)^1.5 below it (dense where a ground ray meets dense air), u = q / (n − 1).
 
+use super::cubic::{butland_slope, hermite, node_slopes_into};
 use crate::axes::{cell, clamp_altitude, TableAxes};
 use crate::error::{Error, Result};
 use crate::geometry::view_ray_length_m;
@@ -242,44 +243,6 @@ pub struct TransmittanceVolume {
     pub row_length_m: Vec<f64>,
 }
 
-/// The monotone cubic's slope at each node (Fritsch & Butland 1984): the end intervals'
-/// secants at the ends; inside, 0 where the secants δ₀, δ₁ of the two intervals differ in sign
-/// or vanish, else m = 3 (h₀ + h₁) / ((2h₁ + h₀) / δ₀ + (h₁ + 2h₀) / δ₁), a weighted harmonic
-/// mean ≤ 3 min(δ₀, δ₁): the Hermite cubic then never leaves its interval's range.
-fn butland_slope(x: &[f64], y: &[f64], i: usize) -> f64 {
-    let n = x.len();
-    let secant = |k: usize| {
-        let h = x[k + 1] - x[k];
-        if h > 0.0 {
-            (y[k + 1] - y[k]) / h
-        } else {
-            0.0
-        }
-    };
-    if i == 0 {
-        return secant(0);
-    }
-    if i == n - 1 {
-        return secant(n - 2);
-    }
-    let (d0, d1) = (secant(i - 1), secant(i));
-    if d0 * d1 <= 0.0 {
-        return 0.0;
-    }
-    let (h0, h1) = (x[i] - x[i - 1], x[i + 1] - x[i]);
-    3.0 * (h0 + h1) / ((2.0 * h1 + h0) / d0 + (h1 + 2.0 * h0) / d1)
-}
-
-/// The cubic Hermite interpolant on [x₀, x₀ + h] at t ∈ [0, 1]:
-/// y = (2t³ − 3t² + 1) y₀ + (t³ − 2t² + t) h m₀ + (−2t³ + 3t²) y₁ + (t³ − t²) h m₁.
-fn hermite(y0: f64, y1: f64, m0: f64, m1: f64, h: f64, t: f64) -> f64 {
-    let (t2, t3) = (t * t, t * t * t);
-    (2.0 * t3 - 3.0 * t2 + 1.0) * y0
-        + (t3 - 2.0 * t2 + t) * h * m0
-        + (-2.0 * t3 + 3.0 * t2) * y1
-        + (t3 - t2) * h * m1
-}
-
 /// T_rgb = clamp(A T_xyz, 0, 1).
 fn rgb_of(a: &[[f64; 3]; 3], t_xyz: [f64; 3]) -> [f32; 3] {
     a.map(|row| {
@@ -292,7 +255,13 @@ fn rgb_of(a: &[[f64; 3]; 3], t_xyz: [f64; 3]) -> [f32; 3] {
 /// a ground row seen from a pixel that meets the ground at the same fraction d / D of the
 /// pixel's ray (their ends aligned: the ground is where τ grows fastest), any other row at the
 /// same physical distance d / D_row. d is at most the pixel's own ray length D.
-fn row_fraction(ground_row: bool, ground_pixel: bool, d: f64, pixel_m: f64, row_m: f64) -> f64 {
+pub(crate) fn row_fraction(
+    ground_row: bool,
+    ground_pixel: bool,
+    d: f64,
+    pixel_m: f64,
+    row_m: f64,
+) -> f64 {
     if ground_row && ground_pixel {
         if pixel_m > 0.0 {
             (d / pixel_m).min(1.0)
@@ -399,7 +368,6 @@ impl TransmittanceModel {
         v.slope.resize(a.row_count * nd * 3, 0.0);
         v.row_length_m.clear();
         let mut x = vec![0.0f64; nd];
-        let mut y = vec![0.0f64; nd];
         for j in 0..a.row_count {
             let ground = a.meets_ground(j);
             for (q, xq) in x.iter_mut().enumerate() {
@@ -413,13 +381,9 @@ impl TransmittanceModel {
                     running = running.max(blended.min(MAX_OPTICAL_DEPTH));
                     v.depth[(j * nd + q) * 3 + c] = running;
                 }
-                for (q, yq) in y.iter_mut().enumerate() {
-                    *yq = v.depth[(j * nd + q) * 3 + c] as f64;
-                }
-                for q in 0..nd {
-                    v.slope[(j * nd + q) * 3 + c] = butland_slope(&x, &y, q) as f32;
-                }
             }
+            let row = j * nd * 3..(j + 1) * nd * 3;
+            node_slopes_into(&x, &v.depth[row.clone()], &mut v.slope[row]);
             let mu = a.row_mu(j, &g);
             v.row_length_m
                 .push(view_ray_length_m(bottom_m, top_m, g.r, mu).0);
