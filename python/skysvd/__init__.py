@@ -45,6 +45,7 @@ import numpy as np
 from . import _skysvd
 from ._skysvd import (
     AERIAL_MODEL_BYTES,
+    DEFAULT_AERIAL_GRID,
     EXPOSURE_PERCENTILE,
     LUMINOUS_EFFICACY_LM_PER_W,
     PAPER_MODEL_BYTES,
@@ -79,6 +80,7 @@ __all__ = [
     "PRESETS",
     "PAPER_MODEL_BYTES",
     "AERIAL_MODEL_BYTES",
+    "DEFAULT_AERIAL_GRID",
     "EXPOSURE_PERCENTILE",
     "LUMINOUS_EFFICACY_LM_PER_W",
     "SRGB_LUMINANCE_WEIGHTS",
@@ -877,14 +879,14 @@ def bake(
     sun_max_deg: float = 90.0,
     sky_map: Tuple[int, int] = (64, 64),
     channels: str = "rgb",
-    aerial_grid: Optional[Tuple[int, int, int]] = (16, 32, 16),
+    aerial_grid: Optional[Tuple[int, int, int]] = DEFAULT_AERIAL_GRID,
     visibility_km: Optional[float] = None,
     ozone_du: Optional[float] = None,
     ground_albedo: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Tabulates the sky of an atmosphere into a ``.skytable`` file, as ``skysvd bake``
     (same options and defaults: the paper's 32 altitudes × 128 sun elevations × 64 × 64, and
-    the aerial perspective on a 16 × 32 × 16 grid).
+    the aerial perspective on the ``DEFAULT_AERIAL_GRID``, 16 × 64 × 16).
 
     ``sky_map`` is (azimuths, elevations), as ``--sky-map AZIMUTHSxELEVATIONS``; elevations
     must be even, every count in 2..=4096. Sun elevations lie in −20°..90°. ``channels``:

@@ -17,6 +17,7 @@ _Path = Union[str, PathLike[str]]
 PRESETS: List[str]
 PAPER_MODEL_BYTES: int
 AERIAL_MODEL_BYTES: int
+DEFAULT_AERIAL_GRID: Tuple[int, int, int]
 EXPOSURE_PERCENTILE: float
 LUMINOUS_EFFICACY_LM_PER_W: float
 SRGB_LUMINANCE_WEIGHTS: List[float]

@@ -1623,6 +1623,15 @@ mod _skysvd {
             "AERIAL_MODEL_BYTES",
             skysvd::aerial_compress::AERIAL_MODEL_BYTES,
         )?;
+        let grid = skysvd::aerial::AerialAxes::earth();
+        m.add(
+            "DEFAULT_AERIAL_GRID",
+            (
+                grid.azimuth_count,
+                grid.elevation_count,
+                grid.distance_count,
+            ),
+        )?;
         m.add("EXPOSURE_PERCENTILE", skysvd::display::EXPOSURE_PERCENTILE)?;
         m.add(
             "LUMINOUS_EFFICACY_LM_PER_W",

@@ -38,8 +38,8 @@ def test_bake_report_and_table(baked):
     assert bake["radiance_max"] > 0 and bake["solve_s"] > 0
     # The aerial perspective is baked by default, on the CLI's default grid.
     a = bake["aerial"]
-    assert (a["azimuths"], a["elevations"], a["distances"]) == (16, 32, 16)
-    assert a["fractions"] == 3 * 4 * 16 * 32 * 15 * 3
+    assert (a["azimuths"], a["elevations"], a["distances"]) == skysvd.DEFAULT_AERIAL_GRID == (16, 64, 16)
+    assert a["fractions"] == 3 * 4 * 16 * 64 * 15 * 3
     assert table.radiance.shape == (3, 4, 8, 8, 3) and table.radiance.dtype == np.float32
     assert table.sun_transmittance.shape == (3, 4, 3)
     assert table.channels == ["r", "g", "b"] and table.atmosphere_name == ATMOSPHERE
@@ -69,7 +69,7 @@ def test_compress_report(baked):
     assert a["terms"] == model.aerial_terms >= 1 and 0 < a["bytes"] < report["bytes"]
     assert a["grid_max_code_error"] >= a["grid_p999_code_error"] >= 0
     assert a["reference"]["segments"] > 0 and a["reference"]["transmittance_max_abs_error"] >= 0
-    assert model.aerial_grid == (16, 32, 16)
+    assert model.aerial_grid == skysvd.DEFAULT_AERIAL_GRID
 
 
 def test_model_reproduces_the_table(baked):

@@ -49,7 +49,7 @@ pub struct BakeArgs {
     #[arg(long)]
     pub no_aerial: bool,
     /// Aerial-perspective grid AZIMUTHSxELEVATIONSxDISTANCES.
-    #[arg(long, default_value = "16x32x16")]
+    #[arg(long, default_value = DEFAULT_AERIAL_GRID)]
     pub aerial_grid: String,
     /// Off-grid reference samples solved and stored with an rgb table, so that `compress` and
     /// `eval` of it at the same counts need no atmosphere solve (0: none).
@@ -119,11 +119,14 @@ pub fn parse_sky_map(s: &str) -> Result<(usize, usize)> {
     Ok((parse(a)?, parse(b)?))
 }
 
+/// `--aerial-grid`'s default: [`AerialAxes::earth`] (a test checks they agree).
+pub const DEFAULT_AERIAL_GRID: &str = "16x64x16";
+
 /// The aerial perspective's grid from `--aerial-grid AZxELxD`, validated.
 pub fn parse_aerial_grid(s: &str) -> Result<AerialAxes> {
     let counts: Vec<&str> = s.split(['x', 'X']).collect();
     let [az, el, d] = counts[..] else {
-        bail!("--aerial-grid '{s}': expected AZIMUTHSxELEVATIONSxDISTANCES, e.g. 16x32x16");
+        bail!("--aerial-grid '{s}': expected AZIMUTHSxELEVATIONSxDISTANCES, e.g. {DEFAULT_AERIAL_GRID}");
     };
     let parse = |v: &str| {
         v.trim()
@@ -265,7 +268,10 @@ mod tests {
 
     #[test]
     fn aerial_grids_parse_or_say_why_not() {
-        assert_eq!(parse_aerial_grid("16x32x16").unwrap(), AerialAxes::earth());
+        assert_eq!(
+            parse_aerial_grid(DEFAULT_AERIAL_GRID).unwrap(),
+            AerialAxes::earth()
+        );
         assert_eq!(parse_aerial_grid("8X4x2").unwrap().distance_count, 2);
         for (bad, why) in [
             ("16x32", "AZIMUTHSxELEVATIONSxDISTANCES"),

@@ -26,9 +26,9 @@ pub struct ViewArgs {
 /// Changes whenever the bake or compression changes what they make (2: q8 factors within
 /// 800 KB; 3: the asinh sun axis; 4: column groups and the aerial perspective's own
 /// transmittance grid; 5: orders ≥ 2 baked at every sun elevation, the gamma aerial fraction,
-/// the 8-bit sky SH; 6: deflated blocks, format version 4),
+/// the 8-bit sky SH; 6: deflated blocks, format version 4; 7: 64 aerial elevation rows),
 /// so a cached model from an older build is not reused.
-const MODEL_REVISION: u32 = 6;
+const MODEL_REVISION: u32 = 7;
 
 /// Where the built-in model is cached: `$XDG_CACHE_HOME/skysvd` (or the platform's cache
 /// directory; `SKYSVD_CACHE_DIR` overrides it).
@@ -72,7 +72,7 @@ pub fn builtin_model(rebuild: bool) -> Result<Vec<u8>> {
         sky_map: "64x64".into(),
         channels: "rgb".into(),
         no_aerial: false,
-        aerial_grid: "16x32x16".into(),
+        aerial_grid: crate::bake::DEFAULT_AERIAL_GRID.into(),
         // (The viewer checks nothing against the reference.)
         offgrid_skies: 0,
         offgrid_directions: 0,

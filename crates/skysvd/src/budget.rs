@@ -263,9 +263,9 @@ mod tests {
         let a = crate::bake::BakeSettings::paper(6360e3).axes;
         let x = AerialAxes::earth();
         let (sky, both) = (bake_bytes(&a, 3, None), bake_bytes(&a, 3, Some(&x)));
-        // The default aerial perspective holds 1.9 times the sky's entries.
-        assert!(both > 2.5 * sky && both < 3.5 * sky, "{sky} {both}");
-        assert_eq!(aerial_entries(&a, &x), 4096.0 * 32.0 * 16.0 * 15.0 * 3.0);
+        // The default aerial perspective holds 3.75 times the sky's entries.
+        assert!(both > 4.25 * sky && both < 5.25 * sky, "{sky} {both}");
+        assert_eq!(aerial_entries(&a, &x), 4096.0 * 64.0 * 16.0 * 15.0 * 3.0);
     }
 
     #[test]

@@ -27,11 +27,12 @@ pub struct AerialAxes {
 }
 
 impl AerialAxes {
-    /// The default grid: 16 azimuths × 32 elevations × 16 distances (docs/aerial-perspective.md).
+    /// The default grid: 16 azimuths × 64 elevations × 16 distances (docs/aerial-perspective.md
+    /// measures the choice: the elevation rows limit the in-scatter's error most).
     pub fn earth() -> Self {
         AerialAxes {
             azimuth_count: 16,
-            elevation_count: 32,
+            elevation_count: 64,
             distance_count: 16,
         }
     }
