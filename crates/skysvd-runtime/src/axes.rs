@@ -66,17 +66,7 @@ impl TableAxes {
     /// Bilinear weights over (altitude, sun) rows, clamped to the axes (NaN → the minimum):
     /// (row index, weight) × 4.
     pub fn row_weights(&self, altitude_m: f64, sun_elevation_rad: f64) -> [(usize, f64); 4] {
-        let e = if sun_elevation_rad.is_nan() {
-            self.sun_elevation_min_rad
-        } else {
-            sun_elevation_rad
-        };
-        let e = e.clamp(self.sun_elevation_min_rad, self.sun_elevation_max_rad);
-        let (ia, fa) = cell(
-            self.altitude_coord(clamp_altitude(self, altitude_m)),
-            self.altitude_count,
-        );
-        let (is, fs) = cell(self.sun_elevation_coord(e), self.sun_elevation_count);
+        let ((ia, fa), (is, fs)) = self.row_cells(altitude_m, sun_elevation_rad);
         let n = self.sun_elevation_count;
         [
             (ia * n + is, (1.0 - fa) * (1.0 - fs)),
@@ -84,6 +74,56 @@ impl TableAxes {
             ((ia + 1) * n + is, fa * (1.0 - fs)),
             ((ia + 1) * n + is + 1, fa * fs),
         ]
+    }
+
+    /// The aerial fraction's weights over (altitude, sun) rows, clamped to the axes as
+    /// [`Self::row_weights`]: linear in the altitude coordinate, and in the sun's the
+    /// Catmull-Rom cubic through the four rows around it (uniform in the index coordinate; an
+    /// end row stands in for the missing neighbour at the axis's ends): (row index, weight) × 8,
+    /// summing to 1, exact at the rows. The fraction of a twilight sky changes fast with the
+    /// sun (the shadow's edge moves along the rays); linear blends of neighbouring suns cost
+    /// 0.4 codes at the in-scatter's 99.9th percentile (docs/aerial-perspective.md). Weights
+    /// may be negative: the volume clamps what it blends.
+    pub fn fraction_row_weights(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+    ) -> [(usize, f64); 8] {
+        let ((ia, fa), (is, t)) = self.row_cells(altitude_m, sun_elevation_rad);
+        let n = self.sun_elevation_count;
+        let (t2, t3) = (t * t, t * t * t);
+        let sun = [
+            (is.saturating_sub(1), (-t3 + 2.0 * t2 - t) / 2.0),
+            (is, (3.0 * t3 - 5.0 * t2 + 2.0) / 2.0),
+            (is + 1, (-3.0 * t3 + 4.0 * t2 + t) / 2.0),
+            ((is + 2).min(n - 1), (t3 - t2) / 2.0),
+        ];
+        let mut out = [(0, 0.0); 8];
+        for (k, (a, wa)) in [(ia, 1.0 - fa), (ia + 1, fa)].into_iter().enumerate() {
+            for (q, &(s, ws)) in sun.iter().enumerate() {
+                out[k * 4 + q] = (a * n + s, wa * ws);
+            }
+        }
+        out
+    }
+
+    /// The (lower index, fraction) cells of a viewpoint's altitude and sun on the axes, both
+    /// clamped (NaN → the minimum).
+    fn row_cells(&self, altitude_m: f64, sun_elevation_rad: f64) -> ((usize, f64), (usize, f64)) {
+        let e = if sun_elevation_rad.is_nan() {
+            self.sun_elevation_min_rad
+        } else {
+            sun_elevation_rad
+        };
+        let e = e.clamp(self.sun_elevation_min_rad, self.sun_elevation_max_rad);
+        let altitude = cell(
+            self.altitude_coord(clamp_altitude(self, altitude_m)),
+            self.altitude_count,
+        );
+        (
+            altitude,
+            cell(self.sun_elevation_coord(e), self.sun_elevation_count),
+        )
     }
 
     /// Checks counts and ranges (used on user input and on file headers).
@@ -277,6 +317,46 @@ mod tests {
                 assert!((a.elevation_coord(a.elevation_rad(j, h), h) - j as f64).abs() < 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn fraction_row_weights_sum_to_one_are_exact_at_rows_and_quadratic_between() {
+        let a = axes();
+        let n = a.sun_elevation_count;
+        let sum = |w: &[(usize, f64)]| w.iter().map(|x| x.1).sum::<f64>();
+        for (h, sun) in [
+            (0.0, -1.0),
+            (3000.0, 0.01),
+            (20e3, 2.0),
+            (f64::NAN, f64::NAN),
+        ] {
+            let w = a.fraction_row_weights(h, sun);
+            assert!((sum(&w) - 1.0).abs() < 1e-12, "{w:?}");
+            assert!(w.iter().all(|(r, x)| *r < a.rows() && x.is_finite()));
+        }
+        // At a row: that row alone.
+        for i in [0, 1, 57, n - 2, n - 1] {
+            let w = a.fraction_row_weights(a.altitude_m(3), a.sun_elevation_rad(i));
+            let at: f64 = w.iter().filter(|x| x.0 == 3 * n + i).map(|x| x.1).sum();
+            assert!((at - 1.0).abs() < 1e-9, "sun row {i}: {w:?}");
+        }
+        // Between rows, a quadratic in the sun's index coordinate is reproduced exactly
+        // (Catmull-Rom's; a linear blend's is not): rows holding c² give the coordinate's square.
+        let coord = 40.3;
+        let sun = a.sun_elevation_at_coord(coord);
+        let h = a.altitude_m(5);
+        let cubic: f64 = a
+            .fraction_row_weights(h, sun)
+            .iter()
+            .map(|&(r, w)| w * ((r % n) as f64).powi(2))
+            .sum();
+        assert!((cubic - coord * coord).abs() < 1e-6, "{cubic}");
+        let linear: f64 = a
+            .row_weights(h, sun)
+            .iter()
+            .map(|&(r, w)| w * ((r % n) as f64).powi(2))
+            .sum();
+        assert!((linear - coord * coord).abs() > 0.1, "{linear}");
     }
 
     #[test]

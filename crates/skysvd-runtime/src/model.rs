@@ -499,11 +499,29 @@ impl SkyModel {
     /// bilinear over (altitude, sun) ([`TableAxes::row_weights`]) times multilinear over a
     /// family's condition grid; rows index `[condition][altitude][sun]`.
     pub fn row_weights(&self, altitude_m: f64, sun_elevation_rad: f64) -> Vec<(usize, f64)> {
-        let sky = self.axes.row_weights(altitude_m, sun_elevation_rad);
+        self.over_conditions(&self.axes.row_weights(altitude_m, sun_elevation_rad))
+    }
+
+    /// The aerial fraction's row weights ([`TableAxes::fraction_row_weights`]) over a family's
+    /// conditions, as [`Self::row_weights`].
+    pub fn fraction_row_weights(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+    ) -> Vec<(usize, f64)> {
+        self.over_conditions(
+            &self
+                .axes
+                .fraction_row_weights(altitude_m, sun_elevation_rad),
+        )
+    }
+
+    /// Per-sky row weights of one atmosphere times the condition weights.
+    fn over_conditions(&self, sky: &[(usize, f64)]) -> Vec<(usize, f64)> {
         let rows = self.axes.rows();
         self.condition_weights()
             .iter()
-            .flat_map(|&(c, wc)| sky.map(|(r, w)| (c * rows + r, wc * w)))
+            .flat_map(|&(c, wc)| sky.iter().map(move |&(r, w)| (c * rows + r, wc * w)))
             .collect()
     }
 

@@ -293,7 +293,8 @@ export class AerialModel {
 
   /**
    * One frame's volume at a viewpoint (aerial/model.rs `volume_into`): f = clamp(column_scale
-   * g(Σ_k s_k t_k), 0, 1) (g this.transform) with s_k bilinear over the sky's rows (f32), node 0 = 0, a running
+   * g(Σ_k s_k t_k), 0, 1) (g this.transform) with s_k blended over the sky's rows (f32; Axes.fractionRowWeights:
+   * linear in altitude, cubic in the sun), node 0 = 0, a running
    * maximum along the nodes and 1 at the last node of rays that do not meet the ground; the
    * transmittance volume at the viewpoint altitude; each elevation row's ray length. `sky` the model's Axes, radii in m, sun elevation in rad.
    */
@@ -301,7 +302,7 @@ export class AerialModel {
     const a = this.axes;
     const L = this.terms;
     const coefficients = new Float32Array(L);
-    for (const [row, w] of sky.rowWeights(altitude_m, sun_rad)) {
+    for (const [row, w] of sky.fractionRowWeights(altitude_m, sun_rad)) {
       const w32 = f32(w);
       for (let k = 0; k < L; k++) coefficients[k] = f32(coefficients[k] + f32(w32 * this.s[row * L + k]));
     }

@@ -102,6 +102,28 @@ export class Axes {
     ];
   }
 
+  /**
+   * The aerial fraction's weights over the (altitude, sun) rows: linear in altitude, the
+   * Catmull-Rom cubic through the four sun rows around the sun (an end row standing in for a
+   * missing neighbour): [[row, weight] x 8] (axes.rs `fraction_row_weights`).
+   */
+  fractionRowWeights(altitude_m, sun_rad) {
+    const e = this.clampSun(sun_rad);
+    const [ia, fa] = cell(this.altitudeCoord(this.clampAltitude(altitude_m)), this.altitudeCount);
+    const [is, t] = cell(this.sunCoord(e), this.sunCount);
+    const n = this.sunCount;
+    const [t2, t3] = [t * t, t * t * t];
+    const sun = [
+      [Math.max(is - 1, 0), (-t3 + 2 * t2 - t) / 2],
+      [is, (3 * t3 - 5 * t2 + 2) / 2],
+      [is + 1, (-3 * t3 + 4 * t2 + t) / 2],
+      [Math.min(is + 2, n - 1), (t3 - t2) / 2],
+    ];
+    const out = [];
+    for (const [a, wa] of [[ia, 1 - fa], [ia + 1, fa]]) for (const [s, ws] of sun) out.push([a * n + s, wa * ws]);
+    return out;
+  }
+
   /** Relative azimuth of sky-map column i, rad in [0, pi]: pi (f + f^2) / 2. */
   azimuth_rad(i) {
     return this.azimuthAtCoord(i);

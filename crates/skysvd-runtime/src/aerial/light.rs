@@ -113,7 +113,7 @@ impl SkyModel {
             return false;
         };
         let (rows, conditions) = (
-            self.row_weights(altitude_m, sun_elevation_rad),
+            self.fraction_row_weights(altitude_m, sun_elevation_rad),
             self.depth_weights(),
         );
         aerial.volume_into(

@@ -80,7 +80,7 @@ pub struct AerialVolume {
 }
 
 /// The weights an aerial volume blends with: of the sky's rows (`[condition][altitude][sun]`,
-/// [`crate::model::SkyModel::row_weights`]) and of a family's conditions (the transmittance's
+/// [`crate::model::SkyModel::fraction_row_weights`]) and of a family's conditions (the transmittance's
 /// grids, [`crate::model::SkyModel::depth_weights`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Blend<'a> {
@@ -349,7 +349,7 @@ impl AerialModel {
     /// The fraction volume alone (`[elevation][azimuth][node][channel]`, into `out`;
     /// `scratch` for the blended s_k and the term sums, no allocation once sized):
     /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`
-    /// ([`crate::model::SkyModel::row_weights`]), node 0 = 0, a running maximum along the
+    /// ([`crate::model::SkyModel::fraction_row_weights`]), node 0 = 0, a running maximum along the
     /// nodes (in-scatter never decreases with distance) and 1 at the last node of rays that do
     /// not meet the ground (their whole ray is the sky).
     pub fn fraction_into(&self, rows: &[(usize, f64)], scratch: &mut Vec<f32>, out: &mut Vec<f32>) {
@@ -794,7 +794,7 @@ mod tests {
             .flat_map(|g| [0.0, 1500.0, 12e3, 20e3, f64::NAN, 1e9].map(|h| (synthetic(g), h)))
         {
             for sun in [-0.3, -0.05, 0.2, 1.5, f64::NAN] {
-                let rows = sky.row_weights(h, sun);
+                let rows = sky.fraction_row_weights(h, sun);
                 let blend = Blend {
                     rows: &rows,
                     conditions: &[(0, 1.0)],
@@ -839,7 +839,7 @@ mod tests {
         let mut v = AerialVolume::default();
         let mut worst = 0.0f64;
         for (h, sun) in [(0.0, 0.1), (1500.0, -0.05), (12e3, 0.7), (20e3, 0.2)] {
-            let rows = sky.row_weights(h, sun);
+            let rows = sky.fraction_row_weights(h, sun);
             let blend = Blend {
                 rows: &rows,
                 conditions: &[(0, 1.0)],
