@@ -90,6 +90,40 @@ impl TableAxes {
         sun_elevation_rad: f64,
     ) -> [(usize, f64); 8] {
         let ((ia, fa), (is, t)) = self.row_cells(altitude_m, sun_elevation_rad);
+        self.sun_cubic_weights((ia, fa), (is, t))
+    }
+
+    /// For an eye below the first altitude row above a ground-level axis (altitude_min_m = 0,
+    /// where an eye is on the ground and its ground rays have no length): the fraction's
+    /// weights for the elevation rows that meet the ground, the upper row's (h / h₁)^power
+    /// (as [`Self::fraction_row_weights`] in the sun). A ground ray's fraction grows from 0 in
+    /// proportion to its length, so to the eye's height, and the rows blend g⁻¹(f) (g(x) = x^γ
+    /// the fraction's transform): power = 1/γ gives f ∝ h. Blended in the coordinate √h, an eye
+    /// at 8 m took 0.62^2.4 = 0.32 of the 20.8 m row's fraction instead of 8 / 20.8 = 0.38
+    /// (8.3 codes at the in-scatter's maximum; linear in h, 0.38^2.4 = 0.10 of it: 28 codes;
+    /// docs/aerial-perspective.md). `None` elsewhere (the rule is the other rows').
+    pub fn ground_fraction_row_weights(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+        power: f64,
+    ) -> Option<[(usize, f64); 8]> {
+        let ((ia, fa), sun) = self.row_cells(altitude_m, sun_elevation_rad);
+        if ia != 0 || self.altitude_min_m != 0.0 || fa <= 0.0 {
+            return None;
+        }
+        let h = clamp_altitude(self, altitude_m);
+        let upper = (h / self.altitude_m(1)).clamp(0.0, 1.0).powf(power);
+        Some(self.sun_cubic_weights((0, upper), sun))
+    }
+
+    /// Weights linear over the altitude cell (lower row, fraction) and Catmull-Rom over the sun
+    /// cell's four rows.
+    fn sun_cubic_weights(
+        &self,
+        (ia, fa): (usize, f64),
+        (is, t): (usize, f64),
+    ) -> [(usize, f64); 8] {
         let n = self.sun_elevation_count;
         let (t2, t3) = (t * t, t * t * t);
         let sun = [
@@ -357,6 +391,33 @@ mod tests {
             .map(|&(r, w)| w * ((r % n) as f64).powi(2))
             .sum();
         assert!((linear - coord * coord).abs() > 0.1, "{linear}");
+        // Ground rows of an eye below the first altitude row: linear in the altitude itself.
+        let h1 = a.altitude_m(1);
+        let g = a
+            .ground_fraction_row_weights(0.3 * h1, 0.2, 1.0)
+            .expect("first cell");
+        assert!((sum(&g) - 1.0).abs() < 1e-12);
+        let upper: f64 = g.iter().filter(|x| x.0 / n == 1).map(|x| x.1).sum();
+        assert!((upper - 0.3).abs() < 1e-12, "{upper}");
+        let sky: f64 = a
+            .fraction_row_weights(0.3 * h1, 0.2)
+            .iter()
+            .filter(|x| x.0 / n == 1)
+            .map(|x| x.1)
+            .sum();
+        assert!((sky - 0.3f64.sqrt()).abs() < 1e-12, "{sky}");
+        assert!(a.ground_fraction_row_weights(1.5 * h1, 0.2, 1.0).is_none());
+        let gamma = a
+            .ground_fraction_row_weights(0.3 * h1, 0.2, 1.0 / 2.4)
+            .unwrap();
+        let upper_gamma: f64 = gamma.iter().filter(|x| x.0 / n == 1).map(|x| x.1).sum();
+        assert!((upper_gamma - 0.3f64.powf(1.0 / 2.4)).abs() < 1e-12);
+        assert!(a.ground_fraction_row_weights(0.0, 0.2, 1.0).is_none());
+        let raised = TableAxes {
+            altitude_min_m: 2.0,
+            ..a
+        };
+        assert!(raised.ground_fraction_row_weights(3.0, 0.2, 1.0).is_none());
     }
 
     #[test]

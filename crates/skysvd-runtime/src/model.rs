@@ -516,6 +516,23 @@ impl SkyModel {
         )
     }
 
+    /// The aerial fraction's weights for its ground rows where they differ from
+    /// [`Self::fraction_row_weights`] ([`TableAxes::ground_fraction_row_weights`]: an eye
+    /// below the first altitude row of a ground-level axis), over a family's conditions.
+    pub fn ground_fraction_row_weights(
+        &self,
+        altitude_m: f64,
+        sun_elevation_rad: f64,
+    ) -> Option<Vec<(usize, f64)>> {
+        let power = match self.aerial.as_ref()?.transform {
+            Transform::Gamma => 1.0 / GAMMA as f64,
+            Transform::Linear | Transform::Log => 1.0,
+        };
+        self.axes
+            .ground_fraction_row_weights(altitude_m, sun_elevation_rad, power)
+            .map(|w| self.over_conditions(&w))
+    }
+
     /// Per-sky row weights of one atmosphere times the condition weights.
     fn over_conditions(&self, sky: &[(usize, f64)]) -> Vec<(usize, f64)> {
         let rows = self.axes.rows();

@@ -300,9 +300,37 @@ export class AerialModel {
    */
   volume(sky, bottom_m, top_m, altitude_m, sun_rad) {
     const a = this.axes;
+    const nd = a.distanceCount;
+    const directionsCount = a.elevationCount * a.azimuthCount;
+    const fraction = this._fraction(sky.fractionRowWeights(altitude_m, sun_rad));
+    // An eye below the first altitude row of a ground-level axis: the ground rows (the first
+    // half, rows [elevation] first) blended as (h / h1)^(1/γ) (model.rs `ground_fraction_row_weights`).
+    const ground = sky.groundFractionRowWeights(altitude_m, sun_rad, this.transform === 'gamma' ? 1 / 2.4 : 1);
+    if (ground) fraction.set(this._fraction(ground).subarray(0, (a.elevationCount / 2) * a.azimuthCount * nd * 3));
+    const nodes = Float64Array.from({ length: nd }, (_, q) => a.nodeFraction(q));
+    const slope = new Float32Array(fraction.length);
+    for (let d = 0; d < directionsCount; d++) nodeSlopes(nodes, fraction, d * nd * 3, slope);
+    const h = sky.clampAltitude(altitude_m);
+    const transmittance = this.transmittance.volume(sky, bottom_m, top_m, h);
+    const directions = a.directions(sky);
+    const r = bottom_m + h;
+    const rowLength_m = new Float64Array(a.elevationCount);
+    for (let j = 0; j < a.elevationCount; j++) {
+      rowLength_m[j] = airLength_m(bottom_m, top_m, r, Math.sin(directions.elevation_rad(j, h)));
+    }
+    const sun = Number.isNaN(sun_rad) ? sky.sunMin_rad : Math.min(Math.max(sun_rad, sky.sunMin_rad), sky.sunMax_rad);
+    return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, slope, transmittance, rowLength_m });
+  }
+
+  /**
+   * The fraction volume alone for row weights `weights` (aerial/model.rs `fraction_into`):
+   * [elevation][azimuth][node][channel], f32.
+   */
+  _fraction(weights) {
+    const a = this.axes;
     const L = this.terms;
     const coefficients = new Float32Array(L);
-    for (const [row, w] of sky.fractionRowWeights(altitude_m, sun_rad)) {
+    for (const [row, w] of weights) {
       const w32 = f32(w);
       for (let k = 0; k < L; k++) coefficients[k] = f32(coefficients[k] + f32(w32 * this.s[row * L + k]));
     }
@@ -322,19 +350,7 @@ export class AerialModel {
       if (a.meetsGround(j)) continue;
       for (let i = 0; i < a.azimuthCount; i++) fraction.fill(1, ((j * a.azimuthCount + i) * nd + nd - 1) * 3, ((j * a.azimuthCount + i) * nd + nd) * 3);
     }
-    const nodes = Float64Array.from({ length: nd }, (_, q) => a.nodeFraction(q));
-    const slope = new Float32Array(fraction.length);
-    for (let d = 0; d < directionsCount; d++) nodeSlopes(nodes, fraction, d * nd * 3, slope);
-    const h = sky.clampAltitude(altitude_m);
-    const transmittance = this.transmittance.volume(sky, bottom_m, top_m, h);
-    const directions = a.directions(sky);
-    const r = bottom_m + h;
-    const rowLength_m = new Float64Array(a.elevationCount);
-    for (let j = 0; j < a.elevationCount; j++) {
-      rowLength_m[j] = airLength_m(bottom_m, top_m, r, Math.sin(directions.elevation_rad(j, h)));
-    }
-    const sun = Number.isNaN(sun_rad) ? sky.sunMin_rad : Math.min(Math.max(sun_rad, sky.sunMin_rad), sky.sunMax_rad);
-    return new AerialVolume({ axes: a, directions, altitude_m: h, sun_rad: sun, bottom_m, top_m, fraction, slope, transmittance, rowLength_m });
+    return fraction;
   }
 
   /**

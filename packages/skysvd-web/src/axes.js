@@ -108,8 +108,26 @@ export class Axes {
    * missing neighbour): [[row, weight] x 8] (axes.rs `fraction_row_weights`).
    */
   fractionRowWeights(altitude_m, sun_rad) {
-    const e = this.clampSun(sun_rad);
     const [ia, fa] = cell(this.altitudeCoord(this.clampAltitude(altitude_m)), this.altitudeCount);
+    return this._sunCubicWeights(ia, fa, sun_rad);
+  }
+
+  /**
+   * For an eye below the first altitude row of a ground-level axis (altitudeMin_m = 0): the
+   * fraction's weights for the elevation rows that meet the ground, the upper row's
+   * (h / h1)^power (1/γ of the fraction's transform); null elsewhere (axes.rs
+   * `ground_fraction_row_weights`).
+   */
+  groundFractionRowWeights(altitude_m, sun_rad, power) {
+    const h = this.clampAltitude(altitude_m);
+    const [ia, fa] = cell(this.altitudeCoord(h), this.altitudeCount);
+    if (ia !== 0 || this.altitudeMin_m !== 0 || !(fa > 0)) return null;
+    return this._sunCubicWeights(0, clamp(h / this.altitude_m(1), 0, 1) ** power, sun_rad);
+  }
+
+  /** Weights linear over the altitude cell (ia, fa), Catmull-Rom over the sun's four rows. */
+  _sunCubicWeights(ia, fa, sun_rad) {
+    const e = this.clampSun(sun_rad);
     const [is, t] = cell(this.sunCoord(e), this.sunCount);
     const n = this.sunCount;
     const [t2, t3] = [t * t, t * t * t];

@@ -116,10 +116,12 @@ impl SkyModel {
             self.fraction_row_weights(altitude_m, sun_elevation_rad),
             self.depth_weights(),
         );
+        let ground = self.ground_fraction_row_weights(altitude_m, sun_elevation_rad);
         aerial.volume_into(
             &self.axes,
             crate::aerial::Blend {
                 rows: &rows,
+                ground_rows: ground.as_deref(),
                 conditions: &conditions,
             },
             self.top_radius_m,

@@ -77,6 +77,8 @@ pub struct AerialVolume {
     pub row_length_m: Vec<f64>,
     /// [`AerialModel::fraction_into`]'s term sums.
     scratch: Vec<f32>,
+    /// The ground rows' own fraction volume ([`Blend::ground_rows`]).
+    ground: Vec<f32>,
 }
 
 /// The weights an aerial volume blends with: of the sky's rows (`[condition][altitude][sun]`,
@@ -85,6 +87,9 @@ pub struct AerialVolume {
 #[derive(Debug, Clone, Copy)]
 pub struct Blend<'a> {
     pub rows: &'a [(usize, f64)],
+    /// The rows' weights for the elevation rows that meet the ground where they differ
+    /// ([`crate::model::SkyModel::ground_fraction_row_weights`]); `None`: `rows` for all.
+    pub ground_rows: Option<&'a [(usize, f64)]>,
     pub conditions: &'a [(usize, f64)],
 }
 
@@ -294,7 +299,8 @@ impl AerialModel {
     }
 
     /// Reconstructs one frame's volume into `v` (no allocation once sized): the fraction
-    /// volume ([`Self::fraction_into`]) and its slopes along the nodes, the transmittance over `blend.conditions` and each
+    /// volume ([`Self::fraction_into`]; its ground rows from `blend.ground_rows` where given)
+    /// and its slopes along the nodes, the transmittance over `blend.conditions` and each
     /// elevation row's ray length.
     pub fn volume_into(
         &self,
@@ -309,6 +315,12 @@ impl AerialModel {
         let bottom_radius_m = sky.bottom_radius_m;
         self.fraction_into(blend.rows, &mut v.scratch, &mut v.fraction);
         let nd = a.distance_count;
+        if let Some(ground) = blend.ground_rows {
+            self.fraction_into(ground, &mut v.scratch, &mut v.ground);
+            // Rows [elevation] first: the ground rows are the first half.
+            let half = a.elevation_count / 2 * a.azimuth_count * nd * 3;
+            v.fraction[..half].copy_from_slice(&v.ground[..half]);
+        }
         let x: Vec<f64> = (0..nd).map(|q| a.node_fraction(q)).collect();
         v.slope.clear();
         v.slope.resize(v.fraction.len(), 0.0);
@@ -387,7 +399,8 @@ impl AerialModel {
 impl AerialModel {
     /// The obviously-correct fraction of a segment, straight from the factors with no volume:
     /// each of the four grid directions around (azimuth, elevation) rebuilt node by node
-    /// (f = clamp(c_col · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`, node 0
+    /// (f = clamp(c_col · g(Σ_k s_k t_k), 0, 1) with s_k blended over `blend`'s rows (its
+    /// ground rows' for a direction that meets the ground), node 0
     /// = 0, a running maximum, 1 at the last node of a sky row), each row read at its
     /// [`row_fraction`], its cell found by scanning the nodes, the slopes from their definition,
     /// the Hermite cubic, the directions blended. [`AerialVolume::segment`] is the fast path;
@@ -397,7 +410,7 @@ impl AerialModel {
     pub fn reference_fraction(
         &self,
         sky: &TableAxes,
-        rows: &[(usize, f64)],
+        blend: Blend,
         top_radius_m: f64,
         altitude_m: f64,
         azimuth_rad: f64,
@@ -420,14 +433,26 @@ impl AerialModel {
             return [0.0; 3];
         }
         let node_x: Vec<f64> = (0..nd).map(|q| a.node_fraction(q)).collect();
-        let coefficient = |k: usize| -> f32 {
-            rows.iter()
-                .map(|&(row, w)| w as f32 * self.s[row * self.terms + k])
-                .sum()
+        let coefficients = |rows: &[(usize, f64)]| -> Vec<f32> {
+            (0..self.terms)
+                .map(|k| {
+                    rows.iter()
+                        .map(|&(row, w)| w as f32 * self.s[row * self.terms + k])
+                        .sum()
+                })
+                .collect()
         };
-        let coefficients: Vec<f32> = (0..self.terms).map(coefficient).collect();
+        let (sky_rows, ground_rows) = (
+            coefficients(blend.rows),
+            coefficients(blend.ground_rows.unwrap_or(blend.rows)),
+        );
         // One direction's nodes 0..n−1 of channel c.
         let nodes = |j: usize, i: usize, c: usize| -> Vec<f64> {
+            let coefficients = if a.meets_ground(j) {
+                &ground_rows
+            } else {
+                &sky_rows
+            };
             let mut running = 0.0f32;
             let mut out = vec![0.0f64];
             for q in 1..nd {
@@ -795,8 +820,10 @@ mod tests {
         {
             for sun in [-0.3, -0.05, 0.2, 1.5, f64::NAN] {
                 let rows = sky.fraction_row_weights(h, sun);
+                let ground = sky.ground_fraction_row_weights(h, sun, 1.0 / 2.4);
                 let blend = Blend {
                     rows: &rows,
+                    ground_rows: ground.as_ref().map(|g| &g[..]),
                     conditions: &[(0, 1.0)],
                 };
                 model.volume_into(&sky, blend, top, h, sun, &mut v);
@@ -838,10 +865,18 @@ mod tests {
         let model = synthetic(Transform::Gamma);
         let mut v = AerialVolume::default();
         let mut worst = 0.0f64;
-        for (h, sun) in [(0.0, 0.1), (1500.0, -0.05), (12e3, 0.7), (20e3, 0.2)] {
+        for (h, sun) in [
+            (0.0, 0.1),
+            (5.0, 0.3),
+            (1500.0, -0.05),
+            (12e3, 0.7),
+            (20e3, 0.2),
+        ] {
             let rows = sky.fraction_row_weights(h, sun);
+            let ground = sky.ground_fraction_row_weights(h, sun, 1.0 / 2.4);
             let blend = Blend {
                 rows: &rows,
+                ground_rows: ground.as_ref().map(|g| &g[..]),
                 conditions: &[(0, 1.0)],
             };
             model.volume_into(&sky, blend, top, h, sun, &mut v);
@@ -852,7 +887,7 @@ mod tests {
                     for x in [1e-4, 0.003, 0.05, 0.2, 0.5, 0.77, 0.999] {
                         let d = x * length;
                         let (fast, _) = v.segment(az, el, d);
-                        let slow = model.reference_fraction(&sky, &rows, top, h, az, el, d);
+                        let slow = model.reference_fraction(&sky, blend, top, h, az, el, d);
                         for c in 0..3 {
                             let e = (fast[c] as f64 - slow[c]).abs() / slow[c].abs().max(1e-3);
                             worst = worst.max(e);
