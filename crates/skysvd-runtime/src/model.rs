@@ -299,24 +299,30 @@ pub fn root_2_4(x: f64) -> f64 {
 /// multiplies and adds (not fused), so the same sums on every CPU, eight lanes instead of
 /// SSE2's four.
 pub fn add_terms(sums: &mut [f32], coefficients: &[f32], t: &[f32]) {
+    add_terms_strided(sums, coefficients, t, sums.len())
+}
+
+/// [`add_terms`] for the leading columns of terms `stride` ≥ sums.len() long:
+/// sums[c] += Σ_k coefficients[k] · t[k · stride + c] (t may end after its last term's
+/// sums.len() columns, so a block of columns is `t[first..]`).
+pub fn add_terms_strided(sums: &mut [f32], coefficients: &[f32], t: &[f32], stride: usize) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
-        return unsafe { add_terms_avx2(sums, coefficients, t) };
+        return unsafe { add_terms_avx2(sums, coefficients, t, stride) };
     }
-    add_terms_here(sums, coefficients, t)
+    add_terms_here(sums, coefficients, t, stride)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn add_terms_avx2(sums: &mut [f32], coefficients: &[f32], t: &[f32]) {
-    add_terms_here(sums, coefficients, t)
+unsafe fn add_terms_avx2(sums: &mut [f32], coefficients: &[f32], t: &[f32], stride: usize) {
+    add_terms_here(sums, coefficients, t, stride)
 }
 
 #[inline(always)]
-fn add_terms_here(sums: &mut [f32], coefficients: &[f32], t: &[f32]) {
-    let n = sums.len();
-    for (c, t) in coefficients.iter().zip(t.chunks_exact(n.max(1))) {
+fn add_terms_here(sums: &mut [f32], coefficients: &[f32], t: &[f32], stride: usize) {
+    for (c, t) in coefficients.iter().zip(t.chunks(stride.max(1))) {
         for (v, t) in sums.iter_mut().zip(t) {
             *v += c * t;
         }
@@ -524,10 +530,7 @@ impl SkyModel {
         altitude_m: f64,
         sun_elevation_rad: f64,
     ) -> Option<Vec<(usize, f64)>> {
-        let power = match self.aerial.as_ref()?.transform {
-            Transform::Gamma => 1.0 / GAMMA as f64,
-            Transform::Linear | Transform::Log => 1.0,
-        };
+        let power = self.aerial.as_ref()?.ground_row_power();
         self.axes
             .ground_fraction_row_weights(altitude_m, sun_elevation_rad, power)
             .map(|w| self.over_conditions(&w))
@@ -1477,7 +1480,7 @@ mod tests {
         let mut dispatched = vec![0.25f32; n];
         let mut portable = dispatched.clone();
         super::add_terms(&mut dispatched, &c, &t);
-        super::add_terms_here(&mut portable, &c, &t);
+        super::add_terms_here(&mut portable, &c, &t, n);
         assert_eq!(dispatched, portable);
         for g in [
             super::Transform::Linear,

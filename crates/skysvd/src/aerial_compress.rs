@@ -490,7 +490,7 @@ fn grid_errors(shards: &[SkyTable], model: &AerialModel, exposed: &[f32]) -> (f6
     let (histogram, worst, ..) = (0..per_shard * shards.len())
         .into_par_iter()
         .fold(start, |(mut hist, mut worst, mut scratch, mut got), row| {
-            model.fraction_into(&[(row, 1.0)], &mut scratch, &mut got);
+            model.fraction_into(&[(row, 1.0)], None, &mut scratch, &mut got);
             let (shard, own) = (row / per_shard, row % per_shard);
             let truth = &shards[shard].aerial.as_ref().expect("checked").fraction;
             let truth = &truth[own * cols..(own + 1) * cols];

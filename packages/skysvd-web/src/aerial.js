@@ -302,11 +302,8 @@ export class AerialModel {
     const a = this.axes;
     const nd = a.distanceCount;
     const directionsCount = a.elevationCount * a.azimuthCount;
-    const fraction = this._fraction(sky.fractionRowWeights(altitude_m, sun_rad));
-    // An eye below the first altitude row of a ground-level axis: the ground rows (the first
-    // half, rows [elevation] first) blended as (h / h1)^(1/γ) (model.rs `ground_fraction_row_weights`).
-    const ground = sky.groundFractionRowWeights(altitude_m, sun_rad, this.transform === 'gamma' ? 1 / 2.4 : 1);
-    if (ground) fraction.set(this._fraction(ground).subarray(0, (a.elevationCount / 2) * a.azimuthCount * nd * 3));
+    const rows = sky.fractionRowWeights(altitude_m, sun_rad);
+    const fraction = this._fraction(rows, sky.groundFractionRowWeights(altitude_m, sun_rad, this.groundRowPower) ?? rows);
     const nodes = Float64Array.from({ length: nd }, (_, q) => a.nodeFraction(q));
     const slope = new Float32Array(fraction.length);
     for (let d = 0; d < directionsCount; d++) nodeSlopes(nodes, fraction, d * nd * 3, slope);
@@ -323,23 +320,37 @@ export class AerialModel {
   }
 
   /**
-   * The fraction volume alone for row weights `weights` (aerial/model.rs `fraction_into`):
-   * [elevation][azimuth][node][channel], f32.
+   * The power of the upper altitude row's weight for a low eye's ground rows: 1/γ of the
+   * transform (aerial/model.rs `ground_row_power`).
    */
-  _fraction(weights) {
+  get groundRowPower() {
+    return this.transform === 'gamma' ? 1 / 2.4 : 1;
+  }
+
+  /**
+   * The fraction volume alone for the row weights `weights`, and `groundWeights` for the
+   * elevation rows that meet the ground (the first half of the columns, rows [elevation] first)
+   * (aerial/model.rs `fraction_into`): [elevation][azimuth][node][channel], f32.
+   */
+  _fraction(weights, groundWeights) {
     const a = this.axes;
     const L = this.terms;
-    const coefficients = new Float32Array(L);
-    for (const [row, w] of weights) {
-      const w32 = f32(w);
-      for (let k = 0; k < L; k++) coefficients[k] = f32(coefficients[k] + f32(w32 * this.s[row * L + k]));
-    }
+    const blended = (w) => {
+      const coefficients = new Float32Array(L);
+      for (const [row, wr] of w) {
+        const w32 = f32(wr);
+        for (let k = 0; k < L; k++) coefficients[k] = f32(coefficients[k] + f32(w32 * this.s[row * L + k]));
+      }
+      return coefficients;
+    };
+    const [sky, ground] = [blended(weights), blended(groundWeights)];
     const cols = a.columns;
+    const half = (a.elevationCount / 2) * a.azimuthCount * a.storedNodes * 3;
     const sums = new Float32Array(cols);
     for (let k = 0; k < L; k++) {
-      const c = coefficients[k];
       const base = k * cols;
-      for (let j = 0; j < cols; j++) sums[j] = f32(sums[j] + f32(c * this.t[base + j]));
+      for (let j = 0; j < half; j++) sums[j] = f32(sums[j] + f32(ground[k] * this.t[base + j]));
+      for (let j = half; j < cols; j++) sums[j] = f32(sums[j] + f32(sky[k] * this.t[base + j]));
     }
     const nd = a.distanceCount;
     const stored = a.storedNodes;

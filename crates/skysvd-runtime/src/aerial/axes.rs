@@ -14,6 +14,9 @@ use crate::error::{Error, Result};
 /// The one distance mapping a file may name.
 pub const DISTANCE_MAPPING: &str = "quadratic";
 
+/// The largest count of every aerial grid axis (the fraction's and the transmittance's).
+pub(crate) const MAX_COUNT: usize = 256;
+
 /// Direction and distance counts of the aerial perspective (its rows are the sky's).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AerialAxes {
@@ -44,8 +47,11 @@ impl AerialAxes {
             ("aerial elevation count", self.elevation_count),
             ("aerial distance count", self.distance_count),
         ] {
-            if !(2..=256).contains(&n) {
-                return Err(Error::invalid(name, format!("{n} is outside 2..=256")));
+            if !(2..=MAX_COUNT).contains(&n) {
+                return Err(Error::invalid(
+                    name,
+                    format!("{n} is outside 2..={MAX_COUNT}"),
+                ));
             }
         }
         if self.elevation_count % 2 != 0 {

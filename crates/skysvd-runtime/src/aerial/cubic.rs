@@ -5,6 +5,8 @@
 //! increases along a ray, and the interpolant follows the curvature that a straight line
 //! between nodes misses (in-scatter saturating with the optical depth near the eye).
 
+use super::axes::MAX_COUNT;
+
 /// The monotone cubic's slope at each node (Fritsch & Butland 1984): the end intervals'
 /// secants at the ends; inside, 0 where the secants δ₀, δ₁ of the two intervals differ in sign
 /// or vanish, else m = 3 (h₀ + h₁) / ((2h₁ + h₀) / δ₀ + (h₁ + 2h₀) / δ₁), a weighted harmonic
@@ -43,17 +45,19 @@ pub(crate) fn hermite(y0: f64, y1: f64, m0: f64, m1: f64, h: f64, t: f64) -> f64
         + (t3 - t2) * h * m1
 }
 
-/// The slopes of `values` (`[node][3 channels]`, at the node positions `x`) into `out` (the
-/// same layout): [`butland_slope`] per channel.
+/// The slopes of `values` (`[node][3 channels]`, at the node positions `x`, at most
+/// [`MAX_COUNT`]) into `out` (the same layout): [`butland_slope`] per channel. (No allocation:
+/// it runs for every direction of every frame.)
 pub(crate) fn node_slopes_into(x: &[f64], values: &[f32], out: &mut [f32]) {
     let n = x.len();
-    let mut y = vec![0.0f64; n];
+    let mut buffer = [0.0f64; MAX_COUNT];
+    let y = &mut buffer[..n];
     for c in 0..3 {
         for (q, yq) in y.iter_mut().enumerate() {
             *yq = values[q * 3 + c] as f64;
         }
         for q in 0..n {
-            out[q * 3 + c] = butland_slope(x, &y, q) as f32;
+            out[q * 3 + c] = butland_slope(x, y, q) as f32;
         }
     }
 }

@@ -77,8 +77,6 @@ pub struct AerialVolume {
     pub row_length_m: Vec<f64>,
     /// [`AerialModel::fraction_into`]'s term sums.
     scratch: Vec<f32>,
-    /// The ground rows' own fraction volume ([`Blend::ground_rows`]).
-    ground: Vec<f32>,
 }
 
 /// The weights an aerial volume blends with: of the sky's rows (`[condition][altitude][sun]`,
@@ -299,8 +297,7 @@ impl AerialModel {
     }
 
     /// Reconstructs one frame's volume into `v` (no allocation once sized): the fraction
-    /// volume ([`Self::fraction_into`]; its ground rows from `blend.ground_rows` where given)
-    /// and its slopes along the nodes, the transmittance over `blend.conditions` and each
+    /// volume ([`Self::fraction_into`]) and its slopes along the nodes, the transmittance over `blend.conditions` and each
     /// elevation row's ray length.
     pub fn volume_into(
         &self,
@@ -313,14 +310,13 @@ impl AerialModel {
     ) {
         let a = self.axes;
         let bottom_radius_m = sky.bottom_radius_m;
-        self.fraction_into(blend.rows, &mut v.scratch, &mut v.fraction);
+        self.fraction_into(
+            blend.rows,
+            blend.ground_rows,
+            &mut v.scratch,
+            &mut v.fraction,
+        );
         let nd = a.distance_count;
-        if let Some(ground) = blend.ground_rows {
-            self.fraction_into(ground, &mut v.scratch, &mut v.ground);
-            // Rows [elevation] first: the ground rows are the first half.
-            let half = a.elevation_count / 2 * a.azimuth_count * nd * 3;
-            v.fraction[..half].copy_from_slice(&v.ground[..half]);
-        }
         let x: Vec<f64> = (0..nd).map(|q| a.node_fraction(q)).collect();
         v.slope.clear();
         v.slope.resize(v.fraction.len(), 0.0);
@@ -361,20 +357,37 @@ impl AerialModel {
     /// The fraction volume alone (`[elevation][azimuth][node][channel]`, into `out`;
     /// `scratch` for the blended s_k and the term sums, no allocation once sized):
     /// f = clamp(column_scale · g(Σ_k s_k t_k), 0, 1) with s_k blended over the sky's `rows`
-    /// ([`crate::model::SkyModel::fraction_row_weights`]), node 0 = 0, a running maximum along the
-    /// nodes (in-scatter never decreases with distance) and 1 at the last node of rays that do
-    /// not meet the ground (their whole ray is the sky).
-    pub fn fraction_into(&self, rows: &[(usize, f64)], scratch: &mut Vec<f32>, out: &mut Vec<f32>) {
+    /// ([`crate::model::SkyModel::fraction_row_weights`]; over `ground_rows` for the elevation
+    /// rows that meet the ground where given, [`Blend::ground_rows`]), node 0 = 0, a running
+    /// maximum along the nodes (in-scatter never decreases with distance) and 1 at the last
+    /// node of rays that do not meet the ground (their whole ray is the sky).
+    pub fn fraction_into(
+        &self,
+        rows: &[(usize, f64)],
+        ground_rows: Option<&[(usize, f64)]>,
+        scratch: &mut Vec<f32>,
+        out: &mut Vec<f32>,
+    ) {
         let (a, l, cols) = (self.axes, self.terms, self.axes.columns());
         scratch.clear();
-        scratch.resize(l + cols, 0.0);
-        let (coefficients, sums) = scratch.split_at_mut(l);
-        for &(row, w) in rows {
-            for (c, s) in coefficients.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
-                *c += (w as f32) * s;
+        scratch.resize(2 * l + cols, 0.0);
+        let (coefficients, sums) = scratch.split_at_mut(2 * l);
+        let (sky, ground) = coefficients.split_at_mut(l);
+        for (c, rows) in [
+            (&mut *sky, rows),
+            (&mut *ground, ground_rows.unwrap_or(rows)),
+        ] {
+            for &(row, w) in rows {
+                for (c, s) in c.iter_mut().zip(&self.s[row * l..(row + 1) * l]) {
+                    *c += (w as f32) * s;
+                }
             }
         }
-        crate::model::add_terms(sums, coefficients, &self.t);
+        // Columns [elevation] first: the rows that meet the ground are the first half.
+        let half = a.elevation_count / 2 * a.azimuth_count * a.stored_nodes() * 3;
+        let (low, high) = sums.split_at_mut(half);
+        crate::model::add_terms_strided(low, ground, &self.t, cols);
+        crate::model::add_terms_strided(high, sky, &self.t[half..], cols);
         // g and the column scales over the whole row first (a loop that vectorises), then
         // the running maxima.
         self.transform.apply_in_place(sums, &self.column_scale, 1.0);
@@ -397,6 +410,16 @@ impl AerialModel {
 }
 
 impl AerialModel {
+    /// The power of the upper altitude row's weight for a low eye's ground rows
+    /// ([`TableAxes::ground_fraction_row_weights`]): 1/γ of the transform g(x) = x^γ the rows
+    /// blend the inverse of, so that the fraction grows in proportion to the eye's height.
+    pub fn ground_row_power(&self) -> f64 {
+        match self.transform {
+            Transform::Gamma => 1.0 / crate::model::GAMMA as f64,
+            Transform::Linear | Transform::Log => 1.0,
+        }
+    }
+
     /// The obviously-correct fraction of a segment, straight from the factors with no volume:
     /// each of the four grid directions around (azimuth, elevation) rebuilt node by node
     /// (f = clamp(c_col · g(Σ_k s_k t_k), 0, 1) with s_k blended over `blend`'s rows (its
@@ -809,6 +832,27 @@ mod tests {
         }
     }
 
+    /// The runtime's row weights at a viewpoint (the sky's rows of one atmosphere): every
+    /// row's, and a low eye's ground rows'.
+    type Weights = ([(usize, f64); 8], Option<[(usize, f64); 8]>);
+
+    fn weights(model: &AerialModel, h: f64, sun: f64) -> Weights {
+        let sky = sky_axes();
+        let power = model.ground_row_power();
+        (
+            sky.fraction_row_weights(h, sun),
+            sky.ground_fraction_row_weights(h, sun, power),
+        )
+    }
+
+    fn blend(w: &Weights) -> Blend<'_> {
+        Blend {
+            rows: &w.0,
+            ground_rows: w.1.as_ref().map(|g| &g[..]),
+            conditions: &[(0, 1.0)],
+        }
+    }
+
     #[test]
     fn limits_hold_by_construction() {
         let sky = sky_axes();
@@ -819,14 +863,8 @@ mod tests {
             .flat_map(|g| [0.0, 1500.0, 12e3, 20e3, f64::NAN, 1e9].map(|h| (synthetic(g), h)))
         {
             for sun in [-0.3, -0.05, 0.2, 1.5, f64::NAN] {
-                let rows = sky.fraction_row_weights(h, sun);
-                let ground = sky.ground_fraction_row_weights(h, sun, 1.0 / 2.4);
-                let blend = Blend {
-                    rows: &rows,
-                    ground_rows: ground.as_ref().map(|g| &g[..]),
-                    conditions: &[(0, 1.0)],
-                };
-                model.volume_into(&sky, blend, top, h, sun, &mut v);
+                let w = weights(&model, h, sun);
+                model.volume_into(&sky, blend(&w), top, h, sun, &mut v);
                 let m = map(&sky, v.altitude_m);
                 for el in [-1.5, -0.2, -0.01, 0.0, 0.003, 0.3, 1.57] {
                     for az in [0.0, 0.5, 3.1, -2.0] {
@@ -872,14 +910,8 @@ mod tests {
             (12e3, 0.7),
             (20e3, 0.2),
         ] {
-            let rows = sky.fraction_row_weights(h, sun);
-            let ground = sky.ground_fraction_row_weights(h, sun, 1.0 / 2.4);
-            let blend = Blend {
-                rows: &rows,
-                ground_rows: ground.as_ref().map(|g| &g[..]),
-                conditions: &[(0, 1.0)],
-            };
-            model.volume_into(&sky, blend, top, h, sun, &mut v);
+            let w = weights(&model, h, sun);
+            model.volume_into(&sky, blend(&w), top, h, sun, &mut v);
             let r = sky.bottom_radius_m + h;
             for el in [-1.2, -0.3, -0.05, -0.01, 0.004, 0.2, 1.0] {
                 let (length, _) = view_ray_length_m(sky.bottom_radius_m, top, r, f64::sin(el));
@@ -887,7 +919,7 @@ mod tests {
                     for x in [1e-4, 0.003, 0.05, 0.2, 0.5, 0.77, 0.999] {
                         let d = x * length;
                         let (fast, _) = v.segment(az, el, d);
-                        let slow = model.reference_fraction(&sky, blend, top, h, az, el, d);
+                        let slow = model.reference_fraction(&sky, blend(&w), top, h, az, el, d);
                         for c in 0..3 {
                             let e = (fast[c] as f64 - slow[c]).abs() / slow[c].abs().max(1e-3);
                             worst = worst.max(e);

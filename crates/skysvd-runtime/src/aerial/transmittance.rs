@@ -18,6 +18,7 @@
 //! Nodes, "power-1.5": node q of n at the fraction x_q of the row's ray, x_q = u^1.5 above the
 //! horizon and 1 − (1 − u)^1.5 below it (dense where a ground ray meets dense air), u = q / (n − 1).
 
+use super::axes::MAX_COUNT;
 use super::cubic::{butland_slope, hermite, node_slopes_into};
 use crate::axes::{cell, clamp_altitude, TableAxes};
 use crate::error::{Error, Result};
@@ -67,8 +68,11 @@ impl TransmittanceAxes {
             ("transmittance row count", self.row_count),
             ("transmittance distance count", self.distance_count),
         ] {
-            if !(2..=256).contains(&n) {
-                return Err(Error::invalid(name, format!("{n} is outside 2..=256")));
+            if !(2..=MAX_COUNT).contains(&n) {
+                return Err(Error::invalid(
+                    name,
+                    format!("{n} is outside 2..={MAX_COUNT}"),
+                ));
             }
         }
         if self.row_count % 2 != 0 {
