@@ -43,10 +43,20 @@ impl SrgbCodes {
     #[inline]
     pub fn code(&self, x: f32) -> f32 {
         let u = x.clamp(0.0, 1.0).sqrt() * Self::SIZE as f32;
-        let i = (u as usize).min(Self::SIZE - 1);
+        let i = table_index(u, Self::SIZE - 1);
         let f = u - i as f32;
         self.table[i] * (1.0 - f) + self.table[i + 1] * f
     }
+}
+
+/// ⌊u⌋ clamped to [0, `last`] (NaN gives 0), in a form loops over many values vectorise:
+/// `u as usize` saturates out-of-range values, which the compiler converts one lane at a time.
+#[inline(always)]
+pub fn table_index(u: f32, last: usize) -> usize {
+    debug_assert!(last < 1 << 24, "an f32 holds every index exactly");
+    let u = if u > 0.0 { u.min(last as f32) } else { 0.0 };
+    // SAFETY: u is finite and in [0, last], within i32.
+    (unsafe { u.to_int_unchecked::<i32>() }) as usize
 }
 
 impl Default for SrgbCodes {
@@ -174,5 +184,25 @@ mod tests {
         }
         assert_eq!(t.code(-1.0), 0.0);
         assert!((t.code(2.0) - 255.0).abs() < 1e-3);
+        assert!(t.code(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn table_indices_are_clamped_floors() {
+        for (u, want) in [
+            (0.0, 0),
+            (0.99, 0),
+            (1.0, 1),
+            (41.7, 41),
+            (99.0, 99),
+            (100.5, 99),
+            (1e30, 99),
+            (f32::INFINITY, 99),
+            (-3.5, 0),
+            (f32::NEG_INFINITY, 0),
+            (f32::NAN, 0),
+        ] {
+            assert_eq!(table_index(u, 99), want, "{u}");
+        }
     }
 }

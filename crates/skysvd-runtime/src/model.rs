@@ -255,11 +255,7 @@ pub fn pow_2_4(x: f32) -> f32 {
     let ok = x > 1e-18;
     let x = if ok { x } else { 1.0 };
     let x2 = x * x;
-    // log2-linear guess of x^0.4 from the float's bits (in 0.57e9..1.5e9: an i32 holds it).
-    let one = 0x3f80_0000u32 as f32;
-    // (The bits of a positive float fit an i32: converting through i32, not u32, vectorises on
-    // SSE2, which has no unsigned conversion.)
-    let mut y = f32::from_bits((0.4 * (x.to_bits() as i32 as f32 - one) + one) as i32 as u32);
+    let mut y = power_guess(x, 0.4);
     let y5 = {
         let y2 = y * y;
         y2 * y2 * y
@@ -272,6 +268,22 @@ pub fn pow_2_4(x: f32) -> f32 {
     } else {
         0.0
     }
+}
+
+/// A first guess of x^p (a few per cent off) for 0 < p ≤ 1 and x without its sign bit: a
+/// float's bits are nearly affine in log2 x, so p (bits(x) − bits(1)) + bits(1) are nearly
+/// the bits of x^p.
+#[inline(always)]
+fn power_guess(x: f32, p: f32) -> f32 {
+    let one = 0x3f80_0000u32 as f32;
+    // (The bits of a float without its sign fit an i32: converting through i32, not u32,
+    // vectorises on SSE2, which has no unsigned conversion.)
+    let bits = (x.to_bits() & 0x7fff_ffff) as i32 as f32;
+    let guess = p * (bits - one) + one;
+    // SAFETY: 0 ≤ bits < 2^31 and 0 < p ≤ 1, so guess lies in (0, 2^31): finite and within
+    // i32. (`as i32` would be the same value, but its saturation for out-of-range floats is
+    // converted one lane at a time: the loops over sums did not vectorise.)
+    f32::from_bits(unsafe { guess.to_int_unchecked::<i32>() } as u32)
 }
 
 /// max(x, 0)^(1/2.4) (the gamma transform's inverse), within 3e-15 relative and ~5× faster
@@ -292,6 +304,46 @@ pub fn root_2_4(x: f64) -> f64 {
         c *= (c3 + 2.0 * x) / (2.0 * c3 + x);
     }
     c * c.sqrt().sqrt()
+}
+
+/// max(x, 0)^(1/2.4) in f32 for a loop over many values (the aerial matrix's 189 M entries):
+/// [`root_2_4`]'s method in f32 with two Halley steps (the guess's few per cent → ~10⁻⁴ →
+/// f32's rounding), within 5·10⁻⁷ relative of the exact root (2.8·10⁻⁷ measured), and without branches, so the
+/// loop vectorises: values outside [10⁻³⁰, 10³⁰] (where c³ would leave f32's range, or the bit
+/// guess fails on subnormals) are scaled by 2^∓96 first and the root by 2^±40 after (exact:
+/// (2^96)^(5/12) = 2^40). +∞ gives +∞; 0, negative values and NaN give 0.
+#[inline]
+pub fn root_2_4_f32(x: f32) -> f32 {
+    let (positive, finite) = (x > 0.0, x < f32::INFINITY);
+    let (big, small) = (x > 1e30, x < 1e-30);
+    let scale = if big {
+        2f32.powi(-96)
+    } else if small {
+        2f32.powi(96)
+    } else {
+        1.0
+    };
+    let back = if big {
+        2f32.powi(40)
+    } else if small {
+        2f32.powi(-40)
+    } else {
+        1.0
+    };
+    let v = if positive && finite { x * scale } else { 1.0 };
+    let mut c = power_guess(v, 1.0 / 3.0);
+    for _ in 0..2 {
+        let c3 = c * c * c;
+        c *= (c3 + 2.0 * v) / (2.0 * c3 + v);
+    }
+    let root = c * c.sqrt().sqrt() * back;
+    if !positive {
+        0.0
+    } else if finite {
+        root
+    } else {
+        f32::INFINITY
+    }
 }
 
 /// sums[c] += Σ_k coefficients[k] · t[k · n + c] (n = sums.len()), term by term over all
@@ -1506,6 +1558,32 @@ mod tests {
         }
         for x in [0.0, -0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
             assert_eq!(super::root_2_4(x), 0.0, "{x}");
+        }
+    }
+
+    #[test]
+    fn fast_f32_gamma_root_matches_powf() {
+        let mut worst = 0f64;
+        // Every binade from subnormals to f32::MAX, a few hundred values in each.
+        for i in -15_000..13_000 {
+            let x = 1.0061f64.powi(i) * 0.7;
+            let x32 = x as f32;
+            if x32 == 0.0 || !x32.is_finite() {
+                continue;
+            }
+            let want = (x32 as f64).powf(1.0 / 2.4);
+            let got = super::root_2_4_f32(x32) as f64;
+            worst = worst.max((got / want - 1.0).abs());
+        }
+        assert!(worst < 5e-7, "worst relative error {worst}");
+        for x in [f32::MIN_POSITIVE, 1e-45, f32::MAX, 1e30, 1e-30] {
+            let want = (x as f64).powf(1.0 / 2.4);
+            let got = super::root_2_4_f32(x) as f64;
+            assert!((got / want - 1.0).abs() < 5e-7, "{x}: {got} vs {want}");
+        }
+        assert_eq!(super::root_2_4_f32(f32::INFINITY), f32::INFINITY);
+        for x in [0.0, -0.0, -1.0, f32::NAN, f32::NEG_INFINITY] {
+            assert_eq!(super::root_2_4_f32(x), 0.0, "{x}");
         }
     }
 

@@ -34,8 +34,7 @@ pub fn bin(error_codes: f32) -> usize {
     } else {
         FINE_BINS as f32 + (e - FINE_LIMIT_CODES as f32).min(BINS as f32)
     };
-    // (Through i32: AVX2 converts f32 to i32, not to u64.)
-    at.min((BINS - 1) as f32) as i32 as usize
+    crate::display::table_index(at, BINS - 1)
 }
 
 /// The upper edge of bin `b`, codes.
@@ -50,6 +49,36 @@ pub fn bin_upper_edge(b: usize) -> f64 {
 /// Copies of a point's histogram while counting, entry c into copy c mod 4: consecutive entries
 /// often fall in one bin, and four copies keep the increments from waiting on each other.
 const COPIES: usize = 4;
+
+/// A histogram of [`COPIES`] copies for [`count_errors`].
+pub fn histogram_copies() -> Vec<u32> {
+    vec![0; COPIES * BINS]
+}
+
+/// Counts code errors into a histogram of [`COPIES`] copies ([`histogram_copies`]): their bins
+/// first, into `bins` (a loop that vectorises), then the counts.
+pub fn count_errors(errors: &[f32], bins: &mut Vec<u32>, histogram: &mut [u32]) {
+    bins.clear();
+    bins.extend(errors.iter().map(|e| bin(*e) as u32));
+    let mut entries = bins.chunks_exact(COPIES);
+    for b in &mut entries {
+        for (copy, b) in b.iter().enumerate() {
+            histogram[copy * BINS + *b as usize] += 1;
+        }
+    }
+    for b in entries.remainder() {
+        histogram[*b as usize] += 1;
+    }
+}
+
+/// The histogram of [`count_errors`]' copies summed, [`BINS`] long.
+pub fn fold_copies(histogram: &mut Vec<u32>) {
+    let (first, rest) = histogram.split_at_mut(BINS);
+    for copy in rest.chunks_exact(BINS) {
+        first.iter_mut().zip(copy).for_each(|(x, y)| *x += y);
+    }
+    histogram.truncate(BINS);
+}
 
 /// The errors of a group's columns with its first `terms` terms.
 #[derive(Debug, Clone)]
@@ -139,7 +168,7 @@ const LANES: usize = 8;
 
 /// The largest of `values` (≥ 0), in [`LANES`] lanes.
 #[inline(always)]
-fn max_of(values: &[f32]) -> f32 {
+pub fn max_of(values: &[f32]) -> f32 {
     let mut lanes = [0.0f32; LANES];
     let mut chunks = values.chunks_exact(LANES);
     for chunk in &mut chunks {
@@ -297,11 +326,7 @@ pub fn group_curve(
             .zip(counts)
             .map(|(mut p, &terms)| {
                 p.terms = terms;
-                let (first, rest) = p.histogram.split_at_mut(BINS);
-                for copy in rest.chunks_exact(BINS) {
-                    first.iter_mut().zip(copy).for_each(|(x, y)| *x += y);
-                }
-                p.histogram.truncate(BINS);
+                fold_copies(&mut p.histogram);
                 p
             })
             .collect(),
@@ -370,7 +395,7 @@ impl Rows<'_> {
         let mut sum = vec![0.0f32; cols];
         let (mut fixed_err, mut adaptive_err) = (vec![0.0f32; cols], vec![0.0f32; cols]);
         let mut squares = vec![0.0f32; cols];
-        let mut bins = vec![0u32; cols];
+        let mut bins = Vec::with_capacity(cols);
         let mut next = 0;
         for (k, s_k) in s.iter().enumerate().take(counts[np - 1]) {
             for (v, t) in sum.iter_mut().zip(&group.t[k * cols..(k + 1) * cols]) {
@@ -411,19 +436,7 @@ impl Rows<'_> {
             for (d, e) in p.direction_fixed.iter_mut().zip(fixed_err.chunks_exact(3)) {
                 *d = d.max(e[0].max(e[1]).max(e[2]));
             }
-            // Bins first (a loop that vectorises), then the counts.
-            for (b, e) in bins.iter_mut().zip(&adaptive_err) {
-                *b = bin(*e) as u32;
-            }
-            let mut entries = bins.chunks_exact(COPIES);
-            for b in &mut entries {
-                for (copy, b) in b.iter().enumerate() {
-                    p.histogram[copy * BINS + *b as usize] += 1;
-                }
-            }
-            for b in entries.remainder() {
-                p.histogram[*b as usize] += 1;
-            }
+            count_errors(&adaptive_err, &mut bins, &mut p.histogram);
             p.fixed_max = p.fixed_max.max(fixed as f64);
             p.adaptive_max = p.adaptive_max.max(adaptive as f64);
             p.row_squared_error[row] = sq;
