@@ -20,7 +20,9 @@ use crate::display::SrgbCodes;
 use crate::error::{Error, Result};
 use crate::eval::Exposures;
 use crate::geometry::view_ray_length_m;
-use crate::model::{root_2_4, truncated_factors, Codec, Precision, SkyMap, Transform, GAMMA};
+use crate::model::{
+    root_2_4, root_2_4_f32, truncated_factors, Codec, Precision, SkyMap, Transform, GAMMA,
+};
 use crate::ray::{RaySamples, Rules};
 use crate::table::SkyTable;
 
@@ -358,10 +360,12 @@ pub fn compress_aerial(
             f.chunks_exact(cols)
         })
         .collect();
-    // (f32: the matrix is 94 M entries for the default grid.)
+    // (f32, and the f32 root in a loop that vectorises: the matrix is 189 M entries for the
+    // default grid; the f64 root took 1.5 s of the phase's 5.6.)
+    let w32: Vec<f32> = w.iter().map(|v| *v as f32).collect();
     let matrix_t = crate::compress::par_transposed(rows, cols, |r, out| {
-        for ((o, f), w) in out.iter_mut().zip(fractions[r]).zip(&w) {
-            *o = (root_2_4(*f as f64) * w) as f32;
+        for ((o, f), w) in out.iter_mut().zip(fractions[r]).zip(&w32) {
+            *o = root_2_4_f32(*f) * w;
         }
     });
     let max_terms = settings
@@ -479,40 +483,60 @@ pub fn compress_aerial(
 /// (the XYZ error bounds what linear sRGB shows, up to the matrix's gain): (max, 99.9th
 /// percentile).
 fn grid_errors(shards: &[SkyTable], model: &AerialModel, exposed: &[f32]) -> (f64, f64) {
-    use crate::curve::{bin, histogram_p999, BINS};
+    use crate::curve::{count_errors, fold_copies, histogram_copies, histogram_p999, max_of};
     let per_shard = shards[0].axes.rows();
     let x = &model.axes;
-    let (nd, stored, cols) = (x.distance_count, x.stored_nodes(), x.columns());
+    let (nd, cols) = (x.distance_count, x.columns());
     let per_row = x.elevation_count * x.azimuth_count * 3;
     let codes = SrgbCodes::new();
-    // (One histogram per job, the scratch with it.)
-    let start = || (vec![0u32; BINS], 0f32, Vec::new(), Vec::new());
-    let (histogram, worst, ..) = (0..per_shard * shards.len())
+    // Per job: the histogram, the worst error, and the scratch (the model's fraction volume,
+    // it without node 0 and the light at every entry, both in the table's column order, the
+    // errors and their bins): then one flat loop over a row's entries, which vectorises.
+    let start = || {
+        let scratch = (
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+        );
+        (histogram_copies(), 0f32, scratch)
+    };
+    let (mut histogram, worst, _) = (0..per_shard * shards.len())
         .into_par_iter()
-        .fold(start, |(mut hist, mut worst, mut scratch, mut got), row| {
-            model.fraction_into(&[(row, 1.0)], None, &mut scratch, &mut got);
+        .fold(start, |(mut hist, worst, mut s), row| {
+            let (scratch, volume, got, light, errors, bins) = &mut s;
+            model.fraction_into(&[(row, 1.0)], None, scratch, volume);
             let (shard, own) = (row / per_shard, row % per_shard);
             let truth = &shards[shard].aerial.as_ref().expect("checked").fraction;
             let truth = &truth[own * cols..(own + 1) * cols];
-            let light = &exposed[row * per_row..(row + 1) * per_row];
-            for (d, l) in light.chunks_exact(3).enumerate() {
-                let want = truth[d * stored * 3..(d + 1) * stored * 3].chunks_exact(3);
-                // (Node 0, the eye, is not stored.)
-                let got = got[(d * nd + 1) * 3..(d + 1) * nd * 3].chunks_exact(3);
-                for (w, g) in want.zip(got) {
-                    for c in 0..3 {
-                        let e = (codes.code(w[c] * l[c]) - codes.code(g[c] * l[c])).abs();
-                        worst = worst.max(e);
-                        hist[bin(e)] += 1;
-                    }
+            let lit = &exposed[row * per_row..(row + 1) * per_row];
+            // (Node 0, the eye, is not stored.)
+            got.clear();
+            light.clear();
+            for (d, l) in lit.chunks_exact(3).enumerate() {
+                got.extend_from_slice(&volume[(d * nd + 1) * 3..(d + 1) * nd * 3]);
+                for _ in 1..nd {
+                    light.extend_from_slice(l);
                 }
             }
-            (hist, worst, scratch, got)
+            errors.clear();
+            errors.extend(
+                truth
+                    .iter()
+                    .zip(got.iter())
+                    .zip(light.iter())
+                    .map(|((w, g), l)| (codes.code(w * l) - codes.code(g * l)).abs()),
+            );
+            count_errors(errors, bins, &mut hist);
+            (hist, worst.max(max_of(errors)), s)
         })
-        .reduce(start, |(mut h, w, s, g), (h2, w2, ..)| {
+        .reduce(start, |(mut h, w, s), (h2, w2, _)| {
             h.iter_mut().zip(&h2).for_each(|(a, b)| *a += b);
-            (h, w.max(w2), s, g)
+            (h, w.max(w2), s)
         });
+    fold_copies(&mut histogram);
     let worst = worst as f64;
     (worst, histogram_p999(&histogram).min(worst))
 }

@@ -59,16 +59,34 @@ pub(crate) fn par_transposed<T: Scalar>(
     rows: usize,
     cols: usize,
     row: impl Fn(usize, &mut [T]) + Sync,
-) -> Mat<T> {
-    let mut m = Mat::<T>::zeros(cols, rows);
-    m.par_col_chunks_mut(1).enumerate().for_each(|(r, column)| {
-        let column = column
-            .col_mut(0)
-            .try_as_col_major_mut()
-            .expect("a Mat's columns are contiguous");
-        row(r, column.as_slice_mut())
-    });
-    m
+) -> ColMajor<T> {
+    // (Zeroed by the allocator, so the pages are first touched by the parallel fill: faer's
+    // `Mat::zeros` writes every entry on one thread, 1.0 s of the aerial matrix's 1.3 s.)
+    let mut data = vec![T::of(0.0); rows * cols];
+    data.par_chunks_mut(cols.max(1))
+        .enumerate()
+        .for_each(|(r, column)| row(r, column));
+    ColMajor {
+        data,
+        nrows: cols,
+        ncols: rows,
+    }
+}
+
+/// A column-major matrix in a vector of its own ([`par_transposed`]), viewed as faer's.
+pub(crate) struct ColMajor<T> {
+    data: Vec<T>,
+    nrows: usize,
+    ncols: usize,
+}
+
+impl<T: Scalar> ColMajor<T> {
+    pub(crate) fn as_ref(&self) -> MatRef<'_, T> {
+        MatRef::from_column_major_slice(&self.data, self.nrows, self.ncols)
+    }
+    pub(crate) fn transpose(&self) -> MatRef<'_, T> {
+        self.as_ref().transpose()
+    }
 }
 
 /// Builds the normalised matrix of a table for a transform (`exposures` of the same table:
@@ -352,7 +370,7 @@ mod tests {
                 .enumerate()
                 .for_each(|(c, v)| *v = single[(r, c)]);
         });
-        assert_eq!((at.nrows(), at.ncols()), (n, m));
+        assert_eq!((at.as_ref().nrows(), at.as_ref().ncols()), (n, m));
         let viewed = randomized_svd(at.transpose(), 10, 10, 2).unwrap();
         for i in 0..10 {
             let (f, s) = (viewed.singular_values[i], fast.singular_values[i]);
@@ -755,7 +773,7 @@ fn band_matrix_transposed(
     normalised: &Normalised,
     columns: std::ops::Range<usize>,
     weights: Option<&[f64]>,
-) -> Mat<f32> {
+) -> ColMajor<f32> {
     par_transposed(normalised.rows, columns.len(), |r, out| {
         let w = weights.map_or(1.0, |w| w[r]);
         let row = &normalised.row(r)[columns.clone()];
