@@ -14,6 +14,7 @@
 //! files are replaced (docs/reliability.md).
 
 use crate::error::{Error, Result};
+use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 use std::borrow::Cow;
 use std::io::Write;
@@ -166,7 +167,6 @@ impl Deflate {
 
     /// Each chunk's stored bytes, in chunk order.
     pub fn encode(&self, bytes: &[u8], shape: &[usize], elem: usize) -> Vec<Vec<u8>> {
-        use rayon::prelude::*;
         let layout = ChunkLayout::new(shape, elem, self.chunk_axis);
         let steps = self.delta_steps(shape);
         let mask = u64::MAX >> (64 - 8 * elem);
@@ -689,7 +689,7 @@ impl Container {
     }
 
     pub fn read(path: &Path, magic: &[u8; 8], newest_version: u32) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = read_file(path, PARALLEL_BYTES).map_err(|e| Error::io(path, e))?;
         Self::decode(&path.display().to_string(), bytes, magic, newest_version)
     }
 
@@ -789,24 +789,73 @@ impl Container {
     }
 
     /// A block's values of `N` bytes each, decoded; refused unless every one is `finite`.
-    fn finite_block<T, const N: usize>(
+    fn finite_block<T: Clone + Default + Send, const N: usize>(
         &self,
         name: &str,
         dtype: &str,
         shape: &[usize],
-        decode: impl Fn([u8; N]) -> T,
+        decode: impl Fn([u8; N]) -> T + Sync,
         finite: impl Fn(&T) -> bool,
     ) -> Result<Vec<T>> {
-        let v: Vec<T> = self
-            .block(name, dtype, shape)?
-            .chunks_exact(N)
-            .map(|c| decode(c.try_into().expect("chunks of N bytes")))
-            .collect();
+        let v = decode_values(&self.block(name, dtype, shape)?, decode, PARALLEL_BYTES);
         if first_failing(&v, finite).is_some() {
             return Err(self.error(format!("block '{name}' holds non-finite values")));
         }
         Ok(v)
     }
+}
+
+/// Sizes past which a file is read, and a block decoded, on several threads: a table's
+/// hundreds of megabytes cost more in the fresh pages they fill (zeroed by the kernel as they
+/// are first touched) than in the copying, and the pages are then touched in parallel.
+const PARALLEL_BYTES: usize = 64 << 20;
+
+/// The whole of a file (as `std::fs::read`), one of `parallel_bytes` or more read in parallel
+/// parts.
+fn read_file(path: &Path, parallel_bytes: usize) -> std::io::Result<Vec<u8>> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileExt;
+        let file = std::fs::File::open(path)?;
+        let len = usize::try_from(file.metadata()?.len()).unwrap_or(usize::MAX);
+        if len >= parallel_bytes.max(1) {
+            let mut bytes = vec![0u8; len];
+            let part = len.div_ceil(rayon::current_num_threads().max(1));
+            bytes
+                .par_chunks_mut(part)
+                .enumerate()
+                .try_for_each(|(k, chunk)| file.read_exact_at(chunk, (k * part) as u64))?;
+            // (A file that grew while it was read is read again whole, as fs::read would end.)
+            if file.metadata()?.len() == len as u64 {
+                return Ok(bytes);
+            }
+        }
+    }
+    std::fs::read(path)
+}
+
+/// Values of `N` bytes each, decoded (a block of `parallel_bytes` or more in parallel).
+fn decode_values<T: Clone + Default + Send, const N: usize>(
+    bytes: &[u8],
+    decode: impl Fn([u8; N]) -> T + Sync,
+    parallel_bytes: usize,
+) -> Vec<T> {
+    let one = |c: &[u8]| decode(c.try_into().expect("chunks of N bytes"));
+    if bytes.len() < parallel_bytes {
+        return bytes.chunks_exact(N).map(one).collect();
+    }
+    // (Zeroed by the allocator: the pages are first touched by the parallel decoding.)
+    let mut values = vec![T::default(); bytes.len() / N];
+    const PART: usize = 1 << 16;
+    values
+        .par_chunks_mut(PART)
+        .zip(bytes.par_chunks(PART * N))
+        .for_each(|(dst, src)| {
+            dst.iter_mut()
+                .zip(src.chunks_exact(N))
+                .for_each(|(d, c)| *d = one(c))
+        });
+    values
 }
 
 /// The index of the first value failing `ok`, if any. Whole chunks are tested without
@@ -855,6 +904,28 @@ mod tests {
             values[bad] = 1.0;
             values[4999] = 1.0;
         }
+    }
+
+    #[test]
+    fn large_files_and_blocks_read_in_parallel_as_in_one_pass() {
+        let values: Vec<f32> = (0..300_001).map(|i| (i as f32 * 0.37).sin()).collect();
+        let bytes = f32_bytes(&values);
+        for parallel in [0, 1000, usize::MAX] {
+            let got = super::decode_values(&bytes, f32::from_le_bytes, parallel);
+            assert_eq!(got, values, "parallel from {parallel} bytes");
+        }
+        let dir = std::env::temp_dir().join(format!("skysvd-read-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("big.bin");
+        std::fs::write(&path, &bytes).unwrap();
+        for parallel in [0, 4096, usize::MAX] {
+            assert_eq!(super::read_file(&path, parallel).unwrap(), bytes);
+        }
+        std::fs::write(&path, b"").unwrap();
+        assert!(super::read_file(&path, 0).unwrap().is_empty());
+        let missing = super::read_file(&dir.join("missing"), 0).unwrap_err();
+        assert_eq!(missing.kind(), std::io::ErrorKind::NotFound);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     fn sample() -> Vec<u8> {
