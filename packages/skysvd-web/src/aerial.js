@@ -16,7 +16,7 @@
 
 import { cell } from './axes.js';
 import { sh9Irradiance } from './lighting.js';
-import { applyTransform } from './transform.js';
+import { addTerms, applyTransform } from './transform.js';
 
 const f32 = Math.fround;
 
@@ -347,11 +347,8 @@ export class AerialModel {
     const cols = a.columns;
     const half = (a.elevationCount / 2) * a.azimuthCount * a.storedNodes * 3;
     const sums = new Float32Array(cols);
-    for (let k = 0; k < L; k++) {
-      const base = k * cols;
-      for (let j = 0; j < half; j++) sums[j] = f32(sums[j] + f32(ground[k] * this.t[base + j]));
-      for (let j = half; j < cols; j++) sums[j] = f32(sums[j] + f32(sky[k] * this.t[base + j]));
-    }
+    addTerms(sums, 0, half, ground, this.t, cols);
+    addTerms(sums, half, cols, sky, this.t, cols);
     const nd = a.distanceCount;
     const stored = a.storedNodes;
     const directionsCount = a.elevationCount * a.azimuthCount;

@@ -23,7 +23,7 @@ import { displayCode, exposureFromEv100, skyPercentile, EXPOSURE_PERCENTILE } fr
 import { mapIrradiance, mapSh9, sh9Irradiance } from './lighting.js';
 import { AerialModel, readAerial, spaceElevation_rad, SurfaceLight } from './aerial.js';
 import { CONDITION_NAMES, blendRows, gridWeights, readConditionGrid, readConditions, resolveConditions } from './conditions.js';
-import { pow24 } from './transform.js';
+import { addTerms, pow24 } from './transform.js';
 import { inflateRaw, InflateError } from './inflate.js';
 
 export const MAGIC = 'SKYSVDMD';
@@ -855,12 +855,7 @@ export class SkyModel {
     for (const g of m.groups) {
       // The group's rows are one contiguous run of the map: [first row, first row + rows).
       const sum = acc.subarray(g.firstRow * rowColumns, (g.firstRow + g.rows) * rowColumns);
-      const n = sum.length;
-      for (let k = 0; k < g.terms; k++) {
-        const c = s[g.offset + k];
-        const base = k * n;
-        for (let j = 0; j < n; j++) sum[j] = f32(sum[j] + f32(c * g.t[base + j]));
-      }
+      addTerms(sum, 0, sum.length, s.subarray(g.offset, g.offset + g.terms), g.t, sum.length);
     }
     const cs = m.columnScale;
     const out = acc;

@@ -36,3 +36,22 @@ export function pow24(x) {
 export function applyTransform(transform, sum, scale) {
   return transform === 'gamma' ? f32(pow24(sum) * scale) : f32(sum * scale);
 }
+
+/**
+ * sums[j] += Σ_k coefficients[k] t[k stride + j] for j in [from, to), term after term in f32
+ * (model.rs `add_terms_strided`; the sky map's and the aerial volume's one loop), two terms per
+ * pass over the columns. (f32(a + b) of two f32 values is the f32 sum: the f64 sum rounded
+ * once, as storing it into a Float32Array does.)
+ */
+export function addTerms(sums, from, to, coefficients, t, stride) {
+  const L = coefficients.length;
+  let k = 0;
+  for (; k + 1 < L; k += 2) {
+    const [c0, c1, b0, b1] = [coefficients[k], coefficients[k + 1], k * stride, (k + 1) * stride];
+    for (let j = from; j < to; j++) sums[j] = f32(sums[j] + f32(c0 * t[b0 + j])) + f32(c1 * t[b1 + j]);
+  }
+  if (k < L) {
+    const [c, b] = [coefficients[k], k * stride];
+    for (let j = from; j < to; j++) sums[j] += f32(c * t[b + j]);
+  }
+}
