@@ -819,7 +819,7 @@ fn read_file(path: &Path, parallel_bytes: usize) -> std::io::Result<Vec<u8>> {
         let file = std::fs::File::open(path)?;
         let len = usize::try_from(file.metadata()?.len()).unwrap_or(usize::MAX);
         if len >= parallel_bytes.max(1) {
-            let mut bytes = vec![0u8; len];
+            let mut bytes = zeroed_bytes(len)?;
             let part = len.div_ceil(rayon::current_num_threads().max(1));
             bytes
                 .par_chunks_mut(part)
@@ -832,6 +832,24 @@ fn read_file(path: &Path, parallel_bytes: usize) -> std::io::Result<Vec<u8>> {
         }
     }
     std::fs::read(path)
+}
+
+/// `len` zero bytes from the allocator (pages not yet touched), or an out-of-memory error where
+/// they cannot be had (as `fs::read` reports it for a huge or sparse file), not an abort.
+fn zeroed_bytes(len: usize) -> std::io::Result<Vec<u8>> {
+    let out_of_memory = || std::io::Error::from(std::io::ErrorKind::OutOfMemory);
+    if len == 0 {
+        return Ok(Vec::new());
+    }
+    let layout = std::alloc::Layout::array::<u8>(len).map_err(|_| out_of_memory())?;
+    // SAFETY: the layout's size is not zero.
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) };
+    if ptr.is_null() {
+        return Err(out_of_memory());
+    }
+    // SAFETY: `ptr` comes from the global allocator with the layout of `len` bytes (a
+    // `Vec<u8>`'s of capacity `len`), and all `len` bytes are initialised (zero).
+    Ok(unsafe { Vec::from_raw_parts(ptr, len, len) })
 }
 
 /// Values of `N` bytes each, decoded (a block of `parallel_bytes` or more in parallel).
@@ -923,6 +941,13 @@ mod tests {
         }
         std::fs::write(&path, b"").unwrap();
         assert!(super::read_file(&path, 0).unwrap().is_empty());
+        // A length no allocator can give is an error, not an abort.
+        for huge in [usize::MAX, isize::MAX as usize] {
+            let e = super::zeroed_bytes(huge).unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::OutOfMemory);
+        }
+        assert!(super::zeroed_bytes(0).unwrap().is_empty());
+        assert_eq!(super::zeroed_bytes(5).unwrap(), vec![0u8; 5]);
         let missing = super::read_file(&dir.join("missing"), 0).unwrap_err();
         assert_eq!(missing.kind(), std::io::ErrorKind::NotFound);
         std::fs::remove_dir_all(&dir).unwrap();
