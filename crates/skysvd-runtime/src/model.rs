@@ -270,18 +270,22 @@ pub fn pow_2_4(x: f32) -> f32 {
     }
 }
 
-/// A first guess of x^p (a few per cent off) for 0 < p ≤ 1 and x without its sign bit: a
+/// A first guess of x^p (a few per cent off) for 0 < p ≤ 1/2 and x without its sign bit: a
 /// float's bits are nearly affine in log2 x, so p (bits(x) − bits(1)) + bits(1) are nearly
 /// the bits of x^p.
 #[inline(always)]
 fn power_guess(x: f32, p: f32) -> f32 {
+    debug_assert!(
+        p > 0.0 && p <= 0.5,
+        "power_guess's range argument needs 0 < p <= 1/2"
+    );
     let one = 0x3f80_0000u32 as f32;
     // (The bits of a float without its sign fit an i32: converting through i32, not u32,
     // vectorises on SSE2, which has no unsigned conversion.)
     let bits = (x.to_bits() & 0x7fff_ffff) as i32 as f32;
     let guess = p * (bits - one) + one;
-    // SAFETY: 0 ≤ bits < 2^31 and 0 < p ≤ 1, so guess lies in (0, 2^31): finite and within
-    // i32. (`as i32` would be the same value, but its saturation for out-of-range floats is
+    // SAFETY: 0 ≤ bits ≤ 2^31 (the conversion may round up to it) and 0 < p ≤ 1/2, so guess
+    // lies in [bits(1) / 2, (2^31 + bits(1)) / 2] ⊂ (0, 1.61·10⁹]: finite and within i32. (`as i32` would be the same value, but its saturation for out-of-range floats is
     // converted one lane at a time: the loops over sums did not vectorise.)
     f32::from_bits(unsafe { guess.to_int_unchecked::<i32>() } as u32)
 }
