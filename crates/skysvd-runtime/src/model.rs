@@ -285,7 +285,8 @@ fn power_guess(x: f32, p: f32) -> f32 {
     let bits = (x.to_bits() & 0x7fff_ffff) as i32 as f32;
     let guess = p * (bits - one) + one;
     // SAFETY: 0 ≤ bits ≤ 2^31 (the conversion may round up to it) and 0 < p ≤ 1/2, so guess
-    // lies in [bits(1) / 2, (2^31 + bits(1)) / 2] ⊂ (0, 1.61·10⁹]: finite and within i32. (`as i32` would be the same value, but its saturation for out-of-range floats is
+    // lies in [bits(1) / 2, (2^31 + bits(1)) / 2] ⊂ (0, 1.61·10⁹]: finite and within i32.
+    // (`as i32` would be the same value, but its saturation for out-of-range floats is
     // converted one lane at a time: the loops over sums did not vectorise.)
     f32::from_bits(unsafe { guess.to_int_unchecked::<i32>() } as u32)
 }
@@ -312,8 +313,8 @@ pub fn root_2_4(x: f64) -> f64 {
 
 /// max(x, 0)^(1/2.4) in f32 for a loop over many values (the aerial matrix's 189 M entries):
 /// [`root_2_4`]'s method in f32 with two Halley steps (the guess's few per cent → ~10⁻⁴ →
-/// f32's rounding), within 5·10⁻⁷ relative of the exact root (2.8·10⁻⁷ measured), and without branches, so the
-/// loop vectorises: values outside [10⁻³⁰, 10³⁰] (where c³ would leave f32's range, or the bit
+/// f32's rounding), within 5·10⁻⁷ relative of the exact root (2.8·10⁻⁷ measured), and
+/// without branches, so the loop vectorises: values outside [10⁻³⁰, 10³⁰] (where c³ would leave f32's range, or the bit
 /// guess fails on subnormals) are scaled by 2^∓96 first and the root by 2^±40 after (exact:
 /// (2^96)^(5/12) = 2^40). +∞ gives +∞; 0, negative values and NaN give 0.
 #[inline]

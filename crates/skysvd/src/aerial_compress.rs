@@ -486,49 +486,35 @@ fn grid_errors(shards: &[SkyTable], model: &AerialModel, exposed: &[f32]) -> (f6
     use crate::curve::{count_errors, fold_copies, histogram_copies, histogram_p999, max_of};
     let per_shard = shards[0].axes.rows();
     let x = &model.axes;
-    let (nd, cols) = (x.distance_count, x.columns());
+    let (nd, stored, cols) = (x.distance_count, x.stored_nodes(), x.columns());
     let per_row = x.elevation_count * x.azimuth_count * 3;
     let codes = SrgbCodes::new();
-    // Per job: the histogram, the worst error, and the scratch (the model's fraction volume,
-    // it without node 0 and the light at every entry, both in the table's column order, the
-    // errors and their bins): then one flat loop over a row's entries, which vectorises.
+    // Per job: the histogram, the worst error, and the scratch (the blended factors, the
+    // model's fraction volume, a row's errors and their bins).
     let start = || {
-        let scratch = (
-            Vec::new(),
-            Vec::new(),
-            Vec::new(),
-            Vec::new(),
-            Vec::new(),
-            Vec::new(),
-        );
+        let scratch = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         (histogram_copies(), 0f32, scratch)
     };
     let (mut histogram, worst, _) = (0..per_shard * shards.len())
         .into_par_iter()
         .fold(start, |(mut hist, worst, mut s), row| {
-            let (scratch, volume, got, light, errors, bins) = &mut s;
+            let (scratch, volume, errors, bins) = &mut s;
             model.fraction_into(&[(row, 1.0)], None, scratch, volume);
             let (shard, own) = (row / per_shard, row % per_shard);
             let truth = &shards[shard].aerial.as_ref().expect("checked").fraction;
             let truth = &truth[own * cols..(own + 1) * cols];
-            let lit = &exposed[row * per_row..(row + 1) * per_row];
-            // (Node 0, the eye, is not stored.)
-            got.clear();
-            light.clear();
-            for (d, l) in lit.chunks_exact(3).enumerate() {
-                got.extend_from_slice(&volume[(d * nd + 1) * 3..(d + 1) * nd * 3]);
-                for _ in 1..nd {
-                    light.extend_from_slice(l);
+            let light = &exposed[row * per_row..(row + 1) * per_row];
+            errors.clear();
+            for (d, l) in light.chunks_exact(3).enumerate() {
+                let want = truth[d * stored * 3..(d + 1) * stored * 3].chunks_exact(3);
+                // (Node 0, the eye, is not stored.)
+                let got = volume[(d * nd + 1) * 3..(d + 1) * nd * 3].chunks_exact(3);
+                for (w, g) in want.zip(got) {
+                    errors.extend(
+                        (0..3).map(|c| (codes.code(w[c] * l[c]) - codes.code(g[c] * l[c])).abs()),
+                    );
                 }
             }
-            errors.clear();
-            errors.extend(
-                truth
-                    .iter()
-                    .zip(got.iter())
-                    .zip(light.iter())
-                    .map(|((w, g), l)| (codes.code(w * l) - codes.code(g * l)).abs()),
-            );
             count_errors(errors, bins, &mut hist);
             (hist, worst.max(max_of(errors)), s)
         })
