@@ -563,18 +563,20 @@ function rowRange(g, ground) {
   return ground ? [g.r - g.bottom_m, g.rho] : [g.top_m - g.r, g.rho + g.bigH];
 }
 
-/** The monotone cubic's slope at node i (Fritsch & Butland; aerial/cubic.rs `butland_slope`). */
-function butlandSlope(x, y, i) {
+/**
+ * The monotone cubic's slope at node i (Fritsch & Butland; aerial/cubic.rs `butland_slope`)
+ * from the nodes x and the secants of their values, secant[k] = (y[k+1] - y[k]) / (x[k+1] -
+ * x[k]) (0 where the nodes coincide).
+ */
+function butlandSlope(x, secant, i) {
   const n = x.length;
-  const secant = (k) => {
-    const h = x[k + 1] - x[k];
-    return h > 0 ? (y[k + 1] - y[k]) / h : 0;
-  };
-  if (i === 0) return secant(0);
-  if (i === n - 1) return secant(n - 2);
-  const [d0, d1] = [secant(i - 1), secant(i)];
+  if (i === 0) return secant[0];
+  if (i === n - 1) return secant[n - 2];
+  const d0 = secant[i - 1];
+  const d1 = secant[i];
   if (d0 * d1 <= 0) return 0;
-  const [h0, h1] = [x[i] - x[i - 1], x[i + 1] - x[i]];
+  const h0 = x[i] - x[i - 1];
+  const h1 = x[i + 1] - x[i];
   return (3 * (h0 + h1)) / ((2 * h1 + h0) / d0 + (h1 + 2 * h0) / d1);
 }
 
@@ -590,10 +592,13 @@ function hermite(y0, y1, m0, m1, h, t) {
  */
 function nodeSlopes(x, values, offset, out) {
   const n = x.length;
-  const y = new Float64Array(n);
+  const secant = new Float64Array(n - 1);
   for (let c = 0; c < 3; c++) {
-    for (let q = 0; q < n; q++) y[q] = values[offset + q * 3 + c];
-    for (let q = 0; q < n; q++) out[offset + q * 3 + c] = butlandSlope(x, y, q);
+    for (let k = 0; k + 1 < n; k++) {
+      const h = x[k + 1] - x[k];
+      secant[k] = h > 0 ? (values[offset + (k + 1) * 3 + c] - values[offset + k * 3 + c]) / h : 0;
+    }
+    for (let q = 0; q < n; q++) out[offset + q * 3 + c] = butlandSlope(x, secant, q);
   }
 }
 

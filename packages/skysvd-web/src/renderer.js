@@ -173,25 +173,9 @@ export function aerialTexels(model, altitude_m, sun_elevation_deg) {
   const nodes = volume.axes.distanceCount;
   const tr = volume.transmittance;
   const [tRows, tNodes] = [tr.axes.rowCount, tr.axes.distanceCount];
-  const depth = new Float32Array(tRows * tNodes * 8);
-  for (let j = 0; j < tRows; j++) {
-    for (let k = 0; k < tNodes; k++) {
-      const [o, i] = [8 * (j * tNodes + k), 3 * (j * tNodes + k)];
-      depth.set(tr.depth.subarray(i, i + 3), o);
-      depth[o + 3] = tr.rowLength_m[j];
-      depth.set(tr.slope.subarray(i, i + 3), o + 4);
-    }
-  }
+  const depth = valueSlopeTexels(tr.depth, tr.slope, tr.rowLength_m, tNodes);
   const perRow = volume.axes.azimuthCount * nodes;
-  const fraction = new Float32Array(rows * perRow * 8);
-  for (let j = 0; j < rows; j++) {
-    for (let i = 0; i < perRow; i++) {
-      const [o, k] = [8 * (j * perRow + i), 3 * (j * perRow + i)];
-      fraction.set(volume.fraction.subarray(k, k + 3), o);
-      fraction[o + 3] = volume.rowLength_m[j];
-      fraction.set(volume.slope.subarray(k, k + 3), o + 4);
-    }
-  }
+  const fraction = valueSlopeTexels(volume.fraction, volume.slope, volume.rowLength_m, perRow);
   const { bottom_radius_m: bottom, top_radius_m: top } = model.info;
   const h = volume.altitude_m;
   const r = bottom + h;
@@ -206,6 +190,26 @@ export function aerialTexels(model, altitude_m, sun_elevation_deg) {
     rows: [tr.geometry.rho, tr.geometry.bigH, top - r, h],
     xyzToRgb: [0, 1, 2].flatMap((k) => tr.xyzToRgb.map((row) => row[k])),
   };
+}
+
+/**
+ * RGBA texel pairs of values and slopes ([row][i][3] each, perRow entries a row): texel 2 i of
+ * row j holds entry i's value and the row's length (alpha), texel 2 i + 1 its slope.
+ */
+function valueSlopeTexels(values, slopes, rowLength_m, perRow) {
+  const n = values.length / 3;
+  const out = new Float32Array(8 * n);
+  for (let e = 0; e < n; e++) {
+    const [o, k] = [8 * e, 3 * e];
+    out[o] = values[k];
+    out[o + 1] = values[k + 1];
+    out[o + 2] = values[k + 2];
+    out[o + 3] = rowLength_m[Math.floor(e / perRow)];
+    out[o + 4] = slopes[k];
+    out[o + 5] = slopes[k + 1];
+    out[o + 6] = slopes[k + 2];
+  }
+  return out;
 }
 
 /**
