@@ -99,7 +99,7 @@ export function generate() {
     [join(REPO, 'crates/skysvd-cli/web/viewer-shaders.generated.js')]: moduleText(join(SHADERS, 'viewer'), [
       "The viewer's comparison renderer (ray marching), terrain, static floor and divider.",
       'Served beside the package (skysvd view: /skysvd-web/src/...), whose libraries it imports.',
-    ], Object.fromEntries(['skysvd_common', 'skysvd_lookup', 'skysvd_aerial'].map((name) => [
+    ], Object.fromEntries(['skysvd_common', 'skysvd_lookup', 'skysvd_aerial', 'skysvd_aerial_cache'].map((name) => [
       join(SHADERS, `${name}.glsl`), [identifier(name), './skysvd-web/src/shaders.generated.js'],
     ]))),
   };

@@ -273,6 +273,9 @@ export interface SamplerValue {
   unit: number;
 }
 
+/** Distance layers of the aerial-perspective cache by default (SkyRenderer.aerialCacheUniforms). */
+export declare const AERIAL_CACHE_LAYERS: number;
+
 export declare class SkyRenderer {
   constructor(gl: WebGL2RenderingContext, options?: SkyRendererOptions);
   readonly gl: WebGL2RenderingContext;
@@ -301,8 +304,20 @@ export declare class SkyRenderer {
    * Use with frameUniforms()' u_skyMap, u_rowScale, u_horizon and u_space.
    */
   aerialUniforms(): Record<string, number | number[] | SamplerValue> | null;
-  /** GPU aerial perspective at [relative azimuth rad, elevation rad, distance m] triples: [r, g, b] per triple. */
-  probeAerial(altitude_m: number, sun_elevation_deg: number, segments: ArrayLike<number>): { inscatter: Float32Array; transmittance: Float32Array };
+  /**
+   * The uniforms of shaders/skysvd_aerial_cache.glsl at the current viewpoint (samplers on
+   * units 4 and 5): the aerial perspective in front of a surface cached in two 3-D textures of
+   * `size` [relative azimuths, elevations, distance layers] (default the model's aerial grid's
+   * directions and AERIAL_CACHE_LAYERS) out to maxDistance_m, filled on the GPU once per
+   * viewpoint; a surface then costs two filtered fetches. Use with frameUniforms()' u_horizon.
+   * null when the model has no aerial perspective.
+   */
+  aerialCacheUniforms(maxDistance_m: number, size?: [number, number, number] | null): Record<string, number | number[] | SamplerValue> | null;
+  /**
+   * GPU aerial perspective at [relative azimuth rad, elevation rad, distance m] triples: [r, g, b]
+   * per triple; with opts.cache, read from the viewpoint's cache (in front of a surface).
+   */
+  probeAerial(altitude_m: number, sun_elevation_deg: number, segments: ArrayLike<number>, opts?: { cache?: { maxDistance_m: number; size?: [number, number, number] } }): { inscatter: Float32Array; transmittance: Float32Array };
   readSkyMap(altitude_m: number, sun_elevation_deg: number): { rows: number; cols: number; rowScale: number; texels: Float32Array };
   /** The rectangle (normalised device coordinates: centre x, y, half width, half height) the 'display-map' path redraws exactly around the sun, or null. */
   sunQuad(uniforms: Record<string, number | number[] | SamplerValue>): [number, number, number, number] | null;
@@ -323,5 +338,7 @@ export declare const shaders: {
   readonly SKYSVD_SKY: string;
   readonly SKYSVD_DISPLAY_MAP: string;
   readonly SKYSVD_AERIAL: string;
+  readonly SKYSVD_AERIAL_CACHE: string;
   readonly AERIAL_PROBE_FRAG: string;
+  readonly AERIAL_CACHE_FRAG: string;
 };

@@ -6,8 +6,8 @@
 //   set 0 binding 3: texture u_aerialFraction_texture → register(t1)
 //   set 0 binding 5: texture u_aerialDepth_texture → register(t2)
 //   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialFractionNodes @0, u_aerialGeometry @16, u_aerialRows @32, u_aerialXyzToRgb @48} (std140 byte offsets, 96 bytes) → register(b1)
-//   set 0 binding 8: texture u_segments_texture → register(t3)
-//   set 0 binding 10: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → register(b2)
+//   set 0 binding 13: texture u_segments_texture → register(t3)
+//   set 0 binding 15: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → register(b2)
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_lookup_uniforms {

@@ -6,8 +6,8 @@
 //   set 0 binding 3: texture u_aerialFraction_texture → the same @group/@binding
 //   set 0 binding 5: texture u_aerialDepth_texture → the same @group/@binding
 //   set 0 binding 7: uniform block skysvd_aerial_uniforms {u_aerialFractionNodes @0, u_aerialGeometry @16, u_aerialRows @32, u_aerialXyzToRgb @48} (std140 byte offsets, 96 bytes) → the same @group/@binding
-//   set 0 binding 8: texture u_segments_texture → the same @group/@binding
-//   set 0 binding 10: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → the same @group/@binding
+//   set 0 binding 13: texture u_segments_texture → the same @group/@binding
+//   set 0 binding 15: uniform block aerial_probe_frag_uniforms {u_output @0} (std140 byte offsets, 4 bytes) → the same @group/@binding
 // (X_texture is the GLSL's `uniform samplerXX X`, X_sampler its sampler: texel fetches need none, so none is bound.)
 
 struct skysvd_lookup_uniforms {
@@ -56,9 +56,9 @@ var u_aerialFraction_texture: texture_2d<f32>;
 var u_aerialDepth_texture: texture_2d<f32>;
 @group(0) @binding(7)
 var<uniform> global_1: skysvd_aerial_uniforms;
-@group(0) @binding(8)
+@group(0) @binding(13)
 var u_segments_texture: texture_2d<f32>;
-@group(0) @binding(10)
+@group(0) @binding(15)
 var<uniform> global_2: aerial_probe_frag_uniforms;
 var<private> o_color: vec4<f32>;
 var<private> gl_FragCoord_1: vec4<f32>;

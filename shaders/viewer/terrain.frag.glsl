@@ -6,9 +6,9 @@
 // times albedo / pi, per vertex: terrain.vert.glsl), n the surface's normal (per vertex,
 // renormalised); then
 //   L = L_surface T + L_in
-// with the model's aerial perspective (skysvd_aerial.glsl): TERRAIN_AERIAL 1 per vertex
-// (terrain.vert.glsl; the viewer's default: 10 times fewer lookups than pixels at 1280 x 720),
-// 2 per pixel, 0 none; then exposure, 1 - e^-x and sRGB as the sky. TERRAIN_DISTANCE 1 writes
+// with the model's aerial perspective (skysvd_aerial.glsl): per vertex (terrain.vert.glsl; 10
+// times fewer lookups than pixels at 1280 x 720) from the viewpoint's cache with TERRAIN_AERIAL 3
+// (the viewer's default), by the whole lookup with 1; 2 per pixel, 0 none; then exposure, 1 - e^-x and sRGB as the sky. TERRAIN_DISTANCE 1 writes
 // (distance m, height m) instead, for tests.
 precision highp float;
 precision highp int;

@@ -7,9 +7,10 @@
 // surface's normal and albedo at its node's level of detail (the heightfield's mip level whose
 // texels are the node's cells: the fragments need no texture, which a software rasteriser
 // filters slowly), and is lit at its own altitude and local sun elevation from the model's
-// tables (u_light): the sun's irradiance and the sky's SH; and, with TERRAIN_AERIAL 1,
-// the aerial perspective of the segment from the eye to the vertex (skysvd_aerial.glsl),
-// interpolated over the triangles.
+// tables (u_light): the sun's irradiance and the sky's SH; and the aerial perspective of the
+// segment from the eye to the vertex, interpolated over the triangles: with TERRAIN_AERIAL 3
+// (the viewer's default) from the viewpoint's cache (skysvd_aerial_cache.glsl: two filtered
+// fetches), with 1 by skysvd_aerial.glsl's whole lookup.
 precision highp float;
 precision highp int;
 #ifndef TERRAIN_AERIAL
@@ -21,6 +22,7 @@ precision highp int;
 #include "../skysvd_common.glsl"
 #include "../skysvd_lookup.glsl"
 #include "../skysvd_aerial.glsl"
+#include "../skysvd_aerial_cache.glsl"
 #include "terrain_surface.glsl"
 layout(location = 0) in vec2 a_grid;   // grid index 0..G (-1 and G + 1: the skirt)
 layout(location = 1) in vec4 a_node;   // per node: origin relative to the eye (x, y) m, size m, texture LOD
@@ -118,6 +120,9 @@ void main() {
 #if TERRAIN_AERIAL == 1
   vec2 angles = skysvd_relative_angles(p, u_sunBearing);
   skysvd_aerial_surface(angles.x, angles.y, length(p), v_inscatter, v_transmittance);
+#elif TERRAIN_AERIAL == 3
+  vec2 angles = skysvd_relative_angles(p, u_sunBearing);
+  skysvd_aerial_cached(angles.x, angles.y, length(p), v_inscatter, v_transmittance);
 #else
   v_inscatter = vec3(0.0);
   v_transmittance = vec3(1.0);

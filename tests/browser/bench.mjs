@@ -14,10 +14,11 @@
 //                  --bench-opts '{"path":"exact"}' times the exact path instead;
 //   (b) static   — the floor: the same camera and one texture lookup per pixel;
 //   (t) terrain  — (a) plus the terrain (heightfield mesh, lit by the model) seen through the
-//                  model's aerial perspective, looked up per vertex (the viewer's default; the
-//                  CPU reconstruction of the aerial volume and its upload every frame),
-//                  against the same terrain without aerial perspective (t0), and, for
-//                  information, the lookup per pixel (tp);
+//                  model's aerial perspective, per vertex from the viewpoint's cache (the
+//                  viewer's default: the CPU reconstruction of the aerial volume and its upload,
+//                  then the cache's fill on the GPU, every frame), against the same terrain
+//                  without aerial perspective (t0), and, for information, the uncached lookup
+//                  per vertex (tv) and per pixel (tp);
 //   (c) raymarch — the per-pixel ray-marched comparison shader (LUTs built beforehand).
 // (a) and (b) are interleaved frame by frame in one run, (t), (t0) and (tp) in another, (a)
 // and (c) in a third. Each frame is synchronised with a 1-pixel readPixels (which waits for
@@ -63,7 +64,7 @@ try {
   // perspective; run 3: (a) and (c) (fewer frames).
   const run = (list, n, warm) => page.evaluate(([l, n, w, o]) => window.skysvd.bench(l, n, w, o), [list, n, warm, benchOpts]);
   const ab = modes.includes('static') || modes.includes('svd') ? await run(['svd', 'static'], frames, 3) : null;
-  const tt = modes.includes('terrain') ? await run(['terrain', 'terrain-off', 'terrain-pixel'], frames, 3) : null;
+  const tt = modes.includes('terrain') ? await run(['terrain', 'terrain-off', 'terrain-vertex', 'terrain-pixel'], frames, 3) : null;
   const ac = modes.includes('raymarch') ? await run(['svd', 'raymarch'], Math.max(5, Math.ceil(frames / 4)), 1) : null;
   const summary = {
     svd: stats(ab && ab.results.svd) || none,
@@ -71,6 +72,7 @@ try {
     terrain: stats(tt && tt.results.terrain) || none,
     terrain_off: stats(tt && tt.results['terrain-off']) || none,
     terrain_pixel: stats(tt && tt.results['terrain-pixel']) || none,
+    terrain_vertex: stats(tt && tt.results['terrain-vertex']) || none,
     raymarch: stats(ac && ac.results.raymarch) || none,
   };
   const a = summary.svd.median_ms;
@@ -80,6 +82,7 @@ try {
   const c = summary.raymarch.median_ms;
   const pairCA = ac ? median(ac.results.raymarch.times_ms.map((t, i) => t / ac.results.svd.times_ms[i])) : NaN;
   const pairT = tt ? median(tt.results.terrain.times_ms.map((t, i) => t / tt.results['terrain-off'].times_ms[i])) : NaN;
+  const pairTV = tt ? median(tt.results['terrain-vertex'].times_ms.map((t, i) => t / tt.results['terrain-off'].times_ms[i])) : NaN;
   const pairTP = tt ? median(tt.results['terrain-pixel'].times_ms.map((t, i) => t / tt.results['terrain-off'].times_ms[i])) : NaN;
   const row = (name, st) => `| ${name.padEnd(46)} | ${st.median_ms.toFixed(2).padStart(9)} | ${st.mean_ms.toFixed(2).padStart(9)} | ${st.min_ms.toFixed(2).padStart(9)} | ${String(st.frames).padStart(6)} |`;
   console.log(`skysvd viewer benchmark — ${width}x${height}, ${renderer}`);
@@ -90,18 +93,22 @@ try {
   console.log('|------------------------------------------------|-----------|-----------|-----------|--------|');
   console.log(row(`(a) SVD sky, ${skyPath}`, summary.svd));
   console.log(row('(b) static texture sky (floor)', summary.static));
-  console.log(row('(t) (a) + terrain, aerial persp. per vertex', summary.terrain));
+  console.log(row('(t) (a) + terrain, aerial persp. cached', summary.terrain));
   console.log(row('(t0) (a) + terrain, no aerial perspective', summary.terrain_off));
+  console.log(row('(tv) (a) + terrain, aerial persp. per vertex', summary.terrain_vertex));
   console.log(row('(tp) (a) + terrain, aerial persp. per pixel', summary.terrain_pixel));
+
   console.log(row('(c) ray-marched (Hillaire-style)', summary.raymarch));
   console.log('');
   console.log(`(a)/(b) = ${(a / b).toFixed(3)} (ratio of medians), ${pairAB.toFixed(3)} (median of per-frame ratios)   target <= 1.25`);
   console.log(`(t)/(t0) = ${(summary.terrain.median_ms / summary.terrain_off.median_ms).toFixed(3)} (ratio of medians), ${pairT.toFixed(3)} (median of per-frame ratios)   target <= 1.25`);
+  console.log(`(tv)/(t0) = ${(summary.terrain_vertex.median_ms / summary.terrain_off.median_ms).toFixed(3)} (ratio of medians), ${pairTV.toFixed(3)} (median of per-frame ratios)`);
   console.log(`(tp)/(t0) = ${(summary.terrain_pixel.median_ms / summary.terrain_off.median_ms).toFixed(3)} (ratio of medians), ${pairTP.toFixed(3)} (median of per-frame ratios)`);
   console.log(`(c)/(a) = ${(c / aForC).toFixed(2)} (ratio of medians, (a) from the same run), ${pairCA.toFixed(2)} (median of per-frame ratios)   target >= 10`);
   const ratiosExtra = {
     terrain_over_terrain_off: summary.terrain.median_ms / summary.terrain_off.median_ms,
     terrain_over_terrain_off_paired: pairT,
+    terrain_vertex_over_terrain_off_paired: pairTV,
     terrain_pixel_over_terrain_off_paired: pairTP,
   };
   const ratios = { a_over_b: a / b, a_over_b_paired: pairAB, c_over_a: c / aForC, c_over_a_paired: pairCA, ...ratiosExtra };

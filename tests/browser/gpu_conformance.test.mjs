@@ -47,6 +47,20 @@ const GPU_TRANSMITTANCE_RELATIVE = 1e-3;
 // (percents).
 const GPU_INSCATTER_RELATIVE = 2e-3;
 const GPU_TRANSMITTANCE_ABSOLUTE = 1e-4;
+/** Linear sRGB -> CIE XYZ (IEC 61966-2-1, D65; colour.rs). */
+const toXyz = ([r, g, b]) => [
+  0.4124564 * r + 0.3575761 * g + 0.1804375 * b,
+  0.2126729 * r + 0.7151522 * g + 0.0721750 * b,
+  0.0193339 * r + 0.1191920 * g + 0.9503041 * b,
+];
+// The aerial-perspective cache against the uncached lookup (trilinear between its texels), the
+// in-scatter's error as a share of the sky's radiance in its direction: measured on SwiftShader
+// p99 1.7e-2, max 0.195 with the test model (its sky map's 32 rows bend between the cache's 64:
+// a twilight anti-sun sky from 12 km), 1.2e-2 / 3.2e-2 with the default model; transmittance
+// 7.2e-3 with either. A layout or mapping mistake costs tens of percents.
+const CACHE_P99 = 0.03;
+const CACHE_MAX = 0.3;
+const CACHE_TRANSMITTANCE = 0.015;
 let server;
 let browser;
 
@@ -210,6 +224,25 @@ async function checkGpu(bytes, text) {
 }
 
 /**
+ * fn(page) on a page of the test server (no viewer: '?nowebgl2'), the shared browser and server
+ * when the suite has them (else its own), the page's context closed after.
+ */
+async function withPackagePage(fn) {
+  const srv = server || await startServer();
+  const br = browser || await launchBrowser();
+  const context = await br.newContext();
+  const page = await context.newPage();
+  try {
+    await page.goto(srv.url + '?nowebgl2');
+    return await fn(page);
+  } finally {
+    await context.close();
+    if (!server) await srv.close();
+    if (!browser) await br.close();
+  }
+}
+
+/**
  * Random view segments of a viewpoint: [relative azimuth rad, elevation rad, distance m], the
  * distances spread over the eye, short and long segments, the whole ray and beyond.
  */
@@ -231,73 +264,136 @@ function segments(seed, n) {
   return out;
 }
 
-test('GPU aerial perspective (skysvd_aerial.glsl) matches the package\'s CPU runtime', async () => {
-  const srv = server || await startServer();
-  const br = browser || await launchBrowser();
-  const context = await br.newContext();
-  const page = await context.newPage();
-  try {
-    await page.goto(srv.url + '?nowebgl2');
-    const viewpoints = [[0, 30], [2000, 5], [12000, -4], [20000, 60], [350, 0.5]];
-    const result = await page.evaluate(async ([viewpoints, lists]) => {
-      const pkg = await import('/skysvd-web/src/index.js');
-      const model = pkg.loadModel(await (await fetch('/model.skysvd')).arrayBuffer());
-      if (!model.info.aerial) return { skip: 'the test model has no aerial perspective' };
-      const canvas = document.createElement('canvas');
-      const gl = canvas.getContext('webgl2');
-      const sky = new pkg.SkyRenderer(gl);
-      sky.setModel(model);
-      return {
-        out: viewpoints.map(([h, sun], i) => {
-          const gpu = sky.probeAerial(h, sun, lists[i]);
-          const volume = model.aerialVolume(h, sun);
-          const map = model.skyMap(h, sun);
-          const cpu = [];
-          const edge = [];
-          const r = model.info.bottom_radius_m + volume.altitude_m;
-          for (let k = 0; k < lists[i].length; k += 3) {
-            const [az, el, d] = [lists[i][k], lists[i][k + 1], lists[i][k + 2]];
-            const ap = volume.aerialPerspective(map, az, el, d);
-            cpu.push(...ap.inscatter, ...ap.transmittance);
-            const [D] = pkg.viewRayLength_m(model.info.bottom_radius_m, model.info.top_radius_m, r, Math.sin(el));
-            edge.push(d > 0 && Math.abs(d - D) <= 1e-3 + 1e-5 * D);
-          }
-          return { gpu: [Array.from(gpu.inscatter), Array.from(gpu.transmittance)], cpu, edge, list: lists[i] };
-        }),
-      };
-    }, [viewpoints, viewpoints.map((_, i) => segments(17 + i, 240))]);
-    if (result.skip) {
-      console.log(`# skipped: ${result.skip}`);
-      return;
+test('GPU aerial perspective (skysvd_aerial.glsl) matches the package\'s CPU runtime', async () => withPackagePage(async (page) => {
+  const viewpoints = [[0, 30], [2000, 5], [12000, -4], [20000, 60], [350, 0.5]];
+  const result = await page.evaluate(async ([viewpoints, lists]) => {
+    const pkg = await import('/skysvd-web/src/index.js');
+    const model = pkg.loadModel(await (await fetch('/model.skysvd')).arrayBuffer());
+    if (!model.info.aerial) return { skip: 'the test model has no aerial perspective' };
+    const canvas = document.createElement('canvas');
+    const gl = canvas.getContext('webgl2');
+    const sky = new pkg.SkyRenderer(gl);
+    sky.setModel(model);
+    return {
+      out: viewpoints.map(([h, sun], i) => {
+        const gpu = sky.probeAerial(h, sun, lists[i]);
+        const volume = model.aerialVolume(h, sun);
+        const map = model.skyMap(h, sun);
+        const cpu = [];
+        const edge = [];
+        const r = model.info.bottom_radius_m + volume.altitude_m;
+        for (let k = 0; k < lists[i].length; k += 3) {
+          const [az, el, d] = [lists[i][k], lists[i][k + 1], lists[i][k + 2]];
+          const ap = volume.aerialPerspective(map, az, el, d);
+          cpu.push(...ap.inscatter, ...ap.transmittance);
+          const [D] = pkg.viewRayLength_m(model.info.bottom_radius_m, model.info.top_radius_m, r, Math.sin(el));
+          edge.push(d > 0 && Math.abs(d - D) <= 1e-3 + 1e-5 * D);
+        }
+        return { gpu: [Array.from(gpu.inscatter), Array.from(gpu.transmittance)], cpu, edge, list: lists[i] };
+      }),
+    };
+  }, [viewpoints, viewpoints.map((_, i) => segments(17 + i, 240))]);
+  if (result.skip) {
+    console.log(`# skipped: ${result.skip}`);
+    return;
+  }
+  let worst = 0;
+  let skipped = 0;
+  const failures = [];
+  result.out.forEach(({ gpu, cpu, edge, list }, v) => {
+    for (let i = 0; i < cpu.length / 6; i++) {
+      // At d = D (the ray's end, e.g. d = 0 looking down from the ground) the whole-ray rule
+      // switches to the sky's radiance: ray lengths in f32 and f64 decide it differently there.
+      if (edge[i]) {
+        skipped++;
+        continue;
+      }
+      for (let c = 0; c < 6; c++) {
+        const got = c < 3 ? gpu[0][3 * i + c] : gpu[1][3 * i + c - 3];
+        const want = cpu[6 * i + c];
+        const [relative, floor] = c < 3 ? [GPU_INSCATTER_RELATIVE, 1e-6] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE];
+        const err = Math.abs(got - want) / (relative * Math.abs(want) + floor);
+        worst = Math.max(worst, err);
+        const at = `(azimuth ${list[3 * i]} rad, elevation ${list[3 * i + 1]} rad, ${list[3 * i + 2]} m)`;
+        if (!(err <= 1)) failures.push(`viewpoint ${v} segment ${i} ${at} value ${c}: GPU ${got}, CPU ${want}`);
+      }
     }
-    let worst = 0;
-    let skipped = 0;
-    const failures = [];
-    result.out.forEach(({ gpu, cpu, edge, list }, v) => {
-      for (let i = 0; i < cpu.length / 6; i++) {
-        // At d = D (the ray's end, e.g. d = 0 looking down from the ground) the whole-ray rule
-        // switches to the sky's radiance: ray lengths in f32 and f64 decide it differently there.
-        if (edge[i]) {
-          skipped++;
+  });
+  console.log(`# GPU aerial perspective vs CPU: worst |diff| / tolerance = ${worst.toExponential(2)} (${skipped} segments ending within 1 mm of their ray's end left out)`);
+  assert.ok(skipped <= 2, `${skipped} of 1200 segments left out`);
+  assert.deepEqual(failures.slice(0, 20), [], `${failures.length} values out of tolerance`);
+}));
+
+test('the aerial-perspective cache (skysvd_aerial_cache.glsl) holds the uncached lookup in front of surfaces: exact at the eye, monotone along a ray, close between texels', async () => withPackagePage(async (page) => {
+  const viewpoints = [[0, 30], [2000, 5], [12000, -4], [20000, 60], [350, 0.5]];
+  const D = 150e3;
+  const result = await page.evaluate(async ([viewpoints, D]) => {
+    const pkg = await import('/skysvd-web/src/index.js');
+    const model = pkg.loadModel(await (await fetch('/model.skysvd')).arrayBuffer());
+    if (!model.info.aerial) return { skip: 'the test model has no aerial perspective' };
+    const sky = new pkg.SkyRenderer(document.createElement('canvas').getContext('webgl2'));
+    sky.setModel(model);
+    let x = 99;
+    const rnd = () => { x ^= x << 13; x >>>= 0; x ^= x >>> 17; x ^= x << 5; x >>>= 0; return x / 4294967296; };
+    return viewpoints.map(([h, sun]) => {
+      const r = model.info.bottom_radius_m + Math.min(Math.max(h, model.info.altitude.min_m), model.info.altitude.max_m);
+      // Directions at random; per direction 8 distances along its span S = min(ray length,
+      // D), 0 first, the last 0.999 S (in front of the ground), so the uncached lookup is
+      // the surface's there.
+      const list = [];
+      // (An eye on the ground has nothing in front of it below the horizon: no such rays.)
+      for (let i = 0; i < 60; i++) {
+        const az = (rnd() * 2 - 1) * Math.PI;
+        const el = Math.asin(rnd() * 2 - 1);
+        const [len, ground] = pkg.viewRayLength_m(model.info.bottom_radius_m, model.info.top_radius_m, r, Math.sin(el));
+        if (ground && !(len > 1)) {
+          i--;
           continue;
         }
-        for (let c = 0; c < 6; c++) {
-          const got = c < 3 ? gpu[0][3 * i + c] : gpu[1][3 * i + c - 3];
-          const want = cpu[6 * i + c];
-          const [relative, floor] = c < 3 ? [GPU_INSCATTER_RELATIVE, 1e-6] : [GPU_TRANSMITTANCE_RELATIVE, GPU_TRANSMITTANCE_ABSOLUTE];
-          const err = Math.abs(got - want) / (relative * Math.abs(want) + floor);
-          worst = Math.max(worst, err);
-          const at = `(azimuth ${list[3 * i]} rad, elevation ${list[3 * i + 1]} rad, ${list[3 * i + 2]} m)`;
-          if (!(err <= 1)) failures.push(`viewpoint ${v} segment ${i} ${at} value ${c}: GPU ${got}, CPU ${want}`);
-        }
+        const span = len > 0 ? Math.min(len, D) : D;
+        for (let k = 0; k < 8; k++) list.push(az, el, k === 0 ? 0 : span * 0.999 * (k / 7) ** 1.5);
       }
+      const cached = sky.probeAerial(h, sun, list, { cache: { maxDistance_m: D } });
+      const exact = sky.probeAerial(h, sun, list);
+      const skyRadiance = sky.probe(h, sun, Array.from({ length: list.length / 3 }, (_, i) => [list[3 * i], list[3 * i + 1]]).flat());
+      return { list, cached: [Array.from(cached.inscatter), Array.from(cached.transmittance)], exact: [Array.from(exact.inscatter), Array.from(exact.transmittance)], sky: Array.from(skyRadiance) };
     });
-    console.log(`# GPU aerial perspective vs CPU: worst |diff| / tolerance = ${worst.toExponential(2)} (${skipped} segments ending within 1 mm of their ray's end left out)`);
-    assert.ok(skipped <= 2, `${skipped} of 1200 segments left out`);
-    assert.deepEqual(failures.slice(0, 20), [], `${failures.length} values out of tolerance`);
-  } finally {
-    await context.close();
-    if (!server) await srv.close();
-    if (!browser) await br.close();
+  }, [viewpoints, D]);
+  if (result.skip) {
+    console.log(`# skipped: ${result.skip}`);
+    return;
   }
-});
+  const failures = [];
+  const errors = [];
+  let worstT = 0;
+  result.forEach(({ list, cached, exact, sky }, v) => {
+    const n = list.length / 3;
+    for (let i = 0; i < n; i++) {
+      const [ci, ct, ei, et] = [cached[0].slice(3 * i, 3 * i + 3), cached[1].slice(3 * i, 3 * i + 3), exact[0].slice(3 * i, 3 * i + 3), exact[1].slice(3 * i, 3 * i + 3)];
+      const at = `viewpoint ${v} (azimuth ${list[3 * i].toFixed(3)}, elevation ${list[3 * i + 1].toFixed(4)} rad, ${list[3 * i + 2].toFixed(0)} m)`;
+      if (i % 8 === 0) {
+        // The eye: exactly nothing scattered in, nothing attenuated.
+        if (!(ci.every((c) => c === 0) && ct.every((t) => t === 1))) failures.push(`${at}: at the eye ${ci} / ${ct}`);
+        continue;
+      }
+      // Along the ray: the in-scatter never decreases per CIE XYZ channel (f times the sky's
+      // XYZ; a linear-sRGB channel may, as the uncached lookup's does), the transmittance
+      // never increases (the texels' own rounding aside).
+      const [xyz, before] = [toXyz(ci), toXyz(cached[0].slice(3 * (i - 1), 3 * i))];
+      for (let c = 0; c < 3; c++) {
+        if (xyz[c] < before[c] * (1 - 1e-5) - 1e-12) failures.push(`${at}: in-scatter decreases along the ray, XYZ channel ${c}`);
+        if (ct[c] > cached[1][3 * (i - 1) + c] + 1e-4) failures.push(`${at}: transmittance increases along the ray, channel ${c}`);
+        // Between texels: the in-scatter's error as a share of the sky's radiance in that
+        // direction, the transmittance's absolute.
+        errors.push(Math.abs(ci[c] - ei[c]) / Math.max(sky[3 * i + c], 1e-6 * Math.max(...sky.slice(3 * i, 3 * i + 3)), 1e-30));
+        worstT = Math.max(worstT, Math.abs(ct[c] - et[c]));
+      }
+    }
+  });
+  errors.sort((a, b) => a - b);
+  const p99 = errors[Math.floor(0.99 * errors.length)];
+  const max = errors[errors.length - 1];
+  console.log(`# cache vs uncached, ${errors.length / 3} segments in front of surfaces: in-scatter error / sky radiance median ${errors[errors.length >> 1].toExponential(2)}, p99 ${p99.toExponential(2)}, max ${max.toExponential(2)}; transmittance max |diff| ${worstT.toExponential(2)}`);
+  assert.deepEqual(failures.slice(0, 20), [], `${failures.length} failures`);
+  assert.ok(p99 < CACHE_P99 && max < CACHE_MAX && worstT < CACHE_TRANSMITTANCE, `cache error: p99 ${p99}, max ${max}, transmittance ${worstT}`);
+}));

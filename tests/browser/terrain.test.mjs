@@ -66,7 +66,7 @@ test('the model has an aerial perspective (else the terrain is drawn unfogged, a
     const f = await frame(page, { altitude_m: 2000, sun_elevation_deg: 5, sun_azimuth_deg: 180, yaw_deg: 180, pitch_deg: -3, fov_deg: 60, exposure: 'auto' });
     assert.ok(f.aerial, 'the test model carries aerial blocks');
     assert.ok(mean(f, isTerrain(f)).n > 0.3 * W * H, 'terrain covers the lower part of the picture');
-    assert.match(await page.textContent('#ro-terrain'), /aerial perspective vertex/);
+    assert.match(await page.textContent('#ro-terrain'), /aerial perspective cached, per vertex/);
     assert.deepEqual(errors, []);
   } finally {
     await context.close();
@@ -234,27 +234,29 @@ test('the eye is never inside the terrain, from 0 to 20 km', async () => {
   }
 });
 
-test('aerial perspective per vertex and per pixel give the same picture within a code or two', async () => {
+test('aerial perspective cached or exactly per vertex and per pixel give the same picture within a code or two', async () => {
   const { page, context } = await viewer();
   try {
     for (const view of [
       { altitude_m: 2000, sun_elevation_deg: 5, sun_azimuth_deg: 180, yaw_deg: 180, pitch_deg: -3 },
       { altitude_m: 12000, sun_elevation_deg: 40, sun_azimuth_deg: 90, yaw_deg: 200, pitch_deg: -25 },
     ]) {
-      const r = await page.evaluate((v) => {
-        const s = window.skysvd;
-        s.setState({ ...v, fov_deg: 60, exposure: 'auto', aerial: 'vertex' });
-        const a = s.readPixels().data;
-        s.setState({ aerial: 'pixel' });
-        const b = s.readPixels().data;
-        const d = s.readTerrainDistance().data;
-        const diffs = [];
-        for (let i = 0; i < d.length; i++) if (d[i] > 0) for (let c = 0; c < 3; c++) diffs.push(Math.abs(a[4 * i + c] - b[4 * i + c]));
-        diffs.sort((x, y) => x - y);
-        return { mean: diffs.reduce((x, y) => x + y, 0) / diffs.length, p99: diffs[Math.floor(0.99 * diffs.length)], n: diffs.length };
-      }, view);
-      console.log(`# per vertex vs per pixel at ${view.altitude_m} m: mean ${r.mean.toFixed(3)}, p99 ${r.p99} codes over ${r.n / 3} terrain pixels`);
-      assert.ok(r.n > 3 * 0.2 * W * H && r.mean < 1 && r.p99 <= 4, JSON.stringify(r));
+      for (const aerial of ['cache', 'vertex']) {
+        const r = await page.evaluate(([v, a]) => {
+          const s = window.skysvd;
+          s.setState({ ...v, fov_deg: 60, exposure: 'auto', aerial: a });
+          const x = s.readPixels().data;
+          s.setState({ aerial: 'pixel' });
+          const y = s.readPixels().data;
+          const d = s.readTerrainDistance().data;
+          const diffs = [];
+          for (let i = 0; i < d.length; i++) if (d[i] > 0) for (let c = 0; c < 3; c++) diffs.push(Math.abs(x[4 * i + c] - y[4 * i + c]));
+          diffs.sort((p, q) => p - q);
+          return { mean: diffs.reduce((p, q) => p + q, 0) / diffs.length, p99: diffs[Math.floor(0.99 * diffs.length)], n: diffs.length };
+        }, [view, aerial]);
+        console.log(`# ${aerial} vs per pixel at ${view.altitude_m} m: mean ${r.mean.toFixed(3)}, p99 ${r.p99} codes over ${r.n / 3} terrain pixels`);
+        assert.ok(r.n > 3 * 0.2 * W * H && r.mean < 1 && r.p99 <= 4, `${aerial}: ${JSON.stringify(r)}`);
+      }
     }
   } finally {
     await context.close();

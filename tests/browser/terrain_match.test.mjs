@@ -1,6 +1,7 @@
 // terrain_match.test.mjs — one camera over the terrain, two renderers: `skysvd render --terrain`
 // (the CPU runtime: the heightfield ray-marched exactly per pixel, lit and fogged per pixel)
-// and the viewer (a CDLOD mesh of the same heightfield, lit and fogged per vertex, in WebGL2)
+// and the viewer (a CDLOD mesh of the same heightfield, lit and fogged per vertex, in WebGL2;
+// the aerial perspective from the viewpoint's cache, the default, and uncached)
 // must draw about the same picture for the same camera, albedo and fixed EV100 — they differ
 // on silhouettes (a mesh against the exact surface) and by the viewer's per-vertex light; a
 // picture with the sun on the other side must fail the same bounds.
@@ -84,18 +85,22 @@ test('skysvd render --terrain and the viewer draw about the same terrain for the
       };
       const cpu = render(view.sun_azimuth_deg, join(dir, `cpu${k}.png`));
       const turned = render(view.sun_azimuth_deg + 180, join(dir, `turned${k}.png`));
-      const gpu = await page.evaluate(([w, h, v, ev]) => {
-        window.skysvd.setCanvasSize(w, h);
-        window.skysvd.setState({ ...v, exposure: ev, terrain: true, albedo: 0.1, aerial: 'vertex', mode: 'svd' });
-        const px = window.skysvd.readPixels();
-        return { data: px.data, terrain: window.skysvd.readTerrainDistance().data.map((d) => d > 0) };
-      }, [W, H, view, ev]);
-      const same = compare(gpu.data, cpu.data, gpu.terrain);
-      const other = compare(gpu.data, turned.data, gpu.terrain);
-      console.log(`# view ${k} (EV100 ${ev}): viewer vs render over ${same.n} terrain pixels: mean |diff| ${same.mean.toFixed(2)}, median ${same.median}, p90 ${same.p90}; vs the sun turned 180 deg: mean ${other.mean.toFixed(2)}, median ${other.median}`);
-      assert.ok(same.n > 0.25 * W * H, `view ${k}: terrain covers ${same.n} pixels`);
-      assert.ok(same.mean < MEAN_BOUND && same.median <= MEDIAN_BOUND, `view ${k}: viewer and render differ: ${JSON.stringify(same)}`);
-      assert.ok(!(other.mean < MEAN_BOUND && other.median <= MEDIAN_BOUND), `view ${k}: the sun on the other side passes the bounds: ${JSON.stringify(other)}`);
+      // The viewer's default (the aerial perspective from the viewpoint's cache) and the
+      // uncached lookup per vertex.
+      for (const aerial of ['cache', 'vertex']) {
+        const gpu = await page.evaluate(([w, h, v, ev, a]) => {
+          window.skysvd.setCanvasSize(w, h);
+          window.skysvd.setState({ ...v, exposure: ev, terrain: true, albedo: 0.1, aerial: a, mode: 'svd' });
+          const px = window.skysvd.readPixels();
+          return { data: px.data, terrain: window.skysvd.readTerrainDistance().data.map((d) => d > 0) };
+        }, [W, H, view, ev, aerial]);
+        const same = compare(gpu.data, cpu.data, gpu.terrain);
+        const other = compare(gpu.data, turned.data, gpu.terrain);
+        console.log(`# view ${k} (EV100 ${ev}, aerial ${aerial}): viewer vs render over ${same.n} terrain pixels: mean |diff| ${same.mean.toFixed(2)}, median ${same.median}, p90 ${same.p90}; vs the sun turned 180 deg: mean ${other.mean.toFixed(2)}, median ${other.median}`);
+        assert.ok(same.n > 0.25 * W * H, `view ${k}: terrain covers ${same.n} pixels`);
+        assert.ok(same.mean < MEAN_BOUND && same.median <= MEDIAN_BOUND, `view ${k}, aerial ${aerial}: viewer and render differ: ${JSON.stringify(same)}`);
+        assert.ok(!(other.mean < MEAN_BOUND && other.median <= MEDIAN_BOUND), `view ${k}, aerial ${aerial}: the sun on the other side passes the bounds: ${JSON.stringify(other)}`);
+      }
     }
     assert.deepEqual(errors, []);
   } finally {

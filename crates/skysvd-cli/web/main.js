@@ -35,7 +35,8 @@ const state = {
   exposure_ev: 13,       // EV100 (manual)
   mode: 'svd',           // 'svd' | 'raymarch' | 'split'
   terrain: true,         // false: the SVD sky only (the model's own flat ground below the horizon)
-  aerial: 'vertex',      // the terrain's aerial perspective, looked up per 'vertex' | 'pixel', or 'off'
+  aerial: 'cache',       // the terrain's aerial perspective: per vertex from the viewpoint's cache ('cache'),
+                         // exactly per 'vertex' | 'pixel', or 'off'
   albedo: 'cover',       // the terrain's albedo: 'cover' (meadow, forest, rock, snow) or linear [r, g, b]
   split: 0.5,
   animate_day: false,
@@ -47,6 +48,8 @@ const state = {
   conditions: {},
 };
 
+/** The readout's words for each `aerial` setting. */
+const AERIAL_LABELS = { cache: 'cached, per vertex', vertex: 'per vertex', pixel: 'per pixel', off: 'off' };
 const CONDITIONS = {
   visibility_km: { label: 'Visibility', unit: 'km', log: true, digits: 0 },
   ozone_du: { label: 'Ozone', unit: 'DU', log: false, digits: 0 },
@@ -117,7 +120,7 @@ function applyState(p) {
       }
       state.albedo = grey;
     } else if (k === 'aerial') {
-      if (!['vertex', 'pixel', 'off'].includes(v)) throw new Error(`aerial must be vertex, pixel or off`);
+      if (!['cache', 'vertex', 'pixel', 'off'].includes(v)) throw new Error(`aerial must be cache, vertex, pixel or off`);
       state.aerial = v;
     } else if (k === 'terrain' || k === 'animate_day' || k === 'animate_climb') {
       state[k] = !!v;
@@ -361,7 +364,7 @@ function updateReadout() {
     .join(', ') + (family ? ' (family)' : '');
   $('ro-terrain').textContent = !state.terrain || state.mode === 'raymarch' ? 'off (SVD sky only)'
     : model && !model.info.aerial ? 'unfogged: this model has no aerial perspective'
-      : `aerial perspective ${state.aerial}`;
+      : `aerial perspective ${AERIAL_LABELS[state.aerial]}`;
 }
 
 let frameRequested = false;
@@ -443,7 +446,7 @@ function loadBytes(buffer, name) {
 
 /**
  * The state given in the page's URL: ?altitude_m=…&sun_elevation_deg=…&sun_azimuth_deg=…&yaw_deg=…
- * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&aerial=vertex|pixel|off
+ * &pitch_deg=…&fov_deg=…&exposure=auto|EV100&mode=…&terrain=0|1&aerial=cache|vertex|pixel|off
  * &albedo=cover|A|R,G,B&size=WxH (canvas pixels)&visibility_km=…&ozone_du=…&ground_albedo=… (a family's);
  * sky=exact draws every pixel with the exact lookup instead of the display map (start()).
  */
@@ -581,9 +584,10 @@ window.skysvd = {
    * Frame-time benchmark. modes: list of BENCH_MODES keys, interleaved frame by frame (so load
    * drift on a shared machine hits all alike); each frame is synchronised by a 1-pixel
    * readPixels. 'svd' (the sky alone) and the 'terrain*' modes (the sky and the terrain with
-   * the aerial perspective per vertex, per pixel or none) include the per-frame CPU
-   * work at a sun that moves every frame (s_k / row_scale / sun interpolation, the
-   * auto-exposure key, the aerial volume and its upload, the terrain's light table) and every pass.
+   * the aerial perspective per vertex from the viewpoint's cache — the viewer's default —,
+   * exactly per vertex, per pixel or none) include the per-frame CPU work at a sun that moves
+   * every frame (s_k / row_scale / sun interpolation, the auto-exposure key, the aerial volume
+   * and its upload, the cache's fill, the terrain's light table) and every pass.
    * opts: {cpu: false} to leave the CPU work and pass 1 out (the sky pass alone), for a breakdown;
    * {path: 'exact' | 'display-map'} to time that sky path (default the page's).
    */
@@ -603,7 +607,8 @@ window.skysvd = {
 /** What each bench() mode draws: the viewer's mode and its terrain settings. */
 const BENCH_MODES = {
   svd: { mode: 'svd', terrain: false },
-  terrain: { mode: 'svd', terrain: true, aerial: 'vertex' },
+  terrain: { mode: 'svd', terrain: true, aerial: 'cache' },
+  'terrain-vertex': { mode: 'svd', terrain: true, aerial: 'vertex' },
   'terrain-pixel': { mode: 'svd', terrain: true, aerial: 'pixel' },
   'terrain-off': { mode: 'svd', terrain: true, aerial: 'off' },
   static: { mode: 'static', terrain: false },

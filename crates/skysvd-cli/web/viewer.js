@@ -220,7 +220,7 @@ export class ViewerRenderer {
   /**
    * Draw one frame into the canvas. f: {width, height, mode ('svd'|'raymarch'|'split'|'static'),
    * split, camera and sun state (degrees, horizontal fov), exposureScale, terrain, aerial
-   * ('vertex' | 'pixel' | 'off'), cam_x, cam_y}. The terrain is drawn over the SVD sky only.
+   * ('cache' | 'vertex' | 'pixel' | 'off'), cam_x, cam_y}. The terrain is drawn over the SVD sky only.
    */
   render(f) {
     const gl = this.gl;
@@ -397,7 +397,7 @@ function gridMesh() {
 }
 
 /** TERRAIN_AERIAL of terrain.{vert,frag}.glsl for each `aerial` setting of a frame. */
-const AERIAL_VARIANTS = { off: 0, vertex: 1, pixel: 2 };
+const AERIAL_VARIANTS = { off: 0, vertex: 1, pixel: 2, cache: 3 };
 
 class Terrain {
   constructor(gl, vao, sky, params = TERRAIN_PARAMS) {
@@ -440,7 +440,7 @@ class Terrain {
     return this.node0_m * 2 ** level;
   }
 
-  /** The program of one variant: aerial perspective per 'vertex' | 'pixel' | 'off', or the distance output. */
+  /** The program of one variant: aerial perspective per vertex from the 'cache', exactly per 'vertex' | 'pixel', 'off', or the distance output. */
   program(aerial, distance) {
     const key = distance ? 'distance' : aerial;
     if (!this.programs.has(key)) {
@@ -554,7 +554,7 @@ class Terrain {
    */
   draw(f, skyFrame, model, { distance = false, framebuffer = null } = {}) {
     const gl = this.gl;
-    const aerial = model.info.aerial ? f.aerial || 'vertex' : 'off';
+    const aerial = model.info.aerial ? f.aerial || 'cache' : 'off';
     const radius_m = model.info.bottom_radius_m;
     const eye_m = Math.max(f.altitude_m, EYE_MIN_M);
     const cam = { ...cameraBasis(f.yaw_deg, f.pitch_deg), x: f.cam_x || 0, y: f.cam_y || 0 };
@@ -568,7 +568,8 @@ class Terrain {
     const albedo = f.albedo === undefined || f.albedo === 'cover' ? [0, 0, 0, 1] : [...f.albedo, 0];
     const uniforms = {
       ...sky,
-      ...(aerial === 'off' ? {} : this.sky.aerialUniforms()),
+      // The cache reaches the farthest terrain (the disc's far edge from the eye).
+      ...(aerial === 'off' ? {} : aerial === 'cache' ? this.sky.aerialCacheUniforms(far_m) : this.sky.aerialUniforms()),
       u_grid: GRID,
       u_depth: [NEAR_M, far_m],
       u_terrain: [eye_m, p.radius_m, radius_m, CLEARANCE_SLOPE],

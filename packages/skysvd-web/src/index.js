@@ -13,6 +13,6 @@ export {
   SRGB_LUMINANCE_WEIGHTS, EXPOSURE_PERCENTILE, LUMINOUS_EFFICACY_LM_PER_W,
 } from './display.js';
 export { sh9Irradiance, sh9Basis } from './lighting.js';
-export { SkyRenderer, RendererError } from './renderer.js';
+export { SkyRenderer, RendererError, AERIAL_CACHE_LAYERS } from './renderer.js';
 export * as shaders from './shaders.generated.js';
 export { rotateSh9AboutUp, viewRayLength_m, DISTANCE_MAPPING, MAX_OPTICAL_DEPTH } from './aerial.js';

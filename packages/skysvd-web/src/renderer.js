@@ -234,6 +234,12 @@ export function checkReconstructionLimits(gl, data) {
 /** The ways of drawing pass 2 (see the top of this file). */
 export const RENDER_PATHS = Object.freeze(['exact', 'display-map']);
 
+/**
+ * Distance layers of the aerial-perspective cache by default (its directions are the model's
+ * aerial grid's: the cache's texels then lie on the fraction's own rows and columns).
+ */
+export const AERIAL_CACHE_LAYERS = 16;
+
 function checkPath(path) {
   if (!RENDER_PATHS.includes(path)) throw new RendererError(`path must be one of ${RENDER_PATHS.map((p) => `'${p}'`).join(', ')}, got ${JSON.stringify(path)}`);
   return path;
@@ -288,6 +294,8 @@ export class SkyRenderer {
     this.skyProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.SKY_FRAG, 'sky');
     this.probeProgram = null;
     this.aerialProbeProgram = null;
+    this.aerialCacheProgram = null;
+    this.aerialCacheProbeProgram = null;
     this.model = null;
     this.key = null;
     this.view = null;
@@ -386,6 +394,7 @@ export class SkyRenderer {
       gl.deleteTexture(this.gpu.aerial.fraction);
       gl.deleteTexture(this.gpu.aerial.depth);
     }
+    this._disposeAerialCache();
     this.gpu = null;
     this.model = null;
     this.key = null;
@@ -397,6 +406,8 @@ export class SkyRenderer {
     gl.deleteProgram(this.skyProgram.program);
     if (this.probeProgram) gl.deleteProgram(this.probeProgram.program);
     if (this.aerialProbeProgram) gl.deleteProgram(this.aerialProbeProgram.program);
+    if (this.aerialCacheProgram) gl.deleteProgram(this.aerialCacheProgram.program);
+    if (this.aerialCacheProbeProgram) gl.deleteProgram(this.aerialCacheProbeProgram.program);
     if (this.fast) {
       gl.deleteProgram(this.fast.displayMapProgram.program);
       gl.deleteProgram(this.fast.skyProgram.program);
@@ -463,6 +474,138 @@ export class SkyRenderer {
     };
   }
 
+  /**
+   * The uniforms of skysvd_aerial_cache.glsl at the current viewpoint (after update() or
+   * render()): the aerial perspective in front of a surface, skysvd_aerial_surface, cached in
+   * two 3-D textures of `size` [relative azimuths, elevations, distance layers] texels (default
+   * the model's aerial grid's directions and AERIAL_CACHE_LAYERS) out to `maxDistance_m` (the
+   * scene's farthest surface; farther ones read its values), filled on the GPU once per
+   * viewpoint, distance and size (aerial_cache.frag.glsl); samplers on texture units 4 and 5.
+   * Needs frameUniforms()'s u_horizon beside them. A surface then costs two filtered fetches.
+   * null when the model has no aerial perspective.
+   */
+  aerialCacheUniforms(maxDistance_m, size = null) {
+    if (size === null && this.model && this.model.info.aerial) size = [this.model.info.aerial.azimuth_count, this.model.info.aerial.elevation_count, AERIAL_CACHE_LAYERS];
+    if (!(Number.isFinite(maxDistance_m) && maxDistance_m > 0)) throw new RendererError(`aerialCacheUniforms: maxDistance_m must be a positive number of metres, got ${maxDistance_m}`);
+    if (!(Array.isArray(size) && size.length === 3 && size.every((n) => Number.isInteger(n) && n >= 2 && n <= 256))) {
+      throw new RendererError(`aerialCacheUniforms: size must be [azimuths, elevations, distances], integers 2..256, got ${JSON.stringify(size)}`);
+    }
+    const aerial = this.aerialUniforms();
+    if (!aerial) return null;
+    const gl = this.gl;
+    const key = `${maxDistance_m} ${size.join('x')}`;
+    let cache = this.gpu.aerialCache;
+    if (!cache || cache.size.join('x') !== size.join('x')) {
+      this._disposeAerialCache();
+      cache = this.gpu.aerialCache = this._aerialCacheTextures(size);
+    }
+    const view = this.view;
+    if (view.aerialCacheKey !== key || cache.view !== view) {
+      const scale = view.rowScale > 0 && Number.isFinite(view.rowScale) ? view.rowScale : 1;
+      this._fillAerialCache(cache, maxDistance_m, scale, aerial);
+      cache.view = view;
+      cache.scale = scale;
+      view.aerialCacheKey = key;
+    }
+    return {
+      u_aerialCacheInscatter: { texture: cache.inscatter, target: gl.TEXTURE_3D, unit: 4 },
+      u_aerialCacheTransmittance: { texture: cache.transmittance, target: gl.TEXTURE_3D, unit: 5 },
+      u_aerialCache: [maxDistance_m, cache.scale, 0, 0],
+      u_aerialGeometry: aerial.u_aerialGeometry,
+    };
+  }
+
+  /**
+   * The cache's two 3-D textures (trilinear, clamped) and its framebuffer: RGBA32F where the
+   * GPU filters it (OES_texture_float_linear, and the render targets are RGBA32F), else
+   * RGBA16F (filterable everywhere; the in-scatter is stored divided by the row scale, O(1)).
+   * A software rasteriser filters 32-bit texels faster than it converts half floats.
+   */
+  _aerialCacheTextures(size) {
+    const gl = this.gl;
+    const full = this.target.name === 'RGBA32F' && gl.getExtension('OES_texture_float_linear');
+    const [internal, type] = full ? [gl.RGBA32F, gl.FLOAT] : [gl.RGBA16F, gl.HALF_FLOAT];
+    const texture = () => {
+      const t = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_3D, t);
+      gl.texImage3D(gl.TEXTURE_3D, 0, internal, size[0], size[1], size[2], 0, gl.RGBA, type, null);
+      for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_3D, p, gl.LINEAR);
+      for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T, gl.TEXTURE_WRAP_R]) gl.texParameteri(gl.TEXTURE_3D, p, gl.CLAMP_TO_EDGE);
+      return t;
+    };
+    if (!this.aerialCacheProgram) this.aerialCacheProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.AERIAL_CACHE_FRAG, 'aerial cache');
+    return { size: [...size], format: full ? 'RGBA32F' : 'RGBA16F', inscatter: texture(), transmittance: texture(), framebuffer: gl.createFramebuffer(), view: null, scale: 1 };
+  }
+
+  _disposeAerialCache() {
+    const cache = this.gpu && this.gpu.aerialCache;
+    if (!cache) return;
+    this.gl.deleteTexture(cache.inscatter);
+    this.gl.deleteTexture(cache.transmittance);
+    this.gl.deleteFramebuffer(cache.framebuffer);
+    this.gpu.aerialCache = null;
+  }
+
+  /** Draws every distance layer of the cache (aerial_cache.frag.glsl), the GL state restored. */
+  _fillAerialCache(cache, maxDistance_m, scale, aerial) {
+    const gl = this.gl;
+    const [nz, ne, nd] = cache.size;
+    const view = this.view;
+    this._offscreenPass(cache.framebuffer, nz, ne, () => {
+      gl.drawBuffers([gl.COLOR_ATTACHMENT0, gl.COLOR_ATTACHMENT1]);
+      const program = this.aerialCacheProgram.use().setAll({
+        u_skyMap: { texture: this.gpu.skyMap.texture, target: gl.TEXTURE_2D, unit: 0 },
+        u_rowScale: view.rowScale,
+        u_horizon: view.horizon_rad,
+        u_space: view.space_rad,
+        ...aerial,
+        u_cacheGrid: [nz, ne, nd],
+        u_aerialCache: [maxDistance_m, scale, 0, 0],
+      });
+      for (let k = 0; k < nd; k++) {
+        gl.framebufferTextureLayer(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, cache.inscatter, 0, k);
+        gl.framebufferTextureLayer(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT1, cache.transmittance, 0, k);
+        if (k === 0) {
+          const status = gl.checkFramebufferStatus(gl.FRAMEBUFFER);
+          if (status !== gl.FRAMEBUFFER_COMPLETE) throw new RendererError(`the aerial-perspective cache (${cache.format} 3-D layers) is not renderable here (0x${status.toString(16)})`);
+        }
+        program.set('u_cacheLayer', k);
+        gl.drawArrays(gl.TRIANGLES, 0, 3);
+      }
+    });
+  }
+
+  /**
+   * Runs draw() into `framebuffer` (w x h) with scissor, blending and depth test off and the
+   * full-screen triangle's vertex array bound, then restores the framebuffer, viewport and
+   * those three states (also when draw() throws).
+   */
+  _offscreenPass(framebuffer, w, h, draw) {
+    const gl = this.gl;
+    const prev = {
+      framebuffer: gl.getParameter(gl.FRAMEBUFFER_BINDING),
+      viewport: gl.getParameter(gl.VIEWPORT),
+      scissor: gl.isEnabled(gl.SCISSOR_TEST),
+      blend: gl.isEnabled(gl.BLEND),
+      depth: gl.isEnabled(gl.DEPTH_TEST),
+    };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
+    gl.viewport(0, 0, w, h);
+    gl.disable(gl.SCISSOR_TEST);
+    gl.disable(gl.BLEND);
+    gl.disable(gl.DEPTH_TEST);
+    gl.bindVertexArray(this.vao);
+    try {
+      draw();
+    } finally {
+      gl.bindFramebuffer(gl.FRAMEBUFFER, prev.framebuffer);
+      gl.viewport(prev.viewport[0], prev.viewport[1], prev.viewport[2], prev.viewport[3]);
+      if (prev.scissor) gl.enable(gl.SCISSOR_TEST);
+      if (prev.blend) gl.enable(gl.BLEND);
+      if (prev.depth) gl.enable(gl.DEPTH_TEST);
+    }
+  }
+
   /** The reconstructed sky-map texture (columns x rows; radiance / rowScale), after update(). */
   get skyMapTexture() {
     return this.gpu ? this.gpu.skyMap.texture : null;
@@ -489,31 +632,15 @@ export class SkyRenderer {
     gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
     gl.bindTexture(gl.TEXTURE_2D, g.s.texture);
     gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, g.s.w, g.s.h, gl.RGBA, gl.FLOAT, g.s.data);
-    const prev = {
-      framebuffer: gl.getParameter(gl.FRAMEBUFFER_BINDING),
-      viewport: gl.getParameter(gl.VIEWPORT),
-      scissor: gl.isEnabled(gl.SCISSOR_TEST),
-      blend: gl.isEnabled(gl.BLEND),
-      depth: gl.isEnabled(gl.DEPTH_TEST),
-    };
-    gl.bindFramebuffer(gl.FRAMEBUFFER, g.skyMap.framebuffer);
-    gl.viewport(0, 0, g.skyMap.w, g.skyMap.h);
-    gl.disable(gl.SCISSOR_TEST);
-    gl.disable(gl.BLEND);
-    gl.disable(gl.DEPTH_TEST);
-    gl.bindVertexArray(this.vao);
-    g.program.use().setAll({
-      u_terms: { texture: g.terms, target: gl.TEXTURE_2D_ARRAY, unit: 0 },
-      u_columnScale: { texture: g.columnScale, target: gl.TEXTURE_2D, unit: 1 },
-      u_s: { texture: g.s.texture, target: gl.TEXTURE_2D, unit: 2 },
-      u_transform: g.transformCode,
+    this._offscreenPass(g.skyMap.framebuffer, g.skyMap.w, g.skyMap.h, () => {
+      g.program.use().setAll({
+        u_terms: { texture: g.terms, target: gl.TEXTURE_2D_ARRAY, unit: 0 },
+        u_columnScale: { texture: g.columnScale, target: gl.TEXTURE_2D, unit: 1 },
+        u_s: { texture: g.s.texture, target: gl.TEXTURE_2D, unit: 2 },
+        u_transform: g.transformCode,
+      });
+      gl.drawArrays(gl.TRIANGLES, 0, 3);
     });
-    gl.drawArrays(gl.TRIANGLES, 0, 3);
-    gl.bindFramebuffer(gl.FRAMEBUFFER, prev.framebuffer);
-    gl.viewport(prev.viewport[0], prev.viewport[1], prev.viewport[2], prev.viewport[3]);
-    if (prev.scissor) gl.enable(gl.SCISSOR_TEST);
-    if (prev.blend) gl.enable(gl.BLEND);
-    if (prev.depth) gl.enable(gl.DEPTH_TEST);
     let l98 = null;
     this.key = { h: altitude_m, sun: sun_elevation_deg };
     this.view = {
@@ -641,34 +768,18 @@ export class SkyRenderer {
     }
     const dm = this.displayMap;
     if (dm.key && dm.key.view === this.view && Object.is(dm.key.exposure, uniforms.u_exposure)) return;
-    const prev = {
-      framebuffer: gl.getParameter(gl.FRAMEBUFFER_BINDING),
-      viewport: gl.getParameter(gl.VIEWPORT),
-      scissor: gl.isEnabled(gl.SCISSOR_TEST),
-      blend: gl.isEnabled(gl.BLEND),
-      depth: gl.isEnabled(gl.DEPTH_TEST),
-    };
-    gl.bindFramebuffer(gl.FRAMEBUFFER, dm.framebuffer);
-    gl.viewport(0, 0, dm.w, dm.h);
-    gl.disable(gl.SCISSOR_TEST);
-    gl.disable(gl.BLEND);
-    gl.disable(gl.DEPTH_TEST);
-    gl.bindVertexArray(this.vao);
     const { u_displayMap, ...mapping } = this._displayMapUniforms();
-    this._fastPrograms().displayMapProgram.use().setAll({
-      u_skyMap: uniforms.u_skyMap,
-      u_rowScale: uniforms.u_rowScale,
-      u_horizon: uniforms.u_horizon,
-      u_space: uniforms.u_space,
-      u_exposure: uniforms.u_exposure,
-      ...mapping,
+    this._offscreenPass(dm.framebuffer, dm.w, dm.h, () => {
+      this._fastPrograms().displayMapProgram.use().setAll({
+        u_skyMap: uniforms.u_skyMap,
+        u_rowScale: uniforms.u_rowScale,
+        u_horizon: uniforms.u_horizon,
+        u_space: uniforms.u_space,
+        u_exposure: uniforms.u_exposure,
+        ...mapping,
+      });
+      gl.drawArrays(gl.TRIANGLES, 0, 3);
     });
-    gl.drawArrays(gl.TRIANGLES, 0, 3);
-    gl.bindFramebuffer(gl.FRAMEBUFFER, prev.framebuffer);
-    gl.viewport(prev.viewport[0], prev.viewport[1], prev.viewport[2], prev.viewport[3]);
-    if (prev.scissor) gl.enable(gl.SCISSOR_TEST);
-    if (prev.blend) gl.enable(gl.BLEND);
-    if (prev.depth) gl.enable(gl.DEPTH_TEST);
     dm.key = { view: this.view, exposure: uniforms.u_exposure };
   }
 
@@ -763,16 +874,20 @@ export class SkyRenderer {
   /**
    * The GPU aerial perspective (aerial_probe.frag.glsl) at segments [relative azimuth rad,
    * elevation rad, distance m], a flat array of triples, at a viewpoint: {inscatter,
-   * transmittance}, Float32Arrays of [r, g, b] per segment. For tests and queries; needs
-   * RGBA32F render targets and a model with an aerial perspective.
+   * transmittance}, Float32Arrays of [r, g, b] per segment. With opts.cache {maxDistance_m,
+   * size?}, read from the viewpoint's cache (aerialCacheUniforms: in front of a surface;
+   * aerial_probe.frag.glsl with SKYSVD_AERIAL_PROBE_CACHE) instead. For tests and queries; needs RGBA32F render targets and a model with an aerial
+   * perspective.
    */
-  probeAerial(altitude_m, sun_elevation_deg, segments) {
+  probeAerial(altitude_m, sun_elevation_deg, segments, opts = {}) {
     const gl = this.gl;
     if (this.target.name !== 'RGBA32F') throw new RendererError('probeAerial needs RGBA32F render targets (EXT_color_buffer_float)');
     const view = this.update(altitude_m, sun_elevation_deg);
     const aerial = this.aerialUniforms();
     if (!aerial) throw new RendererError('the model has no aerial perspective');
+    const cache = opts.cache ? this.aerialCacheUniforms(opts.cache.maxDistance_m, opts.cache.size) : {};
     if (!this.aerialProbeProgram) this.aerialProbeProgram = new Program(gl, SH.FULLSCREEN_VERT, SH.AERIAL_PROBE_FRAG, 'aerial probe');
+    if (opts.cache && !this.aerialCacheProbeProgram) this.aerialCacheProbeProgram = new Program(gl, SH.FULLSCREEN_VERT, withDefines(SH.AERIAL_PROBE_FRAG, { SKYSVD_AERIAL_PROBE_CACHE: 1 }), 'aerial cache probe');
     const n = segments.length / 3;
     const w = Math.min(n, 256);
     const h = Math.ceil(n / w);
@@ -783,13 +898,14 @@ export class SkyRenderer {
     gl.bindFramebuffer(gl.FRAMEBUFFER, out.framebuffer);
     gl.viewport(0, 0, w, h);
     gl.bindVertexArray(this.vao);
-    const program = this.aerialProbeProgram.use().setAll({
+    const program = (opts.cache ? this.aerialCacheProbeProgram : this.aerialProbeProgram).use().setAll({
       u_skyMap: { texture: this.gpu.skyMap.texture, target: gl.TEXTURE_2D, unit: 0 },
       u_segments: { texture: inputs, target: gl.TEXTURE_2D, unit: 1 },
       u_rowScale: view.rowScale,
       u_horizon: view.horizon_rad,
       u_space: view.space_rad,
       ...aerial,
+      ...cache,
     });
     const read = (output) => {
       program.set('u_output', output);
