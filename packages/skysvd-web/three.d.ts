@@ -51,9 +51,13 @@ export declare class SkySVD extends Mesh<BufferGeometry, ShaderMaterial> {
   /**
    * A built-in material seen through the model's aerial perspective (L T + L_in after its
    * lighting, the camera at this sky's altitude): installs onBeforeCompile. Needs a model with
-   * an aerial perspective. metresPerUnit: the length of one world unit (default 1).
+   * an aerial perspective. metresPerUnit: the length of one world unit (default 1). cache:
+   * {maxDistance_m, size?} reads it from the sky's aerial-perspective cache (filled on the GPU
+   * at each viewpoint; two filtered fetches a fragment; surfaces beyond maxDistance_m read its
+   * values; one cache per sky, the last settings serving every material); null or absent: the
+   * whole lookup per fragment.
    */
-  fog<M extends Material>(material: M, options?: { metresPerUnit?: number }): M;
+  fog<M extends Material>(material: M, options?: { metresPerUnit?: number; cache?: { maxDistance_m: number; size?: [number, number, number] } | null }): M;
   dispose(): void;
 }
 

@@ -200,7 +200,7 @@ for (const [label, model] of [['the test model', null], ['a version-2 model (col
   }
 });
 
-test('SkySVD.fog: a black wall 20 km away shows the in-scatter of the CPU runtime; without the fog it stays black', async () => {
+test('SkySVD.fog: a black wall 20 km away shows the in-scatter of the CPU runtime, also from the cache; without the fog it stays black', async () => {
   const { page, context, errors } = await example('altitude_m=2000&sun_elevation_deg=10&sun_azimuth_deg=135');
   try {
     const r = await page.evaluate(async ([w, h]) => {
@@ -234,21 +234,34 @@ test('SkySVD.fog: a black wall 20 km away shows the in-scatter of the CPU runtim
       const bare = centre();
       sky.fog(wall.material);
       const fogged = centre();
+      // The same from the sky's cache (out to 30 km), and with a cache that stops short of the
+      // wall (5 km: the wall reads the first 5 km's in-scatter, so the cache is what is read).
+      const cachedWall = new THREE.Mesh(wall.geometry, sky.fog(new THREE.MeshBasicMaterial({ color: 0x000000 }), { cache: { maxDistance_m: 30000 } }));
+      cachedWall.position.copy(wall.position);
+      scene.remove(wall);
+      scene.add(cachedWall);
+      const cached = centre();
+      sky.fog(new THREE.MeshBasicMaterial(), { cache: { maxDistance_m: 5000 } });
+      const short = centre();
+      const glError = renderer.getContext().getError();
       // The CPU runtime at the centre pixel's ray: bearing 0 (relative azimuth -135 deg), -3 deg,
       // the wall's distance along it.
       const d = 20000 / Math.cos(3 * Math.PI / 180);
       const ap = model.aerialPerspective(view.altitude_m, view.sun_elevation_deg, -135, -3, d);
       const x = ap.inscatter.map((v) => renderer.toneMappingExposure * v);
       const enc = (c) => 255 * (c <= 0.0031308 ? 12.92 * c : 1.055 * Math.pow(c, 1 / 2.4) - 0.055);
-      return { bare, fogged, want: x.map((v) => enc(1 - Math.exp(-v))) };
+      return { bare, fogged, cached, short, glError, want: x.map((v) => enc(1 - Math.exp(-v))) };
     }, [W, H]);
     if (r.skip) {
       console.log(`# skipped: ${r.skip}`);
       return;
     }
-    console.log(`# wall: bare ${r.bare}, fogged ${r.fogged}, CPU in-scatter ${r.want.map((v) => v.toFixed(1))}`);
+    console.log(`# wall: bare ${r.bare}, fogged ${r.fogged}, from the cache ${r.cached} (cache to 5 km: ${r.short}), CPU in-scatter ${r.want.map((v) => v.toFixed(1))}`);
     assert.deepEqual(r.bare, [0, 0, 0]);
     for (let c = 0; c < 3; c++) assert.ok(Math.abs(r.fogged[c] - r.want[c]) <= 2, `channel ${c}: ${r.fogged} vs ${r.want}`);
+    for (let c = 0; c < 3; c++) assert.ok(Math.abs(r.cached[c] - r.want[c]) <= 2, `cached, channel ${c}: ${r.cached} vs ${r.want}`);
+    assert.ok(r.short.every((v, c) => v < r.cached[c] - 5), `a cache to 5 km reads less in-scatter at 20 km: ${r.short} vs ${r.cached}`);
+    assert.equal(r.glError, 0);
     assert.deepEqual(errors, []);
   } finally {
     await context.close();

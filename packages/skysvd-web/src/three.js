@@ -37,9 +37,10 @@
 
 import * as THREE from 'three';
 import {
-  SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT, SKYSVD_AERIAL,
+  SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT, SKYSVD_AERIAL, SKYSVD_AERIAL_CACHE,
+  FULLSCREEN_VERT, AERIAL_CACHE_FRAG,
 } from './shaders.generated.js';
-import { RendererError, aerialTexels, checkReconstructionLimits } from './renderer.js';
+import { RendererError, aerialTexels, checkReconstructionLimits, AERIAL_CACHE_LAYERS } from './renderer.js';
 import { spaceUniform } from './aerial.js';
 
 const DEG = Math.PI / 180;
@@ -181,6 +182,13 @@ const FOG_FRAGMENT = `
     gl_FragColor.rgb = skysvd_aerial_apply(gl_FragColor.rgb, vec3(skysvdD.x, -skysvdD.z, skysvdD.y), u_sunBearing);
   }
 `;
+// The same from the sky's aerial-perspective cache (skysvd_aerial_cache.glsl): two fetches.
+const FOG_CACHE_FRAGMENT_DECLARE = `${FOG_FRAGMENT_DECLARE}${SKYSVD_AERIAL_CACHE}
+`;
+const FOG_CACHE_FRAGMENT = FOG_FRAGMENT.replace('skysvd_aerial_apply(', 'skysvd_aerial_cached_apply(');
+
+/** An entry shader of the package without its #version line (three.js writes its own). */
+const body = (entry) => entry.replace(/^#version[^\n]*\n/, '');
 
 /** `text` with `addition` after `anchor` (a line of a three.js shader), or a RendererError. */
 function insertAfter(text, anchor, addition, what) {
@@ -266,6 +274,7 @@ export class SkySVD extends THREE.Mesh {
     this.sunDirection = new THREE.Vector3(0, 1, 0);
     this._view = null;
     this._aerial = null;
+    this._cache = null;
     this._map = null;
     this._l98 = null;
     this._sh = null;
@@ -331,15 +340,19 @@ export class SkySVD extends THREE.Mesh {
    * L becomes L T + L_in for the segment from the camera to it (skysvd_aerial.glsl, the
    * runtime's AerialVolume::aerial_perspective, the distance kept short of the ground), the
    * camera at this sky's altitude. Light the material with sunLight() and ambientSH() (the same
-   * units). options: {metresPerUnit (default 1): the length of one world unit}. Installs an
-   * onBeforeCompile hook (replacing any other); returns the material. Needs a model with an
-   * aerial perspective.
+   * units). options: {metresPerUnit (default 1): the length of one world unit; cache: null
+   * (default: the whole lookup per fragment) or {maxDistance_m, size?}: read it from the sky's
+   * aerial-perspective cache instead (skysvd_aerial_cache.glsl, filled on the GPU at each
+   * viewpoint: the view ray's geometry and two filtered fetches a fragment; surfaces beyond
+   * maxDistance_m read its values; one cache per sky, the last maxDistance_m and size asked for
+   * serving every material that uses it)}. Installs an onBeforeCompile hook (replacing any
+   * other); returns the material. Needs a model with an aerial perspective.
    */
-  fog(material, { metresPerUnit = 1 } = {}) {
+  fog(material, { metresPerUnit = 1, cache = null } = {}) {
     if (!this.model.info.aerial) throw new RendererError('SkySVD.fog: the model has no aerial perspective (bake without --no-aerial and compress again)');
     if (!material || !material.isMaterial) throw new TypeError('SkySVD.fog needs a THREE.Material');
     if (!(metresPerUnit > 0 && Number.isFinite(metresPerUnit))) throw new TypeError(`metresPerUnit must be a positive length, got ${metresPerUnit}`);
-    const u = this._aerialUniforms();
+    const u = cache ? this._aerialCacheUniforms(cache) : this._aerialUniforms();
     const sky = this.material.uniforms;
     material.onBeforeCompile = (shader) => {
       Object.assign(shader.uniforms, {
@@ -352,9 +365,11 @@ export class SkySVD extends THREE.Mesh {
         u_skysvdMetresPerUnit: { value: metresPerUnit },
       });
       shader.vertexShader = insertAfter(FOG_VERTEX_DECLARE + shader.vertexShader, '#include <project_vertex>', FOG_VERTEX, 'vertex');
-      shader.fragmentShader = insertAfter(FOG_FRAGMENT_DECLARE + shader.fragmentShader, '#include <opaque_fragment>', FOG_FRAGMENT, 'fragment');
+      shader.fragmentShader = cache
+        ? insertAfter(FOG_CACHE_FRAGMENT_DECLARE + shader.fragmentShader, '#include <opaque_fragment>', FOG_CACHE_FRAGMENT, 'fragment')
+        : insertAfter(FOG_FRAGMENT_DECLARE + shader.fragmentShader, '#include <opaque_fragment>', FOG_FRAGMENT, 'fragment');
     };
-    material.customProgramCacheKey = () => 'skysvd-aerial-fog';
+    material.customProgramCacheKey = () => (cache ? 'skysvd-aerial-fog-cache' : 'skysvd-aerial-fog');
     material.needsUpdate = true;
     return material;
   }
@@ -377,6 +392,97 @@ export class SkySVD extends THREE.Mesh {
       if (this._view) this._updateAerial();
     }
     return this._aerial;
+  }
+
+  /**
+   * The uniforms of skysvd_aerial_cache.glsl ({maxDistance_m, size?}; size default the model's
+   * aerial directions x AERIAL_CACHE_LAYERS), its 3-D render target (two textures, trilinear:
+   * float where the GPU filters it, else half float) and fill pass made on first use, the
+   * distance and size updated in place, filled at each viewpoint.
+   */
+  _aerialCacheUniforms({ maxDistance_m, size = null } = {}) {
+    if (!(Number.isFinite(maxDistance_m) && maxDistance_m > 0)) throw new TypeError(`SkySVD.fog: cache.maxDistance_m must be a positive number of metres, got ${maxDistance_m}`);
+    const a = this.model.info.aerial;
+    const grid = size === null ? [a.azimuth_count, a.elevation_count, AERIAL_CACHE_LAYERS] : size;
+    if (!(Array.isArray(grid) && grid.length === 3 && grid.every((n) => Number.isInteger(n) && n >= 2 && n <= 256))) {
+      throw new TypeError(`SkySVD.fog: cache.size must be [azimuths, elevations, distances], integers 2..256, got ${JSON.stringify(size)}`);
+    }
+    const aerial = this._aerialUniforms();
+    let c = this._cache;
+    if (!c) {
+      const sky = this.material.uniforms;
+      const fill = new THREE.RawShaderMaterial({
+        name: 'SkySVD aerial cache',
+        glslVersion: THREE.GLSL3,
+        uniforms: {
+          u_skyMap: sky.u_skyMap, u_rowScale: sky.u_rowScale, u_horizon: sky.u_horizon, u_space: sky.u_space,
+          ...aerial,
+          u_cacheGrid: { value: new THREE.Vector3() },
+          u_cacheLayer: { value: 0 },
+          u_aerialCache: { value: new THREE.Vector4() },
+        },
+        vertexShader: body(FULLSCREEN_VERT),
+        fragmentShader: body(AERIAL_CACHE_FRAG),
+        depthTest: false,
+        depthWrite: false,
+      });
+      // Three vertices (the shader places them by gl_VertexID).
+      const triangle = new THREE.BufferGeometry().setAttribute('position', new THREE.BufferAttribute(new Float32Array(9), 3));
+      const mesh = new THREE.Mesh(triangle, fill);
+      mesh.frustumCulled = false;
+      const scene = new THREE.Scene();
+      scene.add(mesh);
+      c = this._cache = {
+        target: null, size: null, fill, mesh, scene, camera: new THREE.OrthographicCamera(),
+        uniforms: {
+          u_aerialCacheInscatter: { value: null },
+          u_aerialCacheTransmittance: { value: null },
+          u_aerialCache: { value: new THREE.Vector4() },
+          u_aerialGeometry: aerial.u_aerialGeometry,
+        },
+      };
+    }
+    if (!c.size || c.size.join('x') !== grid.join('x')) {
+      if (c.target) c.target.dispose();
+      const linear = this.renderer.extensions.has('OES_texture_float_linear');
+      c.target = new THREE.WebGL3DRenderTarget(grid[0], grid[1], grid[2], {
+        count: 2,
+        type: linear ? THREE.FloatType : THREE.HalfFloatType,
+        format: THREE.RGBAFormat,
+        minFilter: THREE.LinearFilter,
+        magFilter: THREE.LinearFilter,
+        depthBuffer: false,
+        generateMipmaps: false,
+      });
+      for (const t of c.target.textures) t.wrapS = t.wrapT = t.wrapR = THREE.ClampToEdgeWrapping;
+      c.size = [...grid];
+      c.uniforms.u_aerialCacheInscatter.value = c.target.textures[0];
+      c.uniforms.u_aerialCacheTransmittance.value = c.target.textures[1];
+      c.fill.uniforms.u_cacheGrid.value.fromArray(grid);
+    }
+    c.uniforms.u_aerialCache.value.x = maxDistance_m;
+    if (this._view) this._fillAerialCache();
+    return c.uniforms;
+  }
+
+  /** Draws the cache's distance layers at the current viewpoint (aerial_cache.frag.glsl). */
+  _fillAerialCache() {
+    const c = this._cache;
+    const r = this.renderer;
+    const rowScale = this.material.uniforms.u_rowScale.value;
+    const scale = rowScale > 0 && Number.isFinite(rowScale) ? rowScale : 1;
+    c.uniforms.u_aerialCache.value.y = scale;
+    c.fill.uniforms.u_aerialCache.value.copy(c.uniforms.u_aerialCache.value);
+    const prevTarget = r.getRenderTarget();
+    const prevXr = r.xr.enabled;
+    r.xr.enabled = false;
+    for (let k = 0; k < c.size[2]; k++) {
+      c.fill.uniforms.u_cacheLayer.value = k;
+      r.setRenderTarget(c.target, k);
+      r.render(c.scene, c.camera);
+    }
+    r.setRenderTarget(prevTarget);
+    r.xr.enabled = prevXr;
   }
 
   /** The aerial volume of the viewpoint into the fog's textures (renderer.js `aerialTexels`). */
@@ -443,6 +549,7 @@ export class SkySVD extends THREE.Mesh {
         u.u_space.value = spaceUniform(this._axes.bottomRadius_m, model.info.top_radius_m, c.altitude_m);
       }
       if (this._aerial) this._updateAerial();
+      if (this._cache) this._fillAerialCache();
       const sun = model.sunRadiance(next.altitude_m, next.sun_elevation_deg);
       if (this.sunDisc) u.u_sunRadiance.value.set(sun[0], sun[1], sun[2]);
       else u.u_sunRadiance.value.set(0, 0, 0);
@@ -542,6 +649,11 @@ export class SkySVD extends THREE.Mesh {
     if (this._aerial) {
       this._aerial.u_aerialFraction.value.dispose();
       this._aerial.u_aerialDepth.value.dispose();
+    }
+    if (this._cache) {
+      if (this._cache.target) this._cache.target.dispose();
+      this._cache.mesh.geometry.dispose();
+      this._cache.fill.dispose();
     }
     if (this._gpu) {
       const g = this._gpu;
