@@ -148,6 +148,9 @@ pub fn run(args: CompressArgs) -> Result<()> {
             Some(skysvd::family::gather(std::mem::take(&mut tables), &names)?)
         }
     };
+    if let Some(f) = &family {
+        warn_albedo_blend(f);
+    }
     let table = match &family {
         Some(f) => f.default_shard(),
         None => &tables[0],
@@ -278,6 +281,18 @@ fn report_offgrid(
         eprintln!("{}", aerial_line(a));
     }
     Ok(())
+}
+
+/// A family that varies the ground albedo is blended between its albedos in the model's gamma
+/// space, as every condition is; for directions that see the ground, whose radiance is nearly
+/// all reflection, that is far from the reference (docs/atmosphere.md, "Ground albedo between
+/// the baked values"): worth a warning until the albedo is blended in radiance.
+fn warn_albedo_blend(f: &skysvd::family::Family) {
+    if f.grid.axes.iter().any(|a| a.name() == "ground_albedo") {
+        eprintln!(
+            "warning: the family varies ground_albedo: between the baked albedos the model blends in its gamma space, which for directions that see the ground is far from the reference (measured at albedo 0.25: up to 85 % low between albedos 0 and 1, 62 % with 0, 0.5 and 1; docs/atmosphere.md \"Ground albedo between the baked values\"); bake the albedos you show"
+        );
+    }
 }
 
 /// Fewer aerial terms than this give in-scatter errors of tens of codes (a family of three

@@ -508,6 +508,10 @@ fn a_family_compresses_from_shards_and_answers_between_them() {
         err.contains("between the baked conditions (ground albedo 0.5)"),
         "{err}"
     );
+    assert!(
+        err.contains("warning: the family varies ground_albedo"),
+        "{err}"
+    );
     // Rows at, between and beyond the baked albedos; radiance grows with the albedo.
     let rows = "altitude_m,sun_elevation_deg,view_azimuth_deg,view_elevation_deg,ground_albedo\n0,30,90,10,0.2\n0,30,90,10,0.5\n0,30,90,10,0.8\n0,30,90,10,1\n0,30,90,10,\n";
     let got = answers(
