@@ -263,6 +263,32 @@ test('aerial perspective cached or exactly per vertex and per pixel give the sam
   }
 });
 
+test('a GPU that cannot make the aerial-perspective cache gets the whole lookup per vertex, and the page says so', async () => {
+  const { page, context, errors } = await viewer();
+  try {
+    const view = { altitude_m: 2000, sun_elevation_deg: 5, sun_azimuth_deg: 180, yaw_deg: 180, pitch_deg: -3, fov_deg: 60, exposure: 'auto' };
+    const r = await page.evaluate(async (v) => {
+      const s = window.skysvd;
+      s.setState({ ...v, aerial: 'vertex' });
+      const exact = s.readPixels().data;
+      // The viewer's own module instance (same URL): its cache now fails as on such a GPU.
+      const pkg = await import('/skysvd-web/src/index.js');
+      pkg.SkyRenderer.prototype.aerialCacheUniforms = () => { throw new pkg.RendererError('3-D layers not renderable (simulated)'); };
+      s.setState({ aerial: 'cache' });
+      const fallback = s.readPixels().data;
+      let differ = 0;
+      for (let i = 0; i < exact.length; i++) differ += exact[i] !== fallback[i];
+      return { differ };
+    }, view);
+    await page.evaluate(() => window.skysvd.renderOnce());
+    assert.equal(r.differ, 0, 'the fallback draws the per-vertex picture');
+    assert.match(await page.textContent('#ro-terrain'), /per vertex \(no cache on this GPU\)/);
+    assert.deepEqual(errors, []);
+  } finally {
+    await context.close();
+  }
+});
+
 test('a model without an aerial perspective: the terrain is drawn unfogged, the page says so', async () => {
   const plain = Buffer.from(makeFixtureModel({ A: 4, S: 12, E: 16, Z: 16, terms: 8, aerial: null }));
   const route = (r) => r.fulfill({ status: 200, contentType: 'application/octet-stream', body: plain });

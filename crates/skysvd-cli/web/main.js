@@ -364,7 +364,8 @@ function updateReadout() {
     .join(', ') + (family ? ' (family)' : '');
   $('ro-terrain').textContent = !state.terrain || state.mode === 'raymarch' ? 'off (SVD sky only)'
     : model && !model.info.aerial ? 'unfogged: this model has no aerial perspective'
-      : `aerial perspective ${AERIAL_LABELS[state.aerial]}`;
+      : state.aerial === 'cache' && renderer && renderer.terrain && renderer.terrain.cacheError ? 'aerial perspective per vertex (no cache on this GPU)'
+        : `aerial perspective ${AERIAL_LABELS[state.aerial]}`;
 }
 
 let frameRequested = false;

@@ -433,6 +433,8 @@ class Terrain {
     this.lightKey = null;
     /** Nodes drawn by the last frame (for the readout and tests). */
     this.nodes = 0;
+    /** Why the aerial-perspective cache could not be made here (then per vertex), else null. */
+    this.cacheError = null;
   }
 
   /** Size of the nodes of a level, m. */
@@ -554,7 +556,7 @@ class Terrain {
    */
   draw(f, skyFrame, model, { distance = false, framebuffer = null } = {}) {
     const gl = this.gl;
-    const aerial = model.info.aerial ? f.aerial || 'cache' : 'off';
+    let aerial = model.info.aerial ? f.aerial || 'cache' : 'off';
     const radius_m = model.info.bottom_radius_m;
     const eye_m = Math.max(f.altitude_m, EYE_MIN_M);
     const cam = { ...cameraBasis(f.yaw_deg, f.pitch_deg), x: f.cam_x || 0, y: f.cam_y || 0 };
@@ -566,10 +568,23 @@ class Terrain {
     const p = this.params;
     const far_m = Math.hypot(Math.hypot(cam.x, cam.y) + p.radius_m, eye_m + p.amplitude_m) * 1.05;
     const albedo = f.albedo === undefined || f.albedo === 'cover' ? [0, 0, 0, 1] : [...f.albedo, 0];
+    // The cache reaches the farthest terrain (the disc's far edge from the eye). A GPU that
+    // cannot render its 3-D layers gets the whole lookup per vertex instead (said once).
+    let aerialUniforms = {};
+    if (aerial === 'cache' && !this.cacheError) {
+      try {
+        aerialUniforms = this.sky.aerialCacheUniforms(far_m);
+      } catch (e) {
+        if (!(e instanceof RendererError)) throw e;
+        this.cacheError = e.message;
+        console.warn(`skysvd viewer: ${e.message}; the aerial perspective is looked up per vertex instead`);
+      }
+    }
+    if (aerial === 'cache' && this.cacheError) aerial = 'vertex';
+    if (aerial === 'vertex' || aerial === 'pixel') aerialUniforms = this.sky.aerialUniforms();
     const uniforms = {
       ...sky,
-      // The cache reaches the farthest terrain (the disc's far edge from the eye).
-      ...(aerial === 'off' ? {} : aerial === 'cache' ? this.sky.aerialCacheUniforms(far_m) : this.sky.aerialUniforms()),
+      ...aerialUniforms,
       u_grid: GRID,
       u_depth: [NEAR_M, far_m],
       u_terrain: [eye_m, p.radius_m, radius_m, CLEARANCE_SLOPE],
