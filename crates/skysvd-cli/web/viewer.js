@@ -442,6 +442,23 @@ class Terrain {
     return this.node0_m * 2 ** level;
   }
 
+  /**
+   * The aerial-perspective cache's uniforms out to far_m, or null on a GPU that cannot render
+   * its 3-D layers (said once in the console; the terrain then takes the whole lookup per
+   * vertex).
+   */
+  cacheUniforms(far_m) {
+    if (this.cacheError) return null;
+    try {
+      return this.sky.aerialCacheUniforms(far_m);
+    } catch (e) {
+      if (!(e instanceof RendererError)) throw e;
+      this.cacheError = e.message;
+      console.warn(`skysvd viewer: ${e.message}; the aerial perspective is looked up per vertex instead`);
+      return null;
+    }
+  }
+
   /** The program of one variant: aerial perspective per vertex from the 'cache', exactly per 'vertex' | 'pixel', 'off', or the distance output. */
   program(aerial, distance) {
     const key = distance ? 'distance' : aerial;
@@ -568,20 +585,10 @@ class Terrain {
     const p = this.params;
     const far_m = Math.hypot(Math.hypot(cam.x, cam.y) + p.radius_m, eye_m + p.amplitude_m) * 1.05;
     const albedo = f.albedo === undefined || f.albedo === 'cover' ? [0, 0, 0, 1] : [...f.albedo, 0];
-    // The cache reaches the farthest terrain (the disc's far edge from the eye). A GPU that
-    // cannot render its 3-D layers gets the whole lookup per vertex instead (said once).
-    let aerialUniforms = {};
-    if (aerial === 'cache' && !this.cacheError) {
-      try {
-        aerialUniforms = this.sky.aerialCacheUniforms(far_m);
-      } catch (e) {
-        if (!(e instanceof RendererError)) throw e;
-        this.cacheError = e.message;
-        console.warn(`skysvd viewer: ${e.message}; the aerial perspective is looked up per vertex instead`);
-      }
-    }
-    if (aerial === 'cache' && this.cacheError) aerial = 'vertex';
-    if (aerial === 'vertex' || aerial === 'pixel') aerialUniforms = this.sky.aerialUniforms();
+    // The cache reaches the farthest terrain (the disc's far edge from the eye).
+    const cached = aerial === 'cache' ? this.cacheUniforms(far_m) : null;
+    if (aerial === 'cache' && !cached) aerial = 'vertex';
+    const aerialUniforms = aerial === 'off' ? {} : cached || this.sky.aerialUniforms();
     const uniforms = {
       ...sky,
       ...aerialUniforms,

@@ -240,6 +240,25 @@ export const RENDER_PATHS = Object.freeze(['exact', 'display-map']);
  */
 export const AERIAL_CACHE_LAYERS = 16;
 
+/**
+ * The cache's texels [azimuths, elevations, distance layers]: `size`, or by default (null) the
+ * model's aerial directions and AERIAL_CACHE_LAYERS; a RendererError naming `what` when it is
+ * not three integers 2..256 (the sides WebGL2 guarantees for 3-D textures).
+ */
+export function aerialCacheSize(model, size, what) {
+  const a = model.info.aerial;
+  const grid = size === null || size === undefined ? [a.azimuth_count, a.elevation_count, AERIAL_CACHE_LAYERS] : size;
+  if (!(Array.isArray(grid) && grid.length === 3 && grid.every((n) => Number.isInteger(n) && n >= 2 && n <= 256))) {
+    throw new RendererError(`${what}: size must be [azimuths, elevations, distances], integers 2..256, got ${JSON.stringify(size)}`);
+  }
+  return grid;
+}
+
+/** The divisor the cache stores the in-scatter with: the viewpoint's row scale, else 1. */
+export function aerialCacheScale(rowScale) {
+  return rowScale > 0 && Number.isFinite(rowScale) ? rowScale : 1;
+}
+
 function checkPath(path) {
   if (!RENDER_PATHS.includes(path)) throw new RendererError(`path must be one of ${RENDER_PATHS.map((p) => `'${p}'`).join(', ')}, got ${JSON.stringify(path)}`);
   return path;
@@ -485,13 +504,10 @@ export class SkyRenderer {
    * null when the model has no aerial perspective.
    */
   aerialCacheUniforms(maxDistance_m, size = null) {
-    if (size === null && this.model && this.model.info.aerial) size = [this.model.info.aerial.azimuth_count, this.model.info.aerial.elevation_count, AERIAL_CACHE_LAYERS];
     if (!(Number.isFinite(maxDistance_m) && maxDistance_m > 0)) throw new RendererError(`aerialCacheUniforms: maxDistance_m must be a positive number of metres, got ${maxDistance_m}`);
-    if (!(Array.isArray(size) && size.length === 3 && size.every((n) => Number.isInteger(n) && n >= 2 && n <= 256))) {
-      throw new RendererError(`aerialCacheUniforms: size must be [azimuths, elevations, distances], integers 2..256, got ${JSON.stringify(size)}`);
-    }
     const aerial = this.aerialUniforms();
     if (!aerial) return null;
+    size = aerialCacheSize(this.model, size, 'aerialCacheUniforms');
     const gl = this.gl;
     const key = `${maxDistance_m} ${size.join('x')}`;
     let cache = this.gpu.aerialCache;
@@ -501,7 +517,7 @@ export class SkyRenderer {
     }
     const view = this.view;
     if (view.aerialCacheKey !== key || cache.view !== view) {
-      const scale = view.rowScale > 0 && Number.isFinite(view.rowScale) ? view.rowScale : 1;
+      const scale = aerialCacheScale(view.rowScale);
       this._fillAerialCache(cache, maxDistance_m, scale, aerial);
       cache.view = view;
       cache.scale = scale;
@@ -876,8 +892,8 @@ export class SkyRenderer {
    * elevation rad, distance m], a flat array of triples, at a viewpoint: {inscatter,
    * transmittance}, Float32Arrays of [r, g, b] per segment. With opts.cache {maxDistance_m,
    * size?}, read from the viewpoint's cache (aerialCacheUniforms: in front of a surface;
-   * aerial_probe.frag.glsl with SKYSVD_AERIAL_PROBE_CACHE) instead. For tests and queries; needs RGBA32F render targets and a model with an aerial
-   * perspective.
+   * aerial_probe.frag.glsl with SKYSVD_AERIAL_PROBE_CACHE) instead. For tests and queries;
+   * needs RGBA32F render targets and a model with an aerial perspective.
    */
   probeAerial(altitude_m, sun_elevation_deg, segments, opts = {}) {
     const gl = this.gl;

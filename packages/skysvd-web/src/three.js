@@ -40,7 +40,7 @@ import {
   SKYSVD_COMMON, SKYSVD_LOOKUP, SKYSVD_SKY, SKYSVD_RECONSTRUCT, SKYSVD_AERIAL, SKYSVD_AERIAL_CACHE,
   FULLSCREEN_VERT, AERIAL_CACHE_FRAG,
 } from './shaders.generated.js';
-import { RendererError, aerialTexels, checkReconstructionLimits, AERIAL_CACHE_LAYERS } from './renderer.js';
+import { RendererError, aerialTexels, checkReconstructionLimits, aerialCacheSize, aerialCacheScale } from './renderer.js';
 import { spaceUniform } from './aerial.js';
 
 const DEG = Math.PI / 180;
@@ -402,15 +402,13 @@ export class SkySVD extends THREE.Mesh {
    */
   _aerialCacheUniforms({ maxDistance_m, size = null } = {}) {
     if (!(Number.isFinite(maxDistance_m) && maxDistance_m > 0)) throw new TypeError(`SkySVD.fog: cache.maxDistance_m must be a positive number of metres, got ${maxDistance_m}`);
-    const a = this.model.info.aerial;
-    const grid = size === null ? [a.azimuth_count, a.elevation_count, AERIAL_CACHE_LAYERS] : size;
-    if (!(Array.isArray(grid) && grid.length === 3 && grid.every((n) => Number.isInteger(n) && n >= 2 && n <= 256))) {
-      throw new TypeError(`SkySVD.fog: cache.size must be [azimuths, elevations, distances], integers 2..256, got ${JSON.stringify(size)}`);
-    }
+    const grid = aerialCacheSize(this.model, size, 'SkySVD.fog: cache');
     const aerial = this._aerialUniforms();
     let c = this._cache;
     if (!c) {
       const sky = this.material.uniforms;
+      // (D, the scale): one uniform the fill and every fogged material share.
+      const cacheUniform = { value: new THREE.Vector4() };
       const fill = new THREE.RawShaderMaterial({
         name: 'SkySVD aerial cache',
         glslVersion: THREE.GLSL3,
@@ -419,7 +417,7 @@ export class SkySVD extends THREE.Mesh {
           ...aerial,
           u_cacheGrid: { value: new THREE.Vector3() },
           u_cacheLayer: { value: 0 },
-          u_aerialCache: { value: new THREE.Vector4() },
+          u_aerialCache: cacheUniform,
         },
         vertexShader: body(FULLSCREEN_VERT),
         fragmentShader: body(AERIAL_CACHE_FRAG),
@@ -437,7 +435,7 @@ export class SkySVD extends THREE.Mesh {
         uniforms: {
           u_aerialCacheInscatter: { value: null },
           u_aerialCacheTransmittance: { value: null },
-          u_aerialCache: { value: new THREE.Vector4() },
+          u_aerialCache: cacheUniform,
           u_aerialGeometry: aerial.u_aerialGeometry,
         },
       };
@@ -469,10 +467,7 @@ export class SkySVD extends THREE.Mesh {
   _fillAerialCache() {
     const c = this._cache;
     const r = this.renderer;
-    const rowScale = this.material.uniforms.u_rowScale.value;
-    const scale = rowScale > 0 && Number.isFinite(rowScale) ? rowScale : 1;
-    c.uniforms.u_aerialCache.value.y = scale;
-    c.fill.uniforms.u_aerialCache.value.copy(c.uniforms.u_aerialCache.value);
+    c.uniforms.u_aerialCache.value.y = aerialCacheScale(this.material.uniforms.u_rowScale.value);
     const prevTarget = r.getRenderTarget();
     const prevXr = r.xr.enabled;
     r.xr.enabled = false;
