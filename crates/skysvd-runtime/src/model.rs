@@ -314,9 +314,10 @@ pub fn root_2_4(x: f64) -> f64 {
 /// max(x, 0)^(1/2.4) in f32 for a loop over many values (the aerial matrix's 189 M entries):
 /// [`root_2_4`]'s method in f32 with two Halley steps (the guess's few per cent → ~10⁻⁴ →
 /// f32's rounding), within 5·10⁻⁷ relative of the exact root (2.8·10⁻⁷ measured), and
-/// without branches, so the loop vectorises: values outside [10⁻³⁰, 10³⁰] (where c³ would leave f32's range, or the bit
-/// guess fails on subnormals) are scaled by 2^∓96 first and the root by 2^±40 after (exact:
-/// (2^96)^(5/12) = 2^40). +∞ gives +∞; 0, negative values and NaN give 0.
+/// without branches, so the loop vectorises: values outside [10⁻³⁰, 10³⁰] (where c³ would
+/// leave f32's range, or the bit guess fails on subnormals) are scaled by 2^∓96 first and the
+/// root by 2^±40 after (exact: (2^96)^(5/12) = 2^40). +∞ gives +∞; 0, negative values and NaN
+/// give 0.
 #[inline]
 pub fn root_2_4_f32(x: f32) -> f32 {
     let (positive, finite) = (x > 0.0, x < f32::INFINITY);
